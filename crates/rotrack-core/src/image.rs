@@ -1,0 +1,116 @@
+//! Plain image buffers shared by readers, motion compensators, detectors and segmenters.
+//!
+//! These are deliberately simple row-major buffers (no dependency on an image crate) so that every
+//! plugin can read them; `rotrack-io` converts from and to files.
+
+/// An 8-bit RGB image, row-major, 3 bytes per pixel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ColorImage {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// `width * height * 3` bytes, R, G, B.
+    pub data: Vec<u8>,
+}
+
+impl ColorImage {
+    /// Wraps a buffer, checking its length.
+    pub fn new(width: u32, height: u32, data: Vec<u8>) -> Option<Self> {
+        (data.len() == width as usize * height as usize * 3).then_some(ColorImage { width, height, data })
+    }
+
+    /// A black image.
+    pub fn zeros(width: u32, height: u32) -> Self {
+        ColorImage { width, height, data: vec![0; width as usize * height as usize * 3] }
+    }
+
+    /// The RGB triple at `(x, y)`.
+    #[inline]
+    pub fn pixel(&self, x: u32, y: u32) -> [u8; 3] {
+        let i = (y as usize * self.width as usize + x as usize) * 3;
+        [self.data[i], self.data[i + 1], self.data[i + 2]]
+    }
+
+    /// Luma (BT.601, as OpenCV's `COLOR_RGB2GRAY`) as `f32` in 0..255, row-major.
+    pub fn to_gray_f32(&self) -> Vec<f32> {
+        self.data
+            .chunks_exact(3)
+            .map(|p| 0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32)
+            .collect()
+    }
+}
+
+/// An aligned 16-bit depth image: raw units times `scale_m` gives metres; 0 means no depth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DepthImage {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Raw depth values, row-major.
+    pub data: Vec<u16>,
+    /// Metres per raw unit (0.001 for millimetre PNGs).
+    pub scale_m: f64,
+}
+
+impl DepthImage {
+    /// Depth in metres at `(x, y)`, `None` where the pixel has no depth (0) or lies outside.
+    #[inline]
+    pub fn depth_m(&self, x: i64, y: i64) -> Option<f64> {
+        if x < 0 || y < 0 || x >= self.width as i64 || y >= self.height as i64 {
+            return None;
+        }
+        let raw = self.data[y as usize * self.width as usize + x as usize];
+        (raw != 0).then(|| raw as f64 * self.scale_m)
+    }
+}
+
+/// A binary mask in image coordinates, from a segmenter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mask {
+    /// Width in pixels (the frame's width).
+    pub width: u32,
+    /// Height in pixels (the frame's height).
+    pub height: u32,
+    /// One byte per pixel: 1 inside, 0 outside.
+    pub data: Vec<u8>,
+    /// The segmenter's own quality estimate (MobileSAM's predicted IoU), 1 when it has none.
+    pub score: f32,
+}
+
+impl Mask {
+    /// Whether `(x, y)` is inside the mask (false outside the image).
+    #[inline]
+    pub fn contains(&self, x: i64, y: i64) -> bool {
+        x >= 0
+            && y >= 0
+            && x < self.width as i64
+            && y < self.height as i64
+            && self.data[y as usize * self.width as usize + x as usize] != 0
+    }
+
+    /// Number of pixels inside.
+    pub fn area(&self) -> usize {
+        self.data.iter().filter(|&&v| v != 0).count()
+    }
+
+    /// The bounding box of the mask pixels `[x1, y1, x2, y2]` (inclusive pixel indices), if any.
+    pub fn bounding_box(&self) -> Option<[u32; 4]> {
+        let (mut x1, mut y1, mut x2, mut y2) = (u32::MAX, u32::MAX, 0, 0);
+        let mut any = false;
+        for y in 0..self.height {
+            let row = &self.data[(y * self.width) as usize..((y + 1) * self.width) as usize];
+            for (x, &v) in row.iter().enumerate() {
+                if v != 0 {
+                    any = true;
+                    x1 = x1.min(x as u32);
+                    x2 = x2.max(x as u32);
+                    y1 = y1.min(y);
+                    y2 = y2.max(y);
+                }
+            }
+        }
+        any.then_some([x1, y1, x2, y2])
+    }
+}

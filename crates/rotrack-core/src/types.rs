@@ -1,0 +1,148 @@
+//! Frames, detections, IMU samples, intrinsics and track outputs.
+
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::BBox;
+use crate::image::{ColorImage, DepthImage};
+
+/// One detected object.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Detection {
+    /// The box in pixels of the current frame.
+    pub bbox: BBox,
+    /// Confidence in 0..1.
+    pub score: f64,
+    /// Class index of the detector's label set (COCO for YOLOX; 0 for files without classes).
+    pub class_id: u32,
+}
+
+impl Detection {
+    /// A detection of class 0.
+    pub fn new(bbox: BBox, score: f64) -> Self {
+        Detection { bbox, score, class_id: 0 }
+    }
+}
+
+/// Pinhole intrinsics of the colour camera (the depth image is aligned to it).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Intrinsics {
+    /// Focal length in pixels along x.
+    pub fx: f64,
+    /// Focal length in pixels along y.
+    pub fy: f64,
+    /// Principal point x.
+    pub cx: f64,
+    /// Principal point y.
+    pub cy: f64,
+}
+
+impl Intrinsics {
+    /// Back-projects pixel `(u, v)` at depth `z` metres to camera-frame XYZ (x right, y down, z forward).
+    #[inline]
+    pub fn deproject(&self, u: f64, v: f64, z: f64) -> [f64; 3] {
+        [(u - self.cx) / self.fx * z, (v - self.cy) / self.fy * z, z]
+    }
+
+    /// Projects a camera-frame point to pixels; `None` behind the camera.
+    #[inline]
+    pub fn project(&self, p: [f64; 3]) -> Option<(f64, f64)> {
+        (p[2] > 0.0).then(|| (self.fx * p[0] / p[2] + self.cx, self.fy * p[1] / p[2] + self.cy))
+    }
+}
+
+/// One IMU sample in the IMU's own frame and clock.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ImuSample {
+    /// Time in seconds (IMU clock).
+    pub t: f64,
+    /// Angular rate in rad/s.
+    pub gyro: [f64; 3],
+    /// Specific force in m/s².
+    pub accel: [f64; 3],
+}
+
+/// How the IMU relates to the colour camera: rotation and clock offset.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ImuExtrinsics {
+    /// Rotation taking vectors in the IMU frame to the camera frame (`v_cam = R v_imu`), row-major.
+    pub imu_to_camera: [[f64; 3]; 3],
+    /// Clock offset in seconds: the IMU time of an event stamped `t` by the camera is `t + offset`.
+    pub time_offset_s: f64,
+}
+
+impl Default for ImuExtrinsics {
+    fn default() -> Self {
+        ImuExtrinsics { imu_to_camera: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], time_offset_s: 0.0 }
+    }
+}
+
+/// One frame of a sequence and everything known about it.
+///
+/// Only `index` and the size are always there; images, depth, intrinsics and IMU samples are present
+/// when the sequence has them and a component asked for them.
+#[derive(Debug, Clone, Default)]
+pub struct Frame {
+    /// 1-based frame index.
+    pub index: u32,
+    /// Capture time in seconds (camera clock); `(index - 1) / frame_rate` when the sequence has no times.
+    pub timestamp: f64,
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// The colour image, when loaded.
+    pub color: Option<Arc<ColorImage>>,
+    /// The aligned depth image, when the sequence has one.
+    pub depth: Option<Arc<DepthImage>>,
+    /// Colour intrinsics, when known.
+    pub intrinsics: Option<Intrinsics>,
+    /// How the IMU sits relative to the colour camera, when the sequence has an IMU.
+    pub imu_extrinsics: Option<ImuExtrinsics>,
+    /// IMU samples covering the interval from the previous frame to this one (IMU clock), with one
+    /// sample at or before the previous frame's time and one at or after this frame's when available.
+    pub imu: Arc<[ImuSample]>,
+}
+
+/// Where a track's 3D tracking point came from on a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PointSource {
+    /// The box centre.
+    Center,
+    /// A pixel at the offset from the box centre kept from an earlier segmentation.
+    KeptOffset,
+    /// A pixel chosen on this frame from a new segmentation mask.
+    NewMask,
+    /// No valid depth could be found.
+    NoDepth,
+}
+
+/// A track's 3D point on one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TargetPoint {
+    /// The tracking pixel `(u, v)`.
+    pub pixel: (f64, f64),
+    /// Depth in metres (0 when none).
+    pub depth_m: f64,
+    /// Camera-frame XYZ in metres (x right, y down, z forward).
+    pub xyz: [f64; 3],
+    /// Which state produced it.
+    pub source: PointSource,
+}
+
+/// One track reported on one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TrackOutput {
+    /// 1-based frame index.
+    pub frame: u32,
+    /// Track id (1-based, unique within a run).
+    pub id: u64,
+    /// The Kalman state box.
+    pub bbox: BBox,
+    /// Score of the last matched detection.
+    pub score: f64,
+    /// The 3D tracking point, when the pipeline locates targets.
+    pub point: Option<TargetPoint>,
+}

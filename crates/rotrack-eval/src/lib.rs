@@ -1,0 +1,1 @@
+//! Tracking metrics: CLEAR MOT, Identity, HOTA, 3D point error

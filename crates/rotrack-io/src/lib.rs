@@ -1,0 +1,18 @@
+//! # rotrack-io
+//!
+//! Reading and writing sequences and results:
+//! - [`mot`]: MOTChallenge `seqinfo.ini`, `det/det.txt`, `gt/gt.txt`, and the results format that
+//!   TrackEval reads (`frame,id,left,top,width,height,score,-1,-1,-1`);
+//! - [`images`]: colour images into [`rotrack_core::ColorImage`], 16-bit depth PNGs into
+//!   [`rotrack_core::DepthImage`];
+//! - [`source`]: the [`FrameSource`] trait that pipelines pull frames from, and [`open_sequence`], which
+//!   picks the reader for a sequence folder.
+//!
+//! Errors are [`rotrack_core::Error`] values that name the file and line.
+
+pub mod images;
+pub mod mot;
+pub mod source;
+
+pub use mot::{read_detections, write_results, SeqInfo};
+pub use source::{open_sequence, FrameSource, MotSequence};

@@ -1,0 +1,1 @@
+//! TOML config to a running tracking pipeline

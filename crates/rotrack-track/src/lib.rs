@@ -1,0 +1,1 @@
+//! Kalman filters, track lifecycle, IoU costs and linear assignment

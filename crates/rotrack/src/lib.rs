@@ -1,0 +1,26 @@
+//! # rotrack
+//!
+//! The facade of ROTrack-rs: the public API in one place. It re-exports the core crates and links
+//! every enabled plugin crate, so that their `inventory` registrations are kept by the linker.
+//! Depend on this crate and call [`link`] once (e.g. at the start of `main` or of a test) before
+//! building pipelines.
+
+pub use rotrack_core as core;
+pub use rotrack_io as io;
+pub use rotrack_pipeline as pipeline;
+pub use rotrack_track as track;
+
+// Plugins: referenced so the linker keeps their registrations.
+use rotrack_assoc_byte as _;
+use rotrack_detect_motfile as _;
+use rotrack_motion_replay as _;
+
+/// Forces the plugin crates (and so their registrations) into the final binary.
+///
+/// Without a reference to a plugin crate's code the linker may drop the crate and its registration
+/// silently disappears; this function references each enabled plugin's `link` function.
+pub fn link() {
+    rotrack_assoc_byte::link();
+    rotrack_detect_motfile::link();
+    rotrack_motion_replay::link();
+}

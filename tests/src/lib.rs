@@ -1,0 +1,1 @@
+//! Shared helpers for the integration tests (locating ../shared, skipping with a reason).
