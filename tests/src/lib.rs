@@ -1,1 +1,46 @@
-//! Shared helpers for the integration tests (locating ../shared, skipping with a reason).
+//! Shared helpers for the integration tests: locating `../shared` and skipping with a visible reason.
+
+use std::path::{Path, PathBuf};
+
+/// The workspace root.
+pub fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_path_buf()
+}
+
+/// The shared data folder: `$ROTRACK_SHARED`, else `../shared` beside the checkout. `None` (after
+/// printing `SKIP: <what> needs ...`) when it is absent, so a test can return early visibly.
+pub fn shared_or_skip(what: &str) -> Option<PathBuf> {
+    let dir = std::env::var_os("ROTRACK_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| workspace_root().join("../shared"));
+    if dir.join("testdata").is_dir() {
+        Some(dir)
+    } else {
+        eprintln!("SKIP: {what}: shared test data not found at {} (set ROTRACK_SHARED)", dir.display());
+        None
+    }
+}
+
+/// A config file of the repository.
+pub fn config(name: &str) -> PathBuf {
+    workspace_root().join("configs").join(name)
+}
+
+/// One MOTChallenge result row: `(frame, id)` and `[left, top, width, height, score]`.
+pub type ResultRow = ((u32, i64), [f64; 5]);
+
+/// Reads a MOTChallenge results file into rows.
+pub fn read_result_rows(path: &Path) -> anyhow::Result<Vec<ResultRow>> {
+    let text = std::fs::read_to_string(path)?;
+    let mut rows = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let c: Vec<&str> = line.split(',').collect();
+        anyhow::ensure!(c.len() >= 7, "{}:{}: short row", path.display(), i + 1);
+        let v: Vec<f64> = c[..7].iter().map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>()?;
+        rows.push(((v[0] as u32, v[1] as i64), [v[2], v[3], v[4], v[5], v[6]]));
+    }
+    Ok(rows)
+}

@@ -21,6 +21,10 @@ struct Cli {
 enum Command {
     /// List every role and its registered kinds, with their config keys and defaults.
     List(cmd::list::Args),
+    /// Run a tracker config on a sequence and write MOTChallenge results.
+    Run(cmd::run::Args),
+    /// Check a config: kinds registered, fields valid; with --sequence, build every component.
+    Check(cmd::check::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -33,5 +37,7 @@ fn main() -> anyhow::Result<()> {
     rotrack::link();
     match cli.command {
         Command::List(a) => cmd::list::run(a),
+        Command::Run(a) => cmd::run::run(a),
+        Command::Check(a) => cmd::check::run(a),
     }
 }

@@ -65,6 +65,8 @@ pub struct ComponentFactory {
     pub defaults: fn() -> toml::Table,
     /// The factory.
     pub build: BuildFn,
+    /// Validates the fields (unknown keys, types) without building anything.
+    pub check: fn(&toml::Table) -> Result<()>,
 }
 
 inventory::collect!(ComponentFactory);
@@ -264,6 +266,7 @@ macro_rules! register_component {
                 kind: $kind,
                 summary: $summary,
                 defaults: $crate::registry::defaults_of::<$cfg>,
+                check: |fields| $crate::registry::parse_config::<$cfg>(fields).map(|_| ()),
                 build: |fields, ctx| {
                     let cfg: $cfg = $crate::registry::parse_config(fields)?;
                     let f: fn($cfg, &$crate::registry::BuildContext) -> $crate::Result<Box<$role>> = $build;

@@ -1,1 +1,332 @@
-//! TOML config to a running tracking pipeline
+//! # rotrack-pipeline
+//!
+//! Turns a tracker config (TOML) into a running pipeline, and is the one place where the stage order
+//! lives. Per frame:
+//!
+//! 1. `detector` → detections;
+//! 2. Kalman prediction of the tracks ([`rotrack_track::Tracker::predict`]);
+//! 3. `motion` → the warp from the previous frame (camera motion from images, or robot motion from the
+//!    IMU), applied to the predicted tracks;
+//! 4. `associator` → matches; the tracker updates the lifecycle and reports tracks.
+//!
+//! Config tables: `[detector]` and `[associator]` (required), `[motion]` (optional; absent = static
+//! camera), `[tracker]` ([`rotrack_track::TrackerConfig`], optional), plus `name` and `description`
+//! strings. Component tables are `{ kind = "...", ... }` and are built from the registry, so any
+//! plugin linked through the `rotrack` facade can be named. String fields may use `{sequence}`,
+//! `{sequence_dir}` and `{config_dir}`.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use rotrack_core::registry::{parse_toml, read_toml, BuildContext};
+use rotrack_core::{
+    Associator, Detection, Detector, Error, Frame, MotionCompensator, MotionInput, Result, TrackOutput, Warp,
+};
+use rotrack_io::{open_sequence, FrameSource};
+use rotrack_track::{Tracker, TrackerConfig};
+
+/// A parsed tracker config: component tables kept as TOML until a sequence is known.
+#[derive(Debug, Clone)]
+pub struct PipelineConfig {
+    /// The file it came from (or `<inline>`), for error messages.
+    pub source: String,
+    /// The folder of the file, for `{config_dir}`.
+    pub config_dir: PathBuf,
+    /// `name`: the variant's name (defaults to the file stem).
+    pub name: String,
+    /// `description`.
+    pub description: String,
+    /// `[detector]`.
+    pub detector: toml::Table,
+    /// `[motion]`, absent for a static camera.
+    pub motion: Option<toml::Table>,
+    /// `[associator]`.
+    pub associator: toml::Table,
+    /// `[tracker]`.
+    pub tracker: TrackerConfig,
+}
+
+const TOP_LEVEL_KEYS: &[&str] = &["name", "description", "detector", "motion", "associator", "tracker"];
+
+impl PipelineConfig {
+    /// Reads a config file.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let table = read_toml(path)?;
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        Self::from_table(table, &path.display().to_string(), &stem, dir)
+    }
+
+    /// Parses config text; `source` names it in errors and is the default name.
+    pub fn from_str(text: &str, source: &str) -> Result<Self> {
+        Self::from_table(parse_toml(text, source)?, source, source, PathBuf::from("."))
+    }
+
+    fn from_table(mut t: toml::Table, source: &str, default_name: &str, config_dir: PathBuf) -> Result<Self> {
+        let err = |role: &str, message: String| Error::Config {
+            role: role.to_string(),
+            kind: String::new(),
+            source_name: source.to_string(),
+            message,
+        };
+        if let Some(k) = t.keys().find(|k| !TOP_LEVEL_KEYS.contains(&k.as_str())) {
+            return Err(err("config", format!("unknown table or key `{k}`; expected one of {}", TOP_LEVEL_KEYS.join(", "))));
+        }
+        let mut table = |key: &str, required: bool| -> Result<Option<toml::Table>> {
+            match t.remove(key) {
+                Some(toml::Value::Table(tab)) => Ok(Some(tab)),
+                Some(other) => Err(err(key, format!("`{key}` must be a table, found {}", other.type_str()))),
+                None if required => Err(err(key, format!("missing table `[{key}]`"))),
+                None => Ok(None),
+            }
+        };
+        let detector = table("detector", true)?.unwrap_or_default();
+        let associator = table("associator", true)?.unwrap_or_default();
+        let motion = table("motion", false)?;
+        let tracker = match table("tracker", false)? {
+            Some(tab) => rotrack_core::registry::parse_config::<TrackerConfig>(&tab)
+                .map_err(|e| match e {
+                    Error::Config { message, .. } => err("tracker", message),
+                    other => other,
+                })?,
+            None => TrackerConfig::default(),
+        };
+        let string = |t: &toml::Table, key: &str| t.get(key).and_then(|v| v.as_str()).map(str::to_string);
+        Ok(PipelineConfig {
+            source: source.to_string(),
+            config_dir,
+            name: string(&t, "name").unwrap_or_else(|| default_name.to_string()),
+            description: string(&t, "description").unwrap_or_default(),
+            detector,
+            motion,
+            associator,
+            tracker,
+        })
+    }
+
+    /// The build context for a sequence folder: variables `sequence`, `sequence_dir`, `config_dir`,
+    /// `seq_length`.
+    pub fn context(&self, sequence_dir: &Path, seq_name: &str, seq_length: Option<u32>, frame_rate: Option<f64>) -> BuildContext {
+        let mut ctx = BuildContext::new(self.source.clone())
+            .with_var("sequence", seq_name)
+            .with_var("sequence_dir", sequence_dir.display().to_string())
+            .with_var("config_dir", self.config_dir.display().to_string());
+        if let Some(n) = seq_length {
+            ctx = ctx.with_var("seq_length", n.to_string());
+        }
+        ctx.frame_rate = frame_rate;
+        ctx
+    }
+}
+
+/// Accumulated wall time per stage.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimings {
+    /// Frames processed.
+    pub frames: u64,
+    /// Detector.
+    pub detect: Duration,
+    /// Motion compensation (estimation only).
+    pub motion: Duration,
+    /// Tracker: prediction, warp, association and lifecycle update.
+    pub track: Duration,
+}
+
+impl StageTimings {
+    /// Milliseconds per frame of a stage total.
+    pub fn ms_per_frame(&self, d: Duration) -> f64 {
+        if self.frames == 0 {
+            0.0
+        } else {
+            d.as_secs_f64() * 1e3 / self.frames as f64
+        }
+    }
+}
+
+/// A built pipeline for one sequence.
+pub struct Pipeline {
+    detector: Box<dyn Detector>,
+    motion: Box<dyn MotionCompensator>,
+    associator: Box<dyn Associator>,
+    tracker: Tracker,
+    timings: StageTimings,
+    last_warp: Warp,
+}
+
+impl Pipeline {
+    /// Builds every component of `cfg` in `ctx` for a sequence at `frame_rate` fps.
+    pub fn build(cfg: &PipelineConfig, ctx: &BuildContext, frame_rate: f64) -> Result<Self> {
+        let detector = ctx.build::<dyn Detector>(&cfg.detector, "detector")?;
+        let motion = match &cfg.motion {
+            Some(t) => ctx.build::<dyn MotionCompensator>(t, "motion")?,
+            None => Box::new(rotrack_core_none_motion()),
+        };
+        let associator = ctx.build::<dyn Associator>(&cfg.associator, "associator")?;
+        Ok(Pipeline {
+            detector,
+            motion,
+            associator,
+            tracker: Tracker::new(cfg.tracker.clone(), frame_rate),
+            timings: StageTimings::default(),
+            last_warp: Warp::IDENTITY,
+        })
+    }
+
+    /// Whether any stage reads colour images.
+    pub fn needs_color(&self) -> bool {
+        self.detector.needs_color() || self.motion.needs_color()
+    }
+
+    /// Processes one frame and returns the reported tracks.
+    pub fn step(&mut self, frame: &Frame) -> Result<Vec<TrackOutput>> {
+        let t0 = Instant::now();
+        let dets = self.detector.detect(frame)?;
+        check_detections(frame, &dets)?;
+        let t1 = Instant::now();
+        self.tracker.predict();
+        let t2 = Instant::now();
+        let warp = self.motion.estimate(&MotionInput { frame, detections: &dets })?;
+        check_warp(frame, &warp)?;
+        let t3 = Instant::now();
+        self.tracker.apply_warp(&warp);
+        let views = self.tracker.views();
+        let assignment = self.associator.associate(&views, &dets);
+        let out = self.tracker.update(frame.index, &dets, &assignment);
+        let t4 = Instant::now();
+        self.last_warp = warp;
+        self.timings.frames += 1;
+        self.timings.detect += t1 - t0;
+        self.timings.motion += t3 - t2;
+        self.timings.track += (t2 - t1) + (t4 - t3);
+        Ok(out)
+    }
+
+    /// The warp used on the last frame.
+    pub fn last_warp(&self) -> Warp {
+        self.last_warp
+    }
+
+    /// Stage timings so far.
+    pub fn timings(&self) -> StageTimings {
+        self.timings
+    }
+
+    /// Frames on which motion compensation fell back to the identity.
+    pub fn motion_failures(&self) -> u64 {
+        self.motion.failures()
+    }
+}
+
+fn rotrack_core_none_motion() -> impl MotionCompensator {
+    struct Identity;
+    impl MotionCompensator for Identity {
+        fn estimate(&mut self, _: &MotionInput<'_>) -> Result<Warp> {
+            Ok(Warp::IDENTITY)
+        }
+        fn needs_color(&self) -> bool {
+            false
+        }
+        fn failures(&self) -> u64 {
+            0
+        }
+    }
+    Identity
+}
+
+fn check_detections(frame: &Frame, dets: &[Detection]) -> Result<()> {
+    for (i, d) in dets.iter().enumerate() {
+        if !d.bbox.is_valid() || !d.score.is_finite() {
+            return Err(Error::frame(frame.index, format!("detection {i} is invalid: {:?} score {}", d.bbox, d.score)));
+        }
+    }
+    Ok(())
+}
+
+fn check_warp(frame: &Frame, w: &Warp) -> Result<()> {
+    let finite = match w {
+        Warp::Affine(a) => a.is_finite(),
+        Warp::Homography(h) => h.iter().flatten().all(|v| v.is_finite()),
+    };
+    if finite {
+        Ok(())
+    } else {
+        Err(Error::frame(frame.index, format!("motion compensation returned a non-finite warp {w:?}")))
+    }
+}
+
+/// Options of [`run_sequence`].
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Overrides the sequence's frame rate (the reference outputs use 30 for every sequence).
+    pub frame_rate: Option<f64>,
+    /// Keep the warp of every frame in the output.
+    pub keep_warps: bool,
+}
+
+/// What a run produced.
+#[derive(Debug, Clone)]
+pub struct RunOutput {
+    /// The sequence folder name.
+    pub sequence: String,
+    /// The config's name.
+    pub config: String,
+    /// Frames processed.
+    pub frames: u32,
+    /// Every reported track on every frame, in frame order.
+    pub tracks: Vec<TrackOutput>,
+    /// Stage timings.
+    pub timings: StageTimings,
+    /// Frames on which motion compensation fell back to the identity.
+    pub motion_failures: u64,
+    /// The warp of every frame, when asked for.
+    pub warps: Vec<Warp>,
+}
+
+/// The folder name of a sequence directory.
+pub fn sequence_name(dir: &Path) -> String {
+    dir.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| dir.display().to_string())
+}
+
+/// Runs a config over a whole sequence folder.
+pub fn run_sequence(cfg: &PipelineConfig, sequence_dir: &Path, opts: &RunOptions) -> Result<RunOutput> {
+    let mut source = open_sequence(sequence_dir)?;
+    run_source(cfg, source.as_mut(), opts)
+}
+
+/// Runs a config over an opened frame source.
+pub fn run_source(cfg: &PipelineConfig, source: &mut dyn FrameSource, opts: &RunOptions) -> Result<RunOutput> {
+    let info = source.info().clone();
+    let dir = source.dir().to_path_buf();
+    let name = sequence_name(&dir);
+    let frame_rate = opts.frame_rate.unwrap_or(info.frame_rate);
+    if !(frame_rate.is_finite() && frame_rate > 0.0) {
+        return Err(Error::component("pipeline", format!("frame rate must be positive, got {frame_rate}")));
+    }
+    let ctx = cfg.context(&dir, &name, Some(info.seq_length), Some(frame_rate));
+    let mut pipeline = Pipeline::build(cfg, &ctx, frame_rate)?;
+    let want_color = pipeline.needs_color();
+    let mut tracks = Vec::new();
+    let mut warps = Vec::new();
+    let mut frames = 0;
+    while let Some(frame) = source.next_frame(want_color) {
+        let frame = frame?;
+        tracks.extend(pipeline.step(&frame)?);
+        if opts.keep_warps {
+            warps.push(pipeline.last_warp());
+        }
+        frames += 1;
+    }
+    let failures = pipeline.motion_failures();
+    if failures > 0 {
+        tracing::warn!(sequence = %name, failures, "motion compensation fell back to the identity on some frames");
+    }
+    Ok(RunOutput {
+        sequence: name,
+        config: cfg.name.clone(),
+        frames,
+        tracks,
+        timings: pipeline.timings(),
+        motion_failures: failures,
+        warps,
+    })
+}

@@ -1,4 +1,80 @@
-//! Detections from a MOTChallenge det.txt
+//! # rotrack-detect-motfile
+//!
+//! Detections read from a MOTChallenge `det.txt` (public detections, or the simulator's detector
+//! output). Registered as detector kind `motfile`. The whole file is read and validated when the
+//! component is built, so a malformed line fails before any frame runs.
+//!
+//! Config keys (defaults): `path = "{sequence_dir}/det/det.txt"` (variables: `{sequence}`,
+//! `{sequence_dir}`), `min_score` (none: keep every row).
+
+use rotrack_core::registry::BuildContext;
+use rotrack_core::{Detection, Detector, Frame, Result};
+use serde::{Deserialize, Serialize};
+
+/// Config of the `motfile` detector.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MotFileConfig {
+    /// The det.txt file.
+    pub path: String,
+    /// Drop rows below this score.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_score: Option<f64>,
+}
+
+impl Default for MotFileConfig {
+    fn default() -> Self {
+        MotFileConfig { path: "{sequence_dir}/det/det.txt".into(), min_score: None }
+    }
+}
+
+/// Replays the rows of a det.txt.
+#[derive(Debug)]
+pub struct MotFileDetector {
+    frames: Vec<Vec<Detection>>,
+}
+
+impl MotFileDetector {
+    /// A detector over per-frame detection lists (index 0 = frame 1).
+    pub fn new(frames: Vec<Vec<Detection>>) -> Self {
+        MotFileDetector { frames }
+    }
+}
+
+impl Detector for MotFileDetector {
+    fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>> {
+        Ok(frame
+            .index
+            .checked_sub(1)
+            .and_then(|i| self.frames.get(i as usize))
+            .cloned()
+            .unwrap_or_default())
+    }
+
+    fn needs_color(&self) -> bool {
+        false
+    }
+}
+
+fn build(cfg: MotFileConfig, ctx: &BuildContext) -> Result<Box<dyn Detector>> {
+    let path = ctx.path(&cfg.path)?;
+    let seq_length = ctx.vars.get("seq_length").and_then(|s| s.parse().ok());
+    let mut frames = rotrack_io::read_detections(&path, seq_length)?;
+    if let Some(min) = cfg.min_score {
+        for f in &mut frames {
+            f.retain(|d| d.score >= min);
+        }
+    }
+    Ok(Box::new(MotFileDetector::new(frames)))
+}
+
+rotrack_core::register_component! {
+    role: dyn Detector,
+    kind: "motfile",
+    summary: "detections from a MOTChallenge det.txt",
+    config: MotFileConfig,
+    build: build,
+}
 
 /// Referenced by the `rotrack` facade so that the linker keeps this crate's registrations.
 pub fn link() {}

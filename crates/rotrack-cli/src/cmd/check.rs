@@ -1,0 +1,70 @@
+//! `rotrack check`: validate a config without running it.
+
+use std::path::PathBuf;
+
+use rotrack::core::registry::{factories, read_toml};
+use rotrack::pipeline::{sequence_name, Pipeline, PipelineConfig};
+
+/// Arguments of `rotrack check`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Tracker config (TOML).
+    pub config: PathBuf,
+    /// Also build every component for this sequence (loads det files, models, GMC files).
+    #[arg(long)]
+    pub sequence: Option<PathBuf>,
+}
+
+/// Checks every component table: the kind is registered and its fields are valid. With `--sequence`,
+/// builds the whole pipeline.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let cfg = PipelineConfig::from_file(&args.config)?;
+    let raw = read_toml(&args.config)?;
+    let source = args.config.display().to_string();
+    for (key, value) in &raw {
+        if let toml::Value::Table(t) = value {
+            if key != "tracker" {
+                check_table(key, key, t, &source)?;
+            }
+        }
+    }
+    if let Some(seq) = &args.sequence {
+        let info = rotrack::io::SeqInfo::read(seq)?;
+        let ctx = cfg.context(seq, &sequence_name(seq), Some(info.seq_length), Some(info.frame_rate));
+        Pipeline::build(&cfg, &ctx, info.frame_rate)?;
+        println!("{}: OK (built for {})", args.config.display(), seq.display());
+    } else {
+        println!("{}: OK", args.config.display());
+    }
+    Ok(())
+}
+
+/// Checks one `{ kind, ... }` table and, recursively, nested tables that name a kind. The role of a
+/// nested table is its key (`smoother`, `backend`).
+fn check_table(role: &str, at: &str, t: &toml::Table, source: &str) -> anyhow::Result<()> {
+    let kind = t.get("kind").and_then(|k| k.as_str()).ok_or_else(|| {
+        anyhow::anyhow!("missing `kind` for {at} in {source}")
+    })?;
+    let all = factories();
+    let Some(f) = all.iter().find(|f| f.role == role && f.kind == kind) else {
+        let known: Vec<_> = all.iter().filter(|f| f.role == role).map(|f| f.kind).collect();
+        anyhow::bail!("unknown kind `{kind}` for {at} in {source}; registered: {}", known.join(", "));
+    };
+    let mut fields = t.clone();
+    fields.remove("kind");
+    if let Err(e) = (f.check)(&fields) {
+        let message = match e {
+            rotrack::core::Error::Config { message, .. } => message,
+            other => other.to_string(),
+        };
+        anyhow::bail!("invalid config for {at} `{kind}` in {source}: {message}");
+    }
+    for (k, v) in t {
+        if let toml::Value::Table(sub) = v {
+            if sub.contains_key("kind") {
+                check_table(k, &format!("{at}.{k}"), sub, source)?;
+            }
+        }
+    }
+    Ok(())
+}

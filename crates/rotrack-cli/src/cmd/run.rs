@@ -1,0 +1,51 @@
+//! `rotrack run`: one config on one sequence.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use rotrack::pipeline::{run_sequence, PipelineConfig, RunOptions};
+
+/// Arguments of `rotrack run`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Tracker config (TOML).
+    #[arg(long)]
+    pub config: PathBuf,
+    /// Sequence folder (MOTChallenge layout, optionally with depth and IMU).
+    #[arg(long)]
+    pub sequence: PathBuf,
+    /// Results file to write (MOTChallenge format).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Override the sequence's frame rate (the reference outputs use 30).
+    #[arg(long)]
+    pub frame_rate: Option<f64>,
+}
+
+/// Runs the config and writes the results.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let cfg = PipelineConfig::from_file(&args.config)?;
+    let out = run_sequence(&cfg, &args.sequence, &RunOptions { frame_rate: args.frame_rate, keep_warps: false })
+        .with_context(|| format!("running {} on {}", args.config.display(), args.sequence.display()))?;
+    rotrack::io::write_results(&args.out, &out.tracks)?;
+    let t = out.timings;
+    let track_s = t.track.as_secs_f64();
+    println!(
+        "{}: {} frames, {} track rows -> {}",
+        out.sequence,
+        out.frames,
+        out.tracks.len(),
+        args.out.display()
+    );
+    println!(
+        "  detector {:.3} ms/frame, motion {:.3} ms/frame, tracker {:.4} ms/frame ({:.0} frames/s)",
+        t.ms_per_frame(t.detect),
+        t.ms_per_frame(t.motion),
+        t.ms_per_frame(t.track),
+        if track_s > 0.0 { out.frames as f64 / track_s } else { f64::INFINITY }
+    );
+    if out.motion_failures > 0 {
+        println!("  motion compensation fell back to identity on {} frames", out.motion_failures);
+    }
+    Ok(())
+}

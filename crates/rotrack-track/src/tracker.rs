@@ -1,0 +1,409 @@
+//! The ByteTrack / BoT-SORT track lifecycle.
+//!
+//! A frame is processed in three calls, so that the pipeline can put motion compensation and
+//! association between them:
+//! 1. [`Tracker::predict`]: Kalman prediction of the tracked (confirmed) and lost tracks;
+//! 2. [`Tracker::apply_warp`]: the camera/robot motion warp applied to those and the unconfirmed tracks;
+//! 3. [`Tracker::views`] for the associator, then [`Tracker::update`] with its [`Assignment`]:
+//!    matched tracks are updated or re-activated, unmatched confirmed tracks become lost, unmatched
+//!    unconfirmed tracks are removed, new tracks start from unmatched high-score detections, lost tracks
+//!    older than the buffer are removed, and duplicates between tracked and lost tracks are resolved.
+//!
+//! The list handling mirrors the reference code line by line (`joint_stracks`, `sub_stracks`,
+//! `remove_duplicate_stracks`), including where it is odd; see [`RemovalPolicy`].
+
+use std::collections::HashSet;
+
+use rotrack_core::{
+    Assignment, BBox, Detection, IouConvention, TrackOutput, TrackState, TrackView, Warp,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::kalman::{Covariance, KalmanFilter, KalmanModel, State};
+
+/// Which tracks are reported on each frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OutputPolicy {
+    /// Only confirmed tracks (ByteTrack's `is_activated`). The default.
+    #[default]
+    Confirmed,
+    /// Every track in the tracked state, confirmed or not (what BoT-SORT's `update` returns).
+    Tracked,
+}
+
+/// When a removed lost track leaves the lost list.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RemovalPolicy {
+    /// On the frame it is removed. The sound default.
+    #[default]
+    Immediate,
+    /// As the reference code does: the lost list is filtered by the removed tracks of *earlier*
+    /// frames, so a track removed for age stays in the lost list (and can be matched in the first
+    /// stage) for one more frame; and a re-found track that was once removed is dropped as soon as it
+    /// is lost again. Needed to reproduce the reference outputs.
+    Reference,
+}
+
+/// Tracker options (the `[tracker]` table).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrackerConfig {
+    /// Box parametrisation of the Kalman filter: `xywh` (BoT-SORT) or `xyah` (ByteTrack).
+    pub kalman: KalmanModel,
+    /// Minimum score of an unmatched detection to start a new track.
+    pub new_track_thresh: f64,
+    /// Frames a lost track is kept, at 30 fps (scaled by `frame_rate / 30`).
+    pub track_buffer: u32,
+    /// Which tracks are reported.
+    pub output: OutputPolicy,
+    /// IoU convention for the duplicate check between tracked and lost tracks.
+    pub iou: IouConvention,
+    /// IoU distance below which a tracked and a lost track are duplicates.
+    pub duplicate_thresh: f64,
+    /// When removed tracks leave the lost list.
+    pub removal: RemovalPolicy,
+}
+
+impl Default for TrackerConfig {
+    fn default() -> Self {
+        TrackerConfig {
+            kalman: KalmanModel::Xywh,
+            new_track_thresh: 0.7,
+            track_buffer: 30,
+            output: OutputPolicy::Confirmed,
+            iou: IouConvention::Continuous,
+            duplicate_thresh: 0.15,
+            removal: RemovalPolicy::Immediate,
+        }
+    }
+}
+
+/// One track.
+#[derive(Debug, Clone)]
+pub struct Track {
+    /// Unique id, from 1.
+    pub id: u64,
+    /// Kalman mean.
+    pub mean: State,
+    /// Kalman covariance.
+    pub cov: Covariance,
+    /// Lifecycle state.
+    pub state: TrackState,
+    /// Confirmed (`is_activated`).
+    pub confirmed: bool,
+    /// Score of the last matched detection.
+    pub score: f64,
+    /// Class of the last matched detection.
+    pub class_id: u32,
+    /// Last frame the track was matched (or started).
+    pub frame_id: u32,
+    /// Frame the track started.
+    pub start_frame: u32,
+    /// Number of consecutive updates.
+    pub tracklet_len: u32,
+}
+
+/// The tracker: Kalman filter, track lists and lifecycle.
+#[derive(Debug)]
+pub struct Tracker {
+    cfg: TrackerConfig,
+    kf: KalmanFilter,
+    max_time_lost: u32,
+    frame_id: u32,
+    next_id: u64,
+    slots: Vec<Option<Track>>,
+    free: Vec<usize>,
+    tracked: Vec<usize>,
+    lost: Vec<usize>,
+    removed_ids: HashSet<u64>,
+    // per-frame scratch
+    mark: Vec<u32>,
+    stamp: u32,
+}
+
+impl Tracker {
+    /// A tracker for a sequence at `frame_rate` frames per second.
+    pub fn new(cfg: TrackerConfig, frame_rate: f64) -> Self {
+        let max_time_lost = (frame_rate / 30.0 * cfg.track_buffer as f64) as u32;
+        Tracker {
+            kf: KalmanFilter::new(cfg.kalman),
+            cfg,
+            max_time_lost,
+            frame_id: 0,
+            next_id: 0,
+            slots: Vec::new(),
+            free: Vec::new(),
+            tracked: Vec::new(),
+            lost: Vec::new(),
+            removed_ids: HashSet::new(),
+            mark: Vec::new(),
+            stamp: 0,
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TrackerConfig {
+        &self.cfg
+    }
+
+    /// Frames a lost track is kept.
+    pub fn max_time_lost(&self) -> u32 {
+        self.max_time_lost
+    }
+
+    /// The number of frames processed so far.
+    pub fn frame_id(&self) -> u32 {
+        self.frame_id
+    }
+
+    fn track(&self, slot: usize) -> &Track {
+        self.slots[slot].as_ref().expect("live slot")
+    }
+
+    fn track_mut(&mut self, slot: usize) -> &mut Track {
+        self.slots[slot].as_mut().expect("live slot")
+    }
+
+    /// Slots in the order the associator sees them: tracked list, then lost list.
+    fn view_slots(&self) -> impl Iterator<Item = usize> + '_ {
+        self.tracked.iter().chain(self.lost.iter()).copied()
+    }
+
+    /// Starts a frame: Kalman prediction of the confirmed tracked tracks and the lost tracks
+    /// (velocities of the size entries are zeroed for tracks not in the tracked state, as the
+    /// reference does). Unconfirmed tracks are not predicted (reference behaviour).
+    pub fn predict(&mut self) {
+        self.frame_id += 1;
+        let zero_from = match self.cfg.kalman {
+            KalmanModel::Xywh => 6,
+            KalmanModel::Xyah => 7,
+        };
+        let kf = self.kf;
+        let pool: Vec<usize> = self
+            .tracked
+            .iter()
+            .copied()
+            .filter(|&s| self.track(s).confirmed)
+            .chain(self.lost.iter().copied())
+            .collect();
+        for s in pool {
+            let t = self.track_mut(s);
+            if t.state != TrackState::Tracked {
+                for i in zero_from..8 {
+                    t.mean[i] = 0.0;
+                }
+            }
+            kf.predict(&mut t.mean, &mut t.cov);
+        }
+    }
+
+    /// Applies the frame's motion warp to every tracked (confirmed or not) and lost track. A
+    /// homography is applied through its local affine at each track's centre.
+    pub fn apply_warp(&mut self, warp: &Warp) {
+        if warp.is_identity() {
+            return;
+        }
+        let kf = self.kf;
+        let slots: Vec<usize> = self.view_slots().collect();
+        for s in slots {
+            let t = self.track_mut(s);
+            let a = warp.local_affine(t.mean[0], t.mean[1]);
+            kf.apply_affine(&mut t.mean, &mut t.cov, &a);
+        }
+    }
+
+    /// The tracks as the associator sees them: the tracked list (confirmed and unconfirmed), then the
+    /// lost list, with their predicted boxes.
+    pub fn views(&self) -> Vec<TrackView> {
+        self.view_slots()
+            .map(|s| {
+                let t = self.track(s);
+                TrackView { id: t.id, bbox: self.kf.bbox(&t.mean), state: t.state, confirmed: t.confirmed }
+            })
+            .collect()
+    }
+
+    fn new_stamp(&mut self) -> u32 {
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.mark.iter_mut().for_each(|m| *m = 0);
+            self.stamp = 1;
+        }
+        if self.mark.len() < self.slots.len() {
+            self.mark.resize(self.slots.len(), 0);
+        }
+        self.stamp
+    }
+
+    /// Finishes the frame with the associator's result and returns the reported tracks.
+    ///
+    /// `frame` is the 1-based frame index written into the outputs; `views` must be the slice that
+    /// [`Tracker::views`] returned for this frame (the assignment indexes it).
+    pub fn update(&mut self, frame: u32, detections: &[Detection], assignment: &Assignment) -> Vec<TrackOutput> {
+        let frame_id = self.frame_id;
+        let kf = self.kf;
+        let order: Vec<usize> = self.view_slots().collect();
+        let n_tracked = self.tracked.len();
+
+        let mut activated: Vec<usize> = Vec::new();
+        let mut refind: Vec<usize> = Vec::new();
+        let mut lost_new: Vec<usize> = Vec::new();
+        let mut removed_new: Vec<u64> = Vec::new();
+
+        for m in &assignment.matches {
+            let slot = order[m.track];
+            let det = &detections[m.detection];
+            let z = kf.measure(&det.bbox);
+            let t = self.track_mut(slot);
+            kf.update(&mut t.mean, &mut t.cov, &z);
+            t.score = det.score;
+            t.class_id = det.class_id;
+            t.frame_id = frame_id;
+            t.confirmed = true;
+            if t.state == TrackState::Tracked {
+                t.tracklet_len += 1;
+                activated.push(slot);
+            } else {
+                t.tracklet_len = 0;
+                t.state = TrackState::Tracked;
+                refind.push(slot);
+            }
+        }
+        for &i in &assignment.unmatched_tracks {
+            let slot = order[i];
+            let in_tracked = i < n_tracked;
+            let t = self.track_mut(slot);
+            if in_tracked && t.state == TrackState::Tracked {
+                if t.confirmed {
+                    t.state = TrackState::Lost;
+                    lost_new.push(slot);
+                } else {
+                    t.state = TrackState::Removed;
+                    removed_new.push(t.id);
+                }
+            }
+        }
+        for &d in &assignment.unmatched_detections {
+            let det = &detections[d];
+            if det.score < self.cfg.new_track_thresh {
+                continue;
+            }
+            self.next_id += 1;
+            let (mean, cov) = kf.initiate(&kf.measure(&det.bbox));
+            let track = Track {
+                id: self.next_id,
+                mean,
+                cov,
+                state: TrackState::Tracked,
+                confirmed: frame_id == 1,
+                score: det.score,
+                class_id: det.class_id,
+                frame_id,
+                start_frame: frame_id,
+                tracklet_len: 0,
+            };
+            let slot = match self.free.pop() {
+                Some(s) => {
+                    self.slots[s] = Some(track);
+                    s
+                }
+                None => {
+                    self.slots.push(Some(track));
+                    self.slots.len() - 1
+                }
+            };
+            activated.push(slot);
+        }
+        let max_lost = self.max_time_lost;
+        for &slot in &self.lost.clone() {
+            let t = self.track_mut(slot);
+            if frame_id - t.frame_id > max_lost {
+                t.state = TrackState::Removed;
+                removed_new.push(t.id);
+            }
+        }
+
+        // Merge, as the reference does.
+        let mut tracked: Vec<usize> =
+            self.tracked.iter().copied().filter(|&s| self.track(s).state == TrackState::Tracked).collect();
+        let stamp = self.new_stamp();
+        for &s in &tracked {
+            self.mark[s] = stamp;
+        }
+        for &s in activated.iter().chain(refind.iter()) {
+            if self.mark[s] != stamp {
+                self.mark[s] = stamp;
+                tracked.push(s);
+            }
+        }
+        // sub_stracks(lost, tracked): `mark` holds exactly the tracked set now.
+        let mut lost: Vec<usize> = self.lost.iter().copied().filter(|&s| self.mark[s] != stamp).collect();
+        lost.extend(lost_new.iter().copied());
+        if self.cfg.removal == RemovalPolicy::Immediate {
+            self.removed_ids.extend(removed_new.iter().copied());
+        }
+        lost.retain(|&s| !self.removed_ids.contains(&self.track(s).id));
+        if self.cfg.removal == RemovalPolicy::Reference {
+            self.removed_ids.extend(removed_new.iter().copied());
+        }
+        let (tracked, lost) = self.remove_duplicates(tracked, lost);
+
+        // Free slots of tracks that left both lists.
+        let stamp = self.new_stamp();
+        for &s in tracked.iter().chain(lost.iter()) {
+            self.mark[s] = stamp;
+        }
+        for &s in self.tracked.iter().chain(self.lost.iter()).chain(activated.iter()) {
+            if self.mark[s] != stamp && self.slots[s].is_some() {
+                self.slots[s] = None;
+                self.free.push(s);
+            }
+        }
+        self.tracked = tracked;
+        self.lost = lost;
+        if self.cfg.removal == RemovalPolicy::Immediate {
+            // Removed ids are only needed for the reference's resurrection rule.
+            self.removed_ids.clear();
+        }
+
+        self.tracked
+            .iter()
+            .map(|&s| self.track(s))
+            .filter(|t| self.cfg.output == OutputPolicy::Tracked || t.confirmed)
+            .map(|t| TrackOutput { frame, id: t.id, bbox: kf.bbox(&t.mean), score: t.score, point: None })
+            .collect()
+    }
+
+    fn remove_duplicates(&self, tracked: Vec<usize>, lost: Vec<usize>) -> (Vec<usize>, Vec<usize>) {
+        if tracked.is_empty() || lost.is_empty() {
+            return (tracked, lost);
+        }
+        let tb: Vec<BBox> = tracked.iter().map(|&s| self.kf.bbox(&self.track(s).mean)).collect();
+        let lb: Vec<BBox> = lost.iter().map(|&s| self.kf.bbox(&self.track(s).mean)).collect();
+        let mut drop_t = vec![false; tracked.len()];
+        let mut drop_l = vec![false; lost.len()];
+        for (p, a) in tb.iter().enumerate() {
+            for (q, b) in lb.iter().enumerate() {
+                if 1.0 - a.iou(b, self.cfg.iou) < self.cfg.duplicate_thresh {
+                    let tp = self.track(tracked[p]);
+                    let tq = self.track(lost[q]);
+                    if tp.frame_id - tp.start_frame > tq.frame_id - tq.start_frame {
+                        drop_l[q] = true;
+                    } else {
+                        drop_t[p] = true;
+                    }
+                }
+            }
+        }
+        let t = tracked.into_iter().zip(drop_t).filter(|(_, d)| !d).map(|(s, _)| s).collect();
+        let l = lost.into_iter().zip(drop_l).filter(|(_, d)| !d).map(|(s, _)| s).collect();
+        (t, l)
+    }
+
+    /// Every live track (tracked list, then lost list).
+    pub fn tracks(&self) -> impl Iterator<Item = &Track> {
+        self.view_slots().map(|s| self.track(s))
+    }
+}

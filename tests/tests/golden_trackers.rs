@@ -1,0 +1,81 @@
+//! Golden tests: the BoT-SORT and ByteTrack configs reproduce the original Python trackers' outputs
+//! on the shared MOT15 sequences (and BoT-SORT with replayed true warps on SYNTH-640): the same rows,
+//! the same frame and id on every row, boxes and scores within 1e-3 (the reference has 4 decimals).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use rotrack::io::mot::format_result;
+use rotrack::pipeline::{run_sequence, PipelineConfig, RunOptions};
+use rotrack_tests::{config, read_result_rows, shared_or_skip, ResultRow};
+
+const MOT15: [&str; 4] = ["TUD-Campus", "TUD-Stadtmitte", "PETS09-S2L1", "KITTI-17"];
+const TOL: f64 = 1e-3;
+
+fn run_rows(cfg: &str, seq: &Path) -> Vec<ResultRow> {
+    rotrack::link();
+    let cfg = PipelineConfig::from_file(&config(cfg)).expect("config parses");
+    let out = run_sequence(&cfg, seq, &RunOptions { frame_rate: Some(30.0), keep_warps: false }).expect("run");
+    // Compare what the results writer produces, rounded like the reference.
+    out.tracks
+        .iter()
+        .map(|t| {
+            let line = format_result(t);
+            let v: Vec<f64> = line.split(',').take(7).map(|x| x.parse().unwrap()).collect();
+            ((v[0] as u32, v[1] as i64), [v[2], v[3], v[4], v[5], v[6]])
+        })
+        .collect()
+}
+
+fn assert_same(ours: Vec<ResultRow>, reference: Vec<ResultRow>, what: &str) {
+    let a: BTreeMap<_, _> = ours.iter().cloned().collect();
+    let b: BTreeMap<_, _> = reference.iter().cloned().collect();
+    assert_eq!(a.len(), ours.len(), "{what}: duplicate (frame, id) rows in our output");
+    let missing: Vec<_> = b.keys().filter(|k| !a.contains_key(k)).take(5).collect();
+    let extra: Vec<_> = a.keys().filter(|k| !b.contains_key(k)).take(5).collect();
+    assert!(missing.is_empty() && extra.is_empty(), "{what}: missing rows {missing:?}, extra rows {extra:?}");
+    assert_eq!(a.len(), b.len(), "{what}: row count");
+    let mut worst = 0.0f64;
+    for (k, ra) in &a {
+        let rb = &b[k];
+        for (x, y) in ra.iter().zip(rb) {
+            let d = (x - y).abs();
+            worst = worst.max(d);
+            assert!(d <= TOL, "{what}: row {k:?} differs: ours {ra:?} reference {rb:?}");
+        }
+    }
+    eprintln!("{what}: {} rows identical in frame/id, max abs difference {worst:.2e}", a.len());
+}
+
+fn golden(cfg: &str, reference_dir: &str) {
+    let Some(shared) = shared_or_skip(&format!("golden {cfg}")) else { return };
+    let td = shared.join("testdata");
+    for seq in MOT15 {
+        let ours = run_rows(cfg, &td.join("mot15").join(seq));
+        let reference = read_result_rows(&td.join("reference").join(reference_dir).join(format!("{seq}.txt"))).unwrap();
+        assert_same(ours, reference, &format!("{cfg} on {seq}"));
+    }
+}
+
+#[test]
+fn botsort_reproduces_reference_on_mot15() {
+    golden("botsort.toml", "botsort");
+}
+
+#[test]
+fn bytetrack_reproduces_reference_on_mot15() {
+    golden("bytetrack.toml", "bytetrack");
+}
+
+#[test]
+fn botsort_with_replayed_true_warps_reproduces_reference_on_synth() {
+    let Some(shared) = shared_or_skip("golden botsort-replay") else { return };
+    let td = shared.join("testdata");
+    let seq = td.join("synth/SYNTH-640");
+    let ours = run_rows("botsort-replay.toml", &seq);
+    let reference = read_result_rows(&td.join("reference/botsort/SYNTH-640-gmcfile.txt")).unwrap();
+    assert_same(ours, reference, "botsort-replay on SYNTH-640");
+    let ours = run_rows("botsort.toml", &seq);
+    let reference = read_result_rows(&td.join("reference/botsort/SYNTH-640.txt")).unwrap();
+    assert_same(ours, reference, "botsort on SYNTH-640");
+}
