@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# The project's test command (README and CI): sets up what the tests need, then runs every test.
+#
+# - ROTRACK_SHARED: the shared test data (default: ../shared beside the checkout). Tests that need it
+#   print `SKIP: ...` when it is absent.
+# - ROTRACK_MODEL_CACHE: where models are looked up first (default: $ROTRACK_SHARED/models when present).
+# - ORT_DYLIB_PATH: the ONNX Runtime library; installed from the PyPI wheel by scripts/install-ort.sh
+#   when not set (tests that need it print `SKIP: ...` when it cannot be installed).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$(pwd)
+
+export ROTRACK_SHARED="${ROTRACK_SHARED:-$(cd "$root/.." && pwd)/shared}"
+if [ -z "${ROTRACK_MODEL_CACHE:-}" ] && [ -d "$ROTRACK_SHARED/models" ]; then
+  export ROTRACK_MODEL_CACHE="$ROTRACK_SHARED/models"
+fi
+if [ -z "${ORT_DYLIB_PATH:-}" ] && [ -x scripts/install-ort.sh ]; then
+  if lib=$(scripts/install-ort.sh | tail -n 1) && [ -f "$lib" ]; then
+    export ORT_DYLIB_PATH="$lib"
+  else
+    echo "warning: could not install ONNX Runtime; ort tests will SKIP" >&2
+  fi
+fi
+echo "ROTRACK_SHARED=$ROTRACK_SHARED"
+echo "ROTRACK_MODEL_CACHE=${ROTRACK_MODEL_CACHE:-<unset>}"
+echo "ORT_DYLIB_PATH=${ORT_DYLIB_PATH:-<unset>}"
+
+cargo fmt --all -- --check
+cargo test --workspace --no-fail-fast "$@"
