@@ -25,6 +25,16 @@ enum Command {
     Run(cmd::run::Args),
     /// Check a config: kinds registered, fields valid; with --sequence, build every component.
     Check(cmd::check::Args),
+    /// Score results against MOTChallenge ground truth: HOTA, CLEAR MOT and IDF1 as TrackEval.
+    Eval(cmd::eval::Args),
+    /// Generate a synthetic RGB-D + IMU sequence with ground truth from a scenario.
+    Sim(cmd::sim::Args),
+    /// Simulate the default scenario, run every built tracker variant on it and compare them.
+    Demo(cmd::demo::Args),
+    /// Run many configs on many sequences; write a report with tables, CSVs and plots.
+    Ablate(cmd::ablate::Args),
+    /// Estimate the IMU-camera time offset, gyro scale and axis signs of a sequence.
+    Calibrate(cmd::calibrate::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -39,5 +49,10 @@ fn main() -> anyhow::Result<()> {
         Command::List(a) => cmd::list::run(a),
         Command::Run(a) => cmd::run::run(a),
         Command::Check(a) => cmd::check::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
+        Command::Sim(a) => cmd::sim::run(a),
+        Command::Demo(a) => cmd::demo::run(a),
+        Command::Ablate(a) => cmd::ablate::run(a),
+        Command::Calibrate(a) => cmd::calibrate::run(a),
     }
 }

@@ -5,6 +5,9 @@
 //!   TrackEval reads (`frame,id,left,top,width,height,score,-1,-1,-1`);
 //! - [`images`]: colour images into [`rotrack_core::ColorImage`], 16-bit depth PNGs into
 //!   [`rotrack_core::DepthImage`];
+//! - [`rgbd`]: the RGB-D + IMU sequence format of `docs/FORMAT.md` (`camera.toml`, `times.txt`,
+//!   `imu.csv`, `depth/`, the simulator's `gt/` files): the streaming [`RgbdSequence`] reader and the
+//!   [`RgbdWriter`];
 //! - [`source`]: the [`FrameSource`] trait that pipelines pull frames from, and [`open_sequence`], which
 //!   picks the reader for a sequence folder.
 //!
@@ -12,7 +15,9 @@
 
 pub mod images;
 pub mod mot;
+pub mod rgbd;
 pub mod source;
 
 pub use mot::{read_detections, write_results, SeqInfo};
+pub use rgbd::{CameraFile, GtPoint, RgbdSequence, RgbdWriter};
 pub use source::{open_sequence, FrameSource, MotSequence};

@@ -94,8 +94,11 @@ impl FrameSource for MotSequence {
 
 /// Opens a sequence folder with the reader that fits it.
 ///
-/// Today that is the MOTChallenge reader; the RGB-D + IMU reader takes over for folders that hold
-/// its camera file.
+/// A folder with a `camera.toml` is an RGB-D + IMU sequence ([`crate::rgbd::RgbdSequence`]); any other
+/// is read as a plain MOTChallenge sequence ([`MotSequence`]).
 pub fn open_sequence(dir: &Path) -> Result<Box<dyn FrameSource>> {
+    if crate::rgbd::is_rgbd_sequence(dir) {
+        return Ok(Box::new(crate::rgbd::RgbdSequence::open(dir)?));
+    }
     Ok(Box::new(MotSequence::open(dir)?))
 }

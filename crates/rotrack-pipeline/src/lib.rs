@@ -143,6 +143,24 @@ impl StageTimings {
     }
 }
 
+/// What happened on one frame, for per-frame reports and plots.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FrameStats {
+    /// 1-based frame index.
+    pub frame: u32,
+    /// Detector time, ms.
+    pub detect_ms: f64,
+    /// Motion compensation time, ms.
+    pub motion_ms: f64,
+    /// Tracker time (prediction, warp, association, lifecycle), ms.
+    pub track_ms: f64,
+    /// Number of detections.
+    pub detections: usize,
+    /// Mean distance in pixels between the predicted (and motion-compensated) centre of each track
+    /// matched in the first association stage and its detection's centre; `None` without such matches.
+    pub prediction_error_px: Option<f64>,
+}
+
 /// A built pipeline for one sequence.
 pub struct Pipeline {
     detector: Box<dyn Detector>,
@@ -151,6 +169,7 @@ pub struct Pipeline {
     tracker: Tracker,
     timings: StageTimings,
     last_warp: Warp,
+    last_stats: FrameStats,
 }
 
 impl Pipeline {
@@ -169,6 +188,7 @@ impl Pipeline {
             tracker: Tracker::new(cfg.tracker.clone(), frame_rate),
             timings: StageTimings::default(),
             last_warp: Warp::IDENTITY,
+            last_stats: FrameStats::default(),
         })
     }
 
@@ -191,9 +211,19 @@ impl Pipeline {
         self.tracker.apply_warp(&warp);
         let views = self.tracker.views();
         let assignment = self.associator.associate(&views, &dets);
+        let prediction_error_px = mean_first_stage_error(&views, &dets, &assignment);
         let out = self.tracker.update(frame.index, &dets, &assignment);
         let t4 = Instant::now();
         self.last_warp = warp;
+        let ms = |d: Duration| d.as_secs_f64() * 1e3;
+        self.last_stats = FrameStats {
+            frame: frame.index,
+            detect_ms: ms(t1 - t0),
+            motion_ms: ms(t3 - t2),
+            track_ms: ms((t2 - t1) + (t4 - t3)),
+            detections: dets.len(),
+            prediction_error_px,
+        };
         self.timings.frames += 1;
         self.timings.detect += t1 - t0;
         self.timings.motion += t3 - t2;
@@ -204,6 +234,11 @@ impl Pipeline {
     /// The warp used on the last frame.
     pub fn last_warp(&self) -> Warp {
         self.last_warp
+    }
+
+    /// What happened on the last frame.
+    pub fn last_stats(&self) -> FrameStats {
+        self.last_stats
     }
 
     /// Stage timings so far.
@@ -233,6 +268,17 @@ fn rotrack_core_none_motion() -> impl MotionCompensator {
     Identity
 }
 
+fn mean_first_stage_error(views: &[rotrack_core::TrackView], dets: &[Detection], a: &rotrack_core::Assignment) -> Option<f64> {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for m in a.matches.iter().filter(|m| m.stage == rotrack_core::AssociationStage::First) {
+        let (px, py) = views[m.track].bbox.center();
+        let (dx, dy) = dets[m.detection].bbox.center();
+        sum += ((px - dx).powi(2) + (py - dy).powi(2)).sqrt();
+        n += 1;
+    }
+    (n > 0).then(|| sum / n as f64)
+}
+
 fn check_detections(frame: &Frame, dets: &[Detection]) -> Result<()> {
     for (i, d) in dets.iter().enumerate() {
         if !d.bbox.is_valid() || !d.score.is_finite() {
@@ -259,7 +305,7 @@ fn check_warp(frame: &Frame, w: &Warp) -> Result<()> {
 pub struct RunOptions {
     /// Overrides the sequence's frame rate (the reference outputs use 30 for every sequence).
     pub frame_rate: Option<f64>,
-    /// Keep the warp of every frame in the output.
+    /// Keep the warp and the [`FrameStats`] of every frame in the output.
     pub keep_warps: bool,
 }
 
@@ -280,6 +326,8 @@ pub struct RunOutput {
     pub motion_failures: u64,
     /// The warp of every frame, when asked for.
     pub warps: Vec<Warp>,
+    /// Per-frame statistics, when asked for (with `keep_warps`).
+    pub frame_stats: Vec<FrameStats>,
 }
 
 /// The folder name of a sequence directory.
@@ -307,12 +355,14 @@ pub fn run_source(cfg: &PipelineConfig, source: &mut dyn FrameSource, opts: &Run
     let want_color = pipeline.needs_color();
     let mut tracks = Vec::new();
     let mut warps = Vec::new();
+    let mut frame_stats = Vec::new();
     let mut frames = 0;
     while let Some(frame) = source.next_frame(want_color) {
         let frame = frame?;
         tracks.extend(pipeline.step(&frame)?);
         if opts.keep_warps {
             warps.push(pipeline.last_warp());
+            frame_stats.push(pipeline.last_stats());
         }
         frames += 1;
     }
@@ -328,5 +378,6 @@ pub fn run_source(cfg: &PipelineConfig, source: &mut dyn FrameSource, opts: &Run
         timings: pipeline.timings(),
         motion_failures: failures,
         warps,
+        frame_stats,
     })
 }

@@ -6,6 +6,7 @@
 //! building pipelines.
 
 pub use rotrack_core as core;
+pub use rotrack_eval as eval;
 pub use rotrack_io as io;
 pub use rotrack_pipeline as pipeline;
 pub use rotrack_track as track;
@@ -14,6 +15,11 @@ pub use rotrack_track as track;
 use rotrack_assoc_byte as _;
 use rotrack_detect_motfile as _;
 use rotrack_motion_replay as _;
+use rotrack_motion_imu as _;
+use rotrack_smooth_savgol as _;
+use rotrack_motion_ecc as _;
+use rotrack_motion_orb as _;
+use rotrack_motion_sof as _;
 
 /// Forces the plugin crates (and so their registrations) into the final binary.
 ///
@@ -23,4 +29,9 @@ pub fn link() {
     rotrack_assoc_byte::link();
     rotrack_detect_motfile::link();
     rotrack_motion_replay::link();
+    rotrack_motion_imu::link();
+    rotrack_smooth_savgol::link();
+    rotrack_motion_ecc::link();
+    rotrack_motion_orb::link();
+    rotrack_motion_sof::link();
 }

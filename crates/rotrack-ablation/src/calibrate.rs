@@ -1,0 +1,267 @@
+//! IMU-camera calibration from a recorded sequence: time offset, gyro scale and axis signs.
+//!
+//! Image-based camera motion compensation (any registered image CMC kind, `sof` by default) measures
+//! the image motion of every frame; for a camera rotating by small angles `(θx, θy, θz)` (camera axes:
+//! x right, y down, z forward) the principal point moves by `Δu ≈ -fx·θy`, `Δv ≈ +fy·θx` and the image
+//! rolls by `-θz`. So each frame gives image angles `b_k = (atan(Δv/fy), -atan(Δu/fx), -roll)`.
+//! The gyro, rotated into the camera frame, integrated over `[t_{k-1} + δ, t_k + δ]`, predicts
+//! `a_k(δ)`. For each candidate clock offset `δ` (a grid, then a parabolic refinement) every axis is
+//! fitted by least squares `b = s·a + c·Δt` (scale `s`, whose sign is the axis sign, and a bias term
+//! `c` absorbing a constant gyro bias), solved with faer's QR; the offset with the smallest total
+//! residual wins.
+//!
+//! Robot translation also moves the image; it is treated as noise, so sequences with mostly
+//! rotational motion (a shaking or turning robot) calibrate best.
+
+use std::path::Path;
+
+use faer::prelude::*;
+use faer::Mat;
+use rotrack_core::registry::BuildContext;
+use rotrack_core::{ImuSample, MotionCompensator, MotionInput, Warp};
+use rotrack_io::rgbd::{read_imu, CameraFile};
+use rotrack_io::{open_sequence, FrameSource};
+
+use crate::{AblationError, Result};
+
+/// Options of [`calibrate_sequence`].
+#[derive(Debug, Clone)]
+pub struct CalibrationOptions {
+    /// The image-based motion compensator kind (`sof`, `orb`, `ecc`).
+    pub method: String,
+    /// Offsets searched: `[-max_offset_s, +max_offset_s]`.
+    pub max_offset_s: f64,
+    /// Grid step of the search.
+    pub step_s: f64,
+}
+
+impl Default for CalibrationOptions {
+    fn default() -> Self {
+        CalibrationOptions { method: "sof".into(), max_offset_s: 0.1, step_s: 0.001 }
+    }
+}
+
+/// The estimate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    /// IMU time minus camera time for the same event, seconds (`time_offset_s` of camera.toml).
+    pub time_offset_s: f64,
+    /// Gyro scale per camera axis (magnitude of the fitted slope; 1 for a correct gyro).
+    pub gyro_scale: [f64; 3],
+    /// Sign per camera axis (-1 where the configured IMU-to-camera rotation has the axis flipped).
+    pub axis_signs: [i8; 3],
+    /// RMS residual of the fit in degrees per frame.
+    pub residual_deg: f64,
+    /// Frame pairs used.
+    pub frames: usize,
+}
+
+/// One frame's image-measured rotation and its camera time interval.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImageRotation {
+    /// Camera time of the previous frame.
+    pub t0: f64,
+    /// Camera time of this frame.
+    pub t1: f64,
+    /// `(θx, θy, θz)` in radians, from the image.
+    pub angles: [f64; 3],
+}
+
+/// The image angles a warp implies (see the module docs).
+pub fn image_angles(w: &Warp, fx: f64, fy: f64, cx: f64, cy: f64) -> [f64; 3] {
+    let a = w.local_affine(cx, cy);
+    let (u, v) = w.apply(cx, cy);
+    let roll = a.m[1][0].atan2(a.m[0][0]);
+    [((v - cy) / fy).atan(), -((u - cx) / fx).atan(), -roll]
+}
+
+/// The running integral of a piecewise-linear gyro signal, for fast interval integrals.
+struct GyroIntegral {
+    t: Vec<f64>,
+    w: Vec<[f64; 3]>,
+    cum: Vec<[f64; 3]>,
+}
+
+impl GyroIntegral {
+    fn new(samples: &[ImuSample], r: &[[f64; 3]; 3]) -> Self {
+        let t: Vec<f64> = samples.iter().map(|s| s.t).collect();
+        let w: Vec<[f64; 3]> = samples
+            .iter()
+            .map(|s| {
+                let g = s.gyro;
+                [0, 1, 2].map(|i| r[i][0] * g[0] + r[i][1] * g[1] + r[i][2] * g[2])
+            })
+            .collect();
+        let mut cum = vec![[0.0; 3]; t.len()];
+        for i in 1..t.len() {
+            let dt = t[i] - t[i - 1];
+            for k in 0..3 {
+                cum[i][k] = cum[i - 1][k] + 0.5 * (w[i][k] + w[i - 1][k]) * dt;
+            }
+        }
+        GyroIntegral { t, w, cum }
+    }
+
+    fn covers(&self, a: f64, b: f64) -> bool {
+        self.t.len() >= 2 && a >= self.t[0] && b <= self.t[self.t.len() - 1]
+    }
+
+    fn at(&self, x: f64) -> [f64; 3] {
+        let i = match self.t.partition_point(|&t| t <= x) {
+            0 => 0,
+            n => (n - 1).min(self.t.len() - 2),
+        };
+        let dt = self.t[i + 1] - self.t[i];
+        let s = x - self.t[i];
+        [0, 1, 2].map(|k| {
+            let slope = if dt > 0.0 { (self.w[i + 1][k] - self.w[i][k]) / dt } else { 0.0 };
+            self.cum[i][k] + self.w[i][k] * s + 0.5 * slope * s * s
+        })
+    }
+
+    fn between(&self, a: f64, b: f64) -> [f64; 3] {
+        let (fa, fb) = (self.at(a), self.at(b));
+        [fb[0] - fa[0], fb[1] - fa[1], fb[2] - fa[2]]
+    }
+}
+
+/// Least-squares fit of `b = s·a + c·dt` on one axis; returns `(s, c, residual sum of squares)`.
+fn fit_axis(a: &[f64], dt: &[f64], b: &[f64]) -> (f64, f64, f64) {
+    let n = a.len();
+    let design = Mat::<f64>::from_fn(n, 2, |i, j| if j == 0 { a[i] } else { dt[i] });
+    let rhs = Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
+    let x = design.qr().solve_lstsq(&rhs);
+    let (s, c) = (x[(0, 0)], x[(1, 0)]);
+    let rss = (0..n).map(|i| (b[i] - s * a[i] - c * dt[i]).powi(2)).sum();
+    (s, c, rss)
+}
+
+/// Fits offset, scale and signs to image rotations and gyro samples (IMU clock) with the given
+/// IMU-to-camera rotation.
+pub fn fit(image: &[ImageRotation], imu: &[ImuSample], imu_to_camera: &[[f64; 3]; 3], opts: &CalibrationOptions) -> Result<Calibration> {
+    if imu.len() < 2 {
+        return Err(AblationError::Calibration("fewer than 2 IMU samples".into()));
+    }
+    let gi = GyroIntegral::new(imu, imu_to_camera);
+    let eval = |delta: f64| -> Option<(f64, [f64; 3], usize)> {
+        let rows: Vec<&ImageRotation> = image.iter().filter(|r| gi.covers(r.t0 + delta, r.t1 + delta)).collect();
+        if rows.len() < 10 {
+            return None;
+        }
+        let dt: Vec<f64> = rows.iter().map(|r| r.t1 - r.t0).collect();
+        let pred: Vec<[f64; 3]> = rows.iter().map(|r| gi.between(r.t0 + delta, r.t1 + delta)).collect();
+        let mut total = 0.0;
+        let mut scale = [0.0; 3];
+        for k in 0..3 {
+            let a: Vec<f64> = pred.iter().map(|p| p[k]).collect();
+            let b: Vec<f64> = rows.iter().map(|r| r.angles[k]).collect();
+            let (s, _, rss) = fit_axis(&a, &dt, &b);
+            scale[k] = s;
+            total += rss;
+        }
+        Some((total / rows.len() as f64, scale, rows.len()))
+    };
+    let steps = (opts.max_offset_s / opts.step_s).round() as i64;
+    let mut best: Option<(f64, f64)> = None;
+    let mut costs = Vec::new();
+    for i in -steps..=steps {
+        let d = i as f64 * opts.step_s;
+        if let Some((c, _, _)) = eval(d) {
+            costs.push((d, c));
+            if best.is_none_or(|(_, bc)| c < bc) {
+                best = Some((d, c));
+            }
+        }
+    }
+    let (d0, c0) = best.ok_or_else(|| AblationError::Calibration("no offset leaves 10 frames covered by IMU samples".into()))?;
+    // Parabolic refinement through the neighbours of the grid minimum.
+    let mut delta = d0;
+    if let (Some(cm), Some(cp)) = (eval(d0 - opts.step_s).map(|e| e.0), eval(d0 + opts.step_s).map(|e| e.0)) {
+        let denom = cm - 2.0 * c0 + cp;
+        if denom > 0.0 {
+            delta = d0 + 0.5 * opts.step_s * (cm - cp) / denom;
+        }
+    }
+    let (cost, scale, frames) = eval(delta).or_else(|| eval(d0)).expect("the grid minimum evaluates");
+    Ok(Calibration {
+        time_offset_s: delta,
+        gyro_scale: scale.map(f64::abs),
+        axis_signs: scale.map(|s| if s < 0.0 { -1 } else { 1 }),
+        residual_deg: cost.sqrt().to_degrees(),
+        frames,
+    })
+}
+
+/// Calibrates an RGB-D + IMU sequence folder (docs/FORMAT.md) with image-based CMC of kind
+/// `opts.method`.
+pub fn calibrate_sequence(dir: &Path, opts: &CalibrationOptions) -> Result<Calibration> {
+    let camera = CameraFile::read(&dir.join("camera.toml"))?;
+    let imu = read_imu(&dir.join("imu.csv"))?;
+    let mut source: Box<dyn FrameSource> = open_sequence(dir)?;
+    let ctx = BuildContext::new(format!("calibrate --method {}", opts.method));
+    let mut table = toml::Table::new();
+    table.insert("kind".into(), toml::Value::String(opts.method.clone()));
+    let mut cmc: Box<dyn MotionCompensator> = ctx.build::<dyn MotionCompensator>(&table, "motion")?;
+    let k = camera.intrinsics();
+    let mut rows = Vec::new();
+    let mut prev_t: Option<f64> = None;
+    while let Some(frame) = source.next_frame(cmc.needs_color()) {
+        let frame = frame?;
+        let warp = cmc.estimate(&MotionInput { frame: &frame, detections: &[] })?;
+        if let Some(t0) = prev_t {
+            rows.push(ImageRotation { t0, t1: frame.timestamp, angles: image_angles(&warp, k.fx, k.fy, k.cx, k.cy) });
+        }
+        prev_t = Some(frame.timestamp);
+    }
+    if cmc.failures() > 0 {
+        tracing::warn!(failures = cmc.failures(), "image CMC failed on some frames; they count as no motion");
+    }
+    fit(&rows, &imu, &camera.imu_extrinsics().imu_to_camera, opts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A synthetic gyro signal and the image angles it causes with a known offset, scale and sign.
+    #[test]
+    fn recovers_offset_scale_and_sign() {
+        let rate = 200.0;
+        let omega = |t: f64| [0.3 * (2.0 * t).sin(), 0.2 * (3.1 * t + 1.0).sin(), 0.1 * (1.3 * t).cos()];
+        let imu: Vec<ImuSample> = (0..(12.0 * rate) as usize)
+            .map(|i| {
+                let t = i as f64 / rate;
+                let w = omega(t);
+                // The IMU's y axis is flipped relative to the configured rotation, and z reads 5% low.
+                ImuSample { t, gyro: [w[0], -w[1], 0.95 * w[2]], accel: [0.0; 3] }
+            })
+            .collect();
+        let true_offset = 0.04;
+        let eye = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        // Image angles: the true rotation over each frame interval (camera clock = IMU clock - offset).
+        let gi_true = GyroIntegral::new(
+            &imu.iter().map(|s| ImuSample { gyro: omega(s.t), ..*s }).collect::<Vec<_>>(),
+            &eye,
+        );
+        let rows: Vec<ImageRotation> = (1..300)
+            .map(|k| {
+                let (t0, t1) = (0.5 + (k - 1) as f64 / 30.0, 0.5 + k as f64 / 30.0);
+                ImageRotation { t0, t1, angles: gi_true.between(t0 + true_offset, t1 + true_offset) }
+            })
+            .collect();
+        let c = fit(&rows, &imu, &eye, &CalibrationOptions::default()).unwrap();
+        assert!((c.time_offset_s - true_offset).abs() < 0.002, "{c:?}");
+        assert_eq!(c.axis_signs, [1, -1, 1], "{c:?}");
+        assert!((c.gyro_scale[0] - 1.0).abs() < 0.02 && (c.gyro_scale[2] - 1.0 / 0.95).abs() < 0.02, "{c:?}");
+    }
+
+    #[test]
+    fn image_angles_follow_the_camera_convention() {
+        // Pan right by θy: the image moves left, Δu = -fx tan θy.
+        let (fx, fy, cx, cy) = (615.0, 615.0, 320.0, 240.0);
+        let th: f64 = 0.01;
+        let w = Warp::Affine(rotrack_core::Affine2::translation(-fx * th.tan(), fy * (2.0 * th).tan()));
+        let a = image_angles(&w, fx, fy, cx, cy);
+        assert!((a[1] - th).abs() < 1e-9 && (a[0] - 2.0 * th).abs() < 1e-9 && a[2].abs() < 1e-12);
+    }
+}

@@ -1,0 +1,62 @@
+//! # rotrack-ablation
+//!
+//! What users came for: compare tracker variants on the same sequences and see why one wins.
+//!
+//! - [`run_ablation`] runs every config on every sequence (rayon across jobs, a progress bar),
+//!   writes each job's MOTChallenge results as soon as it finishes (an interrupted run keeps them;
+//!   `resume` reuses them), evaluates with `rotrack-eval`, and [`report::write_report`] writes a report
+//!   folder: `report.md`, `metrics.csv` (every metric per config and sequence and COMBINED;
+//!   deterministic), `timing.csv` (ms per frame of each stage and FPS per config), `frames.csv`
+//!   (per-frame stage timings and Kalman prediction error) and PNG plots ([`plots`]).
+//! - [`calibrate`] estimates the IMU-camera time offset, gyro scale and axis signs by aligning the
+//!   rotation the gyro predicts with the rotation image-based camera motion compensation measures,
+//!   over a whole sequence (a least-squares fit with faer).
+//!
+//! A config that fails to parse or build is reported as failed (with its error) and the others go on.
+
+pub mod calibrate;
+pub mod plots;
+pub mod report;
+pub mod runner;
+
+pub use runner::{run_ablation, AblationPlan, AblationResult, JobResult, JobStatus};
+
+/// Errors of the ablation runner.
+#[derive(Debug, thiserror::Error)]
+pub enum AblationError {
+    /// A pipeline or I/O error.
+    #[error(transparent)]
+    Core(#[from] rotrack_core::Error),
+    /// An evaluation error.
+    #[error(transparent)]
+    Eval(#[from] rotrack_eval::EvalError),
+    /// Writing the report.
+    #[error("{path}: {message}")]
+    Report {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// Calibration could not be done.
+    #[error("calibration: {0}")]
+    Calibration(String),
+}
+
+/// Result with [`AblationError`].
+pub type Result<T, E = AblationError> = std::result::Result<T, E>;
+
+/// The CPU model of this machine (from `/proc/cpuinfo`), for timing tables.
+pub fn machine_name() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string());
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    format!("{cpu}, {cores} cores")
+}

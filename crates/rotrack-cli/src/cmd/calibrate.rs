@@ -1,0 +1,46 @@
+//! `rotrack calibrate`: IMU-camera time offset, gyro scale and axis signs from a sequence.
+
+use std::path::PathBuf;
+
+use rotrack::io::rgbd::CameraFile;
+use rotrack_ablation::calibrate::{calibrate_sequence, CalibrationOptions};
+
+/// Arguments of `rotrack calibrate`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// An RGB-D + IMU sequence folder (docs/FORMAT.md).
+    #[arg(long)]
+    pub sequence: PathBuf,
+    /// Image-based motion compensation used as the reference (`sof`, `orb`, `ecc`).
+    #[arg(long, default_value = "sof")]
+    pub method: String,
+    /// Largest |offset| searched, seconds.
+    #[arg(long, default_value_t = 0.1)]
+    pub max_offset: f64,
+    /// Write the offset (and flipped axes) into the sequence's camera.toml.
+    #[arg(long)]
+    pub write: bool,
+}
+
+/// Estimates and prints (or writes) the calibration.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let opts = CalibrationOptions { method: args.method.clone(), max_offset_s: args.max_offset, ..Default::default() };
+    let c = calibrate_sequence(&args.sequence, &opts)?;
+    println!("time_offset_s = {:.4}   # IMU time minus camera time", c.time_offset_s);
+    println!("gyro_scale    = [{:.3}, {:.3}, {:.3}]   # per camera axis x, y, z", c.gyro_scale[0], c.gyro_scale[1], c.gyro_scale[2]);
+    println!("axis_signs    = [{}, {}, {}]", c.axis_signs[0], c.axis_signs[1], c.axis_signs[2]);
+    println!("fit residual  = {:.4} deg per frame over {} frames ({})", c.residual_deg, c.frames, args.method);
+    if args.write {
+        let path = args.sequence.join("camera.toml");
+        let mut cam = CameraFile::read(&path)?;
+        cam.imu.time_offset_s = c.time_offset_s;
+        for (row, &s) in cam.imu.rotation.iter_mut().zip(&c.axis_signs) {
+            if s < 0 {
+                row.iter_mut().for_each(|v| *v = -*v);
+            }
+        }
+        cam.write(&path)?;
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}

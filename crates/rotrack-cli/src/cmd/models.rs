@@ -1,0 +1,85 @@
+//! `rotrack models`: list the known models and fetch them into the local model folder.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use rotrack::infer::models::{self, Fetched};
+
+/// Arguments of `rotrack models`.
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    action: Action,
+}
+
+#[derive(clap::Subcommand)]
+enum Action {
+    /// List the catalogue: name, size, sha256, and where each model is found (if anywhere).
+    List,
+    /// Make models available: a verified copy in ROTRACK_MODEL_CACHE or the model folder, else a
+    /// download from the upstream source, checked against its sha256.
+    Fetch {
+        /// Model names (e.g. `yolox_nano.onnx`); every catalogue model when none is given.
+        names: Vec<String>,
+        /// Download into this folder instead of the user model folder (ROTRACK_MODEL_DIR or
+        /// ~/.cache/rotrack/models).
+        #[arg(long)]
+        dir: Option<PathBuf>,
+        /// Also accept a file with this sha256 (after checking it yourself), e.g. an upstream export
+        /// whose hash the catalogue does not record.
+        #[arg(long = "accept-sha256")]
+        accept: Vec<String>,
+    },
+}
+
+/// Runs the subcommand.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    match args.action {
+        Action::List => list(),
+        Action::Fetch { names, dir, accept } => fetch(names, dir, accept),
+    }
+}
+
+fn list() -> anyhow::Result<()> {
+    println!("search order: {}", models::search_dirs().iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", "));
+    for e in models::catalogue() {
+        let status = match models::resolve(&e.name, None, None) {
+            Ok(p) => format!("found {}", p.display()),
+            Err(err @ rotrack::infer::InferError::Checksum { .. }) => format!("BAD {err}"),
+            Err(_) => "not found (run `rotrack models fetch`)".into(),
+        };
+        println!("{}\n  {} ({} bytes)\n  sha256 {}\n  from {}\n  {status}", e.name, e.summary, e.size, e.sha256.join(" | "),
+            e.upstream.iter().map(|u| u.describe()).collect::<Vec<_>>().join(", "));
+    }
+    Ok(())
+}
+
+fn fetch(names: Vec<String>, dir: Option<PathBuf>, accept: Vec<String>) -> anyhow::Result<()> {
+    let dest = dir.unwrap_or_else(models::user_model_dir);
+    let entries = if names.is_empty() {
+        models::catalogue()
+    } else {
+        names
+            .iter()
+            .map(|n| {
+                models::find(n).with_context(|| {
+                    let known = models::catalogue().into_iter().map(|e| e.name).collect::<Vec<_>>().join(", ");
+                    format!("unknown model `{n}`; known: {known}")
+                })
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?
+    };
+    let mut failed = 0;
+    for e in entries {
+        match models::fetch(&e, &dest, &accept) {
+            Ok(Fetched::Cached(p)) => println!("{}: verified {}", e.name, p.display()),
+            Ok(Fetched::Downloaded { path, from }) => println!("{}: downloaded from {from} to {}", e.name, path.display()),
+            Err(err) => {
+                eprintln!("{}: {err}", e.name);
+                failed += 1;
+            }
+        }
+    }
+    anyhow::ensure!(failed == 0, "{failed} model(s) could not be fetched");
+    Ok(())
+}

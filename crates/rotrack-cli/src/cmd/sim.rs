@@ -1,0 +1,60 @@
+//! `rotrack sim`: generate a synthetic RGB-D + IMU sequence with ground truth.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use rotrack_sim::{generate, Options, Scenario};
+
+/// Arguments of `rotrack sim`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scenario file (e.g. `configs/sim/shaky.toml`), or the name of a built-in scenario
+    /// (`walk`, `shaky`, `occlusion`, `crowd`).
+    #[arg(long)]
+    pub scenario: String,
+    /// Random seed: the same scenario, seed and frame count give the same bytes.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output sequence folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Number of frames (overrides the scenario's `frames`).
+    #[arg(long)]
+    pub frames: Option<u32>,
+    /// Hide the progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Loads a scenario from a file, or from the embedded copies by name.
+pub fn load_scenario(arg: &str) -> anyhow::Result<Scenario> {
+    let path = PathBuf::from(arg);
+    if path.is_file() {
+        return Ok(Scenario::load(&path)?);
+    }
+    if let Some(text) = rotrack_sim::embedded::get(arg) {
+        return Scenario::parse(text, &PathBuf::from(format!("<built-in {arg}>"))).map_err(Into::into);
+    }
+    let names: Vec<&str> = rotrack_sim::embedded::ALL.iter().map(|(n, _)| *n).collect();
+    anyhow::bail!("scenario `{arg}` is neither a file nor a built-in scenario ({})", names.join(", "))
+}
+
+/// Generates the sequence and prints a summary.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let scenario = load_scenario(&args.scenario)?;
+    let opts = Options { frames: args.frames, progress: !args.quiet };
+    let s = generate(&scenario, args.seed, &args.out, &opts)
+        .with_context(|| format!("generating {} into {}", args.scenario, args.out.display()))?;
+    println!(
+        "wrote {} frames to {} in {:.1} s ({:.0} frames/s): {} gt boxes (mean visibility {:.2}), {} detections, {} IMU samples",
+        s.frames,
+        s.dir.display(),
+        s.seconds,
+        s.frames as f64 / s.seconds.max(1e-9),
+        s.gt_boxes,
+        s.mean_visibility,
+        s.detections,
+        s.imu_samples
+    );
+    Ok(())
+}

@@ -1,0 +1,469 @@
+//! Ground-truth and results rows, their strict parsing, and the MOTChallenge benchmark rules.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::error::{EvalError, Result};
+
+/// One box row of a MOTChallenge ground-truth or results file:
+/// `frame,id,left,top,width,height,conf[,class,visibility,...]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxRow {
+    /// 1-based frame.
+    pub frame: u32,
+    /// Object or track id (>= 0).
+    pub id: u64,
+    /// `[left, top, width, height]` in pixels.
+    pub tlwh: [f64; 4],
+    /// Column 7: the tracker's score, or the ground truth's "consider" flag (0 = ignore).
+    pub conf: f64,
+    /// Column 8 when present: the class (MOT16/17/20 gt) or, in MOT15 gt, a world coordinate.
+    pub class: Option<f64>,
+    /// Column 9 when present: the visibility (MOT16/17/20 gt).
+    pub visibility: Option<f64>,
+    /// 1-based line in the file it came from (0 when built in memory).
+    pub line: usize,
+}
+
+impl BoxRow {
+    /// A row with `conf = 1` and no class, e.g. for results built in memory.
+    pub fn new(frame: u32, id: u64, tlwh: [f64; 4]) -> Self {
+        BoxRow {
+            frame,
+            id,
+            tlwh,
+            conf: 1.0,
+            class: None,
+            visibility: None,
+            line: 0,
+        }
+    }
+}
+
+/// Whether a file holds ground truth or tracker output (they are checked slightly differently).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FileKind {
+    /// `gt/gt.txt`.
+    GroundTruth,
+    /// A tracker's `<seq>.txt`.
+    Results,
+}
+
+/// Which MOTChallenge preprocessing applies (TrackEval's `BENCHMARK` option).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Benchmark {
+    /// MOT15: no classes (columns 8-10 of its gt are world coordinates or -1); only gt rows whose
+    /// conf truncates to 0 are dropped, and no tracker boxes are removed.
+    Mot15,
+    /// MOT16/MOT17: gt classes; tracker boxes matched (IoU >= 0.5) to a distractor (person on
+    /// vehicle, static person, distractor, reflection) are removed, then only pedestrian gt with
+    /// non-zero conf is kept.
+    Mot17,
+    /// MOT20: as MOT17, with non-MOT vehicles also distractors.
+    Mot20,
+}
+
+/// The MOTChallenge class ids TrackEval knows (1 = pedestrian ... 13 = crowd).
+const VALID_CLASSES: std::ops::RangeInclusive<i64> = 1..=13;
+const PEDESTRIAN: i64 = 1;
+
+impl Benchmark {
+    /// Picks the rules from the data, as far as the data tells: `MOT20-*` sequences get MOT20 rules;
+    /// ground truth whose every row has an integer class in 1..=13 and a visibility in [0, 1] gets
+    /// MOT17 rules; anything else (e.g. MOT15's `-1` or world coordinates in column 8) gets MOT15
+    /// rules. TrackEval itself takes the benchmark from its configuration, not from the data.
+    pub fn detect(sequence: &str, gt: &[BoxRow]) -> Benchmark {
+        let classed = !gt.is_empty()
+            && gt.iter().all(|r| {
+                let class_ok = r
+                    .class
+                    .is_some_and(|c| c.fract() == 0.0 && VALID_CLASSES.contains(&(c as i64)));
+                let vis_ok = r.visibility.is_some_and(|v| (0.0..=1.0).contains(&v));
+                class_ok && vis_ok
+            });
+        if !classed {
+            Benchmark::Mot15
+        } else if sequence.starts_with("MOT20") {
+            Benchmark::Mot20
+        } else {
+            Benchmark::Mot17
+        }
+    }
+
+    /// Whether gt of class `class` (truncated to an integer as TrackEval does) is a distractor.
+    pub(crate) fn is_distractor(self, class: i64) -> bool {
+        match self {
+            Benchmark::Mot15 => false,
+            // person_on_vehicle, static_person, distractor, reflection
+            Benchmark::Mot17 => matches!(class, 2 | 7 | 8 | 12),
+            // ... plus non_mot_vehicle
+            Benchmark::Mot20 => matches!(class, 2 | 6 | 7 | 8 | 12),
+        }
+    }
+
+    /// Whether a gt row takes part in the evaluation after preprocessing.
+    pub(crate) fn keeps_gt(self, row: &BoxRow) -> bool {
+        // TrackEval reads the flag with `astype(int)`: 0.5 truncates to 0 and is dropped.
+        let marked = row.conf.trunc() != 0.0;
+        match self {
+            Benchmark::Mot15 => marked,
+            Benchmark::Mot17 | Benchmark::Mot20 => marked && class_of(row) == Some(PEDESTRIAN),
+        }
+    }
+}
+
+/// The class column truncated toward zero, as TrackEval's `astype(int)` reads it.
+pub(crate) fn class_of(row: &BoxRow) -> Option<i64> {
+    row.class.map(|c| c.trunc() as i64)
+}
+
+/// How to pick the [`Benchmark`] rules.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BenchmarkChoice {
+    /// [`Benchmark::detect`] per sequence.
+    #[default]
+    Auto,
+    /// These rules for every sequence.
+    Fixed(Benchmark),
+}
+
+impl BenchmarkChoice {
+    /// The rules for one sequence.
+    pub fn resolve(self, sequence: &str, gt: &[BoxRow]) -> Benchmark {
+        match self {
+            BenchmarkChoice::Auto => Benchmark::detect(sequence, gt),
+            BenchmarkChoice::Fixed(b) => b,
+        }
+    }
+}
+
+/// Reads and checks a ground-truth or results file; see [`parse_rows`].
+pub fn read_rows(path: &Path, kind: FileKind, seq_length: Option<u32>) -> Result<Vec<BoxRow>> {
+    let text = std::fs::read_to_string(path).map_err(|e| EvalError::io(path, e))?;
+    parse_rows(&text, path, kind, seq_length)
+}
+
+const FIELD_NAMES: [&str; 9] = [
+    "frame",
+    "id",
+    "left",
+    "top",
+    "width",
+    "height",
+    "conf",
+    "class",
+    "visibility",
+];
+
+/// Parses the text of a MOTChallenge ground-truth or results file (comma separated, or whitespace
+/// separated when a line has no comma) and checks it with [`check_rows`]; `path` names it in errors.
+///
+/// Refused, with the file and line named: fewer than 6 fields, a non-numeric or non-finite field
+/// among the first 9, a frame that is not a whole number in `1..=seq_length`, an id that is not a
+/// whole number >= 0, a negative width or height, a second row with the same (frame, id), and in
+/// results a class above 1 (TrackEval evaluates pedestrians only).
+pub fn parse_rows(
+    text: &str,
+    path: &Path,
+    kind: FileKind,
+    seq_length: Option<u32>,
+) -> Result<Vec<BoxRow>> {
+    let mut rows = Vec::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line = i + 1;
+        let raw = raw.trim();
+        if raw.is_empty() {
+            continue;
+        }
+        let cols: Vec<&str> = if raw.contains(',') {
+            raw.split(',').map(str::trim).collect()
+        } else {
+            raw.split_whitespace().collect()
+        };
+        if cols.len() < 6 {
+            return Err(EvalError::parse(
+                path,
+                line,
+                format!("expected at least 6 fields, found {}", cols.len()),
+            ));
+        }
+        let mut vals = [f64::NAN; 9];
+        for (k, v) in vals.iter_mut().enumerate().take(cols.len().min(9)) {
+            let s = cols[k];
+            *v = s.parse::<f64>().map_err(|_| {
+                EvalError::parse(
+                    path,
+                    line,
+                    format!(
+                        "field {} ({}) is not a number: `{s}`",
+                        k + 1,
+                        FIELD_NAMES[k]
+                    ),
+                )
+            })?;
+            if !v.is_finite() {
+                return Err(EvalError::parse(
+                    path,
+                    line,
+                    format!("field {} ({}) is not finite", k + 1, FIELD_NAMES[k]),
+                ));
+            }
+        }
+        let frame = vals[0];
+        if frame.fract() != 0.0 || !(1.0..=f64::from(u32::MAX)).contains(&frame) {
+            return Err(EvalError::parse(
+                path,
+                line,
+                format!("frame must be a whole number >= 1, found `{}`", cols[0]),
+            ));
+        }
+        let id = vals[1];
+        if id.fract() != 0.0 || !(0.0..=9.0e15).contains(&id) {
+            return Err(EvalError::parse(
+                path,
+                line,
+                format!("id must be a whole number >= 0, found `{}`", cols[1]),
+            ));
+        }
+        let opt = |k: usize| (cols.len() > k).then_some(vals[k]);
+        rows.push(BoxRow {
+            frame: frame as u32,
+            id: id as u64,
+            tlwh: [vals[2], vals[3], vals[4], vals[5]],
+            conf: opt(6).unwrap_or(1.0),
+            class: opt(7),
+            visibility: opt(8),
+            line,
+        });
+    }
+    check_rows(&rows, path, kind, seq_length)?;
+    Ok(rows)
+}
+
+/// Checks rows (parsed or built in memory): frames within `1..=seq_length`, finite boxes with
+/// non-negative sizes, unique (frame, id) pairs, and in results no class above 1. Errors name
+/// `path` and the row's line (for rows built in memory, `line` is whatever the caller set).
+pub fn check_rows(
+    rows: &[BoxRow],
+    path: &Path,
+    kind: FileKind,
+    seq_length: Option<u32>,
+) -> Result<()> {
+    let mut seen: HashMap<(u32, u64), usize> = HashMap::with_capacity(rows.len());
+    for r in rows {
+        if r.frame == 0 {
+            return Err(EvalError::parse(path, r.line, "frame must be >= 1"));
+        }
+        if let Some(n) = seq_length {
+            if r.frame > n {
+                return Err(EvalError::parse(
+                    path,
+                    r.line,
+                    format!("frame {} is beyond seqLength {n} of the sequence", r.frame),
+                ));
+            }
+        }
+        if !r.tlwh.iter().all(|v| v.is_finite()) {
+            return Err(EvalError::parse(path, r.line, "box is not finite"));
+        }
+        if r.tlwh[2] < 0.0 || r.tlwh[3] < 0.0 {
+            return Err(EvalError::parse(
+                path,
+                r.line,
+                format!(
+                    "negative box size: width {} height {}",
+                    r.tlwh[2], r.tlwh[3]
+                ),
+            ));
+        }
+        if let Some(first) = seen.insert((r.frame, r.id), r.line) {
+            return Err(EvalError::parse(
+                path,
+                r.line,
+                format!(
+                    "id {} appears twice in frame {} (first on line {first})",
+                    r.id, r.frame
+                ),
+            ));
+        }
+        if kind == FileKind::Results {
+            if let Some(c) = class_of(r).filter(|&c| c > PEDESTRIAN) {
+                return Err(EvalError::parse(
+                    path,
+                    r.line,
+                    format!("class {c} in results: only pedestrians (class 1, or -1 for none) are evaluated"),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// One sequence to evaluate: its ground truth and a tracker's results.
+#[derive(Debug, Clone)]
+pub struct SequenceInput {
+    /// The sequence name (e.g. `TUD-Campus`).
+    pub name: String,
+    /// The number of frames (`seqLength` of `seqinfo.ini`).
+    pub seq_length: u32,
+    /// Ground-truth rows.
+    pub gt: Vec<BoxRow>,
+    /// Results rows.
+    pub results: Vec<BoxRow>,
+    /// The gt file, for messages.
+    pub gt_path: PathBuf,
+    /// The results file, for messages.
+    pub results_path: PathBuf,
+}
+
+impl SequenceInput {
+    /// Builds an input from rows in memory, checking them with [`check_rows`].
+    pub fn new(
+        name: impl Into<String>,
+        seq_length: u32,
+        gt: Vec<BoxRow>,
+        results: Vec<BoxRow>,
+    ) -> Result<Self> {
+        let gt_path = PathBuf::from("<gt>");
+        let results_path = PathBuf::from("<results>");
+        check_rows(&gt, &gt_path, FileKind::GroundTruth, Some(seq_length))?;
+        check_rows(&results, &results_path, FileKind::Results, Some(seq_length))?;
+        Ok(SequenceInput {
+            name: name.into(),
+            seq_length,
+            gt,
+            results,
+            gt_path,
+            results_path,
+        })
+    }
+
+    /// Reads `<seq_dir>/seqinfo.ini`, `<seq_dir>/gt/gt.txt` and `results`.
+    pub fn read(seq_dir: &Path, results: &Path) -> Result<Self> {
+        let name = seq_dir
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let info = rotrack_io::mot::SeqInfo::read(seq_dir).map_err(|e| EvalError::Sequence {
+            sequence: name.clone(),
+            message: e.to_string(),
+        })?;
+        let gt_path = seq_dir.join("gt").join("gt.txt");
+        let gt = read_rows(&gt_path, FileKind::GroundTruth, Some(info.seq_length))?;
+        let res = read_rows(results, FileKind::Results, Some(info.seq_length))?;
+        Ok(SequenceInput {
+            name,
+            seq_length: info.seq_length,
+            gt,
+            results: res,
+            gt_path,
+            results_path: results.to_path_buf(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str, kind: FileKind) -> Result<Vec<BoxRow>> {
+        parse_rows(text, Path::new("r.txt"), kind, Some(10))
+    }
+
+    #[test]
+    fn parses_comma_and_space_rows() {
+        let rows = parse(
+            "1,3,10,20,30,40,0.9,-1,-1,-1\n\n2 4 1 2 3 4 1\n",
+            FileKind::Results,
+        )
+        .unwrap();
+        assert_eq!(rows.len(), 2);
+        assert_eq!(rows[0].id, 3);
+        assert_eq!(rows[0].tlwh, [10.0, 20.0, 30.0, 40.0]);
+        assert_eq!(rows[0].class, Some(-1.0));
+        assert_eq!(rows[1].line, 3);
+        assert_eq!(rows[1].class, None);
+    }
+
+    #[test]
+    fn bad_rows_name_file_line_and_field() {
+        let e = parse("1,1,1,1,1,1,1\n2,1,x,1,1,1,1\n", FileKind::Results)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("r.txt:2:") && e.contains("left"), "{e}");
+        let e = parse("11,1,1,1,1,1,1\n", FileKind::Results)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("r.txt:1:") && e.contains("beyond seqLength 10"),
+            "{e}"
+        );
+        let e = parse("1,1,1,1,-1,1,1\n", FileKind::Results)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("r.txt:1:") && e.contains("negative"), "{e}");
+        let e = parse(
+            "1,1,1,1,1,1,1\n1,2,1,1,1,1,1\n1,1,5,5,1,1,1\n",
+            FileKind::Results,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.starts_with("r.txt:3:") && e.contains("twice") && e.contains("line 1"),
+            "{e}"
+        );
+        let e = parse("1,1,1,1\n", FileKind::Results)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("at least 6"), "{e}");
+        let e = parse("1,1,1,1,1,1,1,3\n", FileKind::Results)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("class 3"), "{e}");
+        // A gt class column is not refused at parse time (MOT15 keeps world coordinates there).
+        assert!(parse("1,1,1,1,1,1,1,4.48,5.5,0\n", FileKind::GroundTruth).is_ok());
+        let e = parse("0,1,1,1,1,1,1\n", FileKind::Results)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("frame"), "{e}");
+        let e = parse("1,-2,1,1,1,1,1\n", FileKind::Results)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("id"), "{e}");
+        let e = parse("1,1,1,1,inf,1,1\n", FileKind::Results)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("width") && e.contains("finite"), "{e}");
+    }
+
+    #[test]
+    fn detects_benchmark_rules() {
+        let mot15 = parse("1,1,1,1,1,1,1,-1,-1,-1\n", FileKind::GroundTruth).unwrap();
+        assert_eq!(Benchmark::detect("TUD-Campus", &mot15), Benchmark::Mot15);
+        let world = parse("1,1,1,1,1,1,1,4.4852,5.5016,0\n", FileKind::GroundTruth).unwrap();
+        assert_eq!(
+            Benchmark::detect("TUD-Stadtmitte", &world),
+            Benchmark::Mot15
+        );
+        let mot17 = parse(
+            "1,1,1,1,1,1,0,7,0.25\n2,1,1,1,1,1,1,1,1\n",
+            FileKind::GroundTruth,
+        )
+        .unwrap();
+        assert_eq!(Benchmark::detect("MOT17-02", &mot17), Benchmark::Mot17);
+        assert_eq!(Benchmark::detect("MOT20-01", &mot17), Benchmark::Mot20);
+        assert!(Benchmark::Mot17.is_distractor(7) && !Benchmark::Mot17.is_distractor(6));
+        assert!(Benchmark::Mot20.is_distractor(6));
+        assert!(!Benchmark::Mot17.keeps_gt(&mot17[0]) && Benchmark::Mot17.keeps_gt(&mot17[1]));
+        // conf 0.5 truncates to 0 as in TrackEval.
+        let half = BoxRow {
+            conf: 0.5,
+            ..BoxRow::new(1, 1, [0.0, 0.0, 1.0, 1.0])
+        };
+        assert!(!Benchmark::Mot15.keeps_gt(&half));
+    }
+}

@@ -1,0 +1,170 @@
+//! Scoring a motion compensator against true warps on an image sequence (feature `eval`): the
+//! harness of the accuracy tests and benchmarks of the CMC plugins.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use rotrack_core::{
+    Affine2, ColorImage, Detection, Error, Frame, MotionCompensator, MotionInput, Result, Warp,
+};
+
+/// The shared data folder: `$ROTRACK_SHARED`, else `shared/` beside the checkout (`root` is the
+/// workspace root). `None`, after printing `SKIP: <what> ...` to stderr, when it is absent.
+pub fn shared_or_skip(root: &Path, what: &str) -> Option<PathBuf> {
+    let dir = std::env::var_os("ROTRACK_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join("../shared"));
+    if dir.join("testdata").is_dir() {
+        Some(dir)
+    } else {
+        eprintln!(
+            "SKIP: {what}: shared test data not found at {} (set ROTRACK_SHARED)",
+            dir.display()
+        );
+        None
+    }
+}
+
+/// Reads a BoT-SORT GMC file (`index h00 h01 h02 h10 h11 h12` per line), naming file and line on errors.
+pub fn read_gmc(path: &Path) -> Result<Vec<Affine2>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let v: Vec<f64> = line
+            .split_whitespace()
+            .skip(1)
+            .map(str::parse)
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|e| Error::parse(path, i + 1, format!("bad coefficient: {e}")))?;
+        if v.len() != 6 {
+            return Err(Error::parse(
+                path,
+                i + 1,
+                format!("expected 6 coefficients, found {}", v.len()),
+            ));
+        }
+        out.push(Affine2::new([v[0], v[1], v[2], v[3], v[4], v[5]]));
+    }
+    Ok(out)
+}
+
+/// A MOTChallenge-layout sequence with true warps, loaded into memory.
+pub struct WarpSequence {
+    /// The frames' colour images, frame 1 first.
+    pub images: Vec<Arc<ColorImage>>,
+    /// The detections of each frame (`det/det.txt`; empty lists when the file is absent).
+    pub detections: Vec<Vec<Detection>>,
+    /// The true warp from frame k-1 to frame k (index 0 is the identity).
+    pub truth: Vec<Affine2>,
+}
+
+impl WarpSequence {
+    /// Loads `img1/NNNNNN.jpg`, `det/det.txt` and `gmc_gt.txt` of `dir`.
+    pub fn load(dir: &Path) -> Result<Self> {
+        let truth = read_gmc(&dir.join("gmc_gt.txt"))?;
+        let det = dir.join("det/det.txt");
+        let detections = if det.is_file() {
+            rotrack_io::mot::read_detections(&det, Some(truth.len() as u32))?
+        } else {
+            vec![Vec::new(); truth.len()]
+        };
+        let images = (1..=truth.len())
+            .map(|i| {
+                rotrack_io::images::load_color(&dir.join(format!("img1/{i:06}.jpg"))).map(Arc::new)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(WarpSequence {
+            images,
+            detections,
+            truth,
+        })
+    }
+
+    /// The frame `k` (0-based) as the pipeline would hand it to a motion compensator.
+    pub fn frame(&self, k: usize) -> Frame {
+        let img = &self.images[k];
+        Frame {
+            index: k as u32 + 1,
+            timestamp: k as f64 / 30.0,
+            width: img.width,
+            height: img.height,
+            color: Some(img.clone()),
+            ..Default::default()
+        }
+    }
+
+    /// Runs `comp` over every frame and returns the per-frame errors (frames 2..): the mean distance
+    /// between the estimated and the true warp on the corners and the centre, full resolution.
+    /// A first frame that is not the identity, or a homography, is an error.
+    pub fn errors(&self, comp: &mut dyn MotionCompensator) -> Result<Vec<f64>> {
+        let mut errors = Vec::with_capacity(self.truth.len());
+        for (k, truth) in self.truth.iter().enumerate() {
+            let frame = self.frame(k);
+            let warp = comp.estimate(&MotionInput {
+                frame: &frame,
+                detections: &self.detections[k],
+            })?;
+            let Warp::Affine(a) = warp else {
+                return Err(Error::frame(frame.index, "expected an affine warp"));
+            };
+            if k == 0 {
+                if a != Affine2::IDENTITY {
+                    return Err(Error::frame(1, "the first frame must give the identity"));
+                }
+                continue;
+            }
+            errors.push(a.mean_corner_distance(truth, frame.width as f64, frame.height as f64));
+        }
+        Ok(errors)
+    }
+}
+
+/// CPU time consumed so far by the calling thread, nanoseconds (Linux `/proc/thread-self/schedstat`;
+/// `None` elsewhere). Unlike wall time it does not count time spent waiting for a core, so it stays
+/// meaningful on a loaded machine.
+pub fn thread_cpu_ns() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    text.split_whitespace().next()?.parse().ok()
+}
+
+impl WarpSequence {
+    /// Runs `comp` over the sequence on the calling thread and returns its CPU milliseconds per
+    /// estimated frame (frames 2..), `None` where thread CPU time is unavailable.
+    pub fn cpu_ms_per_frame(&self, comp: &mut dyn MotionCompensator) -> Result<Option<f64>> {
+        let frames: Vec<Frame> = (0..self.images.len()).map(|k| self.frame(k)).collect();
+        comp.estimate(&MotionInput {
+            frame: &frames[0],
+            detections: &self.detections[0],
+        })?;
+        let Some(start) = thread_cpu_ns() else {
+            return Ok(None);
+        };
+        for (k, frame) in frames.iter().enumerate().skip(1) {
+            comp.estimate(&MotionInput {
+                frame,
+                detections: &self.detections[k],
+            })?;
+        }
+        let Some(end) = thread_cpu_ns() else {
+            return Ok(None);
+        };
+        Ok(Some(
+            (end - start) as f64 / 1e6 / (frames.len() - 1).max(1) as f64,
+        ))
+    }
+}
+
+/// `(mean, median, max)` of a non-empty slice.
+pub fn summary(values: &[f64]) -> (f64, f64, f64) {
+    let mut s = values.to_vec();
+    s.sort_by(f64::total_cmp);
+    let mean = s.iter().sum::<f64>() / s.len().max(1) as f64;
+    (
+        mean,
+        s.get(s.len() / 2).copied().unwrap_or(f64::NAN),
+        s.last().copied().unwrap_or(f64::NAN),
+    )
+}

@@ -1,0 +1,97 @@
+//! # rotrack-imgproc
+//!
+//! The image primitives that the image-based camera motion compensators (`motion-ecc`,
+//! `motion-orb`, `motion-sof`) share, so that no plugin depends on another:
+//!
+//! - [`GrayImage`]: a row-major `f32` grayscale image (BT.601 luma, as OpenCV's `COLOR_RGB2GRAY`),
+//!   built from the core's [`ColorImage`](rotrack_core::ColorImage) with an integer box
+//!   [`downscale`](GrayImage::from_color_downscaled) (for a factor of 2 this equals OpenCV's
+//!   `resize(.., INTER_LINEAR)` and `INTER_AREA`), bilinear sampling with replicated borders;
+//! - [`filter`]: separable Gaussian blur (OpenCV's kernel and `BORDER_REFLECT_101`), Gaussian
+//!   pyramids (`pyrDown`'s 5-tap kernel), Sobel and Scharr gradients normalised to intensity per pixel;
+//! - [`fit`]: least-squares and RANSAC fits of a partial affine (rotation, uniform scale,
+//!   translation: OpenCV's `estimateAffinePartial2D`) and of a full affine, with a fixed seed so runs
+//!   are deterministic;
+//! - [`mask`]: the feature mask of BoT-SORT's `gmc.py` (image border and detection boxes masked out);
+//! - [`frame_gray`]: the current frame's colour image as downscaled grayscale;
+//! - [`rescale_warp`]: a warp estimated on a downscaled image expressed at full resolution.
+//!
+//! With the `eval` feature, [`eval`] loads a sequence with true warps (`gmc_gt.txt`) and scores a
+//! motion compensator on it (the accuracy tests and benches of the plugins).
+//!
+//! This crate has no config keys; the plugins own theirs.
+
+#[cfg(feature = "eval")]
+pub mod eval;
+pub mod filter;
+pub mod fit;
+mod gray;
+pub mod mask;
+mod rng;
+
+pub use gray::{GrayImage, ImageError};
+pub use mask::FeatureMask;
+pub use rng::SplitMix64;
+
+use rotrack_core::{Affine2, Error, MotionInput};
+
+/// The current frame of `input` as grayscale, downscaled by `factor`: the common first step of the
+/// image-based motion compensators. A missing colour image or a bad buffer is an error naming the
+/// frame and `component`.
+pub fn frame_gray(
+    input: &MotionInput<'_>,
+    factor: usize,
+    component: &str,
+) -> rotrack_core::Result<GrayImage> {
+    let frame = input.frame;
+    let color = frame.color.as_ref().ok_or_else(|| {
+        Error::frame(
+            frame.index,
+            format!("{component} needs the colour image, but the frame has none"),
+        )
+    })?;
+    GrayImage::from_color_downscaled(color, factor)
+        .map_err(|e| Error::frame(frame.index, format!("{component}: {e}")))
+}
+
+/// Expresses a warp estimated between images downscaled by `factor` as the warp between the
+/// full-resolution images.
+///
+/// A full-resolution pixel centre `p` lies at `q = p / factor + c` in the downscaled image, with
+/// `c = 0.5 / factor - 0.5` (pixel centres at integer coordinates). So `q' = M q + t` becomes
+/// `p' = M p + factor * (t + (M - I) c)`: the linear part is unchanged and the translation is scaled
+/// back (BoT-SORT multiplies the translation by the factor, dropping the tiny `(M - I) c` term).
+pub fn rescale_warp(warp: &Affine2, factor: f64) -> Affine2 {
+    let m = &warp.m;
+    let c = 0.5 / factor - 0.5;
+    let tx = factor * (m[0][2] + (m[0][0] - 1.0) * c + m[0][1] * c);
+    let ty = factor * (m[1][2] + m[1][0] * c + (m[1][1] - 1.0) * c);
+    Affine2 {
+        m: [[m[0][0], m[0][1], tx], [m[1][0], m[1][1], ty]],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rescaled_warp_maps_full_resolution_pixels() {
+        let small = Affine2::new([1.01, -0.02, 2.5, 0.02, 1.01, -1.5]);
+        let full = rescale_warp(&small, 2.0);
+        // A full-res point, through the small image and back, must land where `full` sends it.
+        let (px, py) = (123.0, 77.0);
+        let (qx, qy) = (px / 2.0 - 0.25, py / 2.0 - 0.25);
+        let (qx2, qy2) = small.apply(qx, qy);
+        let (ex, ey) = ((qx2 + 0.25) * 2.0, (qy2 + 0.25) * 2.0);
+        let (fx, fy) = full.apply(px, py);
+        assert!(
+            (ex - fx).abs() < 1e-9 && (ey - fy).abs() < 1e-9,
+            "{ex},{ey} vs {fx},{fy}"
+        );
+        assert_eq!(
+            rescale_warp(&Affine2::translation(2.5, -1.5), 2.0),
+            Affine2::translation(5.0, -3.0)
+        );
+    }
+}

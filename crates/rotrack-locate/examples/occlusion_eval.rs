@@ -1,0 +1,153 @@
+//! 3D point error of the tracking point on the simulator's `occlusion` scenario, with the true
+//! tracks (ground-truth boxes), with and without occlusion handling.
+//!
+//! `cargo run --release -p rotrack-locate --example occlusion_eval -- [frames] [seeds...]`
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::Result;
+use rotrack_core::{DepthImage, Frame, OcclusionDetector, PointSource, Segmenter, TrackOutput};
+use rotrack_locate::{LocateConfig, TargetLocator};
+use rotrack_occlusion_depth::{DepthJumpConfig, DepthJumpTrigger};
+use rotrack_segment_depth::DepthLayerSegmenter;
+use rotrack_sim::{embedded, Scenario, Simulator};
+
+#[derive(Default)]
+struct Tally {
+    occluded: Vec<f64>,
+    /// Occluded records whose track was seen with its centre visible earlier in this appearance.
+    onset_seen: Vec<f64>,
+    visible: Vec<f64>,
+    missing: usize,
+    frames_segmented: usize,
+    frames: usize,
+    seconds: f64,
+}
+
+fn pct(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// `[locate]` from the environment: `ANCHOR_Y` (default 0.5), `AT_PIXEL=1` (deproject at the pixel).
+fn locate_config() -> LocateConfig {
+    let anchor_y = std::env::var("ANCHOR_Y").ok().and_then(|v| v.parse().ok()).unwrap_or(0.5);
+    LocateConfig { anchor: [0.5, anchor_y], deproject_at_anchor: std::env::var_os("AT_PIXEL").is_none(), ..Default::default() }
+}
+
+/// `[occlusion]` from the environment: `NOISE=1` scales the threshold with the z² depth noise.
+fn occlusion_config() -> DepthJumpConfig {
+    DepthJumpConfig { noise_scaled: std::env::var("NOISE").is_ok_and(|v| v == "1"), ..Default::default() }
+}
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let frames: u32 = args.first().map(|s| s.parse()).transpose()?.unwrap_or(300);
+    let seeds: Vec<u64> = if args.len() > 1 { args[1..].iter().map(|s| s.parse()).collect::<Result<_, _>>()? } else { vec![1, 2, 3] };
+    let mut scenario = Scenario::parse(embedded::OCCLUSION, std::path::Path::new("configs/sim/occlusion.toml"))?;
+    scenario.frames = frames;
+    let names = ["centre only", "trigger, no segmenter", "trigger + depth segmenter"];
+    let mut tallies: Vec<Tally> = (0..3).map(|_| Tally::default()).collect();
+    for &seed in &seeds {
+        let sim = Simulator::new(scenario.clone(), seed);
+        let cam = sim.camera_file();
+        let k = cam.intrinsics();
+        let mut locators: Vec<TargetLocator> = (0..3)
+            .map(|m| {
+                let occ: Option<Box<dyn OcclusionDetector>> =
+                    (m > 0).then(|| Box::new(DepthJumpTrigger::new(occlusion_config()).unwrap()) as _);
+                let seg: Option<Box<dyn Segmenter>> = (m > 1).then(|| Box::new(DepthLayerSegmenter::default()) as _);
+                TargetLocator::new(locate_config(), occ, seg).unwrap()
+            })
+            .collect();
+        let mut ratio = (0.0, 0usize);
+        // Per gt id: last frame seen, and whether its centre was visible since it (re)appeared.
+        let mut seen: std::collections::HashMap<u64, (u32, bool)> = Default::default();
+        for index in 1..=frames {
+            let f = sim.frame(index);
+            let (w, h) = (cam.color.width, cam.color.height);
+            let depth = DepthImage { width: w, height: h, data: f.image.depth.clone(), scale_m: cam.depth.scale_m };
+            let frame = Frame { index, width: w, height: h, depth: Some(Arc::new(depth)), intrinsics: Some(k), ..Default::default() };
+            for (m, loc) in locators.iter_mut().enumerate() {
+                let mut tracks: Vec<TrackOutput> =
+                    f.gt.iter().map(|g| TrackOutput { frame: index, id: g.id, bbox: g.bbox, score: 1.0, point: None }).collect();
+                let t0 = Instant::now();
+                let st = loc.locate(&frame, &mut tracks)?;
+                let t = &mut tallies[m];
+                t.seconds += t0.elapsed().as_secs_f64();
+                t.frames += 1;
+                t.frames_segmented += st.segmenter_calls;
+                for (g, tr) in f.gt.iter().zip(&tracks) {
+                    if g.visibility < 0.05 {
+                        continue;
+                    }
+                    let p = tr.point.unwrap();
+                    if m == 0 {
+                        ratio.0 += (g.uv.1 - g.bbox.y1) / g.bbox.height();
+                        ratio.1 += 1;
+                    }
+                    let (cx, cy) = g.bbox.center();
+                    let (ux, uy) = (cx.round().clamp(0.0, (w - 1) as f64) as usize, cy.round().clamp(0.0, (h - 1) as f64) as usize);
+                    let occluded = f.image.instance[uy * w as usize + ux] as u64 != g.id;
+                    if p.source == PointSource::NoDepth {
+                        t.missing += 1;
+                        continue;
+                    }
+                    let e = (0..3).map(|i| (p.xyz[i] - g.point[i]).powi(2)).sum::<f64>().sqrt();
+                    let entry = seen.entry(g.id).or_insert((index, false));
+                    if entry.0 + 1 < index {
+                        *entry = (index, false);
+                    }
+                    let onset = entry.1;
+                    if m == 2 {
+                        entry.0 = index;
+                        entry.1 |= !occluded;
+                    }
+                    if occluded {
+                        t.occluded.push(e);
+                        if onset {
+                            t.onset_seen.push(e);
+                        }
+                    } else {
+                        t.visible.push(e)
+                    }
+                    if m == 2 && std::env::var_os("TRACE").is_some() {
+                        let inst = f.image.instance[p.pixel.1.round() as usize * w as usize + p.pixel.0.round() as usize];
+                        eprintln!(
+                            "T f{index} id{} {:?} px ({:.0},{:.0}) z {:.2} gt z {:.2} err {e:.2} occ {occluded} vis {:.2} inst@px {inst} box {:.0} {:.0} {:.0} {:.0}",
+                            g.id, p.source, p.pixel.0, p.pixel.1, p.depth_m, g.point[2], g.visibility, g.bbox.x1, g.bbox.y1, g.bbox.x2, g.bbox.y2
+                        );
+                    }
+                    if m == 0 && index % 50 == 0 {
+                        eprintln!("seed {seed} f {index} id {} centre {:?} gt uv {:?} err {e:.3} occ {occluded}", g.id, (cx, cy), g.uv);
+                    }
+                }
+            }
+        }
+        eprintln!("seed {seed}: gt point at {:.3} of the box height", ratio.0 / ratio.1 as f64);
+        for l in &locators {
+            eprintln!("{:?}", l.totals());
+        }
+    }
+    println!("seeds {seeds:?}, {frames} frames each, true tracks");
+    println!("| mode | occluded n | occluded median m | occluded p90 m | onset-seen n | onset-seen median m | onset-seen p90 m | visible median m | missing | frames segmented | locate ms/frame |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    for (name, t) in names.iter().zip(tallies.iter_mut()) {
+        let n = t.occluded.len();
+        let (m, p90) = (pct(&mut t.occluded, 0.5), pct(&mut t.occluded, 0.9));
+        let vm = pct(&mut t.visible, 0.5);
+        let no = t.onset_seen.len();
+        let (om, o90) = (pct(&mut t.onset_seen, 0.5), pct(&mut t.onset_seen, 0.9));
+        println!(
+            "| {name} | {n} | {m:.3} | {p90:.3} | {no} | {om:.3} | {o90:.3} | {vm:.3} | {} | {:.1}% | {:.3} |",
+            t.missing,
+            100.0 * t.frames_segmented as f64 / t.frames as f64,
+            1e3 * t.seconds / t.frames as f64
+        );
+    }
+    Ok(())
+}

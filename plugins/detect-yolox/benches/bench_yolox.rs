@@ -1,0 +1,100 @@
+//! YOLOX-Nano latency per 640x480 frame on each backend (2 threads), split into pre-processing
+//! (letterbox), inference and post-processing (decoding + NMS).
+//!
+//! ```text
+//! ORT_DYLIB_PATH=$(scripts/install-ort.sh) cargo bench -p rotrack-detect-yolox --bench bench_yolox
+//! ```
+//! Needs `../shared/models/yolox_nano.onnx` and `astronaut.png` (or `ROTRACK_SHARED`); the `ort` cases
+//! need `ORT_DYLIB_PATH`. Missing inputs skip a case with a printed reason.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use divan::Bencher;
+use rotrack_core::ColorImage;
+use rotrack_detect_yolox::{load_image, YoloxDetector};
+use rotrack_infer::BackendLoader;
+use rotrack_infer_ort::{OrtConfig, OrtLoader};
+use rotrack_infer_tract::{TractConfig, TractLoader};
+
+fn main() {
+    divan::main();
+}
+
+fn shared() -> Option<PathBuf> {
+    let dir = std::env::var_os("ROTRACK_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
+    dir.join("models/yolox_nano.onnx").is_file().then_some(dir)
+}
+
+/// A 640x480 frame: the astronaut photo (cropped to 480 rows) on the left of a grey canvas.
+fn frame() -> Option<&'static ColorImage> {
+    static FRAME: OnceLock<Option<ColorImage>> = OnceLock::new();
+    FRAME
+        .get_or_init(|| {
+            let src = load_image(&shared()?.join("testdata/images/astronaut.png")).ok()?;
+            let mut img = ColorImage { width: 640, height: 480, data: vec![128; 640 * 480 * 3] };
+            for y in 0..480usize {
+                let row = &src.data[y * src.width as usize * 3..(y * src.width as usize + src.width as usize) * 3];
+                img.data[y * 640 * 3..y * 640 * 3 + row.len()].copy_from_slice(row);
+            }
+            Some(img)
+        })
+        .as_ref()
+}
+
+fn detector(kind: &str) -> Option<YoloxDetector> {
+    let model = shared()?.join("models/yolox_nano.onnx");
+    let backend = match kind {
+        "tract" => TractLoader::new(TractConfig { threads: 2 }).load(&model),
+        _ => {
+            std::env::var_os("ORT_DYLIB_PATH")?;
+            OrtLoader::new(OrtConfig { threads: 2, library: None }).load(&model)
+        }
+    };
+    match backend {
+        Ok(b) => YoloxDetector::new(b, None, &["person".into()], 0.1, 0.45).ok(),
+        Err(e) => {
+            eprintln!("SKIP {kind}: {e}");
+            None
+        }
+    }
+}
+
+fn skip(what: &str) {
+    eprintln!("SKIP {what}: shared model/image or ORT_DYLIB_PATH not available");
+}
+
+/// Letterboxing a 640x480 frame into the 416x416 input.
+#[divan::bench]
+fn preprocess(bencher: Bencher) {
+    let (Some(img), Some(mut det)) = (frame(), detector("tract")) else { return skip("preprocess") };
+    bencher.bench_local(|| det.preprocess(divan::black_box(img)).unwrap());
+}
+
+/// Decoding and NMS of the network output for that frame.
+#[divan::bench]
+fn postprocess(bencher: Bencher) {
+    let (Some(img), Some(mut det)) = (frame(), detector("tract")) else { return skip("postprocess") };
+    let ratio = det.preprocess(img).unwrap();
+    let out = det.infer().unwrap();
+    bencher.bench_local(|| det.postprocess(divan::black_box(&out), ratio));
+}
+
+/// The whole detection (pre + inference + post) on each backend.
+#[divan::bench(args = ["tract", "ort"], sample_count = 30, sample_size = 1)]
+fn detect(bencher: Bencher, kind: &str) {
+    let (Some(img), Some(mut det)) = (frame(), detector(kind)) else { return skip(kind) };
+    det.detect_image(img).unwrap();
+    bencher.bench_local(|| det.detect_image(divan::black_box(img)).unwrap());
+}
+
+/// Inference alone on each backend.
+#[divan::bench(args = ["tract", "ort"], sample_count = 30, sample_size = 1)]
+fn inference(bencher: Bencher, kind: &str) {
+    let (Some(img), Some(mut det)) = (frame(), detector(kind)) else { return skip(kind) };
+    det.preprocess(img).unwrap();
+    det.infer().unwrap();
+    bencher.bench_local(|| det.infer().unwrap());
+}

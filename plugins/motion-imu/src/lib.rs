@@ -1,0 +1,786 @@
+//! # rotrack-motion-imu
+//!
+//! Robot motion compensation (RMC), the first contribution of the ROTrack paper: the image motion
+//! that the camera's own rotation causes between two frames, computed from the gyroscope instead of
+//! from the images. Registered as motion kind `imu`.
+//!
+//! Per frame `k` with camera time `t(k)`:
+//! 1. IMU time `τ(k) = t(k) + time_offset_s`; the gyro is integrated over exactly `[τ(k-1), τ(k)]`,
+//!    linearly interpolated between samples and at both boundaries (exact for a piecewise-linear rate);
+//! 2. each rate is bias-corrected in the IMU frame and rotated into the camera frame,
+//!    `ω_cam = R_imu→cam (ω_imu − b)`;
+//! 3. the warp is built by one of two models:
+//!    - `model = "paper"`: equations (1)-(3) of the paper, `[cos φ, −sin φ, tx; sin φ, cos φ, ty]` with
+//!      `tx = ±fx·tan θ`, `ty = ±fy·tan θ` and the roll `φ = ±θ`, the axes and signs from `[axes]`
+//!      (RealSense defaults: `tx = −fx·tan θy`, `ty = +fy·tan θx`, `φ = −θz`). The roll turns about the
+//!      principal point, or about the top-left pixel as in the paper and BoT-SORT (`roll_origin`).
+//!      `(φ, tx, ty)` go through the optional `[motion.smoother]` as in the paper.
+//!    - `model = "rotation"`: the exact pure-rotation homography `K·Rᵀ·K⁻¹` ([`Warp::Homography`]),
+//!      `R` the camera's rotation over the interval composed from the per-segment rotations; the
+//!      tracker applies it per track through its local affine. The smoother, if any, smooths the
+//!      rotation vector of `R`.
+//!
+//! Where it cannot estimate (no samples for a frame, a gap longer than `max_gap_s`, duplicate or
+//! out-of-order or non-finite samples, a frame time that does not increase) it logs a
+//! `tracing::warn!`, counts the frame in [`MotionCompensator::failures`] and returns the identity
+//! (`on_failure = "identity"`, the default), or returns an error naming the frame
+//! (`on_failure = "error"`). Missing intrinsics or IMU extrinsics (neither on the frame nor
+//! configured) are always an error. The first frame's warp is the identity. Frames that fall back
+//! (and the still-start frames) are not fed to the smoother, so its window holds measured motion only.
+//!
+//! The compensator keeps the samples it has seen since the previous frame, so frames may carry
+//! overlapping sample windows (repeats are recognised); it needs no more than the reader's
+//! `[τ(k-1), τ(k)]` window with its brackets.
+//!
+//! Config keys (defaults):
+//! - `model = "paper"` (`"paper"` | `"rotation"`); `roll_origin = "principal-point"` (| `"top-left"`);
+//! - `[axes]` `tx = "-y"`, `ty = "+x"`, `roll = "-z"`: the signed camera axis whose angle drives each
+//!   paper-model parameter (camera frame x right, y down, z forward);
+//! - `imu_to_camera` (3x3, row-major) and `time_offset_s`: override the frame's `imu_extrinsics`
+//!   (from `camera.toml`); unset by default. A larger offset than the reader's cannot be served
+//!   causally: put the right offset in `camera.toml`;
+//! - `gyro_bias = [bx, by, bz]` (rad/s, IMU frame): unset; `bias_still_s = 0.0`: when > 0 and no
+//!   `gyro_bias` is given, the bias is the mean rate of the samples up to `τ(1) + bias_still_s`,
+//!   assuming the robot stands still that long (warps are the identity until then);
+//! - `intrinsics = { fx, fy, cx, cy }`: overrides the frame's; unset;
+//! - `max_gap_s`: the longest tolerated time without a sample; unset = the frame interval;
+//! - `on_failure = "identity"` (| `"error"`);
+//! - `[smoother]` (the `[motion.smoother]` table): optional, e.g. `kind = "savgol"`.
+
+use std::collections::VecDeque;
+
+use serde::{Deserialize, Serialize};
+
+use rotrack_core::registry::BuildContext;
+use rotrack_core::{
+    Affine2, Error, Frame, ImuSample, Intrinsics, MotionCompensator, MotionInput, Result, Smoother,
+    Warp,
+};
+
+/// Referenced by the `rotrack` facade so that the linker keeps this crate's registration.
+pub fn link() {}
+
+/// A 3x3 matrix, row-major.
+pub type Mat3 = [[f64; 3]; 3];
+
+const IDENTITY3: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+// ---------------------------------------------------------------------------------------------------
+// Config
+
+/// Which warp the compensator produces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WarpModel {
+    /// The paper's affine (roll + small-rotation shift).
+    #[default]
+    Paper,
+    /// The exact pure-rotation homography `K Rᵀ K⁻¹`.
+    Rotation,
+}
+
+/// The centre of the paper model's roll.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RollOrigin {
+    /// The principal point `(cx, cy)`: what a camera roll does to the image.
+    #[default]
+    PrincipalPoint,
+    /// Pixel `(0, 0)`, as the paper's equation and BoT-SORT's affine are written.
+    TopLeft,
+}
+
+/// What to do when a frame cannot be estimated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OnFailure {
+    /// Return the identity, `tracing::warn!` and count it in `failures()`.
+    #[default]
+    Identity,
+    /// Return an error naming the frame.
+    Error,
+}
+
+/// A camera axis with a sign, written `"+x"`, `"-y"`, `"z"` (= `"+z"`) in configs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SignedAxis {
+    /// 0 = x, 1 = y, 2 = z.
+    pub axis: usize,
+    /// +1 or -1.
+    pub sign: f64,
+}
+
+impl SignedAxis {
+    const fn new(sign: f64, axis: usize) -> Self {
+        SignedAxis { axis, sign }
+    }
+
+    /// `sign · v[axis]`.
+    #[inline]
+    pub fn pick(&self, v: &[f64; 3]) -> f64 {
+        self.sign * v[self.axis]
+    }
+}
+
+impl TryFrom<String> for SignedAxis {
+    type Error = String;
+    fn try_from(s: String) -> std::result::Result<Self, String> {
+        let t = s.trim();
+        let (sign, rest) = match t.strip_prefix('-') {
+            Some(r) => (-1.0, r),
+            None => (1.0, t.strip_prefix('+').unwrap_or(t)),
+        };
+        let axis = match rest {
+            "x" => 0,
+            "y" => 1,
+            "z" => 2,
+            _ => {
+                return Err(format!(
+                    "expected a signed axis like \"+x\", \"-y\" or \"z\", found \"{s}\""
+                ))
+            }
+        };
+        Ok(SignedAxis { axis, sign })
+    }
+}
+
+impl From<SignedAxis> for String {
+    fn from(a: SignedAxis) -> String {
+        format!(
+            "{}{}",
+            if a.sign < 0.0 { '-' } else { '+' },
+            ["x", "y", "z"][a.axis]
+        )
+    }
+}
+
+impl Serialize for SignedAxis {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.serialize_str(&String::from(*self))
+    }
+}
+
+impl<'de> Deserialize<'de> for SignedAxis {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        SignedAxis::try_from(String::deserialize(d)?).map_err(serde::de::Error::custom)
+    }
+}
+
+/// Which camera-frame angle drives each paper-model parameter, with its sign.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AxisMap {
+    /// `tx = sign · fx · tan θ[axis]` (default `"-y"`: turning right about +y moves the image left).
+    pub tx: SignedAxis,
+    /// `ty = sign · fy · tan θ[axis]` (default `"+x"`: pitching down about +x moves the image down).
+    pub ty: SignedAxis,
+    /// Roll angle of the affine, `φ = sign · θ[axis]` (default `"-z"`: a camera roll about +z turns
+    /// the image the other way in pixel coordinates).
+    pub roll: SignedAxis,
+}
+
+impl Default for AxisMap {
+    fn default() -> Self {
+        AxisMap {
+            tx: SignedAxis::new(-1.0, 1),
+            ty: SignedAxis::new(1.0, 0),
+            roll: SignedAxis::new(-1.0, 2),
+        }
+    }
+}
+
+/// Config of the `imu` motion compensator; see the crate docs for each key.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ImuMotionConfig {
+    /// `paper` or `rotation`.
+    pub model: WarpModel,
+    /// Centre of the paper model's roll.
+    pub roll_origin: RollOrigin,
+    /// Axis mapping and signs of the paper model.
+    pub axes: AxisMap,
+    /// Overrides the frame's IMU-to-camera rotation.
+    pub imu_to_camera: Option<Mat3>,
+    /// Overrides the frame's IMU clock offset (seconds; IMU time = camera time + offset).
+    pub time_offset_s: Option<f64>,
+    /// Gyro bias in rad/s, IMU frame.
+    pub gyro_bias: Option<[f64; 3]>,
+    /// Seconds of still start to estimate the bias from (0 = off).
+    pub bias_still_s: f64,
+    /// Overrides the frame's intrinsics.
+    pub intrinsics: Option<Intrinsics>,
+    /// Longest tolerated time without an IMU sample (default: the frame interval).
+    pub max_gap_s: Option<f64>,
+    /// `identity` (counted fallback) or `error`.
+    pub on_failure: OnFailure,
+    /// The `[motion.smoother]` component table.
+    pub smoother: Option<toml::Table>,
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Rotation helpers
+
+/// `a · b`.
+#[inline]
+pub fn mat_mul(a: &Mat3, b: &Mat3) -> Mat3 {
+    let mut r = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            r[i][j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
+        }
+    }
+    r
+}
+
+/// `aᵀ`.
+#[inline]
+pub fn transpose(a: &Mat3) -> Mat3 {
+    [
+        [a[0][0], a[1][0], a[2][0]],
+        [a[0][1], a[1][1], a[2][1]],
+        [a[0][2], a[1][2], a[2][2]],
+    ]
+}
+
+#[inline]
+fn mat_vec(a: &Mat3, v: &[f64; 3]) -> [f64; 3] {
+    [
+        a[0][0] * v[0] + a[0][1] * v[1] + a[0][2] * v[2],
+        a[1][0] * v[0] + a[1][1] * v[1] + a[1][2] * v[2],
+        a[2][0] * v[0] + a[2][1] * v[1] + a[2][2] * v[2],
+    ]
+}
+
+/// The rotation `exp([θ]×)` of a rotation vector (Rodrigues' formula).
+pub fn exp_so3(theta: &[f64; 3]) -> Mat3 {
+    let [x, y, z] = *theta;
+    let a2 = x * x + y * y + z * z;
+    let k = [[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]];
+    let k2 = mat_mul(&k, &k);
+    // Series coefficients near zero keep full precision for the tiny per-segment rotations.
+    let (s, c) = if a2 < 1e-12 {
+        (1.0 - a2 / 6.0, 0.5 - a2 / 24.0)
+    } else {
+        let a = a2.sqrt();
+        (a.sin() / a, (1.0 - a.cos()) / a2)
+    };
+    let mut r = IDENTITY3;
+    for i in 0..3 {
+        for j in 0..3 {
+            r[i][j] += s * k[i][j] + c * k2[i][j];
+        }
+    }
+    r
+}
+
+/// The rotation vector of a rotation matrix (inverse of [`exp_so3`] for angles below π).
+pub fn log_so3(r: &Mat3) -> [f64; 3] {
+    let v = [r[2][1] - r[1][2], r[0][2] - r[2][0], r[1][0] - r[0][1]];
+    let cos = ((r[0][0] + r[1][1] + r[2][2] - 1.0) / 2.0).clamp(-1.0, 1.0);
+    let sin = 0.5 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let angle = sin.atan2(cos);
+    let f = if sin < 1e-9 {
+        0.5 * (1.0 + angle * angle / 6.0)
+    } else {
+        angle / (2.0 * sin)
+    };
+    [f * v[0], f * v[1], f * v[2]]
+}
+
+/// The pure-rotation homography `K·M·K⁻¹`, scaled so that `h22 = 1`.
+pub fn rotation_homography(k: &Intrinsics, m: &Mat3) -> Mat3 {
+    let kk = [[k.fx, 0.0, k.cx], [0.0, k.fy, k.cy], [0.0, 0.0, 1.0]];
+    let kinv = [
+        [1.0 / k.fx, 0.0, -k.cx / k.fx],
+        [0.0, 1.0 / k.fy, -k.cy / k.fy],
+        [0.0, 0.0, 1.0],
+    ];
+    let mut h = mat_mul(&mat_mul(&kk, m), &kinv);
+    let s = h[2][2];
+    if s.abs() > 1e-12 {
+        h.iter_mut().flatten().for_each(|v| *v /= s);
+    }
+    h
+}
+
+/// The paper's affine: roll `phi` about `origin`, then the shift `(tx, ty)`.
+pub fn paper_affine(phi: f64, tx: f64, ty: f64, origin: (f64, f64)) -> Affine2 {
+    let (s, c) = phi.sin_cos();
+    let (ox, oy) = origin;
+    // p' = A (p - o) + o + t
+    Affine2 {
+        m: [
+            [c, -s, ox - (c * ox - s * oy) + tx],
+            [s, c, oy - (s * ox + c * oy) + ty],
+        ],
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Gyro integration
+
+/// Why a frame's rotation could not be integrated.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum IntegrationError {
+    /// No sample lies within `max_gap` of the interval.
+    #[error("no IMU samples cover [{t0:.6}, {t1:.6}] s (IMU clock)")]
+    NoSamples {
+        /// Interval start.
+        t0: f64,
+        /// Interval end.
+        t1: f64,
+    },
+    /// Two consecutive samples (or an interval end and its nearest sample) are too far apart.
+    #[error("IMU gap of {gap:.4} s at {at:.6} s exceeds the {max:.4} s limit")]
+    Gap {
+        /// The gap length.
+        gap: f64,
+        /// Where it starts.
+        at: f64,
+        /// The limit.
+        max: f64,
+    },
+}
+
+/// The camera rotation over one interval.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IntervalRotation {
+    /// `∫ω dt` per camera axis (the paper's θx, θy, θz), radians.
+    pub angles: [f64; 3],
+    /// The composed rotation of the camera over the interval (camera k-1 to camera k orientation,
+    /// body frame): a static direction `v` seen at k-1 is `Rᵀ v` at k.
+    pub rotation: Mat3,
+}
+
+/// Integrates the bias-corrected, camera-frame gyro over exactly `[t0, t1]`.
+///
+/// `samples` must increase strictly in time. The rate is linear between samples and held constant
+/// beyond the first / last sample for at most `max_gap` seconds; each piece contributes its exact
+/// integral `(ω_a + ω_b)/2 · dt` to the angles and `exp` of it to the composed rotation.
+pub fn integrate_gyro(
+    samples: &[ImuSample],
+    t0: f64,
+    t1: f64,
+    imu_to_camera: &Mat3,
+    bias: &[f64; 3],
+    max_gap: f64,
+) -> std::result::Result<IntervalRotation, IntegrationError> {
+    let rate = |s: &ImuSample| {
+        let w = [
+            s.gyro[0] - bias[0],
+            s.gyro[1] - bias[1],
+            s.gyro[2] - bias[2],
+        ];
+        mat_vec(imu_to_camera, &w)
+    };
+    let (Some(first), Some(last)) = (samples.first(), samples.last()) else {
+        return Err(IntegrationError::NoSamples { t0, t1 });
+    };
+    // Nothing newer than the previous frame (or nothing before this one): no samples for the frame.
+    if last.t <= t0 || first.t >= t1 {
+        return Err(IntegrationError::NoSamples { t0, t1 });
+    }
+    if first.t > t0 && first.t - t0 > max_gap {
+        return Err(IntegrationError::Gap {
+            gap: first.t - t0,
+            at: t0,
+            max: max_gap,
+        });
+    }
+    if last.t < t1 && t1 - last.t > max_gap {
+        return Err(IntegrationError::Gap {
+            gap: t1 - last.t,
+            at: last.t,
+            max: max_gap,
+        });
+    }
+    let mut angles = [0.0; 3];
+    let mut rotation = IDENTITY3;
+    let mut add = |w0: [f64; 3], w1: [f64; 3], dt: f64| {
+        if dt <= 0.0 {
+            return;
+        }
+        let d = [
+            0.5 * (w0[0] + w1[0]) * dt,
+            0.5 * (w0[1] + w1[1]) * dt,
+            0.5 * (w0[2] + w1[2]) * dt,
+        ];
+        for i in 0..3 {
+            angles[i] += d[i];
+        }
+        rotation = mat_mul(&rotation, &exp_so3(&d));
+    };
+    // Held rate before the first sample.
+    if first.t > t0 {
+        let w = rate(first);
+        add(w, w, first.t.min(t1) - t0);
+    }
+    // Start at the last sample at or before t0.
+    let start = samples.partition_point(|s| s.t <= t0).saturating_sub(1);
+    for pair in samples[start..].windows(2) {
+        let (a, b) = (&pair[0], &pair[1]);
+        if a.t >= t1 {
+            break;
+        }
+        let lo = a.t.max(t0);
+        let hi = b.t.min(t1);
+        if hi <= lo {
+            continue;
+        }
+        if b.t - a.t > max_gap {
+            return Err(IntegrationError::Gap {
+                gap: b.t - a.t,
+                at: a.t,
+                max: max_gap,
+            });
+        }
+        let (wa, wb) = (rate(a), rate(b));
+        let at = |t: f64| {
+            let f = (t - a.t) / (b.t - a.t);
+            [
+                wa[0] + f * (wb[0] - wa[0]),
+                wa[1] + f * (wb[1] - wa[1]),
+                wa[2] + f * (wb[2] - wa[2]),
+            ]
+        };
+        add(at(lo), at(hi), hi - lo);
+    }
+    // Held rate after the last sample.
+    if last.t < t1 {
+        let w = rate(last);
+        add(w, w, t1 - last.t.max(t0));
+    }
+    Ok(IntervalRotation { angles, rotation })
+}
+
+// ---------------------------------------------------------------------------------------------------
+// The compensator
+
+/// RMC from the gyroscope; see the crate docs.
+pub struct ImuMotion {
+    config: ImuMotionConfig,
+    smoother: Option<Box<dyn Smoother>>,
+    /// Raw samples not yet needed, increasing in time; the first is at or before `prev_tau`.
+    history: VecDeque<ImuSample>,
+    prev_tau: Option<f64>,
+    bias: Option<[f64; 3]>,
+    bias_sum: [f64; 3],
+    bias_count: usize,
+    bias_end: Option<f64>,
+    failures: u64,
+}
+
+impl std::fmt::Debug for ImuMotion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ImuMotion")
+            .field("config", &self.config)
+            .field("smoothing", &self.smoother.is_some())
+            .field("prev_tau", &self.prev_tau)
+            .field("bias", &self.bias)
+            .field("failures", &self.failures)
+            .finish()
+    }
+}
+
+/// What went wrong on one frame, before the fallback policy is applied.
+#[derive(Debug, thiserror::Error)]
+enum FrameFailure {
+    #[error(transparent)]
+    Integration(#[from] IntegrationError),
+    #[error("IMU sample at {0} s has a non-finite value")]
+    NonFinite(f64),
+    #[error("duplicate IMU timestamp {0} s with different values")]
+    Duplicate(f64),
+    #[error("IMU sample at {t} s is out of order (after {after} s)")]
+    OutOfOrder { t: f64, after: f64 },
+    #[error("frame time (IMU clock {tau} s) does not increase over the previous frame's {prev} s")]
+    TimeNotIncreasing { tau: f64, prev: f64 },
+}
+
+impl ImuMotion {
+    /// A compensator with the given config and optional smoother.
+    pub fn new(config: ImuMotionConfig, smoother: Option<Box<dyn Smoother>>) -> Self {
+        let bias = config.gyro_bias.or(if config.bias_still_s > 0.0 {
+            None
+        } else {
+            Some([0.0; 3])
+        });
+        ImuMotion {
+            config,
+            smoother,
+            history: VecDeque::new(),
+            prev_tau: None,
+            bias,
+            bias_sum: [0.0; 3],
+            bias_count: 0,
+            bias_end: None,
+            failures: 0,
+        }
+    }
+
+    /// The gyro bias in use (IMU frame, rad/s); `None` while it is still being estimated.
+    pub fn bias(&self) -> Option<[f64; 3]> {
+        self.bias
+    }
+
+    /// Adds the frame's samples to the history, skipping the boundary samples already held.
+    fn merge(&mut self, samples: &[ImuSample]) -> std::result::Result<(), FrameFailure> {
+        let mut result = Ok(());
+        let mut prev_in_slice: Option<f64> = None;
+        for s in samples {
+            if !(s.t.is_finite() && s.gyro.iter().all(|v| v.is_finite())) {
+                result = Err(FrameFailure::NonFinite(s.t));
+                continue;
+            }
+            if let Some(p) = prev_in_slice {
+                if s.t <= p {
+                    result = Err(if s.t == p {
+                        FrameFailure::Duplicate(s.t)
+                    } else {
+                        FrameFailure::OutOfOrder { t: s.t, after: p }
+                    });
+                    continue;
+                }
+            }
+            prev_in_slice = Some(s.t);
+            match self.history.back() {
+                Some(last) if s.t <= last.t => {
+                    // A repeat of a held sample (frames share their brackets) is fine; a different
+                    // sample at a held time is a duplicate; one older than all held ones was used.
+                    let i = self.history.partition_point(|h| h.t < s.t);
+                    match self.history.get(i) {
+                        Some(h) if h.t == s.t => {
+                            if h.gyro != s.gyro {
+                                result = Err(FrameFailure::Duplicate(s.t));
+                            }
+                        }
+                        _ if i == 0 => {}
+                        _ => {
+                            result = Err(FrameFailure::OutOfOrder {
+                                t: s.t,
+                                after: last.t,
+                            })
+                        }
+                    }
+                }
+                _ => {
+                    if self.bias.is_none() && self.bias_end.is_none_or(|end| s.t <= end) {
+                        for k in 0..3 {
+                            self.bias_sum[k] += s.gyro[k];
+                        }
+                        self.bias_count += 1;
+                    }
+                    self.history.push_back(*s);
+                }
+            }
+        }
+        result
+    }
+
+    /// Drops samples no later frame needs: keeps the last one at or before `tau`.
+    fn prune(&mut self, tau: f64) {
+        let keep = self
+            .history
+            .partition_point(|s| s.t <= tau)
+            .saturating_sub(1);
+        self.history.drain(..keep);
+    }
+
+    fn fail(&mut self, frame: u32, why: FrameFailure) -> Result<Warp> {
+        match self.config.on_failure {
+            OnFailure::Error => Err(Error::frame(frame, format!("motion imu: {why}"))),
+            OnFailure::Identity => {
+                self.failures += 1;
+                tracing::warn!(frame, "motion imu: {why}; using the identity warp");
+                Ok(Warp::IDENTITY)
+            }
+        }
+    }
+
+    fn intrinsics(&self, frame: &Frame) -> Result<Intrinsics> {
+        self.config.intrinsics.or(frame.intrinsics).ok_or_else(|| {
+            Error::frame(
+                frame.index,
+                "motion imu: the frame has no intrinsics and none are configured",
+            )
+        })
+    }
+
+    fn warp(&mut self, rot: &IntervalRotation, k: &Intrinsics) -> Warp {
+        match self.config.model {
+            WarpModel::Paper => {
+                let axes = &self.config.axes;
+                let mut p = [
+                    axes.roll.pick(&rot.angles),
+                    k.fx * axes.tx.pick(&rot.angles).tan(),
+                    k.fy * axes.ty.pick(&rot.angles).tan(),
+                ];
+                if let Some(s) = &mut self.smoother {
+                    let out = s.smooth(&p);
+                    p.copy_from_slice(&out[..3]);
+                }
+                let origin = match self.config.roll_origin {
+                    RollOrigin::PrincipalPoint => (k.cx, k.cy),
+                    RollOrigin::TopLeft => (0.0, 0.0),
+                };
+                Warp::Affine(paper_affine(p[0], p[1], p[2], origin))
+            }
+            WarpModel::Rotation => {
+                let mut r = rot.rotation;
+                if let Some(s) = &mut self.smoother {
+                    let v = s.smooth(&log_so3(&r));
+                    r = exp_so3(&[v[0], v[1], v[2]]);
+                }
+                Warp::Homography(rotation_homography(k, &transpose(&r)))
+            }
+        }
+    }
+}
+
+impl MotionCompensator for ImuMotion {
+    fn estimate(&mut self, input: &MotionInput<'_>) -> Result<Warp> {
+        let frame = input.frame;
+        let ext = frame.imu_extrinsics;
+        let imu_to_camera = self.config.imu_to_camera.or(ext.map(|e| e.imu_to_camera)).ok_or_else(|| {
+            Error::frame(frame.index, "motion imu: the frame has no IMU extrinsics and `imu_to_camera` is not configured")
+        })?;
+        let offset = self
+            .config
+            .time_offset_s
+            .or(ext.map(|e| e.time_offset_s))
+            .unwrap_or(0.0);
+        let k = self.intrinsics(frame)?;
+        let tau = frame.timestamp + offset;
+        if !tau.is_finite() {
+            return Err(Error::frame(
+                frame.index,
+                format!("motion imu: timestamp {} is not finite", frame.timestamp),
+            ));
+        }
+        let Some(prev) = self.prev_tau else {
+            // First frame: nothing to compensate yet.
+            if self.bias.is_none() {
+                self.bias_end = Some(tau + self.config.bias_still_s);
+            }
+            let merged = self.merge(&frame.imu);
+            self.prev_tau = Some(tau);
+            self.prune(tau);
+            return match merged {
+                Ok(()) => Ok(Warp::IDENTITY),
+                Err(why) => self.fail(frame.index, why),
+            };
+        };
+        if tau <= prev {
+            return self.fail(frame.index, FrameFailure::TimeNotIncreasing { tau, prev });
+        }
+        let merged = self.merge(&frame.imu);
+        self.prev_tau = Some(tau);
+        if let Err(why) = merged {
+            self.prune(tau);
+            return self.fail(frame.index, why);
+        }
+        let bias = match (self.bias, self.bias_end) {
+            (Some(b), _) => b,
+            (None, Some(end)) if tau <= end => {
+                // Still start: the robot is assumed not to move while the bias is measured.
+                self.prune(tau);
+                return Ok(Warp::IDENTITY);
+            }
+            (None, _) => {
+                let b = if self.bias_count > 0 {
+                    self.bias_sum.map(|s| s / self.bias_count as f64)
+                } else {
+                    tracing::warn!(
+                        frame = frame.index,
+                        "motion imu: no IMU samples in the still start; bias 0"
+                    );
+                    [0.0; 3]
+                };
+                self.bias = Some(b);
+                b
+            }
+        };
+        let max_gap = self.config.max_gap_s.unwrap_or(tau - prev);
+        let integrated = integrate_gyro(
+            self.history.make_contiguous(),
+            prev,
+            tau,
+            &imu_to_camera,
+            &bias,
+            max_gap,
+        );
+        self.prune(tau);
+        match integrated {
+            Ok(rot) => Ok(self.warp(&rot, &k)),
+            Err(e) => self.fail(frame.index, e.into()),
+        }
+    }
+
+    fn needs_color(&self) -> bool {
+        false
+    }
+
+    fn failures(&self) -> u64 {
+        self.failures
+    }
+}
+
+fn check_config(c: &ImuMotionConfig) -> std::result::Result<(), String> {
+    if let Some(r) = &c.imu_to_camera {
+        let rrt = mat_mul(r, &transpose(r));
+        let off = (0..3)
+            .flat_map(|i| (0..3).map(move |j| (i, j)))
+            .map(|(i, j)| (rrt[i][j] - if i == j { 1.0 } else { 0.0 }).abs())
+            .fold(0.0, f64::max);
+        if !off.is_finite() || off > 1e-3 {
+            return Err("`imu_to_camera` is not a rotation matrix".into());
+        }
+    }
+    if c.time_offset_s.is_some_and(|t| !t.is_finite()) {
+        return Err("`time_offset_s` must be finite".into());
+    }
+    if c.gyro_bias
+        .is_some_and(|b| !b.iter().all(|v| v.is_finite()))
+    {
+        return Err("`gyro_bias` must be finite".into());
+    }
+    if !(c.bias_still_s.is_finite() && c.bias_still_s >= 0.0) {
+        return Err("`bias_still_s` must be >= 0".into());
+    }
+    if c.max_gap_s.is_some_and(|g| !(g.is_finite() && g > 0.0)) {
+        return Err("`max_gap_s` must be positive".into());
+    }
+    if let Some(k) = &c.intrinsics {
+        if !(k.fx > 0.0 && k.fy > 0.0 && k.cx.is_finite() && k.cy.is_finite()) {
+            return Err("`intrinsics` needs positive fx, fy and finite cx, cy".into());
+        }
+    }
+    let a = &c.axes;
+    if a.tx.axis == a.ty.axis || a.tx.axis == a.roll.axis || a.ty.axis == a.roll.axis {
+        return Err("`axes` tx, ty and roll must use three different axes".into());
+    }
+    Ok(())
+}
+
+fn build(config: ImuMotionConfig, ctx: &BuildContext) -> Result<Box<dyn MotionCompensator>> {
+    check_config(&config).map_err(|message| Error::Config {
+        role: String::new(),
+        kind: String::new(),
+        source_name: String::new(),
+        message,
+    })?;
+    let smoother =
+        ctx.build_optional::<dyn Smoother>(config.smoother.as_ref(), "motion.smoother")?;
+    Ok(Box::new(ImuMotion::new(config, smoother)))
+}
+
+rotrack_core::register_component! {
+    role: dyn MotionCompensator,
+    kind: "imu",
+    summary: "robot motion compensation from the gyro: paper affine or exact rotation homography",
+    config: ImuMotionConfig,
+    build: build,
+}
+
+#[cfg(test)]
+mod tests;

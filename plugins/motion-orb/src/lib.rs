@@ -1,0 +1,420 @@
+//! # rotrack-motion-orb
+//!
+//! Camera motion compensation by ORB feature matching, as BoT-SORT's `tracker/gmc.py` (`orb`
+//! method), in plain Rust: FAST-9 corners on the downscaled grayscale frame, with the image border
+//! (2%) and every detection box masked out so moving objects do not vote; oriented by the intensity
+//! centroid and described by rotated BRIEF (256 bits, our own Gaussian pair pattern); matched to
+//! the previous frame's by Hamming distance with a ratio test among candidates within a quarter of
+//! the image size; displacement outliers beyond 2.5 standard deviations dropped; and a RANSAC partial
+//! affine (rotation, uniform scale, translation) fitted through the rest. The warp's translation is
+//! scaled back to full resolution. The first frame, and any frame where estimation fails (too few
+//! keypoints, matches or inliers), give the identity with a `tracing::warn!` and a count in
+//! `failures()`.
+//!
+//! Motion kind `orb`. Config keys:
+//!
+//! | key | default | meaning |
+//! |---|---|---|
+//! | `downscale` | 2 | integer box downscale before estimation |
+//! | `fast_threshold` | 20.0 | FAST intensity threshold (gmc.py: 20) |
+//! | `max_keypoints` | 1500 | strongest keypoints kept per frame |
+//! | `border` | 0.02 | masked border, fraction of each side (gmc.py: 0.02) |
+//! | `mask_detections` | true | mask the detection boxes (gmc.py does) |
+//! | `blur_ksize` | 7 | Gaussian kernel of the descriptor's smoothing (ORB: 7) |
+//! | `blur_sigma` | 2.0 | its sigma (ORB: 2) |
+//! | `ratio` | 0.9 | ratio test: best distance below `ratio` times the second best (gmc.py: 0.9) |
+//! | `max_distance` | 64 | largest Hamming distance of a match |
+//! | `max_displacement` | 0.25 | largest displacement of a match, fraction of width and height (gmc.py: 0.25) |
+//! | `std_factor` | 2.5 | displacements further than this many standard deviations from the mean are dropped (gmc.py: 2.5) |
+//! | `ransac_threshold` | 3.0 | inlier reprojection error, downscaled pixels |
+//! | `ransac_max_iters` | 2000 | most RANSAC hypotheses |
+//! | `ransac_confidence` | 0.99 | RANSAC stopping confidence |
+//! | `min_inliers` | 5 | fewer RANSAC inliers is a failure |
+//! | `seed` | 24301 | seed of the RANSAC sampler and of the BRIEF pattern |
+
+mod brief;
+mod fast;
+
+pub use brief::{hamming, Descriptor, Pattern, PATCH_RADIUS};
+pub use fast::{detect, Corner};
+
+use rotrack_core::registry::BuildContext;
+use rotrack_core::{Affine2, Error, MotionCompensator, MotionInput, Result, Warp};
+use rotrack_imgproc::fit::{ransac, RansacConfig, WarpModel};
+use rotrack_imgproc::{filter, frame_gray, rescale_warp, FeatureMask, GrayImage};
+use serde::{Deserialize, Serialize};
+
+/// Config of the `orb` motion compensator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OrbConfig {
+    /// Integer downscale factor applied before estimation.
+    pub downscale: u32,
+    /// FAST intensity threshold.
+    pub fast_threshold: f64,
+    /// Strongest keypoints kept per frame.
+    pub max_keypoints: usize,
+    /// Masked border, fraction of each side.
+    pub border: f64,
+    /// Mask the detection boxes.
+    pub mask_detections: bool,
+    /// Gaussian kernel side of the descriptor smoothing.
+    pub blur_ksize: usize,
+    /// Gaussian sigma of the descriptor smoothing.
+    pub blur_sigma: f64,
+    /// Lowe ratio test threshold.
+    pub ratio: f64,
+    /// Largest Hamming distance of a match.
+    pub max_distance: u32,
+    /// Largest match displacement, fraction of the image width and height.
+    pub max_displacement: f64,
+    /// Displacement outlier cut, in standard deviations.
+    pub std_factor: f64,
+    /// RANSAC inlier threshold, downscaled pixels.
+    pub ransac_threshold: f64,
+    /// Most RANSAC hypotheses.
+    pub ransac_max_iters: usize,
+    /// RANSAC stopping confidence.
+    pub ransac_confidence: f64,
+    /// Fewer inliers than this is a failure (identity).
+    pub min_inliers: usize,
+    /// Seed of the RANSAC sampler and the BRIEF pattern.
+    pub seed: u64,
+}
+
+impl Default for OrbConfig {
+    fn default() -> Self {
+        OrbConfig {
+            downscale: 2,
+            fast_threshold: 20.0,
+            max_keypoints: 1500,
+            border: 0.02,
+            mask_detections: true,
+            blur_ksize: 7,
+            blur_sigma: 2.0,
+            ratio: 0.9,
+            max_distance: 64,
+            max_displacement: 0.25,
+            std_factor: 2.5,
+            ransac_threshold: 3.0,
+            ransac_max_iters: 2000,
+            ransac_confidence: 0.99,
+            min_inliers: 5,
+            seed: 24301,
+        }
+    }
+}
+
+impl OrbConfig {
+    fn validate(&self) -> std::result::Result<(), String> {
+        if self.downscale == 0 {
+            return Err("`downscale` must be at least 1".into());
+        }
+        if !(0.0..0.5).contains(&self.border) {
+            return Err(format!("`border` must be in [0, 0.5), got {}", self.border));
+        }
+        if !(0.0..=1.0).contains(&self.ratio) || self.ratio == 0.0 {
+            return Err(format!("`ratio` must be in (0, 1], got {}", self.ratio));
+        }
+        if self.blur_ksize % 2 == 0 {
+            return Err(format!("`blur_ksize` must be odd, got {}", self.blur_ksize));
+        }
+        if !(self.ransac_threshold > 0.0 && self.max_displacement > 0.0) {
+            return Err("`ransac_threshold` and `max_displacement` must be positive".into());
+        }
+        Ok(())
+    }
+}
+
+/// Keypoints and descriptors of one frame.
+#[derive(Debug, Clone, Default)]
+pub struct Features {
+    /// Keypoint positions, downscaled pixels.
+    pub points: Vec<[f32; 2]>,
+    /// One descriptor per keypoint.
+    pub descriptors: Vec<Descriptor>,
+}
+
+/// ORB CMC: FAST + rotated BRIEF features matched to the previous frame's.
+pub struct OrbCompensator {
+    cfg: OrbConfig,
+    ransac: RansacConfig,
+    pattern: Option<Pattern>,
+    previous: Option<(Features, (usize, usize))>,
+    failures: u64,
+}
+
+impl OrbCompensator {
+    /// A compensator with the given config (checked).
+    pub fn new(cfg: OrbConfig) -> Result<Self> {
+        cfg.validate().map_err(|message| Error::Config {
+            role: String::new(),
+            kind: String::new(),
+            source_name: String::new(),
+            message,
+        })?;
+        Ok(OrbCompensator {
+            ransac: RansacConfig {
+                threshold: cfg.ransac_threshold,
+                max_iters: cfg.ransac_max_iters,
+                confidence: cfg.ransac_confidence,
+                refine_iters: 10,
+                seed: cfg.seed,
+            },
+            cfg,
+            pattern: None,
+            previous: None,
+            failures: 0,
+        })
+    }
+
+    /// Detects and describes the features of a downscaled grayscale frame.
+    pub fn features(&mut self, gray: &GrayImage, mask: Option<&FeatureMask>) -> Features {
+        if self
+            .pattern
+            .as_ref()
+            .is_none_or(|p| p.width() != gray.width)
+        {
+            self.pattern = Some(Pattern::new(gray.width, self.cfg.seed));
+        }
+        let Some(pattern) = self.pattern.as_ref() else {
+            return Features::default();
+        };
+        let corners = detect(
+            gray,
+            self.cfg.fast_threshold as f32,
+            PATCH_RADIUS + 1,
+            mask,
+            self.cfg.max_keypoints,
+        );
+        let smooth = filter::gaussian_blur(gray, self.cfg.blur_ksize, self.cfg.blur_sigma);
+        let mut f = Features {
+            points: Vec::with_capacity(corners.len()),
+            descriptors: Vec::with_capacity(corners.len()),
+        };
+        for c in &corners {
+            let angle = pattern.orientation(gray, c.x, c.y);
+            f.points.push([c.x as f32, c.y as f32]);
+            f.descriptors
+                .push(pattern.describe(&smooth, c.x, c.y, angle));
+        }
+        f
+    }
+
+    /// Matched point pairs `(previous, current)`: nearest descriptor among current keypoints within
+    /// the displacement window, kept when it passes the ratio test and the distance limit.
+    pub fn match_features(
+        &self,
+        prev: &Features,
+        cur: &Features,
+        size: (usize, usize),
+    ) -> (Vec<[f32; 2]>, Vec<[f32; 2]>) {
+        let (mx, my) = (
+            self.cfg.max_displacement * size.0 as f64,
+            self.cfg.max_displacement * size.1 as f64,
+        );
+        // Bucket the current keypoints so each query only visits its displacement window.
+        const CELL: f32 = 16.0;
+        let gw = (size.0 as f32 / CELL).ceil() as usize + 1;
+        let gh = (size.1 as f32 / CELL).ceil() as usize + 1;
+        let mut grid: Vec<Vec<u32>> = vec![Vec::new(); gw * gh];
+        for (j, p) in cur.points.iter().enumerate() {
+            let (cx, cy) = ((p[0] / CELL) as usize, (p[1] / CELL) as usize);
+            grid[cy.min(gh - 1) * gw + cx.min(gw - 1)].push(j as u32);
+        }
+        let (mut src, mut dst) = (Vec::new(), Vec::new());
+        for (p, d) in prev.points.iter().zip(&prev.descriptors) {
+            let (x0, x1) = ((p[0] as f64 - mx).max(0.0), p[0] as f64 + mx);
+            let (y0, y1) = ((p[1] as f64 - my).max(0.0), p[1] as f64 + my);
+            let (cx0, cx1) = (
+                (x0 as f32 / CELL) as usize,
+                ((x1 as f32 / CELL) as usize).min(gw - 1),
+            );
+            let (cy0, cy1) = (
+                (y0 as f32 / CELL) as usize,
+                ((y1 as f32 / CELL) as usize).min(gh - 1),
+            );
+            let (mut best, mut second, mut best_j) = (u32::MAX, u32::MAX, usize::MAX);
+            for cy in cy0..=cy1 {
+                for cx in cx0..=cx1 {
+                    for &j in &grid[cy * gw + cx] {
+                        let q = cur.points[j as usize];
+                        if ((q[0] - p[0]) as f64).abs() >= mx || ((q[1] - p[1]) as f64).abs() >= my
+                        {
+                            continue;
+                        }
+                        let dist = hamming(d, &cur.descriptors[j as usize]);
+                        if dist < best || (dist == best && (j as usize) < best_j) {
+                            second = best;
+                            best = dist;
+                            best_j = j as usize;
+                        } else if dist < second {
+                            second = dist;
+                        }
+                    }
+                }
+            }
+            let passes_ratio = second == u32::MAX || (best as f64) < self.cfg.ratio * second as f64;
+            if best_j != usize::MAX && best <= self.cfg.max_distance && passes_ratio {
+                src.push(*p);
+                dst.push(cur.points[best_j]);
+            }
+        }
+        (src, dst)
+    }
+
+    /// Drops matches whose displacement is further than `std_factor` standard deviations from the
+    /// mean in x or y (gmc.py's filter, made two-sided).
+    fn drop_displacement_outliers(&self, src: &mut Vec<[f32; 2]>, dst: &mut Vec<[f32; 2]>) {
+        let n = src.len();
+        if n < 3 {
+            return;
+        }
+        let disp: Vec<[f64; 2]> = src
+            .iter()
+            .zip(dst.iter())
+            .map(|(p, q)| [(q[0] - p[0]) as f64, (q[1] - p[1]) as f64])
+            .collect();
+        let mut mean = [0.0; 2];
+        for d in &disp {
+            mean[0] += d[0] / n as f64;
+            mean[1] += d[1] / n as f64;
+        }
+        let mut var = [0.0; 2];
+        for d in &disp {
+            var[0] += (d[0] - mean[0]).powi(2) / n as f64;
+            var[1] += (d[1] - mean[1]).powi(2) / n as f64;
+        }
+        let lim = [
+            self.cfg.std_factor * var[0].sqrt(),
+            self.cfg.std_factor * var[1].sqrt(),
+        ];
+        let keep: Vec<bool> = disp
+            .iter()
+            .map(|d| (d[0] - mean[0]).abs() <= lim[0] && (d[1] - mean[1]).abs() <= lim[1])
+            .collect();
+        let mut k = keep.iter();
+        src.retain(|_| *k.next().unwrap_or(&false));
+        let mut k = keep.iter();
+        dst.retain(|_| *k.next().unwrap_or(&false));
+    }
+
+    fn warp_from(
+        &self,
+        prev: &Features,
+        cur: &Features,
+        size: (usize, usize),
+    ) -> std::result::Result<Affine2, String> {
+        if prev.points.len() < self.cfg.min_inliers.max(2)
+            || cur.points.len() < self.cfg.min_inliers.max(2)
+        {
+            return Err(format!(
+                "too few keypoints ({} previous, {} current)",
+                prev.points.len(),
+                cur.points.len()
+            ));
+        }
+        let (mut src, mut dst) = self.match_features(prev, cur, size);
+        self.drop_displacement_outliers(&mut src, &mut dst);
+        if src.len() < self.cfg.min_inliers.max(2) {
+            return Err(format!("only {} matches", src.len()));
+        }
+        let fit = ransac(&src, &dst, WarpModel::PartialAffine, &self.ransac)
+            .ok_or_else(|| format!("RANSAC found no model from {} matches", src.len()))?;
+        if fit.num_inliers < self.cfg.min_inliers || !fit.warp.is_finite() {
+            return Err(format!(
+                "only {} RANSAC inliers of {} matches",
+                fit.num_inliers,
+                src.len()
+            ));
+        }
+        Ok(fit.warp)
+    }
+}
+
+impl MotionCompensator for OrbCompensator {
+    fn estimate(&mut self, input: &MotionInput<'_>) -> Result<Warp> {
+        let ds = self.cfg.downscale as usize;
+        let gray = frame_gray(input, ds, "motion orb")?;
+        let size = (gray.width, gray.height);
+        let dets: &[rotrack_core::Detection] = if self.cfg.mask_detections {
+            input.detections
+        } else {
+            &[]
+        };
+        let mask =
+            FeatureMask::for_frame(gray.width, gray.height, self.cfg.border, dets, ds as f64);
+        let features = self.features(&gray, Some(&mask));
+        let previous = self.previous.take();
+        let warp = match &previous {
+            None => Warp::IDENTITY,
+            Some((_, prev_size)) if *prev_size != size => {
+                return Err(Error::frame(
+                    input.frame.index,
+                    format!(
+                        "motion orb: frame size {size:?} differs from the previous {prev_size:?}"
+                    ),
+                ))
+            }
+            Some((prev, _)) => match self.warp_from(prev, &features, size) {
+                Ok(w) => Warp::Affine(rescale_warp(&w, ds as f64)),
+                Err(why) => {
+                    self.failures += 1;
+                    tracing::warn!(
+                        frame = input.frame.index,
+                        "motion orb: {why}; using the identity"
+                    );
+                    Warp::IDENTITY
+                }
+            },
+        };
+        self.previous = Some((features, size));
+        Ok(warp)
+    }
+
+    fn needs_color(&self) -> bool {
+        true
+    }
+
+    fn failures(&self) -> u64 {
+        self.failures
+    }
+}
+
+fn build(cfg: OrbConfig, _ctx: &BuildContext) -> Result<Box<dyn MotionCompensator>> {
+    Ok(Box::new(OrbCompensator::new(cfg)?))
+}
+
+rotrack_core::register_component! {
+    role: dyn MotionCompensator,
+    kind: "orb",
+    summary: "camera motion from ORB features (FAST + rotated BRIEF) matched with a ratio test and a RANSAC partial affine",
+    config: OrbConfig,
+    build: build,
+}
+
+/// Referenced by the `rotrack` facade so that the linker keeps this crate's registration.
+pub fn link() {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rotrack_core::registry::{defaults_of, parse_config};
+
+    #[test]
+    fn config_rejects_unknown_keys_and_bad_values() {
+        let t: toml::Table = "bogus = 1".parse().unwrap();
+        let e = parse_config::<OrbConfig>(&t).unwrap_err().to_string();
+        assert!(e.contains("bogus"), "{e}");
+        let t: toml::Table = "ratio = 1.5".parse().unwrap();
+        let cfg: OrbConfig = parse_config(&t).unwrap();
+        assert!(OrbCompensator::new(cfg).is_err());
+        let defaults = defaults_of::<OrbConfig>();
+        assert_eq!(
+            defaults.get("downscale").and_then(|v| v.as_integer()),
+            Some(2)
+        );
+        let back: OrbConfig = parse_config(&defaults).unwrap();
+        assert_eq!(back, OrbConfig::default());
+    }
+}

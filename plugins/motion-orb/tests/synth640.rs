@@ -1,0 +1,30 @@
+//! Accuracy on SYNTH-640 against its true warps, bound by the OpenCV-based reference of
+//! `testdata/README.md` (BoT-SORT gmc.py ORB, downscale 2: mean 0.36 px).
+
+use std::path::Path;
+
+use rotrack_core::MotionCompensator;
+use rotrack_imgproc::eval::{shared_or_skip, summary, WarpSequence};
+use rotrack_motion_orb::{OrbCompensator, OrbConfig};
+
+#[test]
+fn orb_error_on_synth640_is_within_the_opencv_reference() -> anyhow::Result<()> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let Some(shared) = shared_or_skip(&root, "orb accuracy on SYNTH-640") else {
+        return Ok(());
+    };
+    let seq = WarpSequence::load(&shared.join("testdata/synth/SYNTH-640"))?;
+    let mut comp = OrbCompensator::new(OrbConfig::default())?;
+    let errors = seq.errors(&mut comp)?;
+    let (mean, median, max) = summary(&errors);
+    eprintln!(
+        "orb on SYNTH-640 (downscale 2): error px mean {mean:.3} / median {median:.3} / max {max:.3}, {} failures",
+        comp.failures()
+    );
+    assert_eq!(errors.len(), 59);
+    assert!(
+        mean <= 0.36,
+        "mean error {mean:.3} px above the OpenCV reference 0.36 px"
+    );
+    Ok(())
+}

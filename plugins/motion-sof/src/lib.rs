@@ -1,0 +1,332 @@
+//! # rotrack-motion-sof
+//!
+//! Camera motion compensation by sparse optical flow, BoT-SORT's default CMC method
+//! (`tracker/gmc.py`, `sparseOptFlow`), in plain Rust: Shi-Tomasi corners (good features to track)
+//! on the previous frame, tracked into the current frame with pyramidal Lucas-Kanade (Bouguet), and a
+//! RANSAC partial affine (rotation, uniform scale, translation) through the tracked pairs. Frames are
+//! converted to grayscale and downscaled first; the warp's translation is scaled back to full
+//! resolution. The first frame, and any frame where estimation fails (too few tracked corners or
+//! RANSAC inliers), give the identity with a `tracing::warn!` and a count in `failures()`.
+//!
+//! Motion kind `sof`. Config keys (defaults are BoT-SORT's and OpenCV's):
+//!
+//! | key | default | meaning |
+//! |---|---|---|
+//! | `downscale` | 2 | integer box downscale before estimation |
+//! | `max_corners` | 1000 | most corners per frame |
+//! | `quality_level` | 0.01 | corners weaker than this fraction of the best are dropped |
+//! | `min_distance` | 1.0 | smallest distance between corners, downscaled pixels |
+//! | `block_size` | 3 | structure tensor box side |
+//! | `mask_detections` | true | exclude detection boxes and a 2% border from corners (gmc.py masks them for ORB only; masking here cuts the SYNTH-640 error from 0.25 to 0.10 px) |
+//! | `win_size` | 21 | Lucas-Kanade window side |
+//! | `max_level` | 3 | pyramid levels above the base |
+//! | `max_iters` | 30 | Lucas-Kanade steps per level |
+//! | `epsilon` | 0.01 | Lucas-Kanade step length to stop at |
+//! | `min_eigen` | 0.001 | smallest mean per-pixel min eigenvalue of a trackable window |
+//! | `predict` | true | start each corner's search where the previous warp predicts it (OpenCV's `OPTFLOW_USE_INITIAL_FLOW`) |
+//! | `ransac_threshold` | 3.0 | inlier reprojection error, downscaled pixels |
+//! | `ransac_max_iters` | 2000 | most RANSAC hypotheses |
+//! | `ransac_confidence` | 0.99 | RANSAC stopping confidence |
+//! | `min_inliers` | 5 | fewer RANSAC inliers is a failure |
+//! | `seed` | 24301 | RANSAC seed (runs are deterministic) |
+
+mod corners;
+mod lk;
+
+pub use corners::{good_features, min_eigenvalues, CornerParams};
+pub use lk::{track, LkParams, LkPyramid};
+
+use rotrack_core::registry::BuildContext;
+use rotrack_core::{Error, MotionCompensator, MotionInput, Result, Warp};
+use rotrack_imgproc::fit::{ransac, RansacConfig, WarpModel};
+use rotrack_imgproc::{frame_gray, rescale_warp, FeatureMask};
+use serde::{Deserialize, Serialize};
+
+/// Config of the `sof` motion compensator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SofConfig {
+    /// Integer downscale factor applied before estimation.
+    pub downscale: u32,
+    /// Most corners per frame.
+    pub max_corners: usize,
+    /// Corners weaker than this fraction of the strongest are dropped.
+    pub quality_level: f64,
+    /// Smallest distance between corners, downscaled pixels.
+    pub min_distance: f64,
+    /// Side of the structure tensor box.
+    pub block_size: usize,
+    /// Exclude detection boxes and a 2% border from corner detection.
+    pub mask_detections: bool,
+    /// Lucas-Kanade window side (odd).
+    pub win_size: usize,
+    /// Pyramid levels above the base image.
+    pub max_level: usize,
+    /// Most Lucas-Kanade steps per level.
+    pub max_iters: usize,
+    /// Lucas-Kanade step length at which to stop, pixels.
+    pub epsilon: f64,
+    /// Smallest mean per-pixel minimum eigenvalue of a trackable window.
+    pub min_eigen: f64,
+    /// Start each corner's search where the previous frame's warp predicts it.
+    pub predict: bool,
+    /// RANSAC inlier threshold, downscaled pixels.
+    pub ransac_threshold: f64,
+    /// Most RANSAC hypotheses.
+    pub ransac_max_iters: usize,
+    /// RANSAC stopping confidence.
+    pub ransac_confidence: f64,
+    /// Fewer inliers than this is a failure (identity).
+    pub min_inliers: usize,
+    /// RANSAC seed.
+    pub seed: u64,
+}
+
+impl Default for SofConfig {
+    fn default() -> Self {
+        SofConfig {
+            downscale: 2,
+            max_corners: 1000,
+            quality_level: 0.01,
+            min_distance: 1.0,
+            block_size: 3,
+            mask_detections: true,
+            win_size: 21,
+            max_level: 3,
+            max_iters: 30,
+            epsilon: 0.01,
+            min_eigen: 1e-3,
+            predict: true,
+            ransac_threshold: 3.0,
+            ransac_max_iters: 2000,
+            ransac_confidence: 0.99,
+            min_inliers: 5,
+            seed: 24301,
+        }
+    }
+}
+
+impl SofConfig {
+    fn validate(&self) -> std::result::Result<(), String> {
+        if self.downscale == 0 {
+            return Err("`downscale` must be at least 1".into());
+        }
+        if self.win_size < 3 || self.win_size % 2 == 0 {
+            return Err(format!(
+                "`win_size` must be odd and at least 3, got {}",
+                self.win_size
+            ));
+        }
+        if self.block_size == 0 || self.block_size % 2 == 0 {
+            return Err(format!("`block_size` must be odd, got {}", self.block_size));
+        }
+        if !(0.0..1.0).contains(&self.quality_level) {
+            return Err(format!(
+                "`quality_level` must be in [0, 1), got {}",
+                self.quality_level
+            ));
+        }
+        if self.ransac_threshold.is_nan() || self.ransac_threshold <= 0.0 {
+            return Err("`ransac_threshold` must be positive".into());
+        }
+        Ok(())
+    }
+}
+
+struct Previous {
+    pyramid: LkPyramid,
+    corners: Vec<[f32; 2]>,
+    size: (usize, usize),
+    /// The last estimated warp (downscaled pixels), the prediction for this frame's motion.
+    motion: Option<rotrack_core::Affine2>,
+}
+
+/// Sparse optical flow CMC: corners of the previous frame tracked into this one.
+pub struct SparseFlowCompensator {
+    cfg: SofConfig,
+    corner_params: CornerParams,
+    lk_params: LkParams,
+    ransac: RansacConfig,
+    previous: Option<Previous>,
+    failures: u64,
+}
+
+impl SparseFlowCompensator {
+    /// A compensator with the given config (checked).
+    pub fn new(cfg: SofConfig) -> Result<Self> {
+        cfg.validate().map_err(|message| Error::Config {
+            role: String::new(),
+            kind: String::new(),
+            source_name: String::new(),
+            message,
+        })?;
+        Ok(SparseFlowCompensator {
+            corner_params: CornerParams {
+                max_corners: cfg.max_corners,
+                quality_level: cfg.quality_level,
+                min_distance: cfg.min_distance,
+                block_size: cfg.block_size,
+            },
+            lk_params: LkParams {
+                win_size: cfg.win_size,
+                max_level: cfg.max_level,
+                max_iters: cfg.max_iters,
+                epsilon: cfg.epsilon as f32,
+                min_eigen: cfg.min_eigen as f32,
+            },
+            ransac: RansacConfig {
+                threshold: cfg.ransac_threshold,
+                max_iters: cfg.ransac_max_iters,
+                confidence: cfg.ransac_confidence,
+                refine_iters: 10,
+                seed: cfg.seed,
+            },
+            cfg,
+            previous: None,
+            failures: 0,
+        })
+    }
+
+    /// The warp between the previous frame and `current` (downscaled pixels), or why there is none.
+    fn warp_from(
+        &self,
+        prev: &Previous,
+        current: &LkPyramid,
+    ) -> std::result::Result<rotrack_core::Affine2, String> {
+        // Constant camera motion: start each search where the last warp would put the corner.
+        let guesses: Option<Vec<[f32; 2]>> = prev.motion.filter(|_| self.cfg.predict).map(|w| {
+            prev.corners
+                .iter()
+                .map(|p| {
+                    let (x, y) = w.apply(p[0] as f64, p[1] as f64);
+                    [x as f32, y as f32]
+                })
+                .collect()
+        });
+        let tracked = track(
+            &prev.pyramid,
+            current,
+            &prev.corners,
+            guesses.as_deref(),
+            &self.lk_params,
+        );
+        let (mut src, mut dst) = (Vec::new(), Vec::new());
+        for (p, q) in prev.corners.iter().zip(&tracked) {
+            if let Some(q) = q {
+                src.push(*p);
+                dst.push(*q);
+            }
+        }
+        if src.len() < self.cfg.min_inliers.max(2) {
+            return Err(format!(
+                "only {} of {} corners tracked",
+                src.len(),
+                prev.corners.len()
+            ));
+        }
+        let fit = ransac(&src, &dst, WarpModel::PartialAffine, &self.ransac)
+            .ok_or_else(|| format!("RANSAC found no model from {} tracked corners", src.len()))?;
+        if fit.num_inliers < self.cfg.min_inliers || !fit.warp.is_finite() {
+            return Err(format!(
+                "only {} RANSAC inliers of {} tracked corners",
+                fit.num_inliers,
+                src.len()
+            ));
+        }
+        Ok(fit.warp)
+    }
+}
+
+impl MotionCompensator for SparseFlowCompensator {
+    fn estimate(&mut self, input: &MotionInput<'_>) -> Result<Warp> {
+        let ds = self.cfg.downscale as usize;
+        let gray = frame_gray(input, ds, "motion sof")?;
+        let mask = self.cfg.mask_detections.then(|| {
+            FeatureMask::for_frame(gray.width, gray.height, 0.02, input.detections, ds as f64)
+        });
+        let pyramid = LkPyramid::new(&gray, &self.lk_params);
+        let corners = good_features(&gray, &self.corner_params, mask.as_ref());
+        let size = (gray.width, gray.height);
+        let previous = self.previous.take();
+        let mut motion = None;
+        let warp = match &previous {
+            None => Warp::IDENTITY,
+            Some(prev) if prev.size != size => {
+                return Err(Error::frame(
+                    input.frame.index,
+                    format!(
+                        "motion sof: frame size {size:?} differs from the previous {:?}",
+                        prev.size
+                    ),
+                ))
+            }
+            Some(prev) => match self.warp_from(prev, &pyramid) {
+                Ok(w) => {
+                    motion = Some(w);
+                    Warp::Affine(rescale_warp(&w, ds as f64))
+                }
+                Err(why) => {
+                    self.failures += 1;
+                    tracing::warn!(
+                        frame = input.frame.index,
+                        "motion sof: {why}; using the identity"
+                    );
+                    Warp::IDENTITY
+                }
+            },
+        };
+        self.previous = Some(Previous {
+            pyramid,
+            corners,
+            size,
+            motion,
+        });
+        Ok(warp)
+    }
+
+    fn needs_color(&self) -> bool {
+        true
+    }
+
+    fn failures(&self) -> u64 {
+        self.failures
+    }
+}
+
+fn build(cfg: SofConfig, _ctx: &BuildContext) -> Result<Box<dyn MotionCompensator>> {
+    Ok(Box::new(SparseFlowCompensator::new(cfg)?))
+}
+
+rotrack_core::register_component! {
+    role: dyn MotionCompensator,
+    kind: "sof",
+    summary: "camera motion from sparse optical flow: Shi-Tomasi corners, pyramidal Lucas-Kanade, RANSAC partial affine",
+    config: SofConfig,
+    build: build,
+}
+
+/// Referenced by the `rotrack` facade so that the linker keeps this crate's registration.
+pub fn link() {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rotrack_core::registry::{defaults_of, parse_config};
+
+    #[test]
+    fn config_rejects_unknown_keys_and_bad_values() {
+        let t: toml::Table = "bogus = 1".parse().unwrap();
+        let e = parse_config::<SofConfig>(&t).unwrap_err().to_string();
+        assert!(e.contains("bogus"), "{e}");
+        let t: toml::Table = "win_size = 4".parse().unwrap();
+        let cfg: SofConfig = parse_config(&t).unwrap();
+        assert!(SparseFlowCompensator::new(cfg).is_err());
+        let defaults = defaults_of::<SofConfig>();
+        assert_eq!(
+            defaults.get("downscale").and_then(|v| v.as_integer()),
+            Some(2)
+        );
+        let back: SofConfig = parse_config(&defaults).unwrap();
+        assert_eq!(back, SofConfig::default());
+    }
+}
