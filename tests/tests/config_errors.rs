@@ -27,7 +27,7 @@ fn run_err(cfg_text: &str, seq: &std::path::Path) -> String {
         Ok(c) => c,
         Err(e) => return e.to_string(),
     };
-    run_sequence(&cfg, seq, &RunOptions::default()).err().expect("should fail").to_string()
+    run_sequence(&cfg, seq, &RunOptions::default()).expect_err("should fail").to_string()
 }
 
 const GOOD: &str = "[detector]\nkind = \"motfile\"\n[associator]\nkind = \"byte\"\n";

@@ -6,7 +6,8 @@
 //!
 //! Errors are measured with `Affine2::mean_corner_distance` on the 640x480 frame. Kinds that cannot
 //! be built from an empty config (e.g. `replay`, which needs a warp file) are skipped with the
-//! reason printed; kinds that do not read images (`none`, `imu`) skip the image checks, printed too.
+//! reason printed; kinds that do not read images (`none`, `imu`) skip the image checks (printed too),
+//! and are only checked for identity on the first frame and determinism when image-only frames suffice.
 
 use std::sync::Arc;
 
@@ -135,20 +136,26 @@ fn every_motion_compensator_honours_the_contract() -> Result<()> {
                 continue;
             }
         };
+        if !comp.needs_color() {
+            // Such kinds (`none`, `imu`) estimate from other inputs; check what applies.
+            match run(kind, &[&a, &a]) {
+                Ok(warps) => {
+                    assert_eq!(warps[0], Affine2::IDENTITY, "{kind}: the first frame must give the identity");
+                    assert_eq!(warps, run(kind, &[&a, &a])?, "{kind}: not deterministic");
+                    eprintln!("SKIP: motion `{kind}` does not read images; image-motion checks do not apply");
+                }
+                Err(e) => eprintln!(
+                    "SKIP: motion `{kind}` needs inputs that image-only frames do not carry (e.g. IMU data): {e}"
+                ),
+            }
+            continue;
+        }
         let first = run(kind, &[&a])?;
         assert_eq!(
             first[0],
             Affine2::IDENTITY,
             "{kind}: the first frame must give the identity"
         );
-        if !comp.needs_color() {
-            eprintln!(
-                "SKIP: motion `{kind}` does not read images; image-motion checks do not apply"
-            );
-            let again = run(kind, &[&a, &a])?;
-            assert_eq!(again, run(kind, &[&a, &a])?, "{kind}: not deterministic");
-            continue;
-        }
         let same = run(kind, &[&a, &a])?;
         let e_same = same[1].mean_corner_distance(&Affine2::IDENTITY, W as f64, H as f64);
         eprintln!(

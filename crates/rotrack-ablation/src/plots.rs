@@ -147,10 +147,14 @@ pub fn metric_bars(path: &Path, names: &[String], hota: &[f64], idf1: &[f64], id
     root.present().map_err(|e| err(path, e))
 }
 
+/// One line of a panel: its label and `(x, y)` points.
+pub type Series = (String, Vec<(f64, f64)>);
+
+/// One panel: its title, y-axis label and lines.
+pub type Panel = (String, String, Vec<Series>);
+
 /// Several per-frame line series in stacked panels sharing the frame axis.
-///
-/// `panels` is `(title, y label, series)` with series `(label, points (frame, value))`.
-pub fn line_panels(path: &Path, title: &str, panels: &[(String, String, Vec<(String, Vec<(f64, f64)>)>)]) -> Result<()> {
+pub fn line_panels(path: &Path, title: &str, panels: &[Panel]) -> Result<()> {
     ensure_font();
     let h = 60 + 300 * panels.len() as u32;
     let root = BitMapBackend::new(path, (1200, h)).into_drawing_area();

@@ -62,7 +62,7 @@ impl DepthImage {
             return None;
         }
         let raw = self.data[y as usize * self.width as usize + x as usize];
-        (raw != 0).then(|| raw as f64 * self.scale_m)
+        (raw != 0).then_some(raw as f64 * self.scale_m)
     }
 }
 

@@ -45,6 +45,10 @@ fn occlusion_config() -> DepthJumpConfig {
 }
 
 fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let frames: u32 = args.first().map(|s| s.parse()).transpose()?.unwrap_or(300);
     let seeds: Vec<u64> = if args.len() > 1 { args[1..].iter().map(|s| s.parse()).collect::<Result<_, _>>()? } else { vec![1, 2, 3] };

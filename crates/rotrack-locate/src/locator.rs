@@ -338,6 +338,7 @@ impl TargetLocator {
         let triggered = verdict.is_triggered();
         if triggered {
             stats.triggers += 1;
+            tracing::debug!(frame, track = track.id, ?verdict, ?source, previous = ?state.reference_m, current = ?depth_m, "occlusion trigger");
             if self.segmenter.is_some() && frame >= state.retry_at {
                 return Some(Pending { track: 0, pixel, depth_m });
             }
@@ -391,6 +392,7 @@ impl TargetLocator {
                 // and after `max_failures` in a row take the reading as the target's new depth.
                 stats.segment_failures += 1;
                 state.failures += 1;
+                tracing::debug!(frame, track = track.id, reference = ?state.reference_m, failures = state.failures, "no mask pixel agrees with the target");
                 let centre = clamp_pixel(anchor_of(&track.bbox, cfg), depth);
                 let centre_m = sample_depth(depth, centre.0, centre.1, cfg.window_radius, cfg.min_valid);
                 state.mode = Mode::Center;

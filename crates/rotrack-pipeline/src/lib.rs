@@ -7,11 +7,14 @@
 //! 2. Kalman prediction of the tracks ([`rotrack_track::Tracker::predict`]);
 //! 3. `motion` → the warp from the previous frame (camera motion from images, or robot motion from the
 //!    IMU), applied to the predicted tracks;
-//! 4. `associator` → matches; the tracker updates the lifecycle and reports tracks.
+//! 4. `associator` → matches; the tracker updates the lifecycle and reports tracks;
+//! 5. `[locate]` / `[occlusion]` / `[segmenter]` (optional): each reported track's 3D target point
+//!    from the depth image, moved onto the unoccluded part of the target by the segmenter when the
+//!    occlusion detector triggers ([`rotrack_locate::TargetLocator`]).
 //!
 //! Config tables: `[detector]` and `[associator]` (required), `[motion]` (optional; absent = static
-//! camera), `[tracker]` ([`rotrack_track::TrackerConfig`], optional), plus `name` and `description`
-//! strings. Component tables are `{ kind = "...", ... }` and are built from the registry, so any
+//! camera), `[tracker]` ([`rotrack_track::TrackerConfig`], optional), `[locate]`, `[occlusion]` and
+//! `[segmenter]` (optional; absent = no 3D points), plus `name` and `description` strings. Component tables are `{ kind = "...", ... }` and are built from the registry, so any
 //! plugin linked through the `rotrack` facade can be named. String fields may use `{sequence}`,
 //! `{sequence_dir}` and `{config_dir}`.
 
@@ -23,6 +26,7 @@ use rotrack_core::{
     Associator, Detection, Detector, Error, Frame, MotionCompensator, MotionInput, Result, TrackOutput, Warp,
 };
 use rotrack_io::{open_sequence, FrameSource};
+use rotrack_locate::{LocateStats, TargetLocator};
 use rotrack_track::{Tracker, TrackerConfig};
 
 /// A parsed tracker config: component tables kept as TOML until a sequence is known.
@@ -44,9 +48,16 @@ pub struct PipelineConfig {
     pub associator: toml::Table,
     /// `[tracker]`.
     pub tracker: TrackerConfig,
+    /// `[locate]`: 3D target point options.
+    pub locate: Option<toml::Table>,
+    /// `[occlusion]`: the occlusion detector that triggers segmentation.
+    pub occlusion: Option<toml::Table>,
+    /// `[segmenter]`: the promptable segmenter.
+    pub segmenter: Option<toml::Table>,
 }
 
-const TOP_LEVEL_KEYS: &[&str] = &["name", "description", "detector", "motion", "associator", "tracker"];
+const TOP_LEVEL_KEYS: &[&str] =
+    &["name", "description", "detector", "motion", "associator", "tracker", "locate", "occlusion", "segmenter"];
 
 impl PipelineConfig {
     /// Reads a config file.
@@ -83,6 +94,9 @@ impl PipelineConfig {
         let detector = table("detector", true)?.unwrap_or_default();
         let associator = table("associator", true)?.unwrap_or_default();
         let motion = table("motion", false)?;
+        let locate = table("locate", false)?;
+        let occlusion = table("occlusion", false)?;
+        let segmenter = table("segmenter", false)?;
         let tracker = match table("tracker", false)? {
             Some(tab) => rotrack_core::registry::parse_config::<TrackerConfig>(&tab)
                 .map_err(|e| match e {
@@ -101,6 +115,9 @@ impl PipelineConfig {
             motion,
             associator,
             tracker,
+            locate,
+            occlusion,
+            segmenter,
         })
     }
 
@@ -130,6 +147,8 @@ pub struct StageTimings {
     pub motion: Duration,
     /// Tracker: prediction, warp, association and lifecycle update.
     pub track: Duration,
+    /// 3D target points: depth sampling, occlusion checks and segmentation.
+    pub locate: Duration,
 }
 
 impl StageTimings {
@@ -154,6 +173,10 @@ pub struct FrameStats {
     pub motion_ms: f64,
     /// Tracker time (prediction, warp, association, lifecycle), ms.
     pub track_ms: f64,
+    /// 3D target points (depth, occlusion checks, segmentation), ms.
+    pub locate_ms: f64,
+    /// Whether the segmenter ran on this frame.
+    pub segmented: bool,
     /// Number of detections.
     pub detections: usize,
     /// Mean distance in pixels between the predicted (and motion-compensated) centre of each track
@@ -170,6 +193,7 @@ pub struct Pipeline {
     timings: StageTimings,
     last_warp: Warp,
     last_stats: FrameStats,
+    locator: Option<TargetLocator>,
 }
 
 impl Pipeline {
@@ -181,7 +205,10 @@ impl Pipeline {
             None => Box::new(rotrack_core_none_motion()),
         };
         let associator = ctx.build::<dyn Associator>(&cfg.associator, "associator")?;
+        let locator =
+            TargetLocator::from_tables(ctx, cfg.locate.as_ref(), cfg.occlusion.as_ref(), cfg.segmenter.as_ref())?;
         Ok(Pipeline {
+            locator,
             detector,
             motion,
             associator,
@@ -194,7 +221,9 @@ impl Pipeline {
 
     /// Whether any stage reads colour images.
     pub fn needs_color(&self) -> bool {
-        self.detector.needs_color() || self.motion.needs_color()
+        self.detector.needs_color()
+            || self.motion.needs_color()
+            || self.locator.as_ref().is_some_and(TargetLocator::needs_color)
     }
 
     /// Processes one frame and returns the reported tracks.
@@ -212,8 +241,13 @@ impl Pipeline {
         let views = self.tracker.views();
         let assignment = self.associator.associate(&views, &dets);
         let prediction_error_px = mean_first_stage_error(&views, &dets, &assignment);
-        let out = self.tracker.update(frame.index, &dets, &assignment);
+        let mut out = self.tracker.update(frame.index, &dets, &assignment);
         let t4 = Instant::now();
+        let mut segmented = false;
+        if let Some(loc) = self.locator.as_mut() {
+            segmented = loc.locate(frame, &mut out)?.segmenter_calls > 0;
+        }
+        let t5 = Instant::now();
         self.last_warp = warp;
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
         self.last_stats = FrameStats {
@@ -221,6 +255,8 @@ impl Pipeline {
             detect_ms: ms(t1 - t0),
             motion_ms: ms(t3 - t2),
             track_ms: ms((t2 - t1) + (t4 - t3)),
+            locate_ms: ms(t5 - t4),
+            segmented,
             detections: dets.len(),
             prediction_error_px,
         };
@@ -228,6 +264,7 @@ impl Pipeline {
         self.timings.detect += t1 - t0;
         self.timings.motion += t3 - t2;
         self.timings.track += (t2 - t1) + (t4 - t3);
+        self.timings.locate += t5 - t4;
         Ok(out)
     }
 
@@ -249,6 +286,11 @@ impl Pipeline {
     /// Frames on which motion compensation fell back to the identity.
     pub fn motion_failures(&self) -> u64 {
         self.motion.failures()
+    }
+
+    /// Totals of the 3D target point stage, when it is on.
+    pub fn locate_stats(&self) -> Option<LocateStats> {
+        self.locator.as_ref().map(|l| *l.totals())
     }
 }
 
@@ -328,6 +370,8 @@ pub struct RunOutput {
     pub warps: Vec<Warp>,
     /// Per-frame statistics, when asked for (with `keep_warps`).
     pub frame_stats: Vec<FrameStats>,
+    /// Totals of the 3D target point stage, when it is on.
+    pub locate: Option<LocateStats>,
 }
 
 /// The folder name of a sequence directory.
@@ -379,5 +423,6 @@ pub fn run_source(cfg: &PipelineConfig, source: &mut dyn FrameSource, opts: &Run
         motion_failures: failures,
         warps,
         frame_stats,
+        locate: pipeline.locate_stats(),
     })
 }

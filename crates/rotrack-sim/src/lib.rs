@@ -62,8 +62,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use rayon::prelude::*;
-use rotrack_core::{Affine2, BBox, ColorImage, DepthImage, Detection, ImuSample};
-use rotrack_io::images::{save_color, save_depth};
+use rotrack_core::{Affine2, BBox, Detection, ImuSample};
 use rotrack_io::rgbd::{self, CameraFile, ColorCamera, DepthCamera, GtPoint, ImuMount, RgbdWriter};
 
 pub use error::{Result, SimError};
@@ -294,28 +293,50 @@ pub struct Summary {
     pub seconds: f64,
 }
 
-fn save_frame_images(dir: &Path, f: &FrameData, w: u32, h: u32, scale_m: f64) -> Result<()> {
-    let color = ColorImage {
-        width: w,
-        height: h,
-        data: f.image.color.clone(),
-    };
-    let img_dir = dir.join("img1");
-    save_color(&img_dir.join(format!("{:06}.png", f.index)), &color)?;
-    let depth = DepthImage {
-        width: w,
-        height: h,
-        data: f.image.depth.clone(),
-        scale_m,
-    };
-    save_depth(&rgbd::depth_path(dir, f.index), &depth)?;
-    let ids = DepthImage {
-        width: w,
-        height: h,
-        data: f.image.instance.clone(),
-        scale_m: 1.0,
-    };
-    save_depth(&rgbd::instances_path(dir, f.index), &ids)?;
+/// Writes a PNG with fast deflate and the `Sub` filter (the adaptive filter tries five filters per
+/// row; on these images it buys little compression for much time).
+fn save_png(
+    path: &Path,
+    bytes: &[u8],
+    w: u32,
+    h: u32,
+    color: image::ExtendedColorType,
+) -> Result<()> {
+    use image::ImageEncoder;
+    let file = std::fs::File::create(path).map_err(|e| SimError::io(path, e))?;
+    let enc = image::codecs::png::PngEncoder::new_with_quality(
+        std::io::BufWriter::new(file),
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::Sub,
+    );
+    enc.write_image(bytes, w, h, color)
+        .map_err(|e| SimError::io(path, std::io::Error::other(e.to_string())))
+}
+
+/// Native-endian bytes of 16-bit samples, as the PNG encoder expects them.
+fn u16_bytes(v: &[u16]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_ne_bytes()).collect()
+}
+
+fn save_frame_images(dir: &Path, f: &FrameData, w: u32, h: u32) -> Result<()> {
+    let img = dir.join("img1").join(format!("{:06}.png", f.index));
+    save_png(&img, &f.image.color, w, h, image::ExtendedColorType::Rgb8)?;
+    let depth = rgbd::depth_path(dir, f.index);
+    save_png(
+        &depth,
+        &u16_bytes(&f.image.depth),
+        w,
+        h,
+        image::ExtendedColorType::L16,
+    )?;
+    let ids = rgbd::instances_path(dir, f.index);
+    save_png(
+        &ids,
+        &u16_bytes(&f.image.instance),
+        w,
+        h,
+        image::ExtendedColorType::L16,
+    )?;
     Ok(())
 }
 
@@ -372,7 +393,7 @@ pub fn generate(scenario: &Scenario, seed: u64, out: &Path, opts: &Options) -> R
             .into_par_iter()
             .map(|k| {
                 let f = sim.frame(k);
-                save_frame_images(out, &f, s.camera.width, s.camera.height, s.depth.scale_m)?;
+                save_frame_images(out, &f, s.camera.width, s.camera.height)?;
                 bar.inc(1);
                 Ok(f)
             })

@@ -466,7 +466,7 @@ impl Renderer {
             }
             let zn = zt + cfg.sigma_k * zt * zt * self.normals.get(h.rotate_left(29)) as f64;
             let raw = (zn / cfg.scale_m).round();
-            out[u] = if raw >= 1.0 && raw <= 65535.0 && zn >= cfg.min_m && zn <= cfg.max_m {
+            out[u] = if (1.0..=65535.0).contains(&raw) && (cfg.min_m..=cfg.max_m).contains(&zn) {
                 raw as u16
             } else {
                 0
@@ -480,9 +480,7 @@ impl Renderer {
                     let band =
                         (self.fx * cfg.baseline_m * (1.0 / near - 1.0 / far)).round() as usize;
                     let band = band.min(40);
-                    for x in u.saturating_sub(band)..u {
-                        out[x] = 0;
-                    }
+                    out[u.saturating_sub(band)..u].fill(0);
                 }
             }
         }

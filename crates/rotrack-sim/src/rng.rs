@@ -135,7 +135,7 @@ impl NormalTable {
 
     /// Fills the table from a fixed stream (the same for every seed; the hash picks the entries).
     pub fn new() -> Self {
-        let mut rng = Rng::new(0x0DDB_A11, "normal-table");
+        let mut rng = Rng::new(0x00DD_BA11, "normal-table");
         let values = (0..1usize << Self::BITS)
             .map(|_| rng.normal() as f32)
             .collect();

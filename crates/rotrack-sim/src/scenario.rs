@@ -472,12 +472,12 @@ impl Scenario {
         {
             return bad("imu", "noise, bias and quantisation must be non-negative");
         }
-        if !(i.time_offset_s.abs() < 1.0) {
+        if i.time_offset_s.is_nan() || i.time_offset_s.abs() >= 1.0 {
             return bad("imu.time_offset_s", "must be below 1 s in magnitude");
         }
         let t = &self.detector;
         if !(0.0..=1.0).contains(&t.recall)
-            || !(t.full_visibility > t.min_visibility)
+            || t.full_visibility.partial_cmp(&t.min_visibility) != Some(std::cmp::Ordering::Greater)
             || t.false_positives < 0.0
         {
             return bad(

@@ -31,7 +31,9 @@ fn hota(seq: &Path, motion: &str, name: &str) -> anyhow::Result<f64> {
     let file = seq.join(format!("{name}.txt"));
     rotrack::io::write_results(&file, &run.tracks)?;
     let input = SequenceInput::read(seq, &file)?;
-    Ok(evaluate_sequence(&input, BenchmarkChoice::Auto)?.scores.hota)
+    Ok(evaluate_sequence(&input, BenchmarkChoice::Auto)?
+        .scores
+        .hota)
 }
 
 #[test]
@@ -40,11 +42,26 @@ fn true_warps_beat_no_compensation_on_shaky() -> anyhow::Result<()> {
     let s = Scenario::parse(embedded::SHAKY, Path::new("shaky"))?;
     let dir = tempfile::tempdir()?;
     let seq = dir.path().join("sim-shaky");
-    generate(&s, 1, &seq, &Options { frames: Some(300), progress: false })?;
+    generate(
+        &s,
+        1,
+        &seq,
+        &Options {
+            frames: Some(300),
+            progress: false,
+        },
+    )?;
     let none = hota(&seq, "", "none")?;
-    let replay = hota(&seq, "[motion]\nkind = \"replay\"\npath = \"{sequence_dir}/gt/warps.txt\"\n", "replay")?;
+    let replay = hota(
+        &seq,
+        "[motion]\nkind = \"replay\"\npath = \"{sequence_dir}/gt/warps.txt\"\n",
+        "replay",
+    )?;
     eprintln!("shaky seed 1, 300 frames: HOTA none {none:.1}, true warps {replay:.1}");
     // Measured 33.9 vs 43.8 (seed 1); demand at least 5 HOTA points.
-    assert!(replay > none + 5.0, "true warps {replay:.1} vs none {none:.1}");
+    assert!(
+        replay > none + 5.0,
+        "true warps {replay:.1} vs none {none:.1}"
+    );
     Ok(())
 }

@@ -174,8 +174,8 @@ pub fn match_with_limit(
         done_root[root] = true;
         s.comp_rows.clear();
         s.comp_cols.clear();
-        for r in r0..rows {
-            if any_edge[r] && find(&mut s.parent, r) == root {
+        for (r, &has_edge) in any_edge.iter().enumerate().skip(r0) {
+            if has_edge && find(&mut s.parent, r) == root {
                 s.comp_rows.push(r);
             }
         }

@@ -8,6 +8,7 @@
 pub use rotrack_core as core;
 pub use rotrack_eval as eval;
 pub use rotrack_io as io;
+pub use rotrack_locate as locate;
 pub use rotrack_pipeline as pipeline;
 pub use rotrack_track as track;
 

@@ -167,3 +167,46 @@ fn paper_config_with_savgol_smoother_builds_and_runs() -> Result<()> {
     let _ = std::fs::remove_dir_all(&dir);
     Ok(())
 }
+
+/// On a simulator sequence (`rotrack sim ... --out DIR`, then `ROTRACK_SIM_SEQUENCE=DIR`): the
+/// `rotation` model against `gt/rotation.csv`, which checks that simulator, reader and RMC share
+/// their axis and sign conventions.
+#[test]
+fn simulated_sequence_matches_its_ground_truth() -> Result<()> {
+    let Some(dir) = std::env::var_os("ROTRACK_SIM_SEQUENCE").map(PathBuf::from) else {
+        eprintln!(
+            "SKIP: set ROTRACK_SIM_SEQUENCE to a `rotrack sim` output folder to run this test"
+        );
+        return Ok(());
+    };
+    rotrack_motion_imu::link();
+    let camera = CameraFile::read(&dir.join("camera.toml"))?;
+    let truth = read_rotations(&dir.join("gt/rotation.csv"))?;
+    let table: toml::Table = "kind = \"imu\"\nmodel = \"rotation\"".parse()?;
+    let mut rmc = BuildContext::new("<test>").build::<dyn MotionCompensator>(&table, "motion")?;
+    let mut seq = RgbdSequence::open(&dir)?;
+    let (mut worst, mut sum, mut n): (f64, f64, usize) = (0.0, 0.0, 0);
+    while let Some(frame) = seq.next_frame(false) {
+        let frame = frame?;
+        let warp = rmc.estimate(&MotionInput {
+            frame: &frame,
+            detections: &[],
+        })?;
+        let (_, r) = truth[frame.index as usize - 1];
+        let e = max_error(
+            &warp,
+            &Warp::Homography(rotation_homography(&camera.intrinsics(), &r)),
+        );
+        worst = worst.max(e);
+        sum += e;
+        n += 1;
+    }
+    eprintln!(
+        "{}: rotation model vs gt/rotation.csv over {n} frames: mean {:.4} px, worst {worst:.4} px, {} failures",
+        dir.display(),
+        sum / n.max(1) as f64,
+        rmc.failures()
+    );
+    ensure!(rmc.failures() == 0, "{} failures", rmc.failures());
+    Ok(())
+}

@@ -1,19 +1,24 @@
 //! # rotrack-segment-depth
 //!
 //! A segmenter that needs no model (segmenter kind `depth`), for machines without the MobileSAM
-//! weights: it splits the depth readings inside the prompt box into layers (runs of depths with no
-//! gap wider than `gap_m`) and returns the pixels of one layer as the mask. Which layer:
+//! weights: it splits the depth readings inside the prompt box into layers and returns the pixels of
+//! one layer as the mask. Layers are runs of depths without a gap, where a gap is measured in
+//! inverse depth (`1/z`): stereo depth noise grows with z² and is about constant in `1/z`, so a
+//! fixed gap there separates surfaces at every range without splitting a noisy far surface, while a
+//! fixed gap in metres either merges near surfaces or lets noise bridge far ones. Which layer:
 //! - a foreground point picks the layer that holds its depth;
 //! - otherwise a background point (the locator puts one on the occluder) rules its own layer out and
 //!   picks the nearest layer behind it: the surface behind the occluder, i.e. the target. When nothing
-//!   lies behind it (the point fell through to the background), the nearest other layer is taken;
+//!   lies behind it (the point fell through to the background), the nearest other layer is taken,
+//!   and when the box holds no other layer (nothing occludes), the point's own layer;
 //! - with neither, the largest layer.
 //!
 //! Layers with fewer than `min_fraction` of the box's valid pixels are noise (stray readings, edges)
 //! and never chosen. Depth only: colour is not read, so the pipeline need not load images for it.
 //!
 //! Config keys (`[segmenter]`, `kind = "depth"`) and defaults:
-//! - `gap_m = 0.15`: the depth gap that separates two layers, metres;
+//! - `gap_at_1m_m = 0.03`: the gap that separates two layers, as metres at 1 m (it scales with z²:
+//!   0.12 m at 2 m, 0.48 m at 4 m; i.e. 0.03 in inverse depth, about 8σ of D435 noise);
 //! - `min_fraction = 0.1`: the smallest layer that counts, as a fraction of the box's valid pixels;
 //! - `point_radius = 2`: half-size of the window that reads a prompt point's depth.
 
@@ -25,8 +30,9 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DepthSegmenterConfig {
-    /// The depth gap that separates two layers, metres.
-    pub gap_m: f64,
+    /// The gap that separates two layers, in metres at 1 m depth (constant in inverse depth, so
+    /// `gap_at_1m_m · z²` metres at depth z).
+    pub gap_at_1m_m: f64,
     /// The smallest layer that counts, as a fraction of the valid pixels in the box.
     pub min_fraction: f64,
     /// Half-size of the window used to read the depth of a prompt point (zeros ignored).
@@ -35,15 +41,15 @@ pub struct DepthSegmenterConfig {
 
 impl Default for DepthSegmenterConfig {
     fn default() -> Self {
-        DepthSegmenterConfig { gap_m: 0.15, min_fraction: 0.1, point_radius: 2 }
+        DepthSegmenterConfig { gap_at_1m_m: 0.03, min_fraction: 0.1, point_radius: 2 }
     }
 }
 
 impl DepthSegmenterConfig {
     /// Checks the numbers, naming the field that is wrong.
     pub fn validate(&self) -> Result<()> {
-        if !(self.gap_m.is_finite() && self.gap_m > 0.0) {
-            return Err(config_error(format!("`gap_m` must be a positive number, got {}", self.gap_m)));
+        if !(self.gap_at_1m_m.is_finite() && self.gap_at_1m_m > 0.0) {
+            return Err(config_error(format!("`gap_at_1m_m` must be a positive number, got {}", self.gap_at_1m_m)));
         }
         if !(self.min_fraction.is_finite() && (0.0..1.0).contains(&self.min_fraction)) {
             return Err(config_error(format!("`min_fraction` must be in [0, 1), got {}", self.min_fraction)));
@@ -123,7 +129,8 @@ impl DepthLayerSegmenter {
     }
 
     /// The depth layers of the pixels in `[x0, x1] x [y0, y1]`, nearest first, from a histogram of
-    /// raw values (exactly the runs of sorted depths whose consecutive gaps are at most `gap_m`).
+    /// raw values: exactly the runs of sorted depths whose consecutive gaps in inverse depth are at
+    /// most `gap_at_1m_m` (1/m).
     pub fn layers(&self, depth: &DepthImage, (x0, x1, y0, y1): (usize, usize, usize, usize)) -> Vec<Layer> {
         let width = depth.width as usize;
         let (mut lo, mut hi) = (u16::MAX, 0u16);
@@ -146,7 +153,9 @@ impl DepthLayerSegmenter {
                 }
             }
         }
-        let gap_raw = self.config.gap_m / depth.scale_m;
+        // Inverse depth in 1/m of a raw value.
+        let inv = |raw: u16| 1.0 / (raw as f64 * depth.scale_m);
+        let gap = self.config.gap_at_1m_m;
         let mut layers: Vec<Layer> = Vec::new();
         for (i, &n) in hist.iter().enumerate() {
             if n == 0 {
@@ -154,7 +163,7 @@ impl DepthLayerSegmenter {
             }
             let raw = lo + i as u16;
             match layers.last_mut() {
-                Some(l) if (raw - l.hi) as f64 <= gap_raw => {
+                Some(l) if inv(l.hi) - inv(raw) <= gap => {
                     l.hi = raw;
                     l.count += n;
                 }
@@ -180,7 +189,9 @@ impl DepthLayerSegmenter {
             let far_hint = hints.iter().copied().max().unwrap_or(0);
             let behind = layers.iter().filter(significant).find(|l| !excluded(l) && l.lo > far_hint);
             let other = || layers.iter().filter(significant).find(|l| !excluded(l));
-            return behind.or_else(other).copied();
+            // Only the hint's own layer is there: nothing occludes, the point is on the target.
+            let own = || layers.iter().filter(significant).find(|l| excluded(l));
+            return behind.or_else(other).or_else(own).copied();
         }
         layers.iter().filter(significant).max_by_key(|l| l.count).copied()
     }
@@ -191,7 +202,9 @@ impl DepthLayerSegmenter {
         let whole = BBox::new(0.0, 0.0, (w - 1) as f64, (h - 1) as f64);
         if let Some(bounds) = pixel_bounds(prompt.bbox.as_ref().unwrap_or(&whole), depth) {
             let layers = self.layers(depth, bounds);
-            if let Some(layer) = self.choose(&layers, depth, prompt) {
+            let chosen = self.choose(&layers, depth, prompt);
+            tracing::debug!(?bounds, ?layers, ?chosen, background = ?prompt.background, "depth layers");
+            if let Some(layer) = chosen {
                 let (x0, x1, y0, y1) = bounds;
                 for y in y0..=y1 {
                     let row = y * w as usize;
@@ -301,6 +314,30 @@ mod tests {
     }
 
     #[test]
+    fn background_point_on_the_only_layer_keeps_that_layer() {
+        let mut s = DepthLayerSegmenter::default();
+        // Inside the person only (no occluder rows): one layer.
+        let p = Prompt { bbox: Some(BBox::new(32.0, 10.0, 66.0, 30.0)), background: vec![(40.0, 20.0)], ..Default::default() };
+        let masks = s.segment(&frame(), &[p]).unwrap();
+        assert!(masks[0].contains(40, 20) && masks[0].area() > 30 * 18, "area {}", masks[0].area());
+    }
+
+    #[test]
+    fn gaps_scale_with_depth() {
+        let s = DepthLayerSegmenter::default();
+        // 1.00 m and 1.05 m are two layers (gap 0.05 m > 0.03 m at 1 m); 6.0 m and 6.5 m one layer
+        // (0.5 m < 0.03 * 36 = 1.08 m), 6.0 m and 9.0 m two.
+        let layers = |a: u16, b: u16| {
+            let depth = DepthImage { width: 2, height: 1, data: vec![a, b], scale_m: 0.001 };
+            s.layers(&depth, (0, 1, 0, 0)).len()
+        };
+        assert_eq!(layers(1000, 1050), 2);
+        assert_eq!(layers(1000, 1020), 1);
+        assert_eq!(layers(6000, 6500), 1);
+        assert_eq!(layers(6000, 9000), 2);
+    }
+
+    #[test]
     fn layers_split_at_gaps_only() {
         let s = DepthLayerSegmenter::new(DepthSegmenterConfig::default()).unwrap();
         let f = frame();
@@ -317,9 +354,9 @@ mod tests {
         let msg = s.segment(&f, &[Prompt::default()]).unwrap_err().to_string();
         assert!(msg.contains("frame 9") && msg.contains("depth"), "{msg}");
         let ctx = BuildContext::new("seg.toml");
-        let t: toml::Table = "kind = \"depth\"\ngap_m = 0".parse().unwrap();
+        let t: toml::Table = "kind = \"depth\"\ngap_at_1m_m = 0".parse().unwrap();
         let msg = ctx.build::<dyn Segmenter>(&t, "segmenter").err().unwrap().to_string();
-        assert!(msg.contains("gap_m") && msg.contains("seg.toml"), "{msg}");
+        assert!(msg.contains("gap_at_1m_m") && msg.contains("seg.toml"), "{msg}");
         let t: toml::Table = "kind = \"depth\"\nmin_fraction = 0.2".parse().unwrap();
         assert!(ctx.build::<dyn Segmenter>(&t, "segmenter").is_ok());
     }

@@ -20,6 +20,10 @@ pub struct Args {
     /// Override the sequence's frame rate (the reference outputs use 30).
     #[arg(long)]
     pub frame_rate: Option<f64>,
+    /// Where to write the 3D target points (CSV) when the config locates targets
+    /// (default: beside the results, `<out stem>.points.csv`).
+    #[arg(long)]
+    pub points: Option<PathBuf>,
 }
 
 /// Runs the config and writes the results.
@@ -28,6 +32,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let out = run_sequence(&cfg, &args.sequence, &RunOptions { frame_rate: args.frame_rate, keep_warps: false })
         .with_context(|| format!("running {} on {}", args.config.display(), args.sequence.display()))?;
     rotrack::io::write_results(&args.out, &out.tracks)?;
+    let points_path = out.locate.map(|_| {
+        args.points.clone().unwrap_or_else(|| args.out.with_extension("points.csv"))
+    });
+    if let Some(p) = &points_path {
+        rotrack::locate::write_points_csv(p, &out.tracks)?;
+    }
     let t = out.timings;
     let track_s = t.track.as_secs_f64();
     println!(
@@ -44,6 +54,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         t.ms_per_frame(t.track),
         if track_s > 0.0 { out.frames as f64 / track_s } else { f64::INFINITY }
     );
+    if let (Some(p), Some(l)) = (&points_path, &out.locate) {
+        println!(
+            "  3D points -> {} ({} triggers, segmenter on {} of {} frames, {:.3} ms/frame)",
+            p.display(),
+            l.triggers,
+            l.segmenter_calls,
+            l.frames,
+            t.ms_per_frame(t.locate)
+        );
+    }
     if out.motion_failures > 0 {
         println!("  motion compensation fell back to identity on {} frames", out.motion_failures);
     }
