@@ -16,7 +16,8 @@ use rotrack_sim::{embedded, Scenario, Simulator};
 #[derive(Default)]
 struct Tally {
     occluded: Vec<f64>,
-    /// Occluded records whose track was seen with its centre visible earlier in this appearance.
+    /// Occluded records whose track was seen unoccluded earlier in this appearance, with at least
+    /// 30% of the person visible.
     onset_seen: Vec<f64>,
     visible: Vec<f64>,
     missing: usize,
@@ -95,7 +96,8 @@ fn main() -> Result<()> {
                         ratio.1 += 1;
                     }
                     let (cx, cy) = g.bbox.center();
-                    let (ux, uy) = (cx.round().clamp(0.0, (w - 1) as f64) as usize, cy.round().clamp(0.0, (h - 1) as f64) as usize);
+                    // Occluded: the true target point is hidden (another surface at its pixel).
+                    let (ux, uy) = (g.uv.0.round().clamp(0.0, (w - 1) as f64) as usize, g.uv.1.round().clamp(0.0, (h - 1) as f64) as usize);
                     let occluded = f.image.instance[uy * w as usize + ux] as u64 != g.id;
                     if p.source == PointSource::NoDepth {
                         t.missing += 1;
@@ -113,7 +115,7 @@ fn main() -> Result<()> {
                     }
                     if occluded {
                         t.occluded.push(e);
-                        if onset {
+                        if onset && g.visibility >= 0.3 {
                             t.onset_seen.push(e);
                         }
                     } else {
@@ -138,7 +140,7 @@ fn main() -> Result<()> {
         }
     }
     println!("seeds {seeds:?}, {frames} frames each, true tracks");
-    println!("| mode | occluded n | occluded median m | occluded p90 m | onset-seen n | onset-seen median m | onset-seen p90 m | visible median m | missing | frames segmented | locate ms/frame |");
+    println!("| mode | occluded n | occluded median m | occluded p90 m | partial n | partial median m | partial p90 m | visible median m | missing | frames segmented | locate ms/frame |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
     for (name, t) in names.iter().zip(tallies.iter_mut()) {
         let n = t.occluded.len();

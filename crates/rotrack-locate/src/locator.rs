@@ -45,8 +45,9 @@ pub struct LocateConfig {
     pub noise_sigma_at_1m: f64,
     /// How many σ of depth noise the agreement tolerance allows on top of `agree_m`.
     pub noise_sigmas: f64,
-    /// After a segmentation that found no pixel agreeing with the target, wait this many frames
-    /// before segmenting that track again (the raw reading is reported meanwhile).
+    /// After a segmentation that found no pixel agreeing with the target (it is hidden), wait this
+    /// many frames before segmenting that track again, unless the reading changes (the occluder
+    /// moved); the raw reading is reported meanwhile.
     pub retry_after: u32,
     /// After this many failed segmentations in a row, accept the current reading as the target's
     /// depth (the target itself moved rather than being occluded).
@@ -74,7 +75,7 @@ impl Default for LocateConfig {
             agree_m: 0.15,
             noise_sigma_at_1m: 0.004,
             noise_sigmas: 2.0,
-            retry_after: 5,
+            retry_after: 15,
             max_failures: 3,
             background_point: true,
             scale_offset: true,
@@ -167,13 +168,15 @@ struct PointState {
     last_seen: u32,
     /// Failed segmentations in a row.
     failures: u32,
-    /// No segmentation for this track before this frame.
+    /// No segmentation for this track before this frame...
     retry_at: u32,
+    /// ...unless the reading moves away from the one that failed (the occluder moved).
+    failed_reading_m: Option<f64>,
 }
 
 impl PointState {
     fn new(frame: u32) -> Self {
-        PointState { mode: Mode::Center, reference_m: None, last_seen: frame, failures: 0, retry_at: 0 }
+        PointState { mode: Mode::Center, reference_m: None, last_seen: frame, failures: 0, retry_at: 0, failed_reading_m: None }
     }
 }
 
@@ -339,7 +342,12 @@ impl TargetLocator {
         if triggered {
             stats.triggers += 1;
             tracing::debug!(frame, track = track.id, ?verdict, ?source, previous = ?state.reference_m, current = ?depth_m, "occlusion trigger");
-            if self.segmenter.is_some() && frame >= state.retry_at {
+            let moved = match (state.failed_reading_m, depth_m) {
+                // Only a reading behind the failed one says the occluder moved off the point.
+                (Some(f), Some(d)) => d - f > cfg.tolerance_m(f),
+                _ => true,
+            };
+            if self.segmenter.is_some() && (frame >= state.retry_at || moved) {
                 return Some(Pending { track: 0, pixel, depth_m });
             }
         }
@@ -382,6 +390,7 @@ impl TargetLocator {
                 };
                 state.reference_m = Some(z);
                 state.failures = 0;
+                state.failed_reading_m = None;
                 stats.new_mask += 1;
                 let anchor = clamp_pixel((cx, cy), depth);
                 track.point = Some(make_point((u, v), anchor, Some(z), PointSource::NewMask, cfg, k, stats));
@@ -404,6 +413,7 @@ impl TargetLocator {
                     }
                 } else {
                     state.retry_at = frame + cfg.retry_after;
+                    state.failed_reading_m = centre_m;
                 }
                 track.point = Some(make_point(centre, centre, centre_m, PointSource::Center, cfg, k, stats));
             }

@@ -57,12 +57,62 @@ pub struct PipelineConfig {
 }
 
 const TOP_LEVEL_KEYS: &[&str] =
-    &["name", "description", "detector", "motion", "associator", "tracker", "locate", "occlusion", "segmenter"];
+    &["base", "name", "description", "detector", "motion", "associator", "tracker", "locate", "occlusion", "segmenter"];
+
+/// Reads a config file with its `base` chain resolved: `base = "other.toml"` (relative to the file)
+/// loads that config first and merges this one over it, table by table (keys here replace keys
+/// there; nested tables merge, unless this file names another `kind`, which replaces the table). The
+/// `name` and `description` of a base are not inherited. A `base` cycle is an error.
+pub fn read_config_table(path: &Path) -> Result<toml::Table> {
+    read_with_base(path, &mut Vec::new())
+}
+
+fn read_with_base(path: &Path, chain: &mut Vec<PathBuf>) -> Result<toml::Table> {
+    let canonical = path.canonicalize().map_err(|e| Error::io(path, e))?;
+    if chain.contains(&canonical) {
+        return Err(Error::Config {
+            role: "base".into(),
+            kind: String::new(),
+            source_name: path.display().to_string(),
+            message: "the `base` chain loops back to this file".into(),
+        });
+    }
+    chain.push(canonical);
+    let mut table = read_toml(path)?;
+    let Some(base) = table.remove("base") else { return Ok(table) };
+    let Some(base) = base.as_str() else {
+        return Err(Error::Config {
+            role: "base".into(),
+            kind: String::new(),
+            source_name: path.display().to_string(),
+            message: "`base` must be a file name".into(),
+        });
+    };
+    let base_path = path.parent().unwrap_or(Path::new(".")).join(base);
+    let mut merged = read_with_base(&base_path, chain)?;
+    merged.remove("name");
+    merged.remove("description");
+    merge(&mut merged, table);
+    Ok(merged)
+}
+
+fn merge(into: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (into.get_mut(&k), v) {
+            (Some(toml::Value::Table(a)), toml::Value::Table(b)) if !b.contains_key("kind") || a.get("kind") == b.get("kind") => {
+                merge(a, b)
+            }
+            (_, v) => {
+                into.insert(k, v);
+            }
+        }
+    }
+}
 
 impl PipelineConfig {
     /// Reads a config file.
     pub fn from_file(path: &Path) -> Result<Self> {
-        let table = read_toml(path)?;
+        let table = read_config_table(path)?;
         let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         Self::from_table(table, &path.display().to_string(), &stem, dir)

@@ -21,6 +21,8 @@ use rotrack_smooth_savgol as _;
 use rotrack_motion_ecc as _;
 use rotrack_motion_orb as _;
 use rotrack_motion_sof as _;
+use rotrack_occlusion_depth as _;
+use rotrack_segment_depth as _;
 
 /// Forces the plugin crates (and so their registrations) into the final binary.
 ///
@@ -35,4 +37,6 @@ pub fn link() {
     rotrack_motion_ecc::link();
     rotrack_motion_orb::link();
     rotrack_motion_sof::link();
+    rotrack_occlusion_depth::link();
+    rotrack_segment_depth::link();
 }

@@ -19,7 +19,7 @@
 //! Config keys (`[segmenter]`, `kind = "depth"`) and defaults:
 //! - `gap_at_1m_m = 0.03`: the gap that separates two layers, as metres at 1 m (it scales with z²:
 //!   0.12 m at 2 m, 0.48 m at 4 m; i.e. 0.03 in inverse depth, about 8σ of D435 noise);
-//! - `min_fraction = 0.1`: the smallest layer that counts, as a fraction of the box's valid pixels;
+//! - `min_fraction = 0.03`: the smallest layer that counts, as a fraction of the box's valid pixels;
 //! - `point_radius = 2`: half-size of the window that reads a prompt point's depth.
 
 use rotrack_core::registry::BuildContext;
@@ -41,7 +41,7 @@ pub struct DepthSegmenterConfig {
 
 impl Default for DepthSegmenterConfig {
     fn default() -> Self {
-        DepthSegmenterConfig { gap_at_1m_m: 0.03, min_fraction: 0.1, point_radius: 2 }
+        DepthSegmenterConfig { gap_at_1m_m: 0.03, min_fraction: 0.03, point_radius: 2 }
     }
 }
 

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use rotrack::core::registry::{factories, read_toml};
+use rotrack::core::registry::factories;
 use rotrack::pipeline::{sequence_name, Pipeline, PipelineConfig};
 
 /// Arguments of `rotrack check`.
@@ -19,7 +19,7 @@ pub struct Args {
 /// builds the whole pipeline.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let cfg = PipelineConfig::from_file(&args.config)?;
-    let raw = read_toml(&args.config)?;
+    let raw = rotrack::pipeline::read_config_table(&args.config)?;
     let source = args.config.display().to_string();
     for (key, value) in &raw {
         if let toml::Value::Table(t) = value {

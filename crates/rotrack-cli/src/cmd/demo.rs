@@ -60,11 +60,31 @@ struct Variant {
 }
 
 const VARIANTS: &[Variant] = &[
-    Variant { name: "none", motion_kind: None, motion: "" },
-    Variant { name: "ecc (CMC)", motion_kind: Some("ecc"), motion: "[motion]\nkind = \"ecc\"\n" },
-    Variant { name: "orb (CMC)", motion_kind: Some("orb"), motion: "[motion]\nkind = \"orb\"\n" },
-    Variant { name: "sof (CMC)", motion_kind: Some("sof"), motion: "[motion]\nkind = \"sof\"\n" },
-    Variant { name: "imu (RMC)", motion_kind: Some("imu"), motion: "[motion]\nkind = \"imu\"\n" },
+    Variant {
+        name: "none",
+        motion_kind: None,
+        motion: "",
+    },
+    Variant {
+        name: "ecc (CMC)",
+        motion_kind: Some("ecc"),
+        motion: "[motion]\nkind = \"ecc\"\n",
+    },
+    Variant {
+        name: "orb (CMC)",
+        motion_kind: Some("orb"),
+        motion: "[motion]\nkind = \"orb\"\n",
+    },
+    Variant {
+        name: "sof (CMC)",
+        motion_kind: Some("sof"),
+        motion: "[motion]\nkind = \"sof\"\n",
+    },
+    Variant {
+        name: "imu (RMC)",
+        motion_kind: Some("imu"),
+        motion: "[motion]\nkind = \"imu\"\n",
+    },
     Variant {
         name: "true warps",
         motion_kind: Some("replay"),
@@ -82,16 +102,41 @@ struct Row {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let text = embedded::get(&args.scenario).with_context(|| {
         let names: Vec<&str> = embedded::ALL.iter().map(|(n, _)| *n).collect();
-        format!("unknown scenario `{}`; built in: {}", args.scenario, names.join(", "))
+        format!(
+            "unknown scenario `{}`; built in: {}",
+            args.scenario,
+            names.join(", ")
+        )
     })?;
     let scenario = Scenario::parse(text, Path::new(&format!("<built-in {}>", args.scenario)))?;
-    let out = args.out.clone().unwrap_or_else(|| std::env::temp_dir().join("rotrack-demo"));
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| std::env::temp_dir().join("rotrack-demo"));
     let seq_dir = out.join(&scenario.name);
-    println!("simulating `{}` ({} frames, seed {}) into {}", args.scenario, args.frames, args.seed, seq_dir.display());
-    let summary = generate(&scenario, args.seed, &seq_dir, &Options { frames: Some(args.frames), progress: true })?;
+    println!(
+        "simulating `{}` ({} frames, seed {}) into {}",
+        args.scenario,
+        args.frames,
+        args.seed,
+        seq_dir.display()
+    );
+    let summary = generate(
+        &scenario,
+        args.seed,
+        &seq_dir,
+        &Options {
+            frames: Some(args.frames),
+            progress: true,
+        },
+    )?;
     println!(
         "  {} frames in {:.1} s, {} gt boxes (mean visibility {:.2}), {} detections",
-        summary.frames, summary.seconds, summary.gt_boxes, summary.mean_visibility, summary.detections
+        summary.frames,
+        summary.seconds,
+        summary.gt_boxes,
+        summary.mean_visibility,
+        summary.detections
     );
 
     let motion_kinds = kinds("motion");
@@ -103,7 +148,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for v in VARIANTS {
         if let Some(k) = v.motion_kind {
             if !motion_kinds.contains(&k) {
-                rows.push(Row { name: v.name.into(), cells: None, note: format!("not built (no `{k}` motion kind)") });
+                rows.push(Row {
+                    name: v.name.into(),
+                    cells: None,
+                    note: format!("not built (no `{k}` motion kind)"),
+                });
                 continue;
             }
         }
@@ -111,14 +160,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let result = (|| -> anyhow::Result<(Row, Vec<TrackOutput>)> {
             let cfg = PipelineConfig::from_str(&text, &format!("<demo {}>", v.name))?;
             let run = run_sequence(&cfg, &seq_dir, &RunOptions::default())?;
-            let file = results_dir.join(format!("{}.txt", v.name.split_whitespace().next().unwrap_or("variant")));
+            let file = results_dir.join(format!(
+                "{}.txt",
+                v.name.split_whitespace().next().unwrap_or("variant")
+            ));
             rotrack::io::write_results(&file, &run.tracks)?;
             let input = SequenceInput::read(&seq_dir, &file)?;
             let eval = evaluate_sequence(&input, BenchmarkChoice::Auto)?;
             let s = eval.scores;
             let ms = run.timings.ms_per_frame(run.timings.motion);
             let point = point_error(&run.tracks, &gt_points);
-            let note = if run.motion_failures > 0 { format!("{} identity fallbacks", run.motion_failures) } else { String::new() };
+            let note = if run.motion_failures > 0 {
+                format!("{} identity fallbacks", run.motion_failures)
+            } else {
+                String::new()
+            };
             let cells = [
                 format!("{:.1}", s.hota),
                 format!("{:.1}", s.idf1),
@@ -127,29 +183,53 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 format!("{ms:.2}"),
                 point.map_or("n/a".into(), |m| format!("{m:.3}")),
             ];
-            Ok((Row { name: v.name.into(), cells: Some(cells), note }, run.tracks))
+            Ok((
+                Row {
+                    name: v.name.into(),
+                    cells: Some(cells),
+                    note,
+                },
+                run.tracks,
+            ))
         })();
         match result {
             Ok((row, tracks)) => {
                 drawn.push((v.name.into(), tracks));
                 rows.push(row);
             }
-            Err(e) => rows.push(Row { name: v.name.into(), cells: None, note: format!("failed: {e:#}") }),
+            Err(e) => rows.push(Row {
+                name: v.name.into(),
+                cells: None,
+                note: format!("failed: {e:#}"),
+            }),
         }
     }
     // Occlusion handling (depth-triggered re-pointing) is a pipeline stage that this build may lack.
     let occl = format!("name = \"imu+occlusion\"\n{BASE}[motion]\nkind = \"imu\"\n[occlusion]\nkind = \"depth-jump\"\n");
     if PipelineConfig::from_str(&occl, "<demo occlusion>").is_err() {
-        rows.push(Row { name: "imu + occlusion".into(), cells: None, note: "not built (pipeline has no occlusion stage yet)".into() });
+        rows.push(Row {
+            name: "imu + occlusion".into(),
+            cells: None,
+            note: "not built (pipeline has no occlusion stage yet)".into(),
+        });
     }
 
     println!();
     println!("BoT-SORT (no ReID) on the same simulated detections, by motion compensation:");
-    println!("{:<16} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9}  note", "variant", "HOTA", "IDF1", "MOTA", "IDSW", "motion ms", "3D err m");
+    println!(
+        "{:<16} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9}  note",
+        "variant", "HOTA", "IDF1", "MOTA", "IDSW", "motion ms", "3D err m"
+    );
     for r in &rows {
         match &r.cells {
-            Some(c) => println!("{:<16} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9}  {}", r.name, c[0], c[1], c[2], c[3], c[4], c[5], r.note),
-            None => println!("{:<16} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9}  {}", r.name, "-", "-", "-", "-", "-", "-", r.note),
+            Some(c) => println!(
+                "{:<16} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9}  {}",
+                r.name, c[0], c[1], c[2], c[3], c[4], c[5], r.note
+            ),
+            None => println!(
+                "{:<16} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9}  {}",
+                r.name, "-", "-", "-", "-", "-", "-", r.note
+            ),
         }
     }
     let annotated = out.join("annotated");
@@ -161,8 +241,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `(frame, id) -> camera-frame point` from `gt/points.csv`.
-fn read_gt_points(seq_dir: &Path) -> anyhow::Result<BTreeMap<u32, Vec<(rotrack::core::BBox, [f64; 3])>>> {
+/// Per frame: each gt box with its camera-frame target point.
+type GtPoints = BTreeMap<u32, Vec<(rotrack::core::BBox, [f64; 3])>>;
+
+/// `frame -> (gt box, camera-frame point)` from `gt/gt.txt` and `gt/points.csv`.
+fn read_gt_points(seq_dir: &Path) -> anyhow::Result<GtPoints> {
     let points = rotrack::io::rgbd::read_points(&seq_dir.join("gt/points.csv"))?;
     let rows = rotrack::io::mot::read_rows(&seq_dir.join("gt/gt.txt"))?;
     let mut out: BTreeMap<u32, Vec<_>> = BTreeMap::new();
@@ -174,18 +257,31 @@ fn read_gt_points(seq_dir: &Path) -> anyhow::Result<BTreeMap<u32, Vec<(rotrack::
 
 /// Median 3D point error of tracks that carry a point, each paired with the gt box it overlaps most
 /// (IoU >= 0.5); `None` when no track has a point.
-fn point_error(tracks: &[TrackOutput], gt: &BTreeMap<u32, Vec<(rotrack::core::BBox, [f64; 3])>>) -> Option<f64> {
+fn point_error(tracks: &[TrackOutput], gt: &GtPoints) -> Option<f64> {
     let mut records = Vec::new();
     for t in tracks {
         let Some(p) = t.point else { continue };
-        let Some(rows) = gt.get(&t.frame) else { continue };
+        let Some(rows) = gt.get(&t.frame) else {
+            continue;
+        };
         let best = rows
             .iter()
-            .map(|(b, xyz)| (b.iou(&t.bbox, rotrack::core::IouConvention::Continuous), xyz))
+            .map(|(b, xyz)| {
+                (
+                    b.iou(&t.bbox, rotrack::core::IouConvention::Continuous),
+                    xyz,
+                )
+            })
             .filter(|(iou, _)| *iou >= 0.5)
             .max_by(|a, b| a.0.total_cmp(&b.0));
         if let Some((_, xyz)) = best {
-            records.push(PointRecord { frame: t.frame, id: t.id, estimate: p.xyz, truth: *xyz, occluded: false });
+            records.push(PointRecord {
+                frame: t.frame,
+                id: t.id,
+                estimate: p.xyz,
+                truth: *xyz,
+                occluded: false,
+            });
         }
     }
     if records.is_empty() {
@@ -195,7 +291,12 @@ fn point_error(tracks: &[TrackOutput], gt: &BTreeMap<u32, Vec<(rotrack::core::BB
 }
 
 /// Draws each variant's boxes and ids on four frames spread over the sequence.
-fn annotate(seq_dir: &Path, out: &Path, frames: u32, runs: &[(String, Vec<TrackOutput>)]) -> anyhow::Result<usize> {
+fn annotate(
+    seq_dir: &Path,
+    out: &Path,
+    frames: u32,
+    runs: &[(String, Vec<TrackOutput>)],
+) -> anyhow::Result<usize> {
     std::fs::create_dir_all(out).with_context(|| out.display().to_string())?;
     let picks: Vec<u32> = (1..=4).map(|i| (frames * i / 5).max(1)).collect();
     let mut n = 0;
@@ -206,9 +307,18 @@ fn annotate(seq_dir: &Path, out: &Path, frames: u32, runs: &[(String, Vec<TrackO
             for t in tracks.iter().filter(|t| t.frame == f) {
                 let color = id_color(t.id);
                 draw_rect(&mut img, t.bbox.x1, t.bbox.y1, t.bbox.x2, t.bbox.y2, color);
-                draw_number(&mut img, t.bbox.x1 as i64 + 2, t.bbox.y1 as i64 + 2, t.id, color);
+                draw_number(
+                    &mut img,
+                    t.bbox.x1 as i64 + 2,
+                    t.bbox.y1 as i64 + 2,
+                    t.id,
+                    color,
+                );
             }
-            let slug: String = name.chars().map(|c| if c.is_ascii_alphanumeric() { c } else { '_' }).collect();
+            let slug: String = name
+                .chars()
+                .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+                .collect();
             save_color(&out.join(format!("{slug}_{f:06}.png")), &img)?;
             n += 1;
         }
@@ -217,8 +327,16 @@ fn annotate(seq_dir: &Path, out: &Path, frames: u32, runs: &[(String, Vec<TrackO
 }
 
 fn id_color(id: u64) -> [u8; 3] {
-    const PALETTE: [[u8; 3]; 8] =
-        [[255, 60, 60], [60, 220, 60], [60, 120, 255], [255, 220, 0], [255, 0, 255], [0, 230, 230], [255, 140, 0], [255, 255, 255]];
+    const PALETTE: [[u8; 3]; 8] = [
+        [255, 60, 60],
+        [60, 220, 60],
+        [60, 120, 255],
+        [255, 220, 0],
+        [255, 0, 255],
+        [0, 230, 230],
+        [255, 140, 0],
+        [255, 255, 255],
+    ];
     PALETTE[(id % 8) as usize]
 }
 
@@ -230,7 +348,12 @@ fn put(img: &mut ColorImage, x: i64, y: i64, c: [u8; 3]) {
 }
 
 fn draw_rect(img: &mut ColorImage, x1: f64, y1: f64, x2: f64, y2: f64, c: [u8; 3]) {
-    let (x1, y1, x2, y2) = (x1.round() as i64, y1.round() as i64, x2.round() as i64, y2.round() as i64);
+    let (x1, y1, x2, y2) = (
+        x1.round() as i64,
+        y1.round() as i64,
+        x2.round() as i64,
+        y2.round() as i64,
+    );
     for w in 0..2 {
         for x in x1..=x2 {
             put(img, x, y1 + w, c);
@@ -263,7 +386,12 @@ fn draw_number(img: &mut ColorImage, x: i64, y: i64, n: u64, c: [u8; 3]) {
             for col in 0..3 {
                 if bits & (4 >> col) != 0 {
                     for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                        put(img, x + k as i64 * 8 + col * 2 + dx, y + row as i64 * 2 + dy, c);
+                        put(
+                            img,
+                            x + k as i64 * 8 + col * 2 + dx,
+                            y + row as i64 * 2 + dy,
+                            c,
+                        );
                     }
                 }
             }

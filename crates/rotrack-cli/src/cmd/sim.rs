@@ -33,16 +33,23 @@ pub fn load_scenario(arg: &str) -> anyhow::Result<Scenario> {
         return Ok(Scenario::load(&path)?);
     }
     if let Some(text) = rotrack_sim::embedded::get(arg) {
-        return Scenario::parse(text, &PathBuf::from(format!("<built-in {arg}>"))).map_err(Into::into);
+        return Scenario::parse(text, &PathBuf::from(format!("<built-in {arg}>")))
+            .map_err(Into::into);
     }
     let names: Vec<&str> = rotrack_sim::embedded::ALL.iter().map(|(n, _)| *n).collect();
-    anyhow::bail!("scenario `{arg}` is neither a file nor a built-in scenario ({})", names.join(", "))
+    anyhow::bail!(
+        "scenario `{arg}` is neither a file nor a built-in scenario ({})",
+        names.join(", ")
+    )
 }
 
 /// Generates the sequence and prints a summary.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let scenario = load_scenario(&args.scenario)?;
-    let opts = Options { frames: args.frames, progress: !args.quiet };
+    let opts = Options {
+        frames: args.frames,
+        progress: !args.quiet,
+    };
     let s = generate(&scenario, args.seed, &args.out, &opts)
         .with_context(|| format!("generating {} into {}", args.scenario, args.out.display()))?;
     println!(
