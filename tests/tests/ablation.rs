@@ -86,7 +86,10 @@ fn calibration_recovers_a_40ms_offset_and_it_tracks_as_well_as_the_truth() {
     assert!((c.time_offset_s - 0.040).abs() < 0.005, "offset {} vs 0.040", c.time_offset_s);
     assert_eq!(c.axis_signs, [1, 1, 1]);
 
-    // The simulator wrote the true offset into camera.toml; run RMC with it, then with the estimate.
+    // The simulator wrote the true offset into camera.toml; run RMC with it, then with the estimate,
+    // then ignoring it. Score HOTA and the mean error (px) of the warped image centre against the
+    // true warps.
+    let truth = rotrack::io::rgbd::read_warps(&seq.join("gt/warps.txt")).unwrap();
     let run = |tag: &str| {
         let plan = AblationPlan {
             configs: vec![config("ablation/rotrack-imu-rotation.toml")],
@@ -94,7 +97,19 @@ fn calibration_recovers_a_40ms_offset_and_it_tracks_as_well_as_the_truth() {
             out: dir.join(tag),
             ..Default::default()
         };
-        hota(&run_ablation(&plan).unwrap(), "rotrack-imu-rotation")
+        let result = run_ablation(&plan).unwrap();
+        let warps = &result.jobs[0].warps;
+        let errs: Vec<f64> = warps
+            .iter()
+            .zip(&truth)
+            .skip(1)
+            .map(|(w, t)| {
+                let (u, v) = w.apply(320.0, 240.0);
+                let (a, b) = t.apply(320.0, 240.0);
+                ((u - a).powi(2) + (v - b).powi(2)).sqrt()
+            })
+            .collect();
+        (hota(&result, "rotrack-imu-rotation"), errs.iter().sum::<f64>() / errs.len() as f64)
     };
     let with_truth = run("truth");
     let cam_path = seq.join("camera.toml");
@@ -106,8 +121,10 @@ fn calibration_recovers_a_40ms_offset_and_it_tracks_as_well_as_the_truth() {
     cam.imu.time_offset_s = 0.0;
     cam.write(&cam_path).unwrap();
     let with_none = run("ignored");
-    eprintln!("HOTA with true offset {with_truth:.2}, estimated {with_estimate:.2}, offset ignored {with_none:.2}");
-    assert!(with_estimate >= with_truth - 0.5, "{with_estimate:.2} vs {with_truth:.2}");
+    eprintln!("(HOTA, mean centre error px): true offset {with_truth:?}, estimated {with_estimate:?}, ignored {with_none:?}");
+    assert!(with_estimate.0 >= with_truth.0 - 0.5, "{with_estimate:?} vs {with_truth:?}");
+    assert!(with_estimate.1 < 1.5 && with_estimate.1 <= with_truth.1 + 0.2, "{with_estimate:?} vs {with_truth:?}");
+    assert!(with_none.1 > 3.0 * with_estimate.1, "ignoring the offset should cost warp accuracy: {with_none:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

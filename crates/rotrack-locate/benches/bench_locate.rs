@@ -22,14 +22,20 @@ fn main() {
 fn sequence() -> &'static [(Frame, Vec<TrackOutput>)] {
     static SEQ: OnceLock<Vec<(Frame, Vec<TrackOutput>)>> = OnceLock::new();
     SEQ.get_or_init(|| {
-        let scenario = Scenario::parse(embedded::OCCLUSION, std::path::Path::new("occlusion.toml")).expect("scenario");
+        let scenario = Scenario::parse(embedded::OCCLUSION, std::path::Path::new("occlusion.toml"))
+            .expect("scenario");
         let sim = Simulator::new(scenario, 1);
         let cam = sim.camera_file();
         (1..=FRAMES)
             .map(|index| {
                 let f = sim.frame(index);
                 let (w, h) = (cam.color.width, cam.color.height);
-                let depth = DepthImage { width: w, height: h, data: f.image.depth, scale_m: cam.depth.scale_m };
+                let depth = DepthImage {
+                    width: w,
+                    height: h,
+                    data: f.image.depth,
+                    scale_m: cam.depth.scale_m,
+                };
                 let frame = Frame {
                     index,
                     width: w,
@@ -38,7 +44,16 @@ fn sequence() -> &'static [(Frame, Vec<TrackOutput>)] {
                     intrinsics: Some(cam.intrinsics()),
                     ..Default::default()
                 };
-                let tracks = f.gt.iter().map(|g| TrackOutput { frame: index, id: g.id, bbox: g.bbox, score: 1.0, point: None }).collect();
+                let tracks =
+                    f.gt.iter()
+                        .map(|g| TrackOutput {
+                            frame: index,
+                            id: g.id,
+                            bbox: g.bbox,
+                            score: 1.0,
+                            point: None,
+                        })
+                        .collect();
                 (frame, tracks)
             })
             .collect()
@@ -55,14 +70,19 @@ fn run(mut loc: TargetLocator) -> usize {
 }
 
 fn occlusion() -> Option<Box<dyn OcclusionDetector>> {
-    let cfg = DepthJumpConfig { noise_scaled: true, ..Default::default() };
+    let cfg = DepthJumpConfig {
+        noise_scaled: true,
+        ..Default::default()
+    };
     Some(Box::new(DepthJumpTrigger::new(cfg).expect("config")))
 }
 
 #[divan::bench(sample_count = 20)]
 fn centre_only_60_frames(bencher: divan::Bencher) {
     sequence();
-    bencher.bench_local(|| run(TargetLocator::new(LocateConfig::default(), None, None).expect("locator")));
+    bencher.bench_local(|| {
+        run(TargetLocator::new(LocateConfig::default(), None, None).expect("locator"))
+    });
 }
 
 #[divan::bench(sample_count = 20)]

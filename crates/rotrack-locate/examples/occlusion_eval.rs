@@ -36,13 +36,23 @@ fn pct(v: &mut [f64], q: f64) -> f64 {
 
 /// `[locate]` from the environment: `ANCHOR_Y` (default 0.5), `AT_PIXEL=1` (deproject at the pixel).
 fn locate_config() -> LocateConfig {
-    let anchor_y = std::env::var("ANCHOR_Y").ok().and_then(|v| v.parse().ok()).unwrap_or(0.5);
-    LocateConfig { anchor: [0.5, anchor_y], deproject_at_anchor: std::env::var_os("AT_PIXEL").is_none(), ..Default::default() }
+    let anchor_y = std::env::var("ANCHOR_Y")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0.5);
+    LocateConfig {
+        anchor: [0.5, anchor_y],
+        deproject_at_anchor: std::env::var_os("AT_PIXEL").is_none(),
+        ..Default::default()
+    }
 }
 
 /// `[occlusion]` from the environment: `NOISE=1` scales the threshold with the z² depth noise.
 fn occlusion_config() -> DepthJumpConfig {
-    DepthJumpConfig { noise_scaled: std::env::var("NOISE").is_ok_and(|v| v == "1"), ..Default::default() }
+    DepthJumpConfig {
+        noise_scaled: std::env::var("NOISE").is_ok_and(|v| v == "1"),
+        ..Default::default()
+    }
 }
 
 fn main() -> Result<()> {
@@ -52,10 +62,24 @@ fn main() -> Result<()> {
         .init();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let frames: u32 = args.first().map(|s| s.parse()).transpose()?.unwrap_or(300);
-    let seeds: Vec<u64> = if args.len() > 1 { args[1..].iter().map(|s| s.parse()).collect::<Result<_, _>>()? } else { vec![1, 2, 3] };
-    let mut scenario = Scenario::parse(embedded::OCCLUSION, std::path::Path::new("configs/sim/occlusion.toml"))?;
+    let seeds: Vec<u64> = if args.len() > 1 {
+        args[1..]
+            .iter()
+            .map(|s| s.parse())
+            .collect::<Result<_, _>>()?
+    } else {
+        vec![1, 2, 3]
+    };
+    let mut scenario = Scenario::parse(
+        embedded::OCCLUSION,
+        std::path::Path::new("configs/sim/occlusion.toml"),
+    )?;
     scenario.frames = frames;
-    let names = ["centre only", "trigger, no segmenter", "trigger + depth segmenter"];
+    let names = [
+        "centre only",
+        "trigger, no segmenter",
+        "trigger + depth segmenter",
+    ];
     let mut tallies: Vec<Tally> = (0..3).map(|_| Tally::default()).collect();
     for &seed in &seeds {
         let sim = Simulator::new(scenario.clone(), seed);
@@ -63,9 +87,10 @@ fn main() -> Result<()> {
         let k = cam.intrinsics();
         let mut locators: Vec<TargetLocator> = (0..3)
             .map(|m| {
-                let occ: Option<Box<dyn OcclusionDetector>> =
-                    (m > 0).then(|| Box::new(DepthJumpTrigger::new(occlusion_config()).unwrap()) as _);
-                let seg: Option<Box<dyn Segmenter>> = (m > 1).then(|| Box::new(DepthLayerSegmenter::default()) as _);
+                let occ: Option<Box<dyn OcclusionDetector>> = (m > 0)
+                    .then(|| Box::new(DepthJumpTrigger::new(occlusion_config()).unwrap()) as _);
+                let seg: Option<Box<dyn Segmenter>> =
+                    (m > 1).then(|| Box::new(DepthLayerSegmenter::default()) as _);
                 TargetLocator::new(locate_config(), occ, seg).unwrap()
             })
             .collect();
@@ -75,11 +100,31 @@ fn main() -> Result<()> {
         for index in 1..=frames {
             let f = sim.frame(index);
             let (w, h) = (cam.color.width, cam.color.height);
-            let depth = DepthImage { width: w, height: h, data: f.image.depth.clone(), scale_m: cam.depth.scale_m };
-            let frame = Frame { index, width: w, height: h, depth: Some(Arc::new(depth)), intrinsics: Some(k), ..Default::default() };
+            let depth = DepthImage {
+                width: w,
+                height: h,
+                data: f.image.depth.clone(),
+                scale_m: cam.depth.scale_m,
+            };
+            let frame = Frame {
+                index,
+                width: w,
+                height: h,
+                depth: Some(Arc::new(depth)),
+                intrinsics: Some(k),
+                ..Default::default()
+            };
             for (m, loc) in locators.iter_mut().enumerate() {
                 let mut tracks: Vec<TrackOutput> =
-                    f.gt.iter().map(|g| TrackOutput { frame: index, id: g.id, bbox: g.bbox, score: 1.0, point: None }).collect();
+                    f.gt.iter()
+                        .map(|g| TrackOutput {
+                            frame: index,
+                            id: g.id,
+                            bbox: g.bbox,
+                            score: 1.0,
+                            point: None,
+                        })
+                        .collect();
                 let t0 = Instant::now();
                 let st = loc.locate(&frame, &mut tracks)?;
                 let t = &mut tallies[m];
@@ -97,13 +142,19 @@ fn main() -> Result<()> {
                     }
                     let (cx, cy) = g.bbox.center();
                     // Occluded: the true target point is hidden (another surface at its pixel).
-                    let (ux, uy) = (g.uv.0.round().clamp(0.0, (w - 1) as f64) as usize, g.uv.1.round().clamp(0.0, (h - 1) as f64) as usize);
+                    let (ux, uy) = (
+                        g.uv.0.round().clamp(0.0, (w - 1) as f64) as usize,
+                        g.uv.1.round().clamp(0.0, (h - 1) as f64) as usize,
+                    );
                     let occluded = f.image.instance[uy * w as usize + ux] as u64 != g.id;
                     if p.source == PointSource::NoDepth {
                         t.missing += 1;
                         continue;
                     }
-                    let e = (0..3).map(|i| (p.xyz[i] - g.point[i]).powi(2)).sum::<f64>().sqrt();
+                    let e = (0..3)
+                        .map(|i| (p.xyz[i] - g.point[i]).powi(2))
+                        .sum::<f64>()
+                        .sqrt();
                     let entry = seen.entry(g.id).or_insert((index, false));
                     if entry.0 + 1 < index {
                         *entry = (index, false);
@@ -117,12 +168,16 @@ fn main() -> Result<()> {
                         t.occluded.push(e);
                         if onset && g.visibility >= 0.3 {
                             t.onset_seen.push(e);
+                            if m == 2 && std::env::var_os("BY_SOURCE").is_some() {
+                                eprintln!("P {:?} {e:.3}", p.source);
+                            }
                         }
                     } else {
                         t.visible.push(e)
                     }
                     if m == 2 && std::env::var_os("TRACE").is_some() {
-                        let inst = f.image.instance[p.pixel.1.round() as usize * w as usize + p.pixel.0.round() as usize];
+                        let inst = f.image.instance
+                            [p.pixel.1.round() as usize * w as usize + p.pixel.0.round() as usize];
                         eprintln!(
                             "T f{index} id{} {:?} px ({:.0},{:.0}) z {:.2} gt z {:.2} err {e:.2} occ {occluded} vis {:.2} inst@px {inst} box {:.0} {:.0} {:.0} {:.0}",
                             g.id, p.source, p.pixel.0, p.pixel.1, p.depth_m, g.point[2], g.visibility, g.bbox.x1, g.bbox.y1, g.bbox.x2, g.bbox.y2
@@ -134,7 +189,10 @@ fn main() -> Result<()> {
                 }
             }
         }
-        eprintln!("seed {seed}: gt point at {:.3} of the box height", ratio.0 / ratio.1 as f64);
+        eprintln!(
+            "seed {seed}: gt point at {:.3} of the box height",
+            ratio.0 / ratio.1 as f64
+        );
         for l in &locators {
             eprintln!("{:?}", l.totals());
         }

@@ -7,7 +7,13 @@ use rotrack_core::{DepthImage, Intrinsics};
 ///
 /// The median rather than the mean so that a window straddling a depth edge returns one side's
 /// depth, not a value in between that belongs to neither surface.
-pub fn sample_depth(depth: &DepthImage, u: f64, v: f64, radius: u32, min_valid: usize) -> Option<f64> {
+pub fn sample_depth(
+    depth: &DepthImage,
+    u: f64,
+    v: f64,
+    radius: u32,
+    min_valid: usize,
+) -> Option<f64> {
     if !(u.is_finite() && v.is_finite()) {
         return None;
     }
@@ -42,7 +48,12 @@ mod tests {
     use super::*;
 
     fn flat(width: u32, height: u32, raw: u16) -> DepthImage {
-        DepthImage { width, height, data: vec![raw; (width * height) as usize], scale_m: 0.001 }
+        DepthImage {
+            width,
+            height,
+            data: vec![raw; (width * height) as usize],
+            scale_m: 0.001,
+        }
     }
 
     #[test]
@@ -69,7 +80,12 @@ mod tests {
 
     #[test]
     fn deprojects_with_the_intrinsics() {
-        let k = Intrinsics { fx: 500.0, fy: 400.0, cx: 320.0, cy: 240.0 };
+        let k = Intrinsics {
+            fx: 500.0,
+            fy: 400.0,
+            cx: 320.0,
+            cy: 240.0,
+        };
         let p = deproject(&k, 420.0, 140.0, 2.0);
         assert!((p[0] - 0.4).abs() < 1e-12 && (p[1] + 0.5).abs() < 1e-12 && p[2] == 2.0);
         let (u, v) = k.project(p).unwrap();

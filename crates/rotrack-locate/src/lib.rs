@@ -76,11 +76,21 @@ impl TargetLocator {
             });
         }
         let segmenter = ctx.build_optional::<dyn Segmenter>(segmenter, "segmenter")?;
-        TargetLocator::new(config, occlusion, segmenter).map(Some).map_err(|e| match e {
-            Error::Config { role, kind, message, .. } => {
-                Error::Config { role, kind, source_name: ctx.source.clone(), message }
-            }
-            other => other,
-        })
+        TargetLocator::new(config, occlusion, segmenter)
+            .map(Some)
+            .map_err(|e| match e {
+                Error::Config {
+                    role,
+                    kind,
+                    message,
+                    ..
+                } => Error::Config {
+                    role,
+                    kind,
+                    source_name: ctx.source.clone(),
+                    message,
+                },
+                other => other,
+            })
     }
 }

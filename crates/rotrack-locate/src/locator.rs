@@ -15,8 +15,8 @@
 use std::collections::HashMap;
 
 use rotrack_core::{
-    BBox, DepthImage, DepthProbe, Error, Frame, Intrinsics, Mask, OcclusionDetector, OcclusionVerdict,
-    PointSource, Prompt, Result, Segmenter, TargetPoint, TrackOutput,
+    BBox, DepthImage, DepthProbe, Error, Frame, Intrinsics, Mask, OcclusionDetector,
+    OcclusionVerdict, PointSource, Prompt, Result, Segmenter, TargetPoint, TrackOutput,
 };
 use serde::{Deserialize, Serialize};
 
@@ -89,16 +89,27 @@ impl Default for LocateConfig {
 impl LocateConfig {
     /// Checks the numbers, naming the field that is wrong.
     pub fn validate(&self) -> Result<()> {
-        for (name, v) in [("agree_m", self.agree_m), ("noise_sigma_at_1m", self.noise_sigma_at_1m), ("noise_sigmas", self.noise_sigmas)] {
+        for (name, v) in [
+            ("agree_m", self.agree_m),
+            ("noise_sigma_at_1m", self.noise_sigma_at_1m),
+            ("noise_sigmas", self.noise_sigmas),
+        ] {
             if !(v.is_finite() && v >= 0.0) || (name == "agree_m" && v == 0.0) {
-                return Err(locate_config_error(format!("`{name}` must be a positive number, got {v}")));
+                return Err(locate_config_error(format!(
+                    "`{name}` must be a positive number, got {v}"
+                )));
             }
         }
         if !self.anchor.iter().all(|a| (0.0..=1.0).contains(a)) {
-            return Err(locate_config_error(format!("`anchor` must be two fractions in [0, 1], got {:?}", self.anchor)));
+            return Err(locate_config_error(format!(
+                "`anchor` must be two fractions in [0, 1], got {:?}",
+                self.anchor
+            )));
         }
         if self.mask_stride == 0 {
-            return Err(locate_config_error("`mask_stride` must be at least 1".into()));
+            return Err(locate_config_error(
+                "`mask_stride` must be at least 1".into(),
+            ));
         }
         Ok(())
     }
@@ -112,7 +123,12 @@ impl LocateConfig {
 }
 
 fn locate_config_error(message: String) -> Error {
-    Error::Config { role: "locate".into(), kind: "locate".into(), source_name: String::new(), message }
+    Error::Config {
+        role: "locate".into(),
+        kind: "locate".into(),
+        source_name: String::new(),
+        message,
+    }
 }
 
 /// What happened on one frame (or, summed, on a run).
@@ -157,7 +173,10 @@ impl LocateStats {
 enum Mode {
     Center,
     /// Offset from the box centre: fractions of the box size when scaled, pixels otherwise.
-    Offset { dx: f64, dy: f64 },
+    Offset {
+        dx: f64,
+        dy: f64,
+    },
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -176,7 +195,14 @@ struct PointState {
 
 impl PointState {
     fn new(frame: u32) -> Self {
-        PointState { mode: Mode::Center, reference_m: None, last_seen: frame, failures: 0, retry_at: 0, failed_reading_m: None }
+        PointState {
+            mode: Mode::Center,
+            reference_m: None,
+            last_seen: frame,
+            failures: 0,
+            retry_at: 0,
+            failed_reading_m: None,
+        }
     }
 }
 
@@ -216,7 +242,13 @@ impl TargetLocator {
         segmenter: Option<Box<dyn Segmenter>>,
     ) -> Result<Self> {
         config.validate()?;
-        Ok(TargetLocator { config, occlusion, segmenter, states: HashMap::new(), totals: LocateStats::default() })
+        Ok(TargetLocator {
+            config,
+            occlusion,
+            segmenter,
+            states: HashMap::new(),
+            totals: LocateStats::default(),
+        })
     }
 
     /// Whether the segmenter reads colour images (the pipeline must then load them).
@@ -236,12 +268,21 @@ impl TargetLocator {
 
     /// Fills `point` of every track on `frame`. The frame needs a depth image and intrinsics.
     pub fn locate(&mut self, frame: &Frame, tracks: &mut [TrackOutput]) -> Result<LocateStats> {
-        let mut stats = LocateStats { frames: 1, ..Default::default() };
+        let mut stats = LocateStats {
+            frames: 1,
+            ..Default::default()
+        };
         let depth = frame.depth.as_deref().ok_or_else(|| {
-            Error::frame(frame.index, "locating 3D target points needs a depth image; the frame has none")
+            Error::frame(
+                frame.index,
+                "locating 3D target points needs a depth image; the frame has none",
+            )
         })?;
         let intrinsics = frame.intrinsics.ok_or_else(|| {
-            Error::frame(frame.index, "locating 3D target points needs camera intrinsics; the frame has none")
+            Error::frame(
+                frame.index,
+                "locating 3D target points needs camera intrinsics; the frame has none",
+            )
         })?;
         if depth.width != frame.width || depth.height != frame.height {
             return Err(Error::frame(
@@ -257,11 +298,17 @@ impl TargetLocator {
         let mut prompts = Vec::new();
         for (i, track) in tracks.iter_mut().enumerate() {
             if !track.bbox.is_valid() {
-                return Err(Error::frame(frame.index, format!("track {} has an invalid box {:?}", track.id, track.bbox)));
+                return Err(Error::frame(
+                    frame.index,
+                    format!("track {} has an invalid box {:?}", track.id, track.bbox),
+                ));
             }
             stats.points += 1;
             if let Some(p) = self.step(frame.index, track, depth, &intrinsics, &mut stats) {
-                let mut prompt = Prompt { bbox: Some(clip_box(&track.bbox, depth)), ..Default::default() };
+                let mut prompt = Prompt {
+                    bbox: Some(clip_box(&track.bbox, depth)),
+                    ..Default::default()
+                };
                 if self.config.background_point && p.depth_m.is_some() {
                     prompt.background.push(p.pixel);
                 }
@@ -272,13 +319,20 @@ impl TargetLocator {
 
         if !pending.is_empty() {
             let segmenter = self.segmenter.as_mut().ok_or_else(|| {
-                Error::component("locate", "internal: a segmentation was queued without a segmenter")
+                Error::component(
+                    "locate",
+                    "internal: a segmentation was queued without a segmenter",
+                )
             })?;
             let masks = segmenter.segment(frame, &prompts)?;
             if masks.len() != prompts.len() {
                 return Err(Error::frame(
                     frame.index,
-                    format!("segmenter returned {} masks for {} prompts", masks.len(), prompts.len()),
+                    format!(
+                        "segmenter returned {} masks for {} prompts",
+                        masks.len(),
+                        prompts.len()
+                    ),
                 ));
             }
             stats.segmenter_calls += 1;
@@ -287,7 +341,10 @@ impl TargetLocator {
                 if mask.width != depth.width || mask.height != depth.height {
                     return Err(Error::frame(
                         frame.index,
-                        format!("segmenter mask is {}x{} but the frame is {}x{}", mask.width, mask.height, depth.width, depth.height),
+                        format!(
+                            "segmenter mask is {}x{} but the frame is {}x{}",
+                            mask.width, mask.height, depth.width, depth.height
+                        ),
                     ));
                 }
                 let track = &mut tracks[p.track];
@@ -296,7 +353,8 @@ impl TargetLocator {
         }
 
         let (now, keep) = (frame.index, self.config.forget_after);
-        self.states.retain(|_, s| now.saturating_sub(s.last_seen) <= keep);
+        self.states
+            .retain(|_, s| now.saturating_sub(s.last_seen) <= keep);
         self.totals.add(&stats);
         Ok(stats)
     }
@@ -311,7 +369,8 @@ impl TargetLocator {
         stats: &mut LocateStats,
     ) -> Option<Pending> {
         let cfg = &self.config;
-        let sample = |(u, v): (f64, f64)| sample_depth(depth, u, v, cfg.window_radius, cfg.min_valid);
+        let sample =
+            |(u, v): (f64, f64)| sample_depth(depth, u, v, cfg.window_radius, cfg.min_valid);
         let state = self
             .states
             .entry(track.id)
@@ -335,7 +394,11 @@ impl TargetLocator {
         }
 
         let verdict = match self.occlusion.as_mut() {
-            Some(o) => o.check(&DepthProbe { track_id: track.id, previous_m: state.reference_m, current_m: depth_m }),
+            Some(o) => o.check(&DepthProbe {
+                track_id: track.id,
+                previous_m: state.reference_m,
+                current_m: depth_m,
+            }),
             None => OcclusionVerdict::Clear,
         };
         let triggered = verdict.is_triggered();
@@ -348,7 +411,11 @@ impl TargetLocator {
                 _ => true,
             };
             if self.segmenter.is_some() && (frame >= state.retry_at || moved) {
-                return Some(Pending { track: 0, pixel, depth_m });
+                return Some(Pending {
+                    track: 0,
+                    pixel,
+                    depth_m,
+                });
             }
         }
         // No trigger, or no segmenter to act on it: report the reading as it is. While waiting to
@@ -379,21 +446,42 @@ impl TargetLocator {
             .entry(track.id)
             .or_insert_with(|| PointState::new(frame));
         let bbox = clip_box(&track.bbox, depth);
-        match pick_mask_pixel(mask, depth, &bbox, anchor_of(&track.bbox, cfg), state.reference_m, cfg) {
+        match pick_mask_pixel(
+            mask,
+            depth,
+            &bbox,
+            anchor_of(&track.bbox, cfg),
+            state.reference_m,
+            cfg,
+        ) {
             Some((u, v, z)) => {
                 let (cx, cy) = anchor_of(&track.bbox, cfg);
                 let (w, h) = (track.bbox.width().max(1.0), track.bbox.height().max(1.0));
                 state.mode = if cfg.scale_offset {
-                    Mode::Offset { dx: (u - cx) / w, dy: (v - cy) / h }
+                    Mode::Offset {
+                        dx: (u - cx) / w,
+                        dy: (v - cy) / h,
+                    }
                 } else {
-                    Mode::Offset { dx: u - cx, dy: v - cy }
+                    Mode::Offset {
+                        dx: u - cx,
+                        dy: v - cy,
+                    }
                 };
                 state.reference_m = Some(z);
                 state.failures = 0;
                 state.failed_reading_m = None;
                 stats.new_mask += 1;
                 let anchor = clamp_pixel((cx, cy), depth);
-                track.point = Some(make_point((u, v), anchor, Some(z), PointSource::NewMask, cfg, k, stats));
+                track.point = Some(make_point(
+                    (u, v),
+                    anchor,
+                    Some(z),
+                    PointSource::NewMask,
+                    cfg,
+                    k,
+                    stats,
+                ));
             }
             None => {
                 // Nothing on the mask agrees with the target: it is hidden for now, or it moved.
@@ -403,10 +491,16 @@ impl TargetLocator {
                 state.failures += 1;
                 tracing::debug!(frame, track = track.id, reference = ?state.reference_m, failures = state.failures, "no mask pixel agrees with the target");
                 let centre = clamp_pixel(anchor_of(&track.bbox, cfg), depth);
-                let centre_m = sample_depth(depth, centre.0, centre.1, cfg.window_radius, cfg.min_valid);
+                let centre_m =
+                    sample_depth(depth, centre.0, centre.1, cfg.window_radius, cfg.min_valid);
                 state.mode = Mode::Center;
                 if state.failures >= cfg.max_failures.max(1) {
-                    tracing::debug!(frame, track = track.id, "segmentation failed {} times; taking the centre's depth", state.failures);
+                    tracing::debug!(
+                        frame,
+                        track = track.id,
+                        "segmentation failed {} times; taking the centre's depth",
+                        state.failures
+                    );
                     state.failures = 0;
                     if centre_m.is_some() {
                         state.reference_m = centre_m;
@@ -415,7 +509,15 @@ impl TargetLocator {
                     state.retry_at = frame + cfg.retry_after;
                     state.failed_reading_m = centre_m;
                 }
-                track.point = Some(make_point(centre, centre, centre_m, PointSource::Center, cfg, k, stats));
+                track.point = Some(make_point(
+                    centre,
+                    centre,
+                    centre_m,
+                    PointSource::Center,
+                    cfg,
+                    k,
+                    stats,
+                ));
             }
         }
     }
@@ -431,36 +533,65 @@ fn make_point(
     k: &Intrinsics,
     stats: &mut LocateStats,
 ) -> TargetPoint {
-    let (u, v) = if cfg.deproject_at_anchor { anchor } else { pixel };
+    let (u, v) = if cfg.deproject_at_anchor {
+        anchor
+    } else {
+        pixel
+    };
     match depth_m {
-        Some(z) => TargetPoint { pixel, depth_m: z, xyz: k.deproject(u, v, z), source },
+        Some(z) => TargetPoint {
+            pixel,
+            depth_m: z,
+            xyz: k.deproject(u, v, z),
+            source,
+        },
         None => {
             stats.no_depth += 1;
-            TargetPoint { pixel, depth_m: 0.0, xyz: [0.0; 3], source: PointSource::NoDepth }
+            TargetPoint {
+                pixel,
+                depth_m: 0.0,
+                xyz: [0.0; 3],
+                source: PointSource::NoDepth,
+            }
         }
     }
 }
 
 /// The pixel nearest to `p` inside the image.
 fn clamp_pixel((u, v): (f64, f64), depth: &DepthImage) -> (f64, f64) {
-    (u.clamp(0.0, (depth.width - 1) as f64), v.clamp(0.0, (depth.height - 1) as f64))
+    (
+        u.clamp(0.0, (depth.width - 1) as f64),
+        v.clamp(0.0, (depth.height - 1) as f64),
+    )
 }
 
 /// The box clipped to the image.
 fn clip_box(b: &BBox, depth: &DepthImage) -> BBox {
     let (w, h) = ((depth.width - 1) as f64, (depth.height - 1) as f64);
-    BBox::new(b.x1.clamp(0.0, w), b.y1.clamp(0.0, h), b.x2.clamp(0.0, w), b.y2.clamp(0.0, h))
+    BBox::new(
+        b.x1.clamp(0.0, w),
+        b.y1.clamp(0.0, h),
+        b.x2.clamp(0.0, w),
+        b.y2.clamp(0.0, h),
+    )
 }
 
 /// The default tracking point of a box: `anchor` fractions of its size from its top-left corner.
 fn anchor_of(b: &BBox, cfg: &LocateConfig) -> (f64, f64) {
-    (b.x1 + cfg.anchor[0] * b.width(), b.y1 + cfg.anchor[1] * b.height())
+    (
+        b.x1 + cfg.anchor[0] * b.width(),
+        b.y1 + cfg.anchor[1] * b.height(),
+    )
 }
 
 /// The kept-offset pixel for a box, kept inside the box and the image.
 fn offset_pixel(b: &BBox, dx: f64, dy: f64, cfg: &LocateConfig, depth: &DepthImage) -> (f64, f64) {
     let (cx, cy) = anchor_of(b, cfg);
-    let (ox, oy) = if cfg.scale_offset { (dx * b.width(), dy * b.height()) } else { (dx, dy) };
+    let (ox, oy) = if cfg.scale_offset {
+        (dx * b.width(), dy * b.height())
+    } else {
+        (dx, dy)
+    };
     let u = (cx + ox).clamp(b.x1, b.x2.max(b.x1));
     let v = (cy + oy).clamp(b.y1, b.y2.max(b.y1));
     clamp_pixel((u, v), depth)
@@ -497,7 +628,10 @@ fn pick_mask_pixel(
     let target_m = match reference_m {
         Some(z) => z,
         None => {
-            let mut values: Vec<u16> = (0..gh).flat_map(|gy| (0..gw).map(move |gx| (gx, gy))).filter_map(|(gx, gy)| raw_at(gx, gy)).collect();
+            let mut values: Vec<u16> = (0..gh)
+                .flat_map(|gy| (0..gw).map(move |gx| (gx, gy)))
+                .filter_map(|(gx, gy)| raw_at(gx, gy))
+                .collect();
             if values.is_empty() {
                 return None;
             }
@@ -529,7 +663,9 @@ fn pick_mask_pixel(
     let count = |gx: usize, gy: usize| -> u32 {
         let (ax, ay) = (gx.saturating_sub(r), gy.saturating_sub(r));
         let (bx, by) = ((gx + r + 1).min(gw), (gy + r + 1).min(gh));
-        sat[by * (gw + 1) + bx] + sat[ay * (gw + 1) + ax] - sat[ay * (gw + 1) + bx] - sat[by * (gw + 1) + ax]
+        sat[by * (gw + 1) + bx] + sat[ay * (gw + 1) + ax]
+            - sat[ay * (gw + 1) + bx]
+            - sat[by * (gw + 1) + ax]
     };
     let (cx, cy) = anchor;
     let mut best: Option<(u32, f64, usize, usize)> = None;
@@ -570,10 +706,20 @@ mod tests {
 
     const W: u32 = 160;
     const H: u32 = 120;
-    const K: Intrinsics = Intrinsics { fx: 200.0, fy: 200.0, cx: 80.0, cy: 60.0 };
+    const K: Intrinsics = Intrinsics {
+        fx: 200.0,
+        fy: 200.0,
+        cx: 80.0,
+        cy: 60.0,
+    };
 
     /// A scene: wall at 5 m, the target's box at `target_m`, and optional rectangles in front.
-    fn scene(target: &BBox, target_m: f64, occluders: &[(BBox, f64)], holes: &[BBox]) -> DepthImage {
+    fn scene(
+        target: &BBox,
+        target_m: f64,
+        occluders: &[(BBox, f64)],
+        holes: &[BBox],
+    ) -> DepthImage {
         let mut data = vec![5000u16; (W * H) as usize];
         let mut paint = |b: &BBox, raw: u16| {
             for y in b.y1 as u32..(b.y2 as u32).min(H) {
@@ -589,15 +735,33 @@ mod tests {
         for b in holes {
             paint(b, 0);
         }
-        DepthImage { width: W, height: H, data, scale_m: 0.001 }
+        DepthImage {
+            width: W,
+            height: H,
+            data,
+            scale_m: 0.001,
+        }
     }
 
     fn frame(index: u32, depth: DepthImage) -> Frame {
-        Frame { index, width: W, height: H, depth: Some(Arc::new(depth)), intrinsics: Some(K), ..Default::default() }
+        Frame {
+            index,
+            width: W,
+            height: H,
+            depth: Some(Arc::new(depth)),
+            intrinsics: Some(K),
+            ..Default::default()
+        }
     }
 
     fn track(frame: u32, bbox: BBox) -> TrackOutput {
-        TrackOutput { frame, id: 7, bbox, score: 0.9, point: None }
+        TrackOutput {
+            frame,
+            id: 7,
+            bbox,
+            score: 0.9,
+            point: None,
+        }
     }
 
     /// A segmenter that returns the box as the mask, counting calls and prompts.
@@ -620,7 +784,12 @@ mod tests {
                             data[(y * frame.width + x) as usize] = 1;
                         }
                     }
-                    Mask { width: frame.width, height: frame.height, data, score: 1.0 }
+                    Mask {
+                        width: frame.width,
+                        height: frame.height,
+                        data,
+                        score: 1.0,
+                    }
                 })
                 .collect())
         }
@@ -631,27 +800,49 @@ mod tests {
 
     fn locator(with_segmenter: bool) -> (TargetLocator, Arc<AtomicUsize>) {
         let calls = Arc::new(AtomicUsize::new(0));
-        let seg: Option<Box<dyn Segmenter>> = with_segmenter
-            .then(|| Box::new(BoxSegmenter { calls: calls.clone(), prompts: Arc::new(AtomicUsize::new(0)) }) as _);
+        let seg: Option<Box<dyn Segmenter>> = with_segmenter.then(|| {
+            Box::new(BoxSegmenter {
+                calls: calls.clone(),
+                prompts: Arc::new(AtomicUsize::new(0)),
+            }) as _
+        });
         let occ = Box::new(DepthJumpTrigger::new(DepthJumpConfig::default()).unwrap());
-        (TargetLocator::new(LocateConfig::default(), Some(occ), seg).unwrap(), calls)
+        (
+            TargetLocator::new(LocateConfig::default(), Some(occ), seg).unwrap(),
+            calls,
+        )
     }
 
-    const TARGET: BBox = BBox { x1: 60.0, y1: 30.0, x2: 100.0, y2: 100.0 };
+    const TARGET: BBox = BBox {
+        x1: 60.0,
+        y1: 30.0,
+        x2: 100.0,
+        y2: 100.0,
+    };
 
     #[test]
     fn smooth_motion_never_triggers_and_stays_at_the_centre() {
         let (mut loc, calls) = locator(true);
         for f in 1..=20u32 {
             // Walks towards the camera by 3 cm per frame and sideways by one pixel.
-            let b = BBox { x1: TARGET.x1 + f as f64, x2: TARGET.x2 + f as f64, ..TARGET };
+            let b = BBox {
+                x1: TARGET.x1 + f as f64,
+                x2: TARGET.x2 + f as f64,
+                ..TARGET
+            };
             let z = 3.0 - 0.03 * f as f64;
             let mut tracks = [track(f, b)];
-            let st = loc.locate(&frame(f, scene(&b, z, &[], &[])), &mut tracks).unwrap();
+            let st = loc
+                .locate(&frame(f, scene(&b, z, &[], &[])), &mut tracks)
+                .unwrap();
             assert_eq!(st.triggers, 0, "frame {f}");
             let p = tracks[0].point.unwrap();
             assert_eq!(p.source, PointSource::Center);
-            assert!((p.depth_m - z).abs() < 0.002, "frame {f}: {} vs {z}", p.depth_m);
+            assert!(
+                (p.depth_m - z).abs() < 0.002,
+                "frame {f}: {} vs {z}",
+                p.depth_m
+            );
             let (cx, cy) = b.center();
             assert_eq!(p.pixel, (cx, cy));
             let expect = K.deproject(cx, cy, p.depth_m);
@@ -667,9 +858,15 @@ mod tests {
         let occluder = BBox::new(40.0, 50.0, 120.0, 80.0);
         let mut sources = Vec::new();
         for f in 1..=9u32 {
-            let occ: Vec<_> = if (3..=6).contains(&f) { vec![(occluder, 1.5)] } else { vec![] };
+            let occ: Vec<_> = if (3..=6).contains(&f) {
+                vec![(occluder, 1.5)]
+            } else {
+                vec![]
+            };
             let mut tracks = [track(f, TARGET)];
-            let st = loc.locate(&frame(f, scene(&TARGET, 3.0, &occ, &[])), &mut tracks).unwrap();
+            let st = loc
+                .locate(&frame(f, scene(&TARGET, 3.0, &occ, &[])), &mut tracks)
+                .unwrap();
             let p = tracks[0].point.unwrap();
             sources.push(p.source);
             if f == 3 {
@@ -679,13 +876,25 @@ mod tests {
                 assert_eq!(st.segmenter_calls, 0, "frame {f} should not segment");
             }
             // Whatever the state, the point is on the target, not on the occluder.
-            assert!((p.depth_m - 3.0).abs() < 0.01, "frame {f}: depth {} from {:?}", p.depth_m, p.source);
+            assert!(
+                (p.depth_m - 3.0).abs() < 0.01,
+                "frame {f}: depth {} from {:?}",
+                p.depth_m,
+                p.source
+            );
             if !occ.is_empty() {
-                assert!(p.pixel.1 < 50.0 || p.pixel.1 >= 80.0, "frame {f}: point {:?} on the occluder", p.pixel);
+                assert!(
+                    p.pixel.1 < 50.0 || p.pixel.1 >= 80.0,
+                    "frame {f}: point {:?} on the occluder",
+                    p.pixel
+                );
             }
         }
         use PointSource::*;
-        assert_eq!(sources, [Center, Center, NewMask, KeptOffset, KeptOffset, KeptOffset, Center, Center, Center]);
+        assert_eq!(
+            sources,
+            [Center, Center, NewMask, KeptOffset, KeptOffset, KeptOffset, Center, Center, Center]
+        );
         assert_eq!(calls.load(Ordering::SeqCst), 1);
         assert_eq!(loc.totals().returned_to_centre, 1);
     }
@@ -695,14 +904,19 @@ mod tests {
         let (mut loc, calls) = locator(true);
         let hole = BBox::new(70.0, 55.0, 90.0, 75.0);
         let mut t1 = [track(1, TARGET)];
-        loc.locate(&frame(1, scene(&TARGET, 2.0, &[], &[])), &mut t1).unwrap();
+        loc.locate(&frame(1, scene(&TARGET, 2.0, &[], &[])), &mut t1)
+            .unwrap();
         let mut t2 = [track(2, TARGET)];
-        let st = loc.locate(&frame(2, scene(&TARGET, 2.0, &[], &[hole])), &mut t2).unwrap();
+        let st = loc
+            .locate(&frame(2, scene(&TARGET, 2.0, &[], &[hole])), &mut t2)
+            .unwrap();
         assert_eq!((st.triggers, st.segmenter_calls), (1, 1));
         let p = t2[0].point.unwrap();
         assert_eq!(p.source, PointSource::NewMask);
         assert!((p.depth_m - 2.0).abs() < 0.01);
-        assert!(!(hole.x1..hole.x2).contains(&p.pixel.0) || !(hole.y1..hole.y2).contains(&p.pixel.1));
+        assert!(
+            !(hole.x1..hole.x2).contains(&p.pixel.0) || !(hole.y1..hole.y2).contains(&p.pixel.1)
+        );
         assert_eq!(calls.load(Ordering::SeqCst), 1);
     }
 
@@ -711,9 +925,15 @@ mod tests {
         let (mut loc, _) = locator(false);
         let occluder = BBox::new(40.0, 50.0, 120.0, 80.0);
         let mut t1 = [track(1, TARGET)];
-        loc.locate(&frame(1, scene(&TARGET, 3.0, &[], &[])), &mut t1).unwrap();
+        loc.locate(&frame(1, scene(&TARGET, 3.0, &[], &[])), &mut t1)
+            .unwrap();
         let mut t2 = [track(2, TARGET)];
-        let st = loc.locate(&frame(2, scene(&TARGET, 3.0, &[(occluder, 1.5)], &[])), &mut t2).unwrap();
+        let st = loc
+            .locate(
+                &frame(2, scene(&TARGET, 3.0, &[(occluder, 1.5)], &[])),
+                &mut t2,
+            )
+            .unwrap();
         assert_eq!((st.triggers, st.segmenter_calls), (1, 0));
         let p = t2[0].point.unwrap();
         assert_eq!(p.source, PointSource::Center);
@@ -724,12 +944,26 @@ mod tests {
     fn all_prompts_of_a_frame_go_in_one_call() {
         let calls = Arc::new(AtomicUsize::new(0));
         let prompts = Arc::new(AtomicUsize::new(0));
-        let seg = Box::new(BoxSegmenter { calls: calls.clone(), prompts: prompts.clone() });
+        let seg = Box::new(BoxSegmenter {
+            calls: calls.clone(),
+            prompts: prompts.clone(),
+        });
         let occ = Box::new(DepthJumpTrigger::new(DepthJumpConfig::default()).unwrap());
         let mut loc = TargetLocator::new(LocateConfig::default(), Some(occ), Some(seg)).unwrap();
         let a = BBox::new(10.0, 20.0, 50.0, 100.0);
         let b = BBox::new(100.0, 20.0, 140.0, 100.0);
-        let two = |f: u32| [TrackOutput { id: 1, ..track(f, a) }, TrackOutput { id: 2, ..track(f, b) }];
+        let two = |f: u32| {
+            [
+                TrackOutput {
+                    id: 1,
+                    ..track(f, a)
+                },
+                TrackOutput {
+                    id: 2,
+                    ..track(f, b)
+                },
+            ]
+        };
         let mut depth = scene(&a, 2.0, &[], &[]);
         let depth_b = scene(&b, 2.5, &[], &[]);
         for (i, v) in depth.data.iter_mut().enumerate() {
@@ -757,18 +991,34 @@ mod tests {
         let (mut loc, _) = locator(true);
         let occluder = BBox::new(40.0, 50.0, 120.0, 80.0);
         let mut t = [track(1, TARGET)];
-        loc.locate(&frame(1, scene(&TARGET, 3.0, &[], &[])), &mut t).unwrap();
+        loc.locate(&frame(1, scene(&TARGET, 3.0, &[], &[])), &mut t)
+            .unwrap();
         let mut t = [track(2, TARGET)];
-        loc.locate(&frame(2, scene(&TARGET, 3.0, &[(occluder, 1.5)], &[])), &mut t).unwrap();
+        loc.locate(
+            &frame(2, scene(&TARGET, 3.0, &[(occluder, 1.5)], &[])),
+            &mut t,
+        )
+        .unwrap();
         let p = t[0].point.unwrap();
         let (cx, cy) = TARGET.center();
-        let rel = ((p.pixel.0 - cx) / TARGET.width(), (p.pixel.1 - cy) / TARGET.height());
+        let rel = (
+            (p.pixel.0 - cx) / TARGET.width(),
+            (p.pixel.1 - cy) / TARGET.height(),
+        );
         // The box doubles in size about the same centre: the offset doubles in pixels.
         let big = BBox::from_cxcywh(cx, cy, TARGET.width() * 2.0, TARGET.height() * 1.5);
-        let big = BBox { y1: big.y1.max(0.0), y2: big.y2.min(119.0), ..big };
+        let big = BBox {
+            y1: big.y1.max(0.0),
+            y2: big.y2.min(119.0),
+            ..big
+        };
         let mut t = [track(3, big)];
         let occluder_big = BBox::new(0.0, 50.0, 160.0, 80.0);
-        loc.locate(&frame(3, scene(&big, 3.0, &[(occluder_big, 1.5)], &[])), &mut t).unwrap();
+        loc.locate(
+            &frame(3, scene(&big, 3.0, &[(occluder_big, 1.5)], &[])),
+            &mut t,
+        )
+        .unwrap();
         let q = t[0].point.unwrap();
         assert_eq!(q.source, PointSource::KeptOffset);
         let (bx, by) = big.center();
@@ -777,14 +1027,78 @@ mod tests {
     }
 
     #[test]
+    fn a_fully_hidden_target_is_not_segmented_every_frame() {
+        let (mut loc, calls) = locator(true);
+        // The occluder covers the whole box: no mask pixel can agree with the target.
+        let wall = BBox::new(50.0, 20.0, 110.0, 110.0);
+        let mut t = [track(1, TARGET)];
+        loc.locate(&frame(1, scene(&TARGET, 3.0, &[], &[])), &mut t)
+            .unwrap();
+        for f in 2..=16u32 {
+            let mut t = [track(f, TARGET)];
+            loc.locate(&frame(f, scene(&TARGET, 3.0, &[(wall, 1.0)], &[])), &mut t)
+                .unwrap();
+            // The raw (occluder) reading is reported meanwhile.
+            assert!((t[0].point.unwrap().depth_m - 1.0).abs() < 0.01);
+        }
+        // One try at frame 2, one retry after `retry_after` = 15 frames (frame 17 not reached).
+        assert_eq!(calls.load(Ordering::SeqCst), 1);
+        assert_eq!(loc.totals().segment_failures, 1);
+        // The occluder leaves: the reading agrees with the kept depth again, no segmentation.
+        let mut t = [track(17, TARGET)];
+        let st = loc
+            .locate(&frame(17, scene(&TARGET, 3.0, &[], &[])), &mut t)
+            .unwrap();
+        assert_eq!((st.triggers, st.segmenter_calls), (0, 0));
+        assert!((t[0].point.unwrap().depth_m - 3.0).abs() < 0.01);
+    }
+
+    #[test]
+    fn new_mask_points_are_deprojected_along_the_anchor_ray() {
+        let (mut loc, _) = locator(true);
+        let occluder = BBox::new(40.0, 50.0, 120.0, 80.0);
+        let mut t = [track(1, TARGET)];
+        loc.locate(&frame(1, scene(&TARGET, 3.0, &[], &[])), &mut t)
+            .unwrap();
+        let mut t = [track(2, TARGET)];
+        loc.locate(
+            &frame(2, scene(&TARGET, 3.0, &[(occluder, 1.5)], &[])),
+            &mut t,
+        )
+        .unwrap();
+        let p = t[0].point.unwrap();
+        assert_eq!(p.source, PointSource::NewMask);
+        let (cx, cy) = TARGET.center();
+        let expect = K.deproject(cx, cy, p.depth_m);
+        assert!(
+            p.xyz.iter().zip(expect).all(|(a, b)| (a - b).abs() < 1e-12),
+            "{:?} vs {expect:?}",
+            p.xyz
+        );
+        assert_ne!(p.pixel, (cx, cy));
+    }
+
+    #[test]
     fn missing_depth_or_intrinsics_is_a_frame_error() {
         let (mut loc, _) = locator(true);
         let mut t = [track(4, TARGET)];
-        let f = Frame { index: 4, width: W, height: H, intrinsics: Some(K), ..Default::default() };
+        let f = Frame {
+            index: 4,
+            width: W,
+            height: H,
+            intrinsics: Some(K),
+            ..Default::default()
+        };
         let msg = loc.locate(&f, &mut t).unwrap_err().to_string();
         assert!(msg.contains("frame 4") && msg.contains("depth"), "{msg}");
-        let f = Frame { intrinsics: None, ..frame(5, scene(&TARGET, 2.0, &[], &[])) };
+        let f = Frame {
+            intrinsics: None,
+            ..frame(5, scene(&TARGET, 2.0, &[], &[]))
+        };
         let msg = loc.locate(&f, &mut t).unwrap_err().to_string();
-        assert!(msg.contains("frame 5") && msg.contains("intrinsics"), "{msg}");
+        assert!(
+            msg.contains("frame 5") && msg.contains("intrinsics"),
+            "{msg}"
+        );
     }
 }

@@ -58,10 +58,27 @@ mod tests {
 
     #[test]
     fn writes_header_and_rows_for_tracks_with_points() {
-        let point = TargetPoint { pixel: (10.0, 20.5), depth_m: 2.0, xyz: [0.1, -0.2, 2.0], source: PointSource::KeptOffset };
+        let point = TargetPoint {
+            pixel: (10.0, 20.5),
+            depth_m: 2.0,
+            xyz: [0.1, -0.2, 2.0],
+            source: PointSource::KeptOffset,
+        };
         let tracks = [
-            TrackOutput { frame: 3, id: 9, bbox: BBox::new(0.0, 0.0, 1.0, 1.0), score: 1.0, point: Some(point) },
-            TrackOutput { frame: 3, id: 10, bbox: BBox::new(0.0, 0.0, 1.0, 1.0), score: 1.0, point: None },
+            TrackOutput {
+                frame: 3,
+                id: 9,
+                bbox: BBox::new(0.0, 0.0, 1.0, 1.0),
+                score: 1.0,
+                point: Some(point),
+            },
+            TrackOutput {
+                frame: 3,
+                id: 10,
+                bbox: BBox::new(0.0, 0.0, 1.0, 1.0),
+                score: 1.0,
+                point: None,
+            },
         ];
         let dir = std::env::temp_dir().join(format!("rotrack-points-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
@@ -70,7 +87,9 @@ mod tests {
         let text = std::fs::read_to_string(&path).unwrap();
         assert_eq!(text, "frame,id,u,v,depth_m,x,y,z,source\n3,9,10.00,20.50,2.0000,0.1000,-0.2000,2.0000,kept-offset\n");
         std::fs::remove_dir_all(&dir).unwrap();
-        let msg = write_points_csv(Path::new("/nonexistent/dir/p.csv"), &tracks).unwrap_err().to_string();
+        let msg = write_points_csv(Path::new("/nonexistent/dir/p.csv"), &tracks)
+            .unwrap_err()
+            .to_string();
         assert!(msg.contains("/nonexistent/dir/p.csv"), "{msg}");
     }
 }

@@ -58,7 +58,9 @@ impl DepthJumpConfig {
             ("noise_sigmas", self.noise_sigmas),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(config_error(format!("`{name}` must be a positive number, got {v}")));
+                return Err(config_error(format!(
+                    "`{name}` must be a positive number, got {v}"
+                )));
             }
         }
         Ok(())
@@ -77,7 +79,12 @@ impl DepthJumpConfig {
 
 fn config_error(message: String) -> Error {
     // Role, kind and file are filled in by the registry's `BuildContext::build`.
-    Error::Config { role: String::new(), kind: String::new(), source_name: String::new(), message }
+    Error::Config {
+        role: String::new(),
+        kind: String::new(),
+        source_name: String::new(),
+        message,
+    }
 }
 
 /// The paper's trigger: a depth jump above a (possibly noise-scaled) threshold, or no depth.
@@ -91,7 +98,10 @@ impl DepthJumpTrigger {
     /// A trigger with a validated config.
     pub fn new(config: DepthJumpConfig) -> Result<Self> {
         config.validate()?;
-        Ok(DepthJumpTrigger { config, triggers: 0 })
+        Ok(DepthJumpTrigger {
+            config,
+            triggers: 0,
+        })
     }
 
     /// The config in use.
@@ -132,7 +142,10 @@ impl OcclusionDetector for DepthJumpTrigger {
     }
 }
 
-fn build_depth_jump(config: DepthJumpConfig, _: &BuildContext) -> Result<Box<dyn OcclusionDetector>> {
+fn build_depth_jump(
+    config: DepthJumpConfig,
+    _: &BuildContext,
+) -> Result<Box<dyn OcclusionDetector>> {
     Ok(Box::new(DepthJumpTrigger::new(config)?))
 }
 
@@ -152,19 +165,31 @@ mod tests {
     use super::*;
 
     fn probe(prev: Option<f64>, cur: Option<f64>) -> DepthProbe {
-        DepthProbe { track_id: 1, previous_m: prev, current_m: cur }
+        DepthProbe {
+            track_id: 1,
+            previous_m: prev,
+            current_m: cur,
+        }
     }
 
     #[test]
     fn triggers_on_a_jump_either_way_and_not_on_small_changes() {
         let mut t = DepthJumpTrigger::new(DepthJumpConfig::default()).unwrap();
-        assert_eq!(t.check(&probe(Some(3.0), Some(3.05))), OcclusionVerdict::Clear);
-        assert_eq!(t.check(&probe(Some(3.0), Some(2.95))), OcclusionVerdict::Clear);
+        assert_eq!(
+            t.check(&probe(Some(3.0), Some(3.05))),
+            OcclusionVerdict::Clear
+        );
+        assert_eq!(
+            t.check(&probe(Some(3.0), Some(2.95))),
+            OcclusionVerdict::Clear
+        );
         match t.check(&probe(Some(3.0), Some(1.5))) {
             OcclusionVerdict::DepthJump(d) => assert!((d + 1.5).abs() < 1e-12),
             v => panic!("expected a jump, got {v:?}"),
         }
-        assert!(matches!(t.check(&probe(Some(1.0), Some(1.2))), OcclusionVerdict::DepthJump(d) if d > 0.0));
+        assert!(
+            matches!(t.check(&probe(Some(1.0), Some(1.2))), OcclusionVerdict::DepthJump(d) if d > 0.0)
+        );
         assert_eq!(t.triggers(), 2);
     }
 
@@ -174,28 +199,39 @@ mod tests {
         assert_eq!(t.check(&probe(Some(2.0), None)), OcclusionVerdict::NoDepth);
         assert_eq!(t.check(&probe(None, None)), OcclusionVerdict::NoDepth);
         assert_eq!(t.check(&probe(None, Some(2.0))), OcclusionVerdict::Clear);
-        let cfg = DepthJumpConfig { trigger_on_no_depth: false, ..Default::default() };
+        let cfg = DepthJumpConfig {
+            trigger_on_no_depth: false,
+            ..Default::default()
+        };
         let mut t = DepthJumpTrigger::new(cfg).unwrap();
         assert_eq!(t.check(&probe(Some(2.0), None)), OcclusionVerdict::Clear);
     }
 
     #[test]
     fn noise_scaled_threshold_follows_z_squared() {
-        let cfg = DepthJumpConfig { noise_scaled: true, ..Default::default() };
+        let cfg = DepthJumpConfig {
+            noise_scaled: true,
+            ..Default::default()
+        };
         // Near: the paper's 0.1 m floor.
         assert_eq!(cfg.threshold_m(1.0), 0.1);
         assert_eq!(cfg.threshold_m(2.0), 0.1);
         // Far: 3 * sqrt(2) * 0.004 * 16 = 0.2715 m at 4 m.
         assert!((cfg.threshold_m(4.0) - 3.0 * 2f64.sqrt() * 0.064).abs() < 1e-12);
         let mut t = DepthJumpTrigger::new(cfg).unwrap();
-        assert_eq!(t.check(&probe(Some(4.0), Some(4.2))), OcclusionVerdict::Clear);
+        assert_eq!(
+            t.check(&probe(Some(4.0), Some(4.2))),
+            OcclusionVerdict::Clear
+        );
         assert!(t.check(&probe(Some(4.0), Some(3.0))).is_triggered());
     }
 
     /// Gaussian samples from a fixed-seed generator, so the rates below are reproducible.
     fn gaussian(state: &mut u64) -> f64 {
         let mut uniform = || {
-            *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            *state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((*state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
         };
         let (a, b) = (uniform(), uniform());
@@ -219,7 +255,10 @@ mod tests {
     #[test]
     fn fixed_threshold_false_triggers_at_range_and_scaled_does_not() {
         let fixed = DepthJumpConfig::default();
-        let scaled = DepthJumpConfig { noise_scaled: true, ..Default::default() };
+        let scaled = DepthJumpConfig {
+            noise_scaled: true,
+            ..Default::default()
+        };
         // At 1 m the noise (4 mm) never reaches 0.1 m.
         assert_eq!(false_trigger_rate(fixed, 1.0), 0.0);
         // At 4 m the difference of two readings has σ = 90 mm: a fixed 0.1 m fires on ~27% of frames.
@@ -234,12 +273,26 @@ mod tests {
         let ctx = BuildContext::new("occ.toml");
         let t: toml::Table = "kind = \"depth-jump\"\njump_m = 0.2".parse().unwrap();
         let mut d = ctx.build::<dyn OcclusionDetector>(&t, "occlusion").unwrap();
-        assert_eq!(d.check(&probe(Some(2.0), Some(2.15))), OcclusionVerdict::Clear);
+        assert_eq!(
+            d.check(&probe(Some(2.0), Some(2.15))),
+            OcclusionVerdict::Clear
+        );
         let t: toml::Table = "kind = \"depth-jump\"\njump = 0.2".parse().unwrap();
-        let msg = ctx.build::<dyn OcclusionDetector>(&t, "occlusion").err().unwrap().to_string();
-        assert!(msg.contains("jump") && msg.contains("occ.toml") && msg.contains("occlusion"), "{msg}");
+        let msg = ctx
+            .build::<dyn OcclusionDetector>(&t, "occlusion")
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            msg.contains("jump") && msg.contains("occ.toml") && msg.contains("occlusion"),
+            "{msg}"
+        );
         let t: toml::Table = "kind = \"depth-jump\"\njump_m = -1.0".parse().unwrap();
-        let msg = ctx.build::<dyn OcclusionDetector>(&t, "occlusion").err().unwrap().to_string();
+        let msg = ctx
+            .build::<dyn OcclusionDetector>(&t, "occlusion")
+            .err()
+            .unwrap()
+            .to_string();
         assert!(msg.contains("jump_m") && msg.contains("occ.toml"), "{msg}");
     }
 }

@@ -41,7 +41,11 @@ pub struct DepthSegmenterConfig {
 
 impl Default for DepthSegmenterConfig {
     fn default() -> Self {
-        DepthSegmenterConfig { gap_at_1m_m: 0.03, min_fraction: 0.03, point_radius: 2 }
+        DepthSegmenterConfig {
+            gap_at_1m_m: 0.03,
+            min_fraction: 0.03,
+            point_radius: 2,
+        }
     }
 }
 
@@ -49,10 +53,16 @@ impl DepthSegmenterConfig {
     /// Checks the numbers, naming the field that is wrong.
     pub fn validate(&self) -> Result<()> {
         if !(self.gap_at_1m_m.is_finite() && self.gap_at_1m_m > 0.0) {
-            return Err(config_error(format!("`gap_at_1m_m` must be a positive number, got {}", self.gap_at_1m_m)));
+            return Err(config_error(format!(
+                "`gap_at_1m_m` must be a positive number, got {}",
+                self.gap_at_1m_m
+            )));
         }
         if !(self.min_fraction.is_finite() && (0.0..1.0).contains(&self.min_fraction)) {
-            return Err(config_error(format!("`min_fraction` must be in [0, 1), got {}", self.min_fraction)));
+            return Err(config_error(format!(
+                "`min_fraction` must be in [0, 1), got {}",
+                self.min_fraction
+            )));
         }
         Ok(())
     }
@@ -60,7 +70,12 @@ impl DepthSegmenterConfig {
 
 fn config_error(message: String) -> Error {
     // Role, kind and file are filled in by the registry's `BuildContext::build`.
-    Error::Config { role: String::new(), kind: String::new(), source_name: String::new(), message }
+    Error::Config {
+        role: String::new(),
+        kind: String::new(),
+        source_name: String::new(),
+        message,
+    }
 }
 
 /// One depth layer of a box: raw depth range and pixel count.
@@ -131,7 +146,11 @@ impl DepthLayerSegmenter {
     /// The depth layers of the pixels in `[x0, x1] x [y0, y1]`, nearest first, from a histogram of
     /// raw values: exactly the runs of sorted depths whose consecutive gaps in inverse depth are at
     /// most `gap_at_1m_m` (1/m).
-    pub fn layers(&self, depth: &DepthImage, (x0, x1, y0, y1): (usize, usize, usize, usize)) -> Vec<Layer> {
+    pub fn layers(
+        &self,
+        depth: &DepthImage,
+        (x0, x1, y0, y1): (usize, usize, usize, usize),
+    ) -> Vec<Layer> {
         let width = depth.width as usize;
         let (mut lo, mut hi) = (u16::MAX, 0u16);
         for y in y0..=y1 {
@@ -167,7 +186,11 @@ impl DepthLayerSegmenter {
                     l.hi = raw;
                     l.count += n;
                 }
-                _ => layers.push(Layer { lo: raw, hi: raw, count: n }),
+                _ => layers.push(Layer {
+                    lo: raw,
+                    hi: raw,
+                    count: n,
+                }),
             }
         }
         layers
@@ -178,22 +201,37 @@ impl DepthLayerSegmenter {
         let total: u32 = layers.iter().map(|l| l.count).sum();
         let significant = |l: &&Layer| l.count as f64 >= self.config.min_fraction * total as f64;
         let r = self.config.point_radius;
-        if let Some(raw) = prompt.foreground.iter().find_map(|&p| point_raw(depth, p, r)) {
+        if let Some(raw) = prompt
+            .foreground
+            .iter()
+            .find_map(|&p| point_raw(depth, p, r))
+        {
             if let Some(l) = layers.iter().find(|l| l.contains(raw)) {
                 return Some(*l);
             }
         }
-        let hints: Vec<u16> = prompt.background.iter().filter_map(|&p| point_raw(depth, p, r)).collect();
+        let hints: Vec<u16> = prompt
+            .background
+            .iter()
+            .filter_map(|&p| point_raw(depth, p, r))
+            .collect();
         if !hints.is_empty() {
             let excluded = |l: &Layer| hints.iter().any(|&h| l.contains(h));
             let far_hint = hints.iter().copied().max().unwrap_or(0);
-            let behind = layers.iter().filter(significant).find(|l| !excluded(l) && l.lo > far_hint);
+            let behind = layers
+                .iter()
+                .filter(significant)
+                .find(|l| !excluded(l) && l.lo > far_hint);
             let other = || layers.iter().filter(significant).find(|l| !excluded(l));
             // Only the hint's own layer is there: nothing occludes, the point is on the target.
             let own = || layers.iter().filter(significant).find(|l| excluded(l));
             return behind.or_else(other).or_else(own).copied();
         }
-        layers.iter().filter(significant).max_by_key(|l| l.count).copied()
+        layers
+            .iter()
+            .filter(significant)
+            .max_by_key(|l| l.count)
+            .copied()
     }
 
     fn segment_one(&self, depth: &DepthImage, prompt: &Prompt) -> Mask {
@@ -214,14 +252,22 @@ impl DepthLayerSegmenter {
                 }
             }
         }
-        Mask { width: w, height: h, data, score: 1.0 }
+        Mask {
+            width: w,
+            height: h,
+            data,
+            score: 1.0,
+        }
     }
 }
 
 impl Segmenter for DepthLayerSegmenter {
     fn segment(&mut self, frame: &Frame, prompts: &[Prompt]) -> Result<Vec<Mask>> {
         let depth = frame.depth.as_deref().ok_or_else(|| {
-            Error::frame(frame.index, "the `depth` segmenter needs a depth image; the frame has none")
+            Error::frame(
+                frame.index,
+                "the `depth` segmenter needs a depth image; the frame has none",
+            )
         })?;
         if depth.width == 0 || depth.height == 0 {
             return Err(Error::frame(frame.index, "the depth image is empty"));
@@ -275,25 +321,47 @@ mod tests {
                 }
             }
         }
-        let depth = DepthImage { width: W, height: H, data, scale_m: 0.001 };
-        Frame { index: 3, width: W, height: H, depth: Some(Arc::new(depth)), ..Default::default() }
+        let depth = DepthImage {
+            width: W,
+            height: H,
+            data,
+            scale_m: 0.001,
+        };
+        Frame {
+            index: 3,
+            width: W,
+            height: H,
+            depth: Some(Arc::new(depth)),
+            ..Default::default()
+        }
     }
 
     fn count_in(mask: &Mask, pred: impl Fn(u32, u32) -> bool) -> usize {
-        (0..H).flat_map(|y| (0..W).map(move |x| (x, y))).filter(|&(x, y)| mask.contains(x as i64, y as i64) && pred(x, y)).count()
+        (0..H)
+            .flat_map(|y| (0..W).map(move |x| (x, y)))
+            .filter(|&(x, y)| mask.contains(x as i64, y as i64) && pred(x, y))
+            .count()
     }
 
     #[test]
     fn background_point_on_the_occluder_gives_the_layer_behind_it() {
         let mut s = DepthLayerSegmenter::new(DepthSegmenterConfig::default()).unwrap();
         let f = frame();
-        let prompt = Prompt { bbox: Some(BBox::new(25.0, 5.0, 75.0, 79.0)), background: vec![(50.0, 45.0)], ..Default::default() };
+        let prompt = Prompt {
+            bbox: Some(BBox::new(25.0, 5.0, 75.0, 79.0)),
+            background: vec![(50.0, 45.0)],
+            ..Default::default()
+        };
         let masks = s.segment(&f, &[prompt]).unwrap();
         let m = &masks[0];
-        let person = |x: u32, y: u32| (30..70).contains(&x) && (10..80).contains(&y) && !(35..55).contains(&y);
+        let person = |x: u32, y: u32| {
+            (30..70).contains(&x) && (10..80).contains(&y) && !(35..55).contains(&y)
+        };
         // Every person pixel (bar the holes) inside, nothing else.
         let inside = count_in(m, person);
-        let holes = (10..80).filter(|y| !(35..55).contains(y) && y % 9 == 0).count();
+        let holes = (10..80)
+            .filter(|y| !(35..55).contains(y) && y % 9 == 0)
+            .count();
         assert_eq!(inside, 40 * 50 - holes);
         assert_eq!(m.area(), inside);
     }
@@ -303,8 +371,15 @@ mod tests {
         let mut s = DepthLayerSegmenter::new(DepthSegmenterConfig::default()).unwrap();
         let f = frame();
         let b = Some(BBox::new(25.0, 5.0, 75.0, 79.0));
-        let fg = Prompt { bbox: b, foreground: vec![(50.0, 45.0)], ..Default::default() };
-        let plain = Prompt { bbox: b, ..Default::default() };
+        let fg = Prompt {
+            bbox: b,
+            foreground: vec![(50.0, 45.0)],
+            ..Default::default()
+        };
+        let plain = Prompt {
+            bbox: b,
+            ..Default::default()
+        };
         let masks = s.segment(&f, &[fg, plain]).unwrap();
         // Foreground on the occluder: the occluder's layer.
         assert_eq!(masks[0].area(), 51 * 20 - 3); // three holes in the occluder at x = 50
@@ -317,9 +392,17 @@ mod tests {
     fn background_point_on_the_only_layer_keeps_that_layer() {
         let mut s = DepthLayerSegmenter::default();
         // Inside the person only (no occluder rows): one layer.
-        let p = Prompt { bbox: Some(BBox::new(32.0, 10.0, 66.0, 30.0)), background: vec![(40.0, 20.0)], ..Default::default() };
+        let p = Prompt {
+            bbox: Some(BBox::new(32.0, 10.0, 66.0, 30.0)),
+            background: vec![(40.0, 20.0)],
+            ..Default::default()
+        };
         let masks = s.segment(&frame(), &[p]).unwrap();
-        assert!(masks[0].contains(40, 20) && masks[0].area() > 30 * 18, "area {}", masks[0].area());
+        assert!(
+            masks[0].contains(40, 20) && masks[0].area() > 30 * 18,
+            "area {}",
+            masks[0].area()
+        );
     }
 
     #[test]
@@ -328,7 +411,12 @@ mod tests {
         // 1.00 m and 1.05 m are two layers (gap 0.05 m > 0.03 m at 1 m); 6.0 m and 6.5 m one layer
         // (0.5 m < 0.03 * 36 = 1.08 m), 6.0 m and 9.0 m two.
         let layers = |a: u16, b: u16| {
-            let depth = DepthImage { width: 2, height: 1, data: vec![a, b], scale_m: 0.001 };
+            let depth = DepthImage {
+                width: 2,
+                height: 1,
+                data: vec![a, b],
+                scale_m: 0.001,
+            };
             s.layers(&depth, (0, 1, 0, 0)).len()
         };
         assert_eq!(layers(1000, 1050), 2);
@@ -350,13 +438,25 @@ mod tests {
     #[test]
     fn errors_without_depth_and_rejects_bad_config() {
         let mut s = DepthLayerSegmenter::default();
-        let f = Frame { index: 9, width: W, height: H, ..Default::default() };
+        let f = Frame {
+            index: 9,
+            width: W,
+            height: H,
+            ..Default::default()
+        };
         let msg = s.segment(&f, &[Prompt::default()]).unwrap_err().to_string();
         assert!(msg.contains("frame 9") && msg.contains("depth"), "{msg}");
         let ctx = BuildContext::new("seg.toml");
         let t: toml::Table = "kind = \"depth\"\ngap_at_1m_m = 0".parse().unwrap();
-        let msg = ctx.build::<dyn Segmenter>(&t, "segmenter").err().unwrap().to_string();
-        assert!(msg.contains("gap_at_1m_m") && msg.contains("seg.toml"), "{msg}");
+        let msg = ctx
+            .build::<dyn Segmenter>(&t, "segmenter")
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            msg.contains("gap_at_1m_m") && msg.contains("seg.toml"),
+            "{msg}"
+        );
         let t: toml::Table = "kind = \"depth\"\nmin_fraction = 0.2".parse().unwrap();
         assert!(ctx.build::<dyn Segmenter>(&t, "segmenter").is_ok());
     }
@@ -364,7 +464,10 @@ mod tests {
     #[test]
     fn a_box_outside_the_image_gives_an_empty_mask() {
         let mut s = DepthLayerSegmenter::default();
-        let p = Prompt { bbox: Some(BBox::new(200.0, 200.0, 300.0, 300.0)), ..Default::default() };
+        let p = Prompt {
+            bbox: Some(BBox::new(200.0, 200.0, 300.0, 300.0)),
+            ..Default::default()
+        };
         let masks = s.segment(&frame(), &[p]).unwrap();
         assert_eq!(masks[0].area(), 0);
         assert_eq!((masks[0].width, masks[0].height), (W, H));

@@ -19,14 +19,21 @@ fn shared() -> Option<PathBuf> {
     let dir = std::env::var_os("ROTRACK_SHARED")
         .map(PathBuf::from)
         .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
-    dir.join("models/mobilesam/encoder.onnx").is_file().then_some(dir).or_else(|| {
-        eprintln!("SKIP: MobileSAM models not found under {} (set ROTRACK_SHARED)", dir.display());
-        None
-    })
+    dir.join("models/mobilesam/encoder.onnx")
+        .is_file()
+        .then_some(dir)
+        .or_else(|| {
+            eprintln!(
+                "SKIP: MobileSAM models not found under {} (set ROTRACK_SHARED)",
+                dir.display()
+            );
+            None
+        })
 }
 
 fn image(shared: &Path) -> ColorImage {
-    rotrack_io::images::load_color(&shared.join("testdata/images/astronaut.png")).expect("astronaut.png")
+    rotrack_io::images::load_color(&shared.join("testdata/images/astronaut.png"))
+        .expect("astronaut.png")
 }
 
 fn sam(loader: &dyn BackendLoader, shared: &Path) -> MobileSam {
@@ -38,7 +45,10 @@ fn sam(loader: &dyn BackendLoader, shared: &Path) -> MobileSam {
 
 fn ort_loader() -> Option<OrtLoader> {
     match std::env::var_os("ORT_DYLIB_PATH") {
-        Some(p) if Path::new(&p).is_file() => Some(OrtLoader::new(OrtConfig { threads: 2, library: None })),
+        Some(p) if Path::new(&p).is_file() => Some(OrtLoader::new(OrtConfig {
+            threads: 2,
+            library: None,
+        })),
         _ => {
             eprintln!("SKIP: ORT_DYLIB_PATH unset");
             None
@@ -47,21 +57,32 @@ fn ort_loader() -> Option<OrtLoader> {
 }
 
 fn bench_encoder(bencher: divan::Bencher, loader: Option<&dyn BackendLoader>) {
-    let (Some(shared), Some(loader)) = (shared(), loader) else { return };
+    let (Some(shared), Some(loader)) = (shared(), loader) else {
+        return;
+    };
     let img = image(&shared);
     let mut s = sam(loader, &shared);
     bencher.bench_local(|| s.embed(divan::black_box(&img)).expect("encoder"));
 }
 
 fn bench_decoder(bencher: divan::Bencher, loader: Option<&dyn BackendLoader>) {
-    let (Some(shared), Some(loader)) = (shared(), loader) else { return };
+    let (Some(shared), Some(loader)) = (shared(), loader) else {
+        return;
+    };
     let img = image(&shared);
     let mut s = sam(loader, &shared);
     let emb = s.embed(&img).expect("encoder");
-    let prompt = Prompt { bbox: Some(BBox::new(11.0, 20.0, 369.0, 507.0)), ..Default::default() };
+    let prompt = Prompt {
+        bbox: Some(BBox::new(11.0, 20.0, 369.0, 507.0)),
+        ..Default::default()
+    };
     // The first run builds the decoder's plan for this point count.
-    s.decode(&emb, img.width, img.height, &prompt, 0).expect("decoder");
-    bencher.bench_local(|| s.decode(&emb, img.width, img.height, divan::black_box(&prompt), 0).expect("decoder"));
+    s.decode(&emb, img.width, img.height, &prompt, 0)
+        .expect("decoder");
+    bencher.bench_local(|| {
+        s.decode(&emb, img.width, img.height, divan::black_box(&prompt), 0)
+            .expect("decoder")
+    });
 }
 
 #[divan::bench(sample_count = 3, sample_size = 1)]

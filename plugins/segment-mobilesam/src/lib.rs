@@ -133,7 +133,13 @@ fn output<'a>(outputs: &'a [(String, Tensor)], name: &str) -> Result<&'a Tensor,
     outputs
         .iter()
         .find(|(n, _)| n == name)
-        .or_else(|| if name == "output" { outputs.first() } else { None })
+        .or_else(|| {
+            if name == "output" {
+                outputs.first()
+            } else {
+                None
+            }
+        })
         .map(|(_, t)| t)
         .ok_or_else(|| {
             let names: Vec<_> = outputs.iter().map(|(n, _)| n.as_str()).collect();
@@ -154,17 +160,35 @@ impl MobileSam {
                 encoder.inputs().len()
             )));
         }
-        let want = ["image_embeddings", "point_coords", "point_labels", "mask_input", "has_mask_input", "orig_im_size"];
+        let want = [
+            "image_embeddings",
+            "point_coords",
+            "point_labels",
+            "mask_input",
+            "has_mask_input",
+            "orig_im_size",
+        ];
         for name in want {
             if !decoder.inputs().iter().any(|i| i.name == name) {
                 let have: Vec<_> = decoder.inputs().iter().map(|i| i.name.as_str()).collect();
-                return Err(MobileSamError::Output(format!("the decoder has no input `{name}` (it has {have:?})")));
+                return Err(MobileSamError::Output(format!(
+                    "the decoder has no input `{name}` (it has {have:?})"
+                )));
             }
         }
         if !mask_threshold.is_finite() {
-            return Err(MobileSamError::Output(format!("mask_threshold must be finite, got {mask_threshold}")));
+            return Err(MobileSamError::Output(format!(
+                "mask_threshold must be finite, got {mask_threshold}"
+            )));
         }
-        Ok(MobileSam { encoder, decoder, mask_threshold, cached: None, encoder_runs: 0, decoder_runs: 0 })
+        Ok(MobileSam {
+            encoder,
+            decoder,
+            mask_threshold,
+            cached: None,
+            encoder_runs: 0,
+            decoder_runs: 0,
+        })
     }
 
     /// How many times the encoder has run.
@@ -190,7 +214,10 @@ impl MobileSam {
         self.encoder_runs += 1;
         let emb = output(&outputs, "output")?.clone();
         if emb.shape != [1, 256, 64, 64] {
-            return Err(MobileSamError::Output(format!("embedding shape {:?}, expected [1, 256, 64, 64]", emb.shape)));
+            return Err(MobileSamError::Output(format!(
+                "embedding shape {:?}, expected [1, 256, 64, 64]",
+                emb.shape
+            )));
         }
         Ok(emb)
     }
@@ -216,7 +243,8 @@ impl MobileSam {
         prompt: &Prompt,
         index: usize,
     ) -> Result<SamMask, MobileSamError> {
-        let (coords, labels) = prompt_points(prompt, width, height).map_err(|message| MobileSamError::Prompt { index, message })?;
+        let (coords, labels) = prompt_points(prompt, width, height)
+            .map_err(|message| MobileSamError::Prompt { index, message })?;
         let n = labels.len();
         let coords = Tensor::new(vec![1, n, 2], coords)?;
         let labels = Tensor::new(vec![1, n], labels)?;
@@ -234,24 +262,57 @@ impl MobileSam {
         self.decoder_runs += 1;
         let masks = output(&outputs, "masks")?;
         let (w, h) = (width as usize, height as usize);
-        if masks.shape.len() != 4 || masks.shape[2] != h || masks.shape[3] != w || masks.shape[1] == 0 {
-            return Err(MobileSamError::Output(format!("masks shape {:?}, expected [1, 1, {h}, {w}]", masks.shape)));
+        if masks.shape.len() != 4
+            || masks.shape[2] != h
+            || masks.shape[3] != w
+            || masks.shape[1] == 0
+        {
+            return Err(MobileSamError::Output(format!(
+                "masks shape {:?}, expected [1, 1, {h}, {w}]",
+                masks.shape
+            )));
         }
-        let predicted_iou = output(&outputs, "iou_predictions").ok().and_then(|t| t.data.first().copied()).unwrap_or(1.0);
+        let predicted_iou = output(&outputs, "iou_predictions")
+            .ok()
+            .and_then(|t| t.data.first().copied())
+            .unwrap_or(1.0);
         // The first mask (the model's single-mask output).
-        let data: Vec<u8> = masks.data[..w * h].iter().map(|&v| (v > self.mask_threshold) as u8).collect();
-        Ok(SamMask { mask: Mask { width, height, data, score: predicted_iou }, predicted_iou })
+        let data: Vec<u8> = masks.data[..w * h]
+            .iter()
+            .map(|&v| (v > self.mask_threshold) as u8)
+            .collect();
+        Ok(SamMask {
+            mask: Mask {
+                width,
+                height,
+                data,
+                score: predicted_iou,
+            },
+            predicted_iou,
+        })
     }
 
     /// Segments `img` once per prompt, encoding the image once.
-    pub fn segment_image(&mut self, img: &ColorImage, prompts: &[Prompt]) -> Result<Vec<SamMask>, MobileSamError> {
+    pub fn segment_image(
+        &mut self,
+        img: &ColorImage,
+        prompts: &[Prompt],
+    ) -> Result<Vec<SamMask>, MobileSamError> {
         let embedding = self.embed(img)?;
-        prompts.iter().enumerate().map(|(i, p)| self.decode(&embedding, img.width, img.height, p, i)).collect()
+        prompts
+            .iter()
+            .enumerate()
+            .map(|(i, p)| self.decode(&embedding, img.width, img.height, p, i))
+            .collect()
     }
 }
 
 /// The decoder's point coordinates (in the resized 1024 frame) and labels for a prompt.
-pub fn prompt_points(prompt: &Prompt, width: u32, height: u32) -> Result<(Vec<f32>, Vec<f32>), String> {
+pub fn prompt_points(
+    prompt: &Prompt,
+    width: u32,
+    height: u32,
+) -> Result<(Vec<f32>, Vec<f32>), String> {
     let scale = resize_scale(width, height);
     let mut coords = Vec::new();
     let mut labels = Vec::new();
@@ -296,23 +357,35 @@ impl Segmenter for MobileSam {
         if prompts.is_empty() {
             return Ok(Vec::new());
         }
-        let img = frame
-            .color
-            .as_ref()
-            .ok_or_else(|| rotrack_core::Error::frame(frame.index, "the mobilesam segmenter needs the colour image"))?;
-        let key = FrameKey { index: frame.index, width: img.width, height: img.height, buffer: img.data.as_ptr() as usize };
+        let img = frame.color.as_ref().ok_or_else(|| {
+            rotrack_core::Error::frame(
+                frame.index,
+                "the mobilesam segmenter needs the colour image",
+            )
+        })?;
+        let key = FrameKey {
+            index: frame.index,
+            width: img.width,
+            height: img.height,
+            buffer: img.data.as_ptr() as usize,
+        };
         let wrap = |e: MobileSamError| match e {
             MobileSamError::Image(m) => rotrack_core::Error::frame(frame.index, m),
-            MobileSamError::Prompt { index, message } => {
-                rotrack_core::Error::frame(frame.index, format!("segmenter prompt {index}: {message}"))
-            }
+            MobileSamError::Prompt { index, message } => rotrack_core::Error::frame(
+                frame.index,
+                format!("segmenter prompt {index}: {message}"),
+            ),
             other => rotrack_core::Error::plugin(COMPONENT, other),
         };
         let embedding = self.embedding_for(key, img).map_err(wrap)?;
         prompts
             .iter()
             .enumerate()
-            .map(|(i, p)| self.decode(&embedding, img.width, img.height, p, i).map(|m| m.mask).map_err(wrap))
+            .map(|(i, p)| {
+                self.decode(&embedding, img.width, img.height, p, i)
+                    .map(|m| m.mask)
+                    .map_err(wrap)
+            })
             .collect()
     }
 
@@ -322,21 +395,29 @@ impl Segmenter for MobileSam {
 }
 
 /// Builds the segmenter: resolves both models and loads them on the configured backend.
-pub fn build(config: MobileSamConfig, ctx: &BuildContext) -> rotrack_core::Result<Box<dyn Segmenter>> {
+pub fn build(
+    config: MobileSamConfig,
+    ctx: &BuildContext,
+) -> rotrack_core::Result<Box<dyn Segmenter>> {
     let base = ctx.vars.get("config_dir").map(Path::new);
     let resolve = |spec: &str, sha: Option<&str>| -> rotrack_core::Result<std::path::PathBuf> {
         let spec = ctx.expand(spec)?;
-        rotrack_infer::models::resolve(&spec, sha, base).map_err(|e| rotrack_core::Error::plugin(COMPONENT, e))
+        rotrack_infer::models::resolve(&spec, sha, base)
+            .map_err(|e| rotrack_core::Error::plugin(COMPONENT, e))
     };
     let enc_path = resolve(&config.encoder, config.encoder_sha256.as_deref())?;
     let dec_path = resolve(&config.decoder, config.decoder_sha256.as_deref())?;
-    let encoder = rotrack_infer::load_backend(config.backend.as_ref(), "segmenter.backend", ctx, &enc_path)?;
-    let decoder = rotrack_infer::load_backend(config.backend.as_ref(), "segmenter.backend", ctx, &dec_path)?;
-    let sam = MobileSam::new(encoder, decoder, config.mask_threshold).map_err(|e| rotrack_core::Error::Config {
-        role: "segmenter".into(),
-        kind: "mobilesam".into(),
-        source_name: ctx.source.clone(),
-        message: e.to_string(),
+    let encoder =
+        rotrack_infer::load_backend(config.backend.as_ref(), "segmenter.backend", ctx, &enc_path)?;
+    let decoder =
+        rotrack_infer::load_backend(config.backend.as_ref(), "segmenter.backend", ctx, &dec_path)?;
+    let sam = MobileSam::new(encoder, decoder, config.mask_threshold).map_err(|e| {
+        rotrack_core::Error::Config {
+            role: "segmenter".into(),
+            kind: "mobilesam".into(),
+            source_name: ctx.source.clone(),
+            message: e.to_string(),
+        }
     })?;
     Ok(Box::new(sam))
 }
@@ -358,7 +439,10 @@ mod tests {
 
     #[test]
     fn box_prompt_is_two_labelled_corners_in_the_1024_frame() {
-        let p = Prompt { bbox: Some(BBox::new(11.0, 20.0, 369.0, 507.0)), ..Default::default() };
+        let p = Prompt {
+            bbox: Some(BBox::new(11.0, 20.0, 369.0, 507.0)),
+            ..Default::default()
+        };
         let (c, l) = prompt_points(&p, 512, 512).unwrap();
         assert_eq!(c, vec![22.0, 40.0, 738.0, 1014.0]);
         assert_eq!(l, vec![2.0, 3.0]);
@@ -375,11 +459,19 @@ mod tests {
         let (c, l) = prompt_points(&p, 640, 480).unwrap();
         assert_eq!(l, vec![1.0, 0.0, 2.0, 3.0]);
         assert_eq!(c, vec![160.0, 80.0, 16.0, 32.0, 0.0, 0.0, 512.0, 384.0]);
-        let p = Prompt { background: vec![(10.0, 20.0)], ..Default::default() };
+        let p = Prompt {
+            background: vec![(10.0, 20.0)],
+            ..Default::default()
+        };
         let (_, l) = prompt_points(&p, 640, 480).unwrap();
         assert_eq!(l, vec![0.0, -1.0]);
-        assert!(prompt_points(&Prompt::default(), 640, 480).unwrap_err().contains("needs a box"));
-        let bad = Prompt { bbox: Some(BBox::new(5.0, 5.0, 1.0, 1.0)), ..Default::default() };
+        assert!(prompt_points(&Prompt::default(), 640, 480)
+            .unwrap_err()
+            .contains("needs a box"));
+        let bad = Prompt {
+            bbox: Some(BBox::new(5.0, 5.0, 1.0, 1.0)),
+            ..Default::default()
+        };
         assert!(prompt_points(&bad, 640, 480).is_err());
     }
 }

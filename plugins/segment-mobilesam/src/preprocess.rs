@@ -56,7 +56,11 @@ pub fn encoder_input(img: &ColorImage) -> Result<Tensor, String> {
         return Err(format!("image is {w}x{h}"));
     }
     if img.data.len() != w * h * 3 {
-        return Err(format!("image buffer has {} bytes, expected {}", img.data.len(), w * h * 3));
+        return Err(format!(
+            "image buffer has {} bytes, expected {}",
+            img.data.len(),
+            w * h * 3
+        ));
     }
     let (nw, nh) = resized_size(img.width, img.height);
     let xs = axis_weights(w, nw);
@@ -103,7 +107,11 @@ mod tests {
 
     #[test]
     fn resizes_the_long_side_and_pads_with_zeros() {
-        let img = ColorImage { width: 640, height: 480, data: vec![200; 640 * 480 * 3] };
+        let img = ColorImage {
+            width: 640,
+            height: 480,
+            data: vec![200; 640 * 480 * 3],
+        };
         let t = encoder_input(&img).unwrap();
         assert_eq!(t.shape, vec![1, 3, 1024, 1024]);
         let plane = 1024 * 1024;
@@ -121,14 +129,32 @@ mod tests {
         // Two pixels, black and white, doubled: the inner samples blend, the outer ones do not.
         let w = axis_weights(2, 4);
         assert_eq!(w[0].0, 0);
-        let v: Vec<f32> = w.iter().map(|(lo, ws)| ws.iter().enumerate().map(|(k, wt)| wt * [0.0, 255.0][lo + k]).sum()).collect();
-        assert!((v[0] - 0.0).abs() < 1e-4 && (v[3] - 255.0).abs() < 1e-4, "{v:?}");
-        assert!((v[1] - 63.75).abs() < 1e-3 && (v[2] - 191.25).abs() < 1e-3, "{v:?}");
+        let v: Vec<f32> = w
+            .iter()
+            .map(|(lo, ws)| {
+                ws.iter()
+                    .enumerate()
+                    .map(|(k, wt)| wt * [0.0, 255.0][lo + k])
+                    .sum()
+            })
+            .collect();
+        assert!(
+            (v[0] - 0.0).abs() < 1e-4 && (v[3] - 255.0).abs() < 1e-4,
+            "{v:?}"
+        );
+        assert!(
+            (v[1] - 63.75).abs() < 1e-3 && (v[2] - 191.25).abs() < 1e-3,
+            "{v:?}"
+        );
     }
 
     #[test]
     fn rejects_a_bad_buffer() {
-        let img = ColorImage { width: 4, height: 4, data: vec![0; 5] };
+        let img = ColorImage {
+            width: 4,
+            height: 4,
+            data: vec![0; 5],
+        };
         assert!(encoder_input(&img).unwrap_err().contains("bytes"));
     }
 }

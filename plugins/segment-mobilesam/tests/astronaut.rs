@@ -25,11 +25,18 @@ fn shared() -> Option<PathBuf> {
     let dir = std::env::var_os("ROTRACK_SHARED")
         .map(PathBuf::from)
         .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
-    let needed = ["models/mobilesam/encoder.onnx", "models/mobilesam/decoder.onnx", "testdata/images/astronaut.png"];
+    let needed = [
+        "models/mobilesam/encoder.onnx",
+        "models/mobilesam/decoder.onnx",
+        "testdata/images/astronaut.png",
+    ];
     if needed.iter().all(|f| dir.join(f).is_file()) {
         Some(dir)
     } else {
-        eprintln!("SKIP: MobileSAM models or astronaut.png not found under {} (set ROTRACK_SHARED)", dir.display());
+        eprintln!(
+            "SKIP: MobileSAM models or astronaut.png not found under {} (set ROTRACK_SHARED)",
+            dir.display()
+        );
         None
     }
 }
@@ -39,7 +46,10 @@ fn model(shared: &Path, name: &str, sha: &str) -> PathBuf {
     rotrack_infer::models::resolve(p.to_str().unwrap(), Some(sha), None).unwrap()
 }
 
-fn load(loader: &dyn BackendLoader, shared: &Path) -> anyhow::Result<(Box<dyn InferenceBackend>, Box<dyn InferenceBackend>)> {
+fn load(
+    loader: &dyn BackendLoader,
+    shared: &Path,
+) -> anyhow::Result<(Box<dyn InferenceBackend>, Box<dyn InferenceBackend>)> {
     Ok((
         loader.load(&model(shared, "encoder.onnx", ENCODER_SHA256))?,
         loader.load(&model(shared, "decoder.onnx", DECODER_SHA256))?,
@@ -48,7 +58,13 @@ fn load(loader: &dyn BackendLoader, shared: &Path) -> anyhow::Result<(Box<dyn In
 
 fn astronaut_frame(shared: &Path) -> anyhow::Result<Frame> {
     let img = rotrack_io::images::load_color(&shared.join("testdata/images/astronaut.png"))?;
-    Ok(Frame { index: 1, width: img.width, height: img.height, color: Some(Arc::new(img)), ..Default::default() })
+    Ok(Frame {
+        index: 1,
+        width: img.width,
+        height: img.height,
+        color: Some(Arc::new(img)),
+        ..Default::default()
+    })
 }
 
 fn check_reference(mask: &Mask, backend: &str) {
@@ -56,16 +72,28 @@ fn check_reference(mask: &Mask, backend: &str) {
     let [x1, y1, x2, y2] = mask.bbox().expect("an empty mask");
     // `Mask::bbox` gives the last pixel inside; the reference box ends one past it.
     let got = [x1, y1, x2 + 1, y2 + 1];
-    eprintln!("{backend}: mask area {area}, bbox {got:?}, score {}", mask.score);
-    assert!((area - REFERENCE_AREA).abs() <= 0.02 * REFERENCE_AREA, "{backend}: area {area} vs ~{REFERENCE_AREA}");
+    eprintln!(
+        "{backend}: mask area {area}, bbox {got:?}, score {}",
+        mask.score
+    );
+    assert!(
+        (area - REFERENCE_AREA).abs() <= 0.02 * REFERENCE_AREA,
+        "{backend}: area {area} vs ~{REFERENCE_AREA}"
+    );
     for (g, w) in got.iter().zip(REFERENCE_BBOX) {
-        assert!(g.abs_diff(w) <= 3, "{backend}: bbox {got:?} vs {REFERENCE_BBOX:?}");
+        assert!(
+            g.abs_diff(w) <= 3,
+            "{backend}: bbox {got:?} vs {REFERENCE_BBOX:?}"
+        );
     }
     assert!(mask.score > 0.9, "{backend}: predicted IoU {}", mask.score);
 }
 
 fn box_prompt() -> Prompt {
-    Prompt { bbox: Some(BBox::new(11.0, 20.0, 369.0, 507.0)), ..Default::default() }
+    Prompt {
+        bbox: Some(BBox::new(11.0, 20.0, 369.0, 507.0)),
+        ..Default::default()
+    }
 }
 
 fn run_reference(loader: &dyn BackendLoader, backend: &str, shared: &Path) -> anyhow::Result<Mask> {
@@ -77,25 +105,48 @@ fn run_reference(loader: &dyn BackendLoader, backend: &str, shared: &Path) -> an
     assert_eq!(sam.encoder_runs(), 1);
     // A second prompt on the same frame (the astronaut's helmet, with a background point on the
     // flag behind): the decoder runs, the encoder does not.
-    let second = Prompt { foreground: vec![(200.0, 110.0)], background: vec![(420.0, 80.0)], ..Default::default() };
+    let second = Prompt {
+        foreground: vec![(200.0, 110.0)],
+        background: vec![(420.0, 80.0)],
+        ..Default::default()
+    };
     let again = sam.segment(&frame, &[second, box_prompt()])?;
-    assert_eq!(sam.encoder_runs(), 1, "{backend}: the encoder re-ran for a prompt on the same frame");
+    assert_eq!(
+        sam.encoder_runs(),
+        1,
+        "{backend}: the encoder re-ran for a prompt on the same frame"
+    );
     assert_eq!(sam.decoder_runs(), 3);
-    assert_eq!(again[1], masks[0], "{backend}: the same prompt gave another mask");
-    assert!(again[0].area() > 0 && again[0].area() < masks[0].area(), "{backend}: helmet mask {}", again[0].area());
+    assert_eq!(
+        again[1], masks[0],
+        "{backend}: the same prompt gave another mask"
+    );
+    assert!(
+        again[0].area() > 0 && again[0].area() < masks[0].area(),
+        "{backend}: helmet mask {}",
+        again[0].area()
+    );
     Ok(masks.into_iter().next().unwrap())
 }
 
 #[test]
 fn tract_segments_the_astronaut_and_reuses_the_embedding() -> anyhow::Result<()> {
-    let Some(shared) = shared() else { return Ok(()) };
-    run_reference(&TractLoader::new(TractConfig { threads: 2 }), "tract", &shared)?;
+    let Some(shared) = shared() else {
+        return Ok(());
+    };
+    run_reference(
+        &TractLoader::new(TractConfig { threads: 2 }),
+        "tract",
+        &shared,
+    )?;
     Ok(())
 }
 
 #[test]
 fn ort_segments_the_astronaut_and_reuses_the_embedding() -> anyhow::Result<()> {
-    let Some(shared) = shared() else { return Ok(()) };
+    let Some(shared) = shared() else {
+        return Ok(());
+    };
     match std::env::var_os("ORT_DYLIB_PATH") {
         Some(p) if Path::new(&p).is_file() => {}
         _ => {
@@ -103,17 +154,34 @@ fn ort_segments_the_astronaut_and_reuses_the_embedding() -> anyhow::Result<()> {
             return Ok(());
         }
     }
-    run_reference(&OrtLoader::new(OrtConfig { threads: 2, library: None }), "ort", &shared)?;
+    run_reference(
+        &OrtLoader::new(OrtConfig {
+            threads: 2,
+            library: None,
+        }),
+        "ort",
+        &shared,
+    )?;
     Ok(())
 }
 
 #[test]
 fn a_frame_without_colour_is_an_error_naming_it() -> anyhow::Result<()> {
-    let Some(shared) = shared() else { return Ok(()) };
+    let Some(shared) = shared() else {
+        return Ok(());
+    };
     let (enc, dec) = load(&TractLoader::new(TractConfig { threads: 1 }), &shared)?;
     let mut sam = MobileSam::new(enc, dec, 0.0)?;
-    let frame = Frame { index: 12, width: 64, height: 48, ..Default::default() };
-    let msg = sam.segment(&frame, &[box_prompt()]).unwrap_err().to_string();
+    let frame = Frame {
+        index: 12,
+        width: 64,
+        height: 48,
+        ..Default::default()
+    };
+    let msg = sam
+        .segment(&frame, &[box_prompt()])
+        .unwrap_err()
+        .to_string();
     assert!(msg.contains("frame 12") && msg.contains("colour"), "{msg}");
     assert_eq!(sam.encoder_runs(), 0);
     Ok(())
