@@ -4,7 +4,10 @@ use std::path::{Path, PathBuf};
 
 /// The workspace root.
 pub fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ has a parent")
+        .to_path_buf()
 }
 
 /// The shared data folder: `$ROTRACK_SHARED`, else `../shared` beside the checkout. `None` (after
@@ -16,7 +19,10 @@ pub fn shared_or_skip(what: &str) -> Option<PathBuf> {
     if dir.join("testdata").is_dir() {
         Some(dir)
     } else {
-        eprintln!("SKIP: {what}: shared test data not found at {} (set ROTRACK_SHARED)", dir.display());
+        eprintln!(
+            "SKIP: {what}: shared test data not found at {} (set ROTRACK_SHARED)",
+            dir.display()
+        );
         None
     }
 }
@@ -39,7 +45,10 @@ pub fn read_result_rows(path: &Path) -> anyhow::Result<Vec<ResultRow>> {
         }
         let c: Vec<&str> = line.split(',').collect();
         anyhow::ensure!(c.len() >= 7, "{}:{}: short row", path.display(), i + 1);
-        let v: Vec<f64> = c[..7].iter().map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>()?;
+        let v: Vec<f64> = c[..7]
+            .iter()
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<Result<_, _>>()?;
         rows.push(((v[0] as u32, v[1] as i64), [v[2], v[3], v[4], v[5], v[6]]));
     }
     Ok(rows)

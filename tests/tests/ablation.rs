@@ -15,7 +15,10 @@ use rotrack_sim::{generate, Options, Scenario};
 use rotrack_tests::{config, workspace_root};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rotrack-ablation-test-{}-{name}", std::process::id()));
+    let d = std::env::temp_dir().join(format!(
+        "rotrack-ablation-test-{}-{name}",
+        std::process::id()
+    ));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
@@ -30,23 +33,52 @@ fn shaky(offset_s: f64) -> Scenario {
 
 fn sim(dir: &Path, scenario: &Scenario, seed: u64, frames: u32) -> PathBuf {
     let out = dir.join(format!("shaky-{seed}"));
-    generate(scenario, seed, &out, &Options { frames: Some(frames), progress: false }).expect("simulate");
+    generate(
+        scenario,
+        seed,
+        &out,
+        &Options {
+            frames: Some(frames),
+            progress: false,
+        },
+    )
+    .expect("simulate");
     out
 }
 
 fn hota(result: &AblationResult, name: &str) -> f64 {
-    let i = result.configs.iter().position(|c| c.name == name).unwrap_or_else(|| panic!("no config {name}"));
-    result.combined[i].as_ref().unwrap_or_else(|| panic!("{name} was not evaluated")).scores.hota
+    let i = result
+        .configs
+        .iter()
+        .position(|c| c.name == name)
+        .unwrap_or_else(|| panic!("no config {name}"));
+    result.combined[i]
+        .as_ref()
+        .unwrap_or_else(|| panic!("{name} was not evaluated"))
+        .scores
+        .hota
 }
 
 #[test]
 fn rmc_matches_the_best_cmc_on_shaky_and_costs_far_less() {
     rotrack::link();
     let dir = tmp("shaky");
-    let seqs: Vec<PathBuf> = (1..=3).map(|s| sim(&dir.join("seqs"), &shaky(0.0), s, 150)).collect();
-    let names = ["botsort", "botsort-ecc", "botsort-orb", "botsort-sof", "rotrack-imu", "rotrack-imu-rotation"];
+    let seqs: Vec<PathBuf> = (1..=3)
+        .map(|s| sim(&dir.join("seqs"), &shaky(0.0), s, 150))
+        .collect();
+    let names = [
+        "botsort",
+        "botsort-ecc",
+        "botsort-orb",
+        "botsort-sof",
+        "rotrack-imu",
+        "rotrack-imu-rotation",
+    ];
     let plan = AblationPlan {
-        configs: names.iter().map(|n| config(&format!("ablation/{n}.toml"))).collect(),
+        configs: names
+            .iter()
+            .map(|n| config(&format!("ablation/{n}.toml")))
+            .collect(),
         sequences: seqs,
         out: dir.join("report"),
         ..Default::default()
@@ -55,23 +87,44 @@ fn rmc_matches_the_best_cmc_on_shaky_and_costs_far_less() {
     for j in &result.jobs {
         assert_eq!(j.status, JobStatus::Done, "{} on {}", j.config, j.sequence);
     }
-    let best_cmc = ["botsort-ecc", "botsort-orb", "botsort-sof"].map(|n| hota(&result, n)).into_iter().fold(0.0, f64::max);
+    let best_cmc = ["botsort-ecc", "botsort-orb", "botsort-sof"]
+        .map(|n| hota(&result, n))
+        .into_iter()
+        .fold(0.0, f64::max);
     let none = hota(&result, "botsort");
     let rmc = hota(&result, "rotrack-imu-rotation");
     let paper = hota(&result, "rotrack-imu");
-    eprintln!("HOTA: none {none:.2}, best CMC {best_cmc:.2}, RMC rotation {rmc:.2}, RMC paper {paper:.2}");
-    assert!(rmc >= best_cmc - 1.0, "RMC {rmc:.2} vs best CMC {best_cmc:.2}");
-    assert!(rmc > none + 3.0 && paper > none + 3.0, "RMC {rmc:.2} / {paper:.2} vs none {none:.2}");
+    eprintln!(
+        "HOTA: none {none:.2}, best CMC {best_cmc:.2}, RMC rotation {rmc:.2}, RMC paper {paper:.2}"
+    );
+    assert!(
+        rmc >= best_cmc - 1.0,
+        "RMC {rmc:.2} vs best CMC {best_cmc:.2}"
+    );
+    assert!(
+        rmc > none + 3.0 && paper > none + 3.0,
+        "RMC {rmc:.2} / {paper:.2} vs none {none:.2}"
+    );
     let rmc_ms = timing_of(&result, "rotrack-imu-rotation").motion_ms;
     for n in ["botsort-ecc", "botsort-orb", "botsort-sof"] {
         let cmc_ms = timing_of(&result, n).motion_ms;
-        assert!(rmc_ms * 100.0 <= cmc_ms, "RMC {rmc_ms:.4} ms vs {n} {cmc_ms:.3} ms per frame");
+        assert!(
+            rmc_ms * 100.0 <= cmc_ms,
+            "RMC {rmc_ms:.4} ms vs {n} {cmc_ms:.3} ms per frame"
+        );
     }
     let md = write_report(&result, &plan.out).expect("report");
     let text = std::fs::read_to_string(&md).unwrap();
-    for png in ["metrics.png", "motion_alignment.png", "prediction_error.png"] {
+    for png in [
+        "metrics.png",
+        "motion_alignment.png",
+        "prediction_error.png",
+    ] {
         assert!(plan.out.join(png).is_file(), "{png} missing");
-        assert!(text.contains(&format!("]({png})")), "report does not reference {png}");
+        assert!(
+            text.contains(&format!("]({png})")),
+            "report does not reference {png}"
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -83,7 +136,11 @@ fn calibration_recovers_a_40ms_offset_and_it_tracks_as_well_as_the_truth() {
     let seq = sim(&dir, &shaky(0.040), 7, 240);
     let c = calibrate_sequence(&seq, &CalibrationOptions::default()).expect("calibrates");
     eprintln!("calibration: {c:?}");
-    assert!((c.time_offset_s - 0.040).abs() < 0.005, "offset {} vs 0.040", c.time_offset_s);
+    assert!(
+        (c.time_offset_s - 0.040).abs() < 0.005,
+        "offset {} vs 0.040",
+        c.time_offset_s
+    );
     assert_eq!(c.axis_signs, [1, 1, 1]);
 
     // The simulator wrote the true offset into camera.toml; run RMC with it, then with the estimate,
@@ -109,7 +166,10 @@ fn calibration_recovers_a_40ms_offset_and_it_tracks_as_well_as_the_truth() {
                 ((u - a).powi(2) + (v - b).powi(2)).sqrt()
             })
             .collect();
-        (hota(&result, "rotrack-imu-rotation"), errs.iter().sum::<f64>() / errs.len() as f64)
+        (
+            hota(&result, "rotrack-imu-rotation"),
+            errs.iter().sum::<f64>() / errs.len() as f64,
+        )
     };
     let with_truth = run("truth");
     let cam_path = seq.join("camera.toml");
@@ -122,9 +182,18 @@ fn calibration_recovers_a_40ms_offset_and_it_tracks_as_well_as_the_truth() {
     cam.write(&cam_path).unwrap();
     let with_none = run("ignored");
     eprintln!("(HOTA, mean centre error px): true offset {with_truth:?}, estimated {with_estimate:?}, ignored {with_none:?}");
-    assert!(with_estimate.0 >= with_truth.0 - 0.5, "{with_estimate:?} vs {with_truth:?}");
-    assert!(with_estimate.1 < 1.5 && with_estimate.1 <= with_truth.1 + 0.2, "{with_estimate:?} vs {with_truth:?}");
-    assert!(with_none.1 > 3.0 * with_estimate.1, "ignoring the offset should cost warp accuracy: {with_none:?}");
+    assert!(
+        with_estimate.0 >= with_truth.0 - 0.5,
+        "{with_estimate:?} vs {with_truth:?}"
+    );
+    assert!(
+        with_estimate.1 < 1.5 && with_estimate.1 <= with_truth.1 + 0.2,
+        "{with_estimate:?} vs {with_truth:?}"
+    );
+    assert!(
+        with_none.1 > 3.0 * with_estimate.1,
+        "ignoring the offset should cost warp accuracy: {with_none:?}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -134,27 +203,45 @@ fn reports_are_reproducible_and_failed_configs_do_not_stop_the_others() {
     let dir = tmp("repro");
     let seq = sim(&dir, &shaky(0.0), 3, 60);
     let broken = dir.join("broken.toml");
-    std::fs::write(&broken, "[detector]\nkind = \"motfile\"\n[associator]\nkind = \"hungarian\"\n").unwrap();
+    std::fs::write(
+        &broken,
+        "[detector]\nkind = \"motfile\"\n[associator]\nkind = \"hungarian\"\n",
+    )
+    .unwrap();
     let csv = |tag: &str| {
         let plan = AblationPlan {
-            configs: vec![config("ablation/botsort.toml"), broken.clone(), config("ablation/rotrack-imu.toml")],
+            configs: vec![
+                config("ablation/botsort.toml"),
+                broken.clone(),
+                config("ablation/rotrack-imu.toml"),
+            ],
             sequences: vec![seq.clone()],
             out: dir.join(tag),
             ..Default::default()
         };
         let result = run_ablation(&plan).unwrap();
         write_report(&result, &plan.out).unwrap();
-        let failed: Vec<_> = result.jobs.iter().filter(|j| matches!(j.status, JobStatus::Failed(_))).collect();
+        let failed: Vec<_> = result
+            .jobs
+            .iter()
+            .filter(|j| matches!(j.status, JobStatus::Failed(_)))
+            .collect();
         assert_eq!(failed.len(), 1, "only the broken config fails");
         assert_eq!(failed[0].config, "broken");
         let md = std::fs::read_to_string(plan.out.join("report.md")).unwrap();
-        assert!(md.contains("broken") && md.contains("hungarian"), "the report names the failure");
+        assert!(
+            md.contains("broken") && md.contains("hungarian"),
+            "the report names the failure"
+        );
         assert!(plan.out.join("results/rotrack-imu/shaky-3.txt").is_file());
         std::fs::read_to_string(plan.out.join("metrics.csv")).unwrap()
     };
     let a = csv("a");
     let b = csv("b");
     assert_eq!(a, b, "metrics.csv differs between two identical runs");
-    assert!(a.lines().any(|l| l.starts_with("broken,shaky-3,failed")), "{a}");
+    assert!(
+        a.lines().any(|l| l.starts_with("broken,shaky-3,failed")),
+        "{a}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -27,7 +27,9 @@ fn run_err(cfg_text: &str, seq: &std::path::Path) -> String {
         Ok(c) => c,
         Err(e) => return e.to_string(),
     };
-    run_sequence(&cfg, seq, &RunOptions::default()).expect_err("should fail").to_string()
+    run_sequence(&cfg, seq, &RunOptions::default())
+        .expect_err("should fail")
+        .to_string()
 }
 
 const GOOD: &str = "[detector]\nkind = \"motfile\"\n[associator]\nkind = \"byte\"\n";
@@ -35,16 +37,31 @@ const GOOD: &str = "[detector]\nkind = \"motfile\"\n[associator]\nkind = \"byte\
 #[test]
 fn unknown_kind_lists_registered_kinds() {
     let seq = seq_with_det("kind", "1,-1,1,2,3,4,0.9\n");
-    let e = run_err("[detector]\nkind = \"yolo\"\n[associator]\nkind = \"byte\"\n", &seq);
-    assert!(e.contains("unknown kind `yolo` for detector in x.toml"), "{e}");
+    let e = run_err(
+        "[detector]\nkind = \"yolo\"\n[associator]\nkind = \"byte\"\n",
+        &seq,
+    );
+    assert!(
+        e.contains("unknown kind `yolo` for detector in x.toml"),
+        "{e}"
+    );
     assert!(e.contains("registered:") && e.contains("motfile"), "{e}");
 }
 
 #[test]
 fn unknown_field_is_named() {
     let seq = seq_with_det("field", "1,-1,1,2,3,4,0.9\n");
-    let e = run_err("[detector]\nkind = \"motfile\"\n[associator]\nkind = \"byte\"\nmatch_threshold = 0.8\n", &seq);
-    assert!(e.contains("associator") && e.contains("`byte`") && e.contains("match_threshold") && e.contains("x.toml"), "{e}");
+    let e = run_err(
+        "[detector]\nkind = \"motfile\"\n[associator]\nkind = \"byte\"\nmatch_threshold = 0.8\n",
+        &seq,
+    );
+    assert!(
+        e.contains("associator")
+            && e.contains("`byte`")
+            && e.contains("match_threshold")
+            && e.contains("x.toml"),
+        "{e}"
+    );
     let e = run_err(&format!("{GOOD}[tracker]\ntrack_bufer = 3\n"), &seq);
     assert!(e.contains("tracker") && e.contains("track_bufer"), "{e}");
     let e = run_err(&format!("{GOOD}[trackr]\n"), &seq);
@@ -75,14 +92,27 @@ fn missing_seqinfo_is_named() {
 #[test]
 fn short_gmc_file_is_an_error_naming_the_file() {
     let seq = seq_with_det("gmc", "1,-1,1,2,3,4,0.9\n");
-    std::fs::write(seq.join("gmc.txt"), "0\t1\t0\t0\t0\t1\t0\n1\t1\t0\t0\t0\t1\t0\n").unwrap();
-    let e = run_err(&format!("{GOOD}[motion]\nkind = \"replay\"\npath = \"{{sequence_dir}}/gmc.txt\"\n"), &seq);
-    assert!(e.contains("gmc.txt") && e.contains("2 warps") && e.contains("3 frames"), "{e}");
+    std::fs::write(
+        seq.join("gmc.txt"),
+        "0\t1\t0\t0\t0\t1\t0\n1\t1\t0\t0\t0\t1\t0\n",
+    )
+    .unwrap();
+    let e = run_err(
+        &format!("{GOOD}[motion]\nkind = \"replay\"\npath = \"{{sequence_dir}}/gmc.txt\"\n"),
+        &seq,
+    );
+    assert!(
+        e.contains("gmc.txt") && e.contains("2 warps") && e.contains("3 frames"),
+        "{e}"
+    );
 }
 
 #[test]
 fn unknown_path_variable_is_named() {
     let seq = seq_with_det("var", "1,-1,1,2,3,4,0.9\n");
     let e = run_err("[detector]\nkind = \"motfile\"\npath = \"{seq_dir}/det/det.txt\"\n[associator]\nkind = \"byte\"\n", &seq);
-    assert!(e.contains("{seq_dir}") && e.contains("{sequence_dir}"), "{e}");
+    assert!(
+        e.contains("{seq_dir}") && e.contains("{sequence_dir}"),
+        "{e}"
+    );
 }

@@ -15,13 +15,25 @@ const TOL: f64 = 1e-3;
 fn run_rows(cfg: &str, seq: &Path) -> Vec<ResultRow> {
     rotrack::link();
     let cfg = PipelineConfig::from_file(&config(cfg)).expect("config parses");
-    let out = run_sequence(&cfg, seq, &RunOptions { frame_rate: Some(30.0), keep_warps: false }).expect("run");
+    let out = run_sequence(
+        &cfg,
+        seq,
+        &RunOptions {
+            frame_rate: Some(30.0),
+            keep_warps: false,
+        },
+    )
+    .expect("run");
     // Compare what the results writer produces, rounded like the reference.
     out.tracks
         .iter()
         .map(|t| {
             let line = format_result(t);
-            let v: Vec<f64> = line.split(',').take(7).map(|x| x.parse().unwrap()).collect();
+            let v: Vec<f64> = line
+                .split(',')
+                .take(7)
+                .map(|x| x.parse().unwrap())
+                .collect();
             ((v[0] as u32, v[1] as i64), [v[2], v[3], v[4], v[5], v[6]])
         })
         .collect()
@@ -30,10 +42,17 @@ fn run_rows(cfg: &str, seq: &Path) -> Vec<ResultRow> {
 fn assert_same(ours: Vec<ResultRow>, reference: Vec<ResultRow>, what: &str) {
     let a: BTreeMap<_, _> = ours.iter().cloned().collect();
     let b: BTreeMap<_, _> = reference.iter().cloned().collect();
-    assert_eq!(a.len(), ours.len(), "{what}: duplicate (frame, id) rows in our output");
+    assert_eq!(
+        a.len(),
+        ours.len(),
+        "{what}: duplicate (frame, id) rows in our output"
+    );
     let missing: Vec<_> = b.keys().filter(|k| !a.contains_key(k)).take(5).collect();
     let extra: Vec<_> = a.keys().filter(|k| !b.contains_key(k)).take(5).collect();
-    assert!(missing.is_empty() && extra.is_empty(), "{what}: missing rows {missing:?}, extra rows {extra:?}");
+    assert!(
+        missing.is_empty() && extra.is_empty(),
+        "{what}: missing rows {missing:?}, extra rows {extra:?}"
+    );
     assert_eq!(a.len(), b.len(), "{what}: row count");
     let mut worst = 0.0f64;
     for (k, ra) in &a {
@@ -41,18 +60,31 @@ fn assert_same(ours: Vec<ResultRow>, reference: Vec<ResultRow>, what: &str) {
         for (x, y) in ra.iter().zip(rb) {
             let d = (x - y).abs();
             worst = worst.max(d);
-            assert!(d <= TOL, "{what}: row {k:?} differs: ours {ra:?} reference {rb:?}");
+            assert!(
+                d <= TOL,
+                "{what}: row {k:?} differs: ours {ra:?} reference {rb:?}"
+            );
         }
     }
-    eprintln!("{what}: {} rows identical in frame/id, max abs difference {worst:.2e}", a.len());
+    eprintln!(
+        "{what}: {} rows identical in frame/id, max abs difference {worst:.2e}",
+        a.len()
+    );
 }
 
 fn golden(cfg: &str, reference_dir: &str) {
-    let Some(shared) = shared_or_skip(&format!("golden {cfg}")) else { return };
+    let Some(shared) = shared_or_skip(&format!("golden {cfg}")) else {
+        return;
+    };
     let td = shared.join("testdata");
     for seq in MOT15 {
         let ours = run_rows(cfg, &td.join("mot15").join(seq));
-        let reference = read_result_rows(&td.join("reference").join(reference_dir).join(format!("{seq}.txt"))).unwrap();
+        let reference = read_result_rows(
+            &td.join("reference")
+                .join(reference_dir)
+                .join(format!("{seq}.txt")),
+        )
+        .unwrap();
         assert_same(ours, reference, &format!("{cfg} on {seq}"));
     }
 }
@@ -69,7 +101,9 @@ fn bytetrack_reproduces_reference_on_mot15() {
 
 #[test]
 fn botsort_with_replayed_true_warps_reproduces_reference_on_synth() {
-    let Some(shared) = shared_or_skip("golden botsort-replay") else { return };
+    let Some(shared) = shared_or_skip("golden botsort-replay") else {
+        return;
+    };
     let td = shared.join("testdata");
     let seq = td.join("synth/SYNTH-640");
     let ours = run_rows("botsort-replay.toml", &seq);

@@ -37,7 +37,11 @@ pub struct CalibrationOptions {
 
 impl Default for CalibrationOptions {
     fn default() -> Self {
-        CalibrationOptions { method: "sof".into(), max_offset_s: 0.1, step_s: 0.001 }
+        CalibrationOptions {
+            method: "sof".into(),
+            max_offset_s: 0.1,
+            step_s: 0.001,
+        }
     }
 }
 
@@ -114,7 +118,11 @@ impl GyroIntegral {
         let dt = self.t[i + 1] - self.t[i];
         let s = x - self.t[i];
         [0, 1, 2].map(|k| {
-            let slope = if dt > 0.0 { (self.w[i + 1][k] - self.w[i][k]) / dt } else { 0.0 };
+            let slope = if dt > 0.0 {
+                (self.w[i + 1][k] - self.w[i][k]) / dt
+            } else {
+                0.0
+            };
             self.cum[i][k] + self.w[i][k] * s + 0.5 * slope * s * s
         })
     }
@@ -138,18 +146,31 @@ fn fit_axis(a: &[f64], dt: &[f64], b: &[f64]) -> (f64, f64, f64) {
 
 /// Fits offset, scale and signs to image rotations and gyro samples (IMU clock) with the given
 /// IMU-to-camera rotation.
-pub fn fit(image: &[ImageRotation], imu: &[ImuSample], imu_to_camera: &[[f64; 3]; 3], opts: &CalibrationOptions) -> Result<Calibration> {
+pub fn fit(
+    image: &[ImageRotation],
+    imu: &[ImuSample],
+    imu_to_camera: &[[f64; 3]; 3],
+    opts: &CalibrationOptions,
+) -> Result<Calibration> {
     if imu.len() < 2 {
-        return Err(AblationError::Calibration("fewer than 2 IMU samples".into()));
+        return Err(AblationError::Calibration(
+            "fewer than 2 IMU samples".into(),
+        ));
     }
     let gi = GyroIntegral::new(imu, imu_to_camera);
     let eval = |delta: f64| -> Option<(f64, [f64; 3], usize)> {
-        let rows: Vec<&ImageRotation> = image.iter().filter(|r| gi.covers(r.t0 + delta, r.t1 + delta)).collect();
+        let rows: Vec<&ImageRotation> = image
+            .iter()
+            .filter(|r| gi.covers(r.t0 + delta, r.t1 + delta))
+            .collect();
         if rows.len() < 10 {
             return None;
         }
         let dt: Vec<f64> = rows.iter().map(|r| r.t1 - r.t0).collect();
-        let pred: Vec<[f64; 3]> = rows.iter().map(|r| gi.between(r.t0 + delta, r.t1 + delta)).collect();
+        let pred: Vec<[f64; 3]> = rows
+            .iter()
+            .map(|r| gi.between(r.t0 + delta, r.t1 + delta))
+            .collect();
         let mut total = 0.0;
         let mut scale = [0.0; 3];
         for k in 0..3 {
@@ -173,16 +194,23 @@ pub fn fit(image: &[ImageRotation], imu: &[ImuSample], imu_to_camera: &[[f64; 3]
             }
         }
     }
-    let (d0, c0) = best.ok_or_else(|| AblationError::Calibration("no offset leaves 10 frames covered by IMU samples".into()))?;
+    let (d0, c0) = best.ok_or_else(|| {
+        AblationError::Calibration("no offset leaves 10 frames covered by IMU samples".into())
+    })?;
     // Parabolic refinement through the neighbours of the grid minimum.
     let mut delta = d0;
-    if let (Some(cm), Some(cp)) = (eval(d0 - opts.step_s).map(|e| e.0), eval(d0 + opts.step_s).map(|e| e.0)) {
+    if let (Some(cm), Some(cp)) = (
+        eval(d0 - opts.step_s).map(|e| e.0),
+        eval(d0 + opts.step_s).map(|e| e.0),
+    ) {
         let denom = cm - 2.0 * c0 + cp;
         if denom > 0.0 {
             delta = d0 + 0.5 * opts.step_s * (cm - cp) / denom;
         }
     }
-    let (cost, scale, frames) = eval(delta).or_else(|| eval(d0)).expect("the grid minimum evaluates");
+    let (cost, scale, frames) = eval(delta)
+        .or_else(|| eval(d0))
+        .expect("the grid minimum evaluates");
     Ok(Calibration {
         time_offset_s: delta,
         gyro_scale: scale.map(f64::abs),
@@ -201,20 +229,31 @@ pub fn calibrate_sequence(dir: &Path, opts: &CalibrationOptions) -> Result<Calib
     let ctx = BuildContext::new(format!("calibrate --method {}", opts.method));
     let mut table = toml::Table::new();
     table.insert("kind".into(), toml::Value::String(opts.method.clone()));
-    let mut cmc: Box<dyn MotionCompensator> = ctx.build::<dyn MotionCompensator>(&table, "motion")?;
+    let mut cmc: Box<dyn MotionCompensator> =
+        ctx.build::<dyn MotionCompensator>(&table, "motion")?;
     let k = camera.intrinsics();
     let mut rows = Vec::new();
     let mut prev_t: Option<f64> = None;
     while let Some(frame) = source.next_frame(cmc.needs_color()) {
         let frame = frame?;
-        let warp = cmc.estimate(&MotionInput { frame: &frame, detections: &[] })?;
+        let warp = cmc.estimate(&MotionInput {
+            frame: &frame,
+            detections: &[],
+        })?;
         if let Some(t0) = prev_t {
-            rows.push(ImageRotation { t0, t1: frame.timestamp, angles: image_angles(&warp, k.fx, k.fy, k.cx, k.cy) });
+            rows.push(ImageRotation {
+                t0,
+                t1: frame.timestamp,
+                angles: image_angles(&warp, k.fx, k.fy, k.cx, k.cy),
+            });
         }
         prev_t = Some(frame.timestamp);
     }
     if cmc.failures() > 0 {
-        tracing::warn!(failures = cmc.failures(), "image CMC failed on some frames; they count as no motion");
+        tracing::warn!(
+            failures = cmc.failures(),
+            "image CMC failed on some frames; they count as no motion"
+        );
     }
     fit(&rows, &imu, &camera.imu_extrinsics().imu_to_camera, opts)
 }
@@ -227,32 +266,54 @@ mod tests {
     #[test]
     fn recovers_offset_scale_and_sign() {
         let rate = 200.0;
-        let omega = |t: f64| [0.3 * (2.0 * t).sin(), 0.2 * (3.1 * t + 1.0).sin(), 0.1 * (1.3 * t).cos()];
+        let omega = |t: f64| {
+            [
+                0.3 * (2.0 * t).sin(),
+                0.2 * (3.1 * t + 1.0).sin(),
+                0.1 * (1.3 * t).cos(),
+            ]
+        };
         let imu: Vec<ImuSample> = (0..(12.0 * rate) as usize)
             .map(|i| {
                 let t = i as f64 / rate;
                 let w = omega(t);
                 // The IMU's y axis is flipped relative to the configured rotation, and z reads 5% low.
-                ImuSample { t, gyro: [w[0], -w[1], 0.95 * w[2]], accel: [0.0; 3] }
+                ImuSample {
+                    t,
+                    gyro: [w[0], -w[1], 0.95 * w[2]],
+                    accel: [0.0; 3],
+                }
             })
             .collect();
         let true_offset = 0.04;
         let eye = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
         // Image angles: the true rotation over each frame interval (camera clock = IMU clock - offset).
         let gi_true = GyroIntegral::new(
-            &imu.iter().map(|s| ImuSample { gyro: omega(s.t), ..*s }).collect::<Vec<_>>(),
+            &imu.iter()
+                .map(|s| ImuSample {
+                    gyro: omega(s.t),
+                    ..*s
+                })
+                .collect::<Vec<_>>(),
             &eye,
         );
         let rows: Vec<ImageRotation> = (1..300)
             .map(|k| {
                 let (t0, t1) = (0.5 + (k - 1) as f64 / 30.0, 0.5 + k as f64 / 30.0);
-                ImageRotation { t0, t1, angles: gi_true.between(t0 + true_offset, t1 + true_offset) }
+                ImageRotation {
+                    t0,
+                    t1,
+                    angles: gi_true.between(t0 + true_offset, t1 + true_offset),
+                }
             })
             .collect();
         let c = fit(&rows, &imu, &eye, &CalibrationOptions::default()).unwrap();
         assert!((c.time_offset_s - true_offset).abs() < 0.002, "{c:?}");
         assert_eq!(c.axis_signs, [1, -1, 1], "{c:?}");
-        assert!((c.gyro_scale[0] - 1.0).abs() < 0.02 && (c.gyro_scale[2] - 1.0 / 0.95).abs() < 0.02, "{c:?}");
+        assert!(
+            (c.gyro_scale[0] - 1.0).abs() < 0.02 && (c.gyro_scale[2] - 1.0 / 0.95).abs() < 0.02,
+            "{c:?}"
+        );
     }
 
     #[test]
@@ -260,7 +321,10 @@ mod tests {
         // Pan right by θy: the image moves left, Δu = -fx tan θy.
         let (fx, fy, cx, cy) = (615.0, 615.0, 320.0, 240.0);
         let th: f64 = 0.01;
-        let w = Warp::Affine(rotrack_core::Affine2::translation(-fx * th.tan(), fy * (2.0 * th).tan()));
+        let w = Warp::Affine(rotrack_core::Affine2::translation(
+            -fx * th.tan(),
+            fy * (2.0 * th).tan(),
+        ));
         let a = image_angles(&w, fx, fy, cx, cy);
         assert!((a[1] - th).abs() < 1e-9 && (a[0] - 2.0 * th).abs() < 1e-9 && a[2].abs() < 1e-12);
     }

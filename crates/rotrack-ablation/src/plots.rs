@@ -13,12 +13,19 @@ static FONT: Once = Once::new();
 fn ensure_font() {
     FONT.call_once(|| {
         // The bitmap backend has no system fonts; register one that ships with the binary.
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
     });
 }
 
 fn err(path: &Path, e: impl std::fmt::Display) -> AblationError {
-    AblationError::Report { path: path.display().to_string(), message: e.to_string() }
+    AblationError::Report {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
 }
 
 const PALETTE: [RGBColor; 8] = [
@@ -53,7 +60,11 @@ pub struct MotionSample {
 pub fn motion_sample(w: &Warp, cx: f64, cy: f64) -> MotionSample {
     let a = w.local_affine(cx, cy);
     let (u, v) = w.apply(cx, cy);
-    MotionSample { roll_deg: a.m[1][0].atan2(a.m[0][0]).to_degrees(), du: u - cx, dv: v - cy }
+    MotionSample {
+        roll_deg: a.m[1][0].atan2(a.m[0][0]).to_degrees(),
+        du: u - cx,
+        dv: v - cy,
+    }
 }
 
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -70,7 +81,13 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 /// Grouped bars of HOTA and IDF1 per variant, and IDSW per variant beside them.
-pub fn metric_bars(path: &Path, names: &[String], hota: &[f64], idf1: &[f64], idsw: &[f64]) -> Result<()> {
+pub fn metric_bars(
+    path: &Path,
+    names: &[String],
+    hota: &[f64],
+    idf1: &[f64],
+    idsw: &[f64],
+) -> Result<()> {
     ensure_font();
     let root = BitMapBackend::new(path, (1200, 520)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
@@ -140,7 +157,10 @@ pub fn metric_bars(path: &Path, names: &[String], hota: &[f64], idf1: &[f64], id
             .map_err(|e| err(path, e))?;
         chart
             .draw_series(idsw.iter().enumerate().map(|(i, &v)| {
-                Rectangle::new([(i as f64 - 0.3, 0.0), (i as f64 + 0.3, v)], color(3).filled())
+                Rectangle::new(
+                    [(i as f64 - 0.3, 0.0), (i as f64 + 0.3, v)],
+                    color(3).filled(),
+                )
             }))
             .map_err(|e| err(path, e))?;
     }
@@ -159,7 +179,9 @@ pub fn line_panels(path: &Path, title: &str, panels: &[Panel]) -> Result<()> {
     let h = 60 + 300 * panels.len() as u32;
     let root = BitMapBackend::new(path, (1200, h)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
-    let root = root.titled(title, ("sans-serif", 24)).map_err(|e| err(path, e))?;
+    let root = root
+        .titled(title, ("sans-serif", 24))
+        .map_err(|e| err(path, e))?;
     let areas = root.split_evenly((panels.len().max(1), 1));
     for (area, (ptitle, ylabel, series)) in areas.iter().zip(panels) {
         let (x0, x1) = range(series.iter().flat_map(|(_, p)| p.iter().map(|q| q.0)));
@@ -171,14 +193,21 @@ pub fn line_panels(path: &Path, title: &str, panels: &[Panel]) -> Result<()> {
             .y_label_area_size(70)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(|e| err(path, e))?;
-        chart.configure_mesh().x_desc("frame").y_desc(ylabel.as_str()).draw().map_err(|e| err(path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("frame")
+            .y_desc(ylabel.as_str())
+            .draw()
+            .map_err(|e| err(path, e))?;
         for (i, (label, pts)) in series.iter().enumerate() {
             let c = color(i);
             chart
                 .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))
                 .map_err(|e| err(path, e))?
                 .label(label.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
         }
         chart
             .configure_series_labels()

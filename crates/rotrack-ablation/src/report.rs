@@ -10,7 +10,10 @@ use crate::runner::{AblationResult, JobResult, JobStatus};
 use crate::{machine_name, AblationError, Result};
 
 fn write(path: &Path, text: &str) -> Result<()> {
-    std::fs::write(path, text).map_err(|e| AblationError::Report { path: path.display().to_string(), message: e.to_string() })
+    std::fs::write(path, text).map_err(|e| AblationError::Report {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })
 }
 
 const METRIC_HEADER: &str = "config,sequence,status,HOTA,DetA,AssA,DetRe,DetPr,AssRe,AssPr,LocA,MOTA,MOTP,MODA,IDF1,IDR,IDP,IDSW,Frag,FP,FN,MT,PT,ML,Recall,Precision";
@@ -63,7 +66,10 @@ impl TimingRow {
 pub fn timing_of(result: &AblationResult, config: &str) -> TimingRow {
     let mut r = TimingRow::default();
     let (mut d, mut m, mut t) = (0.0, 0.0, 0.0);
-    for j in result.jobs_of(config).filter(|j| j.status == JobStatus::Done) {
+    for j in result
+        .jobs_of(config)
+        .filter(|j| j.status == JobStatus::Done)
+    {
         r.frames += j.timings.frames;
         d += j.timings.detect.as_secs_f64();
         m += j.timings.motion.as_secs_f64();
@@ -88,18 +94,29 @@ pub fn write_report(result: &AblationResult, out: &Path) -> Result<PathBuf> {
     csv.push('\n');
     for (ci, c) in result.configs.iter().enumerate() {
         for j in result.jobs_of(&c.name) {
-            csv.push_str(&metric_row(&c.name, &j.sequence, status_word(j), j.eval.as_ref().map(|e| &e.scores)));
+            csv.push_str(&metric_row(
+                &c.name,
+                &j.sequence,
+                status_word(j),
+                j.eval.as_ref().map(|e| &e.scores),
+            ));
             csv.push('\n');
         }
         let comb = result.combined[ci].as_ref();
         let status = if comb.is_some() { "ok" } else { "no-gt" };
-        csv.push_str(&metric_row(&c.name, rotrack_eval::COMBINED, status, comb.map(|e| &e.scores)));
+        csv.push_str(&metric_row(
+            &c.name,
+            rotrack_eval::COMBINED,
+            status,
+            comb.map(|e| &e.scores),
+        ));
         csv.push('\n');
     }
     write(&out.join("metrics.csv"), &csv)?;
 
     // timing.csv and frames.csv.
-    let mut timing = String::from("config,sequence,frames,detect_ms,motion_ms,track_ms,fps,motion_failures\n");
+    let mut timing =
+        String::from("config,sequence,frames,detect_ms,motion_ms,track_ms,fps,motion_failures\n");
     let mut frames = String::from("config,sequence,frame,detect_ms,motion_ms,track_ms,detections,prediction_error_px,roll_deg,center_du_px,center_dv_px\n");
     for j in &result.jobs {
         if j.status != JobStatus::Done {
@@ -115,16 +132,36 @@ pub fn write_report(result: &AblationResult, out: &Path) -> Result<PathBuf> {
         let _ = writeln!(
             timing,
             "{},{},{},{:.4},{:.4},{:.4},{:.1},{}",
-            j.config, j.sequence, t.frames, row.detect_ms, row.motion_ms, row.track_ms, row.fps(), j.motion_failures
+            j.config,
+            j.sequence,
+            t.frames,
+            row.detect_ms,
+            row.motion_ms,
+            row.track_ms,
+            row.fps(),
+            j.motion_failures
         );
         let (cx, cy) = image_centre(&j.sequence_dir);
         for (fs, w) in j.frame_stats.iter().zip(&j.warps) {
             let m = motion_sample(w, cx, cy);
-            let pe = fs.prediction_error_px.map(|v| format!("{v:.3}")).unwrap_or_default();
+            let pe = fs
+                .prediction_error_px
+                .map(|v| format!("{v:.3}"))
+                .unwrap_or_default();
             let _ = writeln!(
                 frames,
                 "{},{},{},{:.4},{:.4},{:.4},{},{},{:.5},{:.4},{:.4}",
-                j.config, j.sequence, fs.frame, fs.detect_ms, fs.motion_ms, fs.track_ms, fs.detections, pe, m.roll_deg, m.du, m.dv
+                j.config,
+                j.sequence,
+                fs.frame,
+                fs.detect_ms,
+                fs.motion_ms,
+                fs.track_ms,
+                fs.detections,
+                pe,
+                m.roll_deg,
+                m.du,
+                m.dv
             );
         }
     }
@@ -132,51 +169,101 @@ pub fn write_report(result: &AblationResult, out: &Path) -> Result<PathBuf> {
     write(&out.join("frames.csv"), &frames)?;
 
     // Plots.
-    let ok_configs: Vec<usize> = (0..result.configs.len()).filter(|&i| result.combined[i].is_some()).collect();
+    let ok_configs: Vec<usize> = (0..result.configs.len())
+        .filter(|&i| result.combined[i].is_some())
+        .collect();
     let mut plots: Vec<(&str, &str)> = Vec::new();
     if !ok_configs.is_empty() {
-        let names: Vec<String> = ok_configs.iter().map(|&i| result.configs[i].name.clone()).collect();
+        let names: Vec<String> = ok_configs
+            .iter()
+            .map(|&i| result.configs[i].name.clone())
+            .collect();
         let s = |f: fn(&Scores) -> f64| -> Vec<f64> {
-            ok_configs.iter().map(|&i| f(&result.combined[i].as_ref().expect("evaluated").scores)).collect()
+            ok_configs
+                .iter()
+                .map(|&i| f(&result.combined[i].as_ref().expect("evaluated").scores))
+                .collect()
         };
-        metric_bars(&out.join("metrics.png"), &names, &s(|x| x.hota), &s(|x| x.idf1), &s(|x| x.idsw as f64))?;
-        plots.push(("metrics.png", "HOTA, IDF1 and ID switches per variant (COMBINED)"));
+        metric_bars(
+            &out.join("metrics.png"),
+            &names,
+            &s(|x| x.hota),
+            &s(|x| x.idf1),
+            &s(|x| x.idsw as f64),
+        )?;
+        plots.push((
+            "metrics.png",
+            "HOTA, IDF1 and ID switches per variant (COMBINED)",
+        ));
     }
     if let Some(seq) = result.sequences.first() {
         if motion_plot(result, seq, &out.join("motion_alignment.png"))? {
             plots.push(("motion_alignment.png", "Per-frame image motion from each motion source (roll and shift of the image centre)"));
         }
         if prediction_plot(result, seq, &out.join("prediction_error.png"))? {
-            plots.push(("prediction_error.png", "Kalman prediction error of track centres per variant"));
+            plots.push((
+                "prediction_error.png",
+                "Kalman prediction error of track centres per variant",
+            ));
         }
     }
 
     // report.md
     let mut md = String::new();
     let _ = writeln!(md, "# Ablation report\n");
-    let _ = writeln!(md, "Machine: {}. Sequences: {}.\n", machine_name(), result.sequences.join(", "));
-    let _ = writeln!(md, "## Tracking (COMBINED over sequences with ground truth)\n");
-    let _ = writeln!(md, "| variant | HOTA | IDF1 | MOTA | IDSW | DetA | AssA |\n|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        md,
+        "Machine: {}. Sequences: {}.\n",
+        machine_name(),
+        result.sequences.join(", ")
+    );
+    let _ = writeln!(
+        md,
+        "## Tracking (COMBINED over sequences with ground truth)\n"
+    );
+    let _ = writeln!(
+        md,
+        "| variant | HOTA | IDF1 | MOTA | IDSW | DetA | AssA |\n|---|---|---|---|---|---|---|"
+    );
     for (i, c) in result.configs.iter().enumerate() {
         match (&c.config, result.combined[i].as_ref()) {
             (Err(e), _) => {
-                let _ = writeln!(md, "| {} | failed: {} | | | | | |", c.name, e.replace('|', "\\|").replace('\n', " "));
+                let _ = writeln!(
+                    md,
+                    "| {} | failed: {} | | | | | |",
+                    c.name,
+                    e.replace('|', "\\|").replace('\n', " ")
+                );
             }
             (Ok(_), Some(e)) => {
                 let s = &e.scores;
-                let _ = writeln!(md, "| {} | {:.2} | {:.2} | {:.2} | {} | {:.2} | {:.2} |", c.name, s.hota, s.idf1, s.mota, s.idsw, s.det_a, s.ass_a);
+                let _ = writeln!(
+                    md,
+                    "| {} | {:.2} | {:.2} | {:.2} | {} | {:.2} | {:.2} |",
+                    c.name, s.hota, s.idf1, s.mota, s.idsw, s.det_a, s.ass_a
+                );
             }
             (Ok(_), None) => {
                 let _ = writeln!(md, "| {} | n/a | | | | | |", c.name);
             }
         }
     }
-    let failed: Vec<&JobResult> = result.jobs.iter().filter(|j| matches!(j.status, JobStatus::Failed(_))).collect();
+    let failed: Vec<&JobResult> = result
+        .jobs
+        .iter()
+        .filter(|j| matches!(j.status, JobStatus::Failed(_)))
+        .collect();
     if !failed.is_empty() {
         let _ = writeln!(md, "\n### Failed jobs\n");
         for j in failed {
             if let JobStatus::Failed(e) = &j.status {
-                let _ = writeln!(md, "- `{}` on `{}`: {}", j.config, j.sequence, e.replace('\n', " "));
+                let _ = writeln!(
+                    md,
+                    "- `{}` on `{}`: {}",
+                    j.config,
+                    j.sequence,
+                    e.replace('\n', " ")
+                );
             }
         }
     }
@@ -202,7 +289,10 @@ pub fn write_report(result: &AblationResult, out: &Path) -> Result<PathBuf> {
         }
         md.push('\n');
     }
-    let _ = writeln!(md, "\n## Speed (ms per frame, I/O excluded; the paper's Table III)\n");
+    let _ = writeln!(
+        md,
+        "\n## Speed (ms per frame, I/O excluded; the paper's Table III)\n"
+    );
     let _ = writeln!(md, "Measured on {}.\n", machine_name());
     let _ = writeln!(md, "| variant | frames | detector | motion compensation | tracker | FPS |\n|---|---|---|---|---|---|");
     for c in &result.configs {
@@ -210,7 +300,16 @@ pub fn write_report(result: &AblationResult, out: &Path) -> Result<PathBuf> {
         if t.frames == 0 {
             let _ = writeln!(md, "| {} | 0 | | | | |", c.name);
         } else {
-            let _ = writeln!(md, "| {} | {} | {:.3} | {:.3} | {:.4} | {:.1} |", c.name, t.frames, t.detect_ms, t.motion_ms, t.track_ms, t.fps());
+            let _ = writeln!(
+                md,
+                "| {} | {} | {:.3} | {:.3} | {:.4} | {:.1} |",
+                c.name,
+                t.frames,
+                t.detect_ms,
+                t.motion_ms,
+                t.track_ms,
+                t.fps()
+            );
         }
     }
     let _ = writeln!(md, "\n## Plots\n");
@@ -240,7 +339,11 @@ fn true_warps(seq_dir: &Path) -> Option<Vec<rotrack_core::Affine2>> {
 fn motion_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<bool> {
     let mut series: Vec<(String, Vec<rotrack_core::Warp>)> = Vec::new();
     let mut dir = None;
-    for j in result.jobs.iter().filter(|j| j.sequence == seq && j.status == JobStatus::Done) {
+    for j in result
+        .jobs
+        .iter()
+        .filter(|j| j.sequence == seq && j.status == JobStatus::Done)
+    {
         dir = Some(j.sequence_dir.clone());
         if j.warps.iter().any(|w| !w.is_identity()) {
             series.push((j.config.clone(), j.warps.clone()));
@@ -248,7 +351,13 @@ fn motion_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<bool> 
     }
     let Some(dir) = dir else { return Ok(false) };
     if let Some(t) = true_warps(&dir) {
-        series.insert(0, ("true warp".into(), t.into_iter().map(rotrack_core::Warp::Affine).collect()));
+        series.insert(
+            0,
+            (
+                "true warp".into(),
+                t.into_iter().map(rotrack_core::Warp::Affine).collect(),
+            ),
+        );
     }
     if series.is_empty() {
         return Ok(false);
@@ -261,7 +370,14 @@ fn motion_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<bool> 
             series
                 .iter()
                 .map(|(n, ws)| {
-                    (n.clone(), ws.iter().enumerate().skip(1).map(|(i, w)| ((i + 1) as f64, f(&motion_sample(w, cx, cy)))).collect())
+                    (
+                        n.clone(),
+                        ws.iter()
+                            .enumerate()
+                            .skip(1)
+                            .map(|(i, w)| ((i + 1) as f64, f(&motion_sample(w, cx, cy))))
+                            .collect(),
+                    )
                 })
                 .collect(),
         )
@@ -283,7 +399,10 @@ fn prediction_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<bo
         .map(|j| {
             (
                 j.config.clone(),
-                j.frame_stats.iter().filter_map(|f| f.prediction_error_px.map(|e| (f.frame as f64, e))).collect::<Vec<_>>(),
+                j.frame_stats
+                    .iter()
+                    .filter_map(|f| f.prediction_error_px.map(|e| (f.frame as f64, e)))
+                    .collect::<Vec<_>>(),
             )
         })
         .filter(|(_, p)| !p.is_empty())

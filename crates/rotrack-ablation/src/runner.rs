@@ -5,8 +5,12 @@ use std::path::{Path, PathBuf};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use rotrack_core::Warp;
-use rotrack_eval::{evaluate_sequence, BenchmarkChoice, SequenceCounts, SequenceEval, SequenceInput, COMBINED};
-use rotrack_pipeline::{run_sequence, sequence_name, FrameStats, PipelineConfig, RunOptions, StageTimings};
+use rotrack_eval::{
+    evaluate_sequence, BenchmarkChoice, SequenceCounts, SequenceEval, SequenceInput, COMBINED,
+};
+use rotrack_pipeline::{
+    run_sequence, sequence_name, FrameStats, PipelineConfig, RunOptions, StageTimings,
+};
 
 use crate::Result;
 
@@ -102,7 +106,10 @@ fn unique_names(paths: &[PathBuf]) -> Vec<ConfigEntry> {
         let config = PipelineConfig::from_file(p).map_err(|e| e.to_string());
         let base = match &config {
             Ok(c) => c.name.clone(),
-            Err(_) => p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "config".into()),
+            Err(_) => p
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "config".into()),
         };
         let mut name = base.clone();
         let mut k = 2;
@@ -110,14 +117,20 @@ fn unique_names(paths: &[PathBuf]) -> Vec<ConfigEntry> {
             name = format!("{base}-{k}");
             k += 1;
         }
-        out.push(ConfigEntry { name, path: p.clone(), config });
+        out.push(ConfigEntry {
+            name,
+            path: p.clone(),
+            config,
+        });
     }
     out
 }
 
 /// Results file of a job.
 pub fn results_path(out: &Path, config: &str, sequence: &str) -> PathBuf {
-    out.join("results").join(config).join(format!("{sequence}.txt"))
+    out.join("results")
+        .join(config)
+        .join(format!("{sequence}.txt"))
 }
 
 fn run_job(plan: &AblationPlan, entry: &ConfigEntry, seq_dir: &Path) -> JobResult {
@@ -146,7 +159,10 @@ fn run_job(plan: &AblationPlan, entry: &ConfigEntry, seq_dir: &Path) -> JobResul
     if plan.resume && results.is_file() {
         job.status = JobStatus::Reused;
     } else {
-        let opts = RunOptions { frame_rate: plan.frame_rate, keep_warps: true };
+        let opts = RunOptions {
+            frame_rate: plan.frame_rate,
+            keep_warps: true,
+        };
         match run_sequence(cfg, seq_dir, &opts) {
             Ok(out) => {
                 if let Err(e) = rotrack_io::write_results(&results, &out.tracks) {
@@ -167,7 +183,9 @@ fn run_job(plan: &AblationPlan, entry: &ConfigEntry, seq_dir: &Path) -> JobResul
         }
     }
     if seq_dir.join("gt").join("gt.txt").is_file() {
-        match SequenceInput::read(seq_dir, &results).and_then(|i| evaluate_sequence(&i, BenchmarkChoice::Auto)) {
+        match SequenceInput::read(seq_dir, &results)
+            .and_then(|i| evaluate_sequence(&i, BenchmarkChoice::Auto))
+        {
             Ok(e) => job.eval = Some(e),
             Err(e) => job.status = JobStatus::Failed(format!("evaluation: {e}")),
         }
@@ -180,9 +198,14 @@ fn run_job(plan: &AblationPlan, entry: &ConfigEntry, seq_dir: &Path) -> JobResul
 pub fn run_ablation(plan: &AblationPlan) -> Result<AblationResult> {
     std::fs::create_dir_all(&plan.out).map_err(|e| rotrack_core::Error::io(&plan.out, e))?;
     let configs = unique_names(&plan.configs);
-    let pairs: Vec<(usize, &PathBuf)> =
-        (0..configs.len()).flat_map(|c| plan.sequences.iter().map(move |s| (c, s))).collect();
-    let bar = if plan.progress { ProgressBar::new(pairs.len() as u64) } else { ProgressBar::hidden() };
+    let pairs: Vec<(usize, &PathBuf)> = (0..configs.len())
+        .flat_map(|c| plan.sequences.iter().map(move |s| (c, s)))
+        .collect();
+    let bar = if plan.progress {
+        ProgressBar::new(pairs.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} jobs {elapsed_precise} {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
@@ -200,8 +223,11 @@ pub fn run_ablation(plan: &AblationPlan) -> Result<AblationResult> {
     let combined = configs
         .iter()
         .map(|c| {
-            let evals: Vec<&SequenceCounts> =
-                jobs.iter().filter(|j| j.config == c.name).filter_map(|j| j.eval.as_ref().map(|e| &e.counts)).collect();
+            let evals: Vec<&SequenceCounts> = jobs
+                .iter()
+                .filter(|j| j.config == c.name)
+                .filter_map(|j| j.eval.as_ref().map(|e| &e.counts))
+                .collect();
             (!evals.is_empty()).then(|| SequenceEval::new(COMBINED, SequenceCounts::combine(evals)))
         })
         .collect();

@@ -35,6 +35,8 @@ enum Command {
     Ablate(cmd::ablate::Args),
     /// Estimate the IMU-camera time offset, gyro scale and axis signs of a sequence.
     Calibrate(cmd::calibrate::Args),
+    /// List the known models, or fetch them (cache folders first, then upstream; sha256-checked).
+    Models(cmd::models::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -54,5 +56,6 @@ fn main() -> anyhow::Result<()> {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Ablate(a) => cmd::ablate::run(a),
         Command::Calibrate(a) => cmd::calibrate::run(a),
+        Command::Models(a) => cmd::models::run(a),
     }
 }

@@ -80,15 +80,28 @@ mod tests {
         assert_eq!(s.smooth(&[1.0, 2.0]), vec![1.0, 2.0]);
 
         let t: toml::Table = "kind = \"nope\"".parse().unwrap();
-        let e = ctx.build::<dyn Smoother>(&t, "motion.smoother").err().unwrap();
+        let e = ctx
+            .build::<dyn Smoother>(&t, "motion.smoother")
+            .err()
+            .unwrap();
         assert!(matches!(e, Error::UnknownKind { .. }));
         let msg = e.to_string();
-        assert!(msg.contains("`nope`") && msg.contains("motion.smoother") && msg.contains("test.toml"), "{msg}");
+        assert!(
+            msg.contains("`nope`") && msg.contains("motion.smoother") && msg.contains("test.toml"),
+            "{msg}"
+        );
         assert!(msg.contains("none"), "{msg}");
 
         let t: toml::Table = "kind = \"none\"\nwindow = 3".parse().unwrap();
-        let msg = ctx.build::<dyn Smoother>(&t, "motion.smoother").err().unwrap().to_string();
-        assert!(msg.contains("window") && msg.contains("motion.smoother") && msg.contains("test.toml"), "{msg}");
+        let msg = ctx
+            .build::<dyn Smoother>(&t, "motion.smoother")
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            msg.contains("window") && msg.contains("motion.smoother") && msg.contains("test.toml"),
+            "{msg}"
+        );
         assert!(kinds("smoother").contains(&"none"));
     }
 

@@ -93,17 +93,27 @@ pub enum Error {
 impl Error {
     /// An I/O error on `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Error::Io { path: path.into(), source }
+        Error::Io {
+            path: path.into(),
+            source,
+        }
     }
 
     /// A parse error at `path:line`.
     pub fn parse(path: impl Into<PathBuf>, line: usize, message: impl Into<String>) -> Self {
-        Error::Parse { path: path.into(), line, message: message.into() }
+        Error::Parse {
+            path: path.into(),
+            line,
+            message: message.into(),
+        }
     }
 
     /// A failure of the named component.
     pub fn component(component: impl Into<String>, message: impl Into<String>) -> Self {
-        Error::Component { component: component.into(), message: message.into() }
+        Error::Component {
+            component: component.into(),
+            message: message.into(),
+        }
     }
 
     /// Wraps a plugin error, naming the component.
@@ -111,11 +121,17 @@ impl Error {
         component: impl Into<String>,
         source: impl std::error::Error + Send + Sync + 'static,
     ) -> Self {
-        Error::Plugin { component: component.into(), source: Box::new(source) }
+        Error::Plugin {
+            component: component.into(),
+            source: Box::new(source),
+        }
     }
 
     /// A problem on one frame.
     pub fn frame(frame: u32, message: impl Into<String>) -> Self {
-        Error::Frame { frame, message: message.into() }
+        Error::Frame {
+            frame,
+            message: message.into(),
+        }
     }
 }

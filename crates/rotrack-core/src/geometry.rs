@@ -49,12 +49,22 @@ impl BBox {
     /// The right and bottom edges are computed as `left + width` exactly as the reference trackers
     /// are fed (`x2 = left + width`).
     pub fn from_tlwh(left: f64, top: f64, width: f64, height: f64) -> Self {
-        BBox { x1: left, y1: top, x2: left + width, y2: top + height }
+        BBox {
+            x1: left,
+            y1: top,
+            x2: left + width,
+            y2: top + height,
+        }
     }
 
     /// A box from its centre and size.
     pub fn from_cxcywh(cx: f64, cy: f64, w: f64, h: f64) -> Self {
-        BBox { x1: cx - w / 2.0, y1: cy - h / 2.0, x2: cx + w / 2.0, y2: cy + h / 2.0 }
+        BBox {
+            x1: cx - w / 2.0,
+            y1: cy - h / 2.0,
+            x2: cx + w / 2.0,
+            y2: cy + h / 2.0,
+        }
     }
 
     /// Width `x2 - x1`.
@@ -83,7 +93,9 @@ impl BBox {
 
     /// Whether every coordinate is finite and the box is not inverted.
     pub fn is_valid(&self) -> bool {
-        [self.x1, self.y1, self.x2, self.y2].iter().all(|v| v.is_finite())
+        [self.x1, self.y1, self.x2, self.y2]
+            .iter()
+            .all(|v| v.is_finite())
             && self.x2 >= self.x1
             && self.y2 >= self.y1
     }

@@ -17,12 +17,20 @@ pub struct ColorImage {
 impl ColorImage {
     /// Wraps a buffer, checking its length.
     pub fn new(width: u32, height: u32, data: Vec<u8>) -> Option<Self> {
-        (data.len() == width as usize * height as usize * 3).then_some(ColorImage { width, height, data })
+        (data.len() == width as usize * height as usize * 3).then_some(ColorImage {
+            width,
+            height,
+            data,
+        })
     }
 
     /// A black image.
     pub fn zeros(width: u32, height: u32) -> Self {
-        ColorImage { width, height, data: vec![0; width as usize * height as usize * 3] }
+        ColorImage {
+            width,
+            height,
+            data: vec![0; width as usize * height as usize * 3],
+        }
     }
 
     /// The RGB triple at `(x, y)`.

@@ -24,7 +24,7 @@ pub use error::{Error, Result};
 pub use geometry::{BBox, IouConvention};
 pub use image::{ColorImage, DepthImage, Mask};
 pub use roles::{
-    AssociationStage, Associator, Assignment, DepthProbe, Detector, Match, MotionCompensator,
+    Assignment, AssociationStage, Associator, DepthProbe, Detector, Match, MotionCompensator,
     MotionInput, OcclusionDetector, OcclusionVerdict, Prompt, Segmenter, Smoother, TrackState,
     TrackView,
 };

@@ -20,7 +20,9 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
-use crate::roles::{Associator, Detector, MotionCompensator, OcclusionDetector, Segmenter, Smoother};
+use crate::roles::{
+    Associator, Detector, MotionCompensator, OcclusionDetector, Segmenter, Smoother,
+};
 
 /// A trait-object type that is a pipeline role, with the role's name in configs.
 pub trait Role: Any {
@@ -80,7 +82,11 @@ pub fn factories() -> Vec<&'static ComponentFactory> {
 
 /// The kinds registered for `role`, sorted.
 pub fn kinds(role: &str) -> Vec<&'static str> {
-    factories().into_iter().filter(|f| f.role == role).map(|f| f.kind).collect()
+    factories()
+        .into_iter()
+        .filter(|f| f.role == role)
+        .map(|f| f.kind)
+        .collect()
 }
 
 /// What factories may know about the place they are built for: the config file (for error
@@ -98,7 +104,10 @@ pub struct BuildContext {
 impl BuildContext {
     /// A context for a config read from `source`.
     pub fn new(source: impl Into<String>) -> Self {
-        BuildContext { source: source.into(), ..Default::default() }
+        BuildContext {
+            source: source.into(),
+            ..Default::default()
+        }
     }
 
     /// Adds a variable.
@@ -128,7 +137,11 @@ impl BuildContext {
                         source_name: self.source.clone(),
                         message: format!(
                             "unknown variable `{{{name}}}`; known: {}",
-                            self.vars.keys().map(|k| format!("{{{k}}}")).collect::<Vec<_>>().join(", ")
+                            self.vars
+                                .keys()
+                                .map(|k| format!("{{{k}}}"))
+                                .collect::<Vec<_>>()
+                                .join(", ")
                         ),
                     })
                 }
@@ -166,24 +179,31 @@ impl BuildContext {
                 })
             }
         };
-        let factory = factories().into_iter().find(|f| f.role == R::NAME && f.kind == kind).ok_or_else(
-            || Error::UnknownKind {
+        let factory = factories()
+            .into_iter()
+            .find(|f| f.role == R::NAME && f.kind == kind)
+            .ok_or_else(|| Error::UnknownKind {
                 role: at.to_string(),
                 kind: kind.to_string(),
                 source_name: self.source.clone(),
                 registered: registered(),
-            },
-        )?;
+            })?;
         let mut fields = table.clone();
         fields.remove("kind");
-        let ctx = BuildContext { source: self.source.clone(), ..self.clone() };
-        let any = (factory.build)(&fields, &ctx).map_err(|e| annotate(e, at, kind, &self.source))?;
-        any.downcast::<Box<R>>().map(|b| *b).map_err(|_| Error::Config {
-            role: at.to_string(),
-            kind: kind.to_string(),
-            source_name: self.source.clone(),
-            message: format!("factory did not produce a {}", R::NAME),
-        })
+        let ctx = BuildContext {
+            source: self.source.clone(),
+            ..self.clone()
+        };
+        let any =
+            (factory.build)(&fields, &ctx).map_err(|e| annotate(e, at, kind, &self.source))?;
+        any.downcast::<Box<R>>()
+            .map(|b| *b)
+            .map_err(|_| Error::Config {
+                role: at.to_string(),
+                kind: kind.to_string(),
+                source_name: self.source.clone(),
+                message: format!("factory did not produce a {}", R::NAME),
+            })
     }
 
     /// Builds an optional nested component; `None` when the table is absent.
@@ -199,10 +219,19 @@ impl BuildContext {
 /// Gives a nested error the outer table's path when it did not name one.
 fn annotate(e: Error, at: &str, kind: &str, source: &str) -> Error {
     match e {
-        Error::Config { role, kind: k, source_name, message } if role.is_empty() => Error::Config {
+        Error::Config {
+            role,
+            kind: k,
+            source_name,
+            message,
+        } if role.is_empty() => Error::Config {
             role: at.to_string(),
             kind: if k.is_empty() { kind.to_string() } else { k },
-            source_name: if source_name.is_empty() { source.to_string() } else { source_name },
+            source_name: if source_name.is_empty() {
+                source.to_string()
+            } else {
+                source_name
+            },
             message,
         },
         other => other,
@@ -211,12 +240,14 @@ fn annotate(e: Error, at: &str, kind: &str, source: &str) -> Error {
 
 /// Deserializes a component config from its fields. Used by [`register_component!`](crate::register_component).
 pub fn parse_config<C: DeserializeOwned>(fields: &toml::Table) -> Result<C> {
-    toml::Value::Table(fields.clone()).try_into::<C>().map_err(|e| Error::Config {
-        role: String::new(),
-        kind: String::new(),
-        source_name: String::new(),
-        message: e.to_string().trim().to_string(),
-    })
+    toml::Value::Table(fields.clone())
+        .try_into::<C>()
+        .map_err(|e| Error::Config {
+            role: String::new(),
+            kind: String::new(),
+            source_name: String::new(),
+            message: e.to_string().trim().to_string(),
+        })
 }
 
 /// The defaults of a config type as a TOML table (fields that are `None` by default are absent).
@@ -241,7 +272,10 @@ pub fn read_toml(path: &Path) -> Result<toml::Table> {
 /// Parses TOML text; `source` names it in errors (with line and column).
 pub fn parse_toml(text: &str, source: &str) -> Result<toml::Table> {
     text.parse::<toml::Table>().map_err(|e| {
-        let line = e.span().map(|s| text[..s.start.min(text.len())].lines().count().max(1)).unwrap_or(0);
+        let line = e
+            .span()
+            .map(|s| text[..s.start.min(text.len())].lines().count().max(1))
+            .unwrap_or(0);
         Error::parse(source, line, e.message().to_string())
     })
 }

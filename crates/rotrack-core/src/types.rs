@@ -21,7 +21,11 @@ pub struct Detection {
 impl Detection {
     /// A detection of class 0.
     pub fn new(bbox: BBox, score: f64) -> Self {
-        Detection { bbox, score, class_id: 0 }
+        Detection {
+            bbox,
+            score,
+            class_id: 0,
+        }
     }
 }
 
@@ -48,7 +52,12 @@ impl Intrinsics {
     /// Projects a camera-frame point to pixels; `None` behind the camera.
     #[inline]
     pub fn project(&self, p: [f64; 3]) -> Option<(f64, f64)> {
-        (p[2] > 0.0).then(|| (self.fx * p[0] / p[2] + self.cx, self.fy * p[1] / p[2] + self.cy))
+        (p[2] > 0.0).then(|| {
+            (
+                self.fx * p[0] / p[2] + self.cx,
+                self.fy * p[1] / p[2] + self.cy,
+            )
+        })
     }
 }
 
@@ -74,7 +83,10 @@ pub struct ImuExtrinsics {
 
 impl Default for ImuExtrinsics {
     fn default() -> Self {
-        ImuExtrinsics { imu_to_camera: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], time_offset_s: 0.0 }
+        ImuExtrinsics {
+            imu_to_camera: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            time_offset_s: 0.0,
+        }
     }
 }
 

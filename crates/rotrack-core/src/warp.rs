@@ -15,23 +15,32 @@ impl Default for Affine2 {
 
 impl Affine2 {
     /// The identity map.
-    pub const IDENTITY: Affine2 = Affine2 { m: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] };
+    pub const IDENTITY: Affine2 = Affine2 {
+        m: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+    };
 
     /// From the six coefficients `h00 h01 h02 h10 h11 h12`.
     pub const fn new(h: [f64; 6]) -> Self {
-        Affine2 { m: [[h[0], h[1], h[2]], [h[3], h[4], h[5]]] }
+        Affine2 {
+            m: [[h[0], h[1], h[2]], [h[3], h[4], h[5]]],
+        }
     }
 
     /// A pure translation.
     pub const fn translation(tx: f64, ty: f64) -> Self {
-        Affine2 { m: [[1.0, 0.0, tx], [0.0, 1.0, ty]] }
+        Affine2 {
+            m: [[1.0, 0.0, tx], [0.0, 1.0, ty]],
+        }
     }
 
     /// Applies the map to a point.
     #[inline]
     pub fn apply(&self, x: f64, y: f64) -> (f64, f64) {
         let m = &self.m;
-        (m[0][0] * x + m[0][1] * y + m[0][2], m[1][0] * x + m[1][1] * y + m[1][2])
+        (
+            m[0][0] * x + m[0][1] * y + m[0][2],
+            m[1][0] * x + m[1][1] * y + m[1][2],
+        )
     }
 
     /// `self ∘ other` (first `other`, then `self`).
@@ -57,7 +66,9 @@ impl Affine2 {
         let (a, b, c, d) = (m[1][1] / det, -m[0][1] / det, -m[1][0] / det, m[0][0] / det);
         let tx = -(a * m[0][2] + b * m[1][2]);
         let ty = -(c * m[0][2] + d * m[1][2]);
-        Some(Affine2 { m: [[a, b, tx], [c, d, ty]] })
+        Some(Affine2 {
+            m: [[a, b, tx], [c, d, ty]],
+        })
     }
 
     /// Whether all six coefficients are finite.
@@ -92,7 +103,13 @@ impl Affine2 {
     }
 
     fn probe_points(width: f64, height: f64) -> [(f64, f64); 5] {
-        [(0.0, 0.0), (width, 0.0), (0.0, height), (width, height), (width / 2.0, height / 2.0)]
+        [
+            (0.0, 0.0),
+            (width, 0.0),
+            (0.0, height),
+            (width, height),
+            (width / 2.0, height / 2.0),
+        ]
     }
 }
 
@@ -120,9 +137,7 @@ impl Warp {
     pub fn is_identity(&self) -> bool {
         match self {
             Warp::Affine(a) => *a == Affine2::IDENTITY,
-            Warp::Homography(h) => {
-                *h == [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
-            }
+            Warp::Homography(h) => *h == [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
         }
     }
 

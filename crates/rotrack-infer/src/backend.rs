@@ -68,7 +68,11 @@ pub fn load_backend(
     let candidates = candidates(table, at, ctx)?;
     let mut failures = Vec::new();
     for (i, candidate) in candidates.iter().enumerate() {
-        let kind = candidate.get("kind").and_then(|k| k.as_str()).unwrap_or("?").to_string();
+        let kind = candidate
+            .get("kind")
+            .and_then(|k| k.as_str())
+            .unwrap_or("?")
+            .to_string();
         let attempt = match ctx.build::<dyn BackendLoader>(candidate, at) {
             Ok(loader) => loader.load(model).map_err(|e| e.to_string()),
             Err(e @ rotrack_core::Error::Config { .. }) => return Err(e),
@@ -77,7 +81,10 @@ pub fn load_backend(
         match attempt {
             Ok(backend) => {
                 if i > 0 {
-                    tracing::warn!("{at}: using fallback backend `{kind}` after: {}", failures.join("; "));
+                    tracing::warn!(
+                        "{at}: using fallback backend `{kind}` after: {}",
+                        failures.join("; ")
+                    );
                 }
                 return Ok(backend);
             }
@@ -86,12 +93,20 @@ pub fn load_backend(
     }
     Err(rotrack_core::Error::component(
         format!("{at} in {}", ctx.source),
-        format!("no backend could load {}: {}", model.display(), failures.join("; ")),
+        format!(
+            "no backend could load {}: {}",
+            model.display(),
+            failures.join("; ")
+        ),
     ))
 }
 
 /// The primary table (without `fallback`) followed by each fallback as a table.
-fn candidates(table: Option<&toml::Table>, at: &str, ctx: &BuildContext) -> rotrack_core::Result<Vec<toml::Table>> {
+fn candidates(
+    table: Option<&toml::Table>,
+    at: &str,
+    ctx: &BuildContext,
+) -> rotrack_core::Result<Vec<toml::Table>> {
     let mut primary = table.cloned().unwrap_or_default();
     if !primary.contains_key("kind") {
         primary.insert("kind".into(), toml::Value::String(DEFAULT_BACKEND.into()));
@@ -124,13 +139,21 @@ fn candidates(table: Option<&toml::Table>, at: &str, ctx: &BuildContext) -> rotr
                 }
             }
         }
-        Some(other) => return Err(config_error(format!("`fallback` must be an array, found {other}"))),
+        Some(other) => {
+            return Err(config_error(format!(
+                "`fallback` must be an array, found {other}"
+            )))
+        }
     }
     Ok(out)
 }
 
 fn primary_kind(table: Option<&toml::Table>) -> String {
-    table.and_then(|t| t.get("kind")).and_then(|k| k.as_str()).unwrap_or(DEFAULT_BACKEND).to_string()
+    table
+        .and_then(|t| t.get("kind"))
+        .and_then(|k| k.as_str())
+        .unwrap_or(DEFAULT_BACKEND)
+        .to_string()
 }
 
 /// The number of threads a backend should use for a `threads` config value (0 = every core).
@@ -138,7 +161,9 @@ pub fn thread_count(threads: usize) -> usize {
     if threads > 0 {
         threads
     } else {
-        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
     }
 }
 
@@ -174,7 +199,10 @@ mod tests {
             &[]
         }
         fn run(&mut self, inputs: &[(&str, &Tensor)]) -> Result<Vec<(String, Tensor)>> {
-            Ok(inputs.iter().map(|(n, t)| (n.to_string(), (*t).clone())).collect())
+            Ok(inputs
+                .iter()
+                .map(|(n, t)| (n.to_string(), (*t).clone()))
+                .collect())
         }
     }
 
@@ -191,14 +219,20 @@ mod tests {
         }
         fn load(&self, model: &Path) -> Result<Box<dyn InferenceBackend>> {
             if self.0 {
-                return Err(InferError::Unavailable { backend: "test-echo".into(), message: "asked to fail".into() });
+                return Err(InferError::Unavailable {
+                    backend: "test-echo".into(),
+                    message: "asked to fail".into(),
+                });
             }
             check_model_file("test-echo", model)?;
             Ok(Box::new(Echo))
         }
     }
 
-    fn build_echo(cfg: EchoConfig, _: &BuildContext) -> rotrack_core::Result<Box<dyn BackendLoader>> {
+    fn build_echo(
+        cfg: EchoConfig,
+        _: &BuildContext,
+    ) -> rotrack_core::Result<Box<dyn BackendLoader>> {
         Ok(Box::new(EchoLoader(cfg.fail)))
     }
 
@@ -218,14 +252,22 @@ mod tests {
     fn falls_back_in_order_and_reports_every_failure() {
         let model = tempfile::NamedTempFile::new().unwrap();
         let ctx = BuildContext::new("t.toml");
-        let t = table("kind = \"nope\"\nfallback = [{ kind = \"test-echo\", fail = true }, \"test-echo\"]");
+        let t = table(
+            "kind = \"nope\"\nfallback = [{ kind = \"test-echo\", fail = true }, \"test-echo\"]",
+        );
         let mut b = load_backend(Some(&t), "detector.backend", &ctx, model.path()).unwrap();
         let x = Tensor::zeros(vec![2]);
         assert_eq!(b.run(&[("x", &x)]).unwrap()[0].1, x);
 
         let t = table("kind = \"nope\"\nfallback = [{ kind = \"test-echo\", fail = true }]");
-        let e = load_backend(Some(&t), "detector.backend", &ctx, model.path()).err().unwrap().to_string();
-        assert!(e.contains("`nope`") && e.contains("asked to fail") && e.contains("t.toml"), "{e}");
+        let e = load_backend(Some(&t), "detector.backend", &ctx, model.path())
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("`nope`") && e.contains("asked to fail") && e.contains("t.toml"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -233,11 +275,16 @@ mod tests {
         let model = tempfile::NamedTempFile::new().unwrap();
         let ctx = BuildContext::new("t.toml");
         let t = table("kind = \"test-echo\"\nfial = true\nfallback = [\"test-echo\"]");
-        let e = load_backend(Some(&t), "detector.backend", &ctx, model.path()).err().unwrap();
+        let e = load_backend(Some(&t), "detector.backend", &ctx, model.path())
+            .err()
+            .unwrap();
         assert!(matches!(e, rotrack_core::Error::Config { .. }), "{e}");
         assert!(e.to_string().contains("fial"), "{e}");
         let t = table("kind = \"test-echo\"\nfallback = \"tract\"");
-        let e = load_backend(Some(&t), "detector.backend", &ctx, model.path()).err().unwrap().to_string();
+        let e = load_backend(Some(&t), "detector.backend", &ctx, model.path())
+            .err()
+            .unwrap()
+            .to_string();
         assert!(e.contains("must be an array"), "{e}");
     }
 
@@ -245,10 +292,15 @@ mod tests {
     fn missing_model_file_is_an_io_error_naming_it() {
         let ctx = BuildContext::new("t.toml");
         let t = table("kind = \"test-echo\"");
-        let e = load_backend(Some(&t), "detector.backend", &ctx, Path::new("/nonexistent/m.onnx"))
-            .err()
-            .unwrap()
-            .to_string();
+        let e = load_backend(
+            Some(&t),
+            "detector.backend",
+            &ctx,
+            Path::new("/nonexistent/m.onnx"),
+        )
+        .err()
+        .unwrap()
+        .to_string();
         assert!(e.contains("/nonexistent/m.onnx"), "{e}");
     }
 }

@@ -97,13 +97,20 @@ fn join_paths(paths: &[PathBuf]) -> String {
     if paths.is_empty() {
         return "(nothing)".into();
     }
-    paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+    paths
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 impl InferError {
     /// An I/O error on `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        InferError::Io { path: path.into(), source }
+        InferError::Io {
+            path: path.into(),
+            source,
+        }
     }
 
     /// Wraps this error as a core error naming the component (e.g. `detector yolox`).

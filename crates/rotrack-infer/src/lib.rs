@@ -53,6 +53,8 @@ pub mod error;
 pub mod models;
 pub mod tensor;
 
-pub use backend::{check_model_file, load_backend, thread_count, BackendLoader, InferenceBackend, DEFAULT_BACKEND};
+pub use backend::{
+    check_model_file, load_backend, thread_count, BackendLoader, InferenceBackend, DEFAULT_BACKEND,
+};
 pub use error::{InferError, Result};
 pub use tensor::{check_inputs, Tensor, TensorInfo};

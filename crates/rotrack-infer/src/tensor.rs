@@ -18,7 +18,11 @@ impl Tensor {
     pub fn new(shape: Vec<usize>, data: Vec<f32>) -> Result<Self> {
         let expected: usize = shape.iter().product();
         if expected != data.len() {
-            return Err(InferError::TensorSize { shape, expected, actual: data.len() });
+            return Err(InferError::TensorSize {
+                shape,
+                expected,
+                actual: data.len(),
+            });
         }
         Ok(Tensor { shape, data })
     }
@@ -26,13 +30,19 @@ impl Tensor {
     /// A tensor of zeros.
     pub fn zeros(shape: Vec<usize>) -> Self {
         let n = shape.iter().product();
-        Tensor { shape, data: vec![0.0; n] }
+        Tensor {
+            shape,
+            data: vec![0.0; n],
+        }
     }
 
     /// A tensor filled with `value`.
     pub fn full(shape: Vec<usize>, value: f32) -> Self {
         let n = shape.iter().product();
-        Tensor { shape, data: vec![value; n] }
+        Tensor {
+            shape,
+            data: vec![value; n],
+        }
     }
 
     /// Number of values.
@@ -47,8 +57,13 @@ impl Tensor {
 
     /// The largest absolute difference to `other`, `None` when the shapes differ.
     pub fn max_abs_diff(&self, other: &Tensor) -> Option<f32> {
-        (self.shape == other.shape)
-            .then(|| self.data.iter().zip(&other.data).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max))
+        (self.shape == other.shape).then(|| {
+            self.data
+                .iter()
+                .zip(&other.data)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f32::max)
+        })
     }
 }
 
@@ -69,7 +84,12 @@ impl TensorInfo {
 
     /// Whether a tensor of `shape` fits (same rank, equal fixed dimensions).
     pub fn accepts(&self, shape: &[usize]) -> bool {
-        self.shape.len() == shape.len() && self.shape.iter().zip(shape).all(|(d, s)| d.is_none_or(|d| d == *s))
+        self.shape.len() == shape.len()
+            && self
+                .shape
+                .iter()
+                .zip(shape)
+                .all(|(d, s)| d.is_none_or(|d| d == *s))
     }
 }
 
@@ -99,13 +119,21 @@ pub fn check_inputs(signature: &[TensorInfo], inputs: &[(&str, &Tensor)]) -> Res
                 input: name.to_string(),
                 message: format!(
                     "the model has no such input; its inputs are: {}",
-                    signature.iter().map(|i| i.to_string()).collect::<Vec<_>>().join(", ")
+                    signature
+                        .iter()
+                        .map(|i| i.to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ),
             });
         };
         let expected: usize = t.shape.iter().product();
         if expected != t.data.len() {
-            return Err(InferError::TensorSize { shape: t.shape.clone(), expected, actual: t.data.len() });
+            return Err(InferError::TensorSize {
+                shape: t.shape.clone(),
+                expected,
+                actual: t.data.len(),
+            });
         }
         if !info.accepts(&t.shape) {
             return Err(InferError::BadInput {
@@ -114,12 +142,18 @@ pub fn check_inputs(signature: &[TensorInfo], inputs: &[(&str, &Tensor)]) -> Res
             });
         }
         if inputs.iter().filter(|(n, _)| n == name).count() > 1 {
-            return Err(InferError::BadInput { input: name.to_string(), message: "given more than once".into() });
+            return Err(InferError::BadInput {
+                input: name.to_string(),
+                message: "given more than once".into(),
+            });
         }
     }
     for info in signature {
         if !inputs.iter().any(|(n, _)| *n == info.name) {
-            return Err(InferError::BadInput { input: info.name.clone(), message: format!("missing; expected {info}") });
+            return Err(InferError::BadInput {
+                input: info.name.clone(),
+                message: format!("missing; expected {info}"),
+            });
         }
     }
     Ok(())
@@ -130,7 +164,10 @@ mod tests {
     use super::*;
 
     fn sig() -> Vec<TensorInfo> {
-        vec![TensorInfo { name: "images".into(), shape: vec![Some(1), Some(3), None, None] }]
+        vec![TensorInfo {
+            name: "images".into(),
+            shape: vec![Some(1), Some(3), None, None],
+        }]
     }
 
     #[test]
@@ -154,13 +191,26 @@ mod tests {
         let ok = Tensor::zeros(vec![1, 3, 8, 8]);
         assert!(check_inputs(&sig(), &[("images", &ok)]).is_ok());
         let bad = Tensor::zeros(vec![1, 1, 8, 8]);
-        let e = check_inputs(&sig(), &[("images", &bad)]).unwrap_err().to_string();
-        assert!(e.contains("images [1,3,?,?]") && e.contains("[1, 1, 8, 8]"), "{e}");
-        let e = check_inputs(&sig(), &[("image", &ok)]).unwrap_err().to_string();
+        let e = check_inputs(&sig(), &[("images", &bad)])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("images [1,3,?,?]") && e.contains("[1, 1, 8, 8]"),
+            "{e}"
+        );
+        let e = check_inputs(&sig(), &[("image", &ok)])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("no such input") && e.contains("images"), "{e}");
         let e = check_inputs(&sig(), &[]).unwrap_err().to_string();
         assert!(e.contains("missing"), "{e}");
-        let short = Tensor { shape: vec![1, 3, 8, 8], data: vec![0.0; 3] };
-        assert!(matches!(check_inputs(&sig(), &[("images", &short)]), Err(InferError::TensorSize { .. })));
+        let short = Tensor {
+            shape: vec![1, 3, 8, 8],
+            data: vec![0.0; 3],
+        };
+        assert!(matches!(
+            check_inputs(&sig(), &[("images", &short)]),
+            Err(InferError::TensorSize { .. })
+        ));
     }
 }

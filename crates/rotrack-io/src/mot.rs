@@ -38,43 +38,81 @@ impl SeqInfo {
         let mut kv: BTreeMap<String, (usize, String)> = BTreeMap::new();
         for (i, line) in text.lines().enumerate() {
             let line = line.trim();
-            if line.is_empty() || line.starts_with('[') || line.starts_with(';') || line.starts_with('#') {
+            if line.is_empty()
+                || line.starts_with('[')
+                || line.starts_with(';')
+                || line.starts_with('#')
+            {
                 continue;
             }
             let Some((k, v)) = line.split_once('=') else {
-                return Err(Error::parse(path, i + 1, format!("expected `key=value`, found `{line}`")));
+                return Err(Error::parse(
+                    path,
+                    i + 1,
+                    format!("expected `key=value`, found `{line}`"),
+                ));
             };
             kv.insert(k.trim().to_string(), (i + 1, v.trim().to_string()));
         }
         let get = |key: &str| -> Result<&(usize, String)> {
-            kv.get(key).ok_or_else(|| Error::parse(path, 0, format!("missing key `{key}`")))
+            kv.get(key)
+                .ok_or_else(|| Error::parse(path, 0, format!("missing key `{key}`")))
         };
-        fn num<T: std::str::FromStr>(path: &Path, key: &str, (line, v): &(usize, String)) -> Result<T> {
-            v.parse::<T>().map_err(|_| Error::parse(path, *line, format!("`{key}` is not a number: `{v}`")))
+        fn num<T: std::str::FromStr>(
+            path: &Path,
+            key: &str,
+            (line, v): &(usize, String),
+        ) -> Result<T> {
+            v.parse::<T>()
+                .map_err(|_| Error::parse(path, *line, format!("`{key}` is not a number: `{v}`")))
         }
         let frame_rate: f64 = num(path, "frameRate", get("frameRate")?)?;
         if !(frame_rate.is_finite() && frame_rate > 0.0) {
-            return Err(Error::parse(path, get("frameRate")?.0, "`frameRate` must be positive"));
+            return Err(Error::parse(
+                path,
+                get("frameRate")?.0,
+                "`frameRate` must be positive",
+            ));
         }
         Ok(SeqInfo {
             name: kv.get("name").map(|v| v.1.clone()).unwrap_or_default(),
-            im_dir: kv.get("imDir").map(|v| v.1.clone()).unwrap_or_else(|| "img1".into()),
+            im_dir: kv
+                .get("imDir")
+                .map(|v| v.1.clone())
+                .unwrap_or_else(|| "img1".into()),
             frame_rate,
             seq_length: num(path, "seqLength", get("seqLength")?)?,
             im_width: num(path, "imWidth", get("imWidth")?)?,
             im_height: num(path, "imHeight", get("imHeight")?)?,
-            im_ext: kv.get("imExt").map(|v| v.1.clone()).unwrap_or_else(|| ".jpg".into()),
+            im_ext: kv
+                .get("imExt")
+                .map(|v| v.1.clone())
+                .unwrap_or_else(|| ".jpg".into()),
         })
     }
 }
 
-fn field<T: std::str::FromStr>(path: &Path, line: usize, cols: &[&str], i: usize, what: &str) -> Result<T> {
-    let raw = cols
-        .get(i)
-        .ok_or_else(|| Error::parse(path, line, format!("expected at least {} fields, found {}", i + 1, cols.len())))?;
-    raw.trim()
-        .parse::<T>()
-        .map_err(|_| Error::parse(path, line, format!("field {} ({what}) is not a number: `{}`", i + 1, raw.trim())))
+fn field<T: std::str::FromStr>(
+    path: &Path,
+    line: usize,
+    cols: &[&str],
+    i: usize,
+    what: &str,
+) -> Result<T> {
+    let raw = cols.get(i).ok_or_else(|| {
+        Error::parse(
+            path,
+            line,
+            format!("expected at least {} fields, found {}", i + 1, cols.len()),
+        )
+    })?;
+    raw.trim().parse::<T>().map_err(|_| {
+        Error::parse(
+            path,
+            line,
+            format!("field {} ({what}) is not a number: `{}`", i + 1, raw.trim()),
+        )
+    })
 }
 
 /// Reads a MOTChallenge `det.txt` (`frame,-1,left,top,width,height,score,...`) into one detection list
@@ -88,7 +126,11 @@ pub fn read_detections(path: &Path, seq_length: Option<u32>) -> Result<Vec<Vec<D
 }
 
 /// Parses the text of a `det.txt`; see [`read_detections`].
-pub fn parse_detections(text: &str, path: &Path, seq_length: Option<u32>) -> Result<Vec<Vec<Detection>>> {
+pub fn parse_detections(
+    text: &str,
+    path: &Path,
+    seq_length: Option<u32>,
+) -> Result<Vec<Vec<Detection>>> {
     let mut frames: Vec<Vec<Detection>> = vec![Vec::new(); seq_length.unwrap_or(0) as usize];
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
@@ -98,16 +140,31 @@ pub fn parse_detections(text: &str, path: &Path, seq_length: Option<u32>) -> Res
         }
         let cols: Vec<&str> = raw.split(',').collect();
         if cols.len() < 7 {
-            return Err(Error::parse(path, line, format!("expected at least 7 comma-separated fields, found {}", cols.len())));
+            return Err(Error::parse(
+                path,
+                line,
+                format!(
+                    "expected at least 7 comma-separated fields, found {}",
+                    cols.len()
+                ),
+            ));
         }
         let frame_f: f64 = field(path, line, &cols, 0, "frame")?;
         if frame_f.fract() != 0.0 || frame_f < 1.0 {
-            return Err(Error::parse(path, line, format!("frame must be a whole number >= 1, found `{}`", cols[0])));
+            return Err(Error::parse(
+                path,
+                line,
+                format!("frame must be a whole number >= 1, found `{}`", cols[0]),
+            ));
         }
         let frame = frame_f as u32;
         if let Some(n) = seq_length {
             if frame > n {
-                return Err(Error::parse(path, line, format!("frame {frame} is beyond seqLength {n}")));
+                return Err(Error::parse(
+                    path,
+                    line,
+                    format!("frame {frame} is beyond seqLength {n}"),
+                ));
             }
         }
         let left: f64 = field(path, line, &cols, 2, "left")?;
@@ -115,16 +172,26 @@ pub fn parse_detections(text: &str, path: &Path, seq_length: Option<u32>) -> Res
         let width: f64 = field(path, line, &cols, 4, "width")?;
         let height: f64 = field(path, line, &cols, 5, "height")?;
         let score: f64 = field(path, line, &cols, 6, "score")?;
-        if ![left, top, width, height, score].iter().all(|v| v.is_finite()) {
+        if ![left, top, width, height, score]
+            .iter()
+            .all(|v| v.is_finite())
+        {
             return Err(Error::parse(path, line, "non-finite value"));
         }
         if width < 0.0 || height < 0.0 {
-            return Err(Error::parse(path, line, format!("negative box size {width}x{height}")));
+            return Err(Error::parse(
+                path,
+                line,
+                format!("negative box size {width}x{height}"),
+            ));
         }
         if frames.len() < frame as usize {
             frames.resize(frame as usize, Vec::new());
         }
-        frames[frame as usize - 1].push(Detection::new(BBox::from_tlwh(left, top, width, height), score));
+        frames[frame as usize - 1].push(Detection::new(
+            BBox::from_tlwh(left, top, width, height),
+            score,
+        ));
     }
     Ok(frames)
 }
@@ -132,7 +199,10 @@ pub fn parse_detections(text: &str, path: &Path, seq_length: Option<u32>) -> Res
 /// Formats one result row as `frame,id,left,top,width,height,score,-1,-1,-1` with 4 decimals.
 pub fn format_result(t: &TrackOutput) -> String {
     let [l, tp, w, h] = t.bbox.tlwh();
-    format!("{},{},{:.4},{:.4},{:.4},{:.4},{:.4},-1,-1,-1", t.frame, t.id, l, tp, w, h, t.score)
+    format!(
+        "{},{},{:.4},{:.4},{:.4},{:.4},{:.4},-1,-1,-1",
+        t.frame, t.id, l, tp, w, h, t.score
+    )
 }
 
 /// Writes results in the MOTChallenge format, creating parent folders.
@@ -179,11 +249,22 @@ pub fn read_rows(path: &Path) -> Result<Vec<MotRow>> {
         }
         let cols: Vec<&str> = raw.split(',').collect();
         if cols.len() < 6 {
-            return Err(Error::parse(path, line, format!("expected at least 6 comma-separated fields, found {}", cols.len())));
+            return Err(Error::parse(
+                path,
+                line,
+                format!(
+                    "expected at least 6 comma-separated fields, found {}",
+                    cols.len()
+                ),
+            ));
         }
         let frame_f: f64 = field(path, line, &cols, 0, "frame")?;
         if frame_f.fract() != 0.0 || frame_f < 1.0 {
-            return Err(Error::parse(path, line, format!("frame must be a whole number >= 1, found `{}`", cols[0])));
+            return Err(Error::parse(
+                path,
+                line,
+                format!("frame must be a whole number >= 1, found `{}`", cols[0]),
+            ));
         }
         let id_f: f64 = field(path, line, &cols, 1, "id")?;
         let left: f64 = field(path, line, &cols, 2, "left")?;
@@ -193,9 +274,21 @@ pub fn read_rows(path: &Path) -> Result<Vec<MotRow>> {
         if ![left, top, width, height].iter().all(|v| v.is_finite()) {
             return Err(Error::parse(path, line, "non-finite box"));
         }
-        let conf = if cols.len() > 6 { field(path, line, &cols, 6, "conf")? } else { 1.0 };
-        let class = if cols.len() > 7 { Some(field::<f64>(path, line, &cols, 7, "class")? as i64) } else { None };
-        let visibility = if cols.len() > 8 { Some(field(path, line, &cols, 8, "visibility")?) } else { None };
+        let conf = if cols.len() > 6 {
+            field(path, line, &cols, 6, "conf")?
+        } else {
+            1.0
+        };
+        let class = if cols.len() > 7 {
+            Some(field::<f64>(path, line, &cols, 7, "class")? as i64)
+        } else {
+            None
+        };
+        let visibility = if cols.len() > 8 {
+            Some(field(path, line, &cols, 8, "visibility")?)
+        } else {
+            None
+        };
         rows.push(MotRow {
             frame: frame_f as u32,
             id: id_f as i64,
@@ -221,25 +314,42 @@ mod tests {
     #[test]
     fn parses_det_rows_and_names_bad_lines() {
         let p = Path::new("det.txt");
-        let ok = parse_detections("1,-1,10,20,30,40,0.9,-1,-1,-1\n3,-1,1,2,3,4,0.5\n", p, Some(4)).unwrap();
+        let ok = parse_detections(
+            "1,-1,10,20,30,40,0.9,-1,-1,-1\n3,-1,1,2,3,4,0.5\n",
+            p,
+            Some(4),
+        )
+        .unwrap();
         assert_eq!(ok.len(), 4);
         assert_eq!(ok[0].len(), 1);
         assert_eq!(ok[0][0].bbox, BBox::new(10.0, 20.0, 40.0, 60.0));
         assert!(ok[1].is_empty() && ok[2].len() == 1);
 
-        let e = parse_detections("1,-1,10,20,30,40,0.9\n1,-1,x,20,30,40,0.9\n", p, None).unwrap_err().to_string();
+        let e = parse_detections("1,-1,10,20,30,40,0.9\n1,-1,x,20,30,40,0.9\n", p, None)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("det.txt:2") && e.contains("left"), "{e}");
-        let e = parse_detections("1,-1,10,20\n", p, None).unwrap_err().to_string();
+        let e = parse_detections("1,-1,10,20\n", p, None)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("det.txt:1") && e.contains("7"), "{e}");
-        let e = parse_detections("9,-1,10,20,30,40,0.9\n", p, Some(4)).unwrap_err().to_string();
+        let e = parse_detections("9,-1,10,20,30,40,0.9\n", p, Some(4))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("beyond seqLength"), "{e}");
-        let e = parse_detections("1,-1,10,20,-30,40,0.9\n", p, Some(4)).unwrap_err().to_string();
+        let e = parse_detections("1,-1,10,20,-30,40,0.9\n", p, Some(4))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("negative"), "{e}");
     }
 
     #[test]
     fn seqinfo_missing_key_is_named() {
-        let e = SeqInfo::parse("[Sequence]\nname=x\nframeRate=25\n", Path::new("s/seqinfo.ini")).unwrap_err();
+        let e = SeqInfo::parse(
+            "[Sequence]\nname=x\nframeRate=25\n",
+            Path::new("s/seqinfo.ini"),
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("seqLength"), "{e}");
         let s = SeqInfo::parse(
             "[Sequence]\nname=x\nimDir=img1\nframeRate=25\nseqLength=3\nimWidth=640\nimHeight=480\nimExt=.jpg\n",

@@ -35,12 +35,20 @@ impl MotSequence {
     /// Opens a sequence folder (reads `seqinfo.ini`).
     pub fn open(dir: &Path) -> Result<Self> {
         let info = SeqInfo::read(dir)?;
-        Ok(MotSequence { dir: dir.to_path_buf(), frame_rate: info.frame_rate, info, next: 1, imu_empty: Arc::from(Vec::new()) })
+        Ok(MotSequence {
+            dir: dir.to_path_buf(),
+            frame_rate: info.frame_rate,
+            info,
+            next: 1,
+            imu_empty: Arc::from(Vec::new()),
+        })
     }
 
     /// The image file of a frame: `<dir>/<imDir>/<frame:06><imExt>`.
     pub fn image_path(&self, frame: u32) -> PathBuf {
-        self.dir.join(&self.info.im_dir).join(format!("{frame:06}{}", self.info.im_ext))
+        self.dir
+            .join(&self.info.im_dir)
+            .join(format!("{frame:06}{}", self.info.im_ext))
     }
 }
 

@@ -23,7 +23,8 @@ use std::time::{Duration, Instant};
 
 use rotrack_core::registry::{parse_toml, read_toml, BuildContext};
 use rotrack_core::{
-    Associator, Detection, Detector, Error, Frame, MotionCompensator, MotionInput, Result, TrackOutput, Warp,
+    Associator, Detection, Detector, Error, Frame, MotionCompensator, MotionInput, Result,
+    TrackOutput, Warp,
 };
 use rotrack_io::{open_sequence, FrameSource};
 use rotrack_locate::{LocateStats, TargetLocator};
@@ -56,8 +57,18 @@ pub struct PipelineConfig {
     pub segmenter: Option<toml::Table>,
 }
 
-const TOP_LEVEL_KEYS: &[&str] =
-    &["base", "name", "description", "detector", "motion", "associator", "tracker", "locate", "occlusion", "segmenter"];
+const TOP_LEVEL_KEYS: &[&str] = &[
+    "base",
+    "name",
+    "description",
+    "detector",
+    "motion",
+    "associator",
+    "tracker",
+    "locate",
+    "occlusion",
+    "segmenter",
+];
 
 /// Reads a config file with its `base` chain resolved: `base = "other.toml"` (relative to the file)
 /// loads that config first and merges this one over it, table by table (keys here replace keys
@@ -79,7 +90,9 @@ fn read_with_base(path: &Path, chain: &mut Vec<PathBuf>) -> Result<toml::Table> 
     }
     chain.push(canonical);
     let mut table = read_toml(path)?;
-    let Some(base) = table.remove("base") else { return Ok(table) };
+    let Some(base) = table.remove("base") else {
+        return Ok(table);
+    };
     let Some(base) = base.as_str() else {
         return Err(Error::Config {
             role: "base".into(),
@@ -99,7 +112,9 @@ fn read_with_base(path: &Path, chain: &mut Vec<PathBuf>) -> Result<toml::Table> 
 fn merge(into: &mut toml::Table, over: toml::Table) {
     for (k, v) in over {
         match (into.get_mut(&k), v) {
-            (Some(toml::Value::Table(a)), toml::Value::Table(b)) if !b.contains_key("kind") || a.get("kind") == b.get("kind") => {
+            (Some(toml::Value::Table(a)), toml::Value::Table(b))
+                if !b.contains_key("kind") || a.get("kind") == b.get("kind") =>
+            {
                 merge(a, b)
             }
             (_, v) => {
@@ -113,17 +128,30 @@ impl PipelineConfig {
     /// Reads a config file.
     pub fn from_file(path: &Path) -> Result<Self> {
         let table = read_config_table(path)?;
-        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         Self::from_table(table, &path.display().to_string(), &stem, dir)
     }
 
     /// Parses config text; `source` names it in errors and is the default name.
     pub fn from_str(text: &str, source: &str) -> Result<Self> {
-        Self::from_table(parse_toml(text, source)?, source, source, PathBuf::from("."))
+        Self::from_table(
+            parse_toml(text, source)?,
+            source,
+            source,
+            PathBuf::from("."),
+        )
     }
 
-    fn from_table(mut t: toml::Table, source: &str, default_name: &str, config_dir: PathBuf) -> Result<Self> {
+    fn from_table(
+        mut t: toml::Table,
+        source: &str,
+        default_name: &str,
+        config_dir: PathBuf,
+    ) -> Result<Self> {
         let err = |role: &str, message: String| Error::Config {
             role: role.to_string(),
             kind: String::new(),
@@ -131,12 +159,21 @@ impl PipelineConfig {
             message,
         };
         if let Some(k) = t.keys().find(|k| !TOP_LEVEL_KEYS.contains(&k.as_str())) {
-            return Err(err("config", format!("unknown table or key `{k}`; expected one of {}", TOP_LEVEL_KEYS.join(", "))));
+            return Err(err(
+                "config",
+                format!(
+                    "unknown table or key `{k}`; expected one of {}",
+                    TOP_LEVEL_KEYS.join(", ")
+                ),
+            ));
         }
         let mut table = |key: &str, required: bool| -> Result<Option<toml::Table>> {
             match t.remove(key) {
                 Some(toml::Value::Table(tab)) => Ok(Some(tab)),
-                Some(other) => Err(err(key, format!("`{key}` must be a table, found {}", other.type_str()))),
+                Some(other) => Err(err(
+                    key,
+                    format!("`{key}` must be a table, found {}", other.type_str()),
+                )),
                 None if required => Err(err(key, format!("missing table `[{key}]`"))),
                 None => Ok(None),
             }
@@ -148,14 +185,16 @@ impl PipelineConfig {
         let occlusion = table("occlusion", false)?;
         let segmenter = table("segmenter", false)?;
         let tracker = match table("tracker", false)? {
-            Some(tab) => rotrack_core::registry::parse_config::<TrackerConfig>(&tab)
-                .map_err(|e| match e {
+            Some(tab) => rotrack_core::registry::parse_config::<TrackerConfig>(&tab).map_err(
+                |e| match e {
                     Error::Config { message, .. } => err("tracker", message),
                     other => other,
-                })?,
+                },
+            )?,
             None => TrackerConfig::default(),
         };
-        let string = |t: &toml::Table, key: &str| t.get(key).and_then(|v| v.as_str()).map(str::to_string);
+        let string =
+            |t: &toml::Table, key: &str| t.get(key).and_then(|v| v.as_str()).map(str::to_string);
         Ok(PipelineConfig {
             source: source.to_string(),
             config_dir,
@@ -173,7 +212,13 @@ impl PipelineConfig {
 
     /// The build context for a sequence folder: variables `sequence`, `sequence_dir`, `config_dir`,
     /// `seq_length`.
-    pub fn context(&self, sequence_dir: &Path, seq_name: &str, seq_length: Option<u32>, frame_rate: Option<f64>) -> BuildContext {
+    pub fn context(
+        &self,
+        sequence_dir: &Path,
+        seq_name: &str,
+        seq_length: Option<u32>,
+        frame_rate: Option<f64>,
+    ) -> BuildContext {
         let mut ctx = BuildContext::new(self.source.clone())
             .with_var("sequence", seq_name)
             .with_var("sequence_dir", sequence_dir.display().to_string())
@@ -255,8 +300,12 @@ impl Pipeline {
             None => Box::new(rotrack_core_none_motion()),
         };
         let associator = ctx.build::<dyn Associator>(&cfg.associator, "associator")?;
-        let locator =
-            TargetLocator::from_tables(ctx, cfg.locate.as_ref(), cfg.occlusion.as_ref(), cfg.segmenter.as_ref())?;
+        let locator = TargetLocator::from_tables(
+            ctx,
+            cfg.locate.as_ref(),
+            cfg.occlusion.as_ref(),
+            cfg.segmenter.as_ref(),
+        )?;
         Ok(Pipeline {
             locator,
             detector,
@@ -273,7 +322,10 @@ impl Pipeline {
     pub fn needs_color(&self) -> bool {
         self.detector.needs_color()
             || self.motion.needs_color()
-            || self.locator.as_ref().is_some_and(TargetLocator::needs_color)
+            || self
+                .locator
+                .as_ref()
+                .is_some_and(TargetLocator::needs_color)
     }
 
     /// Processes one frame and returns the reported tracks.
@@ -284,7 +336,10 @@ impl Pipeline {
         let t1 = Instant::now();
         self.tracker.predict();
         let t2 = Instant::now();
-        let warp = self.motion.estimate(&MotionInput { frame, detections: &dets })?;
+        let warp = self.motion.estimate(&MotionInput {
+            frame,
+            detections: &dets,
+        })?;
         check_warp(frame, &warp)?;
         let t3 = Instant::now();
         self.tracker.apply_warp(&warp);
@@ -360,9 +415,17 @@ fn rotrack_core_none_motion() -> impl MotionCompensator {
     Identity
 }
 
-fn mean_first_stage_error(views: &[rotrack_core::TrackView], dets: &[Detection], a: &rotrack_core::Assignment) -> Option<f64> {
+fn mean_first_stage_error(
+    views: &[rotrack_core::TrackView],
+    dets: &[Detection],
+    a: &rotrack_core::Assignment,
+) -> Option<f64> {
     let (mut sum, mut n) = (0.0, 0usize);
-    for m in a.matches.iter().filter(|m| m.stage == rotrack_core::AssociationStage::First) {
+    for m in a
+        .matches
+        .iter()
+        .filter(|m| m.stage == rotrack_core::AssociationStage::First)
+    {
         let (px, py) = views[m.track].bbox.center();
         let (dx, dy) = dets[m.detection].bbox.center();
         sum += ((px - dx).powi(2) + (py - dy).powi(2)).sqrt();
@@ -374,7 +437,10 @@ fn mean_first_stage_error(views: &[rotrack_core::TrackView], dets: &[Detection],
 fn check_detections(frame: &Frame, dets: &[Detection]) -> Result<()> {
     for (i, d) in dets.iter().enumerate() {
         if !d.bbox.is_valid() || !d.score.is_finite() {
-            return Err(Error::frame(frame.index, format!("detection {i} is invalid: {:?} score {}", d.bbox, d.score)));
+            return Err(Error::frame(
+                frame.index,
+                format!("detection {i} is invalid: {:?} score {}", d.bbox, d.score),
+            ));
         }
     }
     Ok(())
@@ -388,7 +454,10 @@ fn check_warp(frame: &Frame, w: &Warp) -> Result<()> {
     if finite {
         Ok(())
     } else {
-        Err(Error::frame(frame.index, format!("motion compensation returned a non-finite warp {w:?}")))
+        Err(Error::frame(
+            frame.index,
+            format!("motion compensation returned a non-finite warp {w:?}"),
+        ))
     }
 }
 
@@ -426,23 +495,36 @@ pub struct RunOutput {
 
 /// The folder name of a sequence directory.
 pub fn sequence_name(dir: &Path) -> String {
-    dir.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| dir.display().to_string())
+    dir.file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| dir.display().to_string())
 }
 
 /// Runs a config over a whole sequence folder.
-pub fn run_sequence(cfg: &PipelineConfig, sequence_dir: &Path, opts: &RunOptions) -> Result<RunOutput> {
+pub fn run_sequence(
+    cfg: &PipelineConfig,
+    sequence_dir: &Path,
+    opts: &RunOptions,
+) -> Result<RunOutput> {
     let mut source = open_sequence(sequence_dir)?;
     run_source(cfg, source.as_mut(), opts)
 }
 
 /// Runs a config over an opened frame source.
-pub fn run_source(cfg: &PipelineConfig, source: &mut dyn FrameSource, opts: &RunOptions) -> Result<RunOutput> {
+pub fn run_source(
+    cfg: &PipelineConfig,
+    source: &mut dyn FrameSource,
+    opts: &RunOptions,
+) -> Result<RunOutput> {
     let info = source.info().clone();
     let dir = source.dir().to_path_buf();
     let name = sequence_name(&dir);
     let frame_rate = opts.frame_rate.unwrap_or(info.frame_rate);
     if !(frame_rate.is_finite() && frame_rate > 0.0) {
-        return Err(Error::component("pipeline", format!("frame rate must be positive, got {frame_rate}")));
+        return Err(Error::component(
+            "pipeline",
+            format!("frame rate must be positive, got {frame_rate}"),
+        ));
     }
     let ctx = cfg.context(&dir, &name, Some(info.seq_length), Some(frame_rate));
     let mut pipeline = Pipeline::build(cfg, &ctx, frame_rate)?;

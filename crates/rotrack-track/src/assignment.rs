@@ -225,7 +225,8 @@ pub fn match_with_limit(
             None => out.unmatched_rows.push(r),
         }
     }
-    out.unmatched_cols.extend((0..cols).filter(|&c| !s.col_used[c]));
+    out.unmatched_cols
+        .extend((0..cols).filter(|&c| !s.col_used[c]));
     out
 }
 
@@ -235,7 +236,14 @@ mod tests {
 
     fn brute_force_limited(cost: &[f64], rows: usize, cols: usize, limit: f64) -> f64 {
         // Enumerate all partial matchings (small sizes only).
-        fn rec(r: usize, rows: usize, cols: usize, cost: &[f64], limit: f64, used: &mut Vec<bool>) -> f64 {
+        fn rec(
+            r: usize,
+            rows: usize,
+            cols: usize,
+            cost: &[f64],
+            limit: f64,
+            used: &mut Vec<bool>,
+        ) -> f64 {
             if r == rows {
                 return used.iter().filter(|u| !**u).count() as f64 * limit / 2.0;
             }
@@ -253,7 +261,10 @@ mod tests {
     }
 
     fn total(cost: &[f64], cols: usize, m: &LimitedMatching, limit: f64) -> f64 {
-        m.matches.iter().map(|&(r, c)| cost[r * cols + c]).sum::<f64>()
+        m.matches
+            .iter()
+            .map(|&(r, c)| cost[r * cols + c])
+            .sum::<f64>()
             + (m.unmatched_rows.len() + m.unmatched_cols.len()) as f64 * limit / 2.0
     }
 
@@ -261,7 +272,11 @@ mod tests {
     fn dense_solver_finds_optimum() {
         let cost = [4.0, 1.0, 3.0, 2.0, 0.0, 5.0, 3.0, 2.0, 2.0];
         let sol = solve_dense(&cost, 3, 3);
-        let total: f64 = sol.iter().enumerate().map(|(r, c)| cost[r * 3 + c.unwrap()]).sum();
+        let total: f64 = sol
+            .iter()
+            .enumerate()
+            .map(|(r, c)| cost[r * 3 + c.unwrap()])
+            .sum();
         assert_eq!(total, 5.0);
         // rectangular both ways
         let cost = [1.0, 9.0, 9.0, 9.0, 1.0, 9.0];
@@ -274,13 +289,17 @@ mod tests {
     fn limited_matching_is_optimal_on_random_problems() {
         let mut seed = 12345u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((seed >> 33) as f64) / (1u64 << 31) as f64
         };
         for _ in 0..300 {
             let rows = (rnd() * 5.0) as usize;
             let cols = (rnd() * 5.0) as usize;
-            let cost: Vec<f64> = (0..rows * cols).map(|_| if rnd() < 0.4 { 1.0 } else { rnd() }).collect();
+            let cost: Vec<f64> = (0..rows * cols)
+                .map(|_| if rnd() < 0.4 { 1.0 } else { rnd() })
+                .collect();
             let limit = 0.3 + rnd() * 0.6;
             let m = match_with_limit(&cost, rows, cols, limit, &mut MatchScratch::default());
             let best = brute_force_limited(&cost, rows, cols, limit);

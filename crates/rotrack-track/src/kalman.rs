@@ -112,7 +112,8 @@ impl KalmanFilter {
         let c = cov.fixed_view::<4, 4>(4, 4).into_owned();
         let bt = b.transpose();
         let bc = b + c;
-        cov.fixed_view_mut::<4, 4>(0, 0).copy_from(&(a + b + bt + c));
+        cov.fixed_view_mut::<4, 4>(0, 0)
+            .copy_from(&(a + b + bt + c));
         cov.fixed_view_mut::<4, 4>(0, 4).copy_from(&bc);
         cov.fixed_view_mut::<4, 4>(4, 0).copy_from(&bc.transpose());
         for i in 0..4 {

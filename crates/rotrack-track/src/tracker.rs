@@ -220,7 +220,12 @@ impl Tracker {
         self.view_slots()
             .map(|s| {
                 let t = self.track(s);
-                TrackView { id: t.id, bbox: self.kf.bbox(&t.mean), state: t.state, confirmed: t.confirmed }
+                TrackView {
+                    id: t.id,
+                    bbox: self.kf.bbox(&t.mean),
+                    state: t.state,
+                    confirmed: t.confirmed,
+                }
             })
             .collect()
     }
@@ -241,7 +246,12 @@ impl Tracker {
     ///
     /// `frame` is the 1-based frame index written into the outputs; `views` must be the slice that
     /// [`Tracker::views`] returned for this frame (the assignment indexes it).
-    pub fn update(&mut self, frame: u32, detections: &[Detection], assignment: &Assignment) -> Vec<TrackOutput> {
+    pub fn update(
+        &mut self,
+        frame: u32,
+        detections: &[Detection],
+        assignment: &Assignment,
+    ) -> Vec<TrackOutput> {
         let frame_id = self.frame_id;
         let kf = self.kf;
         let order: Vec<usize> = self.view_slots().collect();
@@ -326,8 +336,12 @@ impl Tracker {
         }
 
         // Merge, as the reference does.
-        let mut tracked: Vec<usize> =
-            self.tracked.iter().copied().filter(|&s| self.track(s).state == TrackState::Tracked).collect();
+        let mut tracked: Vec<usize> = self
+            .tracked
+            .iter()
+            .copied()
+            .filter(|&s| self.track(s).state == TrackState::Tracked)
+            .collect();
         let stamp = self.new_stamp();
         for &s in &tracked {
             self.mark[s] = stamp;
@@ -339,7 +353,12 @@ impl Tracker {
             }
         }
         // sub_stracks(lost, tracked): `mark` holds exactly the tracked set now.
-        let mut lost: Vec<usize> = self.lost.iter().copied().filter(|&s| self.mark[s] != stamp).collect();
+        let mut lost: Vec<usize> = self
+            .lost
+            .iter()
+            .copied()
+            .filter(|&s| self.mark[s] != stamp)
+            .collect();
         lost.extend(lost_new.iter().copied());
         if self.cfg.removal == RemovalPolicy::Immediate {
             self.removed_ids.extend(removed_new.iter().copied());
@@ -355,7 +374,12 @@ impl Tracker {
         for &s in tracked.iter().chain(lost.iter()) {
             self.mark[s] = stamp;
         }
-        for &s in self.tracked.iter().chain(self.lost.iter()).chain(activated.iter()) {
+        for &s in self
+            .tracked
+            .iter()
+            .chain(self.lost.iter())
+            .chain(activated.iter())
+        {
             if self.mark[s] != stamp && self.slots[s].is_some() {
                 self.slots[s] = None;
                 self.free.push(s);
@@ -372,7 +396,13 @@ impl Tracker {
             .iter()
             .map(|&s| self.track(s))
             .filter(|t| self.cfg.output == OutputPolicy::Tracked || t.confirmed)
-            .map(|t| TrackOutput { frame, id: t.id, bbox: kf.bbox(&t.mean), score: t.score, point: None })
+            .map(|t| TrackOutput {
+                frame,
+                id: t.id,
+                bbox: kf.bbox(&t.mean),
+                score: t.score,
+                point: None,
+            })
             .collect()
     }
 
@@ -380,8 +410,14 @@ impl Tracker {
         if tracked.is_empty() || lost.is_empty() {
             return (tracked, lost);
         }
-        let tb: Vec<BBox> = tracked.iter().map(|&s| self.kf.bbox(&self.track(s).mean)).collect();
-        let lb: Vec<BBox> = lost.iter().map(|&s| self.kf.bbox(&self.track(s).mean)).collect();
+        let tb: Vec<BBox> = tracked
+            .iter()
+            .map(|&s| self.kf.bbox(&self.track(s).mean))
+            .collect();
+        let lb: Vec<BBox> = lost
+            .iter()
+            .map(|&s| self.kf.bbox(&self.track(s).mean))
+            .collect();
         let mut drop_t = vec![false; tracked.len()];
         let mut drop_l = vec![false; lost.len()];
         for (p, a) in tb.iter().enumerate() {
@@ -397,8 +433,18 @@ impl Tracker {
                 }
             }
         }
-        let t = tracked.into_iter().zip(drop_t).filter(|(_, d)| !d).map(|(s, _)| s).collect();
-        let l = lost.into_iter().zip(drop_l).filter(|(_, d)| !d).map(|(s, _)| s).collect();
+        let t = tracked
+            .into_iter()
+            .zip(drop_t)
+            .filter(|(_, d)| !d)
+            .map(|(s, _)| s)
+            .collect();
+        let l = lost
+            .into_iter()
+            .zip(drop_l)
+            .filter(|(_, d)| !d)
+            .map(|(s, _)| s)
+            .collect();
         (t, l)
     }
 

@@ -41,7 +41,13 @@ pub struct ColorBlobConfig {
 
 impl Default for ColorBlobConfig {
     fn default() -> Self {
-        ColorBlobConfig { hue_min: 10.0, hue_max: 40.0, sat_min: 0.5, val_min: 0.3, min_area: 30 }
+        ColorBlobConfig {
+            hue_min: 10.0,
+            hue_max: 40.0,
+            sat_min: 0.5,
+            val_min: 0.3,
+            min_area: 30,
+        }
     }
 }
 
@@ -56,10 +62,16 @@ impl ColorBlobDetector {
     pub fn new(config: ColorBlobConfig) -> std::result::Result<Self, String> {
         let in_unit = |v: f32| (0.0..=1.0).contains(&v);
         if !(0.0..=360.0).contains(&config.hue_min) || !(0.0..=360.0).contains(&config.hue_max) {
-            return Err(format!("hue_min ({}) and hue_max ({}) must lie in 0..360", config.hue_min, config.hue_max));
+            return Err(format!(
+                "hue_min ({}) and hue_max ({}) must lie in 0..360",
+                config.hue_min, config.hue_max
+            ));
         }
         if !in_unit(config.sat_min) || !in_unit(config.val_min) {
-            return Err(format!("sat_min ({}) and val_min ({}) must lie in 0..1", config.sat_min, config.val_min));
+            return Err(format!(
+                "sat_min ({}) and val_min ({}) must lie in 0..1",
+                config.sat_min, config.val_min
+            ));
         }
         Ok(ColorBlobDetector { config })
     }
@@ -68,7 +80,11 @@ impl ColorBlobDetector {
     fn matches(&self, p: &[u8]) -> bool {
         let (h, s, v) = hsv(p[0], p[1], p[2]);
         let c = &self.config;
-        let in_band = if c.hue_min <= c.hue_max { h >= c.hue_min && h <= c.hue_max } else { h >= c.hue_min || h <= c.hue_max };
+        let in_band = if c.hue_min <= c.hue_max {
+            h >= c.hue_min && h <= c.hue_max
+        } else {
+            h >= c.hue_min || h <= c.hue_max
+        };
         in_band && s >= c.sat_min && v >= c.val_min
     }
 
@@ -116,7 +132,11 @@ impl ColorBlobDetector {
             let (bw, bh) = ((x2 - x1 + 1) as f64, (y2 - y1 + 1) as f64);
             let roundness = (area as f64 / (std::f64::consts::FRAC_PI_4 * bw * bh)).min(1.0);
             let bbox = BBox::new(x1 as f64, y1 as f64, (x2 + 1) as f64, (y2 + 1) as f64);
-            dets.push(Detection { bbox, score: roundness, class_id: 0 });
+            dets.push(Detection {
+                bbox,
+                score: roundness,
+                class_id: 0,
+            });
         }
         dets.sort_by(|a, b| b.score.total_cmp(&a.score));
         dets
@@ -144,9 +164,15 @@ fn hsv(r: u8, g: u8, b: u8) -> (f32, f32, f32) {
 
 impl Detector for ColorBlobDetector {
     fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>> {
-        let img = frame.color.as_ref().ok_or_else(|| Error::frame(frame.index, "color-blob needs the colour image"))?;
+        let img = frame
+            .color
+            .as_ref()
+            .ok_or_else(|| Error::frame(frame.index, "color-blob needs the colour image"))?;
         if img.data.len() != img.width as usize * img.height as usize * 3 {
-            return Err(Error::frame(frame.index, "colour image buffer does not match its size"));
+            return Err(Error::frame(
+                frame.index,
+                "colour image buffer does not match its size",
+            ));
         }
         Ok(self.detect_image(img))
     }
@@ -193,10 +219,23 @@ mod tests {
 
     #[test]
     fn rejects_out_of_range_config() {
-        assert!(ColorBlobDetector::new(ColorBlobConfig { sat_min: 1.5, ..Default::default() }).is_err());
-        assert!(ColorBlobDetector::new(ColorBlobConfig { hue_max: 400.0, ..Default::default() }).is_err());
+        assert!(ColorBlobDetector::new(ColorBlobConfig {
+            sat_min: 1.5,
+            ..Default::default()
+        })
+        .is_err());
+        assert!(ColorBlobDetector::new(ColorBlobConfig {
+            hue_max: 400.0,
+            ..Default::default()
+        })
+        .is_err());
         // A wrapping band through red is valid.
-        let red = ColorBlobDetector::new(ColorBlobConfig { hue_min: 340.0, hue_max: 20.0, ..Default::default() }).unwrap();
+        let red = ColorBlobDetector::new(ColorBlobConfig {
+            hue_min: 340.0,
+            hue_max: 20.0,
+            ..Default::default()
+        })
+        .unwrap();
         assert!(red.matches(&[250, 10, 20]) && !red.matches(&[20, 250, 10]));
     }
 }

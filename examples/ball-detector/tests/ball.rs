@@ -25,7 +25,14 @@ fn frame(index: u32, cx: f64, cy: f64) -> Frame {
             img.data[i..i + 3].copy_from_slice(&px);
         }
     }
-    Frame { index, width: w, height: h, color: Some(Arc::new(img)), timestamp: index as f64 / 30.0, ..Default::default() }
+    Frame {
+        index,
+        width: w,
+        height: h,
+        color: Some(Arc::new(img)),
+        timestamp: index as f64 / 30.0,
+        ..Default::default()
+    }
 }
 
 fn config() -> PipelineConfig {
@@ -36,23 +43,39 @@ fn config() -> PipelineConfig {
 fn detector_from_the_config_finds_the_ball() {
     rotrack_example_ball_detector::link();
     let cfg = config();
-    let mut det = BuildContext::new(cfg.source.clone()).build::<dyn Detector>(&cfg.detector, "detector").unwrap();
+    let mut det = BuildContext::new(cfg.source.clone())
+        .build::<dyn Detector>(&cfg.detector, "detector")
+        .unwrap();
     let dets = det.detect(&frame(1, 50.0, 60.0)).unwrap();
     assert_eq!(dets.len(), 1, "{dets:?}");
     let b = dets[0].bbox;
-    for (got, want) in [b.x1, b.y1, b.x2, b.y2].into_iter().zip([40.0, 50.0, 60.0, 70.0]) {
+    for (got, want) in [b.x1, b.y1, b.x2, b.y2]
+        .into_iter()
+        .zip([40.0, 50.0, 60.0, 70.0])
+    {
         assert!((got - want).abs() <= 1.0, "{b:?}");
     }
     assert!(dets[0].score > 0.9, "a disk is round: {}", dets[0].score);
     // No colour image: an error naming the frame.
-    assert!(det.detect(&Frame { index: 4, ..Default::default() }).unwrap_err().to_string().contains("frame 4"));
+    assert!(det
+        .detect(&Frame {
+            index: 4,
+            ..Default::default()
+        })
+        .unwrap_err()
+        .to_string()
+        .contains("frame 4"));
 }
 
 #[test]
 fn misspelt_key_is_an_error_naming_it() {
     rotrack_example_ball_detector::link();
     let t: toml::Table = "kind = \"color-blob\"\nhue_mni = 3.0".parse().unwrap();
-    let e = BuildContext::new("ball.toml").build::<dyn Detector>(&t, "detector").err().unwrap().to_string();
+    let e = BuildContext::new("ball.toml")
+        .build::<dyn Detector>(&t, "detector")
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("hue_mni") && e.contains("ball.toml"), "{e}");
 }
 
@@ -66,7 +89,10 @@ fn pipeline_tracks_a_moving_ball_with_one_id() {
     let mut ids = std::collections::BTreeSet::new();
     let mut rows = 0;
     for k in 1..=20u32 {
-        for t in pipeline.step(&frame(k, 30.0 + 4.0 * k as f64, 60.0)).unwrap() {
+        for t in pipeline
+            .step(&frame(k, 30.0 + 4.0 * k as f64, 60.0))
+            .unwrap()
+        {
             ids.insert(t.id);
             rows += 1;
         }

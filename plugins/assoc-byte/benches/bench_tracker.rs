@@ -21,7 +21,10 @@ fn botsort() -> (TrackerConfig, ByteConfig) {
         removal: RemovalPolicy::Reference,
         ..TrackerConfig::default()
     };
-    let a = ByteConfig { iou: IouConvention::PlusOne, ..ByteConfig::default() };
+    let a = ByteConfig {
+        iou: IouConvention::PlusOne,
+        ..ByteConfig::default()
+    };
     (t, a)
 }
 
@@ -37,7 +40,14 @@ fn synthetic_frames(n: usize, frames: usize) -> Vec<Vec<Detection>> {
     let objs: Vec<[f64; 6]> = (0..n)
         .map(|_| {
             let w = 20.0 + rnd() * 60.0;
-            [rnd() * 1800.0, rnd() * 900.0, w, w * (2.0 + rnd()), rnd() * 4.0 - 2.0, rnd() * 2.0 - 1.0]
+            [
+                rnd() * 1800.0,
+                rnd() * 900.0,
+                w,
+                w * (2.0 + rnd()),
+                rnd() * 4.0 - 2.0,
+                rnd() * 2.0 - 1.0,
+            ]
         })
         .collect();
     (0..frames)
@@ -54,7 +64,12 @@ fn synthetic_frames(n: usize, frames: usize) -> Vec<Vec<Detection>> {
         .collect()
 }
 
-fn step(tracker: &mut Tracker, assoc: &mut ByteAssociator, frame: u32, dets: &[Detection]) -> usize {
+fn step(
+    tracker: &mut Tracker,
+    assoc: &mut ByteAssociator,
+    frame: u32,
+    dets: &[Detection],
+) -> usize {
     tracker.predict();
     let views = tracker.views();
     let a = assoc.associate(&views, dets);
@@ -75,7 +90,9 @@ fn update_one_frame(bencher: Bencher, n: usize) {
             }
             (tracker, assoc)
         })
-        .bench_local_values(|(mut tracker, mut assoc)| step(&mut tracker, &mut assoc, 21, &frames[20]));
+        .bench_local_values(|(mut tracker, mut assoc)| {
+            step(&mut tracker, &mut assoc, 21, &frames[20])
+        });
 }
 
 fn shared_mot15() -> Option<PathBuf> {
@@ -93,15 +110,18 @@ fn mot15_sequence(bencher: Bencher, seq: &str) {
         eprintln!("SKIP: mot15_sequence: shared test data not found");
         return;
     };
-    let frames = rotrack_io::read_detections(&dir.join(seq).join("det/det.txt"), None).expect("det.txt");
+    let frames =
+        rotrack_io::read_detections(&dir.join(seq).join("det/det.txt"), None).expect("det.txt");
     let (tc, ac) = botsort();
-    bencher.counter(divan::counter::ItemsCount::new(frames.len())).bench(|| {
-        let mut tracker = Tracker::new(tc.clone(), 30.0);
-        let mut assoc = ByteAssociator::new(ac.clone());
-        let mut rows = 0;
-        for (i, f) in frames.iter().enumerate() {
-            rows += step(&mut tracker, &mut assoc, i as u32 + 1, f);
-        }
-        rows
-    });
+    bencher
+        .counter(divan::counter::ItemsCount::new(frames.len()))
+        .bench(|| {
+            let mut tracker = Tracker::new(tc.clone(), 30.0);
+            let mut assoc = ByteAssociator::new(ac.clone());
+            let mut rows = 0;
+            for (i, f) in frames.iter().enumerate() {
+                rows += step(&mut tracker, &mut assoc, i as u32 + 1, f);
+            }
+            rows
+        });
 }

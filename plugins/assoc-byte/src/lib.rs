@@ -21,8 +21,8 @@
 
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{
-    Assignment, AssociationStage, Associator, BBox, Detection, IouConvention, Match, Result, TrackState,
-    TrackView,
+    Assignment, AssociationStage, Associator, BBox, Detection, IouConvention, Match, Result,
+    TrackState, TrackView,
 };
 use rotrack_track::assignment::{match_with_limit, MatchScratch};
 use rotrack_track::cost::{fuse_score, iou_cost_into};
@@ -73,7 +73,11 @@ pub struct ByteAssociator {
 impl ByteAssociator {
     /// An associator with the given options.
     pub fn new(cfg: ByteConfig) -> Self {
-        ByteAssociator { cfg, cost: Vec::new(), scratch: MatchScratch::default() }
+        ByteAssociator {
+            cfg,
+            cost: Vec::new(),
+            scratch: MatchScratch::default(),
+        }
     }
 
     /// One stage: matches `rows` (track indices) with `cols` (detection indices).
@@ -100,11 +104,15 @@ impl ByteAssociator {
 impl Associator for ByteAssociator {
     fn associate(&mut self, tracks: &[TrackView], dets: &[Detection]) -> Assignment {
         let c = self.cfg.clone();
-        let high: Vec<usize> = (0..dets.len()).filter(|&j| dets[j].score > c.high_thresh).collect();
-        let low: Vec<usize> =
-            (0..dets.len()).filter(|&j| dets[j].score > c.low_thresh && dets[j].score < c.high_thresh).collect();
-        let unconfirmed: Vec<usize> =
-            (0..tracks.len()).filter(|&i| tracks[i].state == TrackState::Tracked && !tracks[i].confirmed).collect();
+        let high: Vec<usize> = (0..dets.len())
+            .filter(|&j| dets[j].score > c.high_thresh)
+            .collect();
+        let low: Vec<usize> = (0..dets.len())
+            .filter(|&j| dets[j].score > c.low_thresh && dets[j].score < c.high_thresh)
+            .collect();
+        let unconfirmed: Vec<usize> = (0..tracks.len())
+            .filter(|&i| tracks[i].state == TrackState::Tracked && !tracks[i].confirmed)
+            .collect();
         let pool: Vec<usize> = (0..tracks.len())
             .filter(|&i| tracks[i].state != TrackState::Tracked || tracks[i].confirmed)
             .collect();
@@ -114,7 +122,11 @@ impl Associator for ByteAssociator {
 
         let s1 = self.stage(tracks, dets, &pool, &high, c.match_thresh, c.fuse_score);
         for &(r, k) in &s1.matches {
-            out.matches.push(Match { track: pool[r], detection: high[k], stage: AssociationStage::First });
+            out.matches.push(Match {
+                track: pool[r],
+                detection: high[k],
+                stage: AssociationStage::First,
+            });
             matched[pool[r]] = true;
         }
         let remaining_tracked: Vec<usize> = s1
@@ -123,7 +135,14 @@ impl Associator for ByteAssociator {
             .map(|&r| pool[r])
             .filter(|&i| tracks[i].state == TrackState::Tracked)
             .collect();
-        let s2 = self.stage(tracks, dets, &remaining_tracked, &low, c.second_match_thresh, false);
+        let s2 = self.stage(
+            tracks,
+            dets,
+            &remaining_tracked,
+            &low,
+            c.second_match_thresh,
+            false,
+        );
         for &(r, k) in &s2.matches {
             out.matches.push(Match {
                 track: remaining_tracked[r],
@@ -133,7 +152,14 @@ impl Associator for ByteAssociator {
             matched[remaining_tracked[r]] = true;
         }
         let remaining_high: Vec<usize> = s1.unmatched_cols.iter().map(|&k| high[k]).collect();
-        let s3 = self.stage(tracks, dets, &unconfirmed, &remaining_high, c.unconfirmed_match_thresh, c.fuse_score);
+        let s3 = self.stage(
+            tracks,
+            dets,
+            &unconfirmed,
+            &remaining_high,
+            c.unconfirmed_match_thresh,
+            c.fuse_score,
+        );
         for &(r, k) in &s3.matches {
             out.matches.push(Match {
                 track: unconfirmed[r],
@@ -143,7 +169,11 @@ impl Associator for ByteAssociator {
             matched[unconfirmed[r]] = true;
         }
         out.unmatched_tracks = (0..tracks.len()).filter(|&i| !matched[i]).collect();
-        out.unmatched_detections = s3.unmatched_cols.iter().map(|&k| remaining_high[k]).collect();
+        out.unmatched_detections = s3
+            .unmatched_cols
+            .iter()
+            .map(|&k| remaining_high[k])
+            .collect();
         out
     }
 }
@@ -188,32 +218,71 @@ mod tests {
     use super::*;
 
     fn view(id: u64, b: BBox, state: TrackState, confirmed: bool) -> TrackView {
-        TrackView { id, bbox: b, state, confirmed }
+        TrackView {
+            id,
+            bbox: b,
+            state,
+            confirmed,
+        }
     }
 
     #[test]
     fn low_score_detections_only_match_tracked_tracks_in_stage_two() {
         let b = BBox::new(0.0, 0.0, 10.0, 10.0);
-        let tracks = [view(1, b, TrackState::Tracked, true), view(2, b, TrackState::Lost, true)];
+        let tracks = [
+            view(1, b, TrackState::Tracked, true),
+            view(2, b, TrackState::Lost, true),
+        ];
         let dets = [Detection::new(b, 0.3)];
         let mut a = ByteAssociator::new(ByteConfig::default());
         let out = a.associate(&tracks, &dets);
-        assert_eq!(out.matches, vec![Match { track: 0, detection: 0, stage: AssociationStage::Second }]);
+        assert_eq!(
+            out.matches,
+            vec![Match {
+                track: 0,
+                detection: 0,
+                stage: AssociationStage::Second
+            }]
+        );
         assert_eq!(out.unmatched_tracks, vec![1]);
-        assert!(out.unmatched_detections.is_empty(), "low detections never start tracks");
+        assert!(
+            out.unmatched_detections.is_empty(),
+            "low detections never start tracks"
+        );
     }
 
     #[test]
     fn unconfirmed_tracks_get_leftover_high_detections() {
         let b = BBox::new(0.0, 0.0, 10.0, 10.0);
         let far = BBox::new(100.0, 100.0, 110.0, 110.0);
-        let tracks = [view(1, b, TrackState::Tracked, true), view(2, far, TrackState::Tracked, false)];
-        let dets = [Detection::new(far, 0.9), Detection::new(b, 0.95), Detection::new(BBox::new(300.0, 0.0, 310.0, 10.0), 0.9)];
+        let tracks = [
+            view(1, b, TrackState::Tracked, true),
+            view(2, far, TrackState::Tracked, false),
+        ];
+        let dets = [
+            Detection::new(far, 0.9),
+            Detection::new(b, 0.95),
+            Detection::new(BBox::new(300.0, 0.0, 310.0, 10.0), 0.9),
+        ];
         let mut a = ByteAssociator::new(ByteConfig::default());
         let out = a.associate(&tracks, &dets);
         assert_eq!(out.matches.len(), 2);
-        assert_eq!(out.matches[0], Match { track: 0, detection: 1, stage: AssociationStage::First });
-        assert_eq!(out.matches[1], Match { track: 1, detection: 0, stage: AssociationStage::Unconfirmed });
+        assert_eq!(
+            out.matches[0],
+            Match {
+                track: 0,
+                detection: 1,
+                stage: AssociationStage::First
+            }
+        );
+        assert_eq!(
+            out.matches[1],
+            Match {
+                track: 1,
+                detection: 0,
+                stage: AssociationStage::Unconfirmed
+            }
+        );
         assert_eq!(out.unmatched_detections, vec![2]);
     }
 }

@@ -24,7 +24,10 @@ pub struct MotFileConfig {
 
 impl Default for MotFileConfig {
     fn default() -> Self {
-        MotFileConfig { path: "{sequence_dir}/det/det.txt".into(), min_score: None }
+        MotFileConfig {
+            path: "{sequence_dir}/det/det.txt".into(),
+            min_score: None,
+        }
     }
 }
 

@@ -34,9 +34,14 @@ fn frame() -> Option<&'static ColorImage> {
     FRAME
         .get_or_init(|| {
             let src = load_image(&shared()?.join("testdata/images/astronaut.png")).ok()?;
-            let mut img = ColorImage { width: 640, height: 480, data: vec![128; 640 * 480 * 3] };
+            let mut img = ColorImage {
+                width: 640,
+                height: 480,
+                data: vec![128; 640 * 480 * 3],
+            };
             for y in 0..480usize {
-                let row = &src.data[y * src.width as usize * 3..(y * src.width as usize + src.width as usize) * 3];
+                let row = &src.data
+                    [y * src.width as usize * 3..(y * src.width as usize + src.width as usize) * 3];
                 img.data[y * 640 * 3..y * 640 * 3 + row.len()].copy_from_slice(row);
             }
             Some(img)
@@ -50,7 +55,11 @@ fn detector(kind: &str) -> Option<YoloxDetector> {
         "tract" => TractLoader::new(TractConfig { threads: 2 }).load(&model),
         _ => {
             std::env::var_os("ORT_DYLIB_PATH")?;
-            OrtLoader::new(OrtConfig { threads: 2, library: None }).load(&model)
+            OrtLoader::new(OrtConfig {
+                threads: 2,
+                library: None,
+            })
+            .load(&model)
         }
     };
     match backend {
@@ -69,14 +78,18 @@ fn skip(what: &str) {
 /// Letterboxing a 640x480 frame into the 416x416 input.
 #[divan::bench]
 fn preprocess(bencher: Bencher) {
-    let (Some(img), Some(mut det)) = (frame(), detector("tract")) else { return skip("preprocess") };
+    let (Some(img), Some(mut det)) = (frame(), detector("tract")) else {
+        return skip("preprocess");
+    };
     bencher.bench_local(|| det.preprocess(divan::black_box(img)).unwrap());
 }
 
 /// Decoding and NMS of the network output for that frame.
 #[divan::bench]
 fn postprocess(bencher: Bencher) {
-    let (Some(img), Some(mut det)) = (frame(), detector("tract")) else { return skip("postprocess") };
+    let (Some(img), Some(mut det)) = (frame(), detector("tract")) else {
+        return skip("postprocess");
+    };
     let ratio = det.preprocess(img).unwrap();
     let out = det.infer().unwrap();
     bencher.bench_local(|| det.postprocess(divan::black_box(&out), ratio));
@@ -85,7 +98,9 @@ fn postprocess(bencher: Bencher) {
 /// The whole detection (pre + inference + post) on each backend.
 #[divan::bench(args = ["tract", "ort"], sample_count = 30, sample_size = 1)]
 fn detect(bencher: Bencher, kind: &str) {
-    let (Some(img), Some(mut det)) = (frame(), detector(kind)) else { return skip(kind) };
+    let (Some(img), Some(mut det)) = (frame(), detector(kind)) else {
+        return skip(kind);
+    };
     det.detect_image(img).unwrap();
     bencher.bench_local(|| det.detect_image(divan::black_box(img)).unwrap());
 }
@@ -93,7 +108,9 @@ fn detect(bencher: Bencher, kind: &str) {
 /// Inference alone on each backend.
 #[divan::bench(args = ["tract", "ort"], sample_count = 30, sample_size = 1)]
 fn inference(bencher: Bencher, kind: &str) {
-    let (Some(img), Some(mut det)) = (frame(), detector(kind)) else { return skip(kind) };
+    let (Some(img), Some(mut det)) = (frame(), detector(kind)) else {
+        return skip(kind);
+    };
     det.preprocess(img).unwrap();
     det.infer().unwrap();
     bencher.bench_local(|| det.infer().unwrap());

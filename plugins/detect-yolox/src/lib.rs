@@ -127,11 +127,17 @@ fn image_input(inputs: &[TensorInfo]) -> Result<(String, usize, usize), YoloxErr
         return Err(YoloxError::Signature(format!(
             "expected one image input [1,3,H,W], the model has {}: {}",
             inputs.len(),
-            inputs.iter().map(|i| i.to_string()).collect::<Vec<_>>().join(", ")
+            inputs
+                .iter()
+                .map(|i| i.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
         )));
     };
     match info.shape.as_slice() {
-        [n, Some(3), Some(h), Some(w)] if n.is_none_or(|n| n == 1) && h % 32 == 0 && w % 32 == 0 && *h > 0 && *w > 0 => {
+        [n, Some(3), Some(h), Some(w)]
+            if n.is_none_or(|n| n == 1) && h % 32 == 0 && w % 32 == 0 && *h > 0 && *w > 0 =>
+        {
             Ok((info.name.clone(), *w, *h))
         }
         _ => Err(YoloxError::Signature(format!(
@@ -154,14 +160,17 @@ impl YoloxDetector {
     ) -> Result<Self, YoloxError> {
         let (input_name, width, height) = image_input(backend.inputs())?;
         let grid = Grid::new(width, height);
-        let output = backend.outputs().first().ok_or_else(|| YoloxError::Signature("the model has no output".into()))?;
+        let output = backend
+            .outputs()
+            .first()
+            .ok_or_else(|| YoloxError::Signature("the model has no output".into()))?;
         let n_classes = match output.shape.as_slice() {
             [_, rows, Some(cols)] if *cols > 5 && rows.is_none_or(|r| r == grid.len()) => cols - 5,
             _ => {
                 return Err(YoloxError::Signature(format!(
-                    "output {output} is not the raw grid [1,{},5+classes] of a {width}x{height} input",
-                    grid.len()
-                )))
+                "output {output} is not the raw grid [1,{},5+classes] of a {width}x{height} input",
+                grid.len()
+            )))
             }
         };
         let labels = match labels {
@@ -172,13 +181,18 @@ impl YoloxDetector {
                     l.len()
                 )))
             }
-            None if n_classes == COCO_CLASSES.len() => COCO_CLASSES.iter().map(|s| s.to_string()).collect(),
+            None if n_classes == COCO_CLASSES.len() => {
+                COCO_CLASSES.iter().map(|s| s.to_string()).collect()
+            }
             None => (0..n_classes).map(|i| format!("class{i}")).collect(),
         };
         let mut allowed = vec![classes.is_empty(); n_classes];
         for name in classes {
             let i = labels.iter().position(|l| l == name).ok_or_else(|| {
-                YoloxError::Config(format!("unknown class `{name}` in `classes`; the model's classes are: {}", labels.join(", ")))
+                YoloxError::Config(format!(
+                    "unknown class `{name}` in `classes`; the model's classes are: {}",
+                    labels.join(", ")
+                ))
             })?;
             allowed[i] = true;
         }
@@ -195,7 +209,11 @@ impl YoloxDetector {
             height,
             grid,
             labels,
-            options: DecodeOptions { score_thresh, nms_thresh, allowed },
+            options: DecodeOptions {
+                score_thresh,
+                nms_thresh,
+                allowed,
+            },
             input: Tensor::full(vec![1, 3, height, width], PAD_VALUE),
             last: StageTimes::default(),
         })
@@ -224,15 +242,26 @@ impl YoloxDetector {
     /// Letterboxes `img` into the input tensor; returns the scale to divide boxes by.
     pub fn preprocess(&mut self, img: &ColorImage) -> Result<f64, YoloxError> {
         check_image(img)?;
-        Ok(letterbox_bgr(img, self.width, self.height, &mut self.input.data))
+        Ok(letterbox_bgr(
+            img,
+            self.width,
+            self.height,
+            &mut self.input.data,
+        ))
     }
 
     /// Runs the network on the current input tensor and returns its raw output.
     pub fn infer(&mut self) -> Result<Tensor, YoloxError> {
         let outputs = self.backend.run(&[(&self.input_name, &self.input)])?;
-        let (_, out) = outputs.into_iter().find(|(n, _)| *n == self.output_name).ok_or_else(|| {
-            YoloxError::Signature(format!("the backend returned no output `{}`", self.output_name))
-        })?;
+        let (_, out) = outputs
+            .into_iter()
+            .find(|(n, _)| *n == self.output_name)
+            .ok_or_else(|| {
+                YoloxError::Signature(format!(
+                    "the backend returned no output `{}`",
+                    self.output_name
+                ))
+            })?;
         let cols = 5 + self.labels.len();
         if out.data.len() != self.grid.len() * cols {
             return Err(YoloxError::Signature(format!(
@@ -264,7 +293,11 @@ impl YoloxDetector {
         let out = self.infer()?;
         let t2 = Instant::now();
         let dets = self.postprocess(&out, ratio);
-        self.last = StageTimes { preprocess: t1 - t0, inference: t2 - t1, postprocess: t2.elapsed() };
+        self.last = StageTimes {
+            preprocess: t1 - t0,
+            inference: t2 - t1,
+            postprocess: t2.elapsed(),
+        };
         Ok(dets)
     }
 }
@@ -272,7 +305,10 @@ impl YoloxDetector {
 /// Checks that an image is a non-empty 8-bit RGB buffer.
 pub fn check_image(img: &ColorImage) -> Result<(), YoloxError> {
     if img.width == 0 || img.height == 0 {
-        return Err(YoloxError::Image(format!("image has zero size ({}x{})", img.width, img.height)));
+        return Err(YoloxError::Image(format!(
+            "image has zero size ({}x{})",
+            img.width, img.height
+        )));
     }
     let pixels = img.width as usize * img.height as usize;
     if img.data.len() != pixels * 3 {
@@ -298,7 +334,8 @@ pub fn check_image(img: &ColorImage) -> Result<(), YoloxError> {
 /// images are refused with an error naming the file, rather than converted silently: a depth PNG
 /// passed by mistake would otherwise give plausible-looking garbage.
 pub fn load_image(path: &Path) -> Result<ColorImage, YoloxError> {
-    let img = image::open(path).map_err(|e| YoloxError::Image(format!("{}: cannot decode image: {e}", path.display())))?;
+    let img = image::open(path)
+        .map_err(|e| YoloxError::Image(format!("{}: cannot decode image: {e}", path.display())))?;
     let color = img.color();
     let rgb = match img {
         image::DynamicImage::ImageRgb8(b) => b,
@@ -313,7 +350,11 @@ pub fn load_image(path: &Path) -> Result<ColorImage, YoloxError> {
         }
     };
     let (w, h) = rgb.dimensions();
-    let img = ColorImage { width: w, height: h, data: rgb.into_raw() };
+    let img = ColorImage {
+        width: w,
+        height: h,
+        data: rgb.into_raw(),
+    };
     check_image(&img).map_err(|e| YoloxError::Image(format!("{}: {e}", path.display())))?;
     Ok(img)
 }
@@ -322,10 +363,9 @@ const COMPONENT: &str = "detector yolox";
 
 impl Detector for YoloxDetector {
     fn detect(&mut self, frame: &Frame) -> rotrack_core::Result<Vec<Detection>> {
-        let img = frame
-            .color
-            .as_ref()
-            .ok_or_else(|| rotrack_core::Error::frame(frame.index, "the yolox detector needs the colour image"))?;
+        let img = frame.color.as_ref().ok_or_else(|| {
+            rotrack_core::Error::frame(frame.index, "the yolox detector needs the colour image")
+        })?;
         self.detect_image(img).map_err(|e| match e {
             YoloxError::Image(m) => rotrack_core::Error::frame(frame.index, m),
             other => rotrack_core::Error::plugin(COMPONENT, other),
@@ -343,7 +383,8 @@ pub fn build(config: YoloxConfig, ctx: &BuildContext) -> rotrack_core::Result<Bo
     let spec = ctx.expand(&config.model)?;
     let path = rotrack_infer::models::resolve(&spec, config.sha256.as_deref(), base)
         .map_err(|e| rotrack_core::Error::plugin(COMPONENT, e))?;
-    let backend = rotrack_infer::load_backend(config.backend.as_ref(), "detector.backend", ctx, &path)?;
+    let backend =
+        rotrack_infer::load_backend(config.backend.as_ref(), "detector.backend", ctx, &path)?;
     let det = YoloxDetector::new(
         backend,
         config.labels,

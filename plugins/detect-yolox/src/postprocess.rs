@@ -84,8 +84,17 @@ pub fn decode(output: &[f32], grid: &Grid, ratio: f64, opts: &DecodeOptions) -> 
         candidates.sort_by(|a, b| b.0.total_cmp(&a.0));
         for (score, b) in nms(&candidates, opts.nms_thresh) {
             let r = ratio as f32;
-            let bbox = BBox::new((b[0] / r) as f64, (b[1] / r) as f64, (b[2] / r) as f64, (b[3] / r) as f64);
-            out.push(Detection { bbox, score: score as f64, class_id: c as u32 });
+            let bbox = BBox::new(
+                (b[0] / r) as f64,
+                (b[1] / r) as f64,
+                (b[2] / r) as f64,
+                (b[3] / r) as f64,
+            );
+            out.push(Detection {
+                bbox,
+                score: score as f64,
+                class_id: c as u32,
+            });
         }
     }
     out.sort_by(|a, b| b.score.total_cmp(&a.score));
@@ -121,7 +130,11 @@ mod tests {
     use super::*;
 
     /// An output of zeros except the given rows.
-    fn output(grid: &Grid, classes: usize, rows: &[(usize, [f32; 4], f32, usize, f32)]) -> Vec<f32> {
+    fn output(
+        grid: &Grid,
+        classes: usize,
+        rows: &[(usize, [f32; 4], f32, usize, f32)],
+    ) -> Vec<f32> {
         let mut out = vec![0.0; grid.len() * (5 + classes)];
         for &(i, b, obj, c, p) in rows {
             let r = &mut out[i * (5 + classes)..(i + 1) * (5 + classes)];
@@ -133,7 +146,11 @@ mod tests {
     }
 
     fn opts(classes: usize) -> DecodeOptions {
-        DecodeOptions { score_thresh: 0.1, nms_thresh: 0.45, allowed: vec![true; classes] }
+        DecodeOptions {
+            score_thresh: 0.1,
+            nms_thresh: 0.45,
+            allowed: vec![true; classes],
+        }
     }
 
     #[test]
@@ -145,8 +162,15 @@ mod tests {
     #[test]
     fn decodes_cell_offsets_strides_and_ratio() {
         let grid = Grid::new(64, 64); // 8x8 + 4x4 + 2x2 rows
-        // Row 9 is stride 8, gx = 1, gy = 1; row 64 + 5 is stride 16, gx = 1, gy = 1.
-        let out = output(&grid, 2, &[(9, [0.5, 0.5, 0.0, 0.0], 0.9, 1, 0.5), (69, [0.0, 0.0, 1.0f32.ln(), 2.0f32.ln()], 0.8, 0, 1.0)]);
+                                      // Row 9 is stride 8, gx = 1, gy = 1; row 64 + 5 is stride 16, gx = 1, gy = 1.
+        let out = output(
+            &grid,
+            2,
+            &[
+                (9, [0.5, 0.5, 0.0, 0.0], 0.9, 1, 0.5),
+                (69, [0.0, 0.0, 1.0f32.ln(), 2.0f32.ln()], 0.8, 0, 1.0),
+            ],
+        );
         let dets = decode(&out, &grid, 0.5, &opts(2));
         assert_eq!(dets.len(), 2);
         // Highest score first: row 69 (0.8), centre (16, 16), size 16 x 32, divided by 0.5.
@@ -154,26 +178,56 @@ mod tests {
         assert_eq!(d.class_id, 0);
         assert!((d.score - 0.8).abs() < 1e-6);
         let b = d.bbox;
-        assert!((b.x1 - 16.0).abs() < 1e-4 && (b.y1 - 0.0).abs() < 1e-4 && (b.x2 - 48.0).abs() < 1e-4 && (b.y2 - 64.0).abs() < 1e-4, "{b:?}");
+        assert!(
+            (b.x1 - 16.0).abs() < 1e-4
+                && (b.y1 - 0.0).abs() < 1e-4
+                && (b.x2 - 48.0).abs() < 1e-4
+                && (b.y2 - 64.0).abs() < 1e-4,
+            "{b:?}"
+        );
         // Row 9: centre (12, 12), size 8 x 8 -> [8, 8, 16, 16] / 0.5; score 0.45.
         let b = dets[1].bbox;
         assert_eq!(dets[1].class_id, 1);
         assert!((dets[1].score - 0.45).abs() < 1e-6);
-        assert!((b.x1 - 16.0).abs() < 1e-4 && (b.x2 - 32.0).abs() < 1e-4, "{b:?}");
+        assert!(
+            (b.x1 - 16.0).abs() < 1e-4 && (b.x2 - 32.0).abs() < 1e-4,
+            "{b:?}"
+        );
     }
 
     #[test]
     fn nms_is_per_class_and_filters_classes_and_scores() {
         let grid = Grid::new(64, 64);
         let same = [0.0, 0.0, 1.0f32.ln(), 1.0f32.ln()];
-        let mut out = output(&grid, 3, &[(9, [0.0, 0.0, 2.0f32.ln(), 2.0f32.ln()], 0.9, 0, 1.0), (64, same, 0.8, 0, 1.0)]);
+        let mut out = output(
+            &grid,
+            3,
+            &[
+                (9, [0.0, 0.0, 2.0f32.ln(), 2.0f32.ln()], 0.9, 0, 1.0),
+                (64, same, 0.8, 0, 1.0),
+            ],
+        );
         // Row 64 is stride 16 at (0,0): centre (0,0) size 16 -> [-8,-8,8,8]; row 9 is centre (8,8)
         // size 16 -> [0,0,16,16]: IoU 64 / 448 < 0.45, both kept.
         assert_eq!(decode(&out, &grid, 1.0, &opts(3)).len(), 2);
         // The same box twice in one class: one suppressed; in two classes: both kept.
-        out = output(&grid, 3, &[(9, same, 0.9, 0, 1.0), (10, [-1.0, 0.0, 1.0f32.ln(), 1.0f32.ln()], 0.8, 0, 1.0)]);
+        out = output(
+            &grid,
+            3,
+            &[
+                (9, same, 0.9, 0, 1.0),
+                (10, [-1.0, 0.0, 1.0f32.ln(), 1.0f32.ln()], 0.8, 0, 1.0),
+            ],
+        );
         assert_eq!(decode(&out, &grid, 1.0, &opts(3)).len(), 1);
-        out = output(&grid, 3, &[(9, same, 0.9, 0, 1.0), (10, [-1.0, 0.0, 1.0f32.ln(), 1.0f32.ln()], 0.8, 2, 1.0)]);
+        out = output(
+            &grid,
+            3,
+            &[
+                (9, same, 0.9, 0, 1.0),
+                (10, [-1.0, 0.0, 1.0f32.ln(), 1.0f32.ln()], 0.8, 2, 1.0),
+            ],
+        );
         assert_eq!(decode(&out, &grid, 1.0, &opts(3)).len(), 2);
         // Class filter and score threshold.
         let mut o = opts(3);

@@ -17,7 +17,11 @@ struct Taps {
 
 fn taps(src_len: usize, dst_len: usize) -> Taps {
     let scale = src_len as f64 / dst_len as f64;
-    let mut t = Taps { lo: Vec::with_capacity(dst_len), hi: Vec::with_capacity(dst_len), w: Vec::with_capacity(dst_len) };
+    let mut t = Taps {
+        lo: Vec::with_capacity(dst_len),
+        hi: Vec::with_capacity(dst_len),
+        w: Vec::with_capacity(dst_len),
+    };
     for d in 0..dst_len {
         let s = ((d as f64 + 0.5) * scale - 0.5).max(0.0);
         let lo = (s.floor() as usize).min(src_len - 1);
@@ -27,6 +31,13 @@ fn taps(src_len: usize, dst_len: usize) -> Taps {
         t.w.push((s - lo as f64).clamp(0.0, 1.0) as f32);
     }
     t
+}
+
+/// Rounds a value in 0..255 to the nearest integer; a truncating cast is much faster than
+/// `f32::round` in this loop and equal for non-negative values.
+#[inline]
+fn round8(v: f32) -> f32 {
+    (v + 0.5) as u32 as f32
 }
 
 /// The letterbox scale and the size of the pasted image for an image of `w x h` on a canvas of
@@ -52,29 +63,60 @@ pub fn letterbox_bgr(img: &ColorImage, canvas_w: usize, canvas_h: usize, out: &m
     let src = &img.data;
     let (b_plane, rest) = out.split_at_mut(plane);
     let (g_plane, r_plane) = rest.split_at_mut(plane);
-    for (dy, ((&y0, &y1), &wy)) in ys.lo.iter().zip(&ys.hi).zip(&ys.w).enumerate() {
-        let row0 = &src[y0 * w * 3..(y0 + 1) * w * 3];
-        let row1 = &src[y1 * w * 3..(y1 + 1) * w * 3];
-        let o = dy * canvas_w;
-        let (b_row, g_row, r_row) = (&mut b_plane[o..o + new_w], &mut g_plane[o..o + new_w], &mut r_plane[o..o + new_w]);
+    // Separable: each needed source row is interpolated horizontally once (consecutive output rows
+    // mostly share their two source rows), then output rows blend two such rows.
+    let horizontal = |y: usize, buf: &mut Vec<f32>| {
+        buf.clear();
+        let row = &src[y * w * 3..(y + 1) * w * 3];
         for dx in 0..new_w {
             let (x0, x1, wx) = (xs.lo[dx] * 3, xs.hi[dx] * 3, xs.w[dx]);
-            let mut px = [0.0f32; 3];
-            for (c, p) in px.iter_mut().enumerate() {
-                let top = row0[x0 + c] as f32 + (row0[x1 + c] as f32 - row0[x0 + c] as f32) * wx;
-                let bottom = row1[x0 + c] as f32 + (row1[x1 + c] as f32 - row1[x0 + c] as f32) * wx;
-                // Rounded to 8 bits like the reference's uint8 resize output.
-                *p = (top + (bottom - top) * wy).round();
+            for c in 0..3 {
+                let a = row[x0 + c] as f32;
+                buf.push(a + (row[x1 + c] as f32 - a) * wx);
             }
-            r_row[dx] = px[0];
-            g_row[dx] = px[1];
-            b_row[dx] = px[2];
         }
-        for p in [&mut b_plane[o + new_w..o + canvas_w], &mut g_plane[o + new_w..o + canvas_w], &mut r_plane[o + new_w..o + canvas_w]] {
+    };
+    let (mut top, mut bottom) = (Vec::with_capacity(new_w * 3), Vec::with_capacity(new_w * 3));
+    let (mut top_y, mut bottom_y) = (usize::MAX, usize::MAX);
+    for (dy, ((&y0, &y1), &wy)) in ys.lo.iter().zip(&ys.hi).zip(&ys.w).enumerate() {
+        if top_y != y0 {
+            if bottom_y == y0 {
+                std::mem::swap(&mut top, &mut bottom);
+                std::mem::swap(&mut top_y, &mut bottom_y);
+            } else {
+                horizontal(y0, &mut top);
+                top_y = y0;
+            }
+        }
+        if bottom_y != y1 {
+            horizontal(y1, &mut bottom);
+            bottom_y = y1;
+        }
+        let o = dy * canvas_w;
+        let (b_row, g_row, r_row) = (
+            &mut b_plane[o..o + new_w],
+            &mut g_plane[o..o + new_w],
+            &mut r_plane[o..o + new_w],
+        );
+        for (dx, (t, b)) in top.chunks_exact(3).zip(bottom.chunks_exact(3)).enumerate() {
+            // Rounded to 8 bits like the reference's uint8 resize output.
+            r_row[dx] = round8(t[0] + (b[0] - t[0]) * wy);
+            g_row[dx] = round8(t[1] + (b[1] - t[1]) * wy);
+            b_row[dx] = round8(t[2] + (b[2] - t[2]) * wy);
+        }
+        for p in [
+            &mut b_plane[o + new_w..o + canvas_w],
+            &mut g_plane[o + new_w..o + canvas_w],
+            &mut r_plane[o + new_w..o + canvas_w],
+        ] {
             p.fill(PAD_VALUE);
         }
     }
-    for p in [&mut b_plane[new_h * canvas_w..], &mut g_plane[new_h * canvas_w..], &mut r_plane[new_h * canvas_w..]] {
+    for p in [
+        &mut b_plane[new_h * canvas_w..],
+        &mut g_plane[new_h * canvas_w..],
+        &mut r_plane[new_h * canvas_w..],
+    ] {
         p.fill(PAD_VALUE);
     }
     r
@@ -102,7 +144,9 @@ mod tests {
         assert_eq!((at(0, 0, 0), at(2, 0, 0)), (0.0, 200.0));
         assert_eq!((at(0, 7, 3), at(2, 7, 3)), (50.0, 0.0));
         // Rows 4.. are padding.
-        assert!((0..3).all(|c| (0..8).all(|x| at(c, x, 4) == PAD_VALUE && at(c, x, 7) == PAD_VALUE)));
+        assert!(
+            (0..3).all(|c| (0..8).all(|x| at(c, x, 4) == PAD_VALUE && at(c, x, 7) == PAD_VALUE))
+        );
         // The boundary column blends the two halves.
         assert!(at(2, 3, 0) > 0.0 && at(2, 3, 0) < 200.0);
     }

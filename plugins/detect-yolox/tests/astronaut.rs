@@ -20,18 +20,27 @@ fn shared() -> Option<PathBuf> {
     let dir = std::env::var_os("ROTRACK_SHARED")
         .map(PathBuf::from)
         .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
-    if dir.join("models/yolox_nano.onnx").is_file() && dir.join("testdata/images/astronaut.png").is_file() {
+    if dir.join("models/yolox_nano.onnx").is_file()
+        && dir.join("testdata/images/astronaut.png").is_file()
+    {
         Some(dir)
     } else {
-        eprintln!("SKIP: shared models/test images not found at {} (set ROTRACK_SHARED)", dir.display());
+        eprintln!(
+            "SKIP: shared models/test images not found at {} (set ROTRACK_SHARED)",
+            dir.display()
+        );
         None
     }
 }
 
 fn yolox_path(shared: &Path) -> PathBuf {
     // Resolving through the model module checks the hash like the detector does.
-    rotrack_infer::models::resolve(shared.join("models/yolox_nano.onnx").to_str().unwrap(), Some(YOLOX_SHA256), None)
-        .unwrap()
+    rotrack_infer::models::resolve(
+        shared.join("models/yolox_nano.onnx").to_str().unwrap(),
+        Some(YOLOX_SHA256),
+        None,
+    )
+    .unwrap()
 }
 
 fn tract(model: &Path) -> Result<Box<dyn InferenceBackend>, InferError> {
@@ -41,7 +50,10 @@ fn tract(model: &Path) -> Result<Box<dyn InferenceBackend>, InferError> {
 /// The ORT loader, or `None` with a SKIP line when no runtime library is configured.
 fn ort_loader() -> Option<OrtLoader> {
     match std::env::var_os("ORT_DYLIB_PATH") {
-        Some(p) if Path::new(&p).is_file() => Some(OrtLoader::new(OrtConfig { threads: 2, library: None })),
+        Some(p) if Path::new(&p).is_file() => Some(OrtLoader::new(OrtConfig {
+            threads: 2,
+            library: None,
+        })),
         _ => {
             eprintln!("SKIP: ORT_DYLIB_PATH unset or missing (run scripts/install-ort.sh)");
             None
@@ -55,20 +67,39 @@ fn detector(backend: Box<dyn InferenceBackend>) -> YoloxDetector {
 
 fn check_reference(dets: &[Detection], backend: &str) {
     let strong: Vec<_> = dets.iter().filter(|d| d.score > 0.5).collect();
-    assert_eq!(strong.len(), 1, "{backend}: detections above 0.5: {strong:?}");
+    assert_eq!(
+        strong.len(),
+        1,
+        "{backend}: detections above 0.5: {strong:?}"
+    );
     let d = strong[0];
     assert_eq!(d.class_id, 0, "{backend}: class");
-    assert!((d.score - 0.926).abs() <= 0.01, "{backend}: score {}", d.score);
+    assert!(
+        (d.score - 0.926).abs() <= 0.01,
+        "{backend}: score {}",
+        d.score
+    );
     let b = d.bbox;
-    for (got, want) in [b.x1, b.y1, b.x2, b.y2].into_iter().zip([11.0, 20.0, 369.0, 507.0]) {
-        assert!((got - want).abs() <= 2.0, "{backend}: box {b:?} vs [11, 20, 369, 507]");
+    for (got, want) in [b.x1, b.y1, b.x2, b.y2]
+        .into_iter()
+        .zip([11.0, 20.0, 369.0, 507.0])
+    {
+        assert!(
+            (got - want).abs() <= 2.0,
+            "{backend}: box {b:?} vs [11, 20, 369, 507]"
+        );
     }
-    eprintln!("{backend}: person {:.4} [{:.1}, {:.1}, {:.1}, {:.1}]", d.score, b.x1, b.y1, b.x2, b.y2);
+    eprintln!(
+        "{backend}: person {:.4} [{:.1}, {:.1}, {:.1}, {:.1}]",
+        d.score, b.x1, b.y1, b.x2, b.y2
+    );
 }
 
 #[test]
 fn tract_finds_the_astronaut() -> anyhow::Result<()> {
-    let Some(shared) = shared() else { return Ok(()) };
+    let Some(shared) = shared() else {
+        return Ok(());
+    };
     let img = load_image(&shared.join("testdata/images/astronaut.png"))?;
     let mut det = detector(tract(&yolox_path(&shared))?);
     assert_eq!(det.input_size(), (416, 416));
@@ -78,8 +109,12 @@ fn tract_finds_the_astronaut() -> anyhow::Result<()> {
 
 #[test]
 fn ort_finds_the_astronaut_and_agrees_with_tract() -> anyhow::Result<()> {
-    let Some(shared) = shared() else { return Ok(()) };
-    let Some(loader) = ort_loader() else { return Ok(()) };
+    let Some(shared) = shared() else {
+        return Ok(());
+    };
+    let Some(loader) = ort_loader() else {
+        return Ok(());
+    };
     let img = load_image(&shared.join("testdata/images/astronaut.png"))?;
     let model = yolox_path(&shared);
     let mut ort = detector(loader.load(&model)?);
@@ -94,7 +129,9 @@ fn ort_finds_the_astronaut_and_agrees_with_tract() -> anyhow::Result<()> {
 
 #[test]
 fn builds_from_a_toml_config_and_detects_on_a_frame() -> anyhow::Result<()> {
-    let Some(shared) = shared() else { return Ok(()) };
+    let Some(shared) = shared() else {
+        return Ok(());
+    };
     rotrack_infer_tract::link();
     let cfg = format!(
         "kind = \"yolox\"\nmodel = \"{}\"\nsha256 = \"{YOLOX_SHA256}\"\nclasses = [\"person\", \"sports ball\"]\n\
@@ -105,10 +142,22 @@ fn builds_from_a_toml_config_and_detects_on_a_frame() -> anyhow::Result<()> {
     let mut det = BuildContext::new("test.toml").build::<dyn Detector>(&table, "detector")?;
     assert!(det.needs_color());
     let img = load_image(&shared.join("testdata/images/astronaut.png"))?;
-    let frame = Frame { index: 1, width: img.width, height: img.height, color: Some(img.into()), ..Default::default() };
+    let frame = Frame {
+        index: 1,
+        width: img.width,
+        height: img.height,
+        color: Some(img.into()),
+        ..Default::default()
+    };
     check_reference(&det.detect(&frame)?, "tract via config");
     // Without the image: a frame error, not a panic.
-    let e = det.detect(&Frame { index: 7, ..Default::default() }).unwrap_err().to_string();
+    let e = det
+        .detect(&Frame {
+            index: 7,
+            ..Default::default()
+        })
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("frame 7") && e.contains("colour"), "{e}");
     Ok(())
 }
@@ -120,11 +169,18 @@ fn config_errors_name_the_problem() {
     let ctx = BuildContext::new("bad.toml");
     let model = shared.join("models/yolox_nano.onnx");
     let build = |extra: &str| {
-        let t: toml::Table = format!("kind = \"yolox\"\nmodel = \"{}\"\n{extra}", model.display()).parse().unwrap();
-        ctx.build::<dyn Detector>(&t, "detector").err().map(|e| e.to_string())
+        let t: toml::Table = format!("kind = \"yolox\"\nmodel = \"{}\"\n{extra}", model.display())
+            .parse()
+            .unwrap();
+        ctx.build::<dyn Detector>(&t, "detector")
+            .err()
+            .map(|e| e.to_string())
     };
     let e = build("classes = [\"persn\"]").expect("unknown class");
-    assert!(e.contains("persn") && e.contains("bad.toml") && e.contains("sports ball"), "{e}");
+    assert!(
+        e.contains("persn") && e.contains("bad.toml") && e.contains("sports ball"),
+        "{e}"
+    );
     let e = build("sha256 = \"00\"").expect("wrong hash");
     assert!(e.contains("sha256") && e.contains(YOLOX_SHA256), "{e}");
     let e = build("score_tresh = 0.2").expect("misspelt key");
@@ -133,13 +189,25 @@ fn config_errors_name_the_problem() {
 
 #[test]
 fn missing_and_truncated_models_are_errors() -> anyhow::Result<()> {
-    let Some(shared) = shared() else { return Ok(()) };
+    let Some(shared) = shared() else {
+        return Ok(());
+    };
     rotrack_infer_tract::link();
     // Missing model by catalogue name with no cache, and by path.
     let t: toml::Table = "kind = \"yolox\"\nmodel = \"no/such/model.onnx\"".parse()?;
-    let e = BuildContext::new("m.toml").build::<dyn Detector>(&t, "detector").err().unwrap().to_string();
-    assert!(e.contains("no/such/model.onnx") && e.contains("not found"), "{e}");
-    let e = tract(Path::new("/nonexistent/yolox.onnx")).err().unwrap().to_string();
+    let e = BuildContext::new("m.toml")
+        .build::<dyn Detector>(&t, "detector")
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("no/such/model.onnx") && e.contains("not found"),
+        "{e}"
+    );
+    let e = tract(Path::new("/nonexistent/yolox.onnx"))
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("/nonexistent/yolox.onnx"), "{e}");
 
     // A truncated copy: a load error naming the file, on both backends.
@@ -155,7 +223,10 @@ fn missing_and_truncated_models_are_errors() -> anyhow::Result<()> {
         other => panic!("expected InvalidModel, got {:?}", other.map(|b| b.kind())),
     }
     if let Some(loader) = ort_loader() {
-        let e = loader.load(&truncated).err().expect("ort must refuse a truncated model");
+        let e = loader
+            .load(&truncated)
+            .err()
+            .expect("ort must refuse a truncated model");
         assert!(matches!(e, InferError::InvalidModel { .. }), "{e}");
         eprintln!("ort on a truncated model: {e}");
     }
@@ -164,7 +235,9 @@ fn missing_and_truncated_models_are_errors() -> anyhow::Result<()> {
 
 #[test]
 fn a_model_with_the_wrong_signature_is_refused() -> anyhow::Result<()> {
-    let Some(shared) = shared() else { return Ok(()) };
+    let Some(shared) = shared() else {
+        return Ok(());
+    };
     let decoder = shared.join("models/mobilesam/decoder.onnx");
     if !decoder.is_file() {
         eprintln!("SKIP: {} not found", decoder.display());
@@ -182,7 +255,9 @@ fn a_model_with_the_wrong_signature_is_refused() -> anyhow::Result<()> {
 
 #[test]
 fn bad_images_are_errors() -> anyhow::Result<()> {
-    let Some(shared) = shared() else { return Ok(()) };
+    let Some(shared) = shared() else {
+        return Ok(());
+    };
     let mut det = detector(tract(&yolox_path(&shared))?);
     let dir = tempfile::tempdir()?;
 
@@ -192,23 +267,53 @@ fn bad_images_are_errors() -> anyhow::Result<()> {
     assert!(e.contains("gray.png") && e.contains("grayscale"), "{e}");
 
     let deep = dir.path().join("rgb16.png");
-    image::ImageBuffer::<image::Rgb<u16>, _>::from_pixel(32, 24, image::Rgb([1000u16, 2000, 3000])).save(&deep)?;
+    image::ImageBuffer::<image::Rgb<u16>, _>::from_pixel(32, 24, image::Rgb([1000u16, 2000, 3000]))
+        .save(&deep)?;
     let e = load_image(&deep).unwrap_err().to_string();
     assert!(e.contains("rgb16.png") && e.contains("16 bits"), "{e}");
 
     let depth = dir.path().join("depth16.png");
-    image::ImageBuffer::<image::Luma<u16>, _>::from_pixel(32, 24, image::Luma([1500u16])).save(&depth)?;
-    assert!(load_image(&depth).unwrap_err().to_string().contains("grayscale"));
+    image::ImageBuffer::<image::Luma<u16>, _>::from_pixel(32, 24, image::Luma([1500u16]))
+        .save(&depth)?;
+    assert!(load_image(&depth)
+        .unwrap_err()
+        .to_string()
+        .contains("grayscale"));
 
     // Buffers that bypass the loader: zero-sized, one byte per pixel.
-    let e = det.detect_image(&ColorImage { width: 0, height: 0, data: vec![] }).unwrap_err().to_string();
+    let e = det
+        .detect_image(&ColorImage {
+            width: 0,
+            height: 0,
+            data: vec![],
+        })
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("zero size"), "{e}");
-    let e = det.detect_image(&ColorImage { width: 0, height: 480, data: vec![] }).unwrap_err().to_string();
+    let e = det
+        .detect_image(&ColorImage {
+            width: 0,
+            height: 480,
+            data: vec![],
+        })
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("zero size"), "{e}");
-    let e = det.detect_image(&ColorImage { width: 32, height: 24, data: vec![0; 32 * 24] }).unwrap_err().to_string();
+    let e = det
+        .detect_image(&ColorImage {
+            width: 32,
+            height: 24,
+            data: vec![0; 32 * 24],
+        })
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("grayscale"), "{e}");
     // A frame with a zero-sized image is a frame error.
-    let frame = Frame { index: 3, color: Some(ColorImage::zeros(0, 0).into()), ..Default::default() };
+    let frame = Frame {
+        index: 3,
+        color: Some(ColorImage::zeros(0, 0).into()),
+        ..Default::default()
+    };
     let e = det.detect(&frame).unwrap_err().to_string();
     assert!(e.starts_with("frame 3") && e.contains("zero size"), "{e}");
     // A one-pixel image is valid input and gives no detection above 0.5.

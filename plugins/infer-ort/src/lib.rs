@@ -21,7 +21,10 @@ use ort::environment::Environment;
 use ort::session::{Session, SessionInputValue};
 use ort::value::{TensorRef, ValueType};
 use rotrack_core::registry::BuildContext;
-use rotrack_infer::{check_inputs, check_model_file, thread_count, BackendLoader, InferError, InferenceBackend, Tensor, TensorInfo};
+use rotrack_infer::{
+    check_inputs, check_model_file, thread_count, BackendLoader, InferError, InferenceBackend,
+    Tensor, TensorInfo,
+};
 use serde::{Deserialize, Serialize};
 
 /// The backend kind name.
@@ -42,7 +45,10 @@ pub struct OrtConfig {
 }
 
 fn unavailable(message: impl Into<String>) -> InferError {
-    InferError::Unavailable { backend: KIND.into(), message: message.into() }
+    InferError::Unavailable {
+        backend: KIND.into(),
+        message: message.into(),
+    }
 }
 
 /// The process-wide ONNX Runtime environment and the library it came from.
@@ -63,14 +69,19 @@ pub fn library_path(config: &OrtConfig) -> rotrack_infer::Result<PathBuf> {
         },
     };
     if !path.is_file() {
-        return Err(unavailable(format!("the ONNX Runtime library {} does not exist", path.display())));
+        return Err(unavailable(format!(
+            "the ONNX Runtime library {} does not exist",
+            path.display()
+        )));
     }
     Ok(path)
 }
 
 /// Loads the library (once per process) and returns the environment.
 pub fn environment(config: &OrtConfig) -> rotrack_infer::Result<Environment> {
-    let mut guard = ENVIRONMENT.lock().map_err(|_| unavailable("environment lock poisoned"))?;
+    let mut guard = ENVIRONMENT
+        .lock()
+        .map_err(|_| unavailable("environment lock poisoned"))?;
     if let Some((loaded, env)) = guard.as_ref() {
         if let Some(wanted) = &config.library {
             if wanted != loaded {
@@ -85,7 +96,10 @@ pub fn environment(config: &OrtConfig) -> rotrack_infer::Result<Environment> {
     }
     let path = library_path(config)?;
     let builder = ort::init_from(&path).map_err(|e| unavailable(e.to_string()))?;
-    let env = builder.with_name("rotrack").build().map_err(|e| unavailable(e.to_string()))?;
+    let env = builder
+        .with_name("rotrack")
+        .build()
+        .map_err(|e| unavailable(e.to_string()))?;
     *guard = Some((path, env.clone()));
     Ok(env)
 }
@@ -126,11 +140,17 @@ fn info(name: &str, ty: &ValueType) -> TensorInfo {
         ValueType::Tensor { shape, .. } => shape.iter().map(|&d| usize::try_from(d).ok()).collect(),
         _ => Vec::new(),
     };
-    TensorInfo { name: name.to_string(), shape }
+    TensorInfo {
+        name: name.to_string(),
+        shape,
+    }
 }
 
 fn run_error(e: impl std::fmt::Display) -> InferError {
-    InferError::Run { backend: KIND.into(), message: e.to_string() }
+    InferError::Run {
+        backend: KIND.into(),
+        message: e.to_string(),
+    }
 }
 
 impl OrtBackend {
@@ -149,9 +169,21 @@ impl OrtBackend {
             .map_err(|e| invalid(&e))?
             .commit_from_file(path)
             .map_err(|e| invalid(&e))?;
-        let inputs = session.inputs().iter().map(|o| info(o.name(), o.dtype())).collect();
-        let outputs = session.outputs().iter().map(|o| info(o.name(), o.dtype())).collect();
-        Ok(OrtBackend { session, inputs, outputs })
+        let inputs = session
+            .inputs()
+            .iter()
+            .map(|o| info(o.name(), o.dtype()))
+            .collect();
+        let outputs = session
+            .outputs()
+            .iter()
+            .map(|o| info(o.name(), o.dtype()))
+            .collect();
+        Ok(OrtBackend {
+            session,
+            inputs,
+            outputs,
+        })
     }
 }
 
@@ -170,26 +202,42 @@ impl InferenceBackend for OrtBackend {
 
     fn run(&mut self, inputs: &[(&str, &Tensor)]) -> rotrack_infer::Result<Vec<(String, Tensor)>> {
         check_inputs(&self.inputs, inputs)?;
-        let mut values: Vec<(Cow<'_, str>, SessionInputValue<'_>)> = Vec::with_capacity(inputs.len());
+        let mut values: Vec<(Cow<'_, str>, SessionInputValue<'_>)> =
+            Vec::with_capacity(inputs.len());
         for (name, t) in inputs {
-            let view = TensorRef::from_array_view((t.shape.clone(), t.data.as_slice())).map_err(run_error)?;
+            let view = TensorRef::from_array_view((t.shape.clone(), t.data.as_slice()))
+                .map_err(run_error)?;
             values.push((Cow::Borrowed(*name), view.into()));
         }
         let outputs = self.session.run(values).map_err(run_error)?;
         let mut result = Vec::with_capacity(outputs.len());
         for (name, value) in &outputs {
-            let (shape, data) = value.try_extract_tensor::<f32>().map_err(|e| InferError::Run {
-                backend: KIND.into(),
-                message: format!("output `{name}`: {e} (only f32 outputs are supported)"),
-            })?;
-            let shape = shape.iter().map(|&d| usize::try_from(d).unwrap_or(0)).collect();
-            result.push((name.to_string(), Tensor { shape, data: data.to_vec() }));
+            let (shape, data) = value
+                .try_extract_tensor::<f32>()
+                .map_err(|e| InferError::Run {
+                    backend: KIND.into(),
+                    message: format!("output `{name}`: {e} (only f32 outputs are supported)"),
+                })?;
+            let shape = shape
+                .iter()
+                .map(|&d| usize::try_from(d).unwrap_or(0))
+                .collect();
+            result.push((
+                name.to_string(),
+                Tensor {
+                    shape,
+                    data: data.to_vec(),
+                },
+            ));
         }
         Ok(result)
     }
 }
 
-fn build_loader(config: OrtConfig, _: &BuildContext) -> rotrack_core::Result<Box<dyn BackendLoader>> {
+fn build_loader(
+    config: OrtConfig,
+    _: &BuildContext,
+) -> rotrack_core::Result<Box<dyn BackendLoader>> {
     Ok(Box::new(OrtLoader::new(config)))
 }
 

@@ -16,7 +16,10 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use rotrack_core::registry::BuildContext;
-use rotrack_infer::{check_inputs, check_model_file, thread_count, BackendLoader, InferError, InferenceBackend, Tensor, TensorInfo};
+use rotrack_infer::{
+    check_inputs, check_model_file, thread_count, BackendLoader, InferError, InferenceBackend,
+    Tensor, TensorInfo,
+};
 use serde::{Deserialize, Serialize};
 use tract_onnx::prelude::*;
 use tract_onnx::tract_hir::infer::{Factoid, InferenceFact};
@@ -86,20 +89,33 @@ struct PlanKey {
 
 impl std::fmt::Debug for TractBackend {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("TractBackend").field("path", &self.path).field("inputs", &self.inputs).finish()
+        f.debug_struct("TractBackend")
+            .field("path", &self.path)
+            .field("inputs", &self.inputs)
+            .finish()
     }
 }
 
 fn invalid(path: &Path, message: impl std::fmt::Display) -> InferError {
-    InferError::InvalidModel { backend: KIND.into(), path: path.into(), message: format!("{message:#}") }
+    InferError::InvalidModel {
+        backend: KIND.into(),
+        path: path.into(),
+        message: format!("{message:#}"),
+    }
 }
 
 fn run_error(message: impl std::fmt::Display) -> InferError {
-    InferError::Run { backend: KIND.into(), message: format!("{message:#}") }
+    InferError::Run {
+        backend: KIND.into(),
+        message: format!("{message:#}"),
+    }
 }
 
 /// Runs `f`, turning a panic inside tract into an error: a malformed model must not abort the caller.
-fn guarded<T>(f: impl FnOnce() -> Result<T, InferError>, on_panic: impl FnOnce(String) -> InferError) -> Result<T, InferError> {
+fn guarded<T>(
+    f: impl FnOnce() -> Result<T, InferError>,
+    on_panic: impl FnOnce(String) -> InferError,
+) -> Result<T, InferError> {
     catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|p| {
         let msg = p
             .downcast_ref::<String>()
@@ -111,7 +127,10 @@ fn guarded<T>(f: impl FnOnce() -> Result<T, InferError>, on_panic: impl FnOnce(S
 }
 
 fn fact_shape(fact: &InferenceFact) -> Vec<Option<usize>> {
-    fact.shape.dims().map(|d| d.concretize().and_then(|d| d.to_usize().ok())).collect()
+    fact.shape
+        .dims()
+        .map(|d| d.concretize().and_then(|d| d.to_usize().ok()))
+        .collect()
 }
 
 impl TractBackend {
@@ -125,51 +144,90 @@ impl TractBackend {
                     .num_threads(threads)
                     .thread_name(|i| format!("tract-{i}"))
                     .build()
-                    .map_err(|e| InferError::Unavailable { backend: KIND.into(), message: format!("thread pool: {e}") })?,
+                    .map_err(|e| InferError::Unavailable {
+                        backend: KIND.into(),
+                        message: format!("thread pool: {e}"),
+                    })?,
             ));
             Some(pool)
         } else {
             None
         };
-        let options = RunOptions { executor, ..Default::default() };
+        let options = RunOptions {
+            executor,
+            ..Default::default()
+        };
         let model = guarded(
-            || tract_onnx::onnx().model_for_path(path).map_err(|e| invalid(path, e)),
+            || {
+                tract_onnx::onnx()
+                    .model_for_path(path)
+                    .map_err(|e| invalid(path, e))
+            },
             |m| invalid(path, m),
         )?;
         let mut inputs = Vec::new();
         let mut input_types = Vec::new();
-        for (i, outlet) in model.input_outlets().map_err(|e| invalid(path, e))?.iter().enumerate() {
+        for (i, outlet) in model
+            .input_outlets()
+            .map_err(|e| invalid(path, e))?
+            .iter()
+            .enumerate()
+        {
             let fact = model.input_fact(i).map_err(|e| invalid(path, e))?;
-            inputs.push(TensorInfo { name: model.node(outlet.node).name.clone(), shape: fact_shape(fact) });
+            inputs.push(TensorInfo {
+                name: model.node(outlet.node).name.clone(),
+                shape: fact_shape(fact),
+            });
             input_types.push(fact.datum_type.concretize());
         }
         let output_names: Vec<String> = model
             .output_outlets()
             .map_err(|e| invalid(path, e))?
             .iter()
-            .map(|o| model.outlet_label(*o).map(str::to_string).unwrap_or_else(|| model.node(o.node).name.clone()))
+            .map(|o| {
+                model
+                    .outlet_label(*o)
+                    .map(str::to_string)
+                    .unwrap_or_else(|| model.node(o.node).name.clone())
+            })
             .collect();
         let mut backend = TractBackend {
             path: path.into(),
             model,
             inputs,
             input_types,
-            outputs: output_names.iter().map(|n| TensorInfo { name: n.clone(), shape: Vec::new() }).collect(),
+            outputs: output_names
+                .iter()
+                .map(|n| TensorInfo {
+                    name: n.clone(),
+                    shape: Vec::new(),
+                })
+                .collect(),
             options,
             plans: HashMap::new(),
             bake_small_inputs: false,
         };
-        let fixed: Option<Vec<Vec<usize>>> = backend.inputs.iter().map(TensorInfo::fixed_shape).collect();
+        let fixed: Option<Vec<Vec<usize>>> =
+            backend.inputs.iter().map(TensorInfo::fixed_shape).collect();
         match fixed {
             Some(shapes) => {
                 let zeros: Vec<Tensor> = shapes.into_iter().map(Tensor::zeros).collect();
-                let (plan, _) = backend.plan(&zeros.iter().collect::<Vec<_>>()).map_err(|e| match e {
-                    InferError::Run { message, .. } => invalid(path, message),
-                    other => other,
-                })?;
-                let outputs = plan.model().output_outlets().map_err(|e| invalid(path, e))?;
+                let (plan, _) =
+                    backend
+                        .plan(&zeros.iter().collect::<Vec<_>>())
+                        .map_err(|e| match e {
+                            InferError::Run { message, .. } => invalid(path, message),
+                            other => other,
+                        })?;
+                let outputs = plan
+                    .model()
+                    .output_outlets()
+                    .map_err(|e| invalid(path, e))?;
                 for (info, outlet) in backend.outputs.iter_mut().zip(outputs) {
-                    let fact = plan.model().outlet_fact(*outlet).map_err(|e| invalid(path, e))?;
+                    let fact = plan
+                        .model()
+                        .outlet_fact(*outlet)
+                        .map_err(|e| invalid(path, e))?;
                     info.shape = fact.shape.iter().map(|d| d.to_usize().ok()).collect();
                 }
             }
@@ -195,13 +253,18 @@ impl TractBackend {
     /// as constants, and plans are then kept per value of those inputs.
     fn plan(&mut self, inputs: &[&Tensor]) -> rotrack_infer::Result<(Plan, Vec<usize>)> {
         let baked: Vec<usize> = if self.bake_small_inputs {
-            (0..inputs.len()).filter(|&i| self.bakeable(i, inputs[i])).collect()
+            (0..inputs.len())
+                .filter(|&i| self.bakeable(i, inputs[i]))
+                .collect()
         } else {
             Vec::new()
         };
         let key = PlanKey {
             shapes: inputs.iter().map(|t| t.shape.clone()).collect(),
-            values: baked.iter().map(|&i| inputs[i].data.iter().map(|v| v.to_bits()).collect()).collect(),
+            values: baked
+                .iter()
+                .map(|&i| inputs[i].data.iter().map(|v| v.to_bits()).collect())
+                .collect(),
         };
         if let Some(p) = self.plans.get(&key) {
             return Ok((p.clone(), baked));
@@ -214,7 +277,10 @@ impl TractBackend {
                 self.plans.insert(key, plan.clone());
                 Ok((plan, baked))
             }
-            Err(e) if !self.bake_small_inputs && inputs.iter().enumerate().any(|(i, t)| self.bakeable(i, t)) => {
+            Err(e)
+                if !self.bake_small_inputs
+                    && inputs.iter().enumerate().any(|(i, t)| self.bakeable(i, t)) =>
+            {
                 tracing::debug!("tract: typing with shapes only failed ({e}); retrying with small inputs as constants");
                 self.bake_small_inputs = true;
                 self.plans.clear();
@@ -234,20 +300,32 @@ impl TractBackend {
         let outlets = model.input_outlets().map_err(run_error)?.to_vec();
         for &i in baked {
             let t = inputs[i];
-            let value = tract_onnx::prelude::Tensor::from_shape(&t.shape, &t.data).map_err(run_error)?;
+            let value =
+                tract_onnx::prelude::Tensor::from_shape(&t.shape, &t.data).map_err(run_error)?;
             let value = match self.input_types[i] {
-                Some(dt) if dt != DatumType::F32 => value.cast_to_dt(dt).map_err(run_error)?.into_owned(),
+                Some(dt) if dt != DatumType::F32 => {
+                    value.cast_to_dt(dt).map_err(run_error)?.into_owned()
+                }
                 _ => value,
             };
             let konst = Const::new(Arc::new(value)).map_err(run_error)?;
             model.node_mut(outlets[i].node).op = Box::new(konst);
-            model.set_outlet_fact(outlets[i], InferenceFact::default()).map_err(run_error)?;
+            model
+                .set_outlet_fact(outlets[i], InferenceFact::default())
+                .map_err(run_error)?;
         }
         let live: Vec<usize> = (0..inputs.len()).filter(|i| !baked.contains(i)).collect();
-        model.set_input_outlets(&live.iter().map(|&i| outlets[i]).collect::<Vec<_>>()).map_err(run_error)?;
+        model
+            .set_input_outlets(&live.iter().map(|&i| outlets[i]).collect::<Vec<_>>())
+            .map_err(run_error)?;
         for (j, &i) in live.iter().enumerate() {
             let dt = self.input_types[i].unwrap_or(DatumType::F32);
-            model.set_input_fact(j, InferenceFact::dt_shape(dt, inputs[i].shape.iter().copied())).map_err(run_error)?;
+            model
+                .set_input_fact(
+                    j,
+                    InferenceFact::dt_shape(dt, inputs[i].shape.iter().copied()),
+                )
+                .map_err(run_error)?;
         }
         let options = self.options.clone();
         let shapes: Vec<&[usize]> = inputs.iter().map(|t| t.shape.as_slice()).collect();
@@ -256,7 +334,11 @@ impl TractBackend {
                 model
                     .into_optimized()
                     .and_then(|m| m.into_runnable_with_options(&options))
-                    .map_err(|e| run_error(format!("cannot prepare the model for input shapes {shapes:?}: {e:#}")))
+                    .map_err(|e| {
+                        run_error(format!(
+                            "cannot prepare the model for input shapes {shapes:?}: {e:#}"
+                        ))
+                    })
             },
             run_error,
         )
@@ -282,14 +364,26 @@ impl InferenceBackend for TractBackend {
         let ordered: Vec<&Tensor> = self
             .inputs
             .iter()
-            .filter_map(|info| inputs.iter().find(|(n, _)| *n == info.name).map(|(_, t)| *t))
+            .filter_map(|info| {
+                inputs
+                    .iter()
+                    .find(|(n, _)| *n == info.name)
+                    .map(|(_, t)| *t)
+            })
             .collect();
         let (plan, baked) = self.plan(&ordered)?;
         let mut values: TVec<TValue> = tvec![];
-        for (i, t) in ordered.iter().enumerate().filter(|(i, _)| !baked.contains(i)) {
-            let tensor = tract_onnx::prelude::Tensor::from_shape(&t.shape, &t.data).map_err(run_error)?;
+        for (i, t) in ordered
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| !baked.contains(i))
+        {
+            let tensor =
+                tract_onnx::prelude::Tensor::from_shape(&t.shape, &t.data).map_err(run_error)?;
             let tensor = match self.input_types[i] {
-                Some(dt) if dt != DatumType::F32 => tensor.cast_to_dt(dt).map_err(run_error)?.into_owned(),
+                Some(dt) if dt != DatumType::F32 => {
+                    tensor.cast_to_dt(dt).map_err(run_error)?.into_owned()
+                }
                 _ => tensor,
             };
             values.push(tensor.into_tvalue());
@@ -300,14 +394,26 @@ impl InferenceBackend for TractBackend {
             .zip(&self.outputs)
             .map(|(v, info)| {
                 let t = v.cast_to::<f32>().map_err(run_error)?;
-                let data = t.try_as_plain_ram().and_then(|v| v.as_slice::<f32>().map(<[f32]>::to_vec)).map_err(run_error)?;
-                Ok((info.name.clone(), Tensor { shape: t.shape().to_vec(), data }))
+                let data = t
+                    .try_as_plain_ram()
+                    .and_then(|v| v.as_slice::<f32>().map(<[f32]>::to_vec))
+                    .map_err(run_error)?;
+                Ok((
+                    info.name.clone(),
+                    Tensor {
+                        shape: t.shape().to_vec(),
+                        data,
+                    },
+                ))
             })
             .collect()
     }
 }
 
-fn build_loader(config: TractConfig, _: &BuildContext) -> rotrack_core::Result<Box<dyn BackendLoader>> {
+fn build_loader(
+    config: TractConfig,
+    _: &BuildContext,
+) -> rotrack_core::Result<Box<dyn BackendLoader>> {
     Ok(Box::new(TractLoader::new(config)))
 }
 

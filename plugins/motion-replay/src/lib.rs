@@ -33,19 +33,43 @@ pub fn read_gmc_file(path: &Path) -> Result<Vec<Affine2>> {
         if raw.trim().is_empty() {
             continue;
         }
-        let cols: Vec<&str> = raw.split(['\t', ' ', ',']).filter(|s| !s.is_empty()).collect();
+        let cols: Vec<&str> = raw
+            .split(['\t', ' ', ','])
+            .filter(|s| !s.is_empty())
+            .collect();
         if cols.len() < 7 {
-            return Err(Error::parse(path, line, format!("expected 7 fields (index and 6 coefficients), found {}", cols.len())));
+            return Err(Error::parse(
+                path,
+                line,
+                format!(
+                    "expected 7 fields (index and 6 coefficients), found {}",
+                    cols.len()
+                ),
+            ));
         }
         let mut v = [0.0f64; 7];
         for (k, c) in cols.iter().take(7).enumerate() {
-            v[k] = c.parse().map_err(|_| Error::parse(path, line, format!("field {} is not a number: `{c}`", k + 1)))?;
+            v[k] = c.parse().map_err(|_| {
+                Error::parse(
+                    path,
+                    line,
+                    format!("field {} is not a number: `{c}`", k + 1),
+                )
+            })?;
             if !v[k].is_finite() {
-                return Err(Error::parse(path, line, format!("field {} is not finite", k + 1)));
+                return Err(Error::parse(
+                    path,
+                    line,
+                    format!("field {} is not finite", k + 1),
+                ));
             }
         }
         if v[0] != out.len() as f64 {
-            return Err(Error::parse(path, line, format!("index {} out of order: expected {}", v[0], out.len())));
+            return Err(Error::parse(
+                path,
+                line,
+                format!("index {} out of order: expected {}", v[0], out.len()),
+            ));
         }
         out.push(Affine2::new([v[1], v[2], v[3], v[4], v[5], v[6]]));
     }
@@ -73,7 +97,14 @@ impl MotionCompensator for ReplayMotion {
             .and_then(|i| self.warps.get(i as usize))
             .map(|a| Warp::Affine(*a))
             .ok_or_else(|| {
-                Error::frame(f, format!("{} has {} warps, none for frame {f}", self.path.display(), self.warps.len()))
+                Error::frame(
+                    f,
+                    format!(
+                        "{} has {} warps, none for frame {f}",
+                        self.path.display(),
+                        self.warps.len()
+                    ),
+                )
             })
     }
 
@@ -97,12 +128,19 @@ fn build(cfg: ReplayConfig, ctx: &BuildContext) -> Result<Box<dyn MotionCompensa
     }
     let path = ctx.path(&cfg.path)?;
     let warps = read_gmc_file(&path)?;
-    if let Some(n) = ctx.vars.get("seq_length").and_then(|s| s.parse::<usize>().ok()) {
+    if let Some(n) = ctx
+        .vars
+        .get("seq_length")
+        .and_then(|s| s.parse::<usize>().ok())
+    {
         if warps.len() < n {
             return Err(Error::parse(
                 &path,
                 warps.len(),
-                format!("the file has {} warps but the sequence has {n} frames", warps.len()),
+                format!(
+                    "the file has {} warps but the sequence has {n} frames",
+                    warps.len()
+                ),
             ));
         }
     }
@@ -137,7 +175,10 @@ mod tests {
         let e = read_gmc_file(&p).unwrap_err().to_string();
         assert!(e.contains("gmc.txt:2") && e.contains("field 3"), "{e}");
         std::fs::write(&p, "0\t1\t0\t0\t0\t1\t0\n5\t1\t0\t5\t0\t1\t-3\n").unwrap();
-        assert!(read_gmc_file(&p).unwrap_err().to_string().contains("out of order"));
+        assert!(read_gmc_file(&p)
+            .unwrap_err()
+            .to_string()
+            .contains("out of order"));
         std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -19,16 +19,15 @@ fn shared() -> Option<PathBuf> {
     let dir = std::env::var_os("ROTRACK_SHARED")
         .map(PathBuf::from)
         .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
-    dir.join("models/mobilesam/encoder.onnx")
-        .is_file()
-        .then_some(dir)
-        .or_else(|| {
-            eprintln!(
-                "SKIP: MobileSAM models not found under {} (set ROTRACK_SHARED)",
-                dir.display()
-            );
-            None
-        })
+    if dir.join("models/mobilesam/encoder.onnx").is_file() {
+        Some(dir)
+    } else {
+        eprintln!(
+            "SKIP: MobileSAM models not found under {} (set ROTRACK_SHARED)",
+            dir.display()
+        );
+        None
+    }
 }
 
 fn image(shared: &Path) -> ColorImage {

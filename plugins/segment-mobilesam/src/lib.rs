@@ -340,7 +340,7 @@ pub fn prompt_points(
             push((x2, y2), 3.0, "box")?;
         }
         None => {
-            if labels.is_empty() {
+            if prompt.foreground.is_empty() && prompt.background.is_empty() {
                 return Err("a prompt needs a box or at least one point".into());
             }
             // SAM's convention for prompts without a box: one padding point with label -1.

@@ -69,8 +69,8 @@ fn astronaut_frame(shared: &Path) -> anyhow::Result<Frame> {
 
 fn check_reference(mask: &Mask, backend: &str) {
     let area = mask.area() as f64;
-    let [x1, y1, x2, y2] = mask.bbox().expect("an empty mask");
-    // `Mask::bbox` gives the last pixel inside; the reference box ends one past it.
+    let [x1, y1, x2, y2] = mask.bounding_box().expect("an empty mask");
+    // `Mask::bounding_box` gives the last pixel inside; the reference box ends one past it.
     let got = [x1, y1, x2 + 1, y2 + 1];
     eprintln!(
         "{backend}: mask area {area}, bbox {got:?}, score {}",

@@ -49,7 +49,9 @@ fn expand(paths: &[PathBuf], is_item: impl Fn(&Path) -> bool) -> anyhow::Result<
 
 /// Runs the ablation and writes the report.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let configs = expand(&args.configs, |p| p.is_file() && p.extension().is_some_and(|e| e == "toml"))?;
+    let configs = expand(&args.configs, |p| {
+        p.is_file() && p.extension().is_some_and(|e| e == "toml")
+    })?;
     let sequences = expand(&args.sequences, |p| p.join("seqinfo.ini").is_file())?;
     let plan = AblationPlan {
         configs,
@@ -59,7 +61,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         resume: args.resume,
         progress: true,
     };
-    eprintln!("running {} configs on {} sequences", plan.configs.len(), plan.sequences.len());
+    eprintln!(
+        "running {} configs on {} sequences",
+        plan.configs.len(),
+        plan.sequences.len()
+    );
     let result = run_ablation(&plan)?;
     let report = write_report(&result, &args.out)?;
     for j in &result.jobs {
@@ -67,14 +73,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             eprintln!("failed: {} on {}: {e}", j.config, j.sequence);
         }
     }
-    println!("{:<24} {:>7} {:>7} {:>7} {:>6}", "variant", "HOTA", "IDF1", "MOTA", "IDSW");
+    println!(
+        "{:<24} {:>7} {:>7} {:>7} {:>6}",
+        "variant", "HOTA", "IDF1", "MOTA", "IDSW"
+    );
     for (c, e) in result.configs.iter().zip(&result.combined) {
         match e {
             Some(e) => println!(
                 "{:<24} {:>7.2} {:>7.2} {:>7.2} {:>6}",
                 c.name, e.scores.hota, e.scores.idf1, e.scores.mota, e.scores.idsw
             ),
-            None => println!("{:<24} {:>7}", c.name, if c.config.is_err() { "failed" } else { "n/a" }),
+            None => println!(
+                "{:<24} {:>7}",
+                c.name,
+                if c.config.is_err() { "failed" } else { "n/a" }
+            ),
         }
     }
     println!("report: {}", report.display());

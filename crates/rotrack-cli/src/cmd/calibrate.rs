@@ -24,12 +24,28 @@ pub struct Args {
 
 /// Estimates and prints (or writes) the calibration.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let opts = CalibrationOptions { method: args.method.clone(), max_offset_s: args.max_offset, ..Default::default() };
+    let opts = CalibrationOptions {
+        method: args.method.clone(),
+        max_offset_s: args.max_offset,
+        ..Default::default()
+    };
     let c = calibrate_sequence(&args.sequence, &opts)?;
-    println!("time_offset_s = {:.4}   # IMU time minus camera time", c.time_offset_s);
-    println!("gyro_scale    = [{:.3}, {:.3}, {:.3}]   # per camera axis x, y, z", c.gyro_scale[0], c.gyro_scale[1], c.gyro_scale[2]);
-    println!("axis_signs    = [{}, {}, {}]", c.axis_signs[0], c.axis_signs[1], c.axis_signs[2]);
-    println!("fit residual  = {:.4} deg per frame over {} frames ({})", c.residual_deg, c.frames, args.method);
+    println!(
+        "time_offset_s = {:.4}   # IMU time minus camera time",
+        c.time_offset_s
+    );
+    println!(
+        "gyro_scale    = [{:.3}, {:.3}, {:.3}]   # per camera axis x, y, z",
+        c.gyro_scale[0], c.gyro_scale[1], c.gyro_scale[2]
+    );
+    println!(
+        "axis_signs    = [{}, {}, {}]",
+        c.axis_signs[0], c.axis_signs[1], c.axis_signs[2]
+    );
+    println!(
+        "fit residual  = {:.4} deg per frame over {} frames ({})",
+        c.residual_deg, c.frames, args.method
+    );
     if args.write {
         let path = args.sequence.join("camera.toml");
         let mut cam = CameraFile::read(&path)?;

@@ -30,9 +30,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if let Some(seq) = &args.sequence {
         let info = rotrack::io::SeqInfo::read(seq)?;
-        let ctx = cfg.context(seq, &sequence_name(seq), Some(info.seq_length), Some(info.frame_rate));
+        let ctx = cfg.context(
+            seq,
+            &sequence_name(seq),
+            Some(info.seq_length),
+            Some(info.frame_rate),
+        );
         Pipeline::build(&cfg, &ctx, info.frame_rate)?;
-        println!("{}: OK (built for {})", args.config.display(), seq.display());
+        println!(
+            "{}: OK (built for {})",
+            args.config.display(),
+            seq.display()
+        );
     } else {
         println!("{}: OK", args.config.display());
     }
@@ -42,13 +51,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// Checks one `{ kind, ... }` table and, recursively, nested tables that name a kind. The role of a
 /// nested table is its key (`smoother`, `backend`).
 fn check_table(role: &str, at: &str, t: &toml::Table, source: &str) -> anyhow::Result<()> {
-    let kind = t.get("kind").and_then(|k| k.as_str()).ok_or_else(|| {
-        anyhow::anyhow!("missing `kind` for {at} in {source}")
-    })?;
+    let kind = t
+        .get("kind")
+        .and_then(|k| k.as_str())
+        .ok_or_else(|| anyhow::anyhow!("missing `kind` for {at} in {source}"))?;
     let all = factories();
     let Some(f) = all.iter().find(|f| f.role == role && f.kind == kind) else {
-        let known: Vec<_> = all.iter().filter(|f| f.role == role).map(|f| f.kind).collect();
-        anyhow::bail!("unknown kind `{kind}` for {at} in {source}; registered: {}", known.join(", "));
+        let known: Vec<_> = all
+            .iter()
+            .filter(|f| f.role == role)
+            .map(|f| f.kind)
+            .collect();
+        anyhow::bail!(
+            "unknown kind `{kind}` for {at} in {source}; registered: {}",
+            known.join(", ")
+        );
     };
     let mut fields = t.clone();
     fields.remove("kind");

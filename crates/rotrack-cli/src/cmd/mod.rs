@@ -3,8 +3,9 @@
 pub mod ablate;
 pub mod calibrate;
 pub mod check;
+pub mod demo;
 pub mod eval;
 pub mod list;
 pub mod run;
-pub mod demo;
 pub mod sim;
+pub mod models;

@@ -41,15 +41,32 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn list() -> anyhow::Result<()> {
-    println!("search order: {}", models::search_dirs().iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", "));
+    println!(
+        "search order: {}",
+        models::search_dirs()
+            .iter()
+            .map(|d| d.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     for e in models::catalogue() {
         let status = match models::resolve(&e.name, None, None) {
             Ok(p) => format!("found {}", p.display()),
             Err(err @ rotrack::infer::InferError::Checksum { .. }) => format!("BAD {err}"),
             Err(_) => "not found (run `rotrack models fetch`)".into(),
         };
-        println!("{}\n  {} ({} bytes)\n  sha256 {}\n  from {}\n  {status}", e.name, e.summary, e.size, e.sha256.join(" | "),
-            e.upstream.iter().map(|u| u.describe()).collect::<Vec<_>>().join(", "));
+        println!(
+            "{}\n  {} ({} bytes)\n  sha256 {}\n  from {}\n  {status}",
+            e.name,
+            e.summary,
+            e.size,
+            e.sha256.join(" | "),
+            e.upstream
+                .iter()
+                .map(|u| u.describe())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
     Ok(())
 }
@@ -63,7 +80,11 @@ fn fetch(names: Vec<String>, dir: Option<PathBuf>, accept: Vec<String>) -> anyho
             .iter()
             .map(|n| {
                 models::find(n).with_context(|| {
-                    let known = models::catalogue().into_iter().map(|e| e.name).collect::<Vec<_>>().join(", ");
+                    let known = models::catalogue()
+                        .into_iter()
+                        .map(|e| e.name)
+                        .collect::<Vec<_>>()
+                        .join(", ");
                     format!("unknown model `{n}`; known: {known}")
                 })
             })
@@ -73,7 +94,9 @@ fn fetch(names: Vec<String>, dir: Option<PathBuf>, accept: Vec<String>) -> anyho
     for e in entries {
         match models::fetch(&e, &dest, &accept) {
             Ok(Fetched::Cached(p)) => println!("{}: verified {}", e.name, p.display()),
-            Ok(Fetched::Downloaded { path, from }) => println!("{}: downloaded from {from} to {}", e.name, path.display()),
+            Ok(Fetched::Downloaded { path, from }) => {
+                println!("{}: downloaded from {from} to {}", e.name, path.display())
+            }
             Err(err) => {
                 eprintln!("{}: {err}", e.name);
                 failed += 1;

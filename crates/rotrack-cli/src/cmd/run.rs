@@ -29,11 +29,26 @@ pub struct Args {
 /// Runs the config and writes the results.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let cfg = PipelineConfig::from_file(&args.config)?;
-    let out = run_sequence(&cfg, &args.sequence, &RunOptions { frame_rate: args.frame_rate, keep_warps: false })
-        .with_context(|| format!("running {} on {}", args.config.display(), args.sequence.display()))?;
+    let out = run_sequence(
+        &cfg,
+        &args.sequence,
+        &RunOptions {
+            frame_rate: args.frame_rate,
+            keep_warps: false,
+        },
+    )
+    .with_context(|| {
+        format!(
+            "running {} on {}",
+            args.config.display(),
+            args.sequence.display()
+        )
+    })?;
     rotrack::io::write_results(&args.out, &out.tracks)?;
     let points_path = out.locate.map(|_| {
-        args.points.clone().unwrap_or_else(|| args.out.with_extension("points.csv"))
+        args.points
+            .clone()
+            .unwrap_or_else(|| args.out.with_extension("points.csv"))
     });
     if let Some(p) = &points_path {
         rotrack::locate::write_points_csv(p, &out.tracks)?;
@@ -52,7 +67,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         t.ms_per_frame(t.detect),
         t.ms_per_frame(t.motion),
         t.ms_per_frame(t.track),
-        if track_s > 0.0 { out.frames as f64 / track_s } else { f64::INFINITY }
+        if track_s > 0.0 {
+            out.frames as f64 / track_s
+        } else {
+            f64::INFINITY
+        }
     );
     if let (Some(p), Some(l)) = (&points_path, &out.locate) {
         println!(
@@ -65,7 +84,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     if out.motion_failures > 0 {
-        println!("  motion compensation fell back to identity on {} frames", out.motion_failures);
+        println!(
+            "  motion compensation fell back to identity on {} frames",
+            out.motion_failures
+        );
     }
     Ok(())
 }
