@@ -19,8 +19,8 @@ pub fn shared_or_skip(what: &str) -> Option<PathBuf> {
     if dir.join("testdata").is_dir() {
         Some(dir)
     } else {
-        eprintln!(
-            "SKIP: {what}: shared test data not found at {} (set ROTRACK_SHARED)",
+        rotrack::core::skip!(
+            "{what}: shared test data not found at {} (set ROTRACK_SHARED)",
             dir.display()
         );
         None

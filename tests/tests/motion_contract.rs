@@ -130,8 +130,8 @@ fn every_motion_compensator_honours_the_contract() -> Result<()> {
         {
             Ok(c) => c,
             Err(e) => {
-                eprintln!(
-                    "SKIP: motion `{kind}` cannot be built without extra config or files: {e}"
+                rotrack::core::skip!(
+                    "motion `{kind}` cannot be built without extra config or files: {e}"
                 );
                 continue;
             }
@@ -142,10 +142,9 @@ fn every_motion_compensator_honours_the_contract() -> Result<()> {
                 Ok(warps) => {
                     assert_eq!(warps[0], Affine2::IDENTITY, "{kind}: the first frame must give the identity");
                     assert_eq!(warps, run(kind, &[&a, &a])?, "{kind}: not deterministic");
-                    eprintln!("SKIP: motion `{kind}` does not read images; image-motion checks do not apply");
+                    rotrack::core::skip!("motion `{kind}` does not read images; image-motion checks do not apply");
                 }
-                Err(e) => eprintln!(
-                    "SKIP: motion `{kind}` needs inputs that image-only frames do not carry (e.g. IMU data): {e}"
+                Err(e) => rotrack::core::skip!("motion `{kind}` needs inputs that image-only frames do not carry (e.g. IMU data): {e}"
                 ),
             }
             continue;

@@ -35,3 +35,14 @@ pub use warp::{Affine2, Warp};
 
 #[doc(hidden)]
 pub use inventory;
+
+/// Prints `SKIP: <reason>` for a test or benchmark that cannot run here (missing shared data, model
+/// or runtime library). It writes to the process's stderr directly, past the test harness's output
+/// capture, so the skip is visible in a normal `cargo test` run instead of passing silently.
+#[macro_export]
+macro_rules! skip {
+    ($($arg:tt)*) => {{
+        use ::std::io::Write as _;
+        let _ = ::std::writeln!(::std::io::stderr(), "SKIP: {}", ::std::format!($($arg)*));
+    }};
+}

@@ -70,7 +70,7 @@ fn perfect_tracker_on_tud_ground_truth_scores_100() {
     let gt_file = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../../shared/testdata/mot15/TUD-Stadtmitte/gt/gt.txt");
     if !gt_file.is_file() {
-        eprintln!("SKIP: {} not found", gt_file.display());
+        rotrack_core::skip!("{} not found", gt_file.display());
         return;
     }
     let gt = read_rows(&gt_file, FileKind::GroundTruth, Some(179)).unwrap();

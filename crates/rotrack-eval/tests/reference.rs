@@ -17,7 +17,7 @@ fn testdata() -> Option<PathBuf> {
     if dir.join("mot15").is_dir() {
         Some(dir)
     } else {
-        eprintln!("SKIP: {} not found (set ROTRACK_SHARED)", dir.display());
+        rotrack_core::skip!("{} not found (set ROTRACK_SHARED)", dir.display());
         None
     }
 }

@@ -2,6 +2,10 @@
 //! tracks (ground-truth boxes), with and without occlusion handling.
 //!
 //! `cargo run --release -p rotrack-locate --example occlusion_eval -- [frames] [seeds...]`
+//!
+//! Environment: `ANCHOR_Y` (default 0.5; 0.4 puts the point on the simulated torso), `NOISE=1`
+//! (noise-scaled trigger), `AT_PIXEL=1` (deproject at the tracking pixel, not along the anchor ray),
+//! `TRACE=1` / `BY_SOURCE=1` (per-record lines on stderr), `RUST_LOG=rotrack_locate=debug`.
 
 use std::sync::Arc;
 use std::time::Instant;

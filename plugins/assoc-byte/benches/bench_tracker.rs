@@ -107,7 +107,7 @@ fn shared_mot15() -> Option<PathBuf> {
 #[divan::bench(args = ["TUD-Campus", "TUD-Stadtmitte", "PETS09-S2L1", "KITTI-17"])]
 fn mot15_sequence(bencher: Bencher, seq: &str) {
     let Some(dir) = shared_mot15() else {
-        eprintln!("SKIP: mot15_sequence: shared test data not found");
+        rotrack_core::skip!("mot15_sequence: shared test data not found");
         return;
     };
     let frames =

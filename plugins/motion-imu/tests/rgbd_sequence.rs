@@ -174,8 +174,8 @@ fn paper_config_with_savgol_smoother_builds_and_runs() -> Result<()> {
 #[test]
 fn simulated_sequence_matches_its_ground_truth() -> Result<()> {
     let Some(dir) = std::env::var_os("ROTRACK_SIM_SEQUENCE").map(PathBuf::from) else {
-        eprintln!(
-            "SKIP: set ROTRACK_SIM_SEQUENCE to a `rotrack sim` output folder to run this test"
+        rotrack_core::skip!(
+            "set ROTRACK_SIM_SEQUENCE to a `rotrack sim` output folder to run this test"
         );
         return Ok(());
     };

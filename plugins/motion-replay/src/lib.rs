@@ -10,7 +10,7 @@
 //!
 //! Config keys (defaults): `path` (required; variables `{sequence}`, `{sequence_dir}`).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{Affine2, Error, MotionCompensator, MotionInput, Result, Warp};
@@ -24,57 +24,9 @@ pub struct ReplayConfig {
     pub path: String,
 }
 
-/// Reads a GMC file into one affine per line.
-pub fn read_gmc_file(path: &Path) -> Result<Vec<Affine2>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let mut out = Vec::new();
-    for (i, raw) in text.lines().enumerate() {
-        let line = i + 1;
-        if raw.trim().is_empty() {
-            continue;
-        }
-        let cols: Vec<&str> = raw
-            .split(['\t', ' ', ','])
-            .filter(|s| !s.is_empty())
-            .collect();
-        if cols.len() < 7 {
-            return Err(Error::parse(
-                path,
-                line,
-                format!(
-                    "expected 7 fields (index and 6 coefficients), found {}",
-                    cols.len()
-                ),
-            ));
-        }
-        let mut v = [0.0f64; 7];
-        for (k, c) in cols.iter().take(7).enumerate() {
-            v[k] = c.parse().map_err(|_| {
-                Error::parse(
-                    path,
-                    line,
-                    format!("field {} is not a number: `{c}`", k + 1),
-                )
-            })?;
-            if !v[k].is_finite() {
-                return Err(Error::parse(
-                    path,
-                    line,
-                    format!("field {} is not finite", k + 1),
-                ));
-            }
-        }
-        if v[0] != out.len() as f64 {
-            return Err(Error::parse(
-                path,
-                line,
-                format!("index {} out of order: expected {}", v[0], out.len()),
-            ));
-        }
-        out.push(Affine2::new([v[1], v[2], v[3], v[4], v[5], v[6]]));
-    }
-    Ok(out)
-}
+/// Reads a GMC file into one affine per line (the reader lives in `rotrack-io`, shared with the
+/// simulator's `gt/warps.txt`).
+pub use rotrack_io::rgbd::read_warps as read_gmc_file;
 
 /// Replays precomputed warps by frame index.
 #[derive(Debug)]
@@ -173,12 +125,13 @@ mod tests {
         assert_eq!(w[1], Affine2::translation(5.0, -3.0));
         std::fs::write(&p, "0\t1\t0\t0\t0\t1\t0\n1\t1\tx\t5\t0\t1\t-3\n").unwrap();
         let e = read_gmc_file(&p).unwrap_err().to_string();
-        assert!(e.contains("gmc.txt:2") && e.contains("field 3"), "{e}");
+        assert!(e.contains("gmc.txt:2") && e.contains("h01"), "{e}");
         std::fs::write(&p, "0\t1\t0\t0\t0\t1\t0\n5\t1\t0\t5\t0\t1\t-3\n").unwrap();
-        assert!(read_gmc_file(&p)
-            .unwrap_err()
-            .to_string()
-            .contains("out of order"));
+        let e = read_gmc_file(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("gmc.txt:2") && e.contains("expected index 1"),
+            "{e}"
+        );
         std::fs::remove_dir_all(&dir).ok();
     }
 }

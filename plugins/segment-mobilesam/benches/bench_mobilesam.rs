@@ -22,8 +22,8 @@ fn shared() -> Option<PathBuf> {
     if dir.join("models/mobilesam/encoder.onnx").is_file() {
         Some(dir)
     } else {
-        eprintln!(
-            "SKIP: MobileSAM models not found under {} (set ROTRACK_SHARED)",
+        rotrack_core::skip!(
+            "MobileSAM models not found under {} (set ROTRACK_SHARED)",
             dir.display()
         );
         None
@@ -49,7 +49,7 @@ fn ort_loader() -> Option<OrtLoader> {
             library: None,
         })),
         _ => {
-            eprintln!("SKIP: ORT_DYLIB_PATH unset");
+            rotrack_core::skip!("ORT_DYLIB_PATH unset");
             None
         }
     }

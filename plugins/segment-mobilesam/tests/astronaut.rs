@@ -33,8 +33,8 @@ fn shared() -> Option<PathBuf> {
     if needed.iter().all(|f| dir.join(f).is_file()) {
         Some(dir)
     } else {
-        eprintln!(
-            "SKIP: MobileSAM models or astronaut.png not found under {} (set ROTRACK_SHARED)",
+        rotrack_core::skip!(
+            "MobileSAM models or astronaut.png not found under {} (set ROTRACK_SHARED)",
             dir.display()
         );
         None
@@ -150,7 +150,7 @@ fn ort_segments_the_astronaut_and_reuses_the_embedding() -> anyhow::Result<()> {
     match std::env::var_os("ORT_DYLIB_PATH") {
         Some(p) if Path::new(&p).is_file() => {}
         _ => {
-            eprintln!("SKIP: ORT_DYLIB_PATH unset or missing (run scripts/install-ort.sh)");
+            rotrack_core::skip!("ORT_DYLIB_PATH unset or missing (run scripts/install-ort.sh)");
             return Ok(());
         }
     }

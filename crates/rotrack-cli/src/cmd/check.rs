@@ -23,7 +23,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let source = args.config.display().to_string();
     for (key, value) in &raw {
         if let toml::Value::Table(t) = value {
-            if key != "tracker" {
+            if key == "locate" {
+                rotrack::core::registry::parse_config::<rotrack::locate::LocateConfig>(t).map_err(
+                    |e| anyhow::anyhow!("invalid [locate] in {source}: {}", config_message(e)),
+                )?;
+            } else if key != "tracker" {
                 check_table(key, key, t, &source)?;
             }
         }
@@ -70,10 +74,7 @@ fn check_table(role: &str, at: &str, t: &toml::Table, source: &str) -> anyhow::R
     let mut fields = t.clone();
     fields.remove("kind");
     if let Err(e) = (f.check)(&fields) {
-        let message = match e {
-            rotrack::core::Error::Config { message, .. } => message,
-            other => other.to_string(),
-        };
+        let message = config_message(e);
         anyhow::bail!("invalid config for {at} `{kind}` in {source}: {message}");
     }
     for (k, v) in t {
@@ -84,4 +85,11 @@ fn check_table(role: &str, at: &str, t: &toml::Table, source: &str) -> anyhow::R
         }
     }
     Ok(())
+}
+
+fn config_message(e: rotrack::core::Error) -> String {
+    match e {
+        rotrack::core::Error::Config { message, .. } => message,
+        other => other.to_string(),
+    }
 }

@@ -81,9 +81,24 @@ const VARIANTS: &[Variant] = &[
         motion: "[motion]\nkind = \"sof\"\n",
     },
     Variant {
-        name: "imu (RMC)",
+        name: "imu (RMC, paper)",
         motion_kind: Some("imu"),
-        motion: "[motion]\nkind = \"imu\"\n",
+        motion: "[motion]\nkind = \"imu\"\nmodel = \"paper\"\n[motion.smoother]\nkind = \"savgol\"\nwindow = 7\norder = 2\n",
+    },
+    Variant {
+        name: "imu (RMC, rotation)",
+        motion_kind: Some("imu"),
+        motion: "[motion]\nkind = \"imu\"\nmodel = \"rotation\"\n",
+    },
+    Variant {
+        name: "imu, 3D centre point",
+        motion_kind: Some("imu"),
+        motion: "[motion]\nkind = \"imu\"\nmodel = \"rotation\"\n[occlusion]\nkind = \"depth-jump\"\nnoise_scaled = true\n[locate]\nanchor = [0.5, 0.4]\n",
+    },
+    Variant {
+        name: "imu + occlusion handling",
+        motion_kind: Some("imu"),
+        motion: "[motion]\nkind = \"imu\"\nmodel = \"rotation\"\n[occlusion]\nkind = \"depth-jump\"\nnoise_scaled = true\n[segmenter]\nkind = \"depth\"\n[locate]\nanchor = [0.5, 0.4]\n",
     },
     Variant {
         name: "true warps",
@@ -160,10 +175,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let result = (|| -> anyhow::Result<(Row, Vec<TrackOutput>)> {
             let cfg = PipelineConfig::from_str(&text, &format!("<demo {}>", v.name))?;
             let run = run_sequence(&cfg, &seq_dir, &RunOptions::default())?;
-            let file = results_dir.join(format!(
-                "{}.txt",
-                v.name.split_whitespace().next().unwrap_or("variant")
-            ));
+            let slug: String = v
+                .name
+                .chars()
+                .map(|c| if c.is_ascii_alphanumeric() { c } else { '-' })
+                .collect();
+            let file = results_dir.join(format!("{slug}.txt"));
             rotrack::io::write_results(&file, &run.tracks)?;
             let input = SequenceInput::read(&seq_dir, &file)?;
             let eval = evaluate_sequence(&input, BenchmarkChoice::Auto)?;
@@ -204,30 +221,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }),
         }
     }
-    // Occlusion handling (depth-triggered re-pointing) is a pipeline stage that this build may lack.
-    let occl = format!("name = \"imu+occlusion\"\n{BASE}[motion]\nkind = \"imu\"\n[occlusion]\nkind = \"depth-jump\"\n");
-    if PipelineConfig::from_str(&occl, "<demo occlusion>").is_err() {
-        rows.push(Row {
-            name: "imu + occlusion".into(),
-            cells: None,
-            note: "not built (pipeline has no occlusion stage yet)".into(),
-        });
-    }
 
     println!();
     println!("BoT-SORT (no ReID) on the same simulated detections, by motion compensation:");
     println!(
-        "{:<16} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9}  note",
+        "{:<26} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9}  note",
         "variant", "HOTA", "IDF1", "MOTA", "IDSW", "motion ms", "3D err m"
     );
     for r in &rows {
         match &r.cells {
             Some(c) => println!(
-                "{:<16} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9}  {}",
+                "{:<26} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9}  {}",
                 r.name, c[0], c[1], c[2], c[3], c[4], c[5], r.note
             ),
             None => println!(
-                "{:<16} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9}  {}",
+                "{:<26} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9}  {}",
                 r.name, "-", "-", "-", "-", "-", "-", r.note
             ),
         }

@@ -6,6 +6,6 @@ pub mod check;
 pub mod demo;
 pub mod eval;
 pub mod list;
+pub mod models;
 pub mod run;
 pub mod sim;
-pub mod models;
