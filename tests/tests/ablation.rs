@@ -119,6 +119,7 @@ fn rmc_matches_the_best_cmc_on_shaky_and_costs_far_less() {
         "metrics.png",
         "motion_alignment.png",
         "prediction_error.png",
+        "points_xyz.png",
     ] {
         assert!(plan.out.join(png).is_file(), "{png} missing");
         assert!(

@@ -48,12 +48,14 @@ pub struct TimingRow {
     pub motion_ms: f64,
     /// Tracker ms per frame.
     pub track_ms: f64,
+    /// 3D target points (depth, occlusion checks, segmentation) ms per frame.
+    pub locate_ms: f64,
 }
 
 impl TimingRow {
     /// Frames per second of the whole pipeline (I/O excluded).
     pub fn fps(&self) -> f64 {
-        let t = self.detect_ms + self.motion_ms + self.track_ms;
+        let t = self.detect_ms + self.motion_ms + self.track_ms + self.locate_ms;
         if t > 0.0 {
             1e3 / t
         } else {
@@ -65,7 +67,7 @@ impl TimingRow {
 /// Timing of a config over all its jobs that ran now.
 pub fn timing_of(result: &AblationResult, config: &str) -> TimingRow {
     let mut r = TimingRow::default();
-    let (mut d, mut m, mut t) = (0.0, 0.0, 0.0);
+    let (mut d, mut m, mut t, mut l) = (0.0, 0.0, 0.0, 0.0);
     for j in result
         .jobs_of(config)
         .filter(|j| j.status == JobStatus::Done)
@@ -74,12 +76,14 @@ pub fn timing_of(result: &AblationResult, config: &str) -> TimingRow {
         d += j.timings.detect.as_secs_f64();
         m += j.timings.motion.as_secs_f64();
         t += j.timings.track.as_secs_f64();
+        l += j.timings.locate.as_secs_f64();
     }
     if r.frames > 0 {
         let n = r.frames as f64;
         r.detect_ms = d * 1e3 / n;
         r.motion_ms = m * 1e3 / n;
         r.track_ms = t * 1e3 / n;
+        r.locate_ms = l * 1e3 / n;
     }
     r
 }
@@ -115,8 +119,9 @@ pub fn write_report(result: &AblationResult, out: &Path) -> Result<PathBuf> {
     write(&out.join("metrics.csv"), &csv)?;
 
     // timing.csv and frames.csv.
-    let mut timing =
-        String::from("config,sequence,frames,detect_ms,motion_ms,track_ms,fps,motion_failures\n");
+    let mut timing = String::from(
+        "config,sequence,frames,detect_ms,motion_ms,track_ms,locate_ms,fps,motion_failures\n",
+    );
     let mut frames = String::from("config,sequence,frame,detect_ms,motion_ms,track_ms,detections,prediction_error_px,roll_deg,center_du_px,center_dv_px\n");
     for j in &result.jobs {
         if j.status != JobStatus::Done {
@@ -128,16 +133,18 @@ pub fn write_report(result: &AblationResult, out: &Path) -> Result<PathBuf> {
             detect_ms: t.ms_per_frame(t.detect),
             motion_ms: t.ms_per_frame(t.motion),
             track_ms: t.ms_per_frame(t.track),
+            locate_ms: t.ms_per_frame(t.locate),
         };
         let _ = writeln!(
             timing,
-            "{},{},{},{:.4},{:.4},{:.4},{:.1},{}",
+            "{},{},{},{:.4},{:.4},{:.4},{:.4},{:.1},{}",
             j.config,
             j.sequence,
             t.frames,
             row.detect_ms,
             row.motion_ms,
             row.track_ms,
+            row.locate_ms,
             row.fps(),
             j.motion_failures
         );
@@ -199,6 +206,12 @@ pub fn write_report(result: &AblationResult, out: &Path) -> Result<PathBuf> {
     if let Some(seq) = result.sequences.first() {
         if motion_plot(result, seq, &out.join("motion_alignment.png"))? {
             plots.push(("motion_alignment.png", "Per-frame image motion from each motion source (roll and shift of the image centre)"));
+        }
+        if points_plot(result, seq, &out.join("points_xyz.png"))? {
+            plots.push((
+                "points_xyz.png",
+                "3D target point of one track (x, y, z) per variant that locates targets, with the ground truth",
+            ));
         }
         if prediction_plot(result, seq, &out.join("prediction_error.png"))? {
             plots.push((
@@ -294,20 +307,21 @@ pub fn write_report(result: &AblationResult, out: &Path) -> Result<PathBuf> {
         "\n## Speed (ms per frame, I/O excluded; the paper's Table III)\n"
     );
     let _ = writeln!(md, "Measured on {}.\n", machine_name());
-    let _ = writeln!(md, "| variant | frames | detector | motion compensation | tracker | FPS |\n|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| variant | frames | detector | motion compensation | tracker | 3D points | FPS |\n|---|---|---|---|---|---|---|");
     for c in &result.configs {
         let t = timing_of(result, &c.name);
         if t.frames == 0 {
-            let _ = writeln!(md, "| {} | 0 | | | | |", c.name);
+            let _ = writeln!(md, "| {} | 0 | | | | | |", c.name);
         } else {
             let _ = writeln!(
                 md,
-                "| {} | {} | {:.3} | {:.3} | {:.4} | {:.1} |",
+                "| {} | {} | {:.3} | {:.3} | {:.4} | {:.3} | {:.1} |",
                 c.name,
                 t.frames,
                 t.detect_ms,
                 t.motion_ms,
                 t.track_ms,
+                t.locate_ms,
                 t.fps()
             );
         }
@@ -417,4 +431,90 @@ fn prediction_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<bo
     )];
     line_panels(path, &format!("Kalman prediction error on {seq}"), &panels)?;
     Ok(true)
+}
+
+/// A labelled 3D trajectory `(frame, xyz)`.
+type PointSeries = (String, Vec<(f64, [f64; 3])>);
+
+/// x, y, z over frames of the longest track of the first variant that locates targets, for every
+/// such variant (same detections and motion give the same track ids), with the nearest true point.
+fn points_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<bool> {
+    let jobs: Vec<&JobResult> = result
+        .jobs
+        .iter()
+        .filter(|j| j.sequence == seq && j.status == JobStatus::Done && !j.points.is_empty())
+        .collect();
+    let Some(first) = jobs.first() else {
+        return Ok(false);
+    };
+    let mut counts: std::collections::BTreeMap<u64, usize> = Default::default();
+    for p in &first.points {
+        *counts.entry(p.1).or_default() += 1;
+    }
+    let Some((&track, _)) = counts
+        .iter()
+        .max_by_key(|(id, n)| (**n, std::cmp::Reverse(**id)))
+    else {
+        return Ok(false);
+    };
+    let mut series: Vec<PointSeries> = jobs
+        .iter()
+        .map(|j| {
+            let pts = j
+                .points
+                .iter()
+                .filter(|p| p.1 == track)
+                .map(|p| (p.0 as f64, p.2))
+                .collect();
+            (j.config.clone(), pts)
+        })
+        .collect();
+    // The ground-truth person: the one whose true point is nearest to the track's on most frames.
+    let gt_path = first.sequence_dir.join("gt/points.csv");
+    if let Ok(gt) = rotrack_io::rgbd::read_points(&gt_path) {
+        let mut votes: std::collections::BTreeMap<u64, usize> = Default::default();
+        for &(f, _, xyz) in first.points.iter().filter(|p| p.1 == track) {
+            let nearest = gt.iter().filter(|g| g.frame == f).min_by(|a, b| {
+                dist(&a.xyz, &xyz)
+                    .partial_cmp(&dist(&b.xyz, &xyz))
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            });
+            if let Some(g) = nearest {
+                *votes.entry(g.id).or_default() += 1;
+            }
+        }
+        if let Some((&gid, _)) = votes.iter().max_by_key(|(_, n)| **n) {
+            let (f0, f1) = series[0]
+                .1
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+            let pts: Vec<(f64, [f64; 3])> = gt
+                .iter()
+                .filter(|g| g.id == gid && (g.frame as f64) >= f0 && (g.frame as f64) <= f1)
+                .map(|g| (g.frame as f64, g.xyz))
+                .collect();
+            series.insert(0, (format!("ground truth (person {gid})"), pts));
+        }
+    }
+    let axis = |k: usize, name: &str| {
+        (
+            format!("{name} of track {track} (camera frame)"),
+            format!("{name} (m)"),
+            series
+                .iter()
+                .map(|(n, p)| (n.clone(), p.iter().map(|q| (q.0, q.1[k])).collect()))
+                .collect(),
+        )
+    };
+    let panels = vec![axis(0, "x"), axis(1, "y"), axis(2, "z")];
+    line_panels(
+        path,
+        &format!("3D target point over frames on {seq}"),
+        &panels,
+    )?;
+    Ok(true)
+}
+
+fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }

@@ -78,6 +78,8 @@ pub struct JobResult {
     pub motion_failures: u64,
     /// The results file.
     pub results_path: PathBuf,
+    /// 3D target points `(frame, track id, xyz)`, when the config locates targets.
+    pub points: Vec<(u32, u64, [f64; 3])>,
 }
 
 /// Everything an ablation produced.
@@ -148,6 +150,7 @@ fn run_job(plan: &AblationPlan, entry: &ConfigEntry, seq_dir: &Path) -> JobResul
         warps: Vec::new(),
         motion_failures: 0,
         results_path: results.clone(),
+        points: Vec::new(),
     };
     let cfg = match &entry.config {
         Ok(c) => c,
@@ -174,6 +177,11 @@ fn run_job(plan: &AblationPlan, entry: &ConfigEntry, seq_dir: &Path) -> JobResul
                 job.frame_stats = out.frame_stats;
                 job.warps = out.warps;
                 job.motion_failures = out.motion_failures;
+                job.points = out
+                    .tracks
+                    .iter()
+                    .filter_map(|t| t.point.map(|p| (t.frame, t.id, p.xyz)))
+                    .collect();
             }
             Err(e) => {
                 tracing::warn!(config = %entry.name, sequence = %sequence, error = %e, "job failed");
