@@ -168,3 +168,94 @@ pub fn summary(values: &[f64]) -> (f64, f64, f64) {
         s.last().copied().unwrap_or(f64::NAN),
     )
 }
+
+/// The workspace root (the benches load the shared data relative to it).
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// The benchmark sequence SYNTH-640 (640x480), `None` after a `SKIP` line naming `what` when the
+/// shared data is absent.
+fn synth_640(what: &str) -> Option<WarpSequence> {
+    let shared = shared_or_skip(&workspace_root(), what)?;
+    Some(WarpSequence::load(&shared.join("testdata/synth/SYNTH-640")).expect("SYNTH-640 loads"))
+}
+
+/// Prints the thread CPU time per frame of the compensator `make` builds, over SYNTH-640 on one
+/// thread: a figure that a loaded machine inflates far less than wall time. `name` is the plugin's
+/// kind (`bench_<name>` names the benchmark in the skip line).
+pub fn cpu_time_report<C: MotionCompensator>(name: &str, make: impl FnOnce() -> C) {
+    let Some(seq) = synth_640(&format!("bench_{name} CPU time")) else {
+        return;
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("thread pool");
+    let mut comp = make();
+    match pool
+        .install(|| seq.cpu_ms_per_frame(&mut comp))
+        .expect("estimate")
+    {
+        Some(ms) => {
+            eprintln!(
+                "{name}: {ms:.2} ms of one thread's CPU time per frame (SYNTH-640, 59 frames)"
+            )
+        }
+        None => eprintln!("{name}: thread CPU time unavailable on this system"),
+    }
+}
+
+/// The body of a plugin's per-frame divan benchmark on SYNTH-640, images decoded beforehand: each
+/// sample primes a fresh compensator from `make` with frame k-1 (untimed) and times the estimate
+/// for frame k, k = 2..=60 in turn.
+pub fn bench_frame<C: MotionCompensator>(
+    b: divan::Bencher,
+    name: &str,
+    mut make: impl FnMut() -> C,
+) {
+    let Some(seq) = synth_640(&format!("bench_{name}")) else {
+        return;
+    };
+    let frames: Vec<_> = (0..seq.images.len()).map(|k| seq.frame(k)).collect();
+    let mut k = 0;
+    b.with_inputs(|| {
+        k = k % (frames.len() - 1) + 1;
+        let mut comp = make();
+        comp.estimate(&MotionInput {
+            frame: &frames[k - 1],
+            detections: &seq.detections[k - 1],
+        })
+        .expect("estimate");
+        (comp, k)
+    })
+    .bench_local_values(|(mut comp, k)| {
+        comp.estimate(&MotionInput {
+            frame: &frames[k],
+            detections: &seq.detections[k],
+        })
+        .expect("estimate")
+    });
+}
+
+/// Asserts the config conventions of a CMC plugin: an unknown key is rejected with its name, the
+/// fields `bad` parse but `new` rejects them, the defaults round-trip and `downscale` defaults to 2.
+pub fn assert_config_conventions<C, T, E>(bad: &str, new: impl Fn(C) -> std::result::Result<T, E>)
+where
+    C: serde::de::DeserializeOwned + serde::Serialize + Default + PartialEq + std::fmt::Debug,
+{
+    use rotrack_core::registry::{defaults_of, parse_config, parse_toml};
+    let t = parse_toml("bogus = 1", "test").unwrap();
+    let e = parse_config::<C>(&t).unwrap_err().to_string();
+    assert!(e.contains("bogus"), "{e}");
+    let t = parse_toml(bad, "test").unwrap();
+    let cfg: C = parse_config(&t).unwrap();
+    assert!(new(cfg).is_err());
+    let defaults = defaults_of::<C>();
+    assert_eq!(
+        defaults.get("downscale").and_then(|v| v.as_integer()),
+        Some(2)
+    );
+    let back: C = parse_config(&defaults).unwrap();
+    assert_eq!(back, C::default());
+}

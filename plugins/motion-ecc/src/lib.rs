@@ -245,22 +245,9 @@ pub fn link() {}
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rotrack_core::registry::{defaults_of, parse_config};
 
     #[test]
     fn config_rejects_unknown_keys_and_bad_values() {
-        let t: toml::Table = "bogus = 1".parse().unwrap();
-        let e = parse_config::<EccConfig>(&t).unwrap_err().to_string();
-        assert!(e.contains("bogus"), "{e}");
-        let t: toml::Table = "blur_ksize = 4".parse().unwrap();
-        let cfg: EccConfig = parse_config(&t).unwrap();
-        assert!(EccCompensator::new(cfg).is_err());
-        let defaults = defaults_of::<EccConfig>();
-        assert_eq!(
-            defaults.get("downscale").and_then(|v| v.as_integer()),
-            Some(2)
-        );
-        let back: EccConfig = parse_config(&defaults).unwrap();
-        assert_eq!(back, EccConfig::default());
+        rotrack_imgproc::eval::assert_config_conventions("blur_ksize = 4", EccCompensator::new);
     }
 }

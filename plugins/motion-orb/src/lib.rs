@@ -399,22 +399,9 @@ pub fn link() {}
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rotrack_core::registry::{defaults_of, parse_config};
 
     #[test]
     fn config_rejects_unknown_keys_and_bad_values() {
-        let t: toml::Table = "bogus = 1".parse().unwrap();
-        let e = parse_config::<OrbConfig>(&t).unwrap_err().to_string();
-        assert!(e.contains("bogus"), "{e}");
-        let t: toml::Table = "ratio = 1.5".parse().unwrap();
-        let cfg: OrbConfig = parse_config(&t).unwrap();
-        assert!(OrbCompensator::new(cfg).is_err());
-        let defaults = defaults_of::<OrbConfig>();
-        assert_eq!(
-            defaults.get("downscale").and_then(|v| v.as_integer()),
-            Some(2)
-        );
-        let back: OrbConfig = parse_config(&defaults).unwrap();
-        assert_eq!(back, OrbConfig::default());
+        rotrack_imgproc::eval::assert_config_conventions("ratio = 1.5", OrbCompensator::new);
     }
 }

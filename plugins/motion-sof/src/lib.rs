@@ -311,22 +311,12 @@ pub fn link() {}
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rotrack_core::registry::{defaults_of, parse_config};
 
     #[test]
     fn config_rejects_unknown_keys_and_bad_values() {
-        let t: toml::Table = "bogus = 1".parse().unwrap();
-        let e = parse_config::<SofConfig>(&t).unwrap_err().to_string();
-        assert!(e.contains("bogus"), "{e}");
-        let t: toml::Table = "win_size = 4".parse().unwrap();
-        let cfg: SofConfig = parse_config(&t).unwrap();
-        assert!(SparseFlowCompensator::new(cfg).is_err());
-        let defaults = defaults_of::<SofConfig>();
-        assert_eq!(
-            defaults.get("downscale").and_then(|v| v.as_integer()),
-            Some(2)
+        rotrack_imgproc::eval::assert_config_conventions(
+            "win_size = 4",
+            SparseFlowCompensator::new,
         );
-        let back: SofConfig = parse_config(&defaults).unwrap();
-        assert_eq!(back, SofConfig::default());
     }
 }
