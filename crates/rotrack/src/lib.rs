@@ -16,6 +16,10 @@ pub use rotrack_track as track;
 // Plugins: referenced so the linker keeps their registrations.
 use rotrack_assoc_byte as _;
 use rotrack_detect_motfile as _;
+use rotrack_detect_yolox as _;
+#[cfg(feature = "ort")]
+use rotrack_infer_ort as _;
+use rotrack_infer_tract as _;
 use rotrack_motion_ecc as _;
 use rotrack_motion_imu as _;
 use rotrack_motion_orb as _;
@@ -23,11 +27,8 @@ use rotrack_motion_replay as _;
 use rotrack_motion_sof as _;
 use rotrack_occlusion_depth as _;
 use rotrack_segment_depth as _;
+use rotrack_segment_mobilesam as _;
 use rotrack_smooth_savgol as _;
-use rotrack_infer_tract as _;
-use rotrack_detect_yolox as _;
-#[cfg(feature = "ort")]
-use rotrack_infer_ort as _;
 
 /// Forces the plugin crates (and so their registrations) into the final binary.
 ///
@@ -44,6 +45,7 @@ pub fn link() {
     rotrack_motion_sof::link();
     rotrack_occlusion_depth::link();
     rotrack_segment_depth::link();
+    rotrack_segment_mobilesam::link();
     rotrack_infer_tract::link();
     rotrack_detect_yolox::link();
     #[cfg(feature = "ort")]
