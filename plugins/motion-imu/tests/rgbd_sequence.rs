@@ -168,16 +168,25 @@ fn paper_config_with_savgol_smoother_builds_and_runs() -> Result<()> {
     Ok(())
 }
 
-/// On a simulator sequence (`rotrack sim ... --out DIR`, then `ROTRACK_SIM_SEQUENCE=DIR`): the
-/// `rotation` model against `gt/rotation.csv`, which checks that simulator, reader and RMC share
-/// their axis and sign conventions.
+/// On a simulator sequence (60 frames of `shaky` generated here, or the folder in
+/// `ROTRACK_SIM_SEQUENCE`): the `rotation` model against `gt/rotation.csv`, which checks that
+/// simulator, reader and RMC share their axis and sign conventions. The remaining error comes from
+/// the simulated gyro noise, bias and quantisation (measured: mean 0.20 px, worst 0.68 px).
 #[test]
 fn simulated_sequence_matches_its_ground_truth() -> Result<()> {
-    let Some(dir) = std::env::var_os("ROTRACK_SIM_SEQUENCE").map(PathBuf::from) else {
-        rotrack_core::skip!(
-            "set ROTRACK_SIM_SEQUENCE to a `rotrack sim` output folder to run this test"
-        );
-        return Ok(());
+    let generated = std::env::temp_dir().join(format!("rotrack-imu-sim-{}", std::process::id()));
+    let dir = match std::env::var_os("ROTRACK_SIM_SEQUENCE").map(PathBuf::from) {
+        Some(d) => d,
+        None => {
+            let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+            let scenario = rotrack_sim::Scenario::load(&root.join("configs/sim/shaky.toml"))?;
+            let opts = rotrack_sim::Options {
+                frames: Some(60),
+                progress: false,
+            };
+            rotrack_sim::generate(&scenario, 1, &generated, &opts)?;
+            generated.clone()
+        }
     };
     rotrack_motion_imu::link();
     let camera = CameraFile::read(&dir.join("camera.toml"))?;
@@ -208,5 +217,12 @@ fn simulated_sequence_matches_its_ground_truth() -> Result<()> {
         rmc.failures()
     );
     ensure!(rmc.failures() == 0, "{} failures", rmc.failures());
+    ensure!(n >= 60, "only {n} frames");
+    let mean = sum / n as f64;
+    ensure!(
+        mean < 0.5 && worst < 1.5,
+        "mean {mean:.3} px, worst {worst:.3} px"
+    );
+    let _ = std::fs::remove_dir_all(&generated);
     Ok(())
 }
