@@ -20,6 +20,8 @@ pub mod warp;
 
 mod builtin;
 
+pub use builtin::{NoMotion, PassThrough};
+
 pub use error::{Error, Result};
 pub use geometry::{BBox, IouConvention};
 pub use image::{ColorImage, DepthImage, Mask};

@@ -297,7 +297,7 @@ impl Pipeline {
         let detector = ctx.build::<dyn Detector>(&cfg.detector, "detector")?;
         let motion = match &cfg.motion {
             Some(t) => ctx.build::<dyn MotionCompensator>(t, "motion")?,
-            None => Box::new(rotrack_core_none_motion()),
+            None => Box::new(rotrack_core::NoMotion),
         };
         let associator = ctx.build::<dyn Associator>(&cfg.associator, "associator")?;
         let locator = TargetLocator::from_tables(
@@ -397,22 +397,6 @@ impl Pipeline {
     pub fn locate_stats(&self) -> Option<LocateStats> {
         self.locator.as_ref().map(|l| *l.totals())
     }
-}
-
-fn rotrack_core_none_motion() -> impl MotionCompensator {
-    struct Identity;
-    impl MotionCompensator for Identity {
-        fn estimate(&mut self, _: &MotionInput<'_>) -> Result<Warp> {
-            Ok(Warp::IDENTITY)
-        }
-        fn needs_color(&self) -> bool {
-            false
-        }
-        fn failures(&self) -> u64 {
-            0
-        }
-    }
-    Identity
 }
 
 fn mean_first_stage_error(
