@@ -127,6 +127,10 @@ pub enum PointSource {
     KeptOffset,
     /// A pixel chosen on this frame from a new segmentation mask.
     NewMask,
+    /// The target is hidden (its point is behind an occluder and no visible part was found, or a
+    /// reading behind the target's depth awaits confirmation): the target's last depth, held along
+    /// the anchor's ray of the current box.
+    Held,
     /// No valid depth could be found.
     NoDepth,
 }

@@ -3,15 +3,20 @@
 //!
 //! `cargo run --release -p rotrack-locate --example occlusion_eval -- [frames] [seeds...]`
 //!
-//! Environment: `ANCHOR_Y` (default 0.5; 0.4 puts the point on the simulated torso), `NOISE=1`
+//! Environment: `SCENARIO` (a scenario file instead of the embedded `occlusion`), `ANCHOR_Y` (default 0.5; 0.4 puts the point on the simulated torso), `NOISE=1`
 //! (noise-scaled trigger), `AT_PIXEL=1` (deproject at the tracking pixel, not along the anchor ray),
-//! `TRACE=1` / `BY_SOURCE=1` (per-record lines on stderr), `RUST_LOG=rotrack_locate=debug`.
+//! `TRACE=1` / `BY_SOURCE=1` (per-record lines on stderr), `RUST_LOG=rotrack_locate=debug`,
+//! `MOBILESAM=<dir>` (adds a fourth mode, MobileSAM on ONNX Runtime with the `encoder.onnx` and
+//! `decoder.onnx` of that folder; needs `ORT_DYLIB_PATH`, see `scripts/install-ort.sh`).
 
 use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Result;
-use rotrack_core::{DepthImage, Frame, OcclusionDetector, PointSource, Segmenter, TrackOutput};
+use rotrack_core::{
+    ColorImage, DepthImage, Frame, OcclusionDetector, PointSource, Segmenter, TrackOutput,
+};
+use rotrack_infer::BackendLoader;
 use rotrack_locate::{LocateConfig, TargetLocator};
 use rotrack_occlusion_depth::{DepthJumpConfig, DepthJumpTrigger};
 use rotrack_segment_depth::DepthLayerSegmenter;
@@ -23,6 +28,8 @@ struct Tally {
     /// Occluded records whose track was seen unoccluded earlier in this appearance, with at least
     /// 30% of the person visible.
     onset_seen: Vec<f64>,
+    /// Occluded records whose track was seen unoccluded earlier in this appearance (any visibility).
+    after_seen: Vec<f64>,
     visible: Vec<f64>,
     missing: usize,
     frames_segmented: usize,
@@ -59,6 +66,19 @@ fn occlusion_config() -> DepthJumpConfig {
     }
 }
 
+/// MobileSAM on ONNX Runtime (2 threads) from `encoder.onnx` and `decoder.onnx` in `dir`.
+fn mobilesam_segmenter(dir: &std::path::Path) -> Result<Box<dyn Segmenter>> {
+    let loader = rotrack_infer_ort::OrtLoader::new(rotrack_infer_ort::OrtConfig {
+        threads: 2,
+        library: None,
+    });
+    let encoder = loader.load(&dir.join("encoder.onnx"))?;
+    let decoder = loader.load(&dir.join("decoder.onnx"))?;
+    Ok(Box::new(rotrack_segment_mobilesam::MobileSam::new(
+        encoder, decoder, 0.0,
+    )?))
+}
+
 fn main() -> Result<()> {
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
@@ -74,31 +94,51 @@ fn main() -> Result<()> {
     } else {
         vec![1, 2, 3]
     };
-    let mut scenario = Scenario::parse(
-        embedded::OCCLUSION,
-        std::path::Path::new("configs/sim/occlusion.toml"),
-    )?;
+    // `SCENARIO=path.toml` evaluates another scenario file (default: the embedded `occlusion`).
+    let mut scenario = match std::env::var_os("SCENARIO") {
+        Some(path) => {
+            let path = std::path::PathBuf::from(path);
+            Scenario::parse(&std::fs::read_to_string(&path)?, &path)?
+        }
+        None => Scenario::parse(
+            embedded::OCCLUSION,
+            std::path::Path::new("configs/sim/occlusion.toml"),
+        )?,
+    };
     scenario.frames = frames;
-    let names = [
+    let mobilesam = std::env::var_os("MOBILESAM").map(std::path::PathBuf::from);
+    let mut names = vec![
         "centre only",
         "trigger, no segmenter",
         "trigger + depth segmenter",
     ];
-    let mut tallies: Vec<Tally> = (0..3).map(|_| Tally::default()).collect();
+    if mobilesam.is_some() {
+        names.push("trigger + MobileSAM (ort)");
+    }
+    let modes = names.len();
+    let mut tallies: Vec<Tally> = (0..modes).map(|_| Tally::default()).collect();
+    // Frames on which some target's point becomes hidden: the fewest a trigger-driven segmenter
+    // can run on.
+    let (mut onset_frames, mut total_frames) = (0usize, 0usize);
     for &seed in &seeds {
         let sim = Simulator::new(scenario.clone(), seed);
         let cam = sim.camera_file();
         let k = cam.intrinsics();
-        let mut locators: Vec<TargetLocator> = (0..3)
+        let mut locators: Vec<TargetLocator> = (0..modes)
             .map(|m| {
                 let occ: Option<Box<dyn OcclusionDetector>> = (m > 0)
                     .then(|| Box::new(DepthJumpTrigger::new(occlusion_config()).unwrap()) as _);
-                let seg: Option<Box<dyn Segmenter>> =
-                    (m > 1).then(|| Box::new(DepthLayerSegmenter::default()) as _);
-                TargetLocator::new(locate_config(), occ, seg).unwrap()
+                let seg: Option<Box<dyn Segmenter>> = match m {
+                    0 | 1 => None,
+                    2 => Some(Box::new(DepthLayerSegmenter::default())),
+                    _ => Some(mobilesam_segmenter(mobilesam.as_deref().unwrap())?),
+                };
+                Ok(TargetLocator::new(locate_config(), occ, seg)?)
             })
-            .collect();
+            .collect::<Result<_>>()?;
         let mut ratio = (0.0, 0usize);
+        // Per gt id: whether its target point was hidden on the previous frame.
+        let mut was_hidden: std::collections::HashMap<u64, (u32, bool)> = Default::default();
         // Per gt id: last frame seen, and whether its centre was visible since it (re)appeared.
         let mut seen: std::collections::HashMap<u64, (u32, bool)> = Default::default();
         for index in 1..=frames {
@@ -110,14 +150,36 @@ fn main() -> Result<()> {
                 data: f.image.depth.clone(),
                 scale_m: cam.depth.scale_m,
             };
+            let color = mobilesam.is_some().then(|| {
+                Arc::new(ColorImage {
+                    width: w,
+                    height: h,
+                    data: f.image.color.clone(),
+                })
+            });
             let frame = Frame {
                 index,
                 width: w,
                 height: h,
+                color,
                 depth: Some(Arc::new(depth)),
                 intrinsics: Some(k),
                 ..Default::default()
             };
+            let mut onset = false;
+            for g in &f.gt {
+                let (ux, uy) = (
+                    g.uv.0.round().clamp(0.0, (w - 1) as f64) as usize,
+                    g.uv.1.round().clamp(0.0, (h - 1) as f64) as usize,
+                );
+                let hidden = f.image.instance[uy * w as usize + ux] as u64 != g.id;
+                let prev = was_hidden.insert(g.id, (index, hidden));
+                if hidden && g.visibility >= 0.05 {
+                    onset |= matches!(prev, Some((i, false)) if i + 1 == index);
+                }
+            }
+            onset_frames += onset as usize;
+            total_frames += 1;
             for (m, loc) in locators.iter_mut().enumerate() {
                 let mut tracks: Vec<TrackOutput> =
                     f.gt.iter()
@@ -164,12 +226,21 @@ fn main() -> Result<()> {
                         *entry = (index, false);
                     }
                     let onset = entry.1;
-                    if m == 2 {
+                    if m + 1 == modes {
                         entry.0 = index;
                         entry.1 |= !occluded;
                     }
                     if occluded {
                         t.occluded.push(e);
+                        if m == 2 && std::env::var_os("BY_SOURCE").is_some() {
+                            eprintln!(
+                                "O {:?} {e:.3} vis {:.2} z {:.2}",
+                                p.source, g.visibility, g.point[2]
+                            );
+                        }
+                        if onset {
+                            t.after_seen.push(e);
+                        }
                         if onset && g.visibility >= 0.3 {
                             t.onset_seen.push(e);
                             if m == 2 && std::env::var_os("BY_SOURCE").is_some() {
@@ -201,17 +272,19 @@ fn main() -> Result<()> {
             eprintln!("{:?}", l.totals());
         }
     }
-    println!("seeds {seeds:?}, {frames} frames each, true tracks");
-    println!("| mode | occluded n | occluded median m | occluded p90 m | partial n | partial median m | partial p90 m | visible median m | missing | frames segmented | locate ms/frame |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("seeds {seeds:?}, {frames} frames each, true tracks; a target point becomes hidden on {:.1}% of frames", 100.0 * onset_frames as f64 / total_frames as f64);
+    println!("| mode | occluded n | occluded median m | occluded p90 m | after seen n | after seen median m | after seen p90 m | partial n | partial median m | partial p90 m | visible median m | missing | frames segmented | locate ms/frame |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for (name, t) in names.iter().zip(tallies.iter_mut()) {
         let n = t.occluded.len();
         let (m, p90) = (pct(&mut t.occluded, 0.5), pct(&mut t.occluded, 0.9));
         let vm = pct(&mut t.visible, 0.5);
+        let na = t.after_seen.len();
+        let (am, a90) = (pct(&mut t.after_seen, 0.5), pct(&mut t.after_seen, 0.9));
         let no = t.onset_seen.len();
         let (om, o90) = (pct(&mut t.onset_seen, 0.5), pct(&mut t.onset_seen, 0.9));
         println!(
-            "| {name} | {n} | {m:.3} | {p90:.3} | {no} | {om:.3} | {o90:.3} | {vm:.3} | {} | {:.1}% | {:.3} |",
+            "| {name} | {n} | {m:.3} | {p90:.3} | {na} | {am:.3} | {a90:.3} | {no} | {om:.3} | {o90:.3} | {vm:.3} | {} | {:.1}% | {:.3} |",
             t.missing,
             100.0 * t.frames_segmented as f64 / t.frames as f64,
             1e3 * t.seconds / t.frames as f64

@@ -14,16 +14,19 @@
 //! `[locate]`, `[occlusion]` and `[segmenter]` tables and calls [`TargetLocator::locate`] once per frame
 //! after tracking; [`write_points_csv`] writes the points beside the MOT results.
 //!
-//! `[locate]` keys and defaults (see [`LocateConfig`]): `anchor = [0.5, 0.5]` (the default tracking
-//! point as fractions of the box; the paper's box centre), `deproject_at_anchor = true` (a kept-offset
-//! or new-mask point gives the depth, the anchor's ray the direction, so a pixel on the legs does not
-//! move the 3D point down by the offset), `window_radius = 2`, `min_valid = 3`, `agree_m = 0.15`,
+//! `[locate]` keys and defaults (see [`LocateConfig`] for each one's meaning): `anchor = [0.5, 0.5]`
+//! (the default tracking point as fractions of the box; the paper's box centre),
+//! `deproject_at_anchor = true` (a kept-offset or new-mask point gives the depth, the anchor's ray
+//! the direction, so a pixel on the legs does not move the 3D point down by the offset),
+//! `window_radius = 2`, `hole_radius = 6`, `min_valid = 3`, `agree_m = 0.15`,
 //! `noise_sigma_at_1m = 0.004`, `noise_sigmas = 2.0` (two depths agree within
-//! `agree_m + noise_sigmas * noise_sigma_at_1m * z²`), `background_point = true`,
-//! `scale_offset = true` (the kept offset is in units of the box size, so it stays on the same body
-//! part when the box grows or shrinks), `mask_stride = 2`, `interior_radius = 3`,
-//! `retry_after = 15` and `max_failures = 3` (a target hidden entirely is not segmented every frame),
-//! `forget_after = 30`.
+//! `agree_m + noise_sigmas * noise_sigma_at_1m * z²`), `reference_smoothing = 0.5`, `hold = true`
+//! (a hidden target keeps its last depth, source `held`), `confirm_behind = 3`,
+//! `hidden_drift_m = 0.03` and `max_drift_m = 1.0` (the tolerance grows while a target is hidden),
+//! `reuse_mask_for = 45` (a lost point is looked for inside the last mask first),
+//! `min_visible = 0.05` (no segmentation when less of the box reads the target's depth),
+//! `min_interval = 5`, `retry_after = 15` (doubling after each failure) and `max_failures = 3`,
+//! `background_point = true`, `scale_offset = true`, `mask_stride = 2`, `forget_after = 30`.
 
 pub mod depth;
 pub mod locator;

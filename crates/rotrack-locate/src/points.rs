@@ -2,7 +2,7 @@
 //!
 //! CSV with the header `frame,id,u,v,depth_m,x,y,z,source`: the tracking pixel, its depth in metres
 //! (0 when none), camera-frame XYZ in metres (x right, y down, z forward; zeros when no depth), and
-//! where the point came from (`center`, `kept-offset`, `new-mask`, `no-depth`).
+//! where the point came from (`center`, `kept-offset`, `new-mask`, `held`, `no-depth`).
 
 use std::io::Write;
 use std::path::Path;
@@ -18,6 +18,7 @@ pub fn source_name(source: PointSource) -> &'static str {
         PointSource::Center => "center",
         PointSource::KeptOffset => "kept-offset",
         PointSource::NewMask => "new-mask",
+        PointSource::Held => "held",
         PointSource::NoDepth => "no-depth",
     }
 }

@@ -109,7 +109,7 @@ const VARIANTS: &[Variant] = &[
 
 struct Row {
     name: String,
-    cells: Option<[String; 6]>,
+    cells: Option<[String; 7]>,
     note: String,
 }
 
@@ -198,7 +198,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 format!("{:.1}", s.mota),
                 format!("{}", s.idsw),
                 format!("{ms:.2}"),
-                point.map_or("n/a".into(), |m| format!("{m:.3}")),
+                point.map_or("n/a".into(), |(m, _)| format!("{m:.3}")),
+                point
+                    .and_then(|(_, o)| o)
+                    .map_or("n/a".into(), |(m, n)| format!("{m:.3} ({n})")),
             ];
             Ok((
                 Row {
@@ -225,18 +228,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     println!();
     println!("BoT-SORT (no ReID) on the same simulated detections, by motion compensation:");
     println!(
-        "{:<26} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9}  note",
-        "variant", "HOTA", "IDF1", "MOTA", "IDSW", "motion ms", "3D err m"
+        "{:<26} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9} {:>15}  note",
+        "variant", "HOTA", "IDF1", "MOTA", "IDSW", "motion ms", "3D err m", "hidden err m (n)"
     );
     for r in &rows {
         match &r.cells {
             Some(c) => println!(
-                "{:<26} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9}  {}",
-                r.name, c[0], c[1], c[2], c[3], c[4], c[5], r.note
+                "{:<26} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9} {:>15}  {}",
+                r.name, c[0], c[1], c[2], c[3], c[4], c[5], c[6], r.note
             ),
             None => println!(
-                "{:<26} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9}  {}",
-                r.name, "-", "-", "-", "-", "-", "-", r.note
+                "{:<26} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9} {:>15}  {}",
+                r.name, "-", "-", "-", "-", "-", "-", "-", r.note
             ),
         }
     }
@@ -249,23 +252,38 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Per frame: each gt box with its camera-frame target point.
-type GtPoints = BTreeMap<u32, Vec<(rotrack::core::BBox, [f64; 3])>>;
+/// Per frame: each gt box with its camera-frame target point and whether that point is hidden
+/// (another surface at its pixel in `gt/instances`).
+type GtPoints = BTreeMap<u32, Vec<(rotrack::core::BBox, [f64; 3], bool)>>;
 
-/// `frame -> (gt box, camera-frame point)` from `gt/gt.txt` and `gt/points.csv`.
+/// `frame -> (gt box, camera-frame point, hidden)` from `gt/gt.txt`, `gt/points.csv` and the
+/// instance maps `gt/instances/<frame>.png` (a point counts as visible when a map is missing).
 fn read_gt_points(seq_dir: &Path) -> anyhow::Result<GtPoints> {
     let points = rotrack::io::rgbd::read_points(&seq_dir.join("gt/points.csv"))?;
     let rows = rotrack::io::mot::read_rows(&seq_dir.join("gt/gt.txt"))?;
+    let mut instances: BTreeMap<u32, Option<rotrack::core::DepthImage>> = BTreeMap::new();
     let mut out: BTreeMap<u32, Vec<_>> = BTreeMap::new();
     for (p, r) in points.iter().zip(&rows) {
-        out.entry(p.frame).or_default().push((r.bbox, p.xyz));
+        let map = instances.entry(p.frame).or_insert_with(|| {
+            let path = seq_dir.join(format!("gt/instances/{:06}.png", p.frame));
+            rotrack::io::images::load_depth(&path, 1.0).ok()
+        });
+        let hidden = map.as_ref().is_some_and(|m| {
+            let u = p.uv.0.round().clamp(0.0, (m.width - 1) as f64) as usize;
+            let v = p.uv.1.round().clamp(0.0, (m.height - 1) as f64) as usize;
+            m.data[v * m.width as usize + u] as u64 != p.id
+        });
+        out.entry(p.frame)
+            .or_default()
+            .push((r.bbox, p.xyz, hidden));
     }
     Ok(out)
 }
 
 /// Median 3D point error of tracks that carry a point, each paired with the gt box it overlaps most
-/// (IoU >= 0.5); `None` when no track has a point.
-fn point_error(tracks: &[TrackOutput], gt: &GtPoints) -> Option<f64> {
+/// (IoU >= 0.5): over all records, and over those whose true point is hidden (with their count);
+/// `None` when no track has a point.
+fn point_error(tracks: &[TrackOutput], gt: &GtPoints) -> Option<(f64, Option<(f64, usize)>)> {
     let mut records = Vec::new();
     for t in tracks {
         let Some(p) = t.point else { continue };
@@ -274,28 +292,31 @@ fn point_error(tracks: &[TrackOutput], gt: &GtPoints) -> Option<f64> {
         };
         let best = rows
             .iter()
-            .map(|(b, xyz)| {
+            .map(|(b, xyz, hidden)| {
                 (
                     b.iou(&t.bbox, rotrack::core::IouConvention::Continuous),
                     xyz,
+                    *hidden,
                 )
             })
-            .filter(|(iou, _)| *iou >= 0.5)
+            .filter(|(iou, _, _)| *iou >= 0.5)
             .max_by(|a, b| a.0.total_cmp(&b.0));
-        if let Some((_, xyz)) = best {
+        if let Some((_, xyz, hidden)) = best {
             records.push(PointRecord {
                 frame: t.frame,
                 id: t.id,
                 estimate: p.xyz,
                 truth: *xyz,
-                occluded: false,
+                occluded: hidden,
             });
         }
     }
     if records.is_empty() {
         return None;
     }
-    point_metrics(&records).ok().map(|m| m.all.median_m)
+    let m = point_metrics(&records).ok()?;
+    let occluded = (m.occluded.count > 0).then_some((m.occluded.median_m, m.occluded.count));
+    Some((m.all.median_m, occluded))
 }
 
 /// Draws each variant's boxes and ids on four frames spread over the sequence.
