@@ -26,7 +26,7 @@
 //! `reuse_mask_for = 45` (a lost point is looked for inside the last mask first),
 //! `min_visible = 0.05` (no segmentation when less of the box reads the target's depth),
 //! `min_interval = 5`, `retry_after = 15` (doubling after each failure) and `max_failures = 3`,
-//! `background_point = true`, `scale_offset = true`, `mask_stride = 2`, `forget_after = 30`.
+//! `background_point = true`, `scale_offset = true`, `mask_stride = 2`, `forget_after = 10`.
 
 pub mod depth;
 pub mod locator;

@@ -85,6 +85,10 @@ pub struct LocateConfig {
     pub reuse_mask_for: u32,
     /// Fewest frames between two segmentations of one track; the target is held in between.
     pub min_interval: u32,
+    /// Longest a target is held (frames since its depth was last read): after that the reading
+    /// at its point becomes its depth, since a target that stays tracked this long has likely
+    /// moved to where the reading is.
+    pub max_hold: u32,
     /// The segmenter runs only when at least this fraction of the box reads the target's depth
     /// (within the tolerance and drift); below it the target is taken as hidden and held, since no
     /// mask could show a visible part of it. 0 always segments.
@@ -122,11 +126,12 @@ impl Default for LocateConfig {
             reuse_mask_for: 45,
             min_visible: 0.05,
             min_interval: 5,
+            max_hold: 30,
             max_failures: 3,
             background_point: true,
             scale_offset: true,
             mask_stride: 2,
-            forget_after: 30,
+            forget_after: 10,
         }
     }
 }
@@ -560,6 +565,23 @@ impl TargetLocator {
         }
 
         let tol = cfg.tolerance_m(target_m);
+        // Hidden for longer than `max_hold` while still tracked: the target has most likely moved
+        // to where the reading is (walked up to the camera behind the "occluder", or the held
+        // depth was wrong), so the reading becomes the target's depth.
+        if let Some(d) =
+            depth_m.filter(|_| frame.saturating_sub(state.reference_frame) > cfg.max_hold)
+        {
+            tracing::debug!(
+                frame,
+                track = track.id,
+                depth = d,
+                "held for too long; taking the reading"
+            );
+            state.confirm(frame, d);
+            state.mode = Mode::Center;
+            track.point = Some(make_point(pixel, centre, depth_m, source, cfg, k, stats));
+            return None;
+        }
         // A reading behind the target's depth at the centre: the occluder the track was first seen
         // behind has moved away, or the target walked away while hidden, or the point slipped onto
         // the background. Trusted once it has been steady for `confirm_behind` frames; no
@@ -1537,6 +1559,7 @@ mod tests {
         let occ = Box::new(DepthJumpTrigger::new(DepthJumpConfig::default()).unwrap());
         let cfg = LocateConfig {
             max_failures: 10,
+            max_hold: 100,
             ..Default::default()
         };
         let mut loc = TargetLocator::new(
@@ -1654,6 +1677,40 @@ mod tests {
         let p = t[0].point.unwrap();
         assert_eq!(p.source, PointSource::Center);
         assert!((p.depth_m - 2.5).abs() < 0.01);
+        assert_eq!(calls.load(Ordering::SeqCst), 0);
+    }
+
+    #[test]
+    fn a_target_held_too_long_takes_the_reading() {
+        let (mut loc, calls) = locator(true);
+        let mut t = [track(1, TARGET)];
+        loc.locate(&frame(1, scene(&TARGET, 3.0, &[], &[])), &mut t)
+            .unwrap();
+        // From frame 2 the whole box reads 1.5 m (the target itself came closer while the locator
+        // took it for an occluder; further than the drift allowance): held for `max_hold` = 30
+        // frames, then the reading is taken.
+        let mut sources = Vec::new();
+        for f in 2..=34u32 {
+            let mut t = [track(f, TARGET)];
+            loc.locate(&frame(f, scene(&TARGET, 1.5, &[], &[])), &mut t)
+                .unwrap();
+            let p = t[0].point.unwrap();
+            sources.push((f, p.source, (p.depth_m * 10.0).round() / 10.0));
+        }
+        assert!(
+            sources[..30]
+                .iter()
+                .all(|&(_, s, z)| s == PointSource::Held && z == 3.0),
+            "{:?}",
+            &sources[..30]
+        );
+        assert!(
+            sources[30..]
+                .iter()
+                .all(|&(_, s, z)| s == PointSource::Center && z == 1.5),
+            "{:?}",
+            &sources[28..]
+        );
         assert_eq!(calls.load(Ordering::SeqCst), 0);
     }
 

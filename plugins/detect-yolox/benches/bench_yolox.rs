@@ -1,5 +1,5 @@
-//! YOLOX-Nano latency per 640x480 frame on each backend (2 threads), split into pre-processing
-//! (letterbox), inference and post-processing (decoding + NMS).
+//! YOLOX-Nano latency per 640x480 frame on each backend (2 threads; `-1t`: one thread), split into
+//! pre-processing (letterbox), inference and post-processing (decoding + NMS).
 //!
 //! ```text
 //! ORT_DYLIB_PATH=$(scripts/install-ort.sh) cargo bench -p rotrack-detect-yolox --bench bench_yolox
@@ -49,18 +49,19 @@ fn frame() -> Option<&'static ColorImage> {
         .as_ref()
 }
 
+/// `tract` / `ort` with 2 threads, `tract-1t` / `ort-1t` with one.
 fn detector(kind: &str) -> Option<YoloxDetector> {
     let model = shared()?.join("models/yolox_nano.onnx");
-    let backend = match kind {
-        "tract" => TractLoader::new(TractConfig { threads: 2 }).load(&model),
-        _ => {
-            std::env::var_os("ORT_DYLIB_PATH")?;
-            OrtLoader::new(OrtConfig {
-                threads: 2,
-                library: None,
-            })
-            .load(&model)
-        }
+    let threads = if kind.ends_with("-1t") { 1 } else { 2 };
+    let backend = if kind.starts_with("tract") {
+        TractLoader::new(TractConfig { threads }).load(&model)
+    } else {
+        std::env::var_os("ORT_DYLIB_PATH")?;
+        OrtLoader::new(OrtConfig {
+            threads,
+            library: None,
+        })
+        .load(&model)
     };
     match backend {
         Ok(b) => YoloxDetector::new(b, None, &["person".into()], 0.1, 0.45).ok(),
@@ -96,7 +97,7 @@ fn postprocess(bencher: Bencher) {
 }
 
 /// The whole detection (pre + inference + post) on each backend.
-#[divan::bench(args = ["tract", "ort"], sample_count = 30, sample_size = 1)]
+#[divan::bench(args = ["tract", "tract-1t", "ort", "ort-1t"], sample_count = 30, sample_size = 1)]
 fn detect(bencher: Bencher, kind: &str) {
     let (Some(img), Some(mut det)) = (frame(), detector(kind)) else {
         return skip(kind);
@@ -106,7 +107,7 @@ fn detect(bencher: Bencher, kind: &str) {
 }
 
 /// Inference alone on each backend.
-#[divan::bench(args = ["tract", "ort"], sample_count = 30, sample_size = 1)]
+#[divan::bench(args = ["tract", "tract-1t", "ort", "ort-1t"], sample_count = 30, sample_size = 1)]
 fn inference(bencher: Bencher, kind: &str) {
     let (Some(img), Some(mut det)) = (frame(), detector(kind)) else {
         return skip(kind);

@@ -18,6 +18,21 @@ fn main() -> anyhow::Result<()> {
         .ok_or_else(|| anyhow::anyhow!("usage: profile_ops <model.onnx> [threads] [runs]"))?;
     let threads: usize = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(2);
     let runs: usize = args.get(2).map(|s| s.parse()).transpose()?.unwrap_or(20);
+    // Experiment knobs: tract's thresholds for threading a matrix product or a row loop.
+    let knob = |name: &str| {
+        std::env::var(name)
+            .ok()
+            .and_then(|v| v.parse::<usize>().ok())
+    };
+    if let Some(v) = knob("PANEL_T") {
+        tract_linalg::multithread::set_threading_panel_threshold(v);
+    }
+    if let Some(v) = knob("MAC_T") {
+        tract_linalg::multithread::set_threading_mac_threshold(v);
+    }
+    if let Some(v) = knob("ELEM_T") {
+        tract_linalg::multithread::set_threading_element_threshold(v);
+    }
     let model = tract_onnx::onnx().model_for_path(path)?.into_optimized()?;
     let mut options = RunOptions::default();
     if threads > 1 {
