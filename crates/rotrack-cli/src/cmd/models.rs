@@ -2,7 +2,6 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
 use rotrack::infer::models::{self, Fetched};
 
 /// Arguments of `rotrack models`.
@@ -71,24 +70,39 @@ fn list() -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The catalogue entries a name asks for: its exact name, the name without `.onnx`
+/// (`yolox_nano`), or a folder of models (`mobilesam`: encoder and decoder).
+fn select(name: &str) -> Vec<models::ModelEntry> {
+    let folder = format!("{}/", name.trim_end_matches('/'));
+    models::catalogue()
+        .into_iter()
+        .filter(|e| {
+            e.name == name
+                || e.name.strip_suffix(".onnx") == Some(name)
+                || e.name.starts_with(&folder)
+        })
+        .collect()
+}
+
 fn fetch(names: Vec<String>, dir: Option<PathBuf>, accept: Vec<String>) -> anyhow::Result<()> {
     let dest = dir.unwrap_or_else(models::user_model_dir);
     let entries = if names.is_empty() {
         models::catalogue()
     } else {
-        names
-            .iter()
-            .map(|n| {
-                models::find(n).with_context(|| {
-                    let known = models::catalogue()
-                        .into_iter()
-                        .map(|e| e.name)
-                        .collect::<Vec<_>>()
-                        .join(", ");
-                    format!("unknown model `{n}`; known: {known}")
-                })
-            })
-            .collect::<anyhow::Result<Vec<_>>>()?
+        let mut picked = Vec::new();
+        for n in &names {
+            let matching = select(n);
+            if matching.is_empty() {
+                let known = models::catalogue()
+                    .into_iter()
+                    .map(|e| e.name)
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                anyhow::bail!("unknown model `{n}`; known: {known} (or `yolox_nano`, `mobilesam`)");
+            }
+            picked.extend(matching);
+        }
+        picked
     };
     let mut failed = 0;
     for e in entries {
@@ -105,4 +119,26 @@ fn fetch(names: Vec<String>, dir: Option<PathBuf>, accept: Vec<String>) -> anyho
     }
     anyhow::ensure!(failed == 0, "{failed} model(s) could not be fetched");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::select;
+
+    fn names(n: &str) -> Vec<String> {
+        select(n).into_iter().map(|e| e.name).collect()
+    }
+
+    #[test]
+    fn short_names_select_catalogue_entries() {
+        assert_eq!(names("yolox_nano"), ["yolox_nano.onnx"]);
+        assert_eq!(names("yolox_nano.onnx"), ["yolox_nano.onnx"]);
+        assert_eq!(
+            names("mobilesam"),
+            ["mobilesam/encoder.onnx", "mobilesam/decoder.onnx"]
+        );
+        assert_eq!(names("mobilesam/decoder.onnx"), ["mobilesam/decoder.onnx"]);
+        assert!(names("yolo").is_empty());
+        assert!(names("mobile").is_empty());
+    }
 }
