@@ -603,8 +603,10 @@ impl TargetLocator {
                     );
                     state.confirm(frame, d);
                     track.point = Some(make_point(pixel, centre, depth_m, source, cfg, k, stats));
-                } else {
+                } else if cfg.hold {
                     track.point = Some(held_point(centre, target_m, k, stats));
+                } else {
+                    track.point = Some(make_point(pixel, centre, depth_m, source, cfg, k, stats));
                 }
                 return None;
             }
