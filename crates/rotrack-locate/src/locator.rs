@@ -1296,6 +1296,13 @@ mod tests {
         y2: 100.0,
     };
 
+    /// Locates the one track `TARGET` on frame `f` of `depth`: its point and the frame's stats.
+    fn at(loc: &mut TargetLocator, f: u32, depth: DepthImage) -> (TargetPoint, LocateStats) {
+        let mut t = [track(f, TARGET)];
+        let st = loc.locate(&frame(f, depth), &mut t).unwrap();
+        (t[0].point.unwrap(), st)
+    }
+
     #[test]
     fn smooth_motion_never_triggers_and_stays_at_the_centre() {
         let (mut loc, calls) = locator(true);
@@ -1466,16 +1473,8 @@ mod tests {
     fn kept_offset_scales_with_the_box() {
         let (mut loc, _) = locator(true);
         let occluder = BBox::new(40.0, 50.0, 120.0, 80.0);
-        let mut t = [track(1, TARGET)];
-        loc.locate(&frame(1, scene(&TARGET, 3.0, &[], &[])), &mut t)
-            .unwrap();
-        let mut t = [track(2, TARGET)];
-        loc.locate(
-            &frame(2, scene(&TARGET, 3.0, &[(occluder, 1.5)], &[])),
-            &mut t,
-        )
-        .unwrap();
-        let p = t[0].point.unwrap();
+        at(&mut loc, 1, scene(&TARGET, 3.0, &[], &[]));
+        let (p, _) = at(&mut loc, 2, scene(&TARGET, 3.0, &[(occluder, 1.5)], &[]));
         let (cx, cy) = TARGET.center();
         let rel = (
             (p.pixel.0 - cx) / TARGET.width(),
@@ -1507,9 +1506,7 @@ mod tests {
         let (mut loc, calls) = locator(true);
         // The occluder covers the whole box: no part of it reads the target's depth.
         let wall = BBox::new(50.0, 20.0, 110.0, 110.0);
-        let mut t = [track(1, TARGET)];
-        loc.locate(&frame(1, scene(&TARGET, 3.0, &[], &[])), &mut t)
-            .unwrap();
+        at(&mut loc, 1, scene(&TARGET, 3.0, &[], &[]));
         for f in 2..=16u32 {
             let mut t = [track(f, TARGET)];
             let st = loc
@@ -1573,9 +1570,7 @@ mod tests {
         // The occluder hides the middle band; the top of the target stays visible, so the
         // segmenter is worth running, but its masks never show the target.
         let band = BBox::new(40.0, 45.0, 120.0, 100.0);
-        let mut t = [track(1, TARGET)];
-        loc.locate(&frame(1, scene(&TARGET, 3.0, &[], &[])), &mut t)
-            .unwrap();
+        at(&mut loc, 1, scene(&TARGET, 3.0, &[], &[]));
         let mut segmented_on = Vec::new();
         for f in 2..=60u32 {
             let mut t = [track(f, TARGET)];
@@ -1603,10 +1598,7 @@ mod tests {
         for f in 1..=8u32 {
             // Frames 1-2: a pole at 1.2 m in front of the box centre; then it is gone.
             let occ: Vec<_> = if f <= 2 { vec![(pole, 1.2)] } else { vec![] };
-            let mut t = [track(f, TARGET)];
-            loc.locate(&frame(f, scene(&TARGET, 3.0, &occ, &[])), &mut t)
-                .unwrap();
-            let p = t[0].point.unwrap();
+            let (p, _) = at(&mut loc, f, scene(&TARGET, 3.0, &occ, &[]));
             sources.push((p.source, (p.depth_m * 10.0).round() / 10.0));
         }
         use PointSource::*;
@@ -1631,9 +1623,7 @@ mod tests {
     #[test]
     fn a_lost_kept_point_is_found_again_inside_the_remembered_mask() {
         let (mut loc, calls) = locator(true);
-        let mut t = [track(1, TARGET)];
-        loc.locate(&frame(1, scene(&TARGET, 3.0, &[], &[])), &mut t)
-            .unwrap();
+        at(&mut loc, 1, scene(&TARGET, 3.0, &[], &[]));
         // A panel slides from the right over the target, 4 px per frame, covering its centre
         // from frame 2 on.
         let mut kept = Vec::new();
@@ -1668,9 +1658,7 @@ mod tests {
         let (cx, cy) = TARGET.center();
         // 5x5 zeros at the centre: the 5x5 window is empty, the wider window reads the target.
         let hole = BBox::new(cx - 2.0, cy - 2.0, cx + 3.0, cy + 3.0);
-        let mut t = [track(1, TARGET)];
-        loc.locate(&frame(1, scene(&TARGET, 2.5, &[], &[])), &mut t)
-            .unwrap();
+        at(&mut loc, 1, scene(&TARGET, 2.5, &[], &[]));
         let mut t = [track(2, TARGET)];
         let st = loc
             .locate(&frame(2, scene(&TARGET, 2.5, &[], &[hole])), &mut t)
@@ -1685,18 +1673,13 @@ mod tests {
     #[test]
     fn a_target_held_too_long_takes_the_reading() {
         let (mut loc, calls) = locator(true);
-        let mut t = [track(1, TARGET)];
-        loc.locate(&frame(1, scene(&TARGET, 3.0, &[], &[])), &mut t)
-            .unwrap();
+        at(&mut loc, 1, scene(&TARGET, 3.0, &[], &[]));
         // From frame 2 the whole box reads 1.5 m (the target itself came closer while the locator
         // took it for an occluder; further than the drift allowance): held for `max_hold` = 30
         // frames, then the reading is taken.
         let mut sources = Vec::new();
         for f in 2..=34u32 {
-            let mut t = [track(f, TARGET)];
-            loc.locate(&frame(f, scene(&TARGET, 1.5, &[], &[])), &mut t)
-                .unwrap();
-            let p = t[0].point.unwrap();
+            let (p, _) = at(&mut loc, f, scene(&TARGET, 1.5, &[], &[]));
             sources.push((f, p.source, (p.depth_m * 10.0).round() / 10.0));
         }
         assert!(
@@ -1735,16 +1718,8 @@ mod tests {
     fn new_mask_points_are_deprojected_along_the_anchor_ray() {
         let (mut loc, _) = locator(true);
         let occluder = BBox::new(40.0, 50.0, 120.0, 80.0);
-        let mut t = [track(1, TARGET)];
-        loc.locate(&frame(1, scene(&TARGET, 3.0, &[], &[])), &mut t)
-            .unwrap();
-        let mut t = [track(2, TARGET)];
-        loc.locate(
-            &frame(2, scene(&TARGET, 3.0, &[(occluder, 1.5)], &[])),
-            &mut t,
-        )
-        .unwrap();
-        let p = t[0].point.unwrap();
+        at(&mut loc, 1, scene(&TARGET, 3.0, &[], &[]));
+        let (p, _) = at(&mut loc, 2, scene(&TARGET, 3.0, &[(occluder, 1.5)], &[]));
         assert_eq!(p.source, PointSource::NewMask);
         let (cx, cy) = TARGET.center();
         let expect = K.deproject(cx, cy, p.depth_m);
