@@ -4,9 +4,9 @@
 //! `cargo bench -p rotrack-locate --bench bench_locate`. Each iteration runs a fresh locator over the
 //! 60 frames (the state machine needs the sequence), so divide the time by 60 for ms/frame.
 
-use std::sync::{Arc, OnceLock};
+use std::sync::OnceLock;
 
-use rotrack_core::{DepthImage, Frame, OcclusionDetector, Segmenter, TrackOutput};
+use rotrack_core::{Frame, OcclusionDetector, Segmenter, TrackOutput};
 use rotrack_locate::{LocateConfig, TargetLocator};
 use rotrack_occlusion_depth::{DepthJumpConfig, DepthJumpTrigger};
 use rotrack_segment_depth::DepthLayerSegmenter;
@@ -29,32 +29,7 @@ fn sequence() -> &'static [(Frame, Vec<TrackOutput>)] {
         (1..=FRAMES)
             .map(|index| {
                 let f = sim.frame(index);
-                let (w, h) = (cam.color.width, cam.color.height);
-                let depth = DepthImage {
-                    width: w,
-                    height: h,
-                    data: f.image.depth,
-                    scale_m: cam.depth.scale_m,
-                };
-                let frame = Frame {
-                    index,
-                    width: w,
-                    height: h,
-                    depth: Some(Arc::new(depth)),
-                    intrinsics: Some(cam.intrinsics()),
-                    ..Default::default()
-                };
-                let tracks =
-                    f.gt.iter()
-                        .map(|g| TrackOutput {
-                            frame: index,
-                            id: g.id,
-                            bbox: g.bbox,
-                            score: 1.0,
-                            point: None,
-                        })
-                        .collect();
-                (frame, tracks)
+                (f.to_frame(&cam, false), f.gt_tracks())
             })
             .collect()
     })

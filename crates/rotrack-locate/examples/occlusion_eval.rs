@@ -9,13 +9,10 @@
 //! `MOBILESAM=<dir>` (adds a fourth mode, MobileSAM on ONNX Runtime with the `encoder.onnx` and
 //! `decoder.onnx` of that folder; needs `ORT_DYLIB_PATH`, see `scripts/install-ort.sh`).
 
-use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Result;
-use rotrack_core::{
-    ColorImage, DepthImage, Frame, OcclusionDetector, PointSource, Segmenter, TrackOutput,
-};
+use rotrack_core::{OcclusionDetector, PointSource, Segmenter};
 use rotrack_infer::BackendLoader;
 use rotrack_locate::{LocateConfig, TargetLocator};
 use rotrack_occlusion_depth::{DepthJumpConfig, DepthJumpTrigger};
@@ -123,7 +120,6 @@ fn main() -> Result<()> {
     for &seed in &seeds {
         let sim = Simulator::new(scenario.clone(), seed);
         let cam = sim.camera_file();
-        let k = cam.intrinsics();
         let mut locators: Vec<TargetLocator> = (0..modes)
             .map(|m| {
                 let occ: Option<Box<dyn OcclusionDetector>> = (m > 0)
@@ -143,36 +139,11 @@ fn main() -> Result<()> {
         let mut seen: std::collections::HashMap<u64, (u32, bool)> = Default::default();
         for index in 1..=frames {
             let f = sim.frame(index);
-            let (w, h) = (cam.color.width, cam.color.height);
-            let depth = DepthImage {
-                width: w,
-                height: h,
-                data: f.image.depth.clone(),
-                scale_m: cam.depth.scale_m,
-            };
-            let color = mobilesam.is_some().then(|| {
-                Arc::new(ColorImage {
-                    width: w,
-                    height: h,
-                    data: f.image.color.clone(),
-                })
-            });
-            let frame = Frame {
-                index,
-                width: w,
-                height: h,
-                color,
-                depth: Some(Arc::new(depth)),
-                intrinsics: Some(k),
-                ..Default::default()
-            };
+            let w = cam.color.width;
+            let frame = f.to_frame(&cam, mobilesam.is_some());
             let mut onset = false;
             for g in &f.gt {
-                let (ux, uy) = (
-                    g.uv.0.round().clamp(0.0, (w - 1) as f64) as usize,
-                    g.uv.1.round().clamp(0.0, (h - 1) as f64) as usize,
-                );
-                let hidden = f.image.instance[uy * w as usize + ux] as u64 != g.id;
+                let hidden = f.point_hidden(g, &cam);
                 let prev = was_hidden.insert(g.id, (index, hidden));
                 if hidden && g.visibility >= 0.05 {
                     onset |= matches!(prev, Some((i, false)) if i + 1 == index);
@@ -181,16 +152,7 @@ fn main() -> Result<()> {
             onset_frames += onset as usize;
             total_frames += 1;
             for (m, loc) in locators.iter_mut().enumerate() {
-                let mut tracks: Vec<TrackOutput> =
-                    f.gt.iter()
-                        .map(|g| TrackOutput {
-                            frame: index,
-                            id: g.id,
-                            bbox: g.bbox,
-                            score: 1.0,
-                            point: None,
-                        })
-                        .collect();
+                let mut tracks = f.gt_tracks();
                 let t0 = Instant::now();
                 let st = loc.locate(&frame, &mut tracks)?;
                 let t = &mut tallies[m];
@@ -208,11 +170,7 @@ fn main() -> Result<()> {
                     }
                     let (cx, cy) = g.bbox.center();
                     // Occluded: the true target point is hidden (another surface at its pixel).
-                    let (ux, uy) = (
-                        g.uv.0.round().clamp(0.0, (w - 1) as f64) as usize,
-                        g.uv.1.round().clamp(0.0, (h - 1) as f64) as usize,
-                    );
-                    let occluded = f.image.instance[uy * w as usize + ux] as u64 != g.id;
+                    let occluded = f.point_hidden(g, &cam);
                     if p.source == PointSource::NoDepth {
                         t.missing += 1;
                         continue;

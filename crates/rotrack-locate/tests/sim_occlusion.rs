@@ -16,11 +16,8 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
-use rotrack_core::{
-    ColorImage, DepthImage, Frame, OcclusionDetector, PointSource, Segmenter, TrackOutput,
-};
+use rotrack_core::{OcclusionDetector, PointSource, Segmenter};
 use rotrack_infer::BackendLoader;
 use rotrack_locate::{LocateConfig, TargetLocator};
 use rotrack_occlusion_depth::{DepthJumpConfig, DepthJumpTrigger};
@@ -77,38 +74,8 @@ fn evaluate(
         let mut seen_clear: HashMap<u64, (u32, bool)> = HashMap::new();
         for index in 1..=scenario.frames {
             let f = sim.frame(index);
-            let (w, h) = (cam.color.width, cam.color.height);
-            let depth = DepthImage {
-                width: w,
-                height: h,
-                data: f.image.depth.clone(),
-                scale_m: cam.depth.scale_m,
-            };
-            let frame = Frame {
-                index,
-                width: w,
-                height: h,
-                color: color.then(|| {
-                    Arc::new(ColorImage {
-                        width: w,
-                        height: h,
-                        data: f.image.color.clone(),
-                    })
-                }),
-                depth: Some(Arc::new(depth)),
-                intrinsics: Some(cam.intrinsics()),
-                ..Default::default()
-            };
-            let tracks: Vec<TrackOutput> =
-                f.gt.iter()
-                    .map(|g| TrackOutput {
-                        frame: index,
-                        id: g.id,
-                        bbox: g.bbox,
-                        score: 1.0,
-                        point: None,
-                    })
-                    .collect();
+            let frame = f.to_frame(&cam, color);
+            let tracks = f.gt_tracks();
             let (mut a, mut b) = (tracks.clone(), tracks);
             plain.locate(&frame, &mut a)?;
             frames_segmented += handled.locate(&frame, &mut b)?.segmenter_calls;
@@ -117,11 +84,7 @@ fn evaluate(
                 if g.visibility < 0.05 {
                     continue;
                 }
-                let (u, v) = (
-                    g.uv.0.round().clamp(0.0, (w - 1) as f64) as usize,
-                    g.uv.1.round().clamp(0.0, (h - 1) as f64) as usize,
-                );
-                let hidden = f.image.instance[v * w as usize + u] as u64 != g.id;
+                let hidden = f.point_hidden(g, &cam);
                 let entry = seen_clear.entry(g.id).or_insert((index, false));
                 if entry.0 + 1 < index {
                     *entry = (index, false);

@@ -62,7 +62,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use rayon::prelude::*;
-use rotrack_core::{Affine2, BBox, Detection, ImuSample};
+use std::sync::Arc;
+
+use rotrack_core::{
+    Affine2, BBox, ColorImage, DepthImage, Detection, Frame, ImuSample, TrackOutput,
+};
 use rotrack_io::rgbd::{self, CameraFile, ColorCamera, DepthCamera, GtPoint, ImuMount, RgbdWriter};
 
 pub use error::{Result, SimError};
@@ -106,6 +110,58 @@ pub struct FrameData {
     pub rotation: Mat3,
     /// The true (rotation-only, affine-fitted) warp from the previous frame.
     pub warp: Affine2,
+}
+
+impl FrameData {
+    /// This frame as the pipeline sees it: the depth image and the colour intrinsics of `camera`
+    /// (the simulator's [`Simulator::camera_file`]), and the colour image when `with_color`.
+    pub fn to_frame(&self, camera: &CameraFile, with_color: bool) -> Frame {
+        let (width, height) = (camera.color.width, camera.color.height);
+        Frame {
+            index: self.index,
+            width,
+            height,
+            color: with_color.then(|| {
+                Arc::new(ColorImage {
+                    width,
+                    height,
+                    data: self.image.color.clone(),
+                })
+            }),
+            depth: Some(Arc::new(DepthImage {
+                width,
+                height,
+                data: self.image.depth.clone(),
+                scale_m: camera.depth.scale_m,
+            })),
+            intrinsics: Some(camera.intrinsics()),
+            ..Default::default()
+        }
+    }
+
+    /// The people in view as tracks with their true boxes (score 1, no point yet): the "true
+    /// tracks" of evaluations that leave the tracker out.
+    pub fn gt_tracks(&self) -> Vec<TrackOutput> {
+        self.gt
+            .iter()
+            .map(|g| TrackOutput {
+                frame: self.index,
+                id: g.id,
+                bbox: g.bbox,
+                score: 1.0,
+                point: None,
+            })
+            .collect()
+    }
+
+    /// Whether `g`'s target point is hidden: the instance map shows another surface at its pixel
+    /// (rounded and clamped into the image of `camera`).
+    pub fn point_hidden(&self, g: &GtObject, camera: &CameraFile) -> bool {
+        let (w, h) = (camera.color.width, camera.color.height);
+        let u = g.uv.0.round().clamp(0.0, (w - 1) as f64) as usize;
+        let v = g.uv.1.round().clamp(0.0, (h - 1) as f64) as usize;
+        self.image.instance[v * w as usize + u] as u64 != g.id
+    }
 }
 
 /// A scenario and seed, ready to render any frame.
