@@ -565,6 +565,14 @@ impl TargetLocator {
         }
 
         let tol = cfg.tolerance_m(target_m);
+        // The point of a target taken to be hidden: held at its depth, or the raw reading.
+        let hidden_point = move |stats: &mut LocateStats| {
+            if cfg.hold {
+                held_point(centre, target_m, k, stats)
+            } else {
+                make_point(pixel, centre, depth_m, source, cfg, k, stats)
+            }
+        };
         // Hidden for longer than `max_hold` while still tracked: the target has most likely moved
         // to where the reading is (walked up to the camera behind the "occluder", or the held
         // depth was wrong), so the reading becomes the target's depth.
@@ -603,10 +611,8 @@ impl TargetLocator {
                     );
                     state.confirm(frame, d);
                     track.point = Some(make_point(pixel, centre, depth_m, source, cfg, k, stats));
-                } else if cfg.hold {
-                    track.point = Some(held_point(centre, target_m, k, stats));
                 } else {
-                    track.point = Some(make_point(pixel, centre, depth_m, source, cfg, k, stats));
+                    track.point = Some(hidden_point(stats));
                 }
                 return None;
             }
@@ -614,14 +620,6 @@ impl TargetLocator {
         state.behind = 0;
 
         // Something in front of the point, no depth there, or the kept point lost the target.
-        let moved = match (state.failed_reading_m, depth_m) {
-            // Only a reading behind the failed one says the occluder moved off the point; a nearer
-            // one is another occluder in front.
-            (Some(f), Some(d)) => d - f > cfg.tolerance_m(f),
-            // A hole where the occluder was says nothing about the target.
-            (Some(_), None) | (None, None) => false,
-            (None, Some(_)) => true,
-        };
         // A mask from a recent segmentation, moved with the box, may still show part of the
         // target: the point moves there without segmenting again.
         let hidden = frame.saturating_sub(state.reference_frame) as f64;
@@ -667,13 +665,17 @@ impl TargetLocator {
                 visible,
                 "too little of the box at the target's depth; held"
             );
-            track.point = Some(if cfg.hold {
-                held_point(centre, target_m, k, stats)
-            } else {
-                make_point(pixel, centre, depth_m, source, cfg, k, stats)
-            });
+            track.point = Some(hidden_point(stats));
             return None;
         }
+        let moved = match (state.failed_reading_m, depth_m) {
+            // Only a reading behind the failed one says the occluder moved off the point; a nearer
+            // one is another occluder in front.
+            (Some(f), Some(d)) => d - f > cfg.tolerance_m(f),
+            // A hole where the occluder was says nothing about the target.
+            (Some(_), None) | (None, None) => false,
+            (None, Some(_)) => true,
+        };
         let rested = state
             .segmented_at
             .is_none_or(|at| frame >= at.saturating_add(cfg.min_interval));
@@ -703,11 +705,7 @@ impl TargetLocator {
             });
         }
         // Waiting to retry a failed segmentation: the target is hidden.
-        track.point = Some(if cfg.hold {
-            held_point(centre, target_m, k, stats)
-        } else {
-            make_point(pixel, centre, depth_m, source, cfg, k, stats)
-        });
+        track.point = Some(hidden_point(stats));
         None
     }
 
