@@ -257,17 +257,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 type GtPoints = BTreeMap<u32, Vec<(rotrack::core::BBox, [f64; 3], bool)>>;
 
 /// `frame -> (gt box, camera-frame point, hidden)` from `gt/gt.txt`, `gt/points.csv` and the
-/// instance maps `gt/instances/<frame>.png` (a point counts as visible when a map is missing).
+/// instance maps `gt/instances/<frame>.png` (a point counts as visible when a map is missing; an
+/// unreadable map is an error naming the file).
 fn read_gt_points(seq_dir: &Path) -> anyhow::Result<GtPoints> {
     let points = rotrack::io::rgbd::read_points(&seq_dir.join("gt/points.csv"))?;
     let rows = rotrack::io::mot::read_rows(&seq_dir.join("gt/gt.txt"))?;
     let mut instances: BTreeMap<u32, Option<rotrack::core::DepthImage>> = BTreeMap::new();
     let mut out: BTreeMap<u32, Vec<_>> = BTreeMap::new();
     for (p, r) in points.iter().zip(&rows) {
-        let map = instances.entry(p.frame).or_insert_with(|| {
-            let path = seq_dir.join(format!("gt/instances/{:06}.png", p.frame));
-            rotrack::io::images::load_depth(&path, 1.0).ok()
-        });
+        let map = match instances.entry(p.frame) {
+            std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::btree_map::Entry::Vacant(e) => {
+                // A missing map counts as visible; one that cannot be read is an error.
+                let path = seq_dir.join(format!("gt/instances/{:06}.png", p.frame));
+                let map = if path.is_file() {
+                    Some(rotrack::io::images::load_depth(&path, 1.0)?)
+                } else {
+                    None
+                };
+                e.insert(map)
+            }
+        };
         let hidden = map.as_ref().is_some_and(|m| {
             let u = p.uv.0.round().clamp(0.0, (m.width - 1) as f64) as usize;
             let v = p.uv.1.round().clamp(0.0, (m.height - 1) as f64) as usize;
