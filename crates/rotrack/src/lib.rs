@@ -17,6 +17,7 @@ pub use rotrack_track as track;
 use rotrack_assoc_byte as _;
 use rotrack_detect_motfile as _;
 use rotrack_detect_yolox as _;
+use rotrack_infer_native as _;
 #[cfg(feature = "ort")]
 use rotrack_infer_ort as _;
 use rotrack_infer_tract as _;
@@ -47,6 +48,7 @@ pub fn link() {
     rotrack_segment_depth::link();
     rotrack_segment_mobilesam::link();
     rotrack_infer_tract::link();
+    rotrack_infer_native::link();
     rotrack_detect_yolox::link();
     #[cfg(feature = "ort")]
     rotrack_infer_ort::link();

@@ -1,4 +1,4 @@
-//! YOLOX-Nano latency per 640x480 frame on each backend (2 threads; `-1t`: one thread), split into
+//! YOLOX-Nano latency per 640x480 frame on each backend (tract, native, ort) (2 threads; `-1t`: one thread), split into
 //! pre-processing (letterbox), inference and post-processing (decoding + NMS).
 //!
 //! ```text
@@ -14,6 +14,7 @@ use divan::Bencher;
 use rotrack_core::ColorImage;
 use rotrack_detect_yolox::{load_image, YoloxDetector};
 use rotrack_infer::BackendLoader;
+use rotrack_infer_native::{NativeConfig, NativeLoader};
 use rotrack_infer_ort::{OrtConfig, OrtLoader};
 use rotrack_infer_tract::{TractConfig, TractLoader};
 
@@ -49,12 +50,14 @@ fn frame() -> Option<&'static ColorImage> {
         .as_ref()
 }
 
-/// `tract` / `ort` with 2 threads, `tract-1t` / `ort-1t` with one.
+/// `tract` / `native` / `ort` with 2 threads, `tract-1t` / `native-1t` / `ort-1t` with one.
 fn detector(kind: &str) -> Option<YoloxDetector> {
     let model = shared()?.join("models/yolox_nano.onnx");
     let threads = if kind.ends_with("-1t") { 1 } else { 2 };
     let backend = if kind.starts_with("tract") {
         TractLoader::new(TractConfig { threads }).load(&model)
+    } else if kind.starts_with("native") {
+        NativeLoader::new(NativeConfig { threads }).load(&model)
     } else {
         std::env::var_os("ORT_DYLIB_PATH")?;
         OrtLoader::new(OrtConfig {
@@ -97,7 +100,7 @@ fn postprocess(bencher: Bencher) {
 }
 
 /// The whole detection (pre + inference + post) on each backend.
-#[divan::bench(args = ["tract", "tract-1t", "ort", "ort-1t"], sample_count = 30, sample_size = 1)]
+#[divan::bench(args = ["tract", "tract-1t", "native", "native-1t", "ort", "ort-1t"], sample_count = 30, sample_size = 1)]
 fn detect(bencher: Bencher, kind: &str) {
     let (Some(img), Some(mut det)) = (frame(), detector(kind)) else {
         return skip(kind);
@@ -107,7 +110,7 @@ fn detect(bencher: Bencher, kind: &str) {
 }
 
 /// Inference alone on each backend.
-#[divan::bench(args = ["tract", "tract-1t", "ort", "ort-1t"], sample_count = 30, sample_size = 1)]
+#[divan::bench(args = ["tract", "tract-1t", "native", "native-1t", "ort", "ort-1t"], sample_count = 30, sample_size = 1)]
 fn inference(bencher: Bencher, kind: &str) {
     let (Some(img), Some(mut det)) = (frame(), detector(kind)) else {
         return skip(kind);

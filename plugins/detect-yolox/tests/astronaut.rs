@@ -1,4 +1,4 @@
-//! YOLOX on the reference image, on both backends, and its bad-input errors.
+//! YOLOX on the reference image, on every backend (tract, native, ort), and its bad-input errors.
 //!
 //! Reference (MODELS.md, ONNX Runtime + the Python demo's pre/post-processing): on `astronaut.png`
 //! exactly one detection above 0.5, a `person` at 0.926 with box about [11, 20, 369, 507].
@@ -11,6 +11,7 @@ use rotrack_core::registry::BuildContext;
 use rotrack_core::{ColorImage, Detection, Detector, Frame};
 use rotrack_detect_yolox::{load_image, YoloxDetector, YoloxError};
 use rotrack_infer::{BackendLoader, InferError, InferenceBackend};
+use rotrack_infer_native::{NativeConfig, NativeLoader};
 use rotrack_infer_ort::{OrtConfig, OrtLoader};
 use rotrack_infer_tract::{TractConfig, TractLoader};
 
@@ -45,6 +46,10 @@ fn yolox_path(shared: &Path) -> PathBuf {
 
 fn tract(model: &Path) -> Result<Box<dyn InferenceBackend>, InferError> {
     TractLoader::new(TractConfig { threads: 2 }).load(model)
+}
+
+fn native(model: &Path) -> Result<Box<dyn InferenceBackend>, InferError> {
+    NativeLoader::new(NativeConfig { threads: 2 }).load(model)
 }
 
 /// The ORT loader, or `None` with a SKIP line when no runtime library is configured.
@@ -108,6 +113,24 @@ fn tract_finds_the_astronaut() -> anyhow::Result<()> {
 }
 
 #[test]
+fn native_finds_the_astronaut_and_agrees_with_tract() -> anyhow::Result<()> {
+    let Some(shared) = shared() else {
+        return Ok(());
+    };
+    let img = load_image(&shared.join("testdata/images/astronaut.png"))?;
+    let model = yolox_path(&shared);
+    let mut native = detector(native(&model)?);
+    assert_eq!(native.input_size(), (416, 416));
+    check_reference(&native.detect_image(&img)?, "native");
+    let mut tract = detector(tract(&model)?);
+    let (a, b) = (native.raw_output(&img)?, tract.raw_output(&img)?);
+    let diff = a.max_abs_diff(&b).expect("same output shape");
+    eprintln!("max |native - tract| over the raw output: {diff:.2e}");
+    assert!(diff < 1e-3, "raw outputs differ by {diff}");
+    Ok(())
+}
+
+#[test]
 fn ort_finds_the_astronaut_and_agrees_with_tract() -> anyhow::Result<()> {
     let Some(shared) = shared() else {
         return Ok(());
@@ -123,6 +146,12 @@ fn ort_finds_the_astronaut_and_agrees_with_tract() -> anyhow::Result<()> {
     let (a, b) = (ort.raw_output(&img)?, tract.raw_output(&img)?);
     let diff = a.max_abs_diff(&b).expect("same output shape");
     eprintln!("max |ort - tract| over the raw output: {diff:.2e}");
+    assert!(diff < 1e-3, "raw outputs differ by {diff}");
+    let mut native = detector(native(&model)?);
+    let diff = a
+        .max_abs_diff(&native.raw_output(&img)?)
+        .expect("same output shape");
+    eprintln!("max |ort - native| over the raw output: {diff:.2e}");
     assert!(diff < 1e-3, "raw outputs differ by {diff}");
     Ok(())
 }

@@ -58,6 +58,7 @@ fn main() -> anyhow::Result<()> {
     let mut state = SimpleState::new(&plan)?;
     state.run(inputs.clone())?;
     let mut per_op: HashMap<String, (f64, usize)> = HashMap::new();
+    let mut per_node: HashMap<usize, f64> = HashMap::new();
     let t0 = Instant::now();
     for _ in 0..runs {
         state.run_plan_with_eval(inputs.clone(), |session, op_state, node, input| {
@@ -66,6 +67,7 @@ fn main() -> anyhow::Result<()> {
             let e = per_op.entry(node.op().name().to_string()).or_default();
             e.0 += t.elapsed().as_secs_f64();
             e.1 += 1;
+            *per_node.entry(node.id).or_default() += t.elapsed().as_secs_f64();
             out
         })?;
     }
@@ -82,6 +84,25 @@ fn main() -> anyhow::Result<()> {
             1e3 * s / runs as f64,
             n / runs
         );
+    }
+    if std::env::var_os("NODES").is_some() {
+        let mut nodes: Vec<_> = per_node.into_iter().collect();
+        nodes.sort_by(|a, b| b.1.total_cmp(&a.1));
+        for (id, s) in nodes.iter().take(30) {
+            let node = plan.model().node(*id);
+            let shape = plan
+                .model()
+                .outlet_fact(OutletId::new(*id, 0))?
+                .shape
+                .clone();
+            println!(
+                "{:8.3} ms  {:>14} {:?}  {}",
+                1e3 * s / runs as f64,
+                node.op().name(),
+                shape,
+                node.op().info()?.join("; ")
+            );
+        }
     }
     Ok(())
 }

@@ -1,0 +1,270 @@
+//! # rotrack-infer-native
+//!
+//! The `native` inference backend: rotrack's own pure-Rust engine for convolutional ONNX models
+//! such as YOLOX detectors. No system library, like `tract`, and built for speed on the operators
+//! a CNN detector is made of:
+//!
+//! - 1x1 convolutions are one matrix product on the NCHW data as it lies (the `gemm` crate's
+//!   run-time dispatched AVX-512/AVX2/NEON kernels), others an im2col in cache-sized blocks plus a
+//!   matrix product, depthwise ones a direct loop per channel;
+//! - `x * sigmoid(x)` (SiLU) after a convolution is fused into it, bias and activation applied in
+//!   one pass while the output is in cache; element-wise loops are compiled for AVX-512 and AVX2
+//!   and picked at run time;
+//! - shapes are fixed per plan, every buffer is allocated once, constants are folded.
+//!
+//! It runs the ONNX operators listed in [`SUPPORTED_OPERATORS`] (all a standard YOLOX export
+//! uses). A model with any other operator is refused at load time with an error naming the node,
+//! so a `fallback = ["tract"]` entry takes over.
+//!
+//! Config (`[detector.backend] kind = "native"`):
+//! - `threads` — worker threads, default `0` (every core); `1` runs single-threaded.
+
+mod kernels;
+mod onnx;
+mod plan;
+mod pointwise;
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use rotrack_core::registry::BuildContext;
+use rotrack_infer::{
+    check_inputs, check_model_file, thread_count, BackendLoader, InferError, InferenceBackend,
+    Tensor, TensorInfo,
+};
+use serde::{Deserialize, Serialize};
+
+/// The backend kind name.
+pub const KIND: &str = "native";
+
+/// The ONNX operators the engine runs.
+pub const SUPPORTED_OPERATORS: &[&str] = plan::SUPPORTED;
+
+/// How many plans (one per set of input shapes) a backend keeps.
+const MAX_PLANS: usize = 4;
+
+/// What can go wrong inside the engine; turned into [`InferError`] at the backend boundary.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    /// The file cannot be used as a whole (not ONNX, no graph, unsupported element type...).
+    #[error("{0}")]
+    Model(String),
+    /// One node cannot be run (unsupported operator or attribute, shapes that do not fit).
+    #[error("{node}: {message}")]
+    Node {
+        /// The node, by operator and name.
+        node: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Config of the `native` backend.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NativeConfig {
+    /// Worker threads; 0 means every core.
+    pub threads: usize,
+}
+
+/// Loads ONNX models into the native engine.
+#[derive(Debug, Clone)]
+pub struct NativeLoader {
+    config: NativeConfig,
+}
+
+impl NativeLoader {
+    /// A loader with this config.
+    pub fn new(config: NativeConfig) -> Self {
+        NativeLoader { config }
+    }
+}
+
+impl BackendLoader for NativeLoader {
+    fn kind(&self) -> &'static str {
+        KIND
+    }
+
+    fn load(&self, model: &Path) -> rotrack_infer::Result<Box<dyn InferenceBackend>> {
+        Ok(Box::new(NativeBackend::load(model, &self.config)?))
+    }
+}
+
+/// One ONNX model loaded in the native engine.
+pub struct NativeBackend {
+    path: PathBuf,
+    model: onnx::Model,
+    inputs: Vec<TensorInfo>,
+    outputs: Vec<TensorInfo>,
+    threads: usize,
+    pool: rayon::ThreadPool,
+    plans: HashMap<Vec<Vec<usize>>, plan::Plan>,
+}
+
+impl std::fmt::Debug for NativeBackend {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("NativeBackend")
+            .field("path", &self.path)
+            .field("inputs", &self.inputs)
+            .field("threads", &self.threads)
+            .finish()
+    }
+}
+
+fn invalid(path: &Path, e: EngineError) -> InferError {
+    InferError::InvalidModel {
+        backend: KIND.into(),
+        path: path.into(),
+        message: e.to_string(),
+    }
+}
+
+impl NativeBackend {
+    /// Reads `path`, checks that every operator is supported and, when the input shapes are fixed
+    /// in the file, prepares the plan at once (so shape errors surface at load time).
+    pub fn load(path: &Path, config: &NativeConfig) -> rotrack_infer::Result<Self> {
+        check_model_file(KIND, path)?;
+        let model = onnx::load(path).map_err(|e| invalid(path, e))?;
+        if let Some(n) = model
+            .nodes
+            .iter()
+            .find(|n| !plan::SUPPORTED.contains(&n.op_type.as_str()))
+        {
+            return Err(invalid(
+                path,
+                n.bad(format!(
+                    "operator `{}` is not supported by the native engine (it runs {}); use the `tract` or `ort` backend for this model",
+                    n.op_type,
+                    plan::SUPPORTED.join(", ")
+                )),
+            ));
+        }
+        let threads = thread_count(config.threads);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("rotrack-native-{i}"))
+            .build()
+            .map_err(|e| InferError::Unavailable {
+                backend: KIND.into(),
+                message: format!("thread pool: {e}"),
+            })?;
+        let inputs: Vec<TensorInfo> = model
+            .inputs
+            .iter()
+            .map(|i| TensorInfo {
+                name: i.name.clone(),
+                shape: i.shape.clone(),
+            })
+            .collect();
+        let outputs = model
+            .outputs
+            .iter()
+            .map(|n| TensorInfo {
+                name: n.clone(),
+                shape: Vec::new(),
+            })
+            .collect();
+        let mut backend = NativeBackend {
+            path: path.into(),
+            model,
+            inputs,
+            outputs,
+            threads,
+            pool,
+            plans: HashMap::new(),
+        };
+        let fixed: Option<Vec<Vec<usize>>> =
+            backend.inputs.iter().map(TensorInfo::fixed_shape).collect();
+        if let Some(shapes) = fixed {
+            let plan = plan::Plan::build(&backend.model, &shapes, threads)
+                .map_err(|e| invalid(path, e))?;
+            for (info, shape) in backend.outputs.iter_mut().zip(plan.output_shapes()) {
+                info.shape = shape.into_iter().map(Some).collect();
+            }
+            backend.plans.insert(shapes, plan);
+        }
+        tracing::debug!("native: loaded {} ({} threads)", path.display(), threads);
+        Ok(backend)
+    }
+}
+
+impl InferenceBackend for NativeBackend {
+    fn kind(&self) -> &'static str {
+        KIND
+    }
+
+    fn inputs(&self) -> &[TensorInfo] {
+        &self.inputs
+    }
+
+    fn outputs(&self) -> &[TensorInfo] {
+        &self.outputs
+    }
+
+    fn run(&mut self, inputs: &[(&str, &Tensor)]) -> rotrack_infer::Result<Vec<(String, Tensor)>> {
+        check_inputs(&self.inputs, inputs)?;
+        let ordered: Vec<&Tensor> = self
+            .inputs
+            .iter()
+            .filter_map(|info| {
+                inputs
+                    .iter()
+                    .find(|(n, _)| *n == info.name)
+                    .map(|(_, t)| *t)
+            })
+            .collect();
+        let key: Vec<Vec<usize>> = ordered.iter().map(|t| t.shape.clone()).collect();
+        if !self.plans.contains_key(&key) {
+            let plan = plan::Plan::build(&self.model, &key, self.threads).map_err(|e| {
+                InferError::Run {
+                    backend: KIND.into(),
+                    message: format!("cannot prepare the model for input shapes {key:?}: {e}"),
+                }
+            })?;
+            if self.plans.len() >= MAX_PLANS {
+                self.plans.clear();
+            }
+            self.plans.insert(key.clone(), plan);
+        }
+        let plan = self.plans.get_mut(&key).expect("plan inserted above");
+        let data: Vec<&[f32]> = ordered.iter().map(|t| t.data.as_slice()).collect();
+        let results = self.pool.install(|| plan.run(&data));
+        Ok(results
+            .into_iter()
+            .zip(&self.outputs)
+            .map(|((shape, data), info)| (info.name.clone(), Tensor { shape, data }))
+            .collect())
+    }
+}
+
+impl NativeBackend {
+    /// Runs once on `inputs` (model order, the fixed input shapes) and returns each step's wall
+    /// time with a label (operator, kernel, output shape): where the time goes.
+    pub fn profile(&mut self, inputs: &[&Tensor]) -> rotrack_infer::Result<Vec<(String, f64)>> {
+        let key: Vec<Vec<usize>> = inputs.iter().map(|t| t.shape.clone()).collect();
+        let plan = self.plans.get_mut(&key).ok_or_else(|| InferError::Run {
+            backend: KIND.into(),
+            message: format!("no plan for input shapes {key:?}; profile the fixed shapes"),
+        })?;
+        let data: Vec<&[f32]> = inputs.iter().map(|t| t.data.as_slice()).collect();
+        Ok(self.pool.install(|| plan.run_timed(&data)))
+    }
+}
+
+fn build_loader(
+    config: NativeConfig,
+    _: &BuildContext,
+) -> rotrack_core::Result<Box<dyn BackendLoader>> {
+    Ok(Box::new(NativeLoader::new(config)))
+}
+
+rotrack_core::register_component! {
+    role: dyn BackendLoader,
+    kind: "native",
+    summary: "rotrack's own pure-Rust engine for convolutional ONNX models (YOLOX): fastest pure-Rust option",
+    config: NativeConfig,
+    build: build_loader,
+}
+
+/// Referenced by the `rotrack` facade so that the linker keeps this crate's registrations.
+pub fn link() {}

@@ -1,0 +1,1159 @@
+//! A model prepared for fixed input shapes: every value's shape known, constants folded into the
+//! steps that use them, SiLU (`x * sigmoid(x)`) fused into the convolution that produces `x`, and
+//! one buffer per value kept across runs.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
+use crate::kernels::{self, Act, BinOp, Window};
+use crate::onnx::{Const, Model, Node};
+use crate::pointwise::{self, PackedWeights};
+use crate::EngineError;
+
+/// The operators this engine runs.
+pub(crate) const SUPPORTED: &[&str] = &[
+    "Conv",
+    "Relu",
+    "Sigmoid",
+    "Exp",
+    "Add",
+    "Sub",
+    "Mul",
+    "Div",
+    "Concat",
+    "Slice",
+    "MaxPool",
+    "Resize",
+    "Upsample",
+    "Reshape",
+    "Flatten",
+    "Transpose",
+    "Identity",
+    "Constant",
+];
+
+/// How a convolution is computed.
+#[derive(Debug, Clone)]
+enum ConvKind {
+    /// 1x1, stride 1, no padding, one group: a matrix product.
+    Pointwise,
+    /// One filter per channel.
+    Depthwise,
+    /// Anything else: im2col and a matrix product per group.
+    General,
+}
+
+#[derive(Debug, Clone)]
+enum Step {
+    Conv {
+        x: usize,
+        y: usize,
+        kind: ConvKind,
+        /// `[groups][cout/groups][cin/groups * kh * kw]` (read by the depthwise kernel).
+        w: Arc<Vec<f32>>,
+        /// The same, packed for the matrix-product kernel, per group.
+        packed: Arc<Vec<PackedWeights>>,
+        bias: Arc<Vec<f32>>,
+        groups: usize,
+        batch: usize,
+        cin: usize,
+        cout: usize,
+        g: Window,
+        act: Act,
+    },
+    Unary {
+        x: usize,
+        y: usize,
+        act: Act,
+        exp: bool,
+    },
+    Binary {
+        op: BinOp,
+        a: usize,
+        b: usize,
+        y: usize,
+        sa: Vec<usize>,
+        sb: Vec<usize>,
+        shape: Vec<usize>,
+    },
+    Concat {
+        xs: Vec<usize>,
+        y: usize,
+        /// Product of the dims before the axis, and each input's block size (dims from the axis).
+        outer: usize,
+        blocks: Vec<usize>,
+    },
+    Gather {
+        x: usize,
+        y: usize,
+        start: usize,
+        strides: Vec<isize>,
+        shape: Vec<usize>,
+    },
+    MaxPool {
+        x: usize,
+        y: usize,
+        planes: usize,
+        g: Window,
+    },
+    Copy {
+        x: usize,
+        y: usize,
+    },
+    /// `y[i] = x[offsets[i]]`.
+    IndexGather {
+        x: usize,
+        y: usize,
+        offsets: Arc<Vec<usize>>,
+    },
+}
+
+/// Where a value lives.
+#[derive(Debug, Clone)]
+enum Value {
+    /// A runtime buffer (slot index).
+    Slot(usize),
+    /// A constant from the file or folded at plan time.
+    Const(Const),
+}
+
+/// A runnable plan.
+#[derive(Debug)]
+pub(crate) struct Plan {
+    steps: Vec<Step>,
+    slots: Vec<Vec<f32>>,
+    shapes: Vec<Vec<usize>>,
+    inputs: Vec<usize>,
+    outputs: Vec<usize>,
+    threads: usize,
+    scratch: Vec<f32>,
+}
+
+struct Builder<'a> {
+    model: &'a Model,
+    values: HashMap<String, Value>,
+    shapes: Vec<Vec<usize>>,
+    steps: Vec<Step>,
+    /// How many nodes read each value name (graph outputs count as a reader).
+    readers: HashMap<&'a str, usize>,
+}
+
+fn f32_const(shape: Vec<usize>, data: Vec<f32>) -> Value {
+    Value::Const(Const::F32 { shape, data })
+}
+
+impl<'a> Builder<'a> {
+    fn new_slot(&mut self, shape: Vec<usize>) -> usize {
+        self.shapes.push(shape);
+        self.shapes.len() - 1
+    }
+
+    fn input(&self, node: &Node, i: usize) -> Result<&Value, EngineError> {
+        let name = node
+            .inputs
+            .get(i)
+            .filter(|n| !n.is_empty())
+            .ok_or_else(|| node.bad(format!("input {i} is missing")))?;
+        self.values
+            .get(name)
+            .ok_or_else(|| node.bad(format!("input `{name}` is not produced before this node")))
+    }
+
+    fn opt_input(&self, node: &Node, i: usize) -> Result<Option<&Value>, EngineError> {
+        match node.inputs.get(i) {
+            Some(n) if !n.is_empty() => self.input(node, i).map(Some),
+            _ => Ok(None),
+        }
+    }
+
+    fn shape_of(&self, v: &Value) -> Vec<usize> {
+        match v {
+            Value::Slot(s) => self.shapes[*s].clone(),
+            Value::Const(c) => c.shape().to_vec(),
+        }
+    }
+
+    /// The slot holding a value, materialising a constant used as a runtime operand.
+    fn slot(&mut self, v: &Value, consts: &mut Vec<(usize, Vec<f32>)>) -> usize {
+        match v {
+            Value::Slot(s) => *s,
+            Value::Const(c) => {
+                let s = self.new_slot(c.shape().to_vec());
+                consts.push((s, c.as_f32()));
+                s
+            }
+        }
+    }
+
+    fn constant(&self, node: &Node, i: usize, what: &str) -> Result<Option<Const>, EngineError> {
+        match self.opt_input(node, i)? {
+            None => Ok(None),
+            Some(Value::Const(c)) => Ok(Some(c.clone())),
+            Some(Value::Slot(_)) => Err(node.bad(format!(
+                "{what} (input {i}) is computed at run time; this engine needs it constant"
+            ))),
+        }
+    }
+
+    fn set_output(&mut self, node: &Node, v: Value) {
+        if let Some(name) = node.outputs.first() {
+            self.values.insert(name.clone(), v);
+        }
+    }
+}
+
+/// Output size of a window along one axis, per ONNX's pads or auto_pad rules, and the leading pad.
+#[allow(clippy::too_many_arguments)]
+fn window_axis(
+    node: &Node,
+    input: usize,
+    k: usize,
+    s: usize,
+    d: usize,
+    pads: (usize, usize),
+    auto_pad: &str,
+    ceil: bool,
+) -> Result<(usize, usize), EngineError> {
+    let reach = d * (k - 1) + 1;
+    let (out, lead) = match auto_pad {
+        "NOTSET" | "" => {
+            let span = input + pads.0 + pads.1;
+            if span < reach {
+                return Err(node.bad(format!(
+                    "the window ({reach} wide) is larger than the padded input ({span})"
+                )));
+            }
+            let mut out = if ceil {
+                (span - reach).div_ceil(s) + 1
+            } else {
+                (span - reach) / s + 1
+            };
+            // ONNX/PyTorch rule: the last window must start inside the input or the leading pad.
+            if ceil && (out - 1) * s >= input + pads.0 {
+                out -= 1;
+            }
+            (out, pads.0)
+        }
+        "VALID" => {
+            if input < reach {
+                return Err(node.bad("the window is larger than the input"));
+            }
+            ((input - reach) / s + 1, 0)
+        }
+        "SAME_UPPER" | "SAME_LOWER" => {
+            let out = input.div_ceil(s);
+            let total = ((out - 1) * s + reach).saturating_sub(input);
+            let lead = if auto_pad == "SAME_UPPER" {
+                total / 2
+            } else {
+                total - total / 2
+            };
+            (out, lead)
+        }
+        other => return Err(node.bad(format!("auto_pad `{other}` is not an ONNX value"))),
+    };
+    Ok((out, lead))
+}
+
+/// The 2-D window of a Conv or MaxPool node over an NCHW input of shape `x`.
+fn window(node: &Node, x: &[usize], kernel: (usize, usize)) -> Result<Window, EngineError> {
+    if x.len() != 4 {
+        return Err(node.bad(format!(
+            "input of shape {x:?}: this engine runs 2-D windows over NCHW tensors only"
+        )));
+    }
+    let two = |name: &str, default: usize| -> Result<(usize, usize), EngineError> {
+        match node.ints(name)? {
+            None => Ok((default, default)),
+            Some(v) if v.len() == 2 && v.iter().all(|&e| e >= 1) => {
+                Ok((v[0] as usize, v[1] as usize))
+            }
+            Some(v) => Err(node.bad(format!("`{name}` {v:?} is not two positive values"))),
+        }
+    };
+    let (sh, sw) = two("strides", 1)?;
+    let (dh, dw) = two("dilations", 1)?;
+    let pads = match node.ints("pads")? {
+        None => [0; 4],
+        Some(p) if p.len() == 4 && p.iter().all(|&e| e >= 0) => {
+            [p[0] as usize, p[1] as usize, p[2] as usize, p[3] as usize]
+        }
+        Some(p) => return Err(node.bad(format!("`pads` {p:?} is not four non-negative values"))),
+    };
+    let auto_pad = node.string("auto_pad", "NOTSET")?;
+    let ceil = node.int("ceil_mode", 0)? != 0;
+    let (kh, kw) = kernel;
+    if kh == 0 || kw == 0 {
+        return Err(node.bad("empty kernel"));
+    }
+    let (oh, pt) = window_axis(node, x[2], kh, sh, dh, (pads[0], pads[2]), &auto_pad, ceil)?;
+    let (ow, pl) = window_axis(node, x[3], kw, sw, dw, (pads[1], pads[3]), &auto_pad, ceil)?;
+    Ok(Window {
+        kh,
+        kw,
+        sh,
+        sw,
+        dh,
+        dw,
+        pt,
+        pl,
+        ih: x[2],
+        iw: x[3],
+        oh,
+        ow,
+    })
+}
+
+fn broadcast(node: &Node, a: &[usize], b: &[usize]) -> Result<Vec<usize>, EngineError> {
+    let rank = a.len().max(b.len());
+    let mut out = vec![0; rank];
+    for i in 0..rank {
+        let da = if i + a.len() >= rank {
+            a[i + a.len() - rank]
+        } else {
+            1
+        };
+        let db = if i + b.len() >= rank {
+            b[i + b.len() - rank]
+        } else {
+            1
+        };
+        out[i] = match (da, db) {
+            (x, y) if x == y => x,
+            (1, y) => y,
+            (x, 1) => x,
+            _ => return Err(node.bad(format!("shapes {a:?} and {b:?} do not broadcast"))),
+        };
+    }
+    Ok(out)
+}
+
+fn axis(node: &Node, a: i64, rank: usize) -> Result<usize, EngineError> {
+    let r = rank as i64;
+    if a < -r || a >= r {
+        return Err(node.bad(format!("axis {a} is out of range for rank {rank}")));
+    }
+    Ok(if a < 0 { (a + r) as usize } else { a as usize })
+}
+
+impl Plan {
+    /// Prepares `model` for these input shapes (in the model's input order).
+    pub(crate) fn build(
+        model: &Model,
+        shapes: &[Vec<usize>],
+        threads: usize,
+    ) -> Result<Plan, EngineError> {
+        let mut readers: HashMap<&str, usize> = HashMap::new();
+        for n in &model.nodes {
+            for i in &n.inputs {
+                *readers.entry(i.as_str()).or_default() += 1;
+            }
+        }
+        for o in &model.outputs {
+            *readers.entry(o.as_str()).or_default() += 1;
+        }
+        let mut b = Builder {
+            model,
+            values: model
+                .consts
+                .iter()
+                .map(|(k, v)| (k.clone(), Value::Const(v.clone())))
+                .collect(),
+            shapes: Vec::new(),
+            steps: Vec::new(),
+            readers,
+        };
+        let mut inputs = Vec::new();
+        for (info, shape) in model.inputs.iter().zip(shapes) {
+            let s = b.new_slot(shape.clone());
+            b.values.insert(info.name.clone(), Value::Slot(s));
+            inputs.push(s);
+        }
+        let mut consts: Vec<(usize, Vec<f32>)> = Vec::new();
+        let mut skip = vec![false; model.nodes.len()];
+        for idx in 0..model.nodes.len() {
+            if skip[idx] {
+                continue;
+            }
+            let node = &model.nodes[idx];
+            build_node(&mut b, idx, node, &mut skip, &mut consts)?;
+        }
+        let mut outputs = Vec::new();
+        for name in &model.outputs {
+            let v =
+                b.values.get(name).cloned().ok_or_else(|| {
+                    EngineError::Model(format!("output `{name}` is never produced"))
+                })?;
+            outputs.push(b.slot(&v, &mut consts));
+        }
+        let mut slots: Vec<Vec<f32>> = b
+            .shapes
+            .iter()
+            .map(|s| vec![0.0; s.iter().product()])
+            .collect();
+        for (s, data) in consts {
+            slots[s] = data;
+        }
+        Ok(Plan {
+            steps: b.steps,
+            slots,
+            shapes: b.shapes,
+            inputs,
+            outputs,
+            threads: threads.max(1),
+            scratch: Vec::new(),
+        })
+    }
+
+    /// Runs like [`run`](Self::run) and returns the wall time of each step, labelled by its kind
+    /// and output shape (for the `profile` example).
+    pub(crate) fn run_timed(&mut self, inputs: &[&[f32]]) -> Vec<(String, f64)> {
+        for (&slot, data) in self.inputs.iter().zip(inputs) {
+            self.slots[slot].copy_from_slice(data);
+        }
+        let threads = self.threads;
+        let mut times = Vec::with_capacity(self.steps.len());
+        for step in &self.steps {
+            let t = std::time::Instant::now();
+            exec(step, &mut self.slots, threads, &mut self.scratch);
+            let label = match step {
+                Step::Conv {
+                    kind, y, g, cin, ..
+                } => format!(
+                    "Conv {kind:?} {}x{} cin {cin} -> {:?}",
+                    g.kh, g.kw, self.shapes[*y]
+                ),
+                Step::Unary { y, .. } => format!("Unary {:?}", self.shapes[*y]),
+                Step::Binary { y, .. } => format!("Binary {:?}", self.shapes[*y]),
+                Step::Concat { y, .. } => format!("Concat {:?}", self.shapes[*y]),
+                Step::Gather { y, .. } => format!("Gather {:?}", self.shapes[*y]),
+                Step::MaxPool { y, g, .. } => {
+                    format!("MaxPool {}x{} {:?}", g.kh, g.kw, self.shapes[*y])
+                }
+                Step::Copy { y, .. } => format!("Copy {:?}", self.shapes[*y]),
+                Step::IndexGather { y, .. } => format!("Resize {:?}", self.shapes[*y]),
+            };
+            times.push((label, t.elapsed().as_secs_f64()));
+        }
+        times
+    }
+
+    /// Output shapes, in graph order.
+    pub(crate) fn output_shapes(&self) -> Vec<Vec<usize>> {
+        self.outputs
+            .iter()
+            .map(|&s| self.shapes[s].clone())
+            .collect()
+    }
+
+    /// Runs on `inputs` (model order, shapes as planned) and returns the outputs.
+    pub(crate) fn run(&mut self, inputs: &[&[f32]]) -> Vec<(Vec<usize>, Vec<f32>)> {
+        for (&slot, data) in self.inputs.iter().zip(inputs) {
+            self.slots[slot].copy_from_slice(data);
+        }
+        let threads = self.threads;
+        for step in &self.steps {
+            exec(step, &mut self.slots, threads, &mut self.scratch);
+        }
+        self.outputs
+            .iter()
+            .map(|&s| (self.shapes[s].clone(), self.slots[s].clone()))
+            .collect()
+    }
+}
+
+/// Two distinct slots, one shared and one mutable.
+fn pair(slots: &mut [Vec<f32>], x: usize, y: usize) -> (&[f32], &mut [f32]) {
+    assert_ne!(x, y, "a step reads and writes the same buffer");
+    if x < y {
+        let (lo, hi) = slots.split_at_mut(y);
+        (&lo[x], &mut hi[0])
+    } else {
+        let (lo, hi) = slots.split_at_mut(x);
+        (&hi[0], &mut lo[y])
+    }
+}
+
+/// A raw pointer that may be sent to the worker threads writing disjoint parts of one buffer.
+#[derive(Clone, Copy)]
+struct SendPtr(*mut f32);
+// SAFETY: only used for writes to disjoint regions, joined before the buffer is touched again.
+unsafe impl Send for SendPtr {}
+// SAFETY: as above.
+unsafe impl Sync for SendPtr {}
+
+/// Output pixels per im2col block: keeps the patch matrix near the L2 cache.
+const IM2COL_BLOCK_BYTES: usize = 512 * 1024;
+
+fn exec(step: &Step, slots: &mut [Vec<f32>], threads: usize, scratch: &mut Vec<f32>) {
+    match step {
+        Step::Conv {
+            x,
+            y,
+            kind,
+            w,
+            packed,
+            bias,
+            groups,
+            batch,
+            cin,
+            cout,
+            g,
+            act,
+        } => {
+            let (xin, yout) = pair(slots, *x, *y);
+            let in_plane = g.ih * g.iw;
+            let out_plane = g.oh * g.ow;
+            for n in 0..*batch {
+                let xb = &xin[n * cin * in_plane..(n + 1) * cin * in_plane];
+                let yb = &mut yout[n * cout * out_plane..(n + 1) * cout * out_plane];
+                match kind {
+                    ConvKind::Pointwise => {
+                        // SAFETY: yb is cout x out_plane, xb is cin x out_plane.
+                        unsafe {
+                            pointwise::product(
+                                &packed[0],
+                                bias,
+                                *act,
+                                xb.as_ptr(),
+                                out_plane,
+                                out_plane,
+                                yb.as_mut_ptr(),
+                                out_plane,
+                                threads > 1,
+                            )
+                        };
+                    }
+                    ConvKind::Depthwise => {
+                        let kk = g.kh * g.kw;
+                        let per = |(c, out): (usize, &mut [f32]), phase: &mut Vec<f32>| {
+                            kernels::depthwise_plane(
+                                &xb[c * in_plane..(c + 1) * in_plane],
+                                &w[c * kk..(c + 1) * kk],
+                                bias[c],
+                                *act,
+                                g,
+                                out,
+                                phase,
+                            );
+                        };
+                        if threads > 1 && cout * out_plane >= 16 * 1024 {
+                            yb.par_chunks_mut(out_plane)
+                                .enumerate()
+                                .for_each_init(Vec::new, |phase, item| per(item, phase));
+                        } else {
+                            yb.chunks_mut(out_plane)
+                                .enumerate()
+                                .for_each(|item| per(item, scratch));
+                        }
+                    }
+                    ConvKind::General => {
+                        let cin_g = cin / groups;
+                        let cout_g = cout / groups;
+                        let k = cin_g * g.kh * g.kw;
+                        let rows_per_block =
+                            (IM2COL_BLOCK_BYTES / (4 * k * g.ow).max(1)).clamp(1, g.oh);
+                        let blocks: Vec<(usize, usize, usize)> = (0..*groups)
+                            .flat_map(|gi| {
+                                (0..g.oh)
+                                    .step_by(rows_per_block)
+                                    .map(move |oy0| (gi, oy0, (oy0 + rows_per_block).min(g.oh)))
+                            })
+                            .collect();
+                        let out_ptr = SendPtr(yb.as_mut_ptr());
+                        let work =
+                            |cols: &mut Vec<f32>, &(gi, oy0, oy1): &(usize, usize, usize)| {
+                                let width = (oy1 - oy0) * g.ow;
+                                cols.clear();
+                                cols.resize(k * width, 0.0);
+                                kernels::im2col(
+                                    &xb[gi * cin_g * in_plane..(gi + 1) * cin_g * in_plane],
+                                    cin_g,
+                                    g,
+                                    oy0,
+                                    oy1,
+                                    cols,
+                                );
+                                let ptr = out_ptr;
+                                // SAFETY: block (gi, oy0..oy1) writes rows gi*cout_g.. of columns
+                                // oy0*ow..oy1*ow only; blocks are disjoint.
+                                unsafe {
+                                    pointwise::product(
+                                        &packed[gi],
+                                        &bias[gi * cout_g..(gi + 1) * cout_g],
+                                        *act,
+                                        cols.as_ptr(),
+                                        width,
+                                        width,
+                                        ptr.0.add(gi * cout_g * out_plane + oy0 * g.ow),
+                                        out_plane,
+                                        false,
+                                    )
+                                };
+                            };
+                        if threads > 1 && blocks.len() > 1 {
+                            blocks.par_iter().for_each_init(Vec::new, work);
+                        } else {
+                            blocks.iter().for_each(|b| work(scratch, b));
+                        }
+                    }
+                }
+            }
+        }
+        Step::Unary { x, y, act, exp } => {
+            let (xin, yout) = pair(slots, *x, *y);
+            if threads > 1 && yout.len() >= 64 * 1024 {
+                yout.par_chunks_mut(16 * 1024)
+                    .zip(xin.par_chunks(16 * 1024))
+                    .for_each(|(o, i)| kernels::unary(i, o, *act, *exp));
+            } else {
+                kernels::unary(xin, yout, *act, *exp);
+            }
+        }
+        Step::Binary {
+            op,
+            a,
+            b,
+            y,
+            sa,
+            sb,
+            shape,
+        } => {
+            let mut out = std::mem::take(&mut slots[*y]);
+            kernels::binary(*op, &slots[*a], sa, &slots[*b], sb, shape, &mut out);
+            slots[*y] = out;
+        }
+        Step::Concat {
+            xs,
+            y,
+            outer,
+            blocks,
+        } => {
+            let mut out = std::mem::take(&mut slots[*y]);
+            let row: usize = blocks.iter().sum();
+            for o in 0..*outer {
+                let mut at = o * row;
+                for (x, &bl) in xs.iter().zip(blocks) {
+                    out[at..at + bl].copy_from_slice(&slots[*x][o * bl..(o + 1) * bl]);
+                    at += bl;
+                }
+            }
+            slots[*y] = out;
+        }
+        Step::Gather {
+            x,
+            y,
+            start,
+            strides,
+            shape,
+        } => {
+            let (xin, yout) = pair(slots, *x, *y);
+            kernels::gather_strided(xin, *start, strides, shape, yout);
+        }
+        Step::MaxPool { x, y, planes, g } => {
+            let (xin, yout) = pair(slots, *x, *y);
+            let (ip, op) = (g.ih * g.iw, g.oh * g.ow);
+            let per = |(c, out): (usize, &mut [f32]), tmp: &mut Vec<f32>| {
+                kernels::maxpool_plane(&xin[c * ip..(c + 1) * ip], g, tmp, out);
+            };
+            if threads > 1 && planes * op >= 16 * 1024 {
+                yout.par_chunks_mut(op)
+                    .enumerate()
+                    .for_each_init(Vec::new, |t, item| per(item, t));
+            } else {
+                yout.chunks_mut(op)
+                    .enumerate()
+                    .for_each(|item| per(item, scratch));
+            }
+        }
+        Step::Copy { x, y } => {
+            let (xin, yout) = pair(slots, *x, *y);
+            yout.copy_from_slice(xin);
+        }
+        Step::IndexGather { x, y, offsets } => {
+            let (xin, yout) = pair(slots, *x, *y);
+            yout.iter_mut()
+                .zip(offsets.iter())
+                .for_each(|(o, &i)| *o = xin[i]);
+        }
+    }
+}
+
+/// If `node` (a Conv) is followed by `Sigmoid(y)` and `Mul(y, sigmoid)` and nothing else reads
+/// `y` or the sigmoid, the indices of those two nodes and the Mul's output.
+fn silu_after(b: &Builder, idx: usize, y: &str) -> Option<(usize, usize)> {
+    let nodes = &b.model.nodes;
+    if b.readers.get(y).copied() != Some(2) {
+        return None;
+    }
+    let sig = (idx + 1..nodes.len()).find(|&j| nodes[j].inputs.iter().any(|i| i == y))?;
+    if nodes[sig].op_type != "Sigmoid" {
+        return None;
+    }
+    let s_out = nodes[sig].outputs.first()?;
+    if b.readers.get(s_out.as_str()).copied() != Some(1) {
+        return None;
+    }
+    let mul = (sig + 1..nodes.len()).find(|&j| nodes[j].inputs.iter().any(|i| i == s_out))?;
+    let m = &nodes[mul];
+    let pair_ok = m.inputs.len() == 2
+        && ((m.inputs[0] == *y && m.inputs[1] == *s_out)
+            || (m.inputs[1] == *y && m.inputs[0] == *s_out));
+    (m.op_type == "Mul" && pair_ok).then_some((sig, mul))
+}
+
+fn build_node(
+    b: &mut Builder,
+    idx: usize,
+    node: &Node,
+    skip: &mut [bool],
+    consts: &mut Vec<(usize, Vec<f32>)>,
+) -> Result<(), EngineError> {
+    let op = node.op_type.as_str();
+    match op {
+        "Constant" => {
+            let c = match node.attrs.get("value") {
+                Some(crate::onnx::Attr::Tensor(t)) => t.clone(),
+                _ => {
+                    if let Some(v) = node.ints("value_ints")? {
+                        Const::I64 { shape: vec![v.len()], data: v }
+                    } else if let Some(crate::onnx::Attr::Int(v)) = node.attrs.get("value_int") {
+                        Const::I64 { shape: vec![], data: vec![*v] }
+                    } else if let Some(crate::onnx::Attr::Float(v)) = node.attrs.get("value_float") {
+                        Const::F32 { shape: vec![], data: vec![*v] }
+                    } else {
+                        return Err(node.bad("a Constant without a tensor value"));
+                    }
+                }
+            };
+            b.set_output(node, Value::Const(c));
+        }
+        "Conv" => {
+            let xv = b.input(node, 0)?.clone();
+            let xs = b.shape_of(&xv);
+            let wc = b
+                .constant(node, 1, "the weight")?
+                .ok_or_else(|| node.bad("no weight"))?;
+            let ws = wc.shape().to_vec();
+            if ws.len() != 4 {
+                return Err(node.bad(format!("weight of shape {ws:?}: only 2-D convolutions are supported")));
+            }
+            let groups = node.int("group", 1)?.max(1) as usize;
+            let (cout, cin_g, kh, kw) = (ws[0], ws[1], ws[2], ws[3]);
+            if let Some(k) = node.ints("kernel_shape")? {
+                if k != [kh as i64, kw as i64] {
+                    return Err(node.bad(format!("kernel_shape {k:?} disagrees with the weight {ws:?}")));
+                }
+            }
+            let g = window(node, &xs, (kh, kw))?;
+            let cin = xs[1];
+            if cin != cin_g * groups || cout % groups != 0 {
+                return Err(node.bad(format!(
+                    "input of {cin} channels, weight {ws:?} and {groups} groups do not fit"
+                )));
+            }
+            let bias = match b.constant(node, 2, "the bias")? {
+                Some(c) if c.shape().iter().product::<usize>() == cout => c.as_f32(),
+                Some(c) => return Err(node.bad(format!("bias of shape {:?} for {cout} outputs", c.shape()))),
+                None => vec![0.0; cout],
+            };
+            let kind = if groups == 1 && kh == 1 && kw == 1 && g.sh == 1 && g.sw == 1 && g.pt == 0 && g.pl == 0 && g.oh == g.ih && g.ow == g.iw {
+                ConvKind::Pointwise
+            } else if groups == cin && cout == cin && cin_g == 1 {
+                ConvKind::Depthwise
+            } else {
+                ConvKind::General
+            };
+            let x = b.slot(&xv, consts);
+            let out_name = node.outputs.first().ok_or_else(|| node.bad("no output"))?;
+            let (act, last) = match silu_after(b, idx, out_name) {
+                Some((sig, mul)) => {
+                    skip[sig] = true;
+                    skip[mul] = true;
+                    (Act::Silu, &b.model.nodes[mul])
+                }
+                None => (Act::None, node),
+            };
+            let y = b.new_slot(vec![xs[0], cout, g.oh, g.ow]);
+            let wdata = wc.as_f32();
+            let k = cin_g * kh * kw;
+            let cout_g = cout / groups;
+            let packed = match kind {
+                ConvKind::Depthwise => Vec::new(),
+                _ => (0..groups)
+                    .map(|gi| PackedWeights::new(&wdata[gi * cout_g * k..(gi + 1) * cout_g * k], cout_g, k))
+                    .collect(),
+            };
+            b.steps.push(Step::Conv {
+                x,
+                y,
+                kind,
+                packed: Arc::new(packed),
+                w: Arc::new(wdata),
+                bias: Arc::new(bias),
+                groups,
+                batch: xs[0],
+                cin,
+                cout,
+                g,
+                act,
+            });
+            let out = last.outputs[0].clone();
+            b.values.insert(out, Value::Slot(y));
+        }
+        "Relu" | "Sigmoid" | "Exp" => {
+            let xv = b.input(node, 0)?.clone();
+            let shape = b.shape_of(&xv);
+            let act = match op {
+                "Relu" => Act::Relu,
+                "Sigmoid" => Act::Sigmoid,
+                _ => Act::None,
+            };
+            // Sigmoid followed by Mul(x, sigmoid) with no other reader: one SiLU step.
+            let mut act = act;
+            let mut out_node = node;
+            if op == "Sigmoid" {
+                if let (Some(xname), Some(sname)) = (node.inputs.first(), node.outputs.first()) {
+                    if b.readers.get(sname.as_str()).copied() == Some(1) {
+                        let nodes = &b.model.nodes;
+                        if let Some(m) = (idx + 1..nodes.len()).find(|&j| nodes[j].inputs.iter().any(|i| i == sname)) {
+                            let mn = &nodes[m];
+                            if mn.op_type == "Mul" && mn.inputs.len() == 2 && mn.inputs.iter().any(|i| i == xname) {
+                                skip[m] = true;
+                                act = Act::Silu;
+                                out_node = mn;
+                            }
+                        }
+                    }
+                }
+            }
+            let x = b.slot(&xv, consts);
+            let y = b.new_slot(shape);
+            b.steps.push(Step::Unary { x, y, act, exp: op == "Exp" });
+            b.set_output(out_node, Value::Slot(y));
+        }
+        "Add" | "Sub" | "Mul" | "Div" => {
+            let av = b.input(node, 0)?.clone();
+            let bv = b.input(node, 1)?.clone();
+            let (sa_shape, sb_shape) = (b.shape_of(&av), b.shape_of(&bv));
+            let shape = broadcast(node, &sa_shape, &sb_shape)?;
+            let bop = match op {
+                "Add" => BinOp::Add,
+                "Sub" => BinOp::Sub,
+                "Mul" => BinOp::Mul,
+                _ => BinOp::Div,
+            };
+            let a = b.slot(&av, consts);
+            let bb = b.slot(&bv, consts);
+            let y = b.new_slot(shape.clone());
+            b.steps.push(Step::Binary {
+                op: bop,
+                a,
+                b: bb,
+                y,
+                sa: kernels::broadcast_strides(&sa_shape, &shape),
+                sb: kernels::broadcast_strides(&sb_shape, &shape),
+                shape,
+            });
+            b.set_output(node, Value::Slot(y));
+        }
+        "Concat" => {
+            let vals: Vec<Value> = (0..node.inputs.len())
+                .map(|i| b.input(node, i).cloned())
+                .collect::<Result<_, _>>()?;
+            if vals.is_empty() {
+                return Err(node.bad("no inputs"));
+            }
+            let shapes: Vec<Vec<usize>> = vals.iter().map(|v| b.shape_of(v)).collect();
+            let ax = axis(node, node.int("axis", 0)?, shapes[0].len())?;
+            let mut out = shapes[0].clone();
+            out[ax] = 0;
+            for s in &shapes {
+                if s.len() != out.len() || s.iter().enumerate().any(|(i, &d)| i != ax && d != out[i]) {
+                    return Err(node.bad(format!("inputs of shapes {shapes:?} cannot be joined on axis {ax}")));
+                }
+                out[ax] += s[ax];
+            }
+            let outer: usize = out[..ax].iter().product();
+            let blocks = shapes.iter().map(|s| s[ax..].iter().product()).collect();
+            let xs = vals.iter().map(|v| b.slot(v, consts)).collect();
+            let y = b.new_slot(out);
+            b.steps.push(Step::Concat { xs, y, outer, blocks });
+            b.set_output(node, Value::Slot(y));
+        }
+        "Slice" => {
+            let xv = b.input(node, 0)?.clone();
+            let shape = b.shape_of(&xv);
+            let rank = shape.len();
+            let (starts, ends, axes, steps) = if b.model.opset >= 10 {
+                let get = |i: usize, what: &str| -> Result<Option<Vec<i64>>, EngineError> {
+                    Ok(b.constant(node, i, what)?.map(|c| c.as_i64()))
+                };
+                (
+                    get(1, "starts")?.ok_or_else(|| node.bad("no starts"))?,
+                    get(2, "ends")?.ok_or_else(|| node.bad("no ends"))?,
+                    get(3, "axes")?,
+                    get(4, "steps")?,
+                )
+            } else {
+                (
+                    node.ints("starts")?.ok_or_else(|| node.bad("no starts"))?,
+                    node.ints("ends")?.ok_or_else(|| node.bad("no ends"))?,
+                    node.ints("axes")?,
+                    None,
+                )
+            };
+            let axes = axes.unwrap_or_else(|| (0..starts.len() as i64).collect());
+            let steps = steps.unwrap_or_else(|| vec![1; starts.len()]);
+            if ends.len() != starts.len() || axes.len() != starts.len() || steps.len() != starts.len() {
+                return Err(node.bad("starts, ends, axes and steps differ in length"));
+            }
+            let st = kernels::strides(&shape);
+            let mut out = shape.clone();
+            let mut estr: Vec<isize> = st.iter().map(|&s| s as isize).collect();
+            let mut start_off = 0usize;
+            for i in 0..starts.len() {
+                let a = axis(node, axes[i], rank)?;
+                let d = shape[a] as i64;
+                let step = steps[i];
+                if step == 0 {
+                    return Err(node.bad("a step of 0"));
+                }
+                let norm = |v: i64| if v < 0 { v + d } else { v };
+                let (s, e) = if step > 0 {
+                    (norm(starts[i]).clamp(0, d), norm(ends[i]).clamp(0, d))
+                } else {
+                    (norm(starts[i]).clamp(0, d - 1), norm(ends[i]).clamp(-1, d - 1))
+                };
+                let count = if step > 0 {
+                    if e > s { (e - s + step - 1) / step } else { 0 }
+                } else if s > e {
+                    (s - e + (-step) - 1) / (-step)
+                } else {
+                    0
+                };
+                out[a] = count as usize;
+                if count > 0 {
+                    start_off += s as usize * st[a];
+                }
+                estr[a] = st[a] as isize * step as isize;
+            }
+            match xv {
+                Value::Const(c) => {
+                    // Shape arithmetic on constants: fold now.
+                    let data = c.as_f32();
+                    let mut y = vec![0.0; out.iter().product()];
+                    if !y.is_empty() {
+                        kernels::gather_strided(&data, start_off, &estr, &out, &mut y);
+                    }
+                    b.set_output(node, f32_const(out, y));
+                }
+                Value::Slot(x) => {
+                    let y = b.new_slot(out.clone());
+                    if !out.contains(&0) {
+                        b.steps.push(Step::Gather { x, y, start: start_off, strides: estr, shape: out });
+                    }
+                    b.set_output(node, Value::Slot(y));
+                }
+            }
+        }
+        "MaxPool" => {
+            let xv = b.input(node, 0)?.clone();
+            let xs = b.shape_of(&xv);
+            if node.outputs.len() > 1 && node.outputs[1..].iter().any(|o| !o.is_empty()) {
+                return Err(node.bad("the Indices output is not supported"));
+            }
+            if node.int("storage_order", 0)? != 0 {
+                return Err(node.bad("storage_order 1 is not supported"));
+            }
+            let k = node.ints("kernel_shape")?.ok_or_else(|| node.bad("no kernel_shape"))?;
+            if k.len() != 2 || k.iter().any(|&v| v < 1) {
+                return Err(node.bad(format!("kernel_shape {k:?}: only 2-D pooling is supported")));
+            }
+            let g = window(node, &xs, (k[0] as usize, k[1] as usize))?;
+            let x = b.slot(&xv, consts);
+            let y = b.new_slot(vec![xs[0], xs[1], g.oh, g.ow]);
+            b.steps.push(Step::MaxPool { x, y, planes: xs[0] * xs[1], g });
+            b.set_output(node, Value::Slot(y));
+        }
+        "Resize" | "Upsample" => {
+            let xv = b.input(node, 0)?.clone();
+            let xs = b.shape_of(&xv);
+            let mode = node.string("mode", "nearest")?;
+            if mode != "nearest" {
+                return Err(node.bad(format!("mode `{mode}`: only nearest resizing is supported")));
+            }
+            let ctm = node.string("coordinate_transformation_mode", if op == "Upsample" { "asymmetric" } else { "half_pixel" })?;
+            let nearest = node.string("nearest_mode", if op == "Upsample" { "floor" } else { "round_prefer_floor" })?;
+            // Scales and sizes: Upsample(X, scales) (opset 9) / Resize(X, scales) (10) /
+            // Resize(X, roi, scales, sizes) (11+).
+            let (scales, sizes) = if op == "Upsample" || b.model.opset < 11 {
+                let s = match b.constant(node, 1, "scales")? {
+                    Some(c) => c.as_f32(),
+                    None => node.floats("scales")?.ok_or_else(|| node.bad("no scales"))?,
+                };
+                (Some(s), None)
+            } else {
+                let s = b.constant(node, 2, "scales")?.map(|c| c.as_f32()).filter(|v| !v.is_empty());
+                let z = b.constant(node, 3, "sizes")?.map(|c| c.as_i64()).filter(|v| !v.is_empty());
+                (s, z)
+            };
+            let rank = xs.len();
+            let (out, scale): (Vec<usize>, Vec<f32>) = match (scales, sizes) {
+                (_, Some(z)) if z.len() == rank => (
+                    z.iter().map(|&v| v.max(0) as usize).collect(),
+                    z.iter().zip(&xs).map(|(&o, &i)| o as f32 / i as f32).collect(),
+                ),
+                (Some(s), _) if s.len() == rank => (
+                    s.iter().zip(&xs).map(|(&f, &i)| (f * i as f32).floor() as usize).collect(),
+                    s,
+                ),
+                _ => return Err(node.bad(format!("scales or sizes of rank {rank} are needed"))),
+            };
+            // Source index along each axis, per output index.
+            let mut maps: Vec<Vec<usize>> = Vec::new();
+            for a in 0..rank {
+                let (i, o, s) = (xs[a], out[a], scale[a]);
+                let mut m = Vec::with_capacity(o);
+                for oi in 0..o {
+                    let src = match ctm.as_str() {
+                        "asymmetric" => oi as f32 / s,
+                        "half_pixel" => (oi as f32 + 0.5) / s - 0.5,
+                        "pytorch_half_pixel" => if o > 1 { (oi as f32 + 0.5) / s - 0.5 } else { 0.0 },
+                        "align_corners" => if o > 1 { oi as f32 * (i as f32 - 1.0) / (o as f32 - 1.0) } else { 0.0 },
+                        other => return Err(node.bad(format!("coordinate_transformation_mode `{other}` is not supported"))),
+                    };
+                    let r = match nearest.as_str() {
+                        "floor" => src.floor(),
+                        "ceil" => src.ceil(),
+                        "round_prefer_floor" => if src.fract() == 0.5 { src.floor() } else { src.round() },
+                        "round_prefer_ceil" => src.round(),
+                        other => return Err(node.bad(format!("nearest_mode `{other}` is not supported"))),
+                    };
+                    m.push((r.max(0.0) as usize).min(i.saturating_sub(1)));
+                }
+                maps.push(m);
+            }
+            let st = kernels::strides(&xs);
+            let x = b.slot(&xv, consts);
+            let y = b.new_slot(out.clone());
+            let offsets = Arc::new(resize_offsets(&maps, &st, &out));
+            b.steps.push(Step::IndexGather { x, y, offsets });
+            b.set_output(node, Value::Slot(y));
+        }
+        "Reshape" | "Flatten" | "Identity" => {
+            let xv = b.input(node, 0)?.clone();
+            let xs = b.shape_of(&xv);
+            let total: usize = xs.iter().product();
+            let out = match op {
+                "Identity" => xs.clone(),
+                "Flatten" => {
+                    let r = xs.len() as i64;
+                    let a = node.int("axis", 1)?;
+                    let a = if a < 0 { a + r } else { a };
+                    if a < 0 || a > r {
+                        return Err(node.bad(format!("axis {a} is out of range")));
+                    }
+                    let a = a as usize;
+                    vec![xs[..a].iter().product(), xs[a..].iter().product()]
+                }
+                _ => {
+                    let spec = b.constant(node, 1, "the shape")?.ok_or_else(|| node.bad("no shape"))?.as_i64();
+                    let allow_zero = node.int("allowzero", 0)? != 0;
+                    let mut out: Vec<usize> = Vec::new();
+                    let mut infer = None;
+                    for (i, &d) in spec.iter().enumerate() {
+                        match d {
+                            -1 if infer.is_none() => {
+                                infer = Some(i);
+                                out.push(1);
+                            }
+                            0 if !allow_zero => out.push(*xs.get(i).ok_or_else(|| node.bad("0 in the shape past the input's rank"))?),
+                            d if d >= 0 => out.push(d as usize),
+                            _ => return Err(node.bad(format!("shape {spec:?} is not valid"))),
+                        }
+                    }
+                    if let Some(i) = infer {
+                        let known: usize = out.iter().product();
+                        if known == 0 || !total.is_multiple_of(known) {
+                            return Err(node.bad(format!("cannot reshape {xs:?} into {spec:?}")));
+                        }
+                        out[i] = total / known;
+                    }
+                    out
+                }
+            };
+            if out.iter().product::<usize>() != total {
+                return Err(node.bad(format!("cannot reshape {xs:?} ({total} values) into {out:?}")));
+            }
+            match xv {
+                Value::Const(c) => b.set_output(node, f32_const(out, c.as_f32())),
+                Value::Slot(x) => {
+                    let y = b.new_slot(out);
+                    b.steps.push(Step::Copy { x, y });
+                    b.set_output(node, Value::Slot(y));
+                }
+            }
+        }
+        "Transpose" => {
+            let xv = b.input(node, 0)?.clone();
+            let xs = b.shape_of(&xv);
+            let rank = xs.len();
+            let perm: Vec<usize> = match node.ints("perm")? {
+                Some(p) => p.iter().map(|&a| axis(node, a, rank)).collect::<Result<_, _>>()?,
+                None => (0..rank).rev().collect(),
+            };
+            let mut seen = vec![false; rank];
+            for &p in &perm {
+                if p >= rank || std::mem::replace(&mut seen[p], true) {
+                    return Err(node.bad(format!("perm {perm:?} is not a permutation")));
+                }
+            }
+            if perm.len() != rank {
+                return Err(node.bad(format!("perm {perm:?} for rank {rank}")));
+            }
+            let st = kernels::strides(&xs);
+            let out: Vec<usize> = perm.iter().map(|&p| xs[p]).collect();
+            let estr: Vec<isize> = perm.iter().map(|&p| st[p] as isize).collect();
+            let x = b.slot(&xv, consts);
+            let y = b.new_slot(out.clone());
+            if !out.contains(&0) {
+                b.steps.push(Step::Gather { x, y, start: 0, strides: estr, shape: out });
+            }
+            b.set_output(node, Value::Slot(y));
+        }
+        other => {
+            return Err(node.bad(format!(
+                "operator `{other}` is not supported by the native engine (it runs {}); use the `tract` or `ort` backend for this model",
+                SUPPORTED.join(", ")
+            )))
+        }
+    }
+    Ok(())
+}
+
+/// Nearest resizing as an index gather: the source offset of every output element, computed
+/// once (resize outputs are the upsampled feature maps of a detector neck: small).
+fn resize_offsets(maps: &[Vec<usize>], st: &[usize], out: &[usize]) -> Vec<usize> {
+    let total: usize = out.iter().product();
+    let mut idx = vec![0usize; out.len()];
+    let mut offsets = Vec::with_capacity(total);
+    for _ in 0..total {
+        offsets.push(
+            idx.iter()
+                .enumerate()
+                .map(|(a, &i)| maps[a][i] * st[a])
+                .sum(),
+        );
+        for a in (0..out.len()).rev() {
+            idx[a] += 1;
+            if idx[a] < out[a] {
+                break;
+            }
+            idx[a] = 0;
+        }
+    }
+    offsets
+}

@@ -1,0 +1,339 @@
+//! The matrix product behind 1x1 convolutions (and im2col blocks), `Y[co][p] = sum_ci W[co][ci] *
+//! X[ci][p]`, on NCHW data as it lies: X's rows are contiguous runs of pixels, so no operand is
+//! repacked per call. The weights are packed once, at plan time, in tiles of [`ROWS`] output
+//! channels.
+//!
+//! On AVX-512 CPUs a register-blocked kernel computes [`ROWS`] channels x 64 pixels per step (24
+//! accumulators) and applies the bias and activation while the tile is in cache; elsewhere the
+//! `gemm` crate does the product and a second pass the epilogue.
+
+use crate::kernels::{self, Act};
+
+/// Output channels per weight tile.
+pub(crate) const ROWS: usize = 6;
+/// Pixels per register tile (four 16-lane vectors).
+const COLS: usize = 64;
+
+/// Weights `[cout][k]` in tiles of [`ROWS`] channels, each tile laid out `[k][rows]`.
+#[derive(Debug, Clone)]
+pub(crate) struct PackedWeights {
+    pub cout: usize,
+    pub k: usize,
+    /// Row-major `[cout][k]`, for the fallback path.
+    plain: Vec<f32>,
+    packed: Vec<f32>,
+}
+
+impl PackedWeights {
+    pub(crate) fn new(w: &[f32], cout: usize, k: usize) -> Self {
+        let mut packed = Vec::with_capacity(cout * k);
+        for t in (0..cout).step_by(ROWS) {
+            let rows = ROWS.min(cout - t);
+            for ci in 0..k {
+                for r in 0..rows {
+                    packed.push(w[(t + r) * k + ci]);
+                }
+            }
+        }
+        PackedWeights {
+            cout,
+            k,
+            plain: w.to_vec(),
+            packed,
+        }
+    }
+}
+
+/// Whether the AVX-512 kernel runs on this CPU.
+fn fast() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// A pointer to the output, shared by workers that write disjoint pixel ranges.
+#[derive(Clone, Copy)]
+struct Out(*mut f32);
+// SAFETY: workers write disjoint columns; the caller joins them before touching the buffer.
+unsafe impl Send for Out {}
+// SAFETY: as above.
+unsafe impl Sync for Out {}
+
+impl Out {
+    /// The pointer (a method, so that closures capture the whole `Send` wrapper).
+    fn ptr(self) -> *mut f32 {
+        self.0
+    }
+}
+
+/// `y[co * ldy + p] = act(bias[co] + sum_ci w[co][ci] * x[ci * ldx + p])` for `p < n`.
+///
+/// # Safety
+/// `x` must be readable at `ci * ldx + p` for `ci < w.k`, `p < n`; `y` writable at `co * ldy + p`
+/// for `co < w.cout`, `p < n`, not aliasing `x`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn product(
+    w: &PackedWeights,
+    bias: &[f32],
+    act: Act,
+    x: *const f32,
+    ldx: usize,
+    n: usize,
+    y: *mut f32,
+    ldy: usize,
+    parallel: bool,
+) {
+    if !fast() {
+        // SAFETY: forwarded.
+        unsafe {
+            kernels::matmul(
+                w.cout,
+                n,
+                w.k,
+                y,
+                ldy,
+                w.plain.as_ptr(),
+                x,
+                ldx,
+                if parallel {
+                    rayon::current_num_threads()
+                } else {
+                    1
+                },
+            )
+        };
+        for (co, &b) in bias.iter().enumerate().take(w.cout) {
+            // SAFETY: row co of y, n values, as the caller guarantees.
+            let row = unsafe { std::slice::from_raw_parts_mut(y.add(co * ldy), n) };
+            kernels::bias_act(row, b, act);
+        }
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        // Work units of a few register tiles each, spread over the pool.
+        const CHUNK: usize = 4 * COLS;
+        let out = Out(y);
+        let xin = x as usize;
+        let run = |c0: usize| {
+            let c1 = (c0 + CHUNK).min(n);
+            for p in (c0..c1).step_by(COLS) {
+                let cols = COLS.min(c1 - p);
+                for t in (0..w.cout).step_by(ROWS) {
+                    let rows = ROWS.min(w.cout - t);
+                    // SAFETY: tile (t.., p..p+cols) is inside the ranges the caller guarantees,
+                    // and distinct units write distinct columns.
+                    unsafe {
+                        let wp = w.packed.as_ptr().add(t * w.k);
+                        let xp = (xin as *const f32).add(p);
+                        let yp = out.ptr().add(t * ldy + p);
+                        avx512::tile(
+                            rows,
+                            w.k,
+                            wp,
+                            xp,
+                            ldx,
+                            yp,
+                            ldy,
+                            cols,
+                            &bias[t..t + rows],
+                            act,
+                        );
+                    }
+                }
+            }
+        };
+        if parallel && n > CHUNK && rayon::current_num_threads() > 1 {
+            use rayon::prelude::*;
+            (0..n).into_par_iter().step_by(CHUNK).for_each(run);
+        } else {
+            (0..n).step_by(CHUNK).for_each(run);
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use std::arch::x86_64::*;
+
+    use super::ROWS;
+    use crate::kernels::{act512, Act};
+
+    /// Lane masks for the four vectors of a tile holding `cols` valid pixels.
+    #[inline(always)]
+    fn masks(cols: usize) -> [__mmask16; 4] {
+        let m = |v: usize| -> __mmask16 {
+            let valid = cols.saturating_sub(v * 16).min(16);
+            ((1u32 << valid) - 1) as __mmask16
+        };
+        [m(0), m(1), m(2), m(3)]
+    }
+
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn tile_r<const R: usize>(
+        k: usize,
+        w: *const f32,
+        x: *const f32,
+        ldx: usize,
+        y: *mut f32,
+        ldy: usize,
+        cols: usize,
+        bias: &[f32],
+        act: Act,
+    ) {
+        let m = masks(cols);
+        // SAFETY (whole body): the caller guarantees the ranges; masked lanes are not touched.
+        unsafe {
+            let mut acc = [[_mm512_setzero_ps(); 4]; R];
+            for ci in 0..k {
+                let xp = x.add(ci * ldx);
+                let x0 = _mm512_maskz_loadu_ps(m[0], xp);
+                let x1 = _mm512_maskz_loadu_ps(m[1], xp.add(16));
+                let x2 = _mm512_maskz_loadu_ps(m[2], xp.add(32));
+                let x3 = _mm512_maskz_loadu_ps(m[3], xp.add(48));
+                let wp = w.add(ci * R);
+                for (r, a) in acc.iter_mut().enumerate() {
+                    let wv = _mm512_set1_ps(*wp.add(r));
+                    a[0] = _mm512_fmadd_ps(wv, x0, a[0]);
+                    a[1] = _mm512_fmadd_ps(wv, x1, a[1]);
+                    a[2] = _mm512_fmadd_ps(wv, x2, a[2]);
+                    a[3] = _mm512_fmadd_ps(wv, x3, a[3]);
+                }
+            }
+            for (r, a) in acc.iter().enumerate() {
+                let yp = y.add(r * ldy);
+                let b = _mm512_set1_ps(bias[r]);
+                _mm512_mask_storeu_ps(yp, m[0], act512::apply(a[0], b, act));
+                _mm512_mask_storeu_ps(yp.add(16), m[1], act512::apply(a[1], b, act));
+                _mm512_mask_storeu_ps(yp.add(32), m[2], act512::apply(a[2], b, act));
+                _mm512_mask_storeu_ps(yp.add(48), m[3], act512::apply(a[3], b, act));
+            }
+        }
+    }
+
+    /// One register tile: `rows` (<= ROWS) channels x `cols` (<= 64) pixels.
+    ///
+    /// # Safety
+    /// AVX-512F must be available; pointers as for [`super::product`].
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) unsafe fn tile(
+        rows: usize,
+        k: usize,
+        w: *const f32,
+        x: *const f32,
+        ldx: usize,
+        y: *mut f32,
+        ldy: usize,
+        cols: usize,
+        bias: &[f32],
+        act: Act,
+    ) {
+        debug_assert!(rows <= ROWS);
+        // SAFETY: forwarded.
+        unsafe {
+            match rows {
+                6 => tile_r::<6>(k, w, x, ldx, y, ldy, cols, bias, act),
+                5 => tile_r::<5>(k, w, x, ldx, y, ldy, cols, bias, act),
+                4 => tile_r::<4>(k, w, x, ldx, y, ldy, cols, bias, act),
+                3 => tile_r::<3>(k, w, x, ldx, y, ldy, cols, bias, act),
+                2 => tile_r::<2>(k, w, x, ldx, y, ldy, cols, bias, act),
+                _ => tile_r::<1>(k, w, x, ldx, y, ldy, cols, bias, act),
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn product_matches_a_naive_one_for_ragged_sizes() {
+        for &(cout, k, n) in &[
+            (1, 1, 1),
+            (7, 3, 70),
+            (16, 12, 130),
+            (13, 5, 64),
+            (6, 9, 15),
+        ] {
+            let w: Vec<f32> = (0..cout * k).map(|i| ((i * 13) % 7) as f32 - 3.0).collect();
+            let x: Vec<f32> = (0..k * n).map(|i| ((i * 5) % 11) as f32 * 0.25).collect();
+            let bias: Vec<f32> = (0..cout).map(|i| i as f32).collect();
+            let pw = PackedWeights::new(&w, cout, k);
+            // Output with a wider row stride than n, to check strides.
+            let ldy = n + 3;
+            let mut y = vec![f32::NAN; cout * ldy];
+            // SAFETY: sizes match.
+            unsafe {
+                product(
+                    &pw,
+                    &bias,
+                    Act::None,
+                    x.as_ptr(),
+                    n,
+                    n,
+                    y.as_mut_ptr(),
+                    ldy,
+                    false,
+                )
+            };
+            for co in 0..cout {
+                for p in 0..n {
+                    let want: f32 =
+                        bias[co] + (0..k).map(|ci| w[co * k + ci] * x[ci * n + p]).sum::<f32>();
+                    assert!(
+                        (y[co * ldy + p] - want).abs() < 1e-3,
+                        "{cout}/{k}/{n} at {co},{p}"
+                    );
+                }
+                assert!(
+                    y[co * ldy + n..co * ldy + ldy].iter().all(|v| v.is_nan()),
+                    "wrote past n"
+                );
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod speed {
+    use super::*;
+
+    /// Not an assertion: prints the kernel's throughput (`cargo test --release ... -- --ignored --nocapture`).
+    #[test]
+    #[ignore]
+    fn throughput() {
+        for &(cout, k, n) in &[
+            (64usize, 64usize, 2704usize),
+            (32, 16, 10816),
+            (256, 512, 169),
+            (128, 64, 676),
+        ] {
+            let w: Vec<f32> = (0..cout * k).map(|i| (i % 7) as f32 * 0.01).collect();
+            let x: Vec<f32> = (0..k * n).map(|i| (i % 5) as f32 * 0.1).collect();
+            let pw = PackedWeights::new(&w, cout, k);
+            let bias = vec![0.0; cout];
+            let mut y = vec![0.0; cout * n];
+            for act in [Act::None, Act::Silu] {
+                let mut best = f64::MAX;
+                for _ in 0..30 {
+                    let t = std::time::Instant::now();
+                    unsafe { product(&pw, &bias, act, x.as_ptr(), n, n, y.as_mut_ptr(), n, false) };
+                    best = best.min(t.elapsed().as_secs_f64());
+                }
+                eprintln!(
+                    "{cout}x{k}x{n} {act:?}: {:.3} ms, {:.1} GMAC/s",
+                    best * 1e3,
+                    (cout * k * n) as f64 / best / 1e9
+                );
+            }
+        }
+    }
+}
