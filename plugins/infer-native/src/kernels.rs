@@ -252,7 +252,7 @@ pub(crate) fn gather_strided(
         if step == 1 {
             let o = off as usize;
             out.copy_from_slice(&x[o..o + inner]);
-        } else {
+        } else if !(step == 2 && every_other(&x[off as usize..], out)) {
             for (i, v) in out.iter_mut().enumerate() {
                 *v = x[(off + i as isize * step) as usize];
             }
@@ -267,6 +267,22 @@ pub(crate) fn gather_strided(
             idx[ax] = 0;
         }
     }
+}
+
+/// `out[i] = x[2 i]` with AVX-512 permutes; false (nothing done) without AVX-512.
+fn every_other(x: &[f32], out: &mut [f32]) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx512f") {
+        assert!(
+            x.len() > 2 * (out.len().max(1) - 1),
+            "strided gather past its input"
+        );
+        // SAFETY: the CPU has AVX-512F; lengths checked above.
+        unsafe { dw512::every_other(x, out) };
+        return true;
+    }
+    let _ = (x, out);
+    false
 }
 
 /// 2-D window geometry of a convolution or pooling over an NCHW tensor.
@@ -344,7 +360,7 @@ fn split_phases<'a>(inp: &'a [f32], g: &Window, phase: &'a mut Vec<f32>) -> &'a 
         return inp;
     }
     let per = g.iw.div_ceil(s);
-    phase.clear();
+    // Every position a tap reads is written below, so old contents need no clearing.
     phase.resize(g.ih * s * per, 0.0);
     #[cfg(target_arch = "x86_64")]
     if s == 2 && std::is_x86_feature_detected!("avx512f") {
@@ -492,6 +508,18 @@ mod dw512 {
         let inner_lo = taps.iter().map(|t| t.0).max().unwrap_or(0).max(0) as usize;
         let inner_hi = taps.iter().map(|t| t.1).min().unwrap_or(0).max(0) as usize;
         let base = src.as_ptr();
+        // Load masks of the edge blocks, per block, kernel column and vector: they depend on the
+        // column only, not on the row.
+        let blocks = g.ow.div_ceil(64);
+        let mut masks = vec![0 as __mmask16; blocks * g.kw * 4];
+        for b in 0..blocks {
+            for (kx, &(lo, hi, _)) in taps.iter().enumerate() {
+                for v in 0..4 {
+                    let xi = (b * 64 + 16 * v) as isize;
+                    masks[(b * g.kw + kx) * 4 + v] = range_mask(lo - xi, hi - xi);
+                }
+            }
+        }
         let mut rows: Vec<(usize, *const f32)> = Vec::with_capacity(g.kh);
         for oy in 0..g.oh {
             rows.clear();
@@ -530,12 +558,13 @@ mod dw512 {
                 // Edge block: the same four vectors, each tap's lanes masked to the columns it
                 // may read (and the store to the row's end).
                 let mut a = [_mm512_setzero_ps(); 4];
+                let bm = &masks[(x0 / 64) * g.kw * 4..(x0 / 64 + 1) * g.kw * 4];
                 for &(ky, r) in &rows {
-                    for (kx, &(lo, hi, start)) in taps.iter().enumerate() {
+                    for (kx, &(_, _, start)) in taps.iter().enumerate() {
                         let wk = wv[ky * g.kw + kx];
                         for (v, acc) in a.iter_mut().enumerate() {
                             let xi = (x0 + 16 * v) as isize;
-                            let m = range_mask(lo - xi, hi - xi);
+                            let m = bm[kx * 4 + v];
                             // SAFETY: lanes in `m` read columns inside the row (Window::valid);
                             // the others are masked off and never touched.
                             let val =
@@ -555,6 +584,29 @@ mod dw512 {
                 }
                 x0 += 64;
             }
+        }
+    }
+
+    /// `out[i] = x[2 i]`.
+    ///
+    /// # Safety
+    /// AVX-512F must be available; `x` holds at least `2 * (out.len() - 1) + 1` values.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn every_other(x: &[f32], out: &mut [f32]) {
+        let even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+        let n = out.len();
+        let mut j = 0;
+        // SAFETY: 32 inputs from 2j are in range while 2j + 32 <= x.len(), 16 outputs while j + 16 <= n.
+        unsafe {
+            while j + 16 <= n && 2 * j + 32 <= x.len() {
+                let a = _mm512_loadu_ps(x.as_ptr().add(2 * j));
+                let b = _mm512_loadu_ps(x.as_ptr().add(2 * j + 16));
+                _mm512_storeu_ps(out.as_mut_ptr().add(j), _mm512_permutex2var_ps(a, even, b));
+                j += 16;
+            }
+        }
+        for i in j..n {
+            out[i] = x[2 * i];
         }
     }
 

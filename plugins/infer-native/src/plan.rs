@@ -84,6 +84,8 @@ enum Step {
         /// Product of the dims before the axis, and each input's block size (dims from the axis).
         outer: usize,
         blocks: Vec<usize>,
+        /// Per input: copied at run time, or false when it was written in place (see `Memory`).
+        copy: Vec<bool>,
     },
     Gather {
         x: usize,
@@ -123,7 +125,7 @@ enum Value {
 #[derive(Debug)]
 pub(crate) struct Plan {
     steps: Vec<Step>,
-    slots: Vec<Vec<f32>>,
+    mem: Memory,
     shapes: Vec<Vec<usize>>,
     inputs: Vec<usize>,
     outputs: Vec<usize>,
@@ -388,17 +390,11 @@ impl Plan {
                 })?;
             outputs.push(b.slot(&v, &mut consts));
         }
-        let mut slots: Vec<Vec<f32>> = b
-            .shapes
-            .iter()
-            .map(|s| vec![0.0; s.iter().product()])
-            .collect();
-        for (s, data) in consts {
-            slots[s] = data;
-        }
+        let mut steps = b.steps;
+        let mem = Memory::new(&b.shapes, &mut steps, consts);
         Ok(Plan {
-            steps: b.steps,
-            slots,
+            steps,
+            mem,
             shapes: b.shapes,
             inputs,
             outputs,
@@ -411,13 +407,13 @@ impl Plan {
     /// and output shape (for the `profile` example).
     pub(crate) fn run_timed(&mut self, inputs: &[&[f32]]) -> Vec<(String, f64)> {
         for (&slot, data) in self.inputs.iter().zip(inputs) {
-            self.slots[slot].copy_from_slice(data);
+            self.mem.get_mut(slot).copy_from_slice(data);
         }
         let threads = self.threads;
         let mut times = Vec::with_capacity(self.steps.len());
         for step in &self.steps {
             let t = std::time::Instant::now();
-            exec(step, &mut self.slots, threads, &mut self.scratch);
+            exec(step, &mut self.mem, threads, &mut self.scratch);
             let label = match step {
                 Step::Conv {
                     kind, y, g, cin, ..
@@ -451,28 +447,147 @@ impl Plan {
     /// Runs on `inputs` (model order, shapes as planned) and returns the outputs.
     pub(crate) fn run(&mut self, inputs: &[&[f32]]) -> Vec<(Vec<usize>, Vec<f32>)> {
         for (&slot, data) in self.inputs.iter().zip(inputs) {
-            self.slots[slot].copy_from_slice(data);
+            self.mem.get_mut(slot).copy_from_slice(data);
         }
         let threads = self.threads;
         for step in &self.steps {
-            exec(step, &mut self.slots, threads, &mut self.scratch);
+            exec(step, &mut self.mem, threads, &mut self.scratch);
         }
         self.outputs
             .iter()
-            .map(|&s| (self.shapes[s].clone(), self.slots[s].clone()))
+            .map(|&s| (self.shapes[s].clone(), self.mem.get(s).to_vec()))
             .collect()
     }
 }
 
-/// Two distinct slots, one shared and one mutable.
-fn pair(slots: &mut [Vec<f32>], x: usize, y: usize) -> (&[f32], &mut [f32]) {
-    assert_ne!(x, y, "a step reads and writes the same buffer");
-    if x < y {
-        let (lo, hi) = slots.split_at_mut(y);
-        (&lo[x], &mut hi[0])
-    } else {
-        let (lo, hi) = slots.split_at_mut(x);
-        (&hi[0], &mut lo[y])
+/// Where each value slot lives: a range of one of a few buffers. A Concat whose inputs lie
+/// side by side in its output (every axis before the joined one has size 1) gets those inputs as
+/// views of its own buffer, so their producers write in place and the Concat copies nothing.
+#[derive(Debug)]
+struct Memory {
+    bufs: Vec<Vec<f32>>,
+    /// Per slot: buffer, offset, length.
+    views: Vec<(usize, usize, usize)>,
+}
+
+impl Memory {
+    fn new(shapes: &[Vec<usize>], steps: &mut [Step], consts: Vec<(usize, Vec<f32>)>) -> Memory {
+        let n = shapes.len();
+        let len: Vec<usize> = shapes.iter().map(|s| s.iter().product()).collect();
+        // Which slots a step writes (in full); constants and graph inputs are written by none.
+        let mut produced = vec![false; n];
+        for step in steps.iter() {
+            if let Some(y) = step.output() {
+                produced[y] = true;
+            }
+        }
+        let mut parent: Vec<Option<(usize, usize)>> = vec![None; n];
+        for step in steps.iter_mut() {
+            if let Step::Concat {
+                xs,
+                y,
+                outer,
+                blocks,
+                copy,
+            } = step
+            {
+                if *outer != 1 {
+                    continue;
+                }
+                let mut off = 0;
+                for (i, &x) in xs.iter().enumerate() {
+                    let unique = xs.iter().filter(|&&o| o == x).count() == 1;
+                    if unique && produced[x] && parent[x].is_none() && x != *y {
+                        parent[x] = Some((*y, off));
+                        copy[i] = false;
+                    }
+                    off += blocks[i];
+                }
+            }
+        }
+        let mut bufs = Vec::new();
+        let mut root_buf = vec![usize::MAX; n];
+        let mut views = vec![(0, 0, 0); n];
+        let root = |mut s: usize| {
+            let mut off = 0;
+            while let Some((p, o)) = parent[s] {
+                off += o;
+                s = p;
+            }
+            (s, off)
+        };
+        for s in 0..n {
+            if parent[s].is_none() {
+                root_buf[s] = bufs.len();
+                bufs.push(vec![0.0; len[s]]);
+            }
+        }
+        for (s, v) in views.iter_mut().enumerate() {
+            let (r, off) = root(s);
+            *v = (root_buf[r], off, len[s]);
+        }
+        for (s, data) in consts {
+            let (b, o, l) = views[s];
+            bufs[b][o..o + l].copy_from_slice(&data);
+        }
+        Memory { bufs, views }
+    }
+
+    fn get(&self, s: usize) -> &[f32] {
+        let (b, o, l) = self.views[s];
+        &self.bufs[b][o..o + l]
+    }
+
+    fn get_mut(&mut self, s: usize) -> &mut [f32] {
+        let (b, o, l) = self.views[s];
+        &mut self.bufs[b][o..o + l]
+    }
+
+    /// Slots `xs` to read and slot `y` to write, which must not overlap (views of one buffer
+    /// are disjoint unless one contains the other: a Concat and its inputs).
+    fn io(&mut self, xs: &[usize], y: usize) -> (Vec<&[f32]>, &mut [f32]) {
+        let (yb, yo, yl) = self.views[y];
+        for &x in xs {
+            let (xb, xo, xl) = self.views[x];
+            assert!(
+                xb != yb || xo + xl <= yo || yo + yl <= xo,
+                "a step reads and writes overlapping memory"
+            );
+        }
+        let base: Vec<*mut f32> = self.bufs.iter_mut().map(|b| b.as_mut_ptr()).collect();
+        // SAFETY: every range lies inside its buffer (built so in `new`), the written range
+        // overlaps none of the read ones (checked above), and all borrows end with `self`'s.
+        unsafe {
+            let ins = xs
+                .iter()
+                .map(|&x| {
+                    let (b, o, l) = self.views[x];
+                    std::slice::from_raw_parts(base[b].add(o) as *const f32, l)
+                })
+                .collect();
+            (ins, std::slice::from_raw_parts_mut(base[yb].add(yo), yl))
+        }
+    }
+
+    fn pair(&mut self, x: usize, y: usize) -> (&[f32], &mut [f32]) {
+        let (mut ins, out) = self.io(&[x], y);
+        (ins.remove(0), out)
+    }
+}
+
+impl Step {
+    /// The slot this step writes.
+    fn output(&self) -> Option<usize> {
+        match self {
+            Step::Conv { y, .. }
+            | Step::Unary { y, .. }
+            | Step::Binary { y, .. }
+            | Step::Concat { y, .. }
+            | Step::Gather { y, .. }
+            | Step::MaxPool { y, .. }
+            | Step::Copy { y, .. }
+            | Step::IndexGather { y, .. } => Some(*y),
+        }
     }
 }
 
@@ -487,7 +602,7 @@ unsafe impl Sync for SendPtr {}
 /// Output pixels per im2col block: keeps the patch matrix near the L2 cache.
 const IM2COL_BLOCK_BYTES: usize = 512 * 1024;
 
-fn exec(step: &Step, slots: &mut [Vec<f32>], threads: usize, scratch: &mut Vec<f32>) {
+fn exec(step: &Step, mem: &mut Memory, threads: usize, scratch: &mut Vec<f32>) {
     match step {
         Step::Conv {
             x,
@@ -503,7 +618,7 @@ fn exec(step: &Step, slots: &mut [Vec<f32>], threads: usize, scratch: &mut Vec<f
             g,
             act,
         } => {
-            let (xin, yout) = pair(slots, *x, *y);
+            let (xin, yout) = mem.pair(*x, *y);
             let in_plane = g.ih * g.iw;
             let out_plane = g.oh * g.ow;
             for n in 0..*batch {
@@ -603,7 +718,7 @@ fn exec(step: &Step, slots: &mut [Vec<f32>], threads: usize, scratch: &mut Vec<f
             }
         }
         Step::Unary { x, y, act, exp } => {
-            let (xin, yout) = pair(slots, *x, *y);
+            let (xin, yout) = mem.pair(*x, *y);
             if threads > 1 && yout.len() >= 64 * 1024 {
                 yout.par_chunks_mut(16 * 1024)
                     .zip(xin.par_chunks(16 * 1024))
@@ -621,26 +736,38 @@ fn exec(step: &Step, slots: &mut [Vec<f32>], threads: usize, scratch: &mut Vec<f
             sb,
             shape,
         } => {
-            let mut out = std::mem::take(&mut slots[*y]);
-            kernels::binary(*op, &slots[*a], sa, &slots[*b], sb, shape, &mut out);
-            slots[*y] = out;
+            let (ins, out) = mem.io(&[*a, *b], *y);
+            kernels::binary(*op, ins[0], sa, ins[1], sb, shape, out);
         }
         Step::Concat {
             xs,
             y,
             outer,
             blocks,
+            copy,
         } => {
-            let mut out = std::mem::take(&mut slots[*y]);
+            if !copy.iter().any(|&c| c) {
+                return; // every input was written in place
+            }
+            let sources: Vec<usize> = xs
+                .iter()
+                .zip(copy)
+                .filter(|(_, &c)| c)
+                .map(|(&x, _)| x)
+                .collect();
+            let (ins, out) = mem.io(&sources, *y);
             let row: usize = blocks.iter().sum();
             for o in 0..*outer {
                 let mut at = o * row;
-                for (x, &bl) in xs.iter().zip(blocks) {
-                    out[at..at + bl].copy_from_slice(&slots[*x][o * bl..(o + 1) * bl]);
+                let mut src = ins.iter();
+                for (&bl, &c) in blocks.iter().zip(copy) {
+                    if c {
+                        let x = src.next().expect("one source per copied input");
+                        out[at..at + bl].copy_from_slice(&x[o * bl..(o + 1) * bl]);
+                    }
                     at += bl;
                 }
             }
-            slots[*y] = out;
         }
         Step::Gather {
             x,
@@ -649,11 +776,11 @@ fn exec(step: &Step, slots: &mut [Vec<f32>], threads: usize, scratch: &mut Vec<f
             strides,
             shape,
         } => {
-            let (xin, yout) = pair(slots, *x, *y);
+            let (xin, yout) = mem.pair(*x, *y);
             kernels::gather_strided(xin, *start, strides, shape, yout);
         }
         Step::MaxPool { x, y, planes, g } => {
-            let (xin, yout) = pair(slots, *x, *y);
+            let (xin, yout) = mem.pair(*x, *y);
             let (ip, op) = (g.ih * g.iw, g.oh * g.ow);
             let per = |(c, out): (usize, &mut [f32]), tmp: &mut Vec<f32>| {
                 kernels::maxpool_plane(&xin[c * ip..(c + 1) * ip], g, tmp, out);
@@ -669,11 +796,11 @@ fn exec(step: &Step, slots: &mut [Vec<f32>], threads: usize, scratch: &mut Vec<f
             }
         }
         Step::Copy { x, y } => {
-            let (xin, yout) = pair(slots, *x, *y);
+            let (xin, yout) = mem.pair(*x, *y);
             yout.copy_from_slice(xin);
         }
         Step::IndexGather { x, y, offsets } => {
-            let (xin, yout) = pair(slots, *x, *y);
+            let (xin, yout) = mem.pair(*x, *y);
             yout.iter_mut()
                 .zip(offsets.iter())
                 .for_each(|(o, &i)| *o = xin[i]);
@@ -880,7 +1007,14 @@ fn build_node(
             let blocks = shapes.iter().map(|s| s[ax..].iter().product()).collect();
             let xs = vals.iter().map(|v| b.slot(v, consts)).collect();
             let y = b.new_slot(out);
-            b.steps.push(Step::Concat { xs, y, outer, blocks });
+            let copy = vec![true; vals.len()];
+            b.steps.push(Step::Concat {
+                xs,
+                y,
+                outer,
+                blocks,
+                copy,
+            });
             b.set_output(node, Value::Slot(y));
         }
         "Slice" => {

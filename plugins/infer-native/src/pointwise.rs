@@ -116,18 +116,36 @@ pub(crate) unsafe fn product(
     }
     #[cfg(target_arch = "x86_64")]
     {
-        // Work units of a few register tiles each, spread over the pool.
+        // Work units: a run of pixels times a group of channel tiles. Small feature maps (the
+        // 13x13 ones carry the widest layers) are split over channels so every thread has work.
         const CHUNK: usize = 4 * COLS;
+        let threads = if parallel {
+            rayon::current_num_threads()
+        } else {
+            1
+        };
+        let chunks = n.div_ceil(CHUNK);
+        let tiles = w.cout.div_ceil(ROWS);
+        let groups = if threads > 1 {
+            (2 * threads).div_ceil(chunks).clamp(1, tiles)
+        } else {
+            1
+        };
+        let per_group = tiles.div_ceil(groups);
         let out = Out(y);
         let xin = x as usize;
-        let run = |c0: usize| {
+        let run = |unit: usize| {
+            let (c, grp) = (unit / groups, unit % groups);
+            let c0 = c * CHUNK;
             let c1 = (c0 + CHUNK).min(n);
+            let t0 = grp * per_group * ROWS;
+            let t1 = ((grp + 1) * per_group * ROWS).min(w.cout);
             for p in (c0..c1).step_by(COLS) {
                 let cols = COLS.min(c1 - p);
-                for t in (0..w.cout).step_by(ROWS) {
+                for t in (t0..t1).step_by(ROWS) {
                     let rows = ROWS.min(w.cout - t);
                     // SAFETY: tile (t.., p..p+cols) is inside the ranges the caller guarantees,
-                    // and distinct units write distinct columns.
+                    // and distinct units write distinct tiles.
                     unsafe {
                         let wp = w.packed.as_ptr().add(t * w.k);
                         let xp = (xin as *const f32).add(p);
@@ -148,11 +166,12 @@ pub(crate) unsafe fn product(
                 }
             }
         };
-        if parallel && n > CHUNK && rayon::current_num_threads() > 1 {
+        let units = chunks * groups;
+        if threads > 1 && units > 1 {
             use rayon::prelude::*;
-            (0..n).into_par_iter().step_by(CHUNK).for_each(run);
+            (0..units).into_par_iter().for_each(run);
         } else {
-            (0..n).step_by(CHUNK).for_each(run);
+            (0..units).for_each(run);
         }
     }
 }
@@ -321,15 +340,22 @@ mod speed {
             let pw = PackedWeights::new(&w, cout, k);
             let bias = vec![0.0; cout];
             let mut y = vec![0.0; cout * n];
-            for act in [Act::None, Act::Silu] {
+            let mut junk = vec![1.0f32; 8 << 20];
+            for (act, cold) in [(Act::None, false), (Act::Silu, false), (Act::Silu, true)] {
                 let mut best = f64::MAX;
                 for _ in 0..30 {
+                    if cold {
+                        // Evict x, y and the weights from the caches first.
+                        junk.iter_mut().for_each(|v| *v += 1.0);
+                        std::hint::black_box(&junk);
+                    }
                     let t = std::time::Instant::now();
                     unsafe { product(&pw, &bias, act, x.as_ptr(), n, n, y.as_mut_ptr(), n, false) };
                     best = best.min(t.elapsed().as_secs_f64());
                 }
                 eprintln!(
-                    "{cout}x{k}x{n} {act:?}: {:.3} ms, {:.1} GMAC/s",
+                    "{cout}x{k}x{n} {act:?}{}: {:.3} ms, {:.1} GMAC/s",
+                    if cold { " (cold caches)" } else { "" },
                     best * 1e3,
                     (cout * k * n) as f64 / best / 1e9
                 );
