@@ -244,6 +244,38 @@ pub(crate) fn gather_strided(
     }
     let inner = shape[rank - 1];
     let step = st[rank - 1];
+    if rank >= 2 && st[rank - 2] == 1 && step > 2 {
+        // A transpose of the last two axes: copy in square tiles so that both the reads and
+        // the writes stay within a few cache lines.
+        let rows = shape[rank - 2];
+        let plane = rows * inner;
+        let outer: usize = shape[..rank - 2].iter().product();
+        let mut idx = vec![0usize; rank - 2];
+        let mut off = start as isize;
+        const T: usize = 16;
+        for o in 0..outer {
+            let out = &mut y[o * plane..(o + 1) * plane];
+            for r0 in (0..rows).step_by(T) {
+                for c0 in (0..inner).step_by(T) {
+                    for r in r0..(r0 + T).min(rows) {
+                        for c in c0..(c0 + T).min(inner) {
+                            out[r * inner + c] = x[(off + r as isize + c as isize * step) as usize];
+                        }
+                    }
+                }
+            }
+            for ax in (0..rank - 2).rev() {
+                idx[ax] += 1;
+                off += st[ax];
+                if idx[ax] < shape[ax] {
+                    break;
+                }
+                off -= st[ax] * shape[ax] as isize;
+                idx[ax] = 0;
+            }
+        }
+        return;
+    }
     let outer: usize = shape[..rank - 1].iter().product();
     let mut idx = vec![0usize; rank - 1];
     let mut off = start as isize;

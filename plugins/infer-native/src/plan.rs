@@ -140,6 +140,8 @@ struct Builder<'a> {
     steps: Vec<Step>,
     /// How many nodes read each value name (graph outputs count as a reader).
     readers: HashMap<&'a str, usize>,
+    /// Slots written by a Gather step: its source slot, start offset and element strides.
+    gathers: HashMap<usize, (usize, usize, Vec<isize>)>,
 }
 
 fn f32_const(shape: Vec<usize>, data: Vec<f32>) -> Value {
@@ -366,6 +368,7 @@ impl Plan {
             shapes: Vec::new(),
             steps: Vec::new(),
             readers,
+            gathers: HashMap::new(),
         };
         let mut inputs = Vec::new();
         for (info, shape) in model.inputs.iter().zip(shapes) {
@@ -1048,6 +1051,8 @@ fn build_node(
             let mut out = shape.clone();
             let mut estr: Vec<isize> = st.iter().map(|&s| s as isize).collect();
             let mut start_off = 0usize;
+            // Per axis: first index and step (for composing with an earlier slice).
+            let mut per_axis: Vec<(usize, isize)> = vec![(0, 1); rank];
             for i in 0..starts.len() {
                 let a = axis(node, axes[i], rank)?;
                 let d = shape[a] as i64;
@@ -1071,6 +1076,7 @@ fn build_node(
                 out[a] = count as usize;
                 if count > 0 {
                     start_off += s as usize * st[a];
+                    per_axis[a] = (s as usize, step as isize);
                 }
                 estr[a] = st[a] as isize * step as isize;
             }
@@ -1085,9 +1091,22 @@ fn build_node(
                     b.set_output(node, f32_const(out, y));
                 }
                 Value::Slot(x) => {
+                    let (mut src, mut start, mut strides) = (x, start_off, estr);
+                    // A slice of a gather that nothing else reads (YOLOX's Focus: rows, then
+                    // columns): one gather from the original, the intermediate never computed.
+                    let only_reader = b.readers.get(node.inputs[0].as_str()).copied() == Some(1);
+                    if let (true, Some((s0, start0, strides0))) = (only_reader, b.gathers.get(&x).cloned()) {
+                        if let Some(pos) = b.steps.iter().position(|st| st.output() == Some(x)) {
+                            b.steps.remove(pos);
+                            src = s0;
+                            start = start0 + per_axis.iter().zip(&strides0).map(|(&(s, _), &k)| s as isize * k).sum::<isize>() as usize;
+                            strides = per_axis.iter().zip(&strides0).map(|(&(_, step), &k)| step * k).collect();
+                        }
+                    }
                     let y = b.new_slot(out.clone());
                     if !out.contains(&0) {
-                        b.steps.push(Step::Gather { x, y, start: start_off, strides: estr, shape: out });
+                        b.gathers.insert(y, (src, start, strides.clone()));
+                        b.steps.push(Step::Gather { x: src, y, start, strides, shape: out });
                     }
                     b.set_output(node, Value::Slot(y));
                 }

@@ -400,3 +400,32 @@ fn pooling_resizing_slicing_and_layout_ops() -> anyhow::Result<()> {
         ],
     )
 }
+
+#[test]
+fn chained_slices_and_transposes_fold_into_one_gather() -> anyhow::Result<()> {
+    compare(
+        "chained",
+        &[1, 3, 10, 12],
+        "y",
+        vec![
+            node("Slice", &["x", "s1", "e1", "a1", "k1"], "p", vec![]),
+            node("Slice", &["p", "s2", "e2", "a2", "k2"], "q", vec![]),
+            node("Transpose", &["q"], "t", vec![ints("perm", &[0, 3, 2, 1])]),
+            node("Slice", &["t", "s3", "e3", "a3", "k3"], "y", vec![]),
+        ],
+        vec![
+            i64_init("s1", &[1]),
+            i64_init("e1", &[12]),
+            i64_init("a1", &[3]),
+            i64_init("k1", &[2]),
+            i64_init("s2", &[1]),
+            i64_init("e2", &[10]),
+            i64_init("a2", &[2]),
+            i64_init("k2", &[2]),
+            i64_init("s3", &[-1]),
+            i64_init("e3", &[-100]),
+            i64_init("a3", &[1]),
+            i64_init("k3", &[-2]),
+        ],
+    )
+}
