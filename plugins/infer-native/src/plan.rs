@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use crate::kernels::{self, Act, BinOp, Window};
 use crate::onnx::{Const, Model, Node};
-use crate::pointwise::{self, PackedWeights};
+use crate::pointwise::{self, PackedWeights, SharedOut};
 use crate::EngineError;
 
 /// The operators this engine runs.
@@ -594,14 +594,6 @@ impl Step {
     }
 }
 
-/// A raw pointer that may be sent to the worker threads writing disjoint parts of one buffer.
-#[derive(Clone, Copy)]
-struct SendPtr(*mut f32);
-// SAFETY: only used for writes to disjoint regions, joined before the buffer is touched again.
-unsafe impl Send for SendPtr {}
-// SAFETY: as above.
-unsafe impl Sync for SendPtr {}
-
 /// Output pixels per im2col block: keeps the patch matrix near the L2 cache.
 const IM2COL_BLOCK_BYTES: usize = 512 * 1024;
 
@@ -680,7 +672,7 @@ fn exec(step: &Step, mem: &mut Memory, threads: usize, scratch: &mut Vec<f32>) {
                                     .map(move |oy0| (gi, oy0, (oy0 + rows_per_block).min(g.oh)))
                             })
                             .collect();
-                        let out_ptr = SendPtr(yb.as_mut_ptr());
+                        let out_ptr = SharedOut(yb.as_mut_ptr());
                         let work =
                             |cols: &mut Vec<f32>, &(gi, oy0, oy1): &(usize, usize, usize)| {
                                 let width = (oy1 - oy0) * g.ow;
@@ -694,7 +686,6 @@ fn exec(step: &Step, mem: &mut Memory, threads: usize, scratch: &mut Vec<f32>) {
                                     oy1,
                                     cols,
                                 );
-                                let ptr = out_ptr;
                                 // SAFETY: block (gi, oy0..oy1) writes rows gi*cout_g.. of columns
                                 // oy0*ow..oy1*ow only; blocks are disjoint.
                                 unsafe {
@@ -705,7 +696,7 @@ fn exec(step: &Step, mem: &mut Memory, threads: usize, scratch: &mut Vec<f32>) {
                                         cols.as_ptr(),
                                         width,
                                         width,
-                                        ptr.0.add(gi * cout_g * out_plane + oy0 * g.ow),
+                                        out_ptr.ptr().add(gi * cout_g * out_plane + oy0 * g.ow),
                                         out_plane,
                                         false,
                                     )

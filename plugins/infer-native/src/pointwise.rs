@@ -56,17 +56,17 @@ fn fast() -> bool {
     }
 }
 
-/// A pointer to the output, shared by workers that write disjoint pixel ranges.
+/// A pointer to an output buffer, shared by workers that write disjoint parts of it.
 #[derive(Clone, Copy)]
-struct Out(*mut f32);
-// SAFETY: workers write disjoint columns; the caller joins them before touching the buffer.
-unsafe impl Send for Out {}
+pub(crate) struct SharedOut(pub(crate) *mut f32);
+// SAFETY: workers write disjoint regions; the caller joins them before touching the buffer.
+unsafe impl Send for SharedOut {}
 // SAFETY: as above.
-unsafe impl Sync for Out {}
+unsafe impl Sync for SharedOut {}
 
-impl Out {
+impl SharedOut {
     /// The pointer (a method, so that closures capture the whole `Send` wrapper).
-    fn ptr(self) -> *mut f32 {
+    pub(crate) fn ptr(self) -> *mut f32 {
         self.0
     }
 }
@@ -132,7 +132,7 @@ pub(crate) unsafe fn product(
             1
         };
         let per_group = tiles.div_ceil(groups);
-        let out = Out(y);
+        let out = SharedOut(y);
         let xin = x as usize;
         let run = |unit: usize| {
             let (c, grp) = (unit / groups, unit % groups);
