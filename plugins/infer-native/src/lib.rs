@@ -4,13 +4,15 @@
 //! such as YOLOX detectors. No system library, like `tract`, and built for speed on the operators
 //! a CNN detector is made of:
 //!
-//! - 1x1 convolutions are one matrix product on the NCHW data as it lies (the `gemm` crate's
-//!   run-time dispatched AVX-512/AVX2/NEON kernels), others an im2col in cache-sized blocks plus a
-//!   matrix product, depthwise ones a direct loop per channel;
-//! - `x * sigmoid(x)` (SiLU) after a convolution is fused into it, bias and activation applied in
-//!   one pass while the output is in cache; element-wise loops are compiled for AVX-512 and AVX2
-//!   and picked at run time;
-//! - shapes are fixed per plan, every buffer is allocated once, constants are folded.
+//! - 1x1 convolutions are one matrix product on the NCHW data as it lies: on AVX-512 CPUs a
+//!   register-blocked kernel of this crate, elsewhere the `gemm` crate; other convolutions an
+//!   im2col in cache-sized blocks plus the same product; depthwise ones a direct kernel per
+//!   channel;
+//! - `x * sigmoid(x)` (SiLU) after a convolution is fused into it: bias and activation are applied
+//!   in registers before the store (AVX-512) or in one pass while the output is in cache;
+//!   element-wise loops are compiled for AVX-512, AVX2 and the baseline and picked at run time;
+//! - shapes are fixed per plan, every buffer is allocated once, constants are folded, concat
+//!   inputs are written in place into the concat's buffer, chains of slices become one gather.
 //!
 //! It runs the ONNX operators listed in [`SUPPORTED_OPERATORS`] (all a standard YOLOX export
 //! uses). A model with any other operator is refused at load time with an error naming the node,
