@@ -27,6 +27,7 @@ mod plan;
 mod pointwise;
 
 use std::collections::HashMap;
+use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
 use rotrack_core::registry::BuildContext;
@@ -113,6 +114,24 @@ impl std::fmt::Debug for NativeBackend {
     }
 }
 
+fn panic_message(p: &Box<dyn std::any::Any + Send>) -> String {
+    p.downcast_ref::<String>()
+        .cloned()
+        .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_else(|| "panic".into())
+}
+
+/// Runs `f`, turning a panic (an engine bug on an unusual model) into an error, never an abort of
+/// the caller.
+fn guarded<T>(f: impl FnOnce() -> Result<T, EngineError>) -> Result<T, EngineError> {
+    catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|p| {
+        Err(EngineError::Model(format!(
+            "internal error in the native engine: {}",
+            panic_message(&p)
+        )))
+    })
+}
+
 fn invalid(path: &Path, e: EngineError) -> InferError {
     InferError::InvalidModel {
         backend: KIND.into(),
@@ -178,7 +197,7 @@ impl NativeBackend {
         let fixed: Option<Vec<Vec<usize>>> =
             backend.inputs.iter().map(TensorInfo::fixed_shape).collect();
         if let Some(shapes) = fixed {
-            let plan = plan::Plan::build(&backend.model, &shapes, threads)
+            let plan = guarded(|| plan::Plan::build(&backend.model, &shapes, threads))
                 .map_err(|e| invalid(path, e))?;
             for (info, shape) in backend.outputs.iter_mut().zip(plan.output_shapes()) {
                 info.shape = shape.into_iter().map(Some).collect();
@@ -217,12 +236,13 @@ impl InferenceBackend for NativeBackend {
             .collect();
         let key: Vec<Vec<usize>> = ordered.iter().map(|t| t.shape.clone()).collect();
         if !self.plans.contains_key(&key) {
-            let plan = plan::Plan::build(&self.model, &key, self.threads).map_err(|e| {
-                InferError::Run {
-                    backend: KIND.into(),
-                    message: format!("cannot prepare the model for input shapes {key:?}: {e}"),
-                }
-            })?;
+            let plan =
+                guarded(|| plan::Plan::build(&self.model, &key, self.threads)).map_err(|e| {
+                    InferError::Run {
+                        backend: KIND.into(),
+                        message: format!("cannot prepare the model for input shapes {key:?}: {e}"),
+                    }
+                })?;
             if self.plans.len() >= MAX_PLANS {
                 self.plans.clear();
             }
@@ -230,7 +250,11 @@ impl InferenceBackend for NativeBackend {
         }
         let plan = self.plans.get_mut(&key).expect("plan inserted above");
         let data: Vec<&[f32]> = ordered.iter().map(|t| t.data.as_slice()).collect();
-        let results = self.pool.install(|| plan.run(&data));
+        let results = catch_unwind(AssertUnwindSafe(|| self.pool.install(|| plan.run(&data))))
+            .map_err(|p| InferError::Run {
+                backend: KIND.into(),
+                message: format!("internal error in the native engine: {}", panic_message(&p)),
+            })?;
         Ok(results
             .into_iter()
             .zip(&self.outputs)
