@@ -167,6 +167,16 @@ pub fn thread_count(threads: usize) -> usize {
     }
 }
 
+/// The message of a caught panic (`std::panic::catch_unwind`'s payload), for backends that turn
+/// an engine's panic into an error.
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_else(|| "panic".into())
+}
+
 /// The error a loader returns for a model path that is not a readable file.
 pub fn check_model_file(backend: &str, model: &Path) -> Result<()> {
     match std::fs::metadata(model) {

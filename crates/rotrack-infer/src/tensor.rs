@@ -159,6 +159,24 @@ pub fn check_inputs(signature: &[TensorInfo], inputs: &[(&str, &Tensor)]) -> Res
     Ok(())
 }
 
+/// [`check_inputs`], then the tensors in the signature's order (each present exactly once once
+/// checked): what a backend that feeds inputs by position needs.
+pub fn ordered_inputs<'a>(
+    signature: &[TensorInfo],
+    inputs: &[(&str, &'a Tensor)],
+) -> Result<Vec<&'a Tensor>> {
+    check_inputs(signature, inputs)?;
+    Ok(signature
+        .iter()
+        .filter_map(|info| {
+            inputs
+                .iter()
+                .find(|(n, _)| *n == info.name)
+                .map(|(_, t)| *t)
+        })
+        .collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -32,8 +32,8 @@ use std::path::{Path, PathBuf};
 
 use rotrack_core::registry::BuildContext;
 use rotrack_infer::{
-    check_inputs, check_model_file, thread_count, BackendLoader, InferError, InferenceBackend,
-    Tensor, TensorInfo,
+    check_model_file, ordered_inputs, panic_message, thread_count, BackendLoader, InferError,
+    InferenceBackend, Tensor, TensorInfo,
 };
 use serde::{Deserialize, Serialize};
 
@@ -114,20 +114,13 @@ impl std::fmt::Debug for NativeBackend {
     }
 }
 
-fn panic_message(p: &Box<dyn std::any::Any + Send>) -> String {
-    p.downcast_ref::<String>()
-        .cloned()
-        .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-        .unwrap_or_else(|| "panic".into())
-}
-
 /// Runs `f`, turning a panic (an engine bug on an unusual model) into an error, never an abort of
 /// the caller.
 fn guarded<T>(f: impl FnOnce() -> Result<T, EngineError>) -> Result<T, EngineError> {
     catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|p| {
         Err(EngineError::Model(format!(
             "internal error in the native engine: {}",
-            panic_message(&p)
+            panic_message(p.as_ref())
         )))
     })
 }
@@ -223,17 +216,7 @@ impl InferenceBackend for NativeBackend {
     }
 
     fn run(&mut self, inputs: &[(&str, &Tensor)]) -> rotrack_infer::Result<Vec<(String, Tensor)>> {
-        check_inputs(&self.inputs, inputs)?;
-        let ordered: Vec<&Tensor> = self
-            .inputs
-            .iter()
-            .filter_map(|info| {
-                inputs
-                    .iter()
-                    .find(|(n, _)| *n == info.name)
-                    .map(|(_, t)| *t)
-            })
-            .collect();
+        let ordered = ordered_inputs(&self.inputs, inputs)?;
         let key: Vec<Vec<usize>> = ordered.iter().map(|t| t.shape.clone()).collect();
         if !self.plans.contains_key(&key) {
             let plan =
@@ -253,7 +236,10 @@ impl InferenceBackend for NativeBackend {
         let results = catch_unwind(AssertUnwindSafe(|| self.pool.install(|| plan.run(&data))))
             .map_err(|p| InferError::Run {
                 backend: KIND.into(),
-                message: format!("internal error in the native engine: {}", panic_message(&p)),
+                message: format!(
+                    "internal error in the native engine: {}",
+                    panic_message(p.as_ref())
+                ),
             })?;
         Ok(results
             .into_iter()

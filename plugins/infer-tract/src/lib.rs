@@ -17,8 +17,8 @@ use std::sync::Arc;
 
 use rotrack_core::registry::BuildContext;
 use rotrack_infer::{
-    check_inputs, check_model_file, thread_count, BackendLoader, InferError, InferenceBackend,
-    Tensor, TensorInfo,
+    check_model_file, ordered_inputs, panic_message, thread_count, BackendLoader, InferError,
+    InferenceBackend, Tensor, TensorInfo,
 };
 use serde::{Deserialize, Serialize};
 use tract_onnx::prelude::*;
@@ -117,12 +117,10 @@ fn guarded<T>(
     on_panic: impl FnOnce(String) -> InferError,
 ) -> Result<T, InferError> {
     catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|p| {
-        let msg = p
-            .downcast_ref::<String>()
-            .cloned()
-            .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-            .unwrap_or_else(|| "panic".into());
-        Err(on_panic(format!("internal error in tract: {msg}")))
+        Err(on_panic(format!(
+            "internal error in tract: {}",
+            panic_message(p.as_ref())
+        )))
     })
 }
 
@@ -359,18 +357,7 @@ impl InferenceBackend for TractBackend {
     }
 
     fn run(&mut self, inputs: &[(&str, &Tensor)]) -> rotrack_infer::Result<Vec<(String, Tensor)>> {
-        check_inputs(&self.inputs, inputs)?;
-        // In model order: check_inputs guarantees each name is present once.
-        let ordered: Vec<&Tensor> = self
-            .inputs
-            .iter()
-            .filter_map(|info| {
-                inputs
-                    .iter()
-                    .find(|(n, _)| *n == info.name)
-                    .map(|(_, t)| *t)
-            })
-            .collect();
+        let ordered = ordered_inputs(&self.inputs, inputs)?;
         let (plan, baked) = self.plan(&ordered)?;
         let mut values: TVec<TValue> = tvec![];
         for (i, t) in ordered
