@@ -228,6 +228,20 @@ pub(crate) fn binary(
     });
 }
 
+/// Steps the multi-index `idx` over `shape` (last axis fastest) and moves the element offset
+/// `off` by the strides `st` along with it.
+fn advance(idx: &mut [usize], off: &mut isize, shape: &[usize], st: &[isize]) {
+    for ax in (0..idx.len()).rev() {
+        idx[ax] += 1;
+        *off += st[ax];
+        if idx[ax] < shape[ax] {
+            break;
+        }
+        *off -= st[ax] * shape[ax] as isize;
+        idx[ax] = 0;
+    }
+}
+
 /// Copies `x` (shape `shape`, element strides `st`, starting at `start`) into contiguous `y`:
 /// the general gather behind Slice and Transpose.
 pub(crate) fn gather_strided(
@@ -264,15 +278,7 @@ pub(crate) fn gather_strided(
                     }
                 }
             }
-            for ax in (0..rank - 2).rev() {
-                idx[ax] += 1;
-                off += st[ax];
-                if idx[ax] < shape[ax] {
-                    break;
-                }
-                off -= st[ax] * shape[ax] as isize;
-                idx[ax] = 0;
-            }
+            advance(&mut idx, &mut off, &shape[..rank - 2], st);
         }
         return;
     }
@@ -289,15 +295,7 @@ pub(crate) fn gather_strided(
                 *v = x[(off + i as isize * step) as usize];
             }
         }
-        for ax in (0..rank - 1).rev() {
-            idx[ax] += 1;
-            off += st[ax];
-            if idx[ax] < shape[ax] {
-                break;
-            }
-            off -= st[ax] * shape[ax] as isize;
-            idx[ax] = 0;
-        }
+        advance(&mut idx, &mut off, &shape[..rank - 1], st);
     }
 }
 
