@@ -557,18 +557,19 @@ impl Memory {
                 "a step reads and writes overlapping memory"
             );
         }
-        let base: Vec<*mut f32> = self.bufs.iter_mut().map(|b| b.as_mut_ptr()).collect();
+        let bufs = self.bufs.as_mut_ptr();
         // SAFETY: every range lies inside its buffer (built so in `new`), the written range
         // overlaps none of the read ones (checked above), and all borrows end with `self`'s.
         unsafe {
+            let base = |b: usize| (*bufs.add(b)).as_mut_ptr();
             let ins = xs
                 .iter()
                 .map(|&x| {
                     let (b, o, l) = self.views[x];
-                    std::slice::from_raw_parts(base[b].add(o) as *const f32, l)
+                    std::slice::from_raw_parts(base(b).add(o) as *const f32, l)
                 })
                 .collect();
-            (ins, std::slice::from_raw_parts_mut(base[yb].add(yo), yl))
+            (ins, std::slice::from_raw_parts_mut(base(yb).add(yo), yl))
         }
     }
 
