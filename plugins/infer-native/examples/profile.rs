@@ -63,10 +63,49 @@ fn main() -> anyhow::Result<()> {
             n / runs
         );
     }
+    // Arithmetic rate per convolution kind, from the labels ("Conv <kind> KxK cin C -> [n, c, h, w]").
+    let mut rate: HashMap<String, (f64, f64)> = HashMap::new();
+    for (label, t) in &per_step {
+        if let Some(macs) = conv_macs(label) {
+            let kind = label.split(" cin").next().unwrap_or(label).to_string();
+            let e = rate.entry(kind).or_default();
+            e.0 += macs;
+            e.1 += t / runs as f64;
+        }
+    }
+    for (k, (macs, t)) in &rate {
+        println!(
+            "{k:>40} {:8.1} MMAC {:6.1} GMAC/s",
+            macs / 1e6,
+            macs / t / 1e9
+        );
+    }
     per_step.sort_by(|a, b| b.1.total_cmp(&a.1));
     println!("slowest steps:");
-    for (l, t) in per_step.iter().take(12) {
-        println!("{:8.3} ms  {l}", 1e3 * t / runs as f64);
+    let show = std::env::var("ALL").map(|_| usize::MAX).unwrap_or(12);
+    for (l, t) in per_step.iter().take(show) {
+        let rate = conv_macs(l).map(|m| format!(" {:6.1} GMAC/s", m * runs as f64 / t / 1e9)).unwrap_or_default();
+        println!("{:8.3} ms{rate}  {l}", 1e3 * t / runs as f64);
     }
     Ok(())
+}
+
+/// Multiply-adds of a convolution step, read from its label.
+fn conv_macs(label: &str) -> Option<f64> {
+    let rest = label.strip_prefix("Conv ")?;
+    let mut words = rest.split_whitespace();
+    let kind = words.next()?;
+    let kernel = words.next()?;
+    let (kh, kw) = kernel.split_once('x')?;
+    let kk: f64 = kh.parse::<f64>().ok()? * kw.parse::<f64>().ok()?;
+    let cin: f64 = rest.split(" cin ").nth(1)?.split_whitespace().next()?.parse().ok()?;
+    let dims: Vec<f64> = rest
+        .split('[')
+        .nth(1)?
+        .trim_end_matches(']')
+        .split(',')
+        .filter_map(|d| d.trim().parse().ok())
+        .collect();
+    let out: f64 = dims.iter().product();
+    Some(if kind == "Depthwise" { out * kk } else { out * kk * cin })
 }

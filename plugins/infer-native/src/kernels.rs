@@ -361,25 +361,134 @@ impl Window {
     }
 }
 
-/// One channel of a depthwise convolution: `out = act(bias + conv(inp, w))`; `phase` is scratch
-/// for strided convolutions.
-pub(crate) fn depthwise_plane(
-    inp: &[f32],
-    w: &[f32],
-    bias: f32,
-    act: Act,
-    g: &Window,
-    out: &mut [f32],
-    phase: &mut Vec<f32>,
-) {
-    #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx512f") {
-        let src = split_phases(inp, g, phase);
-        // SAFETY: the CPU has AVX-512F; `src` holds the (phase-split) plane the window reads.
-        unsafe { dw512::plane(src, w, bias, act, g, out) };
-        return;
+/// What every plane of one depthwise convolution shares: the window, and on AVX-512 CPUs the
+/// per-column tap ranges and edge masks the kernel would otherwise rebuild for each channel.
+#[derive(Debug, Clone)]
+pub(crate) struct Depthwise {
+    g: Window,
+    /// Per kernel column: first and last+1 output column whose tap reads inside the row, and the
+    /// offset of the tap's first read within a (phase-split) row.
+    taps: Vec<(isize, isize, isize)>,
+    /// Output columns where every tap reads inside the row.
+    inner: (usize, usize),
+    /// 16-lane vectors per block: 1, 2 or 4 (narrow planes waste no lanes); blocks span
+    /// `4 / nv` output rows, so that every block runs four independent accumulations.
+    nv: usize,
+    /// Zeros that stand in for the rows above and below the image (`row_len + 64` long).
+    zeros: Vec<f32>,
+    /// Load masks of each block's vectors per kernel column, `[block][kx][vector]`.
+    masks: Vec<u16>,
+    /// Whether the register kernel serves this window (AVX-512 and at most 25 taps).
+    fast: bool,
+}
+
+impl Depthwise {
+    /// The shared set-up of a depthwise convolution over windows `g`.
+    pub(crate) fn new(g: &Window) -> Depthwise {
+        let s = g.sw;
+        let per = g.iw.div_ceil(s);
+        let taps: Vec<(isize, isize, isize)> = (0..g.kw)
+            .map(|kx| {
+                let off = (kx * g.dw) as isize - g.pl as isize;
+                let (lo, hi) = Window::valid(off, s, g.iw, g.ow);
+                let start = if s == 1 {
+                    off
+                } else {
+                    let p = off.rem_euclid(s as isize);
+                    p * per as isize + (off - p) / s as isize
+                };
+                (lo as isize, hi as isize, start)
+            })
+            .collect();
+        let inner = (
+            taps.iter().map(|t| t.0).max().unwrap_or(0).max(0) as usize,
+            taps.iter().map(|t| t.1).min().unwrap_or(0).max(0) as usize,
+        );
+        let nv = match g.ow {
+            0..=16 => 1,
+            17..=32 => 2,
+            _ => 4,
+        };
+        let width = 16 * nv;
+        let blocks = g.ow.div_ceil(width);
+        let mut masks = vec![0u16; blocks * g.kw * nv];
+        for b in 0..blocks {
+            for (kx, &(lo, hi, _)) in taps.iter().enumerate() {
+                for v in 0..nv {
+                    let xi = (b * width + 16 * v) as isize;
+                    masks[(b * g.kw + kx) * nv + v] = range_mask(lo - xi, hi - xi);
+                }
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        let fast = std::is_x86_feature_detected!("avx512f") && g.kh * g.kw <= 25 && g.kh <= 8;
+        #[cfg(not(target_arch = "x86_64"))]
+        let fast = false;
+        let row_len = if s == 1 { g.iw } else { s * per };
+        Depthwise {
+            g: *g,
+            taps,
+            inner,
+            nv,
+            zeros: if fast { vec![0.0; row_len + 64] } else { Vec::new() },
+            masks,
+            fast,
+        }
     }
-    depthwise_portable(inp, w, bias, act, g, out, phase);
+
+    /// One channel: `out = act(bias + conv(inp, w))`; `phase` is scratch for strided windows.
+    pub(crate) fn plane(
+        &self,
+        inp: &[f32],
+        w: &[f32],
+        bias: f32,
+        act: Act,
+        out: &mut [f32],
+        phase: &mut Vec<f32>,
+    ) {
+        let g = &self.g;
+        assert!(
+            inp.len() >= g.ih * g.iw && out.len() >= g.oh * g.ow && w.len() >= g.kh * g.kw,
+            "depthwise plane buffers smaller than the window"
+        );
+        #[cfg(target_arch = "x86_64")]
+        if self.fast {
+            let src = split_phases(inp, g, phase);
+            // SAFETY: the CPU has AVX-512F (checked in `new`); `src` holds the (phase-split)
+            // plane the window reads, `out` the output plane (asserted above).
+            unsafe {
+                macro_rules! by_act {
+                    ($nv:literal, $nr:literal) => {
+                        match act {
+                            Act::None => dw512::plane::<$nv, $nr, 0>(self, src, w, bias, out),
+                            Act::Relu => dw512::plane::<$nv, $nr, 1>(self, src, w, bias, out),
+                            Act::Sigmoid => dw512::plane::<$nv, $nr, 2>(self, src, w, bias, out),
+                            Act::Silu => dw512::plane::<$nv, $nr, 3>(self, src, w, bias, out),
+                        }
+                    };
+                }
+                match self.nv {
+                    1 => by_act!(1, 4),
+                    2 => by_act!(2, 2),
+                    _ => by_act!(4, 1),
+                }
+            }
+            return;
+        }
+        depthwise_portable(inp, w, bias, act, g, out, phase);
+    }
+}
+
+/// Lanes `lo..hi` (clamped to 0..16) set.
+#[inline(always)]
+fn range_mask(lo: isize, hi: isize) -> u16 {
+    let lo = lo.clamp(0, 16) as u32;
+    let hi = hi.clamp(0, 16) as u32;
+    if hi <= lo {
+        0
+    } else {
+        (((1u32 << (hi - lo)) - 1) << lo) as u16
+    }
 }
 
 /// The plane a depthwise tap reads: the input itself for stride 1, otherwise each row split into
@@ -438,9 +547,8 @@ pub(crate) mod act512 {
             for c in [1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0] {
                 p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(c));
             }
-            let biased = _mm512_add_ps(n, _mm512_set1_ps(127.0 + 8_388_608.0));
-            let scale = _mm512_castsi512_ps(_mm512_slli_epi32::<23>(_mm512_castps_si512(biased)));
-            _mm512_mul_ps(p, scale)
+            // p * 2^n in one instruction.
+            _mm512_scalef_ps(p, n)
         }
     }
 
@@ -451,6 +559,33 @@ pub(crate) mod act512 {
         unsafe {
             let e = _mm512_rcp14_ps(d);
             _mm512_mul_ps(e, _mm512_fnmadd_ps(d, e, _mm512_set1_ps(2.0)))
+        }
+    }
+
+    /// [`Act`] as a const parameter, for kernels compiled once per activation.
+    pub(crate) const fn code(act: Act) -> u8 {
+        match act {
+            Act::None => 0,
+            Act::Relu => 1,
+            Act::Sigmoid => 2,
+            Act::Silu => 3,
+        }
+    }
+
+    /// `act(v + bias)` for the activation with [`code`] `A`.
+    ///
+    /// # Safety
+    /// AVX-512F must be available.
+    #[inline(always)]
+    pub(crate) unsafe fn apply_c<const A: u8>(v: __m512, bias: __m512) -> __m512 {
+        // SAFETY: forwarded.
+        unsafe {
+            match A {
+                0 => apply(v, bias, Act::None),
+                1 => apply(v, bias, Act::Relu),
+                2 => apply(v, bias, Act::Sigmoid),
+                _ => apply(v, bias, Act::Silu),
+            }
         }
     }
 
@@ -486,135 +621,128 @@ pub(crate) mod act512 {
 mod dw512 {
     use std::arch::x86_64::*;
 
-    use super::{act512, Act, Window};
+    use super::{act512, range_mask, Depthwise};
 
-    /// Lanes `lo..hi` (clamped to 0..16) set.
-    #[inline(always)]
-    fn range_mask(lo: isize, hi: isize) -> __mmask16 {
-        let lo = lo.clamp(0, 16) as u32;
-        let hi = hi.clamp(0, 16) as u32;
-        if hi <= lo {
-            0
-        } else {
-            (((1u32 << (hi - lo)) - 1) << lo) as __mmask16
-        }
-    }
-
-    /// `act(bias + conv)` of one plane, in blocks of four 16-column vectors computed together (so
-    /// that the taps' multiply-adds do not wait on each other). Blocks at the edges use masked
-    /// loads: lanes whose input column is padding read nothing and add zero.
+    /// `act(bias + conv)` (activation [`act512::code`] `A`) of one plane, in blocks of `NR` rows x `NV` 16-column vectors computed
+    /// together (so that the taps' multiply-adds do not wait on each other). Rows outside the
+    /// image read `d.zeros`; blocks at the left and right edges use masked loads: lanes whose
+    /// input column is padding read nothing and add zero.
     ///
     /// # Safety
-    /// AVX-512F must be available; `src` is the plane as [`super::split_phases`] returns it.
+    /// AVX-512F must be available; `src` is the plane as [`super::split_phases`] returns it for
+    /// `d`'s window, `w` holds its taps, `out` its output plane.
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn plane(
+    pub(super) unsafe fn plane<const NV: usize, const NR: usize, const A: u8>(
+        d: &Depthwise,
         src: &[f32],
         w: &[f32],
         bias: f32,
-        act: Act,
-        g: &Window,
         out: &mut [f32],
     ) {
+        let g = &d.g;
         let bv = _mm512_set1_ps(bias);
         let s = g.sw;
-        let per = g.iw.div_ceil(s);
-        let row_len = if s == 1 { g.iw } else { s * per };
-        // Per kernel column: valid output range and where its reads start within a (phase) row.
-        let taps: Vec<(isize, isize, isize)> = (0..g.kw)
-            .map(|kx| {
-                let off = (kx * g.dw) as isize - g.pl as isize;
-                let (lo, hi) = Window::valid(off, s, g.iw, g.ow);
-                let start = if s == 1 {
-                    off
-                } else {
-                    let p = off.rem_euclid(s as isize);
-                    p * per as isize + (off - p) / s as isize
-                };
-                (lo as isize, hi as isize, start)
-            })
-            .collect();
-        let wv: Vec<__m512> = w.iter().map(|&v| _mm512_set1_ps(v)).collect();
-        // Output columns where every tap reads inside the row.
-        let inner_lo = taps.iter().map(|t| t.0).max().unwrap_or(0).max(0) as usize;
-        let inner_hi = taps.iter().map(|t| t.1).min().unwrap_or(0).max(0) as usize;
-        let base = src.as_ptr();
-        // Load masks of the edge blocks, per block, kernel column and vector: they depend on the
-        // column only, not on the row.
-        let blocks = g.ow.div_ceil(64);
-        let mut masks = vec![0 as __mmask16; blocks * g.kw * 4];
-        for b in 0..blocks {
-            for (kx, &(lo, hi, _)) in taps.iter().enumerate() {
-                for v in 0..4 {
-                    let xi = (b * 64 + 16 * v) as isize;
-                    masks[(b * g.kw + kx) * 4 + v] = range_mask(lo - xi, hi - xi);
-                }
-            }
+        let row_len = if s == 1 { g.iw } else { s * g.iw.div_ceil(s) };
+        let kk = g.kh * g.kw;
+        let mut wv = [_mm512_setzero_ps(); 25];
+        for (v, &x) in wv.iter_mut().zip(&w[..kk]) {
+            *v = _mm512_set1_ps(x);
         }
-        let mut rows: Vec<(usize, *const f32)> = Vec::with_capacity(g.kh);
-        for oy in 0..g.oh {
-            rows.clear();
-            for ky in 0..g.kh {
-                if let Some(iy) = g.row(oy, ky) {
-                    rows.push((ky, base.wrapping_add(iy * row_len)));
+        let (inner_lo, inner_hi) = d.inner;
+        let width = 16 * NV;
+        let base = src.as_ptr();
+        let zeros = d.zeros.as_ptr();
+        // Per block row and kernel row: the input row read (or zeros).
+        let mut rows = [[zeros; 8]; NR];
+        let mut oy = 0;
+        while oy < g.oh {
+            let nr = NR.min(g.oh - oy);
+            for (r, rr) in rows.iter_mut().enumerate() {
+                for (ky, p) in rr.iter_mut().enumerate().take(g.kh) {
+                    *p = match g.row(oy + r, ky) {
+                        Some(iy) if r < nr => base.wrapping_add(iy * row_len),
+                        _ => zeros,
+                    };
                 }
             }
-            let orow = out[oy * g.ow..(oy + 1) * g.ow].as_mut_ptr();
             let mut x0 = 0usize;
             while x0 < g.ow {
-                if x0 >= inner_lo && x0 + 64 <= inner_hi {
-                    let mut a = [_mm512_setzero_ps(); 4];
-                    for &(ky, r) in &rows {
-                        for (kx, &(_, _, start)) in taps.iter().enumerate() {
-                            let wk = wv[ky * g.kw + kx];
-                            let p = r.wrapping_offset(x0 as isize + start);
-                            // SAFETY: x0..x0+64 is inside every tap's valid range.
-                            unsafe {
-                                a[0] = _mm512_fmadd_ps(wk, _mm512_loadu_ps(p), a[0]);
-                                a[1] = _mm512_fmadd_ps(wk, _mm512_loadu_ps(p.add(16)), a[1]);
-                                a[2] = _mm512_fmadd_ps(wk, _mm512_loadu_ps(p.add(32)), a[2]);
-                                a[3] = _mm512_fmadd_ps(wk, _mm512_loadu_ps(p.add(48)), a[3]);
+                let interior = x0 >= inner_lo && x0 + width <= inner_hi;
+                let bm = &d.masks[(x0 / width) * g.kw * NV..(x0 / width + 1) * g.kw * NV];
+                // SAFETY: inside the interior every lane reads inside the row; at the edges
+                // lanes outside the masks (Window::valid) are never touched. Zero rows are as
+                // long as a row plus a block.
+                let a = unsafe {
+                    if interior {
+                        block::<NV, NR, false>(d, &wv, &rows, x0, bm)
+                    } else {
+                        block::<NV, NR, true>(d, &wv, &rows, x0, bm)
+                    }
+                };
+                for (r, ar) in a.iter().enumerate().take(nr) {
+                    let orow = out[(oy + r) * g.ow..(oy + r + 1) * g.ow].as_mut_ptr();
+                    for (v, acc) in ar.iter().enumerate() {
+                        let xv = x0 + 16 * v;
+                        if xv >= g.ow {
+                            break;
+                        }
+                        // SAFETY: AVX-512F, as for the whole function.
+                        let y = unsafe { act512::apply_c::<A>(*acc, bv) };
+                        // SAFETY: lanes stored are columns inside the output row.
+                        unsafe {
+                            if xv + 16 <= g.ow {
+                                _mm512_storeu_ps(orow.add(xv), y)
+                            } else {
+                                _mm512_mask_storeu_ps(
+                                    orow.add(xv),
+                                    range_mask(0, (g.ow - xv) as isize),
+                                    y,
+                                )
                             }
-                        }
-                    }
-                    // SAFETY: x0 + 64 <= ow.
-                    unsafe {
-                        for (v, acc) in a.iter().enumerate() {
-                            _mm512_storeu_ps(orow.add(x0 + 16 * v), act512::apply(*acc, bv, act));
-                        }
-                    }
-                    x0 += 64;
-                    continue;
-                }
-                // Edge block: the same four vectors, each tap's lanes masked to the columns it
-                // may read (and the store to the row's end).
-                let mut a = [_mm512_setzero_ps(); 4];
-                let bm = &masks[(x0 / 64) * g.kw * 4..(x0 / 64 + 1) * g.kw * 4];
-                for &(ky, r) in &rows {
-                    for (kx, &(_, _, start)) in taps.iter().enumerate() {
-                        let wk = wv[ky * g.kw + kx];
-                        for (v, acc) in a.iter_mut().enumerate() {
-                            let xi = (x0 + 16 * v) as isize;
-                            let m = bm[kx * 4 + v];
-                            // SAFETY: lanes in `m` read columns inside the row (Window::valid);
-                            // the others are masked off and never touched.
-                            let val =
-                                unsafe { _mm512_maskz_loadu_ps(m, r.wrapping_offset(xi + start)) };
-                            *acc = _mm512_fmadd_ps(wk, val, *acc);
-                        }
+                        };
                     }
                 }
-                for (v, acc) in a.iter().enumerate() {
-                    let xv = x0 + 16 * v;
-                    if xv >= g.ow {
-                        break;
+                x0 += width;
+            }
+            oy += NR;
+        }
+    }
+
+    /// The accumulations of one block of [`plane`]: `NR` rows x `NV` vectors from column `x0`,
+    /// with loads masked by `bm` (`[kx][vector]`) when `MASKED`.
+    ///
+    /// # Safety
+    /// As for [`plane`]; without `MASKED` every lane must read inside its row.
+    #[inline(always)]
+    unsafe fn block<const NV: usize, const NR: usize, const MASKED: bool>(
+        d: &Depthwise,
+        wv: &[__m512; 25],
+        rows: &[[*const f32; 8]; NR],
+        x0: usize,
+        bm: &[u16],
+    ) -> [[__m512; NV]; NR] {
+        let g = &d.g;
+        let mut a = [[_mm512_setzero_ps(); NV]; NR];
+        for ky in 0..g.kh {
+            for (kx, &(_, _, start)) in d.taps.iter().enumerate() {
+                let wk = wv[ky * g.kw + kx];
+                for (ar, rr) in a.iter_mut().zip(rows) {
+                    let p = rr[ky].wrapping_offset(x0 as isize + start);
+                    for (v, acc) in ar.iter_mut().enumerate() {
+                        // SAFETY: as the caller guarantees.
+                        let val = unsafe {
+                            if MASKED {
+                                _mm512_maskz_loadu_ps(bm[kx * NV + v], p.add(16 * v))
+                            } else {
+                                _mm512_loadu_ps(p.add(16 * v))
+                            }
+                        };
+                        *acc = _mm512_fmadd_ps(wk, val, *acc);
                     }
-                    let m = range_mask(0, (g.ow - xv) as isize);
-                    // SAFETY: lanes in `m` are columns inside the output row.
-                    unsafe { _mm512_mask_storeu_ps(orow.add(xv), m, act512::apply(*acc, bv, act)) };
                 }
-                x0 += 64;
             }
         }
+        a
     }
 
     /// `out[i] = x[2 i]`.
@@ -673,7 +801,7 @@ mod dw512 {
 }
 
 multiversion! {
-    /// [`depthwise_plane`] without AVX-512.
+    /// [`Depthwise::plane`] without AVX-512.
     fn depthwise_portable(inp: &[f32], w: &[f32], bias: f32, act: Act, g: &Window, out: &mut [f32], phase: &mut Vec<f32>) {
         out.iter_mut().for_each(|v| *v = 0.0);
         let s = g.sw;
@@ -924,7 +1052,7 @@ mod tests {
             let want = naive_conv_plane(&inp, &w, &g);
             let mut out = vec![0.0; g.oh * g.ow];
             let mut phase = Vec::new();
-            depthwise_plane(&inp, &w, 0.0, Act::None, &g, &mut out, &mut phase);
+            Depthwise::new(&g).plane(&inp, &w, 0.0, Act::None, &mut out, &mut phase);
             for (a, b) in out.iter().zip(&want) {
                 assert!(
                     (a - b).abs() < 1e-4,
@@ -1013,7 +1141,7 @@ mod speed {
     #[test]
     #[ignore]
     fn depthwise_throughput() {
-        for &(s, ih) in &[(1usize, 52usize), (2, 208), (1, 104)] {
+        for &(s, ih) in &[(1usize, 52usize), (2, 208), (1, 104), (1, 13), (1, 26), (2, 26)] {
             let oh = (ih + 2 - 3) / s + 1;
             let g = Window {
                 kh: 3,
@@ -1033,11 +1161,12 @@ mod speed {
             let w = [0.1f32; 9];
             let mut out = vec![0.0; oh * oh];
             let mut phase = Vec::new();
+            let dw = Depthwise::new(&g);
             for act in [Act::None, Act::Silu] {
                 let mut best = f64::MAX;
                 for _ in 0..50 {
                     let t = std::time::Instant::now();
-                    depthwise_plane(&inp, &w, 0.0, act, &g, &mut out, &mut phase);
+                    dw.plane(&inp, &w, 0.0, act, &mut out, &mut phase);
                     best = best.min(t.elapsed().as_secs_f64());
                 }
                 eprintln!(

@@ -595,6 +595,21 @@ impl Step {
     }
 }
 
+thread_local! {
+    /// Scratch space of the pool's workers, kept across steps and runs: a fresh buffer per task
+    /// would be a large allocation (and its page faults) every time.
+    static SCRATCH: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Runs `f` with this thread's scratch buffer.
+fn with_scratch<R>(f: impl FnOnce(&mut Vec<f32>) -> R) -> R {
+    SCRATCH.with(|s| match s.try_borrow_mut() {
+        Ok(mut v) => f(&mut v),
+        // Re-entered (a nested task on this thread): a private buffer, rather than a panic.
+        Err(_) => f(&mut Vec::new()),
+    })
+}
+
 /// Output pixels per im2col block: keeps the patch matrix near the L2 cache.
 const IM2COL_BLOCK_BYTES: usize = 512 * 1024;
 
@@ -639,25 +654,33 @@ fn exec(step: &Step, mem: &mut Memory, threads: usize, scratch: &mut Vec<f32>) {
                     }
                     ConvKind::Depthwise => {
                         let kk = g.kh * g.kw;
-                        let per = |(c, out): (usize, &mut [f32]), phase: &mut Vec<f32>| {
-                            kernels::depthwise_plane(
+                        let dw = kernels::Depthwise::new(g);
+                        let per = |c: usize, out: &mut [f32], phase: &mut Vec<f32>| {
+                            dw.plane(
                                 &xb[c * in_plane..(c + 1) * in_plane],
                                 &w[c * kk..(c + 1) * kk],
                                 bias[c],
                                 *act,
-                                g,
                                 out,
                                 phase,
                             );
                         };
-                        if threads > 1 && cout * out_plane >= 16 * 1024 {
-                            yb.par_chunks_mut(out_plane)
+                        // Channels per work unit: about 8k outputs, so units are worth a steal.
+                        let per_unit = (8 * 1024 / out_plane.max(1)).clamp(1, *cout);
+                        if threads > 1 && *cout > per_unit {
+                            yb.par_chunks_mut(out_plane * per_unit)
                                 .enumerate()
-                                .for_each_init(Vec::new, |phase, item| per(item, phase));
+                                .for_each(|(u, unit)| {
+                                    with_scratch(|phase| {
+                                        for (j, out) in unit.chunks_mut(out_plane).enumerate() {
+                                            per(u * per_unit + j, out, phase);
+                                        }
+                                    })
+                                });
                         } else {
-                            yb.chunks_mut(out_plane)
-                                .enumerate()
-                                .for_each(|item| per(item, scratch));
+                            for (c, out) in yb.chunks_mut(out_plane).enumerate() {
+                                per(c, out, scratch);
+                            }
                         }
                     }
                     ConvKind::General => {
@@ -704,7 +727,7 @@ fn exec(step: &Step, mem: &mut Memory, threads: usize, scratch: &mut Vec<f32>) {
                                 };
                             };
                         if threads > 1 && blocks.len() > 1 {
-                            blocks.par_iter().for_each_init(Vec::new, work);
+                            blocks.par_iter().for_each(|b| with_scratch(|cols| work(cols, b)));
                         } else {
                             blocks.iter().for_each(|b| work(scratch, b));
                         }
@@ -783,7 +806,7 @@ fn exec(step: &Step, mem: &mut Memory, threads: usize, scratch: &mut Vec<f32>) {
             if threads > 1 && planes * op >= 16 * 1024 {
                 yout.par_chunks_mut(op)
                     .enumerate()
-                    .for_each_init(Vec::new, |t, item| per(item, t));
+                    .for_each(|item| with_scratch(|t| per(item, t)));
             } else {
                 yout.chunks_mut(op)
                     .enumerate()
