@@ -394,7 +394,7 @@ impl Plan {
             outputs.push(b.slot(&v, &mut consts));
         }
         let mut steps = b.steps;
-        let mem = Memory::new(&b.shapes, &mut steps, consts);
+        let mem = Memory::new(&b.shapes, &mut steps, consts, &outputs);
         Ok(Plan {
             steps,
             mem,
@@ -474,7 +474,16 @@ struct Memory {
 }
 
 impl Memory {
-    fn new(shapes: &[Vec<usize>], steps: &mut [Step], consts: Vec<(usize, Vec<f32>)>) -> Memory {
+    /// Buffers for the slots of `shapes`: concat inputs as views of the concat's buffer, and
+    /// values whose lifetimes do not overlap in one shared buffer, the most recently freed one
+    /// first (so a step's output mostly lands in memory still in the cache). Graph inputs,
+    /// constants and `outputs` keep buffers of their own.
+    fn new(
+        shapes: &[Vec<usize>],
+        steps: &mut [Step],
+        consts: Vec<(usize, Vec<f32>)>,
+        outputs: &[usize],
+    ) -> Memory {
         let n = shapes.len();
         let len: Vec<usize> = shapes.iter().map(|s| s.iter().product()).collect();
         // Which slots a step writes (in full); constants and graph inputs are written by none.
@@ -508,7 +517,6 @@ impl Memory {
                 }
             }
         }
-        let mut bufs = Vec::new();
         let mut root_buf = vec![usize::MAX; n];
         let mut views = vec![(0, 0, 0); n];
         let root = |mut s: usize| {
@@ -519,12 +527,66 @@ impl Memory {
             }
             (s, off)
         };
-        for s in 0..n {
-            if parent[s].is_none() {
-                root_buf[s] = bufs.len();
-                bufs.push(vec![0.0; len[s]]);
+        // Lifetime of each root buffer: the first step writing into it, the last step reading it.
+        let mut first = vec![usize::MAX; n];
+        let mut last = vec![0usize; n];
+        for (i, step) in steps.iter().enumerate() {
+            if let Some(y) = step.output() {
+                let r = root(y).0;
+                first[r] = first[r].min(i);
+                last[r] = last[r].max(i);
+            }
+            for x in step.reads() {
+                let r = root(x).0;
+                last[r] = last[r].max(i);
             }
         }
+        let mut pinned = vec![false; n];
+        for &o in outputs {
+            pinned[root(o).0] = true;
+        }
+        let mut bufs: Vec<Vec<f32>> = Vec::new();
+        // Roots by the step that first writes them; the rest (inputs, constants) are pinned.
+        let mut born: Vec<Vec<usize>> = vec![Vec::new(); steps.len()];
+        let mut dies: Vec<Vec<usize>> = vec![Vec::new(); steps.len()];
+        for s in 0..n {
+            if parent[s].is_some() {
+                continue;
+            }
+            if pinned[s] || first[s] == usize::MAX {
+                root_buf[s] = bufs.len();
+                bufs.push(vec![0.0; len[s]]);
+            } else {
+                born[first[s]].push(s);
+                dies[last[s]].push(s);
+            }
+        }
+        let mut free: Vec<usize> = Vec::new();
+        let mut sizes: Vec<usize> = bufs.iter().map(Vec::len).collect();
+        for i in 0..steps.len() {
+            for &s in &born[i] {
+                // The most recently freed buffer that is big enough, else the most recently
+                // freed one grown, else a new one.
+                let pick = free
+                    .iter()
+                    .rposition(|&b| sizes[b] >= len[s])
+                    .or_else(|| free.len().checked_sub(1));
+                let b = match pick {
+                    Some(k) => free.remove(k),
+                    None => {
+                        sizes.push(0);
+                        sizes.len() - 1
+                    }
+                };
+                sizes[b] = sizes[b].max(len[s]);
+                root_buf[s] = b;
+            }
+            // Freed after the step: its outputs must not take its inputs' memory.
+            for &s in &dies[i] {
+                free.push(root_buf[s]);
+            }
+        }
+        bufs.extend(sizes[bufs.len()..].iter().map(|&l| vec![0.0; l]));
         for (s, v) in views.iter_mut().enumerate() {
             let (r, off) = root(s);
             *v = (root_buf[r], off, len[s]);
@@ -580,6 +642,25 @@ impl Memory {
 }
 
 impl Step {
+    /// The slots this step reads.
+    fn reads(&self) -> Vec<usize> {
+        match self {
+            Step::Conv { x, .. }
+            | Step::Unary { x, .. }
+            | Step::Gather { x, .. }
+            | Step::MaxPool { x, .. }
+            | Step::Copy { x, .. }
+            | Step::IndexGather { x, .. } => vec![*x],
+            Step::Binary { a, b, .. } => vec![*a, *b],
+            Step::Concat { xs, copy, .. } => xs
+                .iter()
+                .zip(copy)
+                .filter(|(_, &c)| c)
+                .map(|(&x, _)| x)
+                .collect(),
+        }
+    }
+
     /// The slot this step writes.
     fn output(&self) -> Option<usize> {
         match self {
