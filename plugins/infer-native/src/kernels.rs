@@ -562,17 +562,8 @@ pub(crate) mod act512 {
         }
     }
 
-    /// [`Act`] as a const parameter, for kernels compiled once per activation.
-    pub(crate) const fn code(act: Act) -> u8 {
-        match act {
-            Act::None => 0,
-            Act::Relu => 1,
-            Act::Sigmoid => 2,
-            Act::Silu => 3,
-        }
-    }
-
-    /// `act(v + bias)` for the activation with [`code`] `A`.
+    /// `act(v + bias)` for activation `A`: 0 none, 1 ReLU, 2 sigmoid, 3 SiLU (kernels compiled once
+    /// per activation take it as a const parameter).
     ///
     /// # Safety
     /// AVX-512F must be available.
@@ -623,7 +614,7 @@ mod dw512 {
 
     use super::{act512, range_mask, Depthwise};
 
-    /// `act(bias + conv)` (activation [`act512::code`] `A`) of one plane, in blocks of `NR` rows x `NV` 16-column vectors computed
+    /// `act(bias + conv)` (activation `A`, as for [`act512::apply_c`]) of one plane, in blocks of `NR` rows x `NV` 16-column vectors computed
     /// together (so that the taps' multiply-adds do not wait on each other). Rows outside the
     /// image read `d.zeros`; blocks at the left and right edges use masked loads: lanes whose
     /// input column is padding read nothing and add zero.

@@ -195,7 +195,7 @@ mod avx512 {
 
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    unsafe fn tile_r<const R: usize>(
+    unsafe fn tile_r<const R: usize, const A: u8>(
         k: usize,
         w: *const f32,
         x: *const f32,
@@ -204,7 +204,6 @@ mod avx512 {
         ldy: usize,
         cols: usize,
         bias: &[f32],
-        act: Act,
     ) {
         let m = masks(cols);
         // SAFETY (whole body): the caller guarantees the ranges; masked lanes are not touched.
@@ -228,10 +227,10 @@ mod avx512 {
             for (r, a) in acc.iter().enumerate() {
                 let yp = y.add(r * ldy);
                 let b = _mm512_set1_ps(bias[r]);
-                _mm512_mask_storeu_ps(yp, m[0], act512::apply(a[0], b, act));
-                _mm512_mask_storeu_ps(yp.add(16), m[1], act512::apply(a[1], b, act));
-                _mm512_mask_storeu_ps(yp.add(32), m[2], act512::apply(a[2], b, act));
-                _mm512_mask_storeu_ps(yp.add(48), m[3], act512::apply(a[3], b, act));
+                _mm512_mask_storeu_ps(yp, m[0], act512::apply_c::<A>(a[0], b));
+                _mm512_mask_storeu_ps(yp.add(16), m[1], act512::apply_c::<A>(a[1], b));
+                _mm512_mask_storeu_ps(yp.add(32), m[2], act512::apply_c::<A>(a[2], b));
+                _mm512_mask_storeu_ps(yp.add(48), m[3], act512::apply_c::<A>(a[3], b));
             }
         }
     }
@@ -257,13 +256,23 @@ mod avx512 {
         debug_assert!(rows <= ROWS);
         // SAFETY: forwarded.
         unsafe {
-            match rows {
-                6 => tile_r::<6>(k, w, x, ldx, y, ldy, cols, bias, act),
-                5 => tile_r::<5>(k, w, x, ldx, y, ldy, cols, bias, act),
-                4 => tile_r::<4>(k, w, x, ldx, y, ldy, cols, bias, act),
-                3 => tile_r::<3>(k, w, x, ldx, y, ldy, cols, bias, act),
-                2 => tile_r::<2>(k, w, x, ldx, y, ldy, cols, bias, act),
-                _ => tile_r::<1>(k, w, x, ldx, y, ldy, cols, bias, act),
+            macro_rules! by_rows {
+                ($a:literal) => {
+                    match rows {
+                        6 => tile_r::<6, $a>(k, w, x, ldx, y, ldy, cols, bias),
+                        5 => tile_r::<5, $a>(k, w, x, ldx, y, ldy, cols, bias),
+                        4 => tile_r::<4, $a>(k, w, x, ldx, y, ldy, cols, bias),
+                        3 => tile_r::<3, $a>(k, w, x, ldx, y, ldy, cols, bias),
+                        2 => tile_r::<2, $a>(k, w, x, ldx, y, ldy, cols, bias),
+                        _ => tile_r::<1, $a>(k, w, x, ldx, y, ldy, cols, bias),
+                    }
+                };
+            }
+            match act {
+                Act::None => by_rows!(0),
+                Act::Relu => by_rows!(1),
+                Act::Sigmoid => by_rows!(2),
+                Act::Silu => by_rows!(3),
             }
         }
     }
