@@ -84,7 +84,9 @@ fn main() -> anyhow::Result<()> {
     println!("slowest steps:");
     let show = std::env::var("ALL").map(|_| usize::MAX).unwrap_or(12);
     for (l, t) in per_step.iter().take(show) {
-        let rate = conv_macs(l).map(|m| format!(" {:6.1} GMAC/s", m * runs as f64 / t / 1e9)).unwrap_or_default();
+        let rate = conv_macs(l)
+            .map(|m| format!(" {:6.1} GMAC/s", m * runs as f64 / t / 1e9))
+            .unwrap_or_default();
         println!("{:8.3} ms{rate}  {l}", 1e3 * t / runs as f64);
     }
     Ok(())
@@ -98,7 +100,13 @@ fn conv_macs(label: &str) -> Option<f64> {
     let kernel = words.next()?;
     let (kh, kw) = kernel.split_once('x')?;
     let kk: f64 = kh.parse::<f64>().ok()? * kw.parse::<f64>().ok()?;
-    let cin: f64 = rest.split(" cin ").nth(1)?.split_whitespace().next()?.parse().ok()?;
+    let cin: f64 = rest
+        .split(" cin ")
+        .nth(1)?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()?;
     let dims: Vec<f64> = rest
         .split('[')
         .nth(1)?
@@ -107,5 +115,9 @@ fn conv_macs(label: &str) -> Option<f64> {
         .filter_map(|d| d.trim().parse().ok())
         .collect();
     let out: f64 = dims.iter().product();
-    Some(if kind == "Depthwise" { out * kk } else { out * kk * cin })
+    Some(if kind == "Depthwise" {
+        out * kk
+    } else {
+        out * kk * cin
+    })
 }

@@ -430,13 +430,19 @@ impl Depthwise {
             taps,
             inner,
             nv,
-            zeros: if fast { vec![0.0; row_len + 64] } else { Vec::new() },
+            zeros: if fast {
+                vec![0.0; row_len + 64]
+            } else {
+                Vec::new()
+            },
             masks,
             fast,
         }
     }
 
-    /// One channel: `out = act(bias + conv(inp, w))`; `phase` is scratch for strided windows.
+    /// One channel, output rows `rows`: `out = act(bias + conv(inp, w))` there; `phase` is
+    /// scratch for strided windows.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn plane(
         &self,
         inp: &[f32],
@@ -445,25 +451,39 @@ impl Depthwise {
         act: Act,
         out: &mut [f32],
         phase: &mut Vec<f32>,
+        rows: std::ops::Range<usize>,
     ) {
         let g = &self.g;
         assert!(
-            inp.len() >= g.ih * g.iw && out.len() >= g.oh * g.ow && w.len() >= g.kh * g.kw,
+            inp.len() >= g.ih * g.iw
+                && out.len() >= g.oh * g.ow
+                && w.len() >= g.kh * g.kw
+                && rows.end <= g.oh,
             "depthwise plane buffers smaller than the window"
         );
+        if rows.is_empty() {
+            return;
+        }
         #[cfg(target_arch = "x86_64")]
         if self.fast {
-            let src = split_phases(inp, g, phase);
+            // Input rows the output rows read.
+            let iy0 = (rows.start * g.sh).saturating_sub(g.pt).min(g.ih);
+            let iy1 = ((rows.end - 1) * g.sh + (g.kh - 1) * g.dh + 1)
+                .saturating_sub(g.pt)
+                .min(g.ih);
+            let src = split_phases(inp, g, phase, iy0..iy1);
             // SAFETY: the CPU has AVX-512F (checked in `new`); `src` holds the (phase-split)
             // plane the window reads, `out` the output plane (asserted above).
             unsafe {
                 macro_rules! by_act {
                     ($nv:literal, $nr:literal) => {
                         match act {
-                            Act::None => dw512::plane::<$nv, $nr, 0>(self, src, w, bias, out),
-                            Act::Relu => dw512::plane::<$nv, $nr, 1>(self, src, w, bias, out),
-                            Act::Sigmoid => dw512::plane::<$nv, $nr, 2>(self, src, w, bias, out),
-                            Act::Silu => dw512::plane::<$nv, $nr, 3>(self, src, w, bias, out),
+                            Act::None => dw512::plane::<$nv, $nr, 0>(self, src, w, bias, out, rows),
+                            Act::Relu => dw512::plane::<$nv, $nr, 1>(self, src, w, bias, out, rows),
+                            Act::Sigmoid => {
+                                dw512::plane::<$nv, $nr, 2>(self, src, w, bias, out, rows)
+                            }
+                            Act::Silu => dw512::plane::<$nv, $nr, 3>(self, src, w, bias, out, rows),
                         }
                     };
                 }
@@ -475,7 +495,7 @@ impl Depthwise {
             }
             return;
         }
-        depthwise_portable(inp, w, bias, act, g, out, phase);
+        depthwise_portable(inp, w, bias, act, g, out, phase, rows.start, rows.end);
     }
 }
 
@@ -492,8 +512,14 @@ fn range_mask(lo: isize, hi: isize) -> u16 {
 }
 
 /// The plane a depthwise tap reads: the input itself for stride 1, otherwise each row split into
-/// its `sw` phases (columns p, p+s, ...), `[ih][sw][ceil(iw / sw)]`, so that taps read runs.
-fn split_phases<'a>(inp: &'a [f32], g: &Window, phase: &'a mut Vec<f32>) -> &'a [f32] {
+/// its `sw` phases (columns p, p+s, ...), `[ih][sw][ceil(iw / sw)]`, so that taps read runs;
+/// only input rows `rows` are split (the others are left as they were).
+fn split_phases<'a>(
+    inp: &'a [f32],
+    g: &Window,
+    phase: &'a mut Vec<f32>,
+    rows: std::ops::Range<usize>,
+) -> &'a [f32] {
     let s = g.sw;
     if s == 1 {
         return inp;
@@ -501,13 +527,21 @@ fn split_phases<'a>(inp: &'a [f32], g: &Window, phase: &'a mut Vec<f32>) -> &'a 
     let per = g.iw.div_ceil(s);
     // Every position a tap reads is written below, so old contents need no clearing.
     phase.resize(g.ih * s * per, 0.0);
+    let (lo, hi) = (rows.start.min(g.ih), rows.end.min(g.ih));
     #[cfg(target_arch = "x86_64")]
     if s == 2 && std::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU has AVX-512F; `phase` is sized [ih][2][per].
-        unsafe { dw512::split2(inp, g.iw, per, phase) };
+        // SAFETY: the CPU has AVX-512F; the rows given are [hi - lo][2][per] values of `phase`.
+        unsafe {
+            dw512::split2(
+                &inp[lo * g.iw..hi * g.iw],
+                g.iw,
+                per,
+                &mut phase[lo * 2 * per..hi * 2 * per],
+            )
+        };
         return phase;
     }
-    for (iy, row) in inp.chunks_exact(g.iw).enumerate() {
+    for (iy, row) in inp.chunks_exact(g.iw).enumerate().take(hi).skip(lo) {
         for p in 0..s {
             let dst = &mut phase[(iy * s + p) * per..(iy * s + p + 1) * per];
             for (d, &v) in dst.iter_mut().zip(row.iter().skip(p).step_by(s)) {
@@ -629,6 +663,7 @@ mod dw512 {
         w: &[f32],
         bias: f32,
         out: &mut [f32],
+        out_rows: std::ops::Range<usize>,
     ) {
         let g = &d.g;
         let bv = _mm512_set1_ps(bias);
@@ -645,9 +680,9 @@ mod dw512 {
         let zeros = d.zeros.as_ptr();
         // Per block row and kernel row: the input row read (or zeros).
         let mut rows = [[zeros; 8]; NR];
-        let mut oy = 0;
-        while oy < g.oh {
-            let nr = NR.min(g.oh - oy);
+        let mut oy = out_rows.start;
+        while oy < out_rows.end {
+            let nr = NR.min(out_rows.end - oy);
             for (r, rr) in rows.iter_mut().enumerate() {
                 for (ky, p) in rr.iter_mut().enumerate().take(g.kh) {
                     *p = match g.row(oy + r, ky) {
@@ -793,8 +828,8 @@ mod dw512 {
 
 multiversion! {
     /// [`Depthwise::plane`] without AVX-512.
-    fn depthwise_portable(inp: &[f32], w: &[f32], bias: f32, act: Act, g: &Window, out: &mut [f32], phase: &mut Vec<f32>) {
-        out.iter_mut().for_each(|v| *v = 0.0);
+    fn depthwise_portable(inp: &[f32], w: &[f32], bias: f32, act: Act, g: &Window, out: &mut [f32], phase: &mut Vec<f32>, oy0: usize, oy1: usize) {
+        out[oy0 * g.ow..oy1 * g.ow].iter_mut().for_each(|v| *v = 0.0);
         let s = g.sw;
         // With a stride, split each input row into its `s` phases (columns p, p+s, p+2s, ...)
         // once, so that every tap reads a contiguous run.
@@ -811,7 +846,7 @@ multiversion! {
                 }
             }
         }
-        for oy in 0..g.oh {
+        for oy in oy0..oy1 {
             let orow = &mut out[oy * g.ow..(oy + 1) * g.ow];
             for ky in 0..g.kh {
                 let Some(iy) = g.row(oy, ky) else { continue };
@@ -834,7 +869,7 @@ multiversion! {
                 }
             }
         }
-        act_body(out, bias, act);
+        act_body(&mut out[oy0 * g.ow..oy1 * g.ow], bias, act);
     }
 }
 
@@ -1043,7 +1078,29 @@ mod tests {
             let want = naive_conv_plane(&inp, &w, &g);
             let mut out = vec![0.0; g.oh * g.ow];
             let mut phase = Vec::new();
-            Depthwise::new(&g).plane(&inp, &w, 0.0, Act::None, &mut out, &mut phase);
+            let dw = Depthwise::new(&g);
+            dw.plane(&inp, &w, 0.0, Act::None, &mut out, &mut phase, 0..g.oh);
+            // Again in two row ranges, as a team splits it.
+            let mut halves = vec![f32::NAN; g.oh * g.ow];
+            dw.plane(
+                &inp,
+                &w,
+                0.0,
+                Act::None,
+                &mut halves,
+                &mut phase,
+                0..g.oh / 2,
+            );
+            dw.plane(
+                &inp,
+                &w,
+                0.0,
+                Act::None,
+                &mut halves,
+                &mut phase,
+                g.oh / 2..g.oh,
+            );
+            assert_eq!(out, halves, "depthwise {k}/{s}/{d}/{p} in halves");
             for (a, b) in out.iter().zip(&want) {
                 assert!(
                     (a - b).abs() < 1e-4,
@@ -1132,7 +1189,14 @@ mod speed {
     #[test]
     #[ignore]
     fn depthwise_throughput() {
-        for &(s, ih) in &[(1usize, 52usize), (2, 208), (1, 104), (1, 13), (1, 26), (2, 26)] {
+        for &(s, ih) in &[
+            (1usize, 52usize),
+            (2, 208),
+            (1, 104),
+            (1, 13),
+            (1, 26),
+            (2, 26),
+        ] {
             let oh = (ih + 2 - 3) / s + 1;
             let g = Window {
                 kh: 3,
@@ -1157,7 +1221,7 @@ mod speed {
                 let mut best = f64::MAX;
                 for _ in 0..50 {
                     let t = std::time::Instant::now();
-                    dw.plane(&inp, &w, 0.0, act, &mut out, &mut phase);
+                    dw.plane(&inp, &w, 0.0, act, &mut out, &mut phase, 0..oh);
                     best = best.min(t.elapsed().as_secs_f64());
                 }
                 eprintln!(

@@ -25,6 +25,7 @@ mod kernels;
 mod onnx;
 mod plan;
 mod pointwise;
+mod team;
 
 use std::collections::HashMap;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -101,6 +102,7 @@ pub struct NativeBackend {
     outputs: Vec<TensorInfo>,
     threads: usize,
     pool: rayon::ThreadPool,
+    team: team::Team,
     plans: HashMap<Vec<Vec<usize>>, plan::Plan>,
 }
 
@@ -156,12 +158,16 @@ impl NativeBackend {
         let threads = thread_count(config.threads);
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
-            .thread_name(|i| format!("rotrack-native-{i}"))
+            .thread_name(|i| format!("rotrack-native-pool-{i}"))
             .build()
             .map_err(|e| InferError::Unavailable {
                 backend: KIND.into(),
                 message: format!("thread pool: {e}"),
             })?;
+        let team = team::Team::new(threads).map_err(|e| InferError::Unavailable {
+            backend: KIND.into(),
+            message: format!("worker threads: {e}"),
+        })?;
         let inputs: Vec<TensorInfo> = model
             .inputs
             .iter()
@@ -185,6 +191,7 @@ impl NativeBackend {
             outputs,
             threads,
             pool,
+            team,
             plans: HashMap::new(),
         };
         let fixed: Option<Vec<Vec<usize>>> =
@@ -233,14 +240,17 @@ impl InferenceBackend for NativeBackend {
         }
         let plan = self.plans.get_mut(&key).expect("plan inserted above");
         let data: Vec<&[f32]> = ordered.iter().map(|t| t.data.as_slice()).collect();
-        let results = catch_unwind(AssertUnwindSafe(|| self.pool.install(|| plan.run(&data))))
-            .map_err(|p| InferError::Run {
-                backend: KIND.into(),
-                message: format!(
-                    "internal error in the native engine: {}",
-                    panic_message(p.as_ref())
-                ),
-            })?;
+        let results = catch_unwind(AssertUnwindSafe(|| {
+            let team = &self.team;
+            self.pool.install(|| plan.run(&data, team))
+        }))
+        .map_err(|p| InferError::Run {
+            backend: KIND.into(),
+            message: format!(
+                "internal error in the native engine: {}",
+                panic_message(p.as_ref())
+            ),
+        })?;
         Ok(results
             .into_iter()
             .zip(&self.outputs)
@@ -259,7 +269,8 @@ impl NativeBackend {
             message: format!("no plan for input shapes {key:?}; profile the fixed shapes"),
         })?;
         let data: Vec<&[f32]> = inputs.iter().map(|t| t.data.as_slice()).collect();
-        Ok(self.pool.install(|| plan.run_timed(&data)))
+        let team = &self.team;
+        Ok(self.pool.install(|| plan.run_timed(&data, team)))
     }
 }
 

@@ -5,7 +5,7 @@
 use std::collections::HashMap;
 use std::sync::Arc;
 
-use rayon::prelude::*;
+use crate::team::{split, Team};
 
 use crate::kernels::{self, Act, BinOp, Window};
 use crate::onnx::{Const, Model, Node};
@@ -408,15 +408,17 @@ impl Plan {
 
     /// Runs like [`run`](Self::run) and returns the wall time of each step, labelled by its kind
     /// and output shape (for the `profile` example).
-    pub(crate) fn run_timed(&mut self, inputs: &[&[f32]]) -> Vec<(String, f64)> {
+    pub(crate) fn run_timed(&mut self, inputs: &[&[f32]], team: &Team) -> Vec<(String, f64)> {
         for (&slot, data) in self.inputs.iter().zip(inputs) {
             self.mem.get_mut(slot).copy_from_slice(data);
         }
-        let threads = self.threads;
+        let team = self.team(team);
+        let run = team.map(Team::open);
+        let team = run.as_ref().map(|r| r.team());
         let mut times = Vec::with_capacity(self.steps.len());
         for step in &self.steps {
             let t = std::time::Instant::now();
-            exec(step, &mut self.mem, threads, &mut self.scratch);
+            exec(step, &mut self.mem, team, &mut self.scratch);
             let label = match step {
                 Step::Conv {
                     kind, y, g, cin, ..
@@ -439,6 +441,11 @@ impl Plan {
         times
     }
 
+    /// The team to split steps over: none when the plan is single-threaded.
+    fn team<'t>(&self, team: &'t Team) -> Option<&'t Team> {
+        (self.threads > 1 && team.size() > 1).then_some(team)
+    }
+
     /// Output shapes, in graph order.
     pub(crate) fn output_shapes(&self) -> Vec<Vec<usize>> {
         self.outputs
@@ -448,14 +455,17 @@ impl Plan {
     }
 
     /// Runs on `inputs` (model order, shapes as planned) and returns the outputs.
-    pub(crate) fn run(&mut self, inputs: &[&[f32]]) -> Vec<(Vec<usize>, Vec<f32>)> {
+    pub(crate) fn run(&mut self, inputs: &[&[f32]], team: &Team) -> Vec<(Vec<usize>, Vec<f32>)> {
         for (&slot, data) in self.inputs.iter().zip(inputs) {
             self.mem.get_mut(slot).copy_from_slice(data);
         }
-        let threads = self.threads;
+        let team = self.team(team);
+        let run = team.map(Team::open);
+        let team = run.as_ref().map(|r| r.team());
         for step in &self.steps {
-            exec(step, &mut self.mem, threads, &mut self.scratch);
+            exec(step, &mut self.mem, team, &mut self.scratch);
         }
+        drop(run);
         self.outputs
             .iter()
             .map(|&s| (self.shapes[s].clone(), self.mem.get(s).to_vec()))
@@ -694,7 +704,8 @@ fn with_scratch<R>(f: impl FnOnce(&mut Vec<f32>) -> R) -> R {
 /// Output pixels per im2col block: keeps the patch matrix near the L2 cache.
 const IM2COL_BLOCK_BYTES: usize = 512 * 1024;
 
-fn exec(step: &Step, mem: &mut Memory, threads: usize, scratch: &mut Vec<f32>) {
+fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f32>) {
+    let parts = team.map_or(1, Team::size);
     match step {
         Step::Conv {
             x,
@@ -729,39 +740,48 @@ fn exec(step: &Step, mem: &mut Memory, threads: usize, scratch: &mut Vec<f32>) {
                                 out_plane,
                                 yb.as_mut_ptr(),
                                 out_plane,
-                                threads > 1,
+                                team,
                             )
                         };
                     }
                     ConvKind::Depthwise => {
                         let kk = g.kh * g.kw;
                         let dw = kernels::Depthwise::new(g);
-                        let per = |c: usize, out: &mut [f32], phase: &mut Vec<f32>| {
-                            dw.plane(
-                                &xb[c * in_plane..(c + 1) * in_plane],
-                                &w[c * kk..(c + 1) * kk],
-                                bias[c],
-                                *act,
-                                out,
-                                phase,
-                            );
-                        };
-                        // Channels per work unit: about 8k outputs, so units are worth a steal.
-                        let per_unit = (8 * 1024 / out_plane.max(1)).clamp(1, *cout);
-                        if threads > 1 && *cout > per_unit {
-                            yb.par_chunks_mut(out_plane * per_unit)
-                                .enumerate()
-                                .for_each(|(u, unit)| {
-                                    with_scratch(|phase| {
-                                        for (j, out) in unit.chunks_mut(out_plane).enumerate() {
-                                            per(u * per_unit + j, out, phase);
-                                        }
-                                    })
-                                });
-                        } else {
-                            for (c, out) in yb.chunks_mut(out_plane).enumerate() {
-                                per(c, out, scratch);
+                        let out_ptr = SharedOut(yb.as_mut_ptr());
+                        // Tall planes split by rows (each thread keeps to the part of the image
+                        // it computed in earlier steps), short ones by channels.
+                        let by_rows = g.oh >= 8 * parts;
+                        let work = |part: usize, phase: &mut Vec<f32>| {
+                            let (chans, rows) = if by_rows {
+                                (0..*cout, split(g.oh, parts, part, 1))
+                            } else {
+                                (split(*cout, parts, part, 1), 0..g.oh)
+                            };
+                            for c in chans {
+                                // SAFETY: plane c, rows `rows`: parts write disjoint rows or
+                                // planes of yb, and `run` returns after all of them.
+                                let out = unsafe {
+                                    std::slice::from_raw_parts_mut(
+                                        out_ptr.ptr().add(c * out_plane),
+                                        out_plane,
+                                    )
+                                };
+                                dw.plane(
+                                    &xb[c * in_plane..(c + 1) * in_plane],
+                                    &w[c * kk..(c + 1) * kk],
+                                    bias[c],
+                                    *act,
+                                    out,
+                                    phase,
+                                    rows.clone(),
+                                );
                             }
+                        };
+                        match team {
+                            Some(t) if cout * out_plane >= 8 * 1024 => {
+                                t.run(&|part| with_scratch(|phase| work(part, phase)))
+                            }
+                            _ => (0..parts).for_each(|part| work(part, scratch)),
                         }
                     }
                     ConvKind::General => {
@@ -803,14 +823,19 @@ fn exec(step: &Step, mem: &mut Memory, threads: usize, scratch: &mut Vec<f32>) {
                                         width,
                                         out_ptr.ptr().add(gi * cout_g * out_plane + oy0 * g.ow),
                                         out_plane,
-                                        false,
+                                        None,
                                     )
                                 };
                             };
-                        if threads > 1 && blocks.len() > 1 {
-                            blocks.par_iter().for_each(|b| with_scratch(|cols| work(cols, b)));
-                        } else {
-                            blocks.iter().for_each(|b| work(scratch, b));
+                        match team {
+                            Some(t) if blocks.len() > 1 => t.run(&|part| {
+                                with_scratch(|cols| {
+                                    for b in &blocks[split(blocks.len(), parts, part, 1)] {
+                                        work(cols, b);
+                                    }
+                                })
+                            }),
+                            _ => blocks.iter().for_each(|b| work(scratch, b)),
                         }
                     }
                 }
@@ -818,12 +843,20 @@ fn exec(step: &Step, mem: &mut Memory, threads: usize, scratch: &mut Vec<f32>) {
         }
         Step::Unary { x, y, act, exp } => {
             let (xin, yout) = mem.pair(*x, *y);
-            if threads > 1 && yout.len() >= 64 * 1024 {
-                yout.par_chunks_mut(16 * 1024)
-                    .zip(xin.par_chunks(16 * 1024))
-                    .for_each(|(o, i)| kernels::unary(i, o, *act, *exp));
-            } else {
-                kernels::unary(xin, yout, *act, *exp);
+            match team {
+                Some(t) if yout.len() >= 32 * 1024 => {
+                    let n = yout.len();
+                    let out_ptr = SharedOut(yout.as_mut_ptr());
+                    t.run(&|part| {
+                        let r = split(n, parts, part, 16);
+                        // SAFETY: parts write disjoint ranges of yout; `run` joins them.
+                        let o = unsafe {
+                            std::slice::from_raw_parts_mut(out_ptr.ptr().add(r.start), r.len())
+                        };
+                        kernels::unary(&xin[r], o, *act, *exp);
+                    })
+                }
+                _ => kernels::unary(xin, yout, *act, *exp),
             }
         }
         Step::Binary {
@@ -881,17 +914,26 @@ fn exec(step: &Step, mem: &mut Memory, threads: usize, scratch: &mut Vec<f32>) {
         Step::MaxPool { x, y, planes, g } => {
             let (xin, yout) = mem.pair(*x, *y);
             let (ip, op) = (g.ih * g.iw, g.oh * g.ow);
-            let per = |(c, out): (usize, &mut [f32]), tmp: &mut Vec<f32>| {
-                kernels::maxpool_plane(&xin[c * ip..(c + 1) * ip], g, tmp, out);
-            };
-            if threads > 1 && planes * op >= 16 * 1024 {
-                yout.par_chunks_mut(op)
-                    .enumerate()
-                    .for_each(|item| with_scratch(|t| per(item, t)));
-            } else {
-                yout.chunks_mut(op)
-                    .enumerate()
-                    .for_each(|item| per(item, scratch));
+            match team {
+                Some(t) if planes * op >= 16 * 1024 => {
+                    let out_ptr = SharedOut(yout.as_mut_ptr());
+                    t.run(&|part| {
+                        with_scratch(|tmp| {
+                            for c in split(*planes, parts, part, 1) {
+                                // SAFETY: parts write disjoint planes; `run` joins them.
+                                let out = unsafe {
+                                    std::slice::from_raw_parts_mut(out_ptr.ptr().add(c * op), op)
+                                };
+                                kernels::maxpool_plane(&xin[c * ip..(c + 1) * ip], g, tmp, out);
+                            }
+                        })
+                    })
+                }
+                _ => {
+                    for (c, out) in yout.chunks_mut(op).enumerate() {
+                        kernels::maxpool_plane(&xin[c * ip..(c + 1) * ip], g, scratch, out);
+                    }
+                }
             }
         }
         Step::Copy { x, y } => {

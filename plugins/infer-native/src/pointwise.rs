@@ -8,6 +8,7 @@
 //! `gemm` crate does the product and a second pass the epilogue.
 
 use crate::kernels::{self, Act};
+use crate::team::{split, Team};
 
 /// Output channels per weight tile.
 pub(crate) const ROWS: usize = 6;
@@ -71,7 +72,9 @@ impl SharedOut {
     }
 }
 
-/// `y[co * ldy + p] = act(bias[co] + sum_ci w[co][ci] * x[ci * ldx + p])` for `p < n`.
+/// `y[co * ldy + p] = act(bias[co] + sum_ci w[co][ci] * x[ci * ldx + p])` for `p < n`, split
+/// over `team` if given: by pixels (so each thread reads what it wrote in earlier steps) when
+/// there are enough, by output channels otherwise.
 ///
 /// # Safety
 /// `x` must be readable at `ci * ldx + p` for `ci < w.k`, `p < n`; `y` writable at `co * ldy + p`
@@ -86,7 +89,7 @@ pub(crate) unsafe fn product(
     n: usize,
     y: *mut f32,
     ldy: usize,
-    parallel: bool,
+    team: Option<&Team>,
 ) {
     if !fast() {
         // SAFETY: forwarded.
@@ -100,7 +103,7 @@ pub(crate) unsafe fn product(
                 w.plain.as_ptr(),
                 x,
                 ldx,
-                if parallel {
+                if team.is_some() {
                     rayon::current_num_threads()
                 } else {
                     1
@@ -116,36 +119,23 @@ pub(crate) unsafe fn product(
     }
     #[cfg(target_arch = "x86_64")]
     {
-        // Work units: a run of pixels times a group of channel tiles. Small feature maps (the
-        // 13x13 ones carry the widest layers) are split over channels so every thread has work.
-        const CHUNK: usize = 4 * COLS;
-        let threads = if parallel {
-            rayon::current_num_threads()
-        } else {
-            1
-        };
-        let chunks = n.div_ceil(CHUNK);
+        let parts = team.map_or(1, Team::size);
         let tiles = w.cout.div_ceil(ROWS);
-        let groups = if threads > 1 {
-            (2 * threads).div_ceil(chunks).clamp(1, tiles)
-        } else {
-            1
-        };
-        let per_group = tiles.div_ceil(groups);
+        let by_pixels = n.div_ceil(COLS) >= 4 * parts;
         let out = SharedOut(y);
         let xin = x as usize;
-        let run = |unit: usize| {
-            let (c, grp) = (unit / groups, unit % groups);
-            let c0 = c * CHUNK;
-            let c1 = (c0 + CHUNK).min(n);
-            let t0 = grp * per_group * ROWS;
-            let t1 = ((grp + 1) * per_group * ROWS).min(w.cout);
-            for p in (c0..c1).step_by(COLS) {
-                let cols = COLS.min(c1 - p);
-                for t in (t0..t1).step_by(ROWS) {
+        let run = |part: usize| {
+            let (px, tl) = if by_pixels {
+                (split(n, parts, part, COLS), 0..tiles)
+            } else {
+                (0..n, split(tiles, parts, part, 1))
+            };
+            for p in px.clone().step_by(COLS) {
+                let cols = COLS.min(px.end - p);
+                for t in tl.clone().map(|t| t * ROWS) {
                     let rows = ROWS.min(w.cout - t);
                     // SAFETY: tile (t.., p..p+cols) is inside the ranges the caller guarantees,
-                    // and distinct units write distinct tiles.
+                    // and distinct parts write distinct tiles.
                     unsafe {
                         let wp = w.packed.as_ptr().add(t * w.k);
                         let xp = (xin as *const f32).add(p);
@@ -166,12 +156,9 @@ pub(crate) unsafe fn product(
                 }
             }
         };
-        let units = chunks * groups;
-        if threads > 1 && units > 1 {
-            use rayon::prelude::*;
-            (0..units).into_par_iter().for_each(run);
-        } else {
-            (0..units).for_each(run);
+        match team {
+            Some(t) if parts > 1 && w.cout * n >= 16 * 1024 => t.run(&run),
+            _ => (0..parts).for_each(run),
         }
     }
 }
@@ -309,7 +296,7 @@ mod tests {
                     n,
                     y.as_mut_ptr(),
                     ldy,
-                    false,
+                    None,
                 )
             };
             for co in 0..cout {
@@ -359,7 +346,7 @@ mod speed {
                         std::hint::black_box(&junk);
                     }
                     let t = std::time::Instant::now();
-                    unsafe { product(&pw, &bias, act, x.as_ptr(), n, n, y.as_mut_ptr(), n, false) };
+                    unsafe { product(&pw, &bias, act, x.as_ptr(), n, n, y.as_mut_ptr(), n, None) };
                     best = best.min(t.elapsed().as_secs_f64());
                 }
                 eprintln!(
