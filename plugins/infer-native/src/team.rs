@@ -203,7 +203,7 @@ fn helper(s: &Shared, part: usize) {
                 return;
             }
             spins = spins.wrapping_add(1);
-            if spins % 64 != 0 {
+            if !spins.is_multiple_of(64) {
                 std::hint::spin_loop();
                 continue;
             }
