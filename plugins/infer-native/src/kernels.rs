@@ -270,13 +270,24 @@ pub(crate) fn gather_strided(
         let mut idx = vec![0usize; rank - 2];
         let mut off = start as isize;
         const T: usize = 16;
+        let step = step as usize;
         for o in 0..outer {
             let out = &mut y[o * plane..(o + 1) * plane];
+            let base = usize::try_from(off).expect("transpose starts inside its input");
+            // Every read below is base + r + c * step for r < rows, c < inner.
+            assert!(
+                plane == 0 || base + (rows - 1) + (inner - 1) * step < x.len(),
+                "transpose reads past its input"
+            );
             for r0 in (0..rows).step_by(T) {
                 for c0 in (0..inner).step_by(T) {
+                    let c1 = (c0 + T).min(inner);
                     for r in r0..(r0 + T).min(rows) {
-                        for c in c0..(c0 + T).min(inner) {
-                            out[r * inner + c] = x[(off + r as isize + c as isize * step) as usize];
+                        let src = base + r + c0 * step;
+                        for (j, d) in out[r * inner + c0..r * inner + c1].iter_mut().enumerate() {
+                            // SAFETY: src + j * step = base + r + c * step with c < inner,
+                            // in range by the assertion above.
+                            *d = unsafe { *x.get_unchecked(src + j * step) };
                         }
                     }
                 }

@@ -784,6 +784,53 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
                             _ => (0..parts).for_each(|part| work(part, scratch)),
                         }
                     }
+                    ConvKind::General
+                        if *groups == 1
+                            && g.sh == 1
+                            && g.sw == 1
+                            && g.dh == 1
+                            && g.dw == 1
+                            && pointwise::fast() =>
+                    {
+                        // Stride 1: straight from a zero-padded copy of the input.
+                        let pitch = (g.iw + g.pl).max(g.ow + g.kw - 1);
+                        let rows = (g.ih + g.pt).max(g.oh + g.kh - 1) + 1;
+                        let pplane = rows * pitch;
+                        scratch.clear();
+                        scratch.resize(cin * pplane, 0.0);
+                        for c in 0..*cin {
+                            for iy in 0..g.ih {
+                                let at = c * pplane + (iy + g.pt) * pitch + g.pl;
+                                scratch[at..at + g.iw].copy_from_slice(
+                                    &xb[c * in_plane + iy * g.iw..c * in_plane + (iy + 1) * g.iw],
+                                );
+                            }
+                        }
+                        let offs: Vec<isize> = (0..*cin)
+                            .flat_map(|c| {
+                                (0..g.kh).flat_map(move |ky| {
+                                    (0..g.kw).map(move |kx| (c * pplane + ky * pitch + kx) as isize)
+                                })
+                            })
+                            .collect();
+                        // SAFETY: the AVX-512 kernel is available (guard); the largest read is
+                        // (oh-1)*pitch + ow-1 + offs.max() < cin*pplane (one spare row), and
+                        // yb holds cout planes of oh*ow.
+                        unsafe {
+                            pointwise::direct(
+                                &packed[0],
+                                bias,
+                                *act,
+                                scratch.as_ptr(),
+                                &offs,
+                                pitch,
+                                (g.oh, g.ow),
+                                yb.as_mut_ptr(),
+                                out_plane,
+                                team,
+                            )
+                        };
+                    }
                     ConvKind::General => {
                         let cin_g = cin / groups;
                         let cout_g = cout / groups;

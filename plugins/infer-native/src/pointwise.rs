@@ -46,7 +46,7 @@ impl PackedWeights {
 }
 
 /// Whether the AVX-512 kernel runs on this CPU.
-fn fast() -> bool {
+pub(crate) fn fast() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         std::is_x86_feature_detected!("avx512f")
@@ -163,6 +163,69 @@ pub(crate) unsafe fn product(
     }
 }
 
+/// A stride-1 convolution straight from a zero-padded input, without im2col: output row `oy`,
+/// columns `ox..ox+64` are one register tile whose `k`-th input row starts at
+/// `xpad + oy * pitch + ox + offs[k]` (`offs[k]` locates channel and tap of the `k`-th weight
+/// column). `y[co * ldy + oy * ow + ox] = act(bias[co] + ...)`; rows are split over `team`.
+///
+/// # Safety
+/// AVX-512F must be available ([`fast`]); every `xpad + oy * pitch + ox + offs[k]` for `oy < oh`,
+/// `ox < ow` must be readable, and `y` writable at `co * ldy + oy * ow + ox` for `co < w.cout`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn direct(
+    w: &PackedWeights,
+    bias: &[f32],
+    act: Act,
+    xpad: *const f32,
+    offs: &[isize],
+    pitch: usize,
+    (oh, ow): (usize, usize),
+    y: *mut f32,
+    ldy: usize,
+    team: Option<&Team>,
+) {
+    debug_assert_eq!(offs.len(), w.k);
+    #[cfg(target_arch = "x86_64")]
+    {
+        let parts = team.map_or(1, Team::size);
+        let out = SharedOut(y);
+        let xin = xpad as usize;
+        let run = |part: usize| {
+            for oy in split(oh, parts, part, 1) {
+                for ox in (0..ow).step_by(COLS) {
+                    let cols = COLS.min(ow - ox);
+                    for t in (0..w.cout).step_by(ROWS) {
+                        let rows = ROWS.min(w.cout - t);
+                        // SAFETY: as the caller guarantees; parts write disjoint rows.
+                        unsafe {
+                            avx512::tile_offs(
+                                rows,
+                                w.packed.as_ptr().add(t * w.k),
+                                (xin as *const f32).add(oy * pitch + ox),
+                                offs,
+                                out.ptr().add(t * ldy + oy * ow + ox),
+                                ldy,
+                                cols,
+                                &bias[t..t + rows],
+                                act,
+                            )
+                        };
+                    }
+                }
+            }
+        };
+        match team {
+            Some(t) if parts > 1 => t.run(&run),
+            _ => (0..parts).for_each(run),
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (w, bias, act, xpad, offs, pitch, oh, ow, y, ldy, team);
+        unreachable!("direct convolution without AVX-512");
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 mod avx512 {
     use std::arch::x86_64::*;
@@ -218,6 +281,88 @@ mod avx512 {
                 _mm512_mask_storeu_ps(yp.add(16), m[1], act512::apply_c::<A>(a[1], b));
                 _mm512_mask_storeu_ps(yp.add(32), m[2], act512::apply_c::<A>(a[2], b));
                 _mm512_mask_storeu_ps(yp.add(48), m[3], act512::apply_c::<A>(a[3], b));
+            }
+        }
+    }
+
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn tile_offs_r<const R: usize, const A: u8>(
+        w: *const f32,
+        x: *const f32,
+        offs: &[isize],
+        y: *mut f32,
+        ldy: usize,
+        cols: usize,
+        bias: &[f32],
+    ) {
+        let m = masks(cols);
+        // SAFETY (whole body): the caller guarantees the ranges; masked lanes are not touched.
+        unsafe {
+            let mut acc = [[_mm512_setzero_ps(); 4]; R];
+            for (ci, &o) in offs.iter().enumerate() {
+                let xp = x.offset(o);
+                let x0 = _mm512_maskz_loadu_ps(m[0], xp);
+                let x1 = _mm512_maskz_loadu_ps(m[1], xp.add(16));
+                let x2 = _mm512_maskz_loadu_ps(m[2], xp.add(32));
+                let x3 = _mm512_maskz_loadu_ps(m[3], xp.add(48));
+                let wp = w.add(ci * R);
+                for (r, a) in acc.iter_mut().enumerate() {
+                    let wv = _mm512_set1_ps(*wp.add(r));
+                    a[0] = _mm512_fmadd_ps(wv, x0, a[0]);
+                    a[1] = _mm512_fmadd_ps(wv, x1, a[1]);
+                    a[2] = _mm512_fmadd_ps(wv, x2, a[2]);
+                    a[3] = _mm512_fmadd_ps(wv, x3, a[3]);
+                }
+            }
+            for (r, a) in acc.iter().enumerate() {
+                let yp = y.add(r * ldy);
+                let b = _mm512_set1_ps(bias[r]);
+                _mm512_mask_storeu_ps(yp, m[0], act512::apply_c::<A>(a[0], b));
+                _mm512_mask_storeu_ps(yp.add(16), m[1], act512::apply_c::<A>(a[1], b));
+                _mm512_mask_storeu_ps(yp.add(32), m[2], act512::apply_c::<A>(a[2], b));
+                _mm512_mask_storeu_ps(yp.add(48), m[3], act512::apply_c::<A>(a[3], b));
+            }
+        }
+    }
+
+    /// One register tile of [`super::direct`]: `rows` (<= ROWS) channels x `cols` (<= 64)
+    /// pixels, the `k`-th input row at `x + offs[k]`.
+    ///
+    /// # Safety
+    /// AVX-512F must be available; pointers as for [`super::direct`].
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) unsafe fn tile_offs(
+        rows: usize,
+        w: *const f32,
+        x: *const f32,
+        offs: &[isize],
+        y: *mut f32,
+        ldy: usize,
+        cols: usize,
+        bias: &[f32],
+        act: Act,
+    ) {
+        // SAFETY: forwarded.
+        unsafe {
+            macro_rules! by_rows {
+                ($a:literal) => {
+                    match rows {
+                        6 => tile_offs_r::<6, $a>(w, x, offs, y, ldy, cols, bias),
+                        5 => tile_offs_r::<5, $a>(w, x, offs, y, ldy, cols, bias),
+                        4 => tile_offs_r::<4, $a>(w, x, offs, y, ldy, cols, bias),
+                        3 => tile_offs_r::<3, $a>(w, x, offs, y, ldy, cols, bias),
+                        2 => tile_offs_r::<2, $a>(w, x, offs, y, ldy, cols, bias),
+                        _ => tile_offs_r::<1, $a>(w, x, offs, y, ldy, cols, bias),
+                    }
+                };
+            }
+            match act {
+                Act::None => by_rows!(0),
+                Act::Relu => by_rows!(1),
+                Act::Sigmoid => by_rows!(2),
+                Act::Silu => by_rows!(3),
             }
         }
     }
