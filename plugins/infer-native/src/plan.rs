@@ -989,9 +989,24 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
         }
         Step::IndexGather { x, y, offsets } => {
             let (xin, yout) = mem.pair(*x, *y);
-            yout.iter_mut()
-                .zip(offsets.iter())
-                .for_each(|(o, &i)| *o = xin[i]);
+            let gather = |o: &mut [f32], offs: &[usize]| {
+                o.iter_mut().zip(offs).for_each(|(o, &i)| *o = xin[i]);
+            };
+            match team {
+                Some(t) if yout.len() >= 32 * 1024 => {
+                    let n = yout.len();
+                    let out_ptr = SharedOut(yout.as_mut_ptr());
+                    t.run(&|part| {
+                        let r = split(n, parts, part, 16);
+                        // SAFETY: parts write disjoint ranges of yout; `run` joins them.
+                        let o = unsafe {
+                            std::slice::from_raw_parts_mut(out_ptr.ptr().add(r.start), r.len())
+                        };
+                        gather(o, &offsets[r]);
+                    })
+                }
+                _ => gather(yout, offsets),
+            }
         }
     }
 }
