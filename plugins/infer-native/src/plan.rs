@@ -705,7 +705,7 @@ fn with_scratch<R>(f: impl FnOnce(&mut Vec<f32>) -> R) -> R {
 const IM2COL_BLOCK_BYTES: usize = 512 * 1024;
 
 fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f32>) {
-    let parts = team.map_or(1, Team::size);
+    let parts = team.map_or(1, Team::parts);
     match step {
         Step::Conv {
             x,
@@ -750,7 +750,7 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
                         let out_ptr = SharedOut(yb.as_mut_ptr());
                         // Tall planes split by rows (each thread keeps to the part of the image
                         // it computed in earlier steps), short ones by channels.
-                        let by_rows = g.oh >= 8 * parts;
+                        let by_rows = g.oh >= 4 * parts;
                         let work = |part: usize, phase: &mut Vec<f32>| {
                             let (chans, rows) = if by_rows {
                                 (0..*cout, split(g.oh, parts, part, 1))

@@ -119,9 +119,9 @@ pub(crate) unsafe fn product(
     }
     #[cfg(target_arch = "x86_64")]
     {
-        let parts = team.map_or(1, Team::size);
+        let parts = team.map_or(1, Team::parts);
         let tiles = w.cout.div_ceil(ROWS);
-        let by_pixels = n.div_ceil(COLS) >= 4 * parts;
+        let by_pixels = n.div_ceil(COLS) >= 2 * parts;
         let out = SharedOut(y);
         let xin = x as usize;
         let run = |part: usize| {
@@ -187,7 +187,7 @@ pub(crate) unsafe fn direct(
     debug_assert_eq!(offs.len(), w.k);
     #[cfg(target_arch = "x86_64")]
     {
-        let parts = team.map_or(1, Team::size);
+        let parts = team.map_or(1, Team::parts);
         let out = SharedOut(y);
         let xin = xpad as usize;
         let run = |part: usize| {

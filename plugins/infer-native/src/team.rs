@@ -1,14 +1,15 @@
-//! A fixed team of threads for the steps of a run, with a static split of the work: part `i` of
-//! every step runs on thread `i`, so a thread reads the parts of a tensor it wrote itself (still in
-//! its own cache), and the helpers spin between steps instead of sleeping (waking a sleeping
-//! thread costs tens of microseconds here, a YOLOX run has over a hundred steps).
+//! A fixed team of threads for the steps of a run. Each step is cut into [`PARTS_PER_THREAD`]
+//! parts per thread; thread `t` first takes its own parts (`t * K ..`), so it mostly reads the
+//! parts of a tensor it wrote itself (still in its own cache), then takes whatever parts of the
+//! others are still unclaimed, so a thread that the OS delays does not hold the step up. Helpers
+//! spin between steps instead of sleeping (waking a sleeping thread costs tens of microseconds
+//! here, a YOLOX run has over a hundred steps).
 //!
 //! Helpers spin while a run is open ([`Team::open`]) and for a short while after the last part,
 //! then sleep on a condition variable until the next part or run.
 
-use std::cell::UnsafeCell;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -17,17 +18,18 @@ use std::time::{Duration, Instant};
 const SPIN_OPEN: Duration = Duration::from_millis(5);
 const SPIN_CLOSED: Duration = Duration::from_micros(200);
 
-/// A borrowed job, its lifetime erased: valid while the submitting [`Team::run`] waits.
-#[derive(Clone, Copy)]
-struct Job {
-    f: *const (dyn Fn(usize) + Sync),
-}
+/// Parts of every step per thread of the team.
+pub(crate) const PARTS_PER_THREAD: usize = 2;
 
 struct Shared {
     /// Bumped once per submitted job.
     generation: AtomicUsize,
-    job: UnsafeCell<Option<Job>>,
-    /// Helpers done with the current job.
+    /// The current job: a pointer to the submitter's `&dyn Fn(usize)`, dereferenced only by a
+    /// thread that claimed one of that job's parts (so while the submitter waits).
+    job: AtomicPtr<()>,
+    /// Per part: the generation of the last job that claimed it.
+    claims: Vec<AtomicUsize>,
+    /// Parts of the current job done.
     done: AtomicUsize,
     panicked: AtomicBool,
     open: AtomicBool,
@@ -36,13 +38,6 @@ struct Shared {
     lock: Mutex<()>,
     wake: Condvar,
 }
-
-// SAFETY: `job` is written only by the submitting thread before it bumps `generation` (Release)
-// and read by helpers after they observe the bump (Acquire); the submitter does not return
-// before every helper reported done, so the closure it points to outlives every use.
-unsafe impl Sync for Shared {}
-// SAFETY: as above.
-unsafe impl Send for Shared {}
 
 /// The team: the calling thread plus `size() - 1` helpers.
 pub(crate) struct Team {
@@ -62,7 +57,10 @@ impl Team {
     pub(crate) fn new(threads: usize) -> std::io::Result<Team> {
         let shared = Arc::new(Shared {
             generation: AtomicUsize::new(0),
-            job: UnsafeCell::new(None),
+            job: AtomicPtr::new(std::ptr::null_mut()),
+            claims: (0..threads.max(1) * PARTS_PER_THREAD)
+                .map(|_| AtomicUsize::new(0))
+                .collect(),
             done: AtomicUsize::new(0),
             panicked: AtomicBool::new(false),
             open: AtomicBool::new(false),
@@ -76,7 +74,7 @@ impl Team {
             let s = shared.clone();
             let spawned = std::thread::Builder::new()
                 .name(format!("rotrack-native-{part}"))
-                .spawn(move || helper(&s, part));
+                .spawn(move || helper(&s, part, threads));
             match spawned {
                 Ok(h) => helpers.push(h),
                 Err(e) => {
@@ -97,9 +95,18 @@ impl Team {
         })
     }
 
-    /// Threads in the team, the caller included: the number of parts of every [`run`](Self::run).
+    /// Threads in the team, the caller included.
     pub(crate) fn size(&self) -> usize {
         self.helpers.len() + 1
+    }
+
+    /// The number of parts of every [`run`](Self::run).
+    pub(crate) fn parts(&self) -> usize {
+        if self.size() == 1 {
+            1
+        } else {
+            self.size() * PARTS_PER_THREAD
+        }
     }
 
     /// Marks a run as started: helpers spin between parts until the guard drops.
@@ -116,11 +123,11 @@ impl Team {
         }
     }
 
-    /// Runs `f(part)` for every part `0..size()`, part `i` on thread `i` (0 is the caller), and
-    /// returns when all are done. A panic in any part is raised again here, after all parts
-    /// ended. A nested or concurrent call runs all parts on its own thread.
+    /// Runs `f(part)` for every part `0..parts()`, thread `t` first on its own parts (see the
+    /// module), and returns when all are done. A panic in any part is raised again here, after
+    /// all parts ended. A nested or concurrent call runs all parts on its own thread.
     pub(crate) fn run(&self, f: &(dyn Fn(usize) + Sync)) {
-        let n = self.size();
+        let n = self.parts();
         if n == 1
             || self
                 .busy
@@ -131,18 +138,17 @@ impl Team {
             return;
         }
         let s = &*self.shared;
-        // SAFETY: see `Shared`: no helper reads `job` until the generation below moves, and we
-        // wait for every helper before `f` goes out of scope.
-        unsafe {
-            let erased: *const (dyn Fn(usize) + Sync) =
-                std::mem::transmute::<&(dyn Fn(usize) + Sync), &'static (dyn Fn(usize) + Sync)>(f);
-            *s.job.get() = Some(Job { f: erased });
-        }
+        let holder: &(dyn Fn(usize) + Sync) = f;
         s.done.store(0, Ordering::Relaxed);
-        s.generation.fetch_add(1, Ordering::SeqCst);
+        s.job
+            .store(&holder as *const _ as *mut (), Ordering::Release);
+        let g = s.generation.fetch_add(1, Ordering::SeqCst) + 1;
         self.notify();
-        let mine = catch_unwind(AssertUnwindSafe(|| f(0)));
-        while s.done.load(Ordering::Acquire) < n - 1 {
+        let mine = catch_unwind(AssertUnwindSafe(|| {
+            // SAFETY: `holder` lives until this function returns, after every part.
+            unsafe { work(s, 0, self.size(), g, &holder as *const _ as *const ()) }
+        }));
+        while s.done.load(Ordering::Acquire) < n {
             std::hint::spin_loop();
         }
         let theirs = s.panicked.swap(false, Ordering::SeqCst);
@@ -153,6 +159,39 @@ impl Team {
         if theirs {
             panic!("a worker thread of the native engine panicked");
         }
+    }
+}
+
+/// Claims part `p` for job generation `g`: true for exactly one caller per part and job. A thread
+/// still looking at an older job cannot claim anything (every part of it was claimed already).
+fn claim(s: &Shared, p: usize, g: usize) -> bool {
+    let v = s.claims[p].load(Ordering::Acquire);
+    v < g
+        && s.claims[p]
+            .compare_exchange(v, g, Ordering::AcqRel, Ordering::Acquire)
+            .is_ok()
+}
+
+/// Thread `t`'s share of job `g`: its own parts, then the others' unclaimed ones from their ends.
+///
+/// # Safety
+/// `job` must point to the `&dyn Fn(usize)` of job `g` whenever a part of `g` can be claimed.
+unsafe fn work(s: &Shared, t: usize, threads: usize, g: usize, job: *const ()) {
+    let k = PARTS_PER_THREAD;
+    let run = |p: usize| {
+        if claim(s, p, g) {
+            // SAFETY: a part of job `g` was claimed, so its submitter is still waiting and `job`
+            // is its closure (see the caller's contract).
+            let f = unsafe { *(job as *const &(dyn Fn(usize) + Sync)) };
+            if catch_unwind(AssertUnwindSafe(|| f(p))).is_err() {
+                s.panicked.store(true, Ordering::SeqCst);
+            }
+            s.done.fetch_add(1, Ordering::Release);
+        }
+    };
+    (t * k..(t + 1) * k).for_each(run);
+    for u in (1..threads).map(|d| (t + d) % threads) {
+        (u * k..(u + 1) * k).rev().for_each(run);
     }
 }
 
@@ -187,7 +226,7 @@ impl Drop for Team {
     }
 }
 
-fn helper(s: &Shared, part: usize) {
+fn helper(s: &Shared, part: usize, threads: usize) {
     let mut seen = 0usize;
     loop {
         // Wait for the next job: spin, then sleep.
@@ -228,16 +267,11 @@ fn helper(s: &Shared, part: usize) {
             drop(guard);
             since = Instant::now();
         }
-        // SAFETY: the job was stored before the generation we observed (Acquire).
-        let job = unsafe { *s.job.get() };
-        if let Some(job) = job {
-            // SAFETY: the submitter waits for our `done` before the closure goes away.
-            let f = unsafe { &*job.f };
-            if catch_unwind(AssertUnwindSafe(|| f(part))).is_err() {
-                s.panicked.store(true, Ordering::SeqCst);
-            }
-        }
-        s.done.fetch_add(1, Ordering::Release);
+        // The job stored with generation `seen` or a later one: a later one's parts cannot be
+        // claimed under `seen` (see `claim`), so `work` calls nothing stale.
+        let job = s.job.load(Ordering::Acquire) as *const ();
+        // SAFETY: as just said.
+        unsafe { work(s, part, threads, seen, job) };
     }
 }
 
@@ -260,29 +294,34 @@ mod tests {
     use super::*;
 
     #[test]
-    fn every_part_runs_once_on_its_own_thread() {
+    fn every_part_runs_exactly_once() {
         let team = Team::new(3).unwrap();
+        assert_eq!(team.parts(), 3 * PARTS_PER_THREAD);
         let _open = team.open();
-        for _ in 0..200 {
-            let hits: Vec<AtomicUsize> = (0..3).map(|_| AtomicUsize::new(0)).collect();
-            let names: Mutex<Vec<(usize, Option<String>)>> = Mutex::new(Vec::new());
+        let mut helped = 0;
+        for round in 0..300 {
+            let hits: Vec<AtomicUsize> = (0..team.parts()).map(|_| AtomicUsize::new(0)).collect();
+            let by_helper = AtomicUsize::new(0);
             team.run(&|p| {
                 hits[p].fetch_add(1, Ordering::SeqCst);
-                names
-                    .lock()
-                    .unwrap()
-                    .push((p, std::thread::current().name().map(String::from)));
-            });
-            assert!(hits.iter().all(|h| h.load(Ordering::SeqCst) == 1));
-            for (p, name) in names.into_inner().unwrap() {
-                if p > 0 {
-                    assert_eq!(
-                        name.as_deref(),
-                        Some(format!("rotrack-native-{p}").as_str())
-                    );
+                if std::thread::current()
+                    .name()
+                    .is_some_and(|n| n.starts_with("rotrack-native-"))
+                {
+                    by_helper.fetch_add(1, Ordering::SeqCst);
                 }
-            }
+                if round % 50 == 0 {
+                    // A slow part: the others take over the remaining parts.
+                    std::thread::sleep(Duration::from_millis(1));
+                }
+            });
+            assert!(
+                hits.iter().all(|h| h.load(Ordering::SeqCst) == 1),
+                "round {round}"
+            );
+            helped += by_helper.load(Ordering::SeqCst);
         }
+        assert!(helped > 0, "the helpers never ran a part");
     }
 
     #[test]
@@ -298,14 +337,14 @@ mod tests {
             })
         }));
         assert!(r.is_err());
-        assert_eq!(finished.load(Ordering::SeqCst), 1);
+        assert_eq!(finished.load(Ordering::SeqCst), team.parts() - 1);
         // Still usable afterwards, after the helpers slept.
         std::thread::sleep(Duration::from_millis(5));
         let count = AtomicUsize::new(0);
         team.run(&|_| {
             count.fetch_add(1, Ordering::SeqCst);
         });
-        assert_eq!(count.load(Ordering::SeqCst), 2);
+        assert_eq!(count.load(Ordering::SeqCst), team.parts());
     }
 
     #[test]
