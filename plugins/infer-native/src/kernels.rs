@@ -390,10 +390,14 @@ pub(crate) struct Depthwise {
     nv: usize,
     /// Zeros that stand in for the rows above and below the image (`row_len + 64` long).
     zeros: Vec<f32>,
-    /// Load masks of each block's vectors per kernel column, `[block][kx][vector]`.
+    /// Load masks of each block's vectors per kernel column, `[block][kx][vector]`; for `pairs`
+    /// `[block][kx][vector][2]`, one per half of the 32 inputs a 16-output vector spans.
     masks: Vec<u16>,
     /// Whether the register kernel serves this window (AVX-512 and at most 25 taps).
     fast: bool,
+    /// Stride 2 read straight from the input: each tap loads 32 consecutive columns and keeps the
+    /// even ones (a permute), instead of splitting the rows into phases first.
+    pairs: bool,
 }
 
 impl Depthwise {
@@ -438,7 +442,25 @@ impl Depthwise {
         let fast = std::is_x86_feature_detected!("avx512f") && g.kh * g.kw <= 25 && g.kh <= 8;
         #[cfg(not(target_arch = "x86_64"))]
         let fast = false;
-        let row_len = if s == 1 { g.iw } else { s * per };
+        let pairs = fast && s == 2;
+        let mut taps = taps;
+        if pairs {
+            // Raw column offsets, and per load the lanes whose column lies in 0..iw.
+            masks = vec![0u16; blocks * g.kw * nv * 2];
+            for (kx, t) in taps.iter_mut().enumerate() {
+                t.2 = (kx * g.dw) as isize - g.pl as isize;
+                for b in 0..blocks {
+                    for v in 0..nv {
+                        let q0 = 2 * (b * width + 16 * v) as isize + t.2;
+                        let at = ((b * g.kw + kx) * nv + v) * 2;
+                        let iw = g.iw as isize;
+                        masks[at] = range_mask(-q0, iw - q0);
+                        masks[at + 1] = range_mask(-q0 - 16, iw - q0 - 16);
+                    }
+                }
+            }
+        }
+        let row_len = if s == 1 || pairs { g.iw } else { s * per };
         Depthwise {
             g: *g,
             taps,
@@ -451,6 +473,7 @@ impl Depthwise {
             },
             masks,
             fast,
+            pairs,
         }
     }
 
@@ -485,7 +508,11 @@ impl Depthwise {
             let iy1 = ((rows.end - 1) * g.sh + (g.kh - 1) * g.dh + 1)
                 .saturating_sub(g.pt)
                 .min(g.ih);
-            let src = split_phases(inp, g, phase, iy0..iy1);
+            let src = if self.pairs {
+                &inp[..g.ih * g.iw]
+            } else {
+                split_phases(inp, g, phase, iy0..iy1)
+            };
             // SAFETY: the CPU has AVX-512F (checked in `new`); `src` holds the (phase-split)
             // plane the window reads, `out` the output plane (asserted above).
             unsafe {
@@ -682,7 +709,11 @@ mod dw512 {
         let g = &d.g;
         let bv = _mm512_set1_ps(bias);
         let s = g.sw;
-        let row_len = if s == 1 { g.iw } else { s * g.iw.div_ceil(s) };
+        let row_len = if s == 1 || d.pairs {
+            g.iw
+        } else {
+            s * g.iw.div_ceil(s)
+        };
         let kk = g.kh * g.kw;
         let mut wv = [_mm512_setzero_ps(); 25];
         for (v, &x) in wv.iter_mut().zip(&w[..kk]) {
@@ -708,12 +739,15 @@ mod dw512 {
             let mut x0 = 0usize;
             while x0 < g.ow {
                 let interior = x0 >= inner_lo && x0 + width <= inner_hi;
-                let bm = &d.masks[(x0 / width) * g.kw * NV..(x0 / width + 1) * g.kw * NV];
+                let per_block = g.kw * NV * if d.pairs { 2 } else { 1 };
+                let bm = &d.masks[(x0 / width) * per_block..(x0 / width + 1) * per_block];
                 // SAFETY: inside the interior every lane reads inside the row; at the edges
-                // lanes outside the masks (Window::valid) are never touched. Zero rows are as
-                // long as a row plus a block.
+                // lanes outside the masks (Window::valid; for pairs: columns 0..iw) are never
+                // touched. Zero rows are as long as a row plus a block.
                 let a = unsafe {
-                    if interior {
+                    if d.pairs {
+                        block_pairs::<NV, NR>(d, &wv, &rows, x0, bm)
+                    } else if interior {
                         block::<NV, NR, false>(d, &wv, &rows, x0, bm)
                     } else {
                         block::<NV, NR, true>(d, &wv, &rows, x0, bm)
@@ -776,6 +810,44 @@ mod dw512 {
                             } else {
                                 _mm512_loadu_ps(p.add(16 * v))
                             }
+                        };
+                        *acc = _mm512_fmadd_ps(wk, val, *acc);
+                    }
+                }
+            }
+        }
+        a
+    }
+
+    /// [`block`] for stride 2 on unsplit rows: output column `x` of a tap at column offset
+    /// `off` reads input column `2x + off`, the even lanes of the 32 columns from `2 x0 + off`;
+    /// loads masked by `bm` (`[kx][vector][half]`).
+    ///
+    /// # Safety
+    /// As for [`plane`], with masks that keep every lane inside its row.
+    #[inline(always)]
+    unsafe fn block_pairs<const NV: usize, const NR: usize>(
+        d: &Depthwise,
+        wv: &[__m512; 25],
+        rows: &[[*const f32; 8]; NR],
+        x0: usize,
+        bm: &[u16],
+    ) -> [[__m512; NV]; NR] {
+        let g = &d.g;
+        let even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+        let mut a = [[_mm512_setzero_ps(); NV]; NR];
+        for ky in 0..g.kh {
+            for (kx, &(_, _, off)) in d.taps.iter().enumerate() {
+                let wk = wv[ky * g.kw + kx];
+                for (ar, rr) in a.iter_mut().zip(rows) {
+                    let p = rr[ky].wrapping_offset(2 * x0 as isize + off);
+                    for (v, acc) in ar.iter_mut().enumerate() {
+                        let m = (kx * NV + v) * 2;
+                        // SAFETY: as the caller guarantees (masked lanes are not touched).
+                        let val = unsafe {
+                            let lo = _mm512_maskz_loadu_ps(bm[m], p.wrapping_add(32 * v));
+                            let hi = _mm512_maskz_loadu_ps(bm[m + 1], p.wrapping_add(32 * v + 16));
+                            _mm512_permutex2var_ps(lo, even, hi)
                         };
                         *acc = _mm512_fmadd_ps(wk, val, *acc);
                     }
