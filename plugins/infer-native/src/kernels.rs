@@ -1056,9 +1056,23 @@ pub(crate) fn maxpool_plane(inp: &[f32], g: &Window, tmp: &mut Vec<f32>, out: &m
         for kx in 0..g.kw {
             let off = (kx * g.dw) as isize - g.pl as isize;
             let (lo, hi) = Window::valid(off, g.sw, g.iw, g.ow);
-            for ox in lo..hi {
-                let v = irow[((ox * g.sw) as isize + off) as usize];
-                trow[ox] = trow[ox].max(v);
+            if lo >= hi {
+                continue;
+            }
+            let first = ((lo * g.sw) as isize + off) as usize;
+            if g.sw == 1 {
+                // Contiguous: vectorises.
+                trow[lo..hi]
+                    .iter_mut()
+                    .zip(&irow[first..first + (hi - lo)])
+                    .for_each(|(t, &v)| *t = t.max(v));
+            } else {
+                for (t, &v) in trow[lo..hi]
+                    .iter_mut()
+                    .zip(irow[first..].iter().step_by(g.sw))
+                {
+                    *t = t.max(v);
+                }
             }
         }
     }

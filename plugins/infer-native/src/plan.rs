@@ -956,7 +956,34 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
             shape,
         } => {
             let (xin, yout) = mem.pair(*x, *y);
-            kernels::gather_strided(xin, *start, strides, shape, yout);
+            // Split along the first axis longer than 1 (the axes before it have size 1, so each
+            // part's output is one contiguous run).
+            let axis = shape.iter().position(|&d| d > 1);
+            match (team, axis) {
+                (Some(t), Some(a)) if yout.len() >= 32 * 1024 => {
+                    let inner: usize = shape[a + 1..].iter().product();
+                    let out_ptr = SharedOut(yout.as_mut_ptr());
+                    t.run(&|part| {
+                        let r = split(shape[a], parts, part, 1);
+                        if r.is_empty() {
+                            return;
+                        }
+                        let mut sub = shape.clone();
+                        sub[a] = r.len();
+                        let first = *start as isize + r.start as isize * strides[a];
+                        // SAFETY: parts write disjoint runs of yout; `run` joins them.
+                        let o = unsafe {
+                            std::slice::from_raw_parts_mut(
+                                out_ptr.ptr().add(r.start * inner),
+                                r.len() * inner,
+                            )
+                        };
+                        let first = usize::try_from(first).expect("gather starts inside its input");
+                        kernels::gather_strided(xin, first, strides, &sub, o);
+                    })
+                }
+                _ => kernels::gather_strided(xin, *start, strides, shape, yout),
+            }
         }
         Step::MaxPool { x, y, planes, g } => {
             let (xin, yout) = mem.pair(*x, *y);
@@ -985,7 +1012,21 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
         }
         Step::Copy { x, y } => {
             let (xin, yout) = mem.pair(*x, *y);
-            yout.copy_from_slice(xin);
+            match team {
+                Some(t) if yout.len() >= 64 * 1024 => {
+                    let n = yout.len();
+                    let out_ptr = SharedOut(yout.as_mut_ptr());
+                    t.run(&|part| {
+                        let r = split(n, parts, part, 16);
+                        // SAFETY: parts write disjoint ranges of yout; `run` joins them.
+                        let o = unsafe {
+                            std::slice::from_raw_parts_mut(out_ptr.ptr().add(r.start), r.len())
+                        };
+                        o.copy_from_slice(&xin[r]);
+                    })
+                }
+                _ => yout.copy_from_slice(xin),
+            }
         }
         Step::IndexGather { x, y, offsets } => {
             let (xin, yout) = mem.pair(*x, *y);
