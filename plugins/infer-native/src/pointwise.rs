@@ -45,6 +45,11 @@ impl PackedWeights {
     }
 }
 
+thread_local! {
+    /// Per thread: the packed input panel of the 1x1 kernel.
+    static PANEL: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
 /// Whether the AVX-512 kernel runs on this CPU.
 pub(crate) fn fast() -> bool {
     #[cfg(target_arch = "x86_64")]
@@ -130,31 +135,53 @@ pub(crate) unsafe fn product(
             } else {
                 (0..n, split(tiles, parts, part, 1))
             };
-            for p in px.clone().step_by(COLS) {
-                let cols = COLS.min(px.end - p);
-                for t in tl.clone().map(|t| t * ROWS) {
-                    let rows = ROWS.min(w.cout - t);
-                    // SAFETY: tile (t.., p..p+cols) is inside the ranges the caller guarantees,
-                    // and distinct parts write distinct tiles.
-                    unsafe {
-                        let wp = w.packed.as_ptr().add(t * w.k);
-                        let xp = (xin as *const f32).add(p);
-                        let yp = out.ptr().add(t * ldy + p);
-                        avx512::tile(
-                            rows,
-                            w.k,
-                            wp,
-                            xp,
-                            ldx,
-                            yp,
-                            ldy,
-                            cols,
-                            &bias[t..t + rows],
-                            act,
-                        );
+            PANEL.with(|panel| {
+                let mut panel = panel.borrow_mut();
+                for p in px.clone().step_by(COLS) {
+                    let cols = COLS.min(px.end - p);
+                    // With several channel tiles, the K rows of this column block are copied
+                    // into one contiguous panel first: the tiles then read one stream instead
+                    // of K strided ones.
+                    let (xp, ld) = if tl.len() > 1 {
+                        panel.resize(w.k * COLS, 0.0);
+                        for ci in 0..w.k {
+                            // SAFETY: row ci, columns p..p+cols of x (caller's guarantee).
+                            let src = unsafe {
+                                std::slice::from_raw_parts(
+                                    (xin as *const f32).add(ci * ldx + p),
+                                    cols,
+                                )
+                            };
+                            panel[ci * COLS..ci * COLS + cols].copy_from_slice(src);
+                        }
+                        (panel.as_ptr(), COLS)
+                    } else {
+                        // SAFETY: column p of x.
+                        (unsafe { (xin as *const f32).add(p) }, ldx)
+                    };
+                    for t in tl.clone().map(|t| t * ROWS) {
+                        let rows = ROWS.min(w.cout - t);
+                        // SAFETY: tile (t.., p..p+cols) is inside the ranges the caller
+                        // guarantees (or the panel), and distinct parts write distinct tiles.
+                        unsafe {
+                            let wp = w.packed.as_ptr().add(t * w.k);
+                            let yp = out.ptr().add(t * ldy + p);
+                            avx512::tile(
+                                rows,
+                                w.k,
+                                wp,
+                                xp,
+                                ld,
+                                yp,
+                                ldy,
+                                cols,
+                                &bias[t..t + rows],
+                                act,
+                            );
+                        }
                     }
                 }
-            }
+            })
         };
         match team {
             Some(t) if parts > 1 && w.cout * n >= 16 * 1024 => t.run(&run),
