@@ -127,11 +127,12 @@ pub fn catalogue() -> Vec<ModelEntry> {
             size: 3_660_092,
             sha256: vec!["695e750a5d5754bb5a8d5325643b59282191a7e7a564e435a415fd3c578eab14".into()],
             summary: "YOLOX-Nano, COCO 80 classes, input [1,3,416,416] BGR 0-255 (Apache-2.0)".into(),
-            // The official release asset is a different export of the same weights; its hash is not
-            // recorded here yet, so fetching it needs `--accept-sha256` after checking it.
+            // The official release asset is a different export of the same weights (3,659,407
+            // bytes); its hash is the one several independent projects pin for that URL (it could
+            // not be downloaded from this sandbox to check it again).
             upstream: vec![Upstream::Url {
                 url: "https://github.com/Megvii-BaseDetection/YOLOX/releases/download/0.1.1rc0/yolox_nano.onnx".into(),
-                sha256: None,
+                sha256: Some("c789161ed43c8269fcd4e67c67eeeb4e80c622da2eb296a20bc6007bd18a0b7d".into()),
             }],
         },
         ModelEntry {
