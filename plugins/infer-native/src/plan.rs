@@ -916,7 +916,23 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
             shape,
         } => {
             let (ins, out) = mem.io(&[*a, *b], *y);
-            kernels::binary(*op, ins[0], sa, ins[1], sb, shape, out);
+            let same = sa == sb && ins[0].len() == out.len() && ins[1].len() == out.len();
+            match team {
+                // Same shapes (residual additions): split the flat range.
+                Some(t) if same && out.len() >= 32 * 1024 => {
+                    let n = out.len();
+                    let out_ptr = SharedOut(out.as_mut_ptr());
+                    t.run(&|part| {
+                        let r = split(n, parts, part, 16);
+                        // SAFETY: parts write disjoint ranges of out; `run` joins them.
+                        let o = unsafe {
+                            std::slice::from_raw_parts_mut(out_ptr.ptr().add(r.start), r.len())
+                        };
+                        kernels::binary_row(*op, &ins[0][r.clone()], 1, &ins[1][r], 1, o);
+                    })
+                }
+                _ => kernels::binary(*op, ins[0], sa, ins[1], sb, shape, out),
+            }
         }
         Step::Concat {
             xs,
