@@ -23,6 +23,11 @@ pub trait InferenceBackend: Send {
     /// in graph order, by name. Inputs are borrowed so a caller can reuse a large tensor (an image
     /// embedding) across runs.
     fn run(&mut self, inputs: &[(&str, &Tensor)]) -> Result<Vec<(String, Tensor)>>;
+
+    /// A hint that [`run`](Self::run) follows shortly (a detector calls it before it prepares a
+    /// frame's input): a backend whose worker threads sleep between runs may wake them now, so
+    /// that the wake-up overlaps the caller's work. The default does nothing.
+    fn prepare(&mut self) {}
 }
 
 /// What the registry builds for a `[... .backend]` table: a configured backend that loads models.

@@ -288,6 +288,8 @@ impl YoloxDetector {
     /// Detects objects on an RGB image, boxes in its pixels, highest score first.
     pub fn detect_image(&mut self, img: &ColorImage) -> Result<Vec<Detection>, YoloxError> {
         let t0 = Instant::now();
+        // The backend's workers wake up while the frame is letterboxed.
+        self.backend.prepare();
         let ratio = self.preprocess(img)?;
         let t1 = Instant::now();
         let out = self.infer()?;

@@ -44,6 +44,10 @@ pub const KIND: &str = "native";
 /// The ONNX operators the engine runs.
 pub const SUPPORTED_OPERATORS: &[&str] = plan::SUPPORTED;
 
+/// How long the worker threads stay awake after [`InferenceBackend::prepare`] if no run comes
+/// (a run ends the wait): about the time a detector takes to letterbox a frame, with a margin.
+const WARM_AHEAD: std::time::Duration = std::time::Duration::from_millis(5);
+
 /// How many plans (one per set of input shapes) a backend keeps.
 const MAX_PLANS: usize = 4;
 
@@ -220,6 +224,10 @@ impl InferenceBackend for NativeBackend {
 
     fn outputs(&self) -> &[TensorInfo] {
         &self.outputs
+    }
+
+    fn prepare(&mut self) {
+        self.team.warm(WARM_AHEAD);
     }
 
     fn run(&mut self, inputs: &[(&str, &Tensor)]) -> rotrack_infer::Result<Vec<(String, Tensor)>> {

@@ -5,11 +5,13 @@
 //! spin between steps instead of sleeping (waking a sleeping thread costs tens of microseconds
 //! here, a YOLOX run has over a hundred steps).
 //!
-//! Helpers spin while a run is open ([`Team::open`]) and for a short while after the last part,
-//! then sleep on a condition variable until the next part or run.
+//! Helpers spin while a run is open ([`Team::open`]), until a deadline set by [`Team::warm`] (a
+//! caller that knows a run is coming), and for a short while after the last part; then they sleep
+//! on a condition variable until the next part or run. Waking a sleeping thread can take
+//! milliseconds on a virtual machine, so a caller warms the team before it prepares a run's input.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -35,8 +37,21 @@ struct Shared {
     open: AtomicBool,
     stop: AtomicBool,
     sleeping: AtomicUsize,
+    /// Helpers spin (do not sleep) until this many nanoseconds after `base`.
+    warm_until: AtomicU64,
+    base: Instant,
     lock: Mutex<()>,
     wake: Condvar,
+}
+
+impl Shared {
+    fn now_ns(&self) -> u64 {
+        self.base.elapsed().as_nanos() as u64
+    }
+
+    fn warm(&self) -> bool {
+        self.now_ns() < self.warm_until.load(Ordering::SeqCst)
+    }
 }
 
 /// The team: the calling thread plus `size() - 1` helpers.
@@ -66,6 +81,8 @@ impl Team {
             open: AtomicBool::new(false),
             stop: AtomicBool::new(false),
             sleeping: AtomicUsize::new(0),
+            warm_until: AtomicU64::new(0),
+            base: Instant::now(),
             lock: Mutex::new(()),
             wake: Condvar::new(),
         });
@@ -114,6 +131,18 @@ impl Team {
         self.shared.open.store(true, Ordering::SeqCst);
         self.notify();
         OpenRun { team: self }
+    }
+
+    /// Keeps the helpers awake (spinning) for `ahead`, waking any that sleep: for a caller that
+    /// will submit work soon.
+    pub(crate) fn warm(&self, ahead: Duration) {
+        if self.helpers.is_empty() {
+            return;
+        }
+        let s = &*self.shared;
+        let until = s.now_ns() + ahead.as_nanos() as u64;
+        s.warm_until.fetch_max(until, Ordering::SeqCst);
+        self.notify();
     }
 
     fn notify(&self) {
@@ -209,6 +238,8 @@ impl OpenRun<'_> {
 
 impl Drop for OpenRun<'_> {
     fn drop(&mut self) {
+        // The run that a `warm` call announced is over.
+        self.team.shared.warm_until.store(0, Ordering::SeqCst);
         self.team.shared.open.store(false, Ordering::SeqCst);
     }
 }
@@ -248,6 +279,9 @@ fn helper(s: &Shared, part: usize, threads: usize) {
             }
             let limit = if s.open.load(Ordering::Relaxed) {
                 SPIN_OPEN
+            } else if s.warm() {
+                since = Instant::now();
+                SPIN_CLOSED
             } else {
                 SPIN_CLOSED
             };
@@ -260,6 +294,7 @@ fn helper(s: &Shared, part: usize, threads: usize) {
             while s.generation.load(Ordering::SeqCst) == seen
                 && !s.stop.load(Ordering::SeqCst)
                 && !s.open.load(Ordering::SeqCst)
+                && !s.warm()
             {
                 guard = s.wake.wait(guard).unwrap_or_else(|e| e.into_inner());
             }
@@ -345,6 +380,26 @@ mod tests {
             count.fetch_add(1, Ordering::SeqCst);
         });
         assert_eq!(count.load(Ordering::SeqCst), team.parts());
+    }
+
+    #[test]
+    fn a_warmed_team_runs_and_sleeps_again() {
+        let team = Team::new(2).unwrap();
+        for _ in 0..3 {
+            team.warm(Duration::from_millis(2));
+            std::thread::sleep(Duration::from_millis(1));
+            let count = AtomicUsize::new(0);
+            {
+                let _open = team.open();
+                team.run(&|_| {
+                    count.fetch_add(1, Ordering::SeqCst);
+                });
+            }
+            assert_eq!(count.load(Ordering::SeqCst), team.parts());
+            assert_eq!(team.shared.warm_until.load(Ordering::SeqCst), 0);
+            // Long enough for the helper to go to sleep.
+            std::thread::sleep(Duration::from_millis(3));
+        }
     }
 
     #[test]
