@@ -796,15 +796,37 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
                         let pitch = (g.iw + g.pl).max(g.ow + g.kw - 1);
                         let rows = (g.ih + g.pt).max(g.oh + g.kh - 1) + 1;
                         let pplane = rows * pitch;
-                        scratch.clear();
-                        scratch.resize(cin * pplane, 0.0);
-                        for c in 0..*cin {
-                            for iy in 0..g.ih {
-                                let at = c * pplane + (iy + g.pt) * pitch + g.pl;
-                                scratch[at..at + g.iw].copy_from_slice(
-                                    &xb[c * in_plane + iy * g.iw..c * in_plane + (iy + 1) * g.iw],
-                                );
+                        if scratch.len() < cin * pplane {
+                            scratch.resize(cin * pplane, 0.0);
+                        }
+                        // The padded planes, channels split over the team: the image rows,
+                        // zeros around them (the buffer is shared scratch, so the borders are
+                        // written every time).
+                        let pad = SharedOut(scratch.as_mut_ptr());
+                        let fill = |part: usize| {
+                            for c in split(*cin, parts, part, 1) {
+                                // SAFETY: plane c of the padded buffer (sized above); parts fill
+                                // distinct planes and `run` joins them.
+                                let dst = unsafe {
+                                    std::slice::from_raw_parts_mut(
+                                        pad.ptr().add(c * pplane),
+                                        pplane,
+                                    )
+                                };
+                                let src = &xb[c * in_plane..(c + 1) * in_plane];
+                                dst[..g.pt * pitch].fill(0.0);
+                                for (iy, row) in src.chunks_exact(g.iw).enumerate() {
+                                    let d = &mut dst[(iy + g.pt) * pitch..(iy + g.pt + 1) * pitch];
+                                    d[..g.pl].fill(0.0);
+                                    d[g.pl..g.pl + g.iw].copy_from_slice(row);
+                                    d[g.pl + g.iw..].fill(0.0);
+                                }
+                                dst[(g.ih + g.pt) * pitch..].fill(0.0);
                             }
+                        };
+                        match team {
+                            Some(t) => t.run(&fill),
+                            None => (0..parts).for_each(fill),
                         }
                         let offs: Vec<isize> = (0..*cin)
                             .flat_map(|c| {
