@@ -12,7 +12,15 @@
 //!   in registers before the store (AVX-512) or in one pass while the output is in cache;
 //!   element-wise loops are compiled for AVX-512, AVX2 and the baseline and picked at run time;
 //! - shapes are fixed per plan, every buffer is allocated once, constants are folded, concat
-//!   inputs are written in place into the concat's buffer, chains of slices become one gather.
+//!   inputs are written in place into the concat's buffer, chains of slices become one gather;
+//!   values whose lifetimes do not overlap share a buffer, the most recently freed one first, so
+//!   outputs land in memory that is still cached;
+//! - stride-1 convolutions such as the stem run straight from a zero-padded copy of their input
+//!   on the 1x1 kernel's register tile; stride-2 depthwise ones read the input rows directly;
+//! - a thread team of the crate's own runs each step in parts, a thread first on the part of the
+//!   image it computed in the step before, then on any part still unclaimed; the workers spin
+//!   between steps (waking a sleeping thread costs far more than a step here) and are woken ahead
+//!   of a run by [`InferenceBackend::prepare`].
 //!
 //! It runs the ONNX operators listed in [`SUPPORTED_OPERATORS`] (all a standard YOLOX export
 //! uses). A model with any other operator is refused at load time with an error naming the node,

@@ -1,7 +1,8 @@
 //! The matrix product behind 1x1 convolutions (and im2col blocks), `Y[co][p] = sum_ci W[co][ci] *
-//! X[ci][p]`, on NCHW data as it lies: X's rows are contiguous runs of pixels, so no operand is
-//! repacked per call. The weights are packed once, at plan time, in tiles of [`ROWS`] output
-//! channels.
+//! X[ci][p]`, on NCHW data as it lies: X's rows are contiguous runs of pixels. The weights are
+//! packed once, at plan time, in tiles of [`ROWS`] output channels; per 64-pixel column block the
+//! K rows of X are copied into one contiguous panel when several channel tiles will read them.
+//! [`direct`] runs stride-1 convolutions on the same register tile from a padded input.
 //!
 //! On AVX-512 CPUs a register-blocked kernel computes [`ROWS`] channels x 64 pixels per step (24
 //! accumulators) and applies the bias and activation while the tile is in cache; elsewhere the
