@@ -279,9 +279,29 @@ pub(crate) fn gather_strided(
                 plane == 0 || base + (rows - 1) + (inner - 1) * step < x.len(),
                 "transpose reads past its input"
             );
+            #[cfg(target_arch = "x86_64")]
+            let wide = std::is_x86_feature_detected!("avx512f");
+            #[cfg(not(target_arch = "x86_64"))]
+            let wide = false;
             for r0 in (0..rows).step_by(T) {
                 for c0 in (0..inner).step_by(T) {
                     let c1 = (c0 + T).min(inner);
+                    #[cfg(target_arch = "x86_64")]
+                    if wide && r0 + T <= rows && c1 - c0 == T {
+                        // SAFETY: AVX-512F is available; the 16 source rows base + r0 + c*step
+                        // (c in c0..c0+16) hold 16 values each, in range by the assertion above,
+                        // and the 16 output rows r0.. hold 16 values from column c0.
+                        unsafe {
+                            dw512::transpose16(
+                                x.as_ptr().add(base + r0 + c0 * step),
+                                step,
+                                out.as_mut_ptr().add(r0 * inner + c0),
+                                inner,
+                            )
+                        };
+                        continue;
+                    }
+                    let _ = wide;
                     for r in r0..(r0 + T).min(rows) {
                         let src = base + r + c0 * step;
                         for (j, d) in out[r * inner + c0..r * inner + c1].iter_mut().enumerate() {
@@ -857,6 +877,66 @@ mod dw512 {
         a
     }
 
+    /// A 16x16 block transpose: `dst[i * dst_stride + j] = src[j * src_stride + i]`.
+    ///
+    /// # Safety
+    /// AVX-512F must be available; `src` readable at `j * src_stride + i` and `dst` writable at
+    /// `i * dst_stride + j` for `i, j < 16`.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn transpose16(
+        src: *const f32,
+        src_stride: usize,
+        dst: *mut f32,
+        dst_stride: usize,
+    ) {
+        // SAFETY (whole body): in range as the caller guarantees.
+        unsafe {
+            let mut a = [_mm512_setzero_ps(); 16];
+            for (j, v) in a.iter_mut().enumerate() {
+                *v = _mm512_loadu_ps(src.add(j * src_stride));
+            }
+            // Pairs of rows interleaved within 128-bit lanes...
+            let mut t = [_mm512_setzero_ps(); 16];
+            for i in 0..8 {
+                t[2 * i] = _mm512_unpacklo_ps(a[2 * i], a[2 * i + 1]);
+                t[2 * i + 1] = _mm512_unpackhi_ps(a[2 * i], a[2 * i + 1]);
+            }
+            // ...then groups of four rows: u[4g + m], lane k = column 4k + m of rows 4g..4g+4...
+            let mut u = [_mm512_setzero_ps(); 16];
+            for g in 0..4 {
+                let pd = |v: __m512| _mm512_castps_pd(v);
+                let (t0, t1, t2, t3) = (t[4 * g], t[4 * g + 1], t[4 * g + 2], t[4 * g + 3]);
+                u[4 * g] = _mm512_castpd_ps(_mm512_unpacklo_pd(pd(t0), pd(t2)));
+                u[4 * g + 1] = _mm512_castpd_ps(_mm512_unpackhi_pd(pd(t0), pd(t2)));
+                u[4 * g + 2] = _mm512_castpd_ps(_mm512_unpacklo_pd(pd(t1), pd(t3)));
+                u[4 * g + 3] = _mm512_castpd_ps(_mm512_unpackhi_pd(pd(t1), pd(t3)));
+            }
+            // ...then a 4x4 transpose of the 128-bit lanes: output row 4k + m.
+            for m in 0..4 {
+                let v0 = _mm512_shuffle_f32x4::<0x88>(u[m], u[4 + m]);
+                let v1 = _mm512_shuffle_f32x4::<0xdd>(u[m], u[4 + m]);
+                let v2 = _mm512_shuffle_f32x4::<0x88>(u[8 + m], u[12 + m]);
+                let v3 = _mm512_shuffle_f32x4::<0xdd>(u[8 + m], u[12 + m]);
+                _mm512_storeu_ps(
+                    dst.add(m * dst_stride),
+                    _mm512_shuffle_f32x4::<0x88>(v0, v2),
+                );
+                _mm512_storeu_ps(
+                    dst.add((4 + m) * dst_stride),
+                    _mm512_shuffle_f32x4::<0x88>(v1, v3),
+                );
+                _mm512_storeu_ps(
+                    dst.add((8 + m) * dst_stride),
+                    _mm512_shuffle_f32x4::<0xdd>(v0, v2),
+                );
+                _mm512_storeu_ps(
+                    dst.add((12 + m) * dst_stride),
+                    _mm512_shuffle_f32x4::<0xdd>(v1, v3),
+                );
+            }
+        }
+    }
+
     /// `out[i] = x[2 i]`.
     ///
     /// # Safety
@@ -1212,6 +1292,36 @@ mod tests {
             for (j, b) in want.iter().enumerate() {
                 let a: f32 = (0..k * k).map(|r| w[r] * cols[r * g.oh * g.ow + j]).sum();
                 assert!((a - b).abs() < 1e-4, "im2col {k}/{s}/{d}/{p}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn transposes_match_a_naive_gather() {
+        // [outer][a][b] read as [outer][b][a] (the last two axes swapped), with sizes that
+        // leave partial 16x16 blocks, and a start offset.
+        for &(outer, a, b) in &[
+            (1usize, 85usize, 3549usize),
+            (2, 37, 21),
+            (1, 16, 16),
+            (1, 3, 40),
+        ] {
+            let start = 5;
+            let x: Vec<f32> = (0..start + outer * a * b).map(|i| i as f32).collect();
+            let shape = [outer, b, a];
+            let st = [(a * b) as isize, 1, b as isize];
+            let mut y = vec![f32::NAN; outer * a * b];
+            gather_strided(&x, start, &st, &shape, &mut y);
+            for o in 0..outer {
+                for i in 0..b {
+                    for j in 0..a {
+                        assert_eq!(
+                            y[(o * b + i) * a + j],
+                            x[start + o * a * b + j * b + i],
+                            "{outer}x{a}x{b} at {o},{i},{j}"
+                        );
+                    }
+                }
             }
         }
     }
