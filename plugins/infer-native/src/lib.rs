@@ -9,7 +9,8 @@
 //!   im2col in cache-sized blocks plus the same product; depthwise ones a direct kernel per
 //!   channel;
 //! - `x * sigmoid(x)` (SiLU) after a convolution is fused into it: bias and activation are applied
-//!   in registers before the store (AVX-512) or in one pass while the output is in cache;
+//!   in registers before the store (AVX-512) or in one pass while the output is in cache; a
+//!   residual `Add` right after a 1x1 convolution is folded into the same store;
 //!   element-wise loops are compiled for AVX-512, AVX2 and the baseline and picked at run time;
 //! - shapes are fixed per plan, every buffer is allocated once, constants are folded, concat
 //!   inputs are written in place into the concat's buffer, chains of slices become one gather;

@@ -62,6 +62,9 @@ enum Step {
         cout: usize,
         g: Window,
         act: Act,
+        /// A same-shaped value added after the activation (a residual connection folded into a
+        /// 1x1 convolution's store).
+        residual: Option<usize>,
     },
     Unary {
         x: usize,
@@ -394,6 +397,7 @@ impl Plan {
             outputs.push(b.slot(&v, &mut consts));
         }
         let mut steps = b.steps;
+        fuse_residuals(&mut steps, &b.shapes, &outputs);
         let mem = Memory::new(&b.shapes, &mut steps, consts, &outputs);
         Ok(Plan {
             steps,
@@ -655,6 +659,11 @@ impl Step {
     /// The slots this step reads.
     fn reads(&self) -> Vec<usize> {
         match self {
+            Step::Conv {
+                x,
+                residual: Some(r),
+                ..
+            } => vec![*x, *r],
             Step::Conv { x, .. }
             | Step::Unary { x, .. }
             | Step::Gather { x, .. }
@@ -684,6 +693,67 @@ impl Step {
             | Step::IndexGather { y, .. } => Some(*y),
         }
     }
+}
+
+/// Folds `Add(conv, r)` into the 1x1 convolution that computes `conv` when the two operands and
+/// the sum have one shape and nothing else reads the convolution's output: the convolution adds
+/// `r` as it stores (after its activation) and writes the sum's slot, and the Add step goes.
+fn fuse_residuals(steps: &mut Vec<Step>, shapes: &[Vec<usize>], outputs: &[usize]) {
+    let mut readers = vec![0usize; shapes.len()];
+    for step in steps.iter() {
+        for x in step.reads() {
+            readers[x] += 1;
+        }
+    }
+    for &o in outputs {
+        readers[o] += 1;
+    }
+    let mut producer: Vec<Option<usize>> = vec![None; shapes.len()];
+    for (i, step) in steps.iter().enumerate() {
+        if let Some(y) = step.output() {
+            producer[y] = Some(i);
+        }
+    }
+    let mut gone = vec![false; steps.len()];
+    for i in 0..steps.len() {
+        let Step::Binary {
+            op: BinOp::Add,
+            a,
+            b,
+            y,
+            ..
+        } = steps[i]
+        else {
+            continue;
+        };
+        if shapes[a] != shapes[y] || shapes[b] != shapes[y] || a == b {
+            continue;
+        }
+        // Either operand may be the convolution; the other must exist before it runs.
+        for (c, r) in [(a, b), (b, a)] {
+            let Some(p) = producer[c] else { continue };
+            let ready = producer[r].is_none_or(|q| q < p);
+            if let Step::Conv {
+                kind: ConvKind::Pointwise,
+                y: cy,
+                residual: res @ None,
+                ..
+            } = &mut steps[p]
+            {
+                if readers[c] == 1 && ready && !gone[p] {
+                    *res = Some(r);
+                    *cy = y;
+                    gone[i] = true;
+                    break;
+                }
+            }
+        }
+    }
+    let mut k = 0;
+    steps.retain(|_| {
+        k += 1;
+        !gone[k - 1]
+    });
 }
 
 thread_local! {
@@ -720,8 +790,18 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
             cout,
             g,
             act,
+            residual,
         } => {
-            let (xin, yout) = mem.pair(*x, *y);
+            let (xin, res, yout) = match residual {
+                Some(r) => {
+                    let (ins, out) = mem.io(&[*x, *r], *y);
+                    (ins[0], Some(ins[1]), out)
+                }
+                None => {
+                    let (xin, out) = mem.pair(*x, *y);
+                    (xin, None, out)
+                }
+            };
             let in_plane = g.ih * g.iw;
             let out_plane = g.oh * g.ow;
             for n in 0..*batch {
@@ -740,6 +820,7 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
                                 out_plane,
                                 yb.as_mut_ptr(),
                                 out_plane,
+                                res.map(|r| r[n * cout * out_plane..].as_ptr()),
                                 team,
                             )
                         };
@@ -892,6 +973,7 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
                                         width,
                                         out_ptr.ptr().add(gi * cout_g * out_plane + oy0 * g.ow),
                                         out_plane,
+                                        None,
                                         None,
                                     )
                                 };
@@ -1208,6 +1290,7 @@ fn build_node(
                 cout,
                 g,
                 act,
+                residual: None,
             });
             let out = last.outputs[0].clone();
             b.values.insert(out, Value::Slot(y));

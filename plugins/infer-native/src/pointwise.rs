@@ -95,6 +95,7 @@ pub(crate) unsafe fn product(
     n: usize,
     y: *mut f32,
     ldy: usize,
+    residual: Option<*const f32>,
     team: Option<&Team>,
 ) {
     if !fast() {
@@ -120,6 +121,11 @@ pub(crate) unsafe fn product(
             // SAFETY: row co of y, n values, as the caller guarantees.
             let row = unsafe { std::slice::from_raw_parts_mut(y.add(co * ldy), n) };
             kernels::bias_act(row, b, act);
+            if let Some(r) = residual {
+                // SAFETY: the residual has y's layout (caller's guarantee).
+                let r = unsafe { std::slice::from_raw_parts(r.add(co * ldy), n) };
+                row.iter_mut().zip(r).for_each(|(v, &r)| *v += r);
+            }
         }
         return;
     }
@@ -130,6 +136,7 @@ pub(crate) unsafe fn product(
         let by_pixels = n.div_ceil(COLS) >= 2 * parts;
         let out = SharedOut(y);
         let xin = x as usize;
+        let res = residual.map_or(0, |r| r as usize);
         let run = |part: usize| {
             let (px, tl) = if by_pixels {
                 (split(n, parts, part, COLS), 0..tiles)
@@ -167,6 +174,11 @@ pub(crate) unsafe fn product(
                         unsafe {
                             let wp = w.packed.as_ptr().add(t * w.k);
                             let yp = out.ptr().add(t * ldy + p);
+                            let rp = if res == 0 {
+                                std::ptr::null()
+                            } else {
+                                (res as *const f32).add(t * ldy + p)
+                            };
                             avx512::tile(
                                 rows,
                                 w.k,
@@ -175,6 +187,7 @@ pub(crate) unsafe fn product(
                                 ld,
                                 yp,
                                 ldy,
+                                rp,
                                 cols,
                                 &bias[t..t + rows],
                                 act,
@@ -280,6 +293,7 @@ mod avx512 {
         ldx: usize,
         y: *mut f32,
         ldy: usize,
+        res: *const f32,
         cols: usize,
         bias: &[f32],
     ) {
@@ -305,10 +319,22 @@ mod avx512 {
             for (r, a) in acc.iter().enumerate() {
                 let yp = y.add(r * ldy);
                 let b = _mm512_set1_ps(bias[r]);
-                _mm512_mask_storeu_ps(yp, m[0], act512::apply_c::<A>(a[0], b));
-                _mm512_mask_storeu_ps(yp.add(16), m[1], act512::apply_c::<A>(a[1], b));
-                _mm512_mask_storeu_ps(yp.add(32), m[2], act512::apply_c::<A>(a[2], b));
-                _mm512_mask_storeu_ps(yp.add(48), m[3], act512::apply_c::<A>(a[3], b));
+                let mut v = [
+                    act512::apply_c::<A>(a[0], b),
+                    act512::apply_c::<A>(a[1], b),
+                    act512::apply_c::<A>(a[2], b),
+                    act512::apply_c::<A>(a[3], b),
+                ];
+                if !res.is_null() {
+                    let rp = res.add(r * ldy);
+                    for (q, v) in v.iter_mut().enumerate() {
+                        *v = _mm512_add_ps(*v, _mm512_maskz_loadu_ps(m[q], rp.add(16 * q)));
+                    }
+                }
+                _mm512_mask_storeu_ps(yp, m[0], v[0]);
+                _mm512_mask_storeu_ps(yp.add(16), m[1], v[1]);
+                _mm512_mask_storeu_ps(yp.add(32), m[2], v[2]);
+                _mm512_mask_storeu_ps(yp.add(48), m[3], v[3]);
             }
         }
     }
@@ -409,6 +435,7 @@ mod avx512 {
         ldx: usize,
         y: *mut f32,
         ldy: usize,
+        res: *const f32,
         cols: usize,
         bias: &[f32],
         act: Act,
@@ -419,12 +446,12 @@ mod avx512 {
             macro_rules! by_rows {
                 ($a:literal) => {
                     match rows {
-                        6 => tile_r::<6, $a>(k, w, x, ldx, y, ldy, cols, bias),
-                        5 => tile_r::<5, $a>(k, w, x, ldx, y, ldy, cols, bias),
-                        4 => tile_r::<4, $a>(k, w, x, ldx, y, ldy, cols, bias),
-                        3 => tile_r::<3, $a>(k, w, x, ldx, y, ldy, cols, bias),
-                        2 => tile_r::<2, $a>(k, w, x, ldx, y, ldy, cols, bias),
-                        _ => tile_r::<1, $a>(k, w, x, ldx, y, ldy, cols, bias),
+                        6 => tile_r::<6, $a>(k, w, x, ldx, y, ldy, res, cols, bias),
+                        5 => tile_r::<5, $a>(k, w, x, ldx, y, ldy, res, cols, bias),
+                        4 => tile_r::<4, $a>(k, w, x, ldx, y, ldy, res, cols, bias),
+                        3 => tile_r::<3, $a>(k, w, x, ldx, y, ldy, res, cols, bias),
+                        2 => tile_r::<2, $a>(k, w, x, ldx, y, ldy, res, cols, bias),
+                        _ => tile_r::<1, $a>(k, w, x, ldx, y, ldy, res, cols, bias),
                     }
                 };
             }
@@ -469,6 +496,7 @@ mod tests {
                     n,
                     y.as_mut_ptr(),
                     ldy,
+                    None,
                     None,
                 )
             };
@@ -519,7 +547,20 @@ mod speed {
                         std::hint::black_box(&junk);
                     }
                     let t = std::time::Instant::now();
-                    unsafe { product(&pw, &bias, act, x.as_ptr(), n, n, y.as_mut_ptr(), n, None) };
+                    unsafe {
+                        product(
+                            &pw,
+                            &bias,
+                            act,
+                            x.as_ptr(),
+                            n,
+                            n,
+                            y.as_mut_ptr(),
+                            n,
+                            None,
+                            None,
+                        )
+                    };
                     best = best.min(t.elapsed().as_secs_f64());
                 }
                 eprintln!(

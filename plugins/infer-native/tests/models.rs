@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use prost::Message;
 use rotrack_core::registry::BuildContext;
 use rotrack_infer::{load_backend, BackendLoader, InferError, InferenceBackend, Tensor};
-use rotrack_infer_native::{NativeConfig, NativeLoader};
+use rotrack_infer_native::{NativeBackend, NativeConfig, NativeLoader};
 use rotrack_infer_ort::{OrtConfig, OrtLoader};
 use rotrack_infer_tract::{TractConfig, TractLoader};
 use tract_onnx::pb;
@@ -253,14 +253,14 @@ fn value(name: &str, dims: &[i64]) -> pb::ValueInfoProto {
     }
 }
 
-/// Writes a one-input, one-output opset-13 model and compares native with tract on it.
-fn compare(
+/// Writes a one-input, one-output opset-13 model into a temporary folder.
+fn write_model(
     name: &str,
     input: &[i64],
     output: &str,
     nodes: Vec<pb::NodeProto>,
     inits: Vec<pb::TensorProto>,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<(tempfile::TempDir, PathBuf)> {
     let model = pb::ModelProto {
         ir_version: 8,
         opset_import: vec![pb::OperatorSetIdProto {
@@ -283,6 +283,18 @@ fn compare(
     let tmp = tempfile::tempdir()?;
     let path = tmp.path().join(format!("{name}.onnx"));
     std::fs::write(&path, model.encode_to_vec())?;
+    Ok((tmp, path))
+}
+
+/// Writes a one-input, one-output opset-13 model and compares native with tract on it.
+fn compare(
+    name: &str,
+    input: &[i64],
+    output: &str,
+    nodes: Vec<pb::NodeProto>,
+    inits: Vec<pb::TensorProto>,
+) -> anyhow::Result<()> {
+    let (_tmp, path) = write_model(name, input, output, nodes, inits)?;
     let x = pattern(input.iter().map(|&d| d as usize).collect(), 4.0);
     let want = run_one(tract().load(&path)?.as_mut(), &x);
     for threads in [1, 2] {
@@ -428,4 +440,49 @@ fn chained_slices_and_transposes_fold_into_one_gather() -> anyhow::Result<()> {
             i64_init("k3", &[-2]),
         ],
     )
+}
+
+/// `SiLU(conv1x1(x))` followed by an Add: folded into the convolution when the Add is the only
+/// reader and the other operand exists before it; left alone otherwise. Every case must give the
+/// graph's result.
+#[test]
+fn residual_additions_after_a_1x1_convolution() -> anyhow::Result<()> {
+    let conv_silu = || {
+        vec![
+            node("Conv", &["x", "w", "b"], "c", vec![]),
+            node("Sigmoid", &["c"], "s", vec![]),
+            node("Mul", &["c", "s"], "m", vec![]),
+        ]
+    };
+    let inits = || vec![f32_init("w", &[8, 8, 1, 1], 3), f32_init("b", &[8], 4)];
+    let shape = [1, 8, 20, 21];
+    // How many Add steps the engine runs on its own (those not folded into a convolution).
+    let adds = |name: &str, nodes: Vec<pb::NodeProto>| -> anyhow::Result<usize> {
+        let (_tmp, path) = write_model(name, &shape, "y", nodes, inits())?;
+        let mut net = NativeBackend::load(&path, &NativeConfig { threads: 1 })?;
+        let x = pattern(shape.iter().map(|&d| d as usize).collect(), 4.0);
+        Ok(net
+            .profile(&[&x])?
+            .iter()
+            .filter(|(label, _)| label.starts_with("Binary"))
+            .count())
+    };
+    // Folded: y = x + m.
+    let mut nodes = conv_silu();
+    nodes.push(node("Add", &["x", "m"], "y", vec![]));
+    compare("residual", &shape, "y", nodes.clone(), inits())?;
+    assert_eq!(adds("residual", nodes)?, 0, "the Add is folded");
+    // Not folded: m has a second reader.
+    let mut nodes = conv_silu();
+    nodes.push(node("Add", &["m", "x"], "z", vec![]));
+    nodes.push(node("Add", &["z", "m"], "y", vec![]));
+    compare("shared", &shape, "y", nodes.clone(), inits())?;
+    assert_eq!(adds("shared", nodes)?, 2);
+    // Not folded: the other operand is computed after the convolution.
+    let mut nodes = conv_silu();
+    nodes.push(node("Relu", &["x"], "r", vec![]));
+    nodes.push(node("Add", &["m", "r"], "y", vec![]));
+    compare("late", &shape, "y", nodes.clone(), inits())?;
+    assert_eq!(adds("late", nodes)?, 1);
+    Ok(())
 }
