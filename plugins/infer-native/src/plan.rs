@@ -756,6 +756,31 @@ fn fuse_residuals(steps: &mut Vec<Step>, shapes: &[Vec<usize>], outputs: &[usize
     });
 }
 
+/// Runs `f(range, &mut out[range])` on contiguous ranges of `out` (boundaries at multiples of 16),
+/// one per part of `team`; on all of `out` at once without a team or below `min` values.
+fn split_out(
+    team: Option<&Team>,
+    out: &mut [f32],
+    min: usize,
+    f: &(dyn Fn(std::ops::Range<usize>, &mut [f32]) + Sync),
+) {
+    let n = out.len();
+    match team {
+        Some(t) if n >= min => {
+            let parts = t.parts();
+            let ptr = SharedOut(out.as_mut_ptr());
+            t.run(&|part| {
+                let r = split(n, parts, part, 16);
+                // SAFETY: parts take disjoint ranges of `out`, and `run` returns after all of
+                // them, while `out` is still borrowed here.
+                let o = unsafe { std::slice::from_raw_parts_mut(ptr.ptr().add(r.start), r.len()) };
+                f(r, o);
+            })
+        }
+        _ => f(0..n, out),
+    }
+}
+
 thread_local! {
     /// Scratch space of the pool's workers, kept across steps and runs: a fresh buffer per task
     /// would be a large allocation (and its page faults) every time.
@@ -994,21 +1019,9 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
         }
         Step::Unary { x, y, act, exp } => {
             let (xin, yout) = mem.pair(*x, *y);
-            match team {
-                Some(t) if yout.len() >= 32 * 1024 => {
-                    let n = yout.len();
-                    let out_ptr = SharedOut(yout.as_mut_ptr());
-                    t.run(&|part| {
-                        let r = split(n, parts, part, 16);
-                        // SAFETY: parts write disjoint ranges of yout; `run` joins them.
-                        let o = unsafe {
-                            std::slice::from_raw_parts_mut(out_ptr.ptr().add(r.start), r.len())
-                        };
-                        kernels::unary(&xin[r], o, *act, *exp);
-                    })
-                }
-                _ => kernels::unary(xin, yout, *act, *exp),
-            }
+            split_out(team, yout, 32 * 1024, &|r, o| {
+                kernels::unary(&xin[r], o, *act, *exp)
+            });
         }
         Step::Binary {
             op,
@@ -1021,21 +1034,13 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
         } => {
             let (ins, out) = mem.io(&[*a, *b], *y);
             let same = sa == sb && ins[0].len() == out.len() && ins[1].len() == out.len();
-            match team {
-                // Same shapes (residual additions): split the flat range.
-                Some(t) if same && out.len() >= 32 * 1024 => {
-                    let n = out.len();
-                    let out_ptr = SharedOut(out.as_mut_ptr());
-                    t.run(&|part| {
-                        let r = split(n, parts, part, 16);
-                        // SAFETY: parts write disjoint ranges of out; `run` joins them.
-                        let o = unsafe {
-                            std::slice::from_raw_parts_mut(out_ptr.ptr().add(r.start), r.len())
-                        };
-                        kernels::binary_row(*op, &ins[0][r.clone()], 1, &ins[1][r], 1, o);
-                    })
-                }
-                _ => kernels::binary(*op, ins[0], sa, ins[1], sb, shape, out),
+            if same {
+                // Same shapes: a flat range, split over the team.
+                split_out(team, out, 32 * 1024, &|r, o| {
+                    kernels::binary_row(*op, &ins[0][r.clone()], 1, &ins[1][r], 1, o)
+                });
+            } else {
+                kernels::binary(*op, ins[0], sa, ins[1], sb, shape, out);
             }
         }
         Step::Concat {
@@ -1132,42 +1137,15 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
         }
         Step::Copy { x, y } => {
             let (xin, yout) = mem.pair(*x, *y);
-            match team {
-                Some(t) if yout.len() >= 64 * 1024 => {
-                    let n = yout.len();
-                    let out_ptr = SharedOut(yout.as_mut_ptr());
-                    t.run(&|part| {
-                        let r = split(n, parts, part, 16);
-                        // SAFETY: parts write disjoint ranges of yout; `run` joins them.
-                        let o = unsafe {
-                            std::slice::from_raw_parts_mut(out_ptr.ptr().add(r.start), r.len())
-                        };
-                        o.copy_from_slice(&xin[r]);
-                    })
-                }
-                _ => yout.copy_from_slice(xin),
-            }
+            split_out(team, yout, 64 * 1024, &|r, o| o.copy_from_slice(&xin[r]));
         }
         Step::IndexGather { x, y, offsets } => {
             let (xin, yout) = mem.pair(*x, *y);
-            let gather = |o: &mut [f32], offs: &[usize]| {
-                o.iter_mut().zip(offs).for_each(|(o, &i)| *o = xin[i]);
-            };
-            match team {
-                Some(t) if yout.len() >= 32 * 1024 => {
-                    let n = yout.len();
-                    let out_ptr = SharedOut(yout.as_mut_ptr());
-                    t.run(&|part| {
-                        let r = split(n, parts, part, 16);
-                        // SAFETY: parts write disjoint ranges of yout; `run` joins them.
-                        let o = unsafe {
-                            std::slice::from_raw_parts_mut(out_ptr.ptr().add(r.start), r.len())
-                        };
-                        gather(o, &offsets[r]);
-                    })
-                }
-                _ => gather(yout, offsets),
-            }
+            split_out(team, yout, 32 * 1024, &|r, o| {
+                o.iter_mut()
+                    .zip(&offsets[r])
+                    .for_each(|(o, &i)| *o = xin[i])
+            });
         }
     }
 }

@@ -284,13 +284,14 @@ mod avx512 {
         [m(0), m(1), m(2), m(3)]
     }
 
+    /// The register tile: `R` channels x `cols` (<= 64) pixels, activation `A`; the `ci`-th input
+    /// row starts at `row(ci)` for `ci < k`; `res` (or null) is added after the activation.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     unsafe fn tile_r<const R: usize, const A: u8>(
         k: usize,
         w: *const f32,
-        x: *const f32,
-        ldx: usize,
+        row: impl Fn(usize) -> *const f32,
         y: *mut f32,
         ldy: usize,
         res: *const f32,
@@ -302,7 +303,7 @@ mod avx512 {
         unsafe {
             let mut acc = [[_mm512_setzero_ps(); 4]; R];
             for ci in 0..k {
-                let xp = x.add(ci * ldx);
+                let xp = row(ci);
                 let x0 = _mm512_maskz_loadu_ps(m[0], xp);
                 let x1 = _mm512_maskz_loadu_ps(m[1], xp.add(16));
                 let x2 = _mm512_maskz_loadu_ps(m[2], xp.add(32));
@@ -339,43 +340,41 @@ mod avx512 {
         }
     }
 
+    /// [`tile_r`] for `rows` (<= ROWS) channels and a run-time activation.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    unsafe fn tile_offs_r<const R: usize, const A: u8>(
+    unsafe fn dispatch(
+        rows: usize,
+        k: usize,
         w: *const f32,
-        x: *const f32,
-        offs: &[isize],
+        row: impl Fn(usize) -> *const f32 + Copy,
         y: *mut f32,
         ldy: usize,
+        res: *const f32,
         cols: usize,
         bias: &[f32],
+        act: Act,
     ) {
-        let m = masks(cols);
-        // SAFETY (whole body): the caller guarantees the ranges; masked lanes are not touched.
+        debug_assert!(rows <= ROWS);
+        // SAFETY: forwarded.
         unsafe {
-            let mut acc = [[_mm512_setzero_ps(); 4]; R];
-            for (ci, &o) in offs.iter().enumerate() {
-                let xp = x.offset(o);
-                let x0 = _mm512_maskz_loadu_ps(m[0], xp);
-                let x1 = _mm512_maskz_loadu_ps(m[1], xp.add(16));
-                let x2 = _mm512_maskz_loadu_ps(m[2], xp.add(32));
-                let x3 = _mm512_maskz_loadu_ps(m[3], xp.add(48));
-                let wp = w.add(ci * R);
-                for (r, a) in acc.iter_mut().enumerate() {
-                    let wv = _mm512_set1_ps(*wp.add(r));
-                    a[0] = _mm512_fmadd_ps(wv, x0, a[0]);
-                    a[1] = _mm512_fmadd_ps(wv, x1, a[1]);
-                    a[2] = _mm512_fmadd_ps(wv, x2, a[2]);
-                    a[3] = _mm512_fmadd_ps(wv, x3, a[3]);
-                }
+            macro_rules! by_rows {
+                ($a:literal) => {
+                    match rows {
+                        6 => tile_r::<6, $a>(k, w, row, y, ldy, res, cols, bias),
+                        5 => tile_r::<5, $a>(k, w, row, y, ldy, res, cols, bias),
+                        4 => tile_r::<4, $a>(k, w, row, y, ldy, res, cols, bias),
+                        3 => tile_r::<3, $a>(k, w, row, y, ldy, res, cols, bias),
+                        2 => tile_r::<2, $a>(k, w, row, y, ldy, res, cols, bias),
+                        _ => tile_r::<1, $a>(k, w, row, y, ldy, res, cols, bias),
+                    }
+                };
             }
-            for (r, a) in acc.iter().enumerate() {
-                let yp = y.add(r * ldy);
-                let b = _mm512_set1_ps(bias[r]);
-                _mm512_mask_storeu_ps(yp, m[0], act512::apply_c::<A>(a[0], b));
-                _mm512_mask_storeu_ps(yp.add(16), m[1], act512::apply_c::<A>(a[1], b));
-                _mm512_mask_storeu_ps(yp.add(32), m[2], act512::apply_c::<A>(a[2], b));
-                _mm512_mask_storeu_ps(yp.add(48), m[3], act512::apply_c::<A>(a[3], b));
+            match act {
+                Act::None => by_rows!(0),
+                Act::Relu => by_rows!(1),
+                Act::Sigmoid => by_rows!(2),
+                Act::Silu => by_rows!(3),
             }
         }
     }
@@ -398,30 +397,26 @@ mod avx512 {
         bias: &[f32],
         act: Act,
     ) {
-        // SAFETY: forwarded.
+        let row = |ci: usize| x.wrapping_offset(offs[ci]);
+        // SAFETY: forwarded (no residual).
         unsafe {
-            macro_rules! by_rows {
-                ($a:literal) => {
-                    match rows {
-                        6 => tile_offs_r::<6, $a>(w, x, offs, y, ldy, cols, bias),
-                        5 => tile_offs_r::<5, $a>(w, x, offs, y, ldy, cols, bias),
-                        4 => tile_offs_r::<4, $a>(w, x, offs, y, ldy, cols, bias),
-                        3 => tile_offs_r::<3, $a>(w, x, offs, y, ldy, cols, bias),
-                        2 => tile_offs_r::<2, $a>(w, x, offs, y, ldy, cols, bias),
-                        _ => tile_offs_r::<1, $a>(w, x, offs, y, ldy, cols, bias),
-                    }
-                };
-            }
-            match act {
-                Act::None => by_rows!(0),
-                Act::Relu => by_rows!(1),
-                Act::Sigmoid => by_rows!(2),
-                Act::Silu => by_rows!(3),
-            }
+            dispatch(
+                rows,
+                offs.len(),
+                w,
+                row,
+                y,
+                ldy,
+                std::ptr::null(),
+                cols,
+                bias,
+                act,
+            )
         }
     }
 
-    /// One register tile: `rows` (<= ROWS) channels x `cols` (<= 64) pixels.
+    /// One register tile: `rows` (<= ROWS) channels x `cols` (<= 64) pixels, input row `ci` at
+    /// `x + ci * ldx`, `res` (or null) added after the activation.
     ///
     /// # Safety
     /// AVX-512F must be available; pointers as for [`super::product`].
@@ -440,28 +435,9 @@ mod avx512 {
         bias: &[f32],
         act: Act,
     ) {
-        debug_assert!(rows <= ROWS);
+        let row = |ci: usize| x.wrapping_add(ci * ldx);
         // SAFETY: forwarded.
-        unsafe {
-            macro_rules! by_rows {
-                ($a:literal) => {
-                    match rows {
-                        6 => tile_r::<6, $a>(k, w, x, ldx, y, ldy, res, cols, bias),
-                        5 => tile_r::<5, $a>(k, w, x, ldx, y, ldy, res, cols, bias),
-                        4 => tile_r::<4, $a>(k, w, x, ldx, y, ldy, res, cols, bias),
-                        3 => tile_r::<3, $a>(k, w, x, ldx, y, ldy, res, cols, bias),
-                        2 => tile_r::<2, $a>(k, w, x, ldx, y, ldy, res, cols, bias),
-                        _ => tile_r::<1, $a>(k, w, x, ldx, y, ldy, res, cols, bias),
-                    }
-                };
-            }
-            match act {
-                Act::None => by_rows!(0),
-                Act::Relu => by_rows!(1),
-                Act::Sigmoid => by_rows!(2),
-                Act::Silu => by_rows!(3),
-            }
-        }
+        unsafe { dispatch(rows, k, w, row, y, ldy, res, cols, bias, act) }
     }
 }
 
