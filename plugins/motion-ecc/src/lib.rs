@@ -83,7 +83,7 @@ impl EccConfig {
         if self.downscale == 0 || self.levels == 0 || self.max_iters == 0 {
             return Err("`downscale`, `levels` and `max_iters` must be at least 1".into());
         }
-        if self.blur_ksize != 0 && self.blur_ksize % 2 == 0 {
+        if self.blur_ksize != 0 && self.blur_ksize.is_multiple_of(2) {
             return Err(format!(
                 "`blur_ksize` must be odd or 0, got {}",
                 self.blur_ksize

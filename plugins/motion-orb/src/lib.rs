@@ -116,7 +116,7 @@ impl OrbConfig {
         if !(0.0..=1.0).contains(&self.ratio) || self.ratio == 0.0 {
             return Err(format!("`ratio` must be in (0, 1], got {}", self.ratio));
         }
-        if self.blur_ksize % 2 == 0 {
+        if self.blur_ksize.is_multiple_of(2) {
             return Err(format!("`blur_ksize` must be odd, got {}", self.blur_ksize));
         }
         if !(self.ransac_threshold > 0.0 && self.max_displacement > 0.0) {

@@ -111,13 +111,13 @@ impl SofConfig {
         if self.downscale == 0 {
             return Err("`downscale` must be at least 1".into());
         }
-        if self.win_size < 3 || self.win_size % 2 == 0 {
+        if self.win_size < 3 || self.win_size.is_multiple_of(2) {
             return Err(format!(
                 "`win_size` must be odd and at least 3, got {}",
                 self.win_size
             ));
         }
-        if self.block_size == 0 || self.block_size % 2 == 0 {
+        if self.block_size == 0 || self.block_size.is_multiple_of(2) {
             return Err(format!("`block_size` must be odd, got {}", self.block_size));
         }
         if !(0.0..1.0).contains(&self.quality_level) {

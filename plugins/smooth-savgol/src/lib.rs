@@ -155,7 +155,7 @@ fn solve_augmented(mut a: Vec<Vec<f64>>) -> Vec<f64> {
 }
 
 fn check(window: usize, order: usize, odd: bool) -> std::result::Result<(), SavgolError> {
-    if window == 0 || (odd && window % 2 == 0) {
+    if window == 0 || (odd && window.is_multiple_of(2)) {
         return Err(SavgolError::Window {
             window,
             need: if odd { "odd and positive" } else { "positive" },
