@@ -425,11 +425,17 @@ impl Depthwise {
     pub(crate) fn new(g: &Window) -> Depthwise {
         let s = g.sw;
         let per = g.iw.div_ceil(s);
+        #[cfg(target_arch = "x86_64")]
+        let fast = std::is_x86_feature_detected!("avx512f") && g.kh * g.kw <= 25 && g.kh <= 8;
+        #[cfg(not(target_arch = "x86_64"))]
+        let fast = false;
+        let pairs = fast && s == 2;
         let taps: Vec<(isize, isize, isize)> = (0..g.kw)
             .map(|kx| {
                 let off = (kx * g.dw) as isize - g.pl as isize;
                 let (lo, hi) = Window::valid(off, s, g.iw, g.ow);
-                let start = if s == 1 {
+                let start = if s == 1 || pairs {
+                    // Raw column offset (for pairs: into the unsplit row).
                     off
                 } else {
                     let p = off.rem_euclid(s as isize);
@@ -449,33 +455,19 @@ impl Depthwise {
         };
         let width = 16 * nv;
         let blocks = g.ow.div_ceil(width);
-        let mut masks = vec![0u16; blocks * g.kw * nv];
+        let mut masks = Vec::with_capacity(blocks * g.kw * nv * if pairs { 2 } else { 1 });
         for b in 0..blocks {
-            for (kx, &(lo, hi, _)) in taps.iter().enumerate() {
+            for &(lo, hi, start) in &taps {
                 for v in 0..nv {
-                    let xi = (b * width + 16 * v) as isize;
-                    masks[(b * g.kw + kx) * nv + v] = range_mask(lo - xi, hi - xi);
-                }
-            }
-        }
-        #[cfg(target_arch = "x86_64")]
-        let fast = std::is_x86_feature_detected!("avx512f") && g.kh * g.kw <= 25 && g.kh <= 8;
-        #[cfg(not(target_arch = "x86_64"))]
-        let fast = false;
-        let pairs = fast && s == 2;
-        let mut taps = taps;
-        if pairs {
-            // Raw column offsets, and per load the lanes whose column lies in 0..iw.
-            masks = vec![0u16; blocks * g.kw * nv * 2];
-            for (kx, t) in taps.iter_mut().enumerate() {
-                t.2 = (kx * g.dw) as isize - g.pl as isize;
-                for b in 0..blocks {
-                    for v in 0..nv {
-                        let q0 = 2 * (b * width + 16 * v) as isize + t.2;
-                        let at = ((b * g.kw + kx) * nv + v) * 2;
+                    if pairs {
+                        // The lanes of the two loads whose column lies in 0..iw.
+                        let q0 = 2 * (b * width + 16 * v) as isize + start;
                         let iw = g.iw as isize;
-                        masks[at] = range_mask(-q0, iw - q0);
-                        masks[at + 1] = range_mask(-q0 - 16, iw - q0 - 16);
+                        masks.push(range_mask(-q0, iw - q0));
+                        masks.push(range_mask(-q0 - 16, iw - q0 - 16));
+                    } else {
+                        let xi = (b * width + 16 * v) as isize;
+                        masks.push(range_mask(lo - xi, hi - xi));
                     }
                 }
             }

@@ -39,10 +39,21 @@ pub(crate) const SUPPORTED: &[&str] = &[
 enum ConvKind {
     /// 1x1, stride 1, no padding, one group: a matrix product.
     Pointwise,
-    /// One filter per channel.
-    Depthwise,
+    /// One filter per channel, with the kernel's set-up for the step's window.
+    Depthwise(Box<kernels::Depthwise>),
     /// Anything else: im2col and a matrix product per group.
     General,
+}
+
+impl ConvKind {
+    /// The kind's name, for profile labels.
+    fn name(&self) -> &'static str {
+        match self {
+            ConvKind::Pointwise => "Pointwise",
+            ConvKind::Depthwise(_) => "Depthwise",
+            ConvKind::General => "General",
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -427,8 +438,11 @@ impl Plan {
                 Step::Conv {
                     kind, y, g, cin, ..
                 } => format!(
-                    "Conv {kind:?} {}x{} cin {cin} -> {:?}",
-                    g.kh, g.kw, self.shapes[*y]
+                    "Conv {} {}x{} cin {cin} -> {:?}",
+                    kind.name(),
+                    g.kh,
+                    g.kw,
+                    self.shapes[*y]
                 ),
                 Step::Unary { y, .. } => format!("Unary {:?}", self.shapes[*y]),
                 Step::Binary { y, .. } => format!("Binary {:?}", self.shapes[*y]),
@@ -850,9 +864,8 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
                             )
                         };
                     }
-                    ConvKind::Depthwise => {
+                    ConvKind::Depthwise(dw) => {
                         let kk = g.kh * g.kw;
-                        let dw = kernels::Depthwise::new(g);
                         let out_ptr = SharedOut(yb.as_mut_ptr());
                         // Tall planes split by rows (each thread keeps to the part of the image
                         // it computed in earlier steps), short ones by channels.
@@ -1231,7 +1244,7 @@ fn build_node(
             let kind = if groups == 1 && kh == 1 && kw == 1 && g.sh == 1 && g.sw == 1 && g.pt == 0 && g.pl == 0 && g.oh == g.ih && g.ow == g.iw {
                 ConvKind::Pointwise
             } else if groups == cin && cout == cin && cin_g == 1 {
-                ConvKind::Depthwise
+                ConvKind::Depthwise(Box::new(kernels::Depthwise::new(&g)))
             } else {
                 ConvKind::General
             };
@@ -1250,7 +1263,7 @@ fn build_node(
             let k = cin_g * kh * kw;
             let cout_g = cout / groups;
             let packed = match kind {
-                ConvKind::Depthwise => Vec::new(),
+                ConvKind::Depthwise(_) => Vec::new(),
                 _ => (0..groups)
                     .map(|gi| PackedWeights::new(&wdata[gi * cout_g * k..(gi + 1) * cout_g * k], cout_g, k))
                     .collect(),
