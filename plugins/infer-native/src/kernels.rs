@@ -281,8 +281,6 @@ pub(crate) fn gather_strided(
             );
             #[cfg(target_arch = "x86_64")]
             let wide = std::is_x86_feature_detected!("avx512f");
-            #[cfg(not(target_arch = "x86_64"))]
-            let wide = false;
             for r0 in (0..rows).step_by(T) {
                 for c0 in (0..inner).step_by(T) {
                     let c1 = (c0 + T).min(inner);
@@ -301,7 +299,6 @@ pub(crate) fn gather_strided(
                         };
                         continue;
                     }
-                    let _ = wide;
                     for r in r0..(r0 + T).min(rows) {
                         let src = base + r + c0 * step;
                         for (j, d) in out[r * inner + c0..r * inner + c1].iter_mut().enumerate() {
@@ -732,6 +729,7 @@ mod dw512 {
             *v = _mm512_set1_ps(x);
         }
         let (inner_lo, inner_hi) = d.inner;
+        let even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
         let width = 16 * NV;
         let base = src.as_ptr();
         let zeros = d.zeros.as_ptr();
@@ -758,11 +756,23 @@ mod dw512 {
                 // touched. Zero rows are as long as a row plus a block.
                 let a = unsafe {
                     if d.pairs {
-                        block_pairs::<NV, NR>(d, &wv, &rows, x0, bm)
+                        // Stride 2 on unsplit rows: output column x of a tap at column offset
+                        // `off` reads input column 2x + off, the even lanes of the 32 columns
+                        // from 2 x0 + off; masks `[kx][vector][half]`.
+                        block::<NV, NR>(d, &wv, &rows, 2 * x0 as isize, |p, kx, v| {
+                            let m = (kx * NV + v) * 2;
+                            let lo = _mm512_maskz_loadu_ps(bm[m], p.wrapping_add(32 * v));
+                            let hi = _mm512_maskz_loadu_ps(bm[m + 1], p.wrapping_add(32 * v + 16));
+                            _mm512_permutex2var_ps(lo, even, hi)
+                        })
                     } else if interior {
-                        block::<NV, NR, false>(d, &wv, &rows, x0, bm)
+                        block::<NV, NR>(d, &wv, &rows, x0 as isize, |p, _, v| {
+                            _mm512_loadu_ps(p.wrapping_add(16 * v))
+                        })
                     } else {
-                        block::<NV, NR, true>(d, &wv, &rows, x0, bm)
+                        block::<NV, NR>(d, &wv, &rows, x0 as isize, |p, kx, v| {
+                            _mm512_maskz_loadu_ps(bm[kx * NV + v], p.wrapping_add(16 * v))
+                        })
                     }
                 };
                 for (r, ar) in a.iter().enumerate().take(nr) {
@@ -794,18 +804,19 @@ mod dw512 {
         }
     }
 
-    /// The accumulations of one block of [`plane`]: `NR` rows x `NV` vectors from column `x0`,
-    /// with loads masked by `bm` (`[kx][vector]`) when `MASKED`.
+    /// The accumulations of one block of [`plane`]: `NR` rows x `NV` vectors; the tap at kernel
+    /// column `kx` of a block row whose input row is `r` reads `load(r + col0 + start_kx, kx, v)`
+    /// for vector `v`.
     ///
     /// # Safety
-    /// As for [`plane`]; without `MASKED` every lane must read inside its row.
+    /// As for [`plane`]; `load` must read only inside the row (or mask the lanes outside).
     #[inline(always)]
-    unsafe fn block<const NV: usize, const NR: usize, const MASKED: bool>(
+    unsafe fn block<const NV: usize, const NR: usize>(
         d: &Depthwise,
         wv: &[__m512; 25],
         rows: &[[*const f32; 8]; NR],
-        x0: usize,
-        bm: &[u16],
+        col0: isize,
+        load: impl Fn(*const f32, usize, usize) -> __m512,
     ) -> [[__m512; NV]; NR] {
         let g = &d.g;
         let mut a = [[_mm512_setzero_ps(); NV]; NR];
@@ -813,55 +824,9 @@ mod dw512 {
             for (kx, &(_, _, start)) in d.taps.iter().enumerate() {
                 let wk = wv[ky * g.kw + kx];
                 for (ar, rr) in a.iter_mut().zip(rows) {
-                    let p = rr[ky].wrapping_offset(x0 as isize + start);
+                    let p = rr[ky].wrapping_offset(col0 + start);
                     for (v, acc) in ar.iter_mut().enumerate() {
-                        // SAFETY: as the caller guarantees.
-                        let val = unsafe {
-                            if MASKED {
-                                _mm512_maskz_loadu_ps(bm[kx * NV + v], p.add(16 * v))
-                            } else {
-                                _mm512_loadu_ps(p.add(16 * v))
-                            }
-                        };
-                        *acc = _mm512_fmadd_ps(wk, val, *acc);
-                    }
-                }
-            }
-        }
-        a
-    }
-
-    /// [`block`] for stride 2 on unsplit rows: output column `x` of a tap at column offset
-    /// `off` reads input column `2x + off`, the even lanes of the 32 columns from `2 x0 + off`;
-    /// loads masked by `bm` (`[kx][vector][half]`).
-    ///
-    /// # Safety
-    /// As for [`plane`], with masks that keep every lane inside its row.
-    #[inline(always)]
-    unsafe fn block_pairs<const NV: usize, const NR: usize>(
-        d: &Depthwise,
-        wv: &[__m512; 25],
-        rows: &[[*const f32; 8]; NR],
-        x0: usize,
-        bm: &[u16],
-    ) -> [[__m512; NV]; NR] {
-        let g = &d.g;
-        let even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
-        let mut a = [[_mm512_setzero_ps(); NV]; NR];
-        for ky in 0..g.kh {
-            for (kx, &(_, _, off)) in d.taps.iter().enumerate() {
-                let wk = wv[ky * g.kw + kx];
-                for (ar, rr) in a.iter_mut().zip(rows) {
-                    let p = rr[ky].wrapping_offset(2 * x0 as isize + off);
-                    for (v, acc) in ar.iter_mut().enumerate() {
-                        let m = (kx * NV + v) * 2;
-                        // SAFETY: as the caller guarantees (masked lanes are not touched).
-                        let val = unsafe {
-                            let lo = _mm512_maskz_loadu_ps(bm[m], p.wrapping_add(32 * v));
-                            let hi = _mm512_maskz_loadu_ps(bm[m + 1], p.wrapping_add(32 * v + 16));
-                            _mm512_permutex2var_ps(lo, even, hi)
-                        };
-                        *acc = _mm512_fmadd_ps(wk, val, *acc);
+                        *acc = _mm512_fmadd_ps(wk, load(p, kx, v), *acc);
                     }
                 }
             }
