@@ -113,8 +113,9 @@ pub struct NativeBackend {
     model: onnx::Model,
     inputs: Vec<TensorInfo>,
     outputs: Vec<TensorInfo>,
-    threads: usize,
-    pool: rayon::ThreadPool,
+    /// The `gemm` crate's threads, for CPUs without AVX-512 (the crate's own kernels run on
+    /// `team`).
+    pool: Option<rayon::ThreadPool>,
     team: team::Team,
     plans: HashMap<Vec<Vec<usize>>, plan::Plan>,
 }
@@ -124,7 +125,7 @@ impl std::fmt::Debug for NativeBackend {
         f.debug_struct("NativeBackend")
             .field("path", &self.path)
             .field("inputs", &self.inputs)
-            .field("threads", &self.threads)
+            .field("threads", &self.team.size())
             .finish()
     }
 }
@@ -169,14 +170,19 @@ impl NativeBackend {
             ));
         }
         let threads = thread_count(config.threads);
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .thread_name(|i| format!("rotrack-native-pool-{i}"))
-            .build()
-            .map_err(|e| InferError::Unavailable {
-                backend: KIND.into(),
-                message: format!("thread pool: {e}"),
-            })?;
+        let pool = if pointwise::fast() {
+            None
+        } else {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .thread_name(|i| format!("rotrack-native-pool-{i}"))
+                .build()
+                .map_err(|e| InferError::Unavailable {
+                    backend: KIND.into(),
+                    message: format!("thread pool: {e}"),
+                })?;
+            Some(pool)
+        };
         let team = team::Team::new(threads).map_err(|e| InferError::Unavailable {
             backend: KIND.into(),
             message: format!("worker threads: {e}"),
@@ -202,7 +208,6 @@ impl NativeBackend {
             model,
             inputs,
             outputs,
-            threads,
             pool,
             team,
             plans: HashMap::new(),
@@ -210,7 +215,7 @@ impl NativeBackend {
         let fixed: Option<Vec<Vec<usize>>> =
             backend.inputs.iter().map(TensorInfo::fixed_shape).collect();
         if let Some(shapes) = fixed {
-            let plan = guarded(|| plan::Plan::build(&backend.model, &shapes, threads))
+            let plan = guarded(|| plan::Plan::build(&backend.model, &shapes))
                 .map_err(|e| invalid(path, e))?;
             for (info, shape) in backend.outputs.iter_mut().zip(plan.output_shapes()) {
                 info.shape = shape.into_iter().map(Some).collect();
@@ -244,11 +249,9 @@ impl InferenceBackend for NativeBackend {
         let key: Vec<Vec<usize>> = ordered.iter().map(|t| t.shape.clone()).collect();
         if !self.plans.contains_key(&key) {
             let plan =
-                guarded(|| plan::Plan::build(&self.model, &key, self.threads)).map_err(|e| {
-                    InferError::Run {
-                        backend: KIND.into(),
-                        message: format!("cannot prepare the model for input shapes {key:?}: {e}"),
-                    }
+                guarded(|| plan::Plan::build(&self.model, &key)).map_err(|e| InferError::Run {
+                    backend: KIND.into(),
+                    message: format!("cannot prepare the model for input shapes {key:?}: {e}"),
                 })?;
             if self.plans.len() >= MAX_PLANS {
                 self.plans.clear();
@@ -259,7 +262,10 @@ impl InferenceBackend for NativeBackend {
         let data: Vec<&[f32]> = ordered.iter().map(|t| t.data.as_slice()).collect();
         let results = catch_unwind(AssertUnwindSafe(|| {
             let team = &self.team;
-            self.pool.install(|| plan.run(&data, team))
+            match &self.pool {
+                Some(pool) => pool.install(|| plan.run(&data, team)),
+                None => plan.run(&data, team),
+            }
         }))
         .map_err(|p| InferError::Run {
             backend: KIND.into(),
@@ -287,7 +293,10 @@ impl NativeBackend {
         })?;
         let data: Vec<&[f32]> = inputs.iter().map(|t| t.data.as_slice()).collect();
         let team = &self.team;
-        Ok(self.pool.install(|| plan.run_timed(&data, team)))
+        Ok(match &self.pool {
+            Some(pool) => pool.install(|| plan.run_timed(&data, team)),
+            None => plan.run_timed(&data, team),
+        })
     }
 }
 

@@ -143,7 +143,6 @@ pub(crate) struct Plan {
     shapes: Vec<Vec<usize>>,
     inputs: Vec<usize>,
     outputs: Vec<usize>,
-    threads: usize,
     scratch: Vec<f32>,
 }
 
@@ -358,11 +357,7 @@ fn axis(node: &Node, a: i64, rank: usize) -> Result<usize, EngineError> {
 
 impl Plan {
     /// Prepares `model` for these input shapes (in the model's input order).
-    pub(crate) fn build(
-        model: &Model,
-        shapes: &[Vec<usize>],
-        threads: usize,
-    ) -> Result<Plan, EngineError> {
+    pub(crate) fn build(model: &Model, shapes: &[Vec<usize>]) -> Result<Plan, EngineError> {
         let mut readers: HashMap<&str, usize> = HashMap::new();
         for n in &model.nodes {
             for i in &n.inputs {
@@ -416,7 +411,6 @@ impl Plan {
             shapes: b.shapes,
             inputs,
             outputs,
-            threads: threads.max(1),
             scratch: Vec::new(),
         })
     }
@@ -427,9 +421,8 @@ impl Plan {
         for (&slot, data) in self.inputs.iter().zip(inputs) {
             self.mem.get_mut(slot).copy_from_slice(data);
         }
-        let team = self.team(team);
-        let run = team.map(Team::open);
-        let team = run.as_ref().map(|r| r.team());
+        let team = (team.size() > 1).then_some(team);
+        let _open = team.map(Team::open);
         let mut times = Vec::with_capacity(self.steps.len());
         for step in &self.steps {
             let t = std::time::Instant::now();
@@ -459,11 +452,6 @@ impl Plan {
         times
     }
 
-    /// The team to split steps over: none when the plan is single-threaded.
-    fn team<'t>(&self, team: &'t Team) -> Option<&'t Team> {
-        (self.threads > 1 && team.size() > 1).then_some(team)
-    }
-
     /// Output shapes, in graph order.
     pub(crate) fn output_shapes(&self) -> Vec<Vec<usize>> {
         self.outputs
@@ -477,13 +465,11 @@ impl Plan {
         for (&slot, data) in self.inputs.iter().zip(inputs) {
             self.mem.get_mut(slot).copy_from_slice(data);
         }
-        let team = self.team(team);
-        let run = team.map(Team::open);
-        let team = run.as_ref().map(|r| r.team());
+        let team = (team.size() > 1).then_some(team);
+        let _open = team.map(Team::open);
         for step in &self.steps {
             exec(step, &mut self.mem, team, &mut self.scratch);
         }
-        drop(run);
         self.outputs
             .iter()
             .map(|&s| (self.shapes[s].clone(), self.mem.get(s).to_vec()))
@@ -754,7 +740,7 @@ fn fuse_residuals(steps: &mut Vec<Step>, shapes: &[Vec<usize>], outputs: &[usize
                 ..
             } = &mut steps[p]
             {
-                if readers[c] == 1 && ready && !gone[p] {
+                if readers[c] == 1 && ready {
                     *res = Some(r);
                     *cy = y;
                     gone[i] = true;

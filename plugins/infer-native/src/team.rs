@@ -16,9 +16,8 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-/// How long an idle helper spins before it sleeps, while a run is open and while it is closed.
-const SPIN_OPEN: Duration = Duration::from_millis(5);
-const SPIN_CLOSED: Duration = Duration::from_micros(200);
+/// How long a helper spins after the last job of a run (or announcement) before it sleeps.
+const SPIN_IDLE: Duration = Duration::from_micros(200);
 
 /// Parts of every step per thread of the team.
 pub(crate) const PARTS_PER_THREAD: usize = 2;
@@ -229,13 +228,6 @@ pub(crate) struct OpenRun<'a> {
     team: &'a Team,
 }
 
-impl OpenRun<'_> {
-    /// The team.
-    pub(crate) fn team(&self) -> &Team {
-        self.team
-    }
-}
-
 impl Drop for OpenRun<'_> {
     fn drop(&mut self) {
         // The run that a `warm` call announced is over.
@@ -277,15 +269,11 @@ fn helper(s: &Shared, part: usize, threads: usize) {
                 std::hint::spin_loop();
                 continue;
             }
-            let limit = if s.open.load(Ordering::Relaxed) {
-                SPIN_OPEN
-            } else if s.warm() {
+            if s.open.load(Ordering::Relaxed) || s.warm() {
+                // Awake on purpose: a run is open or announced.
                 since = Instant::now();
-                SPIN_CLOSED
-            } else {
-                SPIN_CLOSED
-            };
-            if since.elapsed() < limit {
+            }
+            if since.elapsed() < SPIN_IDLE {
                 std::hint::spin_loop();
                 continue;
             }
