@@ -33,10 +33,10 @@ struct Shared {
     /// Parts of the current job done.
     done: AtomicUsize,
     panicked: AtomicBool,
-    open: AtomicBool,
     stop: AtomicBool,
     sleeping: AtomicUsize,
-    /// Helpers spin (do not sleep) until this many nanoseconds after `base`.
+    /// Helpers spin (do not sleep) until this many nanoseconds after `base`: `u64::MAX` while a
+    /// run is open, a deadline after [`Team::warm`], 0 otherwise.
     warm_until: AtomicU64,
     base: Instant,
     lock: Mutex<()>,
@@ -77,7 +77,6 @@ impl Team {
                 .collect(),
             done: AtomicUsize::new(0),
             panicked: AtomicBool::new(false),
-            open: AtomicBool::new(false),
             stop: AtomicBool::new(false),
             sleeping: AtomicUsize::new(0),
             warm_until: AtomicU64::new(0),
@@ -127,7 +126,7 @@ impl Team {
 
     /// Marks a run as started: helpers spin between parts until the guard drops.
     pub(crate) fn open(&self) -> OpenRun<'_> {
-        self.shared.open.store(true, Ordering::SeqCst);
+        self.shared.warm_until.store(u64::MAX, Ordering::SeqCst);
         self.notify();
         OpenRun { team: self }
     }
@@ -230,9 +229,8 @@ pub(crate) struct OpenRun<'a> {
 
 impl Drop for OpenRun<'_> {
     fn drop(&mut self) {
-        // The run that a `warm` call announced is over.
+        // The run is over, and so is any `warm` announcement of it.
         self.team.shared.warm_until.store(0, Ordering::SeqCst);
-        self.team.shared.open.store(false, Ordering::SeqCst);
     }
 }
 
@@ -269,7 +267,7 @@ fn helper(s: &Shared, part: usize, threads: usize) {
                 std::hint::spin_loop();
                 continue;
             }
-            if s.open.load(Ordering::Relaxed) || s.warm() {
+            if s.warm() {
                 // Awake on purpose: a run is open or announced.
                 since = Instant::now();
             }
@@ -281,7 +279,6 @@ fn helper(s: &Shared, part: usize, threads: usize) {
             s.sleeping.fetch_add(1, Ordering::SeqCst);
             while s.generation.load(Ordering::SeqCst) == seen
                 && !s.stop.load(Ordering::SeqCst)
-                && !s.open.load(Ordering::SeqCst)
                 && !s.warm()
             {
                 guard = s.wake.wait(guard).unwrap_or_else(|e| e.into_inner());
