@@ -41,8 +41,37 @@ enum ConvKind {
     Pointwise,
     /// One filter per channel, with the kernel's set-up for the step's window.
     Depthwise(Box<kernels::Depthwise>),
+    /// Stride 1, one group, no dilation, on an AVX-512 CPU: the register tile straight from a
+    /// zero-padded copy of the input.
+    Direct(Box<Direct>),
     /// Anything else: im2col and a matrix product per group.
     General,
+}
+
+/// The padded input layout of a [`ConvKind::Direct`] convolution.
+#[derive(Debug, Clone)]
+struct Direct {
+    /// Row length and rows of each padded plane (one spare row).
+    pitch: usize,
+    rows: usize,
+    /// Per weight column `(ci, ky, kx)`: where its input row starts, from the output pixel.
+    offs: Vec<isize>,
+}
+
+impl Direct {
+    fn new(g: &Window, cin: usize) -> Direct {
+        let pitch = (g.iw + g.pl).max(g.ow + g.kw - 1);
+        let rows = (g.ih + g.pt).max(g.oh + g.kh - 1) + 1;
+        let pplane = rows * pitch;
+        let offs = (0..cin)
+            .flat_map(|c| {
+                (0..g.kh).flat_map(move |ky| {
+                    (0..g.kw).map(move |kx| (c * pplane + ky * pitch + kx) as isize)
+                })
+            })
+            .collect();
+        Direct { pitch, rows, offs }
+    }
 }
 
 impl ConvKind {
@@ -51,6 +80,7 @@ impl ConvKind {
         match self {
             ConvKind::Pointwise => "Pointwise",
             ConvKind::Depthwise(_) => "Depthwise",
+            ConvKind::Direct(_) => "Direct",
             ConvKind::General => "General",
         }
     }
@@ -889,18 +919,9 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
                             _ => (0..parts).for_each(|part| work(part, scratch)),
                         }
                     }
-                    ConvKind::General
-                        if *groups == 1
-                            && g.sh == 1
-                            && g.sw == 1
-                            && g.dh == 1
-                            && g.dw == 1
-                            && pointwise::fast() =>
-                    {
-                        // Stride 1: straight from a zero-padded copy of the input.
-                        let pitch = (g.iw + g.pl).max(g.ow + g.kw - 1);
-                        let rows = (g.ih + g.pt).max(g.oh + g.kh - 1) + 1;
-                        let pplane = rows * pitch;
+                    ConvKind::Direct(d) => {
+                        let pitch = d.pitch;
+                        let pplane = d.rows * pitch;
                         if scratch.len() < cin * pplane {
                             scratch.resize(cin * pplane, 0.0);
                         }
@@ -933,14 +954,7 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
                             Some(t) => t.run(&fill),
                             None => (0..parts).for_each(fill),
                         }
-                        let offs: Vec<isize> = (0..*cin)
-                            .flat_map(|c| {
-                                (0..g.kh).flat_map(move |ky| {
-                                    (0..g.kw).map(move |kx| (c * pplane + ky * pitch + kx) as isize)
-                                })
-                            })
-                            .collect();
-                        // SAFETY: the AVX-512 kernel is available (guard); the largest read is
+                        // SAFETY: the AVX-512 kernel is available (plan); the largest read is
                         // (oh-1)*pitch + ow-1 + offs.max() < cin*pplane (one spare row), and
                         // yb holds cout planes of oh*ow.
                         unsafe {
@@ -949,7 +963,7 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
                                 bias,
                                 *act,
                                 scratch.as_ptr(),
-                                &offs,
+                                &d.offs,
                                 pitch,
                                 (g.oh, g.ow),
                                 yb.as_mut_ptr(),
@@ -975,7 +989,7 @@ fn exec(step: &Step, mem: &mut Memory, team: Option<&Team>, scratch: &mut Vec<f3
                         let work =
                             |cols: &mut Vec<f32>, &(gi, oy0, oy1): &(usize, usize, usize)| {
                                 let width = (oy1 - oy0) * g.ow;
-                                cols.clear();
+                                // im2col writes every value (zeros for padding).
                                 cols.resize(k * width, 0.0);
                                 kernels::im2col(
                                     &xb[gi * cin_g * in_plane..(gi + 1) * cin_g * in_plane],
@@ -1231,6 +1245,8 @@ fn build_node(
                 ConvKind::Pointwise
             } else if groups == cin && cout == cin && cin_g == 1 {
                 ConvKind::Depthwise(Box::new(kernels::Depthwise::new(&g)))
+            } else if groups == 1 && g.sh == 1 && g.sw == 1 && g.dh == 1 && g.dw == 1 && pointwise::fast() {
+                ConvKind::Direct(Box::new(Direct::new(&g, cin)))
             } else {
                 ConvKind::General
             };
