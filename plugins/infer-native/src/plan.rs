@@ -434,7 +434,8 @@ impl Plan {
         }
         let mut steps = b.steps;
         fuse_residuals(&mut steps, &b.shapes, &outputs);
-        let mem = Memory::new(&b.shapes, &mut steps, consts, &outputs);
+        let kept: Vec<usize> = inputs.iter().chain(&outputs).copied().collect();
+        let mem = Memory::new(&b.shapes, &mut steps, consts, &kept);
         Ok(Plan {
             steps,
             mem,
@@ -520,13 +521,14 @@ struct Memory {
 impl Memory {
     /// Buffers for the slots of `shapes`: concat inputs as views of the concat's buffer, and
     /// values whose lifetimes do not overlap in one shared buffer, the most recently freed one
-    /// first (so a step's output mostly lands in memory still in the cache). Graph inputs,
-    /// constants and `outputs` keep buffers of their own.
+    /// first (so a step's output mostly lands in memory still in the cache). Constants and the
+    /// `kept` slots (graph inputs and outputs) keep buffers of their own; slots no step touches
+    /// (left behind by step folding) get none.
     fn new(
         shapes: &[Vec<usize>],
         steps: &mut [Step],
         consts: Vec<(usize, Vec<f32>)>,
-        outputs: &[usize],
+        kept: &[usize],
     ) -> Memory {
         let n = shapes.len();
         let len: Vec<usize> = shapes.iter().map(|s| s.iter().product()).collect();
@@ -574,6 +576,7 @@ impl Memory {
         // Lifetime of each root buffer: the first step writing into it, the last step reading it.
         let mut first = vec![usize::MAX; n];
         let mut last = vec![0usize; n];
+        let mut read = vec![false; n];
         for (i, step) in steps.iter().enumerate() {
             if let Some(y) = step.output() {
                 let r = root(y).0;
@@ -583,23 +586,29 @@ impl Memory {
             for x in step.reads() {
                 let r = root(x).0;
                 last[r] = last[r].max(i);
+                read[r] = true;
             }
         }
         let mut pinned = vec![false; n];
-        for &o in outputs {
+        for &o in kept.iter().chain(consts.iter().map(|(s, _)| s)) {
             pinned[root(o).0] = true;
         }
-        let mut bufs: Vec<Vec<f32>> = Vec::new();
-        // Roots by the step that first writes them; the rest (inputs, constants) are pinned.
+        // Buffer 0 is empty: the one of untouched slots.
+        let mut bufs: Vec<Vec<f32>> = vec![Vec::new()];
+        // Roots by the step that first writes them; pinned ones have buffers of their own.
         let mut born: Vec<Vec<usize>> = vec![Vec::new(); steps.len()];
         let mut dies: Vec<Vec<usize>> = vec![Vec::new(); steps.len()];
+        let mut untouched = vec![false; n];
         for s in 0..n {
             if parent[s].is_some() {
                 continue;
             }
-            if pinned[s] || first[s] == usize::MAX {
+            if pinned[s] || (first[s] == usize::MAX && read[s]) {
                 root_buf[s] = bufs.len();
                 bufs.push(vec![0.0; len[s]]);
+            } else if first[s] == usize::MAX {
+                root_buf[s] = 0;
+                untouched[s] = true;
             } else {
                 born[first[s]].push(s);
                 dies[last[s]].push(s);
@@ -633,7 +642,11 @@ impl Memory {
         bufs.extend(sizes[bufs.len()..].iter().map(|&l| vec![0.0; l]));
         for (s, v) in views.iter_mut().enumerate() {
             let (r, off) = root(s);
-            *v = (root_buf[r], off, len[s]);
+            *v = if untouched[r] {
+                (0, 0, 0)
+            } else {
+                (root_buf[r], off, len[s])
+            };
         }
         for (s, data) in consts {
             let (b, o, l) = views[s];
