@@ -14,21 +14,25 @@
 //!   are deterministic;
 //! - [`mask`]: the feature mask of BoT-SORT's `gmc.py` (image border and detection boxes masked out);
 //! - [`frame_gray`]: the current frame's colour image as downscaled grayscale;
-//! - [`rescale_warp`]: a warp estimated on a downscaled image expressed at full resolution.
+//! - [`rescale_warp`]: a warp estimated on a downscaled image expressed at full resolution;
+//! - [`cmc`]: the driver every image-based compensator shares ([`ImageCmc`]: grayscale and
+//!   downscale, feature mask, the previous frame's state, the fallback to the identity counted as a
+//!   failure), around the method's own [`AlignStep`].
 //!
-//! With the `eval` feature, [`eval`] loads a sequence with true warps (`gmc_gt.txt`) and scores a
-//! motion compensator on it (the accuracy tests and benches of the plugins).
+//! The harness that loads a sequence with true warps (`gmc_gt.txt`) and scores a motion compensator
+//! on it, for the accuracy tests and benches of the plugins, is not part of the library: it lives in
+//! `benches/support/eval.rs` and is included by those tests and benches as a module.
 //!
 //! This crate has no config keys; the plugins own theirs.
 
-#[cfg(feature = "eval")]
-pub mod eval;
+pub mod cmc;
 pub mod filter;
 pub mod fit;
 mod gray;
 pub mod mask;
 mod rng;
 
+pub use cmc::{AlignStep, FrameView, ImageCmc, MaskSpec};
 pub use gray::{GrayImage, ImageError};
 pub use mask::FeatureMask;
 pub use rng::SplitMix64;

@@ -31,8 +31,9 @@ mod align;
 pub use align::{align, EccFailure, EccParams, EccResult, MotionModel};
 
 use rotrack_core::registry::BuildContext;
-use rotrack_core::{Affine2, Detection, Error, MotionCompensator, MotionInput, Result, Warp};
-use rotrack_imgproc::{filter, frame_gray, rescale_warp, FeatureMask, GrayImage};
+use rotrack_core::{Affine2, MotionCompensator, Result};
+use rotrack_imgproc::cmc::{AlignStep, FrameView, ImageCmc, MaskSpec};
+use rotrack_imgproc::{filter, FeatureMask, GrayImage};
 use serde::{Deserialize, Serialize};
 
 /// Config of the `ecc` motion compensator.
@@ -99,34 +100,22 @@ impl EccConfig {
     }
 }
 
-struct Previous {
+/// A frame prepared for alignment: its (blurred) pyramid and, when detections are masked, the mask
+/// of each level (used when the frame is the template).
+pub struct EccFrame {
     pyramid: Vec<GrayImage>,
-    detections: Vec<Detection>,
+    masks: Vec<Option<FeatureMask>>,
+}
+
+/// The ECC step of the shared driver: the previous frame aligned to the current one.
+pub struct Ecc {
+    cfg: EccConfig,
 }
 
 /// ECC CMC: the previous frame aligned to the current one.
-pub struct EccCompensator {
-    cfg: EccConfig,
-    previous: Option<Previous>,
-    failures: u64,
-}
+pub type EccCompensator = ImageCmc<Ecc>;
 
-impl EccCompensator {
-    /// A compensator with the given config (checked).
-    pub fn new(cfg: EccConfig) -> Result<Self> {
-        cfg.validate().map_err(|message| Error::Config {
-            role: String::new(),
-            kind: String::new(),
-            source_name: String::new(),
-            message,
-        })?;
-        Ok(EccCompensator {
-            cfg,
-            previous: None,
-            failures: 0,
-        })
-    }
-
+impl Ecc {
     fn pyramid(&self, gray: GrayImage) -> Vec<GrayImage> {
         let blurred = if self.cfg.blur_ksize > 1 {
             filter::gaussian_blur(&gray, self.cfg.blur_ksize, self.cfg.blur_sigma)
@@ -138,26 +127,9 @@ impl EccCompensator {
 
     fn warp_from(
         &self,
-        prev: &Previous,
+        prev: &EccFrame,
         current: &[GrayImage],
     ) -> std::result::Result<Affine2, String> {
-        let ds = self.cfg.downscale as f64;
-        let masks: Vec<Option<FeatureMask>> = prev
-            .pyramid
-            .iter()
-            .enumerate()
-            .map(|(l, img)| {
-                (self.cfg.mask_detections && !prev.detections.is_empty()).then(|| {
-                    FeatureMask::for_frame(
-                        img.width,
-                        img.height,
-                        0.0,
-                        &prev.detections,
-                        ds * (1u32 << l) as f64,
-                    )
-                })
-            })
-            .collect();
         let params = EccParams {
             model: self.cfg.motion,
             max_iters: self.cfg.max_iters,
@@ -166,7 +138,7 @@ impl EccCompensator {
         let r = align(
             &prev.pyramid,
             current,
-            &masks,
+            &prev.masks,
             self.cfg.margin,
             Affine2::IDENTITY,
             &params,
@@ -182,48 +154,45 @@ impl EccCompensator {
     }
 }
 
-impl MotionCompensator for EccCompensator {
-    fn estimate(&mut self, input: &MotionInput<'_>) -> Result<Warp> {
-        let ds = self.cfg.downscale as usize;
-        let gray = frame_gray(input, ds, "motion ecc")?;
+impl AlignStep for Ecc {
+    type Config = EccConfig;
+    type Prepared = EccFrame;
+    const NAME: &'static str = "motion ecc";
+
+    fn new(cfg: EccConfig) -> std::result::Result<Self, String> {
+        cfg.validate()?;
+        Ok(Ecc { cfg })
+    }
+
+    fn downscale(&self) -> usize {
+        self.cfg.downscale as usize
+    }
+
+    /// None: the template's detection boxes are masked per pyramid level in [`Self::prepare`].
+    fn mask_spec(&self) -> Option<MaskSpec> {
+        None
+    }
+
+    fn prepare(&mut self, gray: GrayImage, view: &FrameView<'_>) -> EccFrame {
         let pyramid = self.pyramid(gray);
-        let previous = self.previous.take();
-        let warp = match &previous {
-            None => Warp::IDENTITY,
-            Some(prev)
-                if (prev.pyramid[0].width, prev.pyramid[0].height)
-                    != (pyramid[0].width, pyramid[0].height) =>
-            {
-                return Err(Error::frame(
-                    input.frame.index,
-                    "motion ecc: frame size differs from the previous frame",
-                ))
-            }
-            Some(prev) => match self.warp_from(prev, &pyramid) {
-                Ok(w) => Warp::Affine(rescale_warp(&w, ds as f64)),
-                Err(why) => {
-                    self.failures += 1;
-                    tracing::warn!(
-                        frame = input.frame.index,
-                        "motion ecc: {why}; using the identity"
-                    );
-                    Warp::IDENTITY
-                }
-            },
-        };
-        self.previous = Some(Previous {
-            pyramid,
-            detections: input.detections.to_vec(),
-        });
-        Ok(warp)
+        let masks = pyramid
+            .iter()
+            .enumerate()
+            .map(|(l, img)| {
+                (self.cfg.mask_detections && !view.detections.is_empty())
+                    .then(|| view.mask_for(img.width, img.height, 0.0, (1u32 << l) as f64))
+            })
+            .collect();
+        EccFrame { pyramid, masks }
     }
 
-    fn needs_color(&self) -> bool {
-        true
-    }
-
-    fn failures(&self) -> u64 {
-        self.failures
+    fn align(
+        &mut self,
+        prev: &EccFrame,
+        cur: &EccFrame,
+        _last: Option<&Affine2>,
+    ) -> std::result::Result<Affine2, String> {
+        self.warp_from(prev, &cur.pyramid)
     }
 }
 
@@ -242,12 +211,17 @@ rotrack_core::register_component! {
 /// Referenced by the `rotrack` facade so that the linker keeps this crate's registration.
 pub fn link() {}
 
+// The plugins' test and bench harness (not part of any library).
+#[cfg(test)]
+#[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
+mod eval;
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn config_rejects_unknown_keys_and_bad_values() {
-        rotrack_imgproc::eval::assert_config_conventions("blur_ksize = 4", EccCompensator::new);
+        crate::eval::assert_config_conventions("blur_ksize = 4", EccCompensator::new);
     }
 }

@@ -1,9 +1,12 @@
 //! Accuracy on SYNTH-640 against its true warps, bound by the OpenCV-based reference of
 //! `testdata/README.md` (ECC euclidean with correct rescaling, roboflow trackers on OpenCV 5.1, downscale 2: mean 0.40 px).
 
+#[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
+mod eval;
+
 use std::path::Path;
 
-use rotrack_imgproc::eval::{shared_or_skip, summary, WarpSequence};
+use eval::{shared_or_skip, summary, WarpSequence};
 use rotrack_motion_ecc::{EccCompensator, EccConfig};
 
 #[test]

@@ -39,9 +39,10 @@ pub use brief::{hamming, Descriptor, Pattern, PATCH_RADIUS};
 pub use fast::{detect, Corner};
 
 use rotrack_core::registry::BuildContext;
-use rotrack_core::{Affine2, Error, MotionCompensator, MotionInput, Result, Warp};
+use rotrack_core::{Affine2, MotionCompensator, Result};
+use rotrack_imgproc::cmc::{AlignStep, FrameView, ImageCmc, MaskSpec};
 use rotrack_imgproc::fit::{ransac, RansacConfig, WarpModel};
-use rotrack_imgproc::{filter, frame_gray, rescale_warp, FeatureMask, GrayImage};
+use rotrack_imgproc::{filter, FeatureMask, GrayImage};
 use serde::{Deserialize, Serialize};
 
 /// Config of the `orb` motion compensator.
@@ -135,39 +136,18 @@ pub struct Features {
     pub descriptors: Vec<Descriptor>,
 }
 
-/// ORB CMC: FAST + rotated BRIEF features matched to the previous frame's.
-pub struct OrbCompensator {
+/// The ORB step of the shared driver: FAST + rotated BRIEF features, matched to the previous
+/// frame's.
+pub struct Orb {
     cfg: OrbConfig,
     ransac: RansacConfig,
     pattern: Option<Pattern>,
-    previous: Option<(Features, (usize, usize))>,
-    failures: u64,
 }
 
-impl OrbCompensator {
-    /// A compensator with the given config (checked).
-    pub fn new(cfg: OrbConfig) -> Result<Self> {
-        cfg.validate().map_err(|message| Error::Config {
-            role: String::new(),
-            kind: String::new(),
-            source_name: String::new(),
-            message,
-        })?;
-        Ok(OrbCompensator {
-            ransac: RansacConfig {
-                threshold: cfg.ransac_threshold,
-                max_iters: cfg.ransac_max_iters,
-                confidence: cfg.ransac_confidence,
-                refine_iters: 10,
-                seed: cfg.seed,
-            },
-            cfg,
-            pattern: None,
-            previous: None,
-            failures: 0,
-        })
-    }
+/// ORB CMC: FAST + rotated BRIEF features matched to the previous frame's.
+pub type OrbCompensator = ImageCmc<Orb>;
 
+impl Orb {
     /// Detects and describes the features of a downscaled grayscale frame.
     pub fn features(&mut self, gray: &GrayImage, mask: Option<&FeatureMask>) -> Features {
         if self
@@ -332,52 +312,48 @@ impl OrbCompensator {
     }
 }
 
-impl MotionCompensator for OrbCompensator {
-    fn estimate(&mut self, input: &MotionInput<'_>) -> Result<Warp> {
-        let ds = self.cfg.downscale as usize;
-        let gray = frame_gray(input, ds, "motion orb")?;
-        let size = (gray.width, gray.height);
-        let dets: &[rotrack_core::Detection] = if self.cfg.mask_detections {
-            input.detections
-        } else {
-            &[]
-        };
-        let mask =
-            FeatureMask::for_frame(gray.width, gray.height, self.cfg.border, dets, ds as f64);
-        let features = self.features(&gray, Some(&mask));
-        let previous = self.previous.take();
-        let warp = match &previous {
-            None => Warp::IDENTITY,
-            Some((_, prev_size)) if *prev_size != size => {
-                return Err(Error::frame(
-                    input.frame.index,
-                    format!(
-                        "motion orb: frame size {size:?} differs from the previous {prev_size:?}"
-                    ),
-                ))
-            }
-            Some((prev, _)) => match self.warp_from(prev, &features, size) {
-                Ok(w) => Warp::Affine(rescale_warp(&w, ds as f64)),
-                Err(why) => {
-                    self.failures += 1;
-                    tracing::warn!(
-                        frame = input.frame.index,
-                        "motion orb: {why}; using the identity"
-                    );
-                    Warp::IDENTITY
-                }
+impl AlignStep for Orb {
+    type Config = OrbConfig;
+    type Prepared = (Features, (usize, usize));
+    const NAME: &'static str = "motion orb";
+
+    fn new(cfg: OrbConfig) -> std::result::Result<Self, String> {
+        cfg.validate()?;
+        Ok(Orb {
+            ransac: RansacConfig {
+                threshold: cfg.ransac_threshold,
+                max_iters: cfg.ransac_max_iters,
+                confidence: cfg.ransac_confidence,
+                refine_iters: 10,
+                seed: cfg.seed,
             },
-        };
-        self.previous = Some((features, size));
-        Ok(warp)
+            cfg,
+            pattern: None,
+        })
     }
 
-    fn needs_color(&self) -> bool {
-        true
+    fn downscale(&self) -> usize {
+        self.cfg.downscale as usize
     }
 
-    fn failures(&self) -> u64 {
-        self.failures
+    fn mask_spec(&self) -> Option<MaskSpec> {
+        Some(MaskSpec {
+            border: self.cfg.border,
+            detections: self.cfg.mask_detections,
+        })
+    }
+
+    fn prepare(&mut self, gray: GrayImage, view: &FrameView<'_>) -> Self::Prepared {
+        (self.features(&gray, view.mask), (gray.width, gray.height))
+    }
+
+    fn align(
+        &mut self,
+        prev: &Self::Prepared,
+        cur: &Self::Prepared,
+        _last: Option<&Affine2>,
+    ) -> std::result::Result<Affine2, String> {
+        self.warp_from(&prev.0, &cur.0, cur.1)
     }
 }
 
@@ -396,12 +372,17 @@ rotrack_core::register_component! {
 /// Referenced by the `rotrack` facade so that the linker keeps this crate's registration.
 pub fn link() {}
 
+// The plugins' test and bench harness (not part of any library).
+#[cfg(test)]
+#[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
+mod eval;
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn config_rejects_unknown_keys_and_bad_values() {
-        rotrack_imgproc::eval::assert_config_conventions("ratio = 1.5", OrbCompensator::new);
+        crate::eval::assert_config_conventions("ratio = 1.5", OrbCompensator::new);
     }
 }

@@ -1,10 +1,13 @@
 //! Accuracy on SYNTH-640 against its true warps, bound by the OpenCV-based reference of
 //! `testdata/README.md` (BoT-SORT gmc.py ORB, downscale 2: mean 0.36 px).
 
+#[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
+mod eval;
+
 use std::path::Path;
 
+use eval::{shared_or_skip, summary, WarpSequence};
 use rotrack_core::MotionCompensator;
-use rotrack_imgproc::eval::{shared_or_skip, summary, WarpSequence};
 use rotrack_motion_orb::{OrbCompensator, OrbConfig};
 
 #[test]

@@ -1,13 +1,20 @@
 //! Milliseconds per frame of the `sof` compensator on SYNTH-640 (640x480, downscale 2), images
 //! decoded beforehand. Each sample primes a fresh compensator with frame k-1 (untimed) and times
 //! the estimate for frame k, k = 2..=60 in turn.
+//!
+//! Also on a synthetic 1280x720 textured pair with a known shift (`HdPair`, downscale 2): the
+//! same priming, then the estimate for the second frame.
 //! Run: `cargo bench -p rotrack-motion-sof --bench bench_sof`.
 
-use rotrack_imgproc::eval::{bench_frame, cpu_time_report};
+#[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
+mod eval;
+
+use eval::{bench_frame, bench_hd_frame, cpu_time_report, cpu_time_report_hd, HdPair};
 use rotrack_motion_sof::{SofConfig, SparseFlowCompensator};
 
 fn main() {
     cpu_time_report("sof", make);
+    cpu_time_report_hd("sof", 15, make);
     divan::main();
 }
 
@@ -18,4 +25,9 @@ fn make() -> SparseFlowCompensator {
 #[divan::bench(sample_count = 59, sample_size = 1)]
 fn sof_frame_640x480(b: divan::Bencher) {
     bench_frame(b, "sof", make);
+}
+
+#[divan::bench(sample_count = 30, sample_size = 1)]
+fn sof_frame_1280x720(b: divan::Bencher) {
+    bench_hd_frame(b, &HdPair::new(), make);
 }

@@ -37,9 +37,10 @@ pub use corners::{good_features, min_eigenvalues, CornerParams};
 pub use lk::{track, LkParams, LkPyramid};
 
 use rotrack_core::registry::BuildContext;
-use rotrack_core::{Error, MotionCompensator, MotionInput, Result, Warp};
+use rotrack_core::{Affine2, MotionCompensator, Result};
+use rotrack_imgproc::cmc::{AlignStep, FrameView, ImageCmc, MaskSpec};
 use rotrack_imgproc::fit::{ransac, RansacConfig, WarpModel};
-use rotrack_imgproc::{frame_gray, rescale_warp, FeatureMask};
+use rotrack_imgproc::GrayImage;
 use serde::{Deserialize, Serialize};
 
 /// Config of the `sof` motion compensator.
@@ -133,68 +134,33 @@ impl SofConfig {
     }
 }
 
-struct Previous {
+/// A frame prepared for tracking: its pyramid and its corners.
+pub struct SofFrame {
     pyramid: LkPyramid,
     corners: Vec<[f32; 2]>,
-    size: (usize, usize),
-    /// The last estimated warp (downscaled pixels), the prediction for this frame's motion.
-    motion: Option<rotrack_core::Affine2>,
 }
 
-/// Sparse optical flow CMC: corners of the previous frame tracked into this one.
-pub struct SparseFlowCompensator {
+/// The sparse flow step of the shared driver: corners of the previous frame tracked into this one.
+pub struct SparseFlow {
     cfg: SofConfig,
     corner_params: CornerParams,
     lk_params: LkParams,
     ransac: RansacConfig,
-    previous: Option<Previous>,
-    failures: u64,
 }
 
-impl SparseFlowCompensator {
-    /// A compensator with the given config (checked).
-    pub fn new(cfg: SofConfig) -> Result<Self> {
-        cfg.validate().map_err(|message| Error::Config {
-            role: String::new(),
-            kind: String::new(),
-            source_name: String::new(),
-            message,
-        })?;
-        Ok(SparseFlowCompensator {
-            corner_params: CornerParams {
-                max_corners: cfg.max_corners,
-                quality_level: cfg.quality_level,
-                min_distance: cfg.min_distance,
-                block_size: cfg.block_size,
-            },
-            lk_params: LkParams {
-                win_size: cfg.win_size,
-                max_level: cfg.max_level,
-                max_iters: cfg.max_iters,
-                epsilon: cfg.epsilon as f32,
-                min_eigen: cfg.min_eigen as f32,
-            },
-            ransac: RansacConfig {
-                threshold: cfg.ransac_threshold,
-                max_iters: cfg.ransac_max_iters,
-                confidence: cfg.ransac_confidence,
-                refine_iters: 10,
-                seed: cfg.seed,
-            },
-            cfg,
-            previous: None,
-            failures: 0,
-        })
-    }
+/// Sparse optical flow CMC: corners of the previous frame tracked into this one.
+pub type SparseFlowCompensator = ImageCmc<SparseFlow>;
 
+impl SparseFlow {
     /// The warp between the previous frame and `current` (downscaled pixels), or why there is none.
     fn warp_from(
         &self,
-        prev: &Previous,
+        prev: &SofFrame,
         current: &LkPyramid,
-    ) -> std::result::Result<rotrack_core::Affine2, String> {
+        motion: Option<&Affine2>,
+    ) -> std::result::Result<Affine2, String> {
         // Constant camera motion: start each search where the last warp would put the corner.
-        let guesses: Option<Vec<[f32; 2]>> = prev.motion.filter(|_| self.cfg.predict).map(|w| {
+        let guesses: Option<Vec<[f32; 2]>> = motion.filter(|_| self.cfg.predict).map(|w| {
             prev.corners
                 .iter()
                 .map(|p| {
@@ -237,59 +203,63 @@ impl SparseFlowCompensator {
     }
 }
 
-impl MotionCompensator for SparseFlowCompensator {
-    fn estimate(&mut self, input: &MotionInput<'_>) -> Result<Warp> {
-        let ds = self.cfg.downscale as usize;
-        let gray = frame_gray(input, ds, "motion sof")?;
-        let mask = self.cfg.mask_detections.then(|| {
-            FeatureMask::for_frame(gray.width, gray.height, 0.02, input.detections, ds as f64)
-        });
-        let pyramid = LkPyramid::new(&gray, &self.lk_params);
-        let corners = good_features(&gray, &self.corner_params, mask.as_ref());
-        let size = (gray.width, gray.height);
-        let previous = self.previous.take();
-        let mut motion = None;
-        let warp = match &previous {
-            None => Warp::IDENTITY,
-            Some(prev) if prev.size != size => {
-                return Err(Error::frame(
-                    input.frame.index,
-                    format!(
-                        "motion sof: frame size {size:?} differs from the previous {:?}",
-                        prev.size
-                    ),
-                ))
-            }
-            Some(prev) => match self.warp_from(prev, &pyramid) {
-                Ok(w) => {
-                    motion = Some(w);
-                    Warp::Affine(rescale_warp(&w, ds as f64))
-                }
-                Err(why) => {
-                    self.failures += 1;
-                    tracing::warn!(
-                        frame = input.frame.index,
-                        "motion sof: {why}; using the identity"
-                    );
-                    Warp::IDENTITY
-                }
+impl AlignStep for SparseFlow {
+    type Config = SofConfig;
+    type Prepared = SofFrame;
+    const NAME: &'static str = "motion sof";
+
+    fn new(cfg: SofConfig) -> std::result::Result<Self, String> {
+        cfg.validate()?;
+        Ok(SparseFlow {
+            corner_params: CornerParams {
+                max_corners: cfg.max_corners,
+                quality_level: cfg.quality_level,
+                min_distance: cfg.min_distance,
+                block_size: cfg.block_size,
             },
-        };
-        self.previous = Some(Previous {
-            pyramid,
-            corners,
-            size,
-            motion,
-        });
-        Ok(warp)
+            lk_params: LkParams {
+                win_size: cfg.win_size,
+                max_level: cfg.max_level,
+                max_iters: cfg.max_iters,
+                epsilon: cfg.epsilon as f32,
+                min_eigen: cfg.min_eigen as f32,
+            },
+            ransac: RansacConfig {
+                threshold: cfg.ransac_threshold,
+                max_iters: cfg.ransac_max_iters,
+                confidence: cfg.ransac_confidence,
+                refine_iters: 10,
+                seed: cfg.seed,
+            },
+            cfg,
+        })
     }
 
-    fn needs_color(&self) -> bool {
-        true
+    fn downscale(&self) -> usize {
+        self.cfg.downscale as usize
     }
 
-    fn failures(&self) -> u64 {
-        self.failures
+    fn mask_spec(&self) -> Option<MaskSpec> {
+        self.cfg.mask_detections.then_some(MaskSpec {
+            border: 0.02,
+            detections: true,
+        })
+    }
+
+    fn prepare(&mut self, gray: GrayImage, view: &FrameView<'_>) -> SofFrame {
+        SofFrame {
+            pyramid: LkPyramid::new(&gray, &self.lk_params),
+            corners: good_features(&gray, &self.corner_params, view.mask),
+        }
+    }
+
+    fn align(
+        &mut self,
+        prev: &SofFrame,
+        cur: &SofFrame,
+        last: Option<&Affine2>,
+    ) -> std::result::Result<Affine2, String> {
+        self.warp_from(prev, &cur.pyramid, last)
     }
 }
 
@@ -308,15 +278,17 @@ rotrack_core::register_component! {
 /// Referenced by the `rotrack` facade so that the linker keeps this crate's registration.
 pub fn link() {}
 
+// The plugins' test and bench harness (not part of any library).
+#[cfg(test)]
+#[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
+mod eval;
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn config_rejects_unknown_keys_and_bad_values() {
-        rotrack_imgproc::eval::assert_config_conventions(
-            "win_size = 4",
-            SparseFlowCompensator::new,
-        );
+        crate::eval::assert_config_conventions("win_size = 4", SparseFlowCompensator::new);
     }
 }

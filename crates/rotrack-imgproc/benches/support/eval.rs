@@ -1,11 +1,24 @@
-//! Scoring a motion compensator against true warps on an image sequence (feature `eval`): the
-//! harness of the accuracy tests and benchmarks of the CMC plugins.
+//! Scoring a motion compensator against true warps on an image sequence: the harness of the
+//! accuracy tests and benchmarks of the image CMC plugins (`motion-ecc`, `motion-orb`,
+//! `motion-sof`) and of this crate's benchmarks.
+//!
+//! It is not part of the library: a test or bench includes it as a module,
+//!
+//! ```ignore
+//! #[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
+//! mod eval;
+//! ```
+//!
+//! with `rotrack-core`, `rotrack-io`, `rayon`, `divan` and `serde` among its dev-dependencies. Each
+//! user needs only some of the helpers, hence the `dead_code` allowance.
+#![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use rotrack_core::{
-    Affine2, ColorImage, Detection, Error, Frame, MotionCompensator, MotionInput, Result, Warp,
+    Affine2, BBox, ColorImage, Detection, Error, Frame, MotionCompensator, MotionInput, Result,
+    Warp,
 };
 
 /// The shared data folder: `$ROTRACK_SHARED`, else `shared/` beside the checkout (`root` is the
@@ -258,4 +271,187 @@ where
     );
     let back: C = parse_config(&defaults).unwrap();
     assert_eq!(back, C::default());
+}
+
+// ---- A synthetic HD frame pair with a known shift ----
+
+/// A value in `[0, 1)` hashed from a lattice point.
+fn lattice(ix: i64, iy: i64, seed: u64) -> f64 {
+    let mut z = (ix as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (iy as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
+        ^ seed.wrapping_mul(0x1656_67B1_9E37_79F9);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// Smooth value noise of the given period (pixels), in `[0, 1)`.
+fn value_noise(x: f64, y: f64, period: f64, seed: u64) -> f64 {
+    let (u, v) = (x / period, y / period);
+    let (i, j) = (u.floor(), v.floor());
+    let s = |t: f64| t * t * (3.0 - 2.0 * t);
+    let (fu, fv) = (s(u - i), s(v - j));
+    let (i, j) = (i as i64, j as i64);
+    let top = lattice(i, j, seed) * (1.0 - fu) + lattice(i + 1, j, seed) * fu;
+    let bot = lattice(i, j + 1, seed) * (1.0 - fu) + lattice(i + 1, j + 1, seed) * fu;
+    top * (1.0 - fv) + bot * fv
+}
+
+/// The texture's intensity (0..255) at a real position: smooth noise over four octaves plus
+/// blocks with sharp edges, so every method finds corners and gradients.
+fn texture(x: f64, y: f64) -> f64 {
+    let smooth = 0.3 * value_noise(x, y, 64.0, 1)
+        + 0.25 * value_noise(x, y, 17.0, 2)
+        + 0.2 * value_noise(x, y, 7.0, 3)
+        + 0.1 * value_noise(x, y, 3.0, 4);
+    let block = lattice((x / 23.0).floor() as i64, (y / 19.0).floor() as i64, 5);
+    255.0 * (smooth + 0.15 * block)
+}
+
+/// The shift of the synthetic HD pair: the content of the second frame lies this many pixels
+/// right of and below where it lies in the first.
+pub const HD_SHIFT: (f64, f64) = (6.4, -3.2);
+
+/// A synthetic 1280x720 colour frame of a fixed texture moved by `shift` pixels.
+pub fn hd_frame(shift: (f64, f64)) -> ColorImage {
+    let (w, h) = (1280u32, 720u32);
+    let mut data = Vec::with_capacity(w as usize * h as usize * 3);
+    for y in 0..h {
+        for x in 0..w {
+            let v = texture(x as f64 - shift.0, y as f64 - shift.1);
+            let v = v.clamp(0.0, 255.0);
+            data.extend_from_slice(&[v as u8; 3]);
+        }
+    }
+    ColorImage {
+        width: w,
+        height: h,
+        data,
+    }
+}
+
+/// A few still detection boxes for the HD pair (masked by the compensators).
+pub fn hd_detections() -> Vec<Detection> {
+    [
+        (100.0, 200.0, 180.0, 400.0),
+        (600.0, 300.0, 660.0, 460.0),
+        (1000.0, 100.0, 1100.0, 350.0),
+    ]
+    .iter()
+    .map(|&(x1, y1, x2, y2)| Detection::new(BBox::new(x1, y1, x2, y2), 0.9))
+    .collect()
+}
+
+/// The HD pair as the pipeline would hand it to a motion compensator: frame 1 (the texture) and
+/// frame 2 (the texture moved by [`HD_SHIFT`]), both with [`hd_detections`].
+pub struct HdPair {
+    /// The two frames.
+    pub frames: [Frame; 2],
+    /// The detections of either frame.
+    pub detections: Vec<Detection>,
+}
+
+impl HdPair {
+    /// Renders the pair (about a second of CPU time in a debug build).
+    pub fn new() -> Self {
+        let frame = |k: u32, shift| {
+            let img = Arc::new(hd_frame(shift));
+            Frame {
+                index: k,
+                timestamp: (k - 1) as f64 / 30.0,
+                width: img.width,
+                height: img.height,
+                color: Some(img),
+                ..Default::default()
+            }
+        };
+        HdPair {
+            frames: [frame(1, (0.0, 0.0)), frame(2, HD_SHIFT)],
+            detections: hd_detections(),
+        }
+    }
+
+    /// The input of frame `k` (0 or 1).
+    pub fn input(&self, k: usize) -> MotionInput<'_> {
+        MotionInput {
+            frame: &self.frames[k],
+            detections: &self.detections,
+        }
+    }
+
+    /// Primes `comp` with the first frame and returns its warp for the second.
+    pub fn estimate(&self, comp: &mut dyn MotionCompensator) -> Result<Warp> {
+        comp.estimate(&self.input(0))?;
+        comp.estimate(&self.input(1))
+    }
+
+    /// The error of `warp` against the true shift: the mean distance on the corners and the
+    /// centre, full resolution (`None` for a homography).
+    pub fn error(&self, warp: &Warp) -> Option<f64> {
+        let Warp::Affine(a) = warp else {
+            return None;
+        };
+        let truth = Affine2::translation(HD_SHIFT.0, HD_SHIFT.1);
+        Some(a.mean_corner_distance(&truth, 1280.0, 720.0))
+    }
+}
+
+impl Default for HdPair {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Prints the thread CPU time of one estimate on the HD pair (the median of `runs`, each on a fresh
+/// compensator primed with the first frame, untimed), on one thread, and the warp's error.
+pub fn cpu_time_report_hd<C: MotionCompensator>(
+    name: &str,
+    runs: usize,
+    mut make: impl FnMut() -> C,
+) {
+    let pair = HdPair::new();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("thread pool");
+    let mut times = Vec::with_capacity(runs);
+    let mut warp = Warp::IDENTITY;
+    for _ in 0..runs.max(1) {
+        let mut comp = make();
+        comp.estimate(&pair.input(0)).expect("estimate");
+        let Some(start) = thread_cpu_ns() else {
+            eprintln!("{name}: thread CPU time unavailable on this system");
+            return;
+        };
+        // The timed estimate runs on the pool's only thread, as does its clock.
+        let (w, ns) = pool.install(|| {
+            let t0 = thread_cpu_ns().unwrap_or(start);
+            let w = comp.estimate(&pair.input(1)).expect("estimate");
+            (w, thread_cpu_ns().unwrap_or(t0) - t0)
+        });
+        warp = w;
+        times.push(ns as f64 / 1e6);
+    }
+    let (_, median, _) = summary(&times);
+    eprintln!(
+        "{name}: {median:.2} ms of one thread's CPU time per frame (synthetic 1280x720 pair, shift {HD_SHIFT:?}, median of {}), error {:.3} px",
+        times.len(),
+        pair.error(&warp).unwrap_or(f64::NAN)
+    );
+}
+
+/// The body of a plugin's divan benchmark on the HD pair: each sample primes a fresh compensator
+/// from `make` with the first frame (untimed) and times the estimate for the second.
+pub fn bench_hd_frame<C: MotionCompensator>(
+    b: divan::Bencher,
+    pair: &HdPair,
+    mut make: impl FnMut() -> C,
+) {
+    b.with_inputs(|| {
+        let mut comp = make();
+        comp.estimate(&pair.input(0)).expect("estimate");
+        comp
+    })
+    .bench_local_values(|mut comp| comp.estimate(&pair.input(1)).expect("estimate"));
 }
