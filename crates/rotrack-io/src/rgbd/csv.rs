@@ -1,0 +1,110 @@
+//! The line reader shared by the `imu.csv`, `times.txt` and ground-truth readers: numeric CSV rows one
+//! line at a time, with errors naming the file and line.
+
+use std::fs::File;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+
+use rotrack_core::{Error, Result};
+
+/// Streams numeric CSV rows of a file, one line at a time, with 1-based line numbers.
+pub(super) struct CsvLines {
+    pub(super) path: PathBuf,
+    lines: std::io::Lines<BufReader<File>>,
+    pub(super) line: usize,
+}
+
+impl CsvLines {
+    pub(super) fn open(path: &Path) -> Result<Self> {
+        let file = File::open(path).map_err(|e| Error::io(path, e))?;
+        Ok(CsvLines {
+            path: path.to_path_buf(),
+            lines: BufReader::new(file).lines(),
+            line: 0,
+        })
+    }
+
+    /// The next non-empty line, trimmed, with its number.
+    pub(super) fn next_line(&mut self) -> Result<Option<(usize, String)>> {
+        loop {
+            let Some(l) = self.lines.next() else {
+                return Ok(None);
+            };
+            self.line += 1;
+            let l = l.map_err(|e| Error::io(&self.path, e))?;
+            let t = l.trim();
+            if !t.is_empty() {
+                return Ok(Some((self.line, t.to_string())));
+            }
+        }
+    }
+
+    /// Parses `n` comma-separated finite numbers (extra columns are an error too).
+    pub(super) fn numbers<const N: usize>(
+        &self,
+        line: usize,
+        text: &str,
+        names: &[&str; N],
+    ) -> Result<[f64; N]> {
+        let cols: Vec<&str> = text.split(',').map(str::trim).collect();
+        if cols.len() != N {
+            return Err(Error::parse(
+                &self.path,
+                line,
+                format!(
+                    "expected {N} comma-separated fields ({}), found {}",
+                    names.join(","),
+                    cols.len()
+                ),
+            ));
+        }
+        let mut out = [0.0; N];
+        for (i, c) in cols.iter().enumerate() {
+            let v: f64 = c.parse().map_err(|_| {
+                Error::parse(
+                    &self.path,
+                    line,
+                    format!("field `{}` is not a number: `{c}`", names[i]),
+                )
+            })?;
+            if !v.is_finite() {
+                return Err(Error::parse(
+                    &self.path,
+                    line,
+                    format!("field `{}` is not finite: `{c}`", names[i]),
+                ));
+            }
+            out[i] = v;
+        }
+        Ok(out)
+    }
+}
+
+/// Reads the first non-empty line and checks that it is `header` (spaces ignored).
+pub(super) fn expect_header(csv: &mut CsvLines, header: &str) -> Result<()> {
+    match csv.next_line()? {
+        Some((_, h)) if h.replace(' ', "") == header => Ok(()),
+        Some((line, h)) => Err(Error::parse(
+            &csv.path,
+            line,
+            format!("expected the header `{header}`, found `{h}`"),
+        )),
+        None => Err(Error::parse(
+            &csv.path,
+            0,
+            format!("empty file; expected the header `{header}`"),
+        )),
+    }
+}
+
+/// `v` as a whole number >= 0; `what` names the field in the error.
+pub(super) fn whole(path: &Path, line: usize, v: f64, what: &str) -> Result<u64> {
+    if v.fract() != 0.0 || v < 0.0 {
+        return Err(Error::parse(
+            path,
+            line,
+            format!("`{what}` must be a whole number >= 0, found {v}"),
+        ));
+    }
+    Ok(v as u64)
+}
