@@ -132,66 +132,12 @@ pub fn parse_detections(
     seq_length: Option<u32>,
 ) -> Result<Vec<Vec<Detection>>> {
     let mut frames: Vec<Vec<Detection>> = vec![Vec::new(); seq_length.unwrap_or(0) as usize];
-    for (i, raw) in text.lines().enumerate() {
-        let line = i + 1;
-        let raw = raw.trim();
-        if raw.is_empty() {
-            continue;
+    for row in parse_rows(text, path, RowFormat::Detections { seq_length })? {
+        let frame = row.frame as usize;
+        if frames.len() < frame {
+            frames.resize(frame, Vec::new());
         }
-        let cols: Vec<&str> = raw.split(',').collect();
-        if cols.len() < 7 {
-            return Err(Error::parse(
-                path,
-                line,
-                format!(
-                    "expected at least 7 comma-separated fields, found {}",
-                    cols.len()
-                ),
-            ));
-        }
-        let frame_f: f64 = field(path, line, &cols, 0, "frame")?;
-        if frame_f.fract() != 0.0 || frame_f < 1.0 {
-            return Err(Error::parse(
-                path,
-                line,
-                format!("frame must be a whole number >= 1, found `{}`", cols[0]),
-            ));
-        }
-        let frame = frame_f as u32;
-        if let Some(n) = seq_length {
-            if frame > n {
-                return Err(Error::parse(
-                    path,
-                    line,
-                    format!("frame {frame} is beyond seqLength {n}"),
-                ));
-            }
-        }
-        let left: f64 = field(path, line, &cols, 2, "left")?;
-        let top: f64 = field(path, line, &cols, 3, "top")?;
-        let width: f64 = field(path, line, &cols, 4, "width")?;
-        let height: f64 = field(path, line, &cols, 5, "height")?;
-        let score: f64 = field(path, line, &cols, 6, "score")?;
-        if ![left, top, width, height, score]
-            .iter()
-            .all(|v| v.is_finite())
-        {
-            return Err(Error::parse(path, line, "non-finite value"));
-        }
-        if width < 0.0 || height < 0.0 {
-            return Err(Error::parse(
-                path,
-                line,
-                format!("negative box size {width}x{height}"),
-            ));
-        }
-        if frames.len() < frame as usize {
-            frames.resize(frame as usize, Vec::new());
-        }
-        frames[frame as usize - 1].push(Detection::new(
-            BBox::from_tlwh(left, top, width, height),
-            score,
-        ));
+        frames[frame - 1].push(Detection::new(row.bbox, row.conf));
     }
     Ok(frames)
 }
@@ -240,66 +186,124 @@ pub struct MotRow {
 /// Reads a results or ground-truth file (`frame,id,left,top,width,height,conf[,class,visibility,...]`).
 pub fn read_rows(path: &Path) -> Result<Vec<MotRow>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse_rows(&text, path, RowFormat::Tracks)
+}
+
+/// The row layout a reader expects.
+#[derive(Debug, Clone, Copy)]
+enum RowFormat {
+    /// `det.txt`: `frame,-1,left,top,width,height,score,...`. The id column is not read (rows get id
+    /// -1), a frame beyond `seq_length` is an error, and sizes must not be negative.
+    Detections { seq_length: Option<u32> },
+    /// Results and ground truth: `frame,id,left,top,width,height[,conf[,class[,visibility]]],...`;
+    /// a missing conf is 1.
+    Tracks,
+}
+
+/// Parses every non-empty line of `text` as a row of `format`; errors name `path` and the line.
+fn parse_rows(text: &str, path: &Path, format: RowFormat) -> Result<Vec<MotRow>> {
     let mut rows = Vec::new();
     for (i, raw) in text.lines().enumerate() {
-        let line = i + 1;
         let raw = raw.trim();
-        if raw.is_empty() {
-            continue;
+        if !raw.is_empty() {
+            rows.push(parse_row(path, i + 1, raw, format)?);
         }
-        let cols: Vec<&str> = raw.split(',').collect();
-        if cols.len() < 6 {
-            return Err(Error::parse(
-                path,
-                line,
-                format!(
-                    "expected at least 6 comma-separated fields, found {}",
-                    cols.len()
-                ),
-            ));
-        }
-        let frame_f: f64 = field(path, line, &cols, 0, "frame")?;
-        if frame_f.fract() != 0.0 || frame_f < 1.0 {
-            return Err(Error::parse(
-                path,
-                line,
-                format!("frame must be a whole number >= 1, found `{}`", cols[0]),
-            ));
-        }
-        let id_f: f64 = field(path, line, &cols, 1, "id")?;
-        let left: f64 = field(path, line, &cols, 2, "left")?;
-        let top: f64 = field(path, line, &cols, 3, "top")?;
-        let width: f64 = field(path, line, &cols, 4, "width")?;
-        let height: f64 = field(path, line, &cols, 5, "height")?;
-        if ![left, top, width, height].iter().all(|v| v.is_finite()) {
-            return Err(Error::parse(path, line, "non-finite box"));
-        }
-        let conf = if cols.len() > 6 {
-            field(path, line, &cols, 6, "conf")?
-        } else {
-            1.0
-        };
-        let class = if cols.len() > 7 {
-            Some(field::<f64>(path, line, &cols, 7, "class")? as i64)
-        } else {
-            None
-        };
-        let visibility = if cols.len() > 8 {
-            Some(field(path, line, &cols, 8, "visibility")?)
-        } else {
-            None
-        };
-        rows.push(MotRow {
-            frame: frame_f as u32,
-            id: id_f as i64,
-            bbox: BBox::from_tlwh(left, top, width, height),
-            conf,
-            class,
-            visibility,
-            line,
-        });
     }
     Ok(rows)
+}
+
+/// Parses one row: `raw` is the trimmed, non-empty text of the 1-based line `line` of `path`.
+fn parse_row(path: &Path, line: usize, raw: &str, format: RowFormat) -> Result<MotRow> {
+    let min_fields = match format {
+        RowFormat::Detections { .. } => 7,
+        RowFormat::Tracks => 6,
+    };
+    let cols: Vec<&str> = raw.split(',').collect();
+    if cols.len() < min_fields {
+        return Err(Error::parse(
+            path,
+            line,
+            format!(
+                "expected at least {min_fields} comma-separated fields, found {}",
+                cols.len()
+            ),
+        ));
+    }
+    let frame_f: f64 = field(path, line, &cols, 0, "frame")?;
+    if frame_f.fract() != 0.0 || frame_f < 1.0 {
+        return Err(Error::parse(
+            path,
+            line,
+            format!("frame must be a whole number >= 1, found `{}`", cols[0]),
+        ));
+    }
+    let frame = frame_f as u32;
+    let id = match format {
+        RowFormat::Detections { seq_length } => {
+            if let Some(n) = seq_length.filter(|&n| frame > n) {
+                return Err(Error::parse(
+                    path,
+                    line,
+                    format!("frame {frame} is beyond seqLength {n}"),
+                ));
+            }
+            -1
+        }
+        RowFormat::Tracks => field::<f64>(path, line, &cols, 1, "id")? as i64,
+    };
+    let left: f64 = field(path, line, &cols, 2, "left")?;
+    let top: f64 = field(path, line, &cols, 3, "top")?;
+    let width: f64 = field(path, line, &cols, 4, "width")?;
+    let height: f64 = field(path, line, &cols, 5, "height")?;
+    let (conf, class, visibility) = match format {
+        RowFormat::Detections { .. } => {
+            let score: f64 = field(path, line, &cols, 6, "score")?;
+            if ![left, top, width, height, score]
+                .iter()
+                .all(|v| v.is_finite())
+            {
+                return Err(Error::parse(path, line, "non-finite value"));
+            }
+            if width < 0.0 || height < 0.0 {
+                return Err(Error::parse(
+                    path,
+                    line,
+                    format!("negative box size {width}x{height}"),
+                ));
+            }
+            (score, None, None)
+        }
+        RowFormat::Tracks => {
+            if ![left, top, width, height].iter().all(|v| v.is_finite()) {
+                return Err(Error::parse(path, line, "non-finite box"));
+            }
+            let conf = if cols.len() > 6 {
+                field(path, line, &cols, 6, "conf")?
+            } else {
+                1.0
+            };
+            let class = if cols.len() > 7 {
+                Some(field::<f64>(path, line, &cols, 7, "class")? as i64)
+            } else {
+                None
+            };
+            let visibility = if cols.len() > 8 {
+                Some(field(path, line, &cols, 8, "visibility")?)
+            } else {
+                None
+            };
+            (conf, class, visibility)
+        }
+    };
+    Ok(MotRow {
+        frame,
+        id,
+        bbox: BBox::from_tlwh(left, top, width, height),
+        conf,
+        class,
+        visibility,
+        line,
+    })
 }
 
 /// `<dir>/det/det.txt`.
@@ -341,6 +345,35 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("negative"), "{e}");
+    }
+
+    #[test]
+    fn parses_track_rows_and_names_bad_lines() {
+        let p = Path::new("gt.txt");
+        let rows = parse_rows(
+            "1,2,10,20,30,40\n\n2,3,1,2,3,4,0.5,1,0.25\n",
+            p,
+            RowFormat::Tracks,
+        )
+        .unwrap();
+        assert_eq!(rows.len(), 2);
+        assert_eq!((rows[0].frame, rows[0].id, rows[0].conf), (1, 2, 1.0));
+        assert_eq!(rows[0].bbox, BBox::new(10.0, 20.0, 40.0, 60.0));
+        assert_eq!((rows[1].class, rows[1].visibility), (Some(1), Some(0.25)));
+        assert_eq!(rows[1].line, 3);
+
+        let e = parse_rows("1,2,10,20,30,40\n1,x,10,20,30,40\n", p, RowFormat::Tracks)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("gt.txt:2") && e.contains("id"), "{e}");
+        let e = parse_rows("1,2,10\n", p, RowFormat::Tracks)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("gt.txt:1") && e.contains("6"), "{e}");
+        let e = parse_rows("0,2,10,20,30,40\n", p, RowFormat::Tracks)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("whole number"), "{e}");
     }
 
     #[test]
