@@ -86,6 +86,12 @@ pub trait AlignStep: Sized + Send {
         cur: &Self::Prepared,
         last: Option<&Affine2>,
     ) -> std::result::Result<Affine2, String>;
+
+    /// Takes back a prepared frame that is no longer needed (the one before the current), so
+    /// that its buffers can serve the next [`Self::prepare`]; the default drops it.
+    fn recycle(&mut self, old: Self::Prepared) {
+        drop(old);
+    }
 }
 
 struct Previous<P> {
@@ -183,6 +189,9 @@ impl<S: AlignStep> MotionCompensator for ImageCmc<S> {
                 }
             }
         };
+        if let Some(old) = previous {
+            self.step.recycle(old.prepared);
+        }
         self.previous = Some(Previous {
             prepared,
             size,

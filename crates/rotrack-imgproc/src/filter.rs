@@ -55,27 +55,75 @@ pub fn gaussian_kernel(ksize: usize, sigma: f64) -> Vec<f32> {
     k.iter().map(|v| (v / s) as f32).collect()
 }
 
+/// Fills `padded` (`row.len() + 2 * r` long) with `row` and `r` reflected pixels on each side
+/// (`BORDER_REFLECT_101`); only the border pixels are reflected one by one. A buffer of another
+/// length gets the same layout as far as it goes (zeros for an empty row).
+#[inline]
+pub fn pad_row_reflect101(row: &[f32], r: usize, padded: &mut [f32]) {
+    let w = row.len();
+    if w == 0 {
+        padded.fill(0.0);
+        return;
+    }
+    let start = r.min(padded.len());
+    let inner = (padded.len() - start).min(w);
+    padded[start..start + inner].copy_from_slice(&row[..inner]);
+    for i in (0..start).chain(start + inner..padded.len()) {
+        padded[i] = row[reflect101(i as isize - r as isize, w)];
+    }
+}
+
+/// `out[x] = Σ_j k[j] · padded[x + j]`, summed in the order of `j` (as a sequential `sum`, so the
+/// values do not depend on how the loop is vectorised across `x`); `padded` is at least
+/// `out.len() + k.len() - 1` long.
+#[inline]
+pub fn convolve_row(padded: &[f32], k: &[f32], out: &mut [f32]) {
+    let Some((&k0, rest)) = k.split_first() else {
+        out.fill(0.0);
+        return;
+    };
+    for (o, p) in out.iter_mut().zip(padded) {
+        *o = k0 * p;
+    }
+    for (j, &kj) in rest.iter().enumerate() {
+        for (o, p) in out.iter_mut().zip(&padded[j + 1..]) {
+            *o += kj * p;
+        }
+    }
+}
+
 /// Convolves each row with `kx` and then each column with `ky` (both odd length).
 pub fn separable(img: &GrayImage, kx: &[f32], ky: &[f32]) -> GrayImage {
+    let mut out = GrayImage::zeros(0, 0);
+    separable_into(img, kx, ky, &mut Vec::new(), &mut out);
+    out
+}
+
+/// [`separable`] into `out` (resized to the image), with `tmp` as scratch: buffers kept between
+/// calls are reused instead of allocated (and page-faulted in) again.
+pub fn separable_into(
+    img: &GrayImage,
+    kx: &[f32],
+    ky: &[f32],
+    tmp: &mut Vec<f32>,
+    out: &mut GrayImage,
+) {
     let (w, h) = (img.width, img.height);
     let rx = kx.len() / 2;
     let ry = ky.len() / 2;
-    let mut tmp = vec![0.0f32; w * h];
+    tmp.clear();
+    tmp.resize(w * h, 0.0);
     let mut padded = vec![0.0f32; w + 2 * rx];
     for y in 0..h {
-        let row = img.row(y);
-        for (i, p) in padded.iter_mut().enumerate() {
-            *p = row[reflect101(i as isize - rx as isize, w)];
-        }
-        let out = &mut tmp[y * w..(y + 1) * w];
-        for (x, o) in out.iter_mut().enumerate() {
-            let win = &padded[x..x + kx.len()];
-            *o = win.iter().zip(kx).map(|(a, b)| a * b).sum();
-        }
+        pad_row_reflect101(img.row(y), rx, &mut padded);
+        convolve_row(&padded, kx, &mut tmp[y * w..(y + 1) * w]);
     }
-    let mut out = vec![0.0f32; w * h];
+    out.width = w;
+    out.height = h;
+    out.data.clear();
+    out.data.resize(w * h, 0.0);
     for y in 0..h {
-        let dst = &mut out[y * w..(y + 1) * w];
+        let dst = &mut out.data[y * w..(y + 1) * w];
         for (j, &k) in ky.iter().enumerate() {
             let sy = reflect101(y as isize + j as isize - ry as isize, h);
             let src = &tmp[sy * w..(sy + 1) * w];
@@ -84,17 +132,24 @@ pub fn separable(img: &GrayImage, kx: &[f32], ky: &[f32]) -> GrayImage {
             }
         }
     }
-    GrayImage {
-        width: w,
-        height: h,
-        data: out,
-    }
 }
 
 /// Gaussian blur with an odd `ksize x ksize` kernel (`sigma <= 0`: OpenCV's default for the size).
 pub fn gaussian_blur(img: &GrayImage, ksize: usize, sigma: f64) -> GrayImage {
     let k = gaussian_kernel(ksize, sigma);
     separable(img, &k, &k)
+}
+
+/// [`gaussian_blur`] into `out`, with `tmp` as scratch (see [`separable_into`]).
+pub fn gaussian_blur_into(
+    img: &GrayImage,
+    ksize: usize,
+    sigma: f64,
+    tmp: &mut Vec<f32>,
+    out: &mut GrayImage,
+) {
+    let k = gaussian_kernel(ksize, sigma);
+    separable_into(img, &k, &k, tmp, out);
 }
 
 /// One pyramid step down: blur with `[1 4 6 4 1] / 16` in both directions and keep every other
@@ -107,10 +162,7 @@ pub fn pyr_down(img: &GrayImage) -> GrayImage {
     let mut tmp = vec![0.0f32; ow * h];
     let mut padded = vec![0.0f32; w + 4];
     for y in 0..h {
-        let row = img.row(y);
-        for (i, p) in padded.iter_mut().enumerate() {
-            *p = row[reflect101(i as isize - 2, w)];
-        }
+        pad_row_reflect101(img.row(y), 2, &mut padded);
         let out = &mut tmp[y * ow..(y + 1) * ow];
         for (ox, o) in out.iter_mut().enumerate() {
             let p = &padded[2 * ox..2 * ox + 5];
@@ -151,24 +203,61 @@ pub fn pyramid(img: &GrayImage, levels: usize, min_size: usize) -> Vec<GrayImage
 }
 
 /// Horizontal and vertical gradients with a 3x3 derivative kernel `[-1 0 1] x [a b a]`, normalised
-/// so that a ramp of slope 1 gives 1.
-fn gradients3(img: &GrayImage, a: f32, b: f32) -> (GrayImage, GrayImage) {
+/// so that a ramp of slope 1 gives 1, written row by row into `gx` and `gy`: row `y` of the image
+/// goes to `[origin + y * stride..][..width]` of each.
+fn gradients3_into(
+    img: &GrayImage,
+    a: f32,
+    b: f32,
+    gx: &mut [f32],
+    gy: &mut [f32],
+    stride: usize,
+    origin: usize,
+) {
     let (w, h) = (img.width, img.height);
     let norm = 1.0 / (2.0 * (2.0 * a + b));
-    let mut gx = vec![0.0f32; w * h];
-    let mut gy = vec![0.0f32; w * h];
     for y in 0..h {
         let up = img.row(reflect101(y as isize - 1, h));
         let mid = img.row(y);
         let dn = img.row(reflect101(y as isize + 1, h));
-        for x in 0..w {
-            let xl = reflect101(x as isize - 1, w);
-            let xr = reflect101(x as isize + 1, w);
+        let o = origin + y * stride;
+        let (ox, oy) = (&mut gx[o..o + w], &mut gy[o..o + w]);
+        let at = |x: usize, xl: usize, xr: usize| {
             let dx = a * (up[xr] - up[xl]) + b * (mid[xr] - mid[xl]) + a * (dn[xr] - dn[xl]);
             let dy = a * (dn[xl] - up[xl]) + b * (dn[x] - up[x]) + a * (dn[xr] - up[xr]);
-            gx[y * w + x] = dx * norm;
-            gy[y * w + x] = dy * norm;
+            (dx * norm, dy * norm)
+        };
+        // Border columns reflect; the interior needs no index arithmetic (and vectorises).
+        for x in [0, w - 1] {
+            let (dx, dy) = at(
+                x,
+                reflect101(x as isize - 1, w),
+                reflect101(x as isize + 1, w),
+            );
+            ox[x] = dx;
+            oy[x] = dy;
         }
+        if w < 3 {
+            continue;
+        }
+        let rows = up.windows(3).zip(mid.windows(3)).zip(dn.windows(3));
+        let outs = ox[1..w - 1].iter_mut().zip(&mut oy[1..w - 1]);
+        for (((u, m), d), (gxo, gyo)) in rows.zip(outs) {
+            let dx = a * (u[2] - u[0]) + b * (m[2] - m[0]) + a * (d[2] - d[0]);
+            let dy = a * (d[0] - u[0]) + b * (d[1] - u[1]) + a * (d[2] - u[2]);
+            *gxo = dx * norm;
+            *gyo = dy * norm;
+        }
+    }
+}
+
+/// [`gradients3_into`] as two new images.
+fn gradients3(img: &GrayImage, a: f32, b: f32) -> (GrayImage, GrayImage) {
+    let (w, h) = (img.width, img.height);
+    let mut gx = vec![0.0f32; w * h];
+    let mut gy = vec![0.0f32; w * h];
+    if w > 0 {
+        gradients3_into(img, a, b, &mut gx, &mut gy, w, 0);
     }
     (
         GrayImage {
@@ -193,6 +282,28 @@ pub fn sobel(img: &GrayImage) -> (GrayImage, GrayImage) {
 /// pyramidal Lucas-Kanade uses).
 pub fn scharr(img: &GrayImage) -> (GrayImage, GrayImage) {
     gradients3(img, 3.0, 10.0)
+}
+
+/// [`scharr`] written into caller buffers (e.g. padded ones): row `y` of the gradients goes to
+/// `gx[origin + y * stride..][..width]` and the same of `gy`. `None`, writing nothing, when the
+/// buffers are too short for that layout or `stride < width`.
+pub fn scharr_into(
+    img: &GrayImage,
+    gx: &mut [f32],
+    gy: &mut [f32],
+    stride: usize,
+    origin: usize,
+) -> Option<()> {
+    let (w, h) = (img.width, img.height);
+    if w == 0 || h == 0 {
+        return Some(());
+    }
+    let end = origin + (h - 1) * stride + w;
+    if stride < w || gx.len() < end || gy.len() < end {
+        return None;
+    }
+    gradients3_into(img, 3.0, 10.0, gx, gy, stride, origin);
+    Some(())
 }
 
 #[cfg(test)]
@@ -234,6 +345,79 @@ mod tests {
             assert!((gx.get(4, 3) - 2.0).abs() < 1e-5 && (gy.get(4, 3) + 0.5).abs() < 1e-5);
             assert!(gx.get(0, 3).abs() < 1e-5);
         }
+    }
+
+    /// A texture with no symmetry, so that border handling errors show.
+    fn texture(w: usize, h: usize) -> GrayImage {
+        GrayImage::from_fn(w, h, |x, y| {
+            ((x * 31 + y * 17) % 23) as f32 * 7.0 + (x as f32 * 0.37).sin() * 11.0 - y as f32
+        })
+    }
+
+    #[test]
+    fn fast_paths_equal_the_direct_per_pixel_formulas_bit_for_bit() {
+        for (w, h) in [(37, 23), (5, 4), (2, 3), (1, 1)] {
+            let img = texture(w, h);
+            // Separable convolution: the per-pixel reflected window and a sequential sum.
+            let k = gaussian_kernel(7, 2.0);
+            let r = k.len() / 2;
+            let horizontal = GrayImage::from_fn(w, h, |x, y| {
+                (0..k.len())
+                    .map(|j| k[j] * img.get(reflect101(x as isize + j as isize - r as isize, w), y))
+                    .sum()
+            });
+            let direct = GrayImage::from_fn(w, h, |x, y| {
+                let mut v = 0.0f32;
+                for (j, kj) in k.iter().enumerate() {
+                    v +=
+                        kj * horizontal.get(x, reflect101(y as isize + j as isize - r as isize, h));
+                }
+                v
+            });
+            assert_eq!(separable(&img, &k, &k), direct, "{w}x{h}");
+            // Gradients: every pixel through reflect101.
+            let (a, b) = (3.0f32, 10.0f32);
+            let norm = 1.0 / (2.0 * (2.0 * a + b));
+            let px = |x: isize, y: isize| img.get(reflect101(x, w), reflect101(y, h));
+            let (gx, gy) = scharr(&img);
+            for y in 0..h as isize {
+                for x in 0..w as isize {
+                    let dx = a * (px(x + 1, y - 1) - px(x - 1, y - 1))
+                        + b * (px(x + 1, y) - px(x - 1, y))
+                        + a * (px(x + 1, y + 1) - px(x - 1, y + 1));
+                    let dy = a * (px(x - 1, y + 1) - px(x - 1, y - 1))
+                        + b * (px(x, y + 1) - px(x, y - 1))
+                        + a * (px(x + 1, y + 1) - px(x + 1, y - 1));
+                    let (x, y) = (x as usize, y as usize);
+                    assert_eq!(
+                        (gx.get(x, y), gy.get(x, y)),
+                        (dx * norm, dy * norm),
+                        "{w}x{h}"
+                    );
+                }
+            }
+            // Into a padded layout: the same values, zeros around.
+            let (stride, pad) = (w + 4, 2);
+            let (mut px_, mut py_) = (vec![0.0; stride * (h + 4)], vec![0.0; stride * (h + 4)]);
+            assert!(scharr_into(&img, &mut px_, &mut py_, stride, pad * stride + pad).is_some());
+            assert_eq!(
+                px_[(pad + h - 1) * stride + pad + w - 1],
+                gx.get(w - 1, h - 1)
+            );
+            assert_eq!(px_[0], 0.0);
+            if w * h > 3 {
+                assert!(scharr_into(&img, &mut px_[..3], &mut py_, stride, 0).is_none());
+            }
+        }
+        let mut padded = [9.0f32; 3];
+        pad_row_reflect101(&[], 1, &mut padded);
+        assert_eq!(padded, [0.0; 3]);
+        pad_row_reflect101(&[1.0, 2.0, 3.0], 2, &mut padded);
+        assert_eq!(
+            padded,
+            [3.0, 2.0, 1.0],
+            "a short buffer gets the layout as far as it goes"
+        );
     }
 
     #[test]

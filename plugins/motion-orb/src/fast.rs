@@ -55,20 +55,40 @@ pub fn detect(
     mask: Option<&FeatureMask>,
     max_corners: usize,
 ) -> Vec<Corner> {
+    detect_into(img, threshold, border, mask, max_corners, &mut Vec::new())
+}
+
+/// [`detect`] with `score` as the per-pixel score buffer: one kept between frames is reused
+/// instead of allocated (and page-faulted in) again.
+pub fn detect_into(
+    img: &GrayImage,
+    threshold: f32,
+    border: usize,
+    mask: Option<&FeatureMask>,
+    max_corners: usize,
+    score: &mut Vec<f32>,
+) -> Vec<Corner> {
     let (w, h) = (img.width, img.height);
     let b = border.max(3);
     if w <= 2 * b + 2 || h <= 2 * b + 2 {
         return Vec::new();
     }
-    let offs: Vec<isize> = CIRCLE
-        .iter()
-        .map(|&(dx, dy)| dy * w as isize + dx)
-        .collect();
-    let mut score = vec![0.0f32; w * h];
+    let offs: [isize; 16] = CIRCLE.map(|(dx, dy)| dy * w as isize + dx);
+    score.clear();
+    score.resize(w * h, 0.0);
     let d = &img.data;
     for y in b..h - b {
+        // The mask row once per row: `None` allows everything, an empty row nothing (as
+        // `FeatureMask::allows` outside the mask).
+        let mask_row: Option<&[bool]> = mask.map(|m| {
+            if y < m.height {
+                &m.allowed[y * m.width..(y + 1) * m.width]
+            } else {
+                &[][..]
+            }
+        });
         for x in b..w - b {
-            if mask.is_some_and(|m| !m.allows(x, y)) {
+            if mask_row.is_some_and(|r| !r.get(x).copied().unwrap_or(false)) {
                 continue;
             }
             let i = y * w + x;
@@ -86,19 +106,28 @@ pub fn detect(
             if nb < 2 && nd < 2 {
                 continue;
             }
+            // Classify the circle first, branch-free (which side a pixel is on is unpredictable
+            // on texture, and most pixels have no arc); the sums only for the few with an arc.
+            let v: [f32; 16] = offs.map(|o| d[(i as isize + o) as usize]);
             let (mut bright, mut dark) = (0u32, 0u32);
+            for (k, &v) in v.iter().enumerate() {
+                let is_bright = v > hi;
+                bright |= (is_bright as u32) << k;
+                dark |= ((!is_bright && v < lo) as u32) << k;
+            }
+            let (arc_bright, arc_dark) = (has_arc9(bright), has_arc9(dark));
+            if !arc_bright && !arc_dark {
+                continue;
+            }
             let (mut sb, mut sd) = (0.0f32, 0.0f32);
-            for (k, &o) in offs.iter().enumerate() {
-                let v = d[(i as isize + o) as usize];
-                if v > hi {
-                    bright |= 1 << k;
+            for (k, &v) in v.iter().enumerate() {
+                if bright & (1 << k) != 0 {
                     sb += v - hi;
-                } else if v < lo {
-                    dark |= 1 << k;
+                } else if dark & (1 << k) != 0 {
                     sd += lo - v;
                 }
             }
-            let s = match (has_arc9(bright), has_arc9(dark)) {
+            let s = match (arc_bright, arc_dark) {
                 (true, true) => sb.max(sd),
                 (true, false) => sb,
                 (false, true) => sd,

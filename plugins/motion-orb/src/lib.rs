@@ -36,7 +36,7 @@ mod brief;
 mod fast;
 
 pub use brief::{hamming, Descriptor, Pattern, PATCH_RADIUS};
-pub use fast::{detect, Corner};
+pub use fast::{detect, detect_into, Corner};
 
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{Affine2, MotionCompensator, Result};
@@ -142,6 +142,11 @@ pub struct Orb {
     cfg: OrbConfig,
     ransac: RansacConfig,
     pattern: Option<Pattern>,
+    /// Per-frame buffers kept between frames: the FAST scores, the blur's intermediate rows and
+    /// the smoothed image.
+    score: Vec<f32>,
+    blur_tmp: Vec<f32>,
+    smooth: GrayImage,
 }
 
 /// ORB CMC: FAST + rotated BRIEF features matched to the previous frame's.
@@ -160,14 +165,22 @@ impl Orb {
         let Some(pattern) = self.pattern.as_ref() else {
             return Features::default();
         };
-        let corners = detect(
+        let corners = detect_into(
             gray,
             self.cfg.fast_threshold as f32,
             PATCH_RADIUS + 1,
             mask,
             self.cfg.max_keypoints,
+            &mut self.score,
         );
-        let smooth = filter::gaussian_blur(gray, self.cfg.blur_ksize, self.cfg.blur_sigma);
+        let smooth = &mut self.smooth;
+        filter::gaussian_blur_into(
+            gray,
+            self.cfg.blur_ksize,
+            self.cfg.blur_sigma,
+            &mut self.blur_tmp,
+            smooth,
+        );
         let mut f = Features {
             points: Vec::with_capacity(corners.len()),
             descriptors: Vec::with_capacity(corners.len()),
@@ -176,7 +189,7 @@ impl Orb {
             let angle = pattern.orientation(gray, c.x, c.y);
             f.points.push([c.x as f32, c.y as f32]);
             f.descriptors
-                .push(pattern.describe(&smooth, c.x, c.y, angle));
+                .push(pattern.describe(smooth, c.x, c.y, angle));
         }
         f
     }
@@ -189,18 +202,65 @@ impl Orb {
         cur: &Features,
         size: (usize, usize),
     ) -> (Vec<[f32; 2]>, Vec<[f32; 2]>) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            // The Hamming distances dominate; the baseline x86-64 target has no `popcnt`.
+            #[target_feature(enable = "popcnt")]
+            fn with_popcnt(
+                orb: &Orb,
+                prev: &Features,
+                cur: &Features,
+                size: (usize, usize),
+            ) -> (Vec<[f32; 2]>, Vec<[f32; 2]>) {
+                orb.match_body(prev, cur, size)
+            }
+            if std::is_x86_feature_detected!("popcnt") {
+                // SAFETY: the running CPU has the feature `with_popcnt` is compiled for.
+                return unsafe { with_popcnt(self, prev, cur, size) };
+            }
+        }
+        self.match_body(prev, cur, size)
+    }
+
+    /// [`Self::match_features`], inlined into each target-feature version.
+    #[inline(always)]
+    fn match_body(
+        &self,
+        prev: &Features,
+        cur: &Features,
+        size: (usize, usize),
+    ) -> (Vec<[f32; 2]>, Vec<[f32; 2]>) {
         let (mx, my) = (
             self.cfg.max_displacement * size.0 as f64,
             self.cfg.max_displacement * size.1 as f64,
         );
-        // Bucket the current keypoints so each query only visits its displacement window.
+        // The window test in f32: for an f32 `a`, `a as f64 >= m` exactly when `a >= ceil_f32(m)`.
+        let (tx, ty) = (ceil_to_f32(mx), ceil_to_f32(my));
+        // Bucket the current keypoints so each query only visits its displacement window: cells in
+        // raster order, each cell's keypoints contiguous (in keypoint order), so a row of cells
+        // is one contiguous run.
         const CELL: f32 = 16.0;
         let gw = (size.0 as f32 / CELL).ceil() as usize + 1;
         let gh = (size.1 as f32 / CELL).ceil() as usize + 1;
-        let mut grid: Vec<Vec<u32>> = vec![Vec::new(); gw * gh];
-        for (j, p) in cur.points.iter().enumerate() {
+        let cell_of = |p: &[f32; 2]| {
             let (cx, cy) = ((p[0] / CELL) as usize, (p[1] / CELL) as usize);
-            grid[cy.min(gh - 1) * gw + cx.min(gw - 1)].push(j as u32);
+            cy.min(gh - 1) * gw + cx.min(gw - 1)
+        };
+        let mut start = vec![0usize; gw * gh + 1];
+        for p in &cur.points {
+            start[cell_of(p) + 1] += 1;
+        }
+        for c in 0..gw * gh {
+            start[c + 1] += start[c];
+        }
+        let n = cur.points.len();
+        let (mut pts, mut descs, mut ids) = (vec![[0.0f32; 2]; n], vec![[0u64; 4]; n], vec![0; n]);
+        let mut next = start.clone();
+        for (j, (p, d)) in cur.points.iter().zip(&cur.descriptors).enumerate() {
+            let c = cell_of(p);
+            let k = next[c];
+            next[c] += 1;
+            (pts[k], descs[k], ids[k]) = (*p, *d, j);
         }
         let (mut src, mut dst) = (Vec::new(), Vec::new());
         for (p, d) in prev.points.iter().zip(&prev.descriptors) {
@@ -216,21 +276,22 @@ impl Orb {
             );
             let (mut best, mut second, mut best_j) = (u32::MAX, u32::MAX, usize::MAX);
             for cy in cy0..=cy1 {
-                for cx in cx0..=cx1 {
-                    for &j in &grid[cy * gw + cx] {
-                        let q = cur.points[j as usize];
-                        if ((q[0] - p[0]) as f64).abs() >= mx || ((q[1] - p[1]) as f64).abs() >= my
-                        {
-                            continue;
-                        }
-                        let dist = hamming(d, &cur.descriptors[j as usize]);
-                        if dist < best || (dist == best && (j as usize) < best_j) {
-                            second = best;
-                            best = dist;
-                            best_j = j as usize;
-                        } else if dist < second {
-                            second = dist;
-                        }
+                let run = start[cy * gw + cx0]..start[cy * gw + cx1 + 1];
+                for ((q, e), &j) in pts[run.clone()]
+                    .iter()
+                    .zip(&descs[run.clone()])
+                    .zip(&ids[run])
+                {
+                    if (q[0] - p[0]).abs() >= tx || (q[1] - p[1]).abs() >= ty {
+                        continue;
+                    }
+                    let dist = hamming(d, e);
+                    if dist < best || (dist == best && j < best_j) {
+                        second = best;
+                        best = dist;
+                        best_j = j;
+                    } else if dist < second {
+                        second = dist;
                     }
                 }
             }
@@ -312,6 +373,16 @@ impl Orb {
     }
 }
 
+/// The smallest `f32` not below `v`.
+fn ceil_to_f32(v: f64) -> f32 {
+    let t = v as f32;
+    if (t as f64) < v {
+        t.next_up()
+    } else {
+        t
+    }
+}
+
 impl AlignStep for Orb {
     type Config = OrbConfig;
     type Prepared = (Features, (usize, usize));
@@ -329,6 +400,9 @@ impl AlignStep for Orb {
             },
             cfg,
             pattern: None,
+            score: Vec::new(),
+            blur_tmp: Vec::new(),
+            smooth: GrayImage::zeros(0, 0),
         })
     }
 

@@ -2,8 +2,8 @@
 //! decoded beforehand. Each sample primes a fresh compensator with frame k-1 (untimed) and times
 //! the estimate for frame k, k = 2..=60 in turn.
 //!
-//! Also on a synthetic 1280x720 textured pair with a known shift (`HdPair`, downscale 2): the
-//! same priming, then the estimate for the second frame.
+//! Also on a synthetic 1280x720 textured pan with a known shift per frame (`HdPair`, downscale
+//! 2): each sample primes a fresh compensator with frames 0 and 1 and times frame 2.
 //! Run: `cargo bench -p rotrack-motion-sof --bench bench_sof`.
 
 #[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]

@@ -17,34 +17,69 @@ pub struct CornerParams {
 }
 
 /// The smaller eigenvalue of the structure tensor summed over `block x block` boxes.
+///
+/// The box sums are those of [`filter::separable`] with a kernel of ones on each product image
+/// (`gx²`, `gx gy`, `gy²`), same operations in the same order, but computed in one pass over
+/// the rows with six image buffers instead of twelve.
 pub fn min_eigenvalues(img: &GrayImage, block: usize) -> GrayImage {
     let (gx, gy) = filter::sobel(img);
-    let n = img.width * img.height;
-    let mut xx = vec![0.0f32; n];
-    let mut xy = vec![0.0f32; n];
-    let mut yy = vec![0.0f32; n];
-    for i in 0..n {
-        let (a, b) = (gx.data[i], gy.data[i]);
-        xx[i] = a * a;
-        xy[i] = a * b;
-        yy[i] = b * b;
-    }
+    let (w, h) = (img.width, img.height);
+    let n = w * h;
     let boxk = vec![1.0f32; block.max(1) | 1];
-    let wrap = |d: Vec<f32>| GrayImage {
-        width: img.width,
-        height: img.height,
-        data: d,
-    };
-    let sxx = filter::separable(&wrap(xx), &boxk, &boxk);
-    let sxy = filter::separable(&wrap(xy), &boxk, &boxk);
-    let syy = filter::separable(&wrap(yy), &boxk, &boxk);
-    let data = (0..n)
-        .map(|i| {
-            let (a, b, c) = (sxx.data[i] * 0.5, sxy.data[i], syy.data[i] * 0.5);
-            (a + c) - ((a - c) * (a - c) + b * b).sqrt()
-        })
-        .collect();
-    wrap(data)
+    let r = boxk.len() / 2;
+    // Horizontal box sums of the three products, row by row.
+    let (mut hxx, mut hxy, mut hyy) = (vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]);
+    let (mut pa, mut pb) = (vec![0.0f32; w + 2 * r], vec![0.0f32; w + 2 * r]);
+    let (mut pxx, mut pxy, mut pyy) = (
+        vec![0.0f32; w + 2 * r],
+        vec![0.0f32; w + 2 * r],
+        vec![0.0f32; w + 2 * r],
+    );
+    for y in 0..h {
+        filter::pad_row_reflect101(gx.row(y), r, &mut pa);
+        filter::pad_row_reflect101(gy.row(y), r, &mut pb);
+        for ((((a, b), xx), xy), yy) in pa.iter().zip(&pb).zip(&mut pxx).zip(&mut pxy).zip(&mut pyy)
+        {
+            *xx = a * a;
+            *xy = a * b;
+            *yy = b * b;
+        }
+        let row = y * w..(y + 1) * w;
+        filter::convolve_row(&pxx, &boxk, &mut hxx[row.clone()]);
+        filter::convolve_row(&pxy, &boxk, &mut hxy[row.clone()]);
+        filter::convolve_row(&pyy, &boxk, &mut hyy[row]);
+    }
+    // Vertical box sums (accumulated from zero in kernel order, as `separable`), then the
+    // eigenvalue.
+    let mut data = vec![0.0f32; n];
+    let (mut sxx, mut sxy, mut syy) = (vec![0.0f32; w], vec![0.0f32; w], vec![0.0f32; w]);
+    for (y, out) in data.chunks_exact_mut(w.max(1)).enumerate().take(h) {
+        sxx.fill(0.0);
+        sxy.fill(0.0);
+        syy.fill(0.0);
+        for (j, &k) in boxk.iter().enumerate() {
+            let sy = filter::reflect101(y as isize + j as isize - r as isize, h);
+            let src = sy * w..(sy + 1) * w;
+            for (d, s) in sxx.iter_mut().zip(&hxx[src.clone()]) {
+                *d += k * s;
+            }
+            for (d, s) in sxy.iter_mut().zip(&hxy[src.clone()]) {
+                *d += k * s;
+            }
+            for (d, s) in syy.iter_mut().zip(&hyy[src]) {
+                *d += k * s;
+            }
+        }
+        for (((o, xx), xy), yy) in out.iter_mut().zip(&sxx).zip(&sxy).zip(&syy) {
+            let (a, b, c) = (xx * 0.5, *xy, yy * 0.5);
+            *o = (a + c) - ((a - c) * (a - c) + b * b).sqrt();
+        }
+    }
+    GrayImage {
+        width: w,
+        height: h,
+        data,
+    }
 }
 
 /// The corners of `img` (pixel coordinates), strongest first.
@@ -128,6 +163,43 @@ pub fn good_features(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn min_eigenvalues_equal_separable_box_sums_bit_for_bit() {
+        for (w, h) in [(37, 23), (4, 3), (1, 2)] {
+            let img = GrayImage::from_fn(w, h, |x, y| {
+                ((x * 31 + y * 17) % 23) as f32 * 7.0 + (x as f32 * 0.37).sin() * 11.0
+            });
+            let (gx, gy) = filter::sobel(&img);
+            let product = |f: fn(f32, f32) -> f32| GrayImage {
+                width: w,
+                height: h,
+                data: gx
+                    .data
+                    .iter()
+                    .zip(&gy.data)
+                    .map(|(&a, &b)| f(a, b))
+                    .collect(),
+            };
+            for block in [1, 3, 5] {
+                let k = vec![1.0f32; block];
+                let sxx = filter::separable(&product(|a, _| a * a), &k, &k);
+                let sxy = filter::separable(&product(|a, b| a * b), &k, &k);
+                let syy = filter::separable(&product(|_, b| b * b), &k, &k);
+                let expected: Vec<f32> = (0..w * h)
+                    .map(|i| {
+                        let (a, b, c) = (sxx.data[i] * 0.5, sxy.data[i], syy.data[i] * 0.5);
+                        (a + c) - ((a - c) * (a - c) + b * b).sqrt()
+                    })
+                    .collect();
+                assert_eq!(
+                    min_eigenvalues(&img, block).data,
+                    expected,
+                    "{w}x{h}, block {block}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn finds_the_corners_of_a_square() {

@@ -146,6 +146,8 @@ pub struct SparseFlow {
     corner_params: CornerParams,
     lk_params: LkParams,
     ransac: RansacConfig,
+    /// The pyramid of the frame before the previous one, whose buffers the next frame reuses.
+    spare: Option<LkPyramid>,
 }
 
 /// Sparse optical flow CMC: corners of the previous frame tracked into this one.
@@ -232,6 +234,7 @@ impl AlignStep for SparseFlow {
                 seed: cfg.seed,
             },
             cfg,
+            spare: None,
         })
     }
 
@@ -248,7 +251,7 @@ impl AlignStep for SparseFlow {
 
     fn prepare(&mut self, gray: GrayImage, view: &FrameView<'_>) -> SofFrame {
         SofFrame {
-            pyramid: LkPyramid::new(&gray, &self.lk_params),
+            pyramid: LkPyramid::new_reusing(&gray, &self.lk_params, self.spare.take()),
             corners: good_features(&gray, &self.corner_params, view.mask),
         }
     }
@@ -260,6 +263,10 @@ impl AlignStep for SparseFlow {
         last: Option<&Affine2>,
     ) -> std::result::Result<Affine2, String> {
         self.warp_from(prev, &cur.pyramid, last)
+    }
+
+    fn recycle(&mut self, old: SofFrame) {
+        self.spare = Some(old.pyramid);
     }
 }
 

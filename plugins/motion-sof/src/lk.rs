@@ -37,27 +37,25 @@ struct Level {
 }
 
 impl Level {
-    fn new(g: &GrayImage, pad: usize) -> Self {
+    /// The level of `g`, in the buffers of `spare` when given (reused: no new allocation when they
+    /// are large enough).
+    fn new(g: &GrayImage, pad: usize, spare: Option<Level>) -> Self {
         let (w, h) = (g.width, g.height);
         let stride = w + 2 * pad;
         let rows = h + 2 * pad;
-        let mut img = vec![0.0f32; stride * rows];
-        for py in 0..rows {
+        let (mut img, mut gx, mut gy) =
+            spare.map_or_else(Default::default, |l| (l.img, l.gx, l.gy));
+        for buf in [&mut img, &mut gx, &mut gy] {
+            buf.clear();
+            buf.resize(stride * rows, 0.0);
+        }
+        for (py, dst) in img.chunks_exact_mut(stride).enumerate() {
             let sy = filter::reflect101(py as isize - pad as isize, h);
-            let src = g.row(sy);
-            let dst = &mut img[py * stride..(py + 1) * stride];
-            for (px, d) in dst.iter_mut().enumerate() {
-                *d = src[filter::reflect101(px as isize - pad as isize, w)];
-            }
+            filter::pad_row_reflect101(g.row(sy), pad, dst);
         }
-        let (dx, dy) = filter::scharr(g);
-        let mut gx = vec![0.0f32; stride * rows];
-        let mut gy = vec![0.0f32; stride * rows];
-        for y in 0..h {
-            let o = (y + pad) * stride + pad;
-            gx[o..o + w].copy_from_slice(dx.row(y));
-            gy[o..o + w].copy_from_slice(dy.row(y));
-        }
+        // Gradients straight into the zeroed padded buffers (zero outside the image).
+        // Cannot fail: the padded buffers are laid out for this image.
+        let _ = filter::scharr_into(g, &mut gx, &mut gy, stride, pad * stride + pad);
         Level {
             width: w,
             height: h,
@@ -91,11 +89,29 @@ pub struct LkPyramid {
 impl LkPyramid {
     /// Builds `max_level + 1` levels (fewer when the image gets too small for the window).
     pub fn new(img: &GrayImage, params: &LkParams) -> Self {
+        Self::new_reusing(img, params, None)
+    }
+
+    /// As [`Self::new`], in the buffers of `spare` (a pyramid no longer needed, e.g. of an older
+    /// frame of the same size), which saves allocating and page-faulting them in again.
+    pub fn new_reusing(img: &GrayImage, params: &LkParams, spare: Option<LkPyramid>) -> Self {
         let pad = params.win_size + 2;
-        let levels = filter::pyramid(img, params.max_level + 1, params.win_size.div_ceil(2) + 1)
-            .iter()
-            .map(|l| Level::new(l, pad))
-            .collect();
+        let min_size = params.win_size.div_ceil(2) + 1;
+        let wanted = (params.max_level + 1).max(1);
+        let mut spare = spare.map(|p| p.levels).unwrap_or_default().into_iter();
+        let mut levels = Vec::with_capacity(wanted);
+        levels.push(Level::new(img, pad, spare.next()));
+        // The levels above the base as `filter::pyramid` makes them, without copying the base.
+        let mut last: Option<GrayImage> = None;
+        while levels.len() < wanted {
+            let cur = last.as_ref().unwrap_or(img);
+            if cur.width.div_ceil(2) < min_size || cur.height.div_ceil(2) < min_size {
+                break;
+            }
+            let next = filter::pyr_down(cur);
+            levels.push(Level::new(&next, pad, spare.next()));
+            last = Some(next);
+        }
         LkPyramid { levels }
     }
 }
@@ -194,6 +210,7 @@ struct Scratch {
     j: Vec<f32>,
 }
 
+#[inline(always)]
 fn track_one(
     prev: &LkPyramid,
     next: &LkPyramid,
@@ -328,13 +345,55 @@ pub fn track(
                 iy: vec![0.0; n],
                 j: vec![0.0; n],
             };
-            chunk
-                .iter()
-                .zip(guesses)
-                .map(|(&p, &g)| track_one(prev, next, p, g, params, &mut s))
-                .collect::<Vec<_>>()
+            track_chunk(prev, next, chunk, guesses, params, &mut s)
         })
         .collect()
+}
+
+/// Tracks one chunk of points, with the widest vector instructions the CPU has (the window loops
+/// keep a fixed summation order, so every value is the same on every path).
+fn track_chunk(
+    prev: &LkPyramid,
+    next: &LkPyramid,
+    points: &[[f32; 2]],
+    guesses: &[[f32; 2]],
+    params: &LkParams,
+    s: &mut Scratch,
+) -> Vec<Option<[f32; 2]>> {
+    #[inline(always)]
+    fn body(
+        prev: &LkPyramid,
+        next: &LkPyramid,
+        points: &[[f32; 2]],
+        guesses: &[[f32; 2]],
+        params: &LkParams,
+        s: &mut Scratch,
+    ) -> Vec<Option<[f32; 2]>> {
+        points
+            .iter()
+            .zip(guesses)
+            .map(|(&p, &g)| track_one(prev, next, p, g, params, s))
+            .collect()
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        fn wide(
+            prev: &LkPyramid,
+            next: &LkPyramid,
+            points: &[[f32; 2]],
+            guesses: &[[f32; 2]],
+            params: &LkParams,
+            s: &mut Scratch,
+        ) -> Vec<Option<[f32; 2]>> {
+            body(prev, next, points, guesses, params, s)
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the running CPU has the feature `wide` is compiled for.
+            return unsafe { wide(prev, next, points, guesses, params, s) };
+        }
+    }
+    body(prev, next, points, guesses, params, s)
 }
 
 #[cfg(test)]

@@ -343,23 +343,26 @@ pub fn hd_detections() -> Vec<Detection> {
     .collect()
 }
 
-/// The HD pair as the pipeline would hand it to a motion compensator: frame 1 (the texture) and
-/// frame 2 (the texture moved by [`HD_SHIFT`]), both with [`hd_detections`].
+/// A steady pan over the HD texture, as the pipeline would hand it to a motion compensator:
+/// frame `k` (0, 1, 2) is the texture moved by `k` times [`HD_SHIFT`], all with [`hd_detections`].
+/// A benchmark primes a compensator with frames 0 and 1 and times frame 2, so that the timed
+/// estimate sees what it sees in a stream (a previous motion, the buffers of an older frame).
 pub struct HdPair {
-    /// The two frames.
-    pub frames: [Frame; 2],
-    /// The detections of either frame.
+    /// The three frames.
+    pub frames: [Frame; 3],
+    /// The detections of every frame.
     pub detections: Vec<Detection>,
 }
 
 impl HdPair {
-    /// Renders the pair (about a second of CPU time in a debug build).
+    /// Renders the frames (about a second of CPU time in a debug build).
     pub fn new() -> Self {
-        let frame = |k: u32, shift| {
-            let img = Arc::new(hd_frame(shift));
+        let frame = |k: u32| {
+            let s = k as f64;
+            let img = Arc::new(hd_frame((s * HD_SHIFT.0, s * HD_SHIFT.1)));
             Frame {
-                index: k,
-                timestamp: (k - 1) as f64 / 30.0,
+                index: k + 1,
+                timestamp: k as f64 / 30.0,
                 width: img.width,
                 height: img.height,
                 color: Some(img),
@@ -367,12 +370,12 @@ impl HdPair {
             }
         };
         HdPair {
-            frames: [frame(1, (0.0, 0.0)), frame(2, HD_SHIFT)],
+            frames: [frame(0), frame(1), frame(2)],
             detections: hd_detections(),
         }
     }
 
-    /// The input of frame `k` (0 or 1).
+    /// The input of frame `k` (0, 1 or 2).
     pub fn input(&self, k: usize) -> MotionInput<'_> {
         MotionInput {
             frame: &self.frames[k],
@@ -380,10 +383,11 @@ impl HdPair {
         }
     }
 
-    /// Primes `comp` with the first frame and returns its warp for the second.
-    pub fn estimate(&self, comp: &mut dyn MotionCompensator) -> Result<Warp> {
+    /// Primes `comp` with frames 0 and 1.
+    pub fn prime(&self, comp: &mut dyn MotionCompensator) -> Result<()> {
         comp.estimate(&self.input(0))?;
-        comp.estimate(&self.input(1))
+        comp.estimate(&self.input(1))?;
+        Ok(())
     }
 
     /// The error of `warp` against the true shift: the mean distance on the corners and the
@@ -403,8 +407,9 @@ impl Default for HdPair {
     }
 }
 
-/// Prints the thread CPU time of one estimate on the HD pair (the median of `runs`, each on a fresh
-/// compensator primed with the first frame, untimed), on one thread, and the warp's error.
+/// Prints the thread CPU time of one estimate on the HD frames (the median and the fastest of
+/// `runs`, each on a fresh compensator primed with frames 0 and 1, untimed, then timed on frame 2),
+/// on one thread, and the warp's error.
 pub fn cpu_time_report_hd<C: MotionCompensator>(
     name: &str,
     runs: usize,
@@ -419,7 +424,7 @@ pub fn cpu_time_report_hd<C: MotionCompensator>(
     let mut warp = Warp::IDENTITY;
     for _ in 0..runs.max(1) {
         let mut comp = make();
-        comp.estimate(&pair.input(0)).expect("estimate");
+        pair.prime(&mut comp).expect("estimate");
         let Some(start) = thread_cpu_ns() else {
             eprintln!("{name}: thread CPU time unavailable on this system");
             return;
@@ -427,22 +432,23 @@ pub fn cpu_time_report_hd<C: MotionCompensator>(
         // The timed estimate runs on the pool's only thread, as does its clock.
         let (w, ns) = pool.install(|| {
             let t0 = thread_cpu_ns().unwrap_or(start);
-            let w = comp.estimate(&pair.input(1)).expect("estimate");
+            let w = comp.estimate(&pair.input(2)).expect("estimate");
             (w, thread_cpu_ns().unwrap_or(t0) - t0)
         });
         warp = w;
         times.push(ns as f64 / 1e6);
     }
     let (_, median, _) = summary(&times);
+    let fastest = times.iter().copied().fold(f64::INFINITY, f64::min);
     eprintln!(
-        "{name}: {median:.2} ms of one thread's CPU time per frame (synthetic 1280x720 pair, shift {HD_SHIFT:?}, median of {}), error {:.3} px",
+        "{name}: {median:.2} ms (fastest {fastest:.2}) of one thread's CPU time per frame (synthetic 1280x720 pan, {HD_SHIFT:?} px per frame, median of {}), error {:.3} px",
         times.len(),
         pair.error(&warp).unwrap_or(f64::NAN)
     );
 }
 
-/// The body of a plugin's divan benchmark on the HD pair: each sample primes a fresh compensator
-/// from `make` with the first frame (untimed) and times the estimate for the second.
+/// The body of a plugin's divan benchmark on the HD frames: each sample primes a fresh compensator
+/// from `make` with frames 0 and 1 (untimed) and times the estimate for frame 2.
 pub fn bench_hd_frame<C: MotionCompensator>(
     b: divan::Bencher,
     pair: &HdPair,
@@ -450,8 +456,8 @@ pub fn bench_hd_frame<C: MotionCompensator>(
 ) {
     b.with_inputs(|| {
         let mut comp = make();
-        comp.estimate(&pair.input(0)).expect("estimate");
+        pair.prime(&mut comp).expect("estimate");
         comp
     })
-    .bench_local_values(|mut comp| comp.estimate(&pair.input(1)).expect("estimate"));
+    .bench_local_values(|mut comp| comp.estimate(&pair.input(2)).expect("estimate"));
 }
