@@ -94,11 +94,26 @@ pub fn good_features(
     }
     let eig = min_eigenvalues(img, params.block_size);
     let allowed = |x: usize, y: usize| mask.is_none_or(|m| m.allows(x, y));
-    let max = (0..h)
-        .flat_map(|y| (0..w).map(move |x| (x, y)))
-        .filter(|&(x, y)| allowed(x, y))
-        .map(|(x, y)| eig.get(x, y))
-        .fold(0.0f32, f32::max);
+    // The strongest allowed response, row by row (a maximum, exact in any order; a masked pixel
+    // counts as 0, which the running maximum, never below 0, ignores).
+    let mut max = 0.0f32;
+    for y in 0..h {
+        let row = eig.row(y);
+        max = match mask {
+            None => row.iter().fold(max, |m, &v| m.max(v)),
+            Some(m) => {
+                let allowed_row: &[bool] = if y < m.height {
+                    &m.allowed[y * m.width..(y + 1) * m.width]
+                } else {
+                    &[]
+                };
+                // `allows` is false beyond the mask's width: such pixels are skipped by the zip.
+                row.iter()
+                    .zip(allowed_row)
+                    .fold(max, |m, (&v, &a)| m.max(if a { v } else { 0.0 }))
+            }
+        };
+    }
     if max <= 0.0 {
         return Vec::new();
     }

@@ -369,11 +369,13 @@ fn track_chunk(
         params: &LkParams,
         s: &mut Scratch,
     ) -> Vec<Option<[f32; 2]>> {
-        points
-            .iter()
-            .zip(guesses)
-            .map(|(&p, &g)| track_one(prev, next, p, g, params, s))
-            .collect()
+        // A plain loop (not `map` + `collect`, whose `fold` would be a separate function compiled
+        // for the baseline target), so that `track_one` is inlined into each version.
+        let mut out = Vec::with_capacity(points.len());
+        for (&p, &g) in points.iter().zip(guesses) {
+            out.push(track_one(prev, next, p, g, params, s));
+        }
+        out
     }
     #[cfg(target_arch = "x86_64")]
     {
