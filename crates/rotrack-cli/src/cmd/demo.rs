@@ -32,80 +32,63 @@ pub struct Args {
     pub scenario: String,
 }
 
-/// The BoT-SORT (no ReID) tracker shared by every variant; only `[motion]` changes.
-const BASE: &str = r#"
-[detector]
-kind = "motfile"
-path = "{sequence_dir}/det/det.txt"
-
-[associator]
-kind = "byte"
-high_thresh = 0.6
-low_thresh = 0.1
-match_thresh = 0.8
-fuse_score = true
-
-[tracker]
-new_track_thresh = 0.7
-track_buffer = 30
-"#;
-
-/// One tracker variant of the comparison.
-struct Variant {
-    name: &'static str,
-    /// The motion kind it needs (`None`: no motion compensation).
-    motion_kind: Option<&'static str>,
-    /// The `[motion]` table.
-    motion: &'static str,
+/// `configs/<path>` of each listed path as `(path, text)`, read at build time.
+macro_rules! embed_configs {
+    ($($path:literal),* $(,)?) => {
+        &[$(($path, include_str!(concat!("../../../../configs/", $path)))),*]
+    };
 }
 
-const VARIANTS: &[Variant] = &[
-    Variant {
-        name: "none",
-        motion_kind: None,
-        motion: "",
-    },
-    Variant {
-        name: "ecc (CMC)",
-        motion_kind: Some("ecc"),
-        motion: "[motion]\nkind = \"ecc\"\n",
-    },
-    Variant {
-        name: "orb (CMC)",
-        motion_kind: Some("orb"),
-        motion: "[motion]\nkind = \"orb\"\n",
-    },
-    Variant {
-        name: "sof (CMC)",
-        motion_kind: Some("sof"),
-        motion: "[motion]\nkind = \"sof\"\n",
-    },
-    Variant {
-        name: "imu (RMC, paper)",
-        motion_kind: Some("imu"),
-        motion: "[motion]\nkind = \"imu\"\nmodel = \"paper\"\n[motion.smoother]\nkind = \"savgol\"\nwindow = 7\norder = 2\n",
-    },
-    Variant {
-        name: "imu (RMC, rotation)",
-        motion_kind: Some("imu"),
-        motion: "[motion]\nkind = \"imu\"\nmodel = \"rotation\"\n",
-    },
-    Variant {
-        name: "imu, 3D centre point",
-        motion_kind: Some("imu"),
-        motion: "[motion]\nkind = \"imu\"\nmodel = \"rotation\"\n[occlusion]\nkind = \"depth-jump\"\nnoise_scaled = true\n[locate]\nanchor = [0.5, 0.4]\n",
-    },
-    Variant {
-        name: "imu + occlusion handling",
-        motion_kind: Some("imu"),
-        motion: "[motion]\nkind = \"imu\"\nmodel = \"rotation\"\n[occlusion]\nkind = \"depth-jump\"\nnoise_scaled = true\n[segmenter]\nkind = \"depth\"\n[locate]\nanchor = [0.5, 0.4]\n",
-    },
-    Variant {
-        name: "true warps",
-        motion_kind: Some("replay"),
-        motion: "[motion]\nkind = \"replay\"\npath = \"{sequence_dir}/gt/warps.txt\"\n",
-    },
+/// The config files the demo runs, relative to `configs/`, embedded at build time so the demo needs
+/// no files on disk: the variants ([`VARIANTS`]) and every file their `base` chains name.
+const CONFIGS: &[(&str, &str)] = embed_configs![
+    "ablation/bytetrack.toml",
+    "ablation/botsort.toml",
+    "ablation/botsort-ecc.toml",
+    "ablation/botsort-orb.toml",
+    "ablation/botsort-sof.toml",
+    "ablation/rotrack-imu.toml",
+    "ablation/rotrack-imu-centre.toml",
+    "ablation/rotrack-imu-rotation.toml",
+    "ablation/botsort-true-warps.toml",
+    "bytetrack.toml",
+    "botsort.toml",
+    "botsort-ecc.toml",
+    "botsort-orb.toml",
+    "botsort-sof.toml",
+    "botsort-replay.toml",
+    "rotrack.toml",
+    "rotrack-rotation.toml",
 ];
+
+/// The variants of the comparison, in table order: every file of `configs/ablation/`, so the demo
+/// runs exactly what `rotrack ablate --configs configs/ablation` runs.
+const VARIANTS: &[&str] = &[
+    "ablation/bytetrack.toml",
+    "ablation/botsort.toml",
+    "ablation/botsort-ecc.toml",
+    "ablation/botsort-orb.toml",
+    "ablation/botsort-sof.toml",
+    "ablation/rotrack-imu.toml",
+    "ablation/rotrack-imu-centre.toml",
+    "ablation/rotrack-imu-rotation.toml",
+    "ablation/botsort-true-warps.toml",
+];
+
+/// The first component kind of `cfg` that no plugin in this binary registered, as `(role, kind)`.
+fn missing_kind(cfg: &PipelineConfig) -> Option<(&'static str, String)> {
+    let tables = [
+        ("detector", Some(&cfg.detector)),
+        ("motion", cfg.motion.as_ref()),
+        ("associator", Some(&cfg.associator)),
+        ("occlusion", cfg.occlusion.as_ref()),
+        ("segmenter", cfg.segmenter.as_ref()),
+    ];
+    tables.into_iter().find_map(|(role, t)| {
+        let kind = t?.get("kind")?.as_str()?;
+        (!kinds(role).contains(&kind)).then(|| (role, kind.to_string()))
+    })
+}
 
 struct Row {
     name: String,
@@ -154,28 +137,36 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         summary.detections
     );
 
-    let motion_kinds = kinds("motion");
     let results_dir = out.join("results");
     std::fs::create_dir_all(&results_dir).with_context(|| results_dir.display().to_string())?;
     let gt_points = read_gt_points(&seq_dir)?;
     let mut rows = Vec::new();
     let mut drawn: Vec<(String, Vec<TrackOutput>)> = Vec::new();
-    for v in VARIANTS {
-        if let Some(k) = v.motion_kind {
-            if !motion_kinds.contains(&k) {
+    let mut legend = Vec::new();
+    for &path in VARIANTS {
+        let cfg = match PipelineConfig::from_embedded(CONFIGS, path) {
+            Ok(c) => c,
+            Err(e) => {
                 rows.push(Row {
-                    name: v.name.into(),
+                    name: path.into(),
                     cells: None,
-                    note: format!("not built (no `{k}` motion kind)"),
+                    note: format!("failed: {e}"),
                 });
                 continue;
             }
+        };
+        legend.push((cfg.name.clone(), path, cfg.description.clone()));
+        if let Some((role, kind)) = missing_kind(&cfg) {
+            rows.push(Row {
+                name: cfg.name.clone(),
+                cells: None,
+                note: format!("not built (no `{kind}` {role} kind)"),
+            });
+            continue;
         }
-        let text = format!("name = \"{}\"\n{BASE}{}", v.name, v.motion);
         let result = (|| -> anyhow::Result<(Row, Vec<TrackOutput>)> {
-            let cfg = PipelineConfig::from_str(&text, &format!("<demo {}>", v.name))?;
             let run = run_sequence(&cfg, &seq_dir, &RunOptions::default())?;
-            let slug: String = v
+            let slug: String = cfg
                 .name
                 .chars()
                 .map(|c| if c.is_ascii_alphanumeric() { c } else { '-' })
@@ -205,7 +196,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ];
             Ok((
                 Row {
-                    name: v.name.into(),
+                    name: cfg.name.clone(),
                     cells: Some(cells),
                     note,
                 },
@@ -214,11 +205,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         })();
         match result {
             Ok((row, tracks)) => {
-                drawn.push((v.name.into(), tracks));
+                drawn.push((cfg.name.clone(), tracks));
                 rows.push(row);
             }
             Err(e) => rows.push(Row {
-                name: v.name.into(),
+                name: cfg.name.clone(),
                 cells: None,
                 note: format!("failed: {e:#}"),
             }),
@@ -226,7 +217,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
 
     println!();
-    println!("BoT-SORT (no ReID) on the same simulated detections, by motion compensation:");
+    println!("The configs/ablation variants on the same simulated detections:");
     println!(
         "{:<26} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9} {:>15}  note",
         "variant", "HOTA", "IDF1", "MOTA", "IDSW", "motion ms", "3D err m", "hidden err m (n)"
@@ -242,6 +233,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 r.name, "-", "-", "-", "-", "-", "-", "-", r.note
             ),
         }
+    }
+    println!();
+    for (name, path, description) in &legend {
+        println!("{name:<26} configs/{path}: {description}");
     }
     let annotated = out.join("annotated");
     let written = annotate(&seq_dir, &annotated, summary.frames, &drawn)?;
@@ -435,5 +430,127 @@ fn draw_number(img: &mut ColorImage, x: i64, y: i64, n: u64, c: [u8; 3]) {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeSet;
+    use std::path::{Path, PathBuf};
+
+    use rotrack::pipeline::{run_sequence, PipelineConfig, RunOptions};
+    use rotrack_sim::{embedded, generate, Options, Scenario};
+
+    use super::{CONFIGS, VARIANTS};
+
+    fn configs_dir() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs")
+    }
+
+    /// The embedded path a `base` in the embedded file `from` refers to.
+    fn base_of(from: &str, base: &str) -> String {
+        let mut parts: Vec<&str> = from.split('/').collect();
+        parts.pop();
+        for p in base.split('/') {
+            match p {
+                "." => {}
+                ".." => {
+                    parts.pop();
+                }
+                p => parts.push(p),
+            }
+        }
+        parts.join("/")
+    }
+
+    fn text(path: &str) -> &'static str {
+        CONFIGS
+            .iter()
+            .find(|(p, _)| *p == path)
+            .unwrap_or_else(|| panic!("`{path}` is not embedded"))
+            .1
+    }
+
+    #[test]
+    fn the_variants_are_every_ablation_config() {
+        let on_disk: BTreeSet<String> = std::fs::read_dir(configs_dir().join("ablation"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".toml"))
+            .map(|n| format!("ablation/{n}"))
+            .collect();
+        let shown: BTreeSet<String> = VARIANTS.iter().map(|p| p.to_string()).collect();
+        assert_eq!(shown.len(), VARIANTS.len(), "a variant is listed twice");
+        assert_eq!(
+            shown, on_disk,
+            "the demo shows every file of configs/ablation"
+        );
+    }
+
+    #[test]
+    fn the_embedded_list_is_the_variants_and_their_base_chains() {
+        let mut needed = BTreeSet::new();
+        for &v in VARIANTS {
+            let mut path = v.to_string();
+            while needed.insert(path.clone()) {
+                let table: toml::Table = text(&path).parse().unwrap();
+                match table.get("base").and_then(|b| b.as_str()) {
+                    Some(b) => path = base_of(&path, b),
+                    None => break,
+                }
+            }
+        }
+        let embedded: BTreeSet<String> = CONFIGS.iter().map(|(p, _)| p.to_string()).collect();
+        assert_eq!(embedded.len(), CONFIGS.len(), "a file is embedded twice");
+        assert_eq!(
+            embedded, needed,
+            "embed exactly the variants and their bases"
+        );
+        for (path, text) in CONFIGS {
+            let disk = std::fs::read_to_string(configs_dir().join(path)).unwrap();
+            assert_eq!(*text, disk, "configs/{path}");
+        }
+    }
+
+    #[test]
+    fn embedded_variants_resolve_as_their_files_do() {
+        for &v in VARIANTS {
+            let e = PipelineConfig::from_embedded(CONFIGS, v).unwrap();
+            let f = PipelineConfig::from_file(&configs_dir().join(v)).unwrap();
+            assert_eq!(e.name, f.name, "{v}");
+            assert_eq!(e.description, f.description, "{v}");
+            assert_eq!(e.detector, f.detector, "{v}");
+            assert_eq!(e.motion, f.motion, "{v}");
+            assert_eq!(e.associator, f.associator, "{v}");
+            assert_eq!(
+                format!("{:?}", e.tracker),
+                format!("{:?}", f.tracker),
+                "{v}"
+            );
+            assert_eq!(e.locate, f.locate, "{v}");
+            assert_eq!(e.occlusion, f.occlusion, "{v}");
+            assert_eq!(e.segmenter, f.segmenter, "{v}");
+        }
+    }
+
+    #[test]
+    fn every_variant_builds_and_runs_on_a_short_simulated_sequence() {
+        rotrack::link();
+        let dir = std::env::temp_dir().join(format!("rotrack-demo-test-{}", std::process::id()));
+        let seq = dir.join("sim-shaky");
+        let s = Scenario::parse(embedded::SHAKY, Path::new("shaky")).unwrap();
+        let options = Options {
+            frames: Some(4),
+            progress: false,
+        };
+        generate(&s, 1, &seq, &options).unwrap();
+        for &v in VARIANTS {
+            let cfg = PipelineConfig::from_embedded(CONFIGS, v).unwrap();
+            assert_eq!(super::missing_kind(&cfg), None, "{v}");
+            let run = run_sequence(&cfg, &seq, &RunOptions::default())
+                .unwrap_or_else(|e| panic!("{v}: {e}"));
+            assert_eq!(run.frames, 4, "{v}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
