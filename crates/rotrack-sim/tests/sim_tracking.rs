@@ -1,6 +1,7 @@
 //! The `shaky` scenario really exercises motion compensation: with the same simulated detections,
-//! BoT-SORT with the true warps (`replay` of `gt/warps.txt`) beats BoT-SORT without compensation by
-//! a clear HOTA margin.
+//! BoT-SORT with the true warps (`configs/ablation/botsort-true-warps.toml`: `replay` of
+//! `gt/warps.txt`) beats BoT-SORT without compensation (`configs/ablation/botsort.toml`) by a clear
+//! HOTA margin.
 
 use std::path::Path;
 
@@ -8,25 +9,16 @@ use rotrack::pipeline::{run_sequence, PipelineConfig, RunOptions};
 use rotrack_eval::{evaluate_sequence, BenchmarkChoice, SequenceInput};
 use rotrack_sim::{embedded, generate, Options, Scenario};
 
-const BASE: &str = r#"
-[detector]
-kind = "motfile"
-path = "{sequence_dir}/det/det.txt"
+/// `configs/ablation/<name>.toml` (BoT-SORT as `rotrack demo` and `rotrack ablate` run it).
+fn config(name: &str) -> anyhow::Result<PipelineConfig> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../configs/ablation")
+        .join(format!("{name}.toml"));
+    Ok(PipelineConfig::from_file(&path)?)
+}
 
-[associator]
-kind = "byte"
-high_thresh = 0.6
-low_thresh = 0.1
-match_thresh = 0.8
-fuse_score = true
-
-[tracker]
-new_track_thresh = 0.7
-track_buffer = 30
-"#;
-
-fn hota(seq: &Path, motion: &str, name: &str) -> anyhow::Result<f64> {
-    let cfg = PipelineConfig::from_str(&format!("{BASE}{motion}"), name)?;
+fn hota(seq: &Path, name: &str) -> anyhow::Result<f64> {
+    let cfg = config(name)?;
     let run = run_sequence(&cfg, seq, &RunOptions::default())?;
     let file = seq.join(format!("{name}.txt"));
     rotrack::io::write_results(&file, &run.tracks)?;
@@ -51,14 +43,10 @@ fn true_warps_beat_no_compensation_on_shaky() -> anyhow::Result<()> {
             progress: false,
         },
     )?;
-    let none = hota(&seq, "", "none")?;
-    let replay = hota(
-        &seq,
-        "[motion]\nkind = \"replay\"\npath = \"{sequence_dir}/gt/warps.txt\"\n",
-        "replay",
-    )?;
+    let none = hota(&seq, "botsort")?;
+    let replay = hota(&seq, "botsort-true-warps")?;
     eprintln!("shaky seed 1, 300 frames: HOTA none {none:.1}, true warps {replay:.1}");
-    // Measured 33.9 vs 43.8 (seed 1); demand at least 5 HOTA points.
+    // Measured 34.3 vs 44.1 (seed 1); demand at least 5 HOTA points.
     assert!(
         replay > none + 5.0,
         "true warps {replay:.1} vs none {none:.1}"
