@@ -1,8 +1,9 @@
 //! `rotrack demo`: the main job, with no arguments and no downloads. It generates the embedded
 //! `shaky` scenario (a shaking robot camera among walking people and occluders), runs every tracker
-//! variant whose components are built into this binary on the same simulated detections, scores
-//! each against the ground truth and prints a comparison table. A few frames are drawn with the
-//! tracked boxes and ids into `<out>/annotated/`.
+//! variant of `configs/ablation` (the same files `rotrack ablate --configs configs/ablation` runs,
+//! embedded in the binary with the configs their `base` chains name) whose components are built into
+//! this binary on the same simulated detections, scores each against the ground truth and prints a
+//! comparison table. A few frames are drawn with the tracked boxes and ids into `<out>/annotated/`.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
