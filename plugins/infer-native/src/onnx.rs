@@ -1,14 +1,15 @@
 //! The ONNX file as this engine sees it: nodes with their attributes, constant tensors (weights,
 //! shape and index parameters), and the graph's inputs and outputs.
 //!
-//! The protobuf is decoded by `tract_onnx::pb` (prost types generated from onnx.proto); everything
-//! after decoding is this crate's.
+//! The protobuf is decoded with `prost` into this crate's own message types ([`pb`]: the subset
+//! of onnx.proto the engine reads); everything after decoding is this crate's too.
+
+mod pb;
 
 use std::collections::HashMap;
 use std::path::Path;
 
-use tract_onnx::pb;
-use tract_onnx::prelude::Framework;
+use prost::Message;
 
 use crate::EngineError;
 
@@ -252,22 +253,28 @@ pub(crate) fn tensor(t: &pb::TensorProto) -> Result<Const, String> {
 }
 
 fn attr(a: &pb::AttributeProto) -> Result<Attr, String> {
-    use pb::attribute_proto::AttributeType as T;
-    let kind = T::try_from(a.r#type).unwrap_or(T::Undefined);
+    use pb::attribute_type as T;
+    // Values outside onnx.proto's AttributeType (0..=14) count as unset.
+    const UNDEFINED: i32 = 0;
+    let kind = if (0..=14).contains(&a.r#type) {
+        a.r#type
+    } else {
+        UNDEFINED
+    };
     Ok(match kind {
-        T::Int => Attr::Int(a.i),
-        T::Ints => Attr::Ints(a.ints.clone()),
-        T::Float => Attr::Float(a.f),
-        T::Floats => Attr::Floats(a.floats.clone()),
-        T::String => Attr::Str(String::from_utf8_lossy(&a.s).into_owned()),
-        T::Tensor => match &a.t {
+        T::INT => Attr::Int(a.i),
+        T::INTS => Attr::Ints(a.ints.clone()),
+        T::FLOAT => Attr::Float(a.f),
+        T::FLOATS => Attr::Floats(a.floats.clone()),
+        T::STRING => Attr::Str(String::from_utf8_lossy(&a.s).into_owned()),
+        T::TENSOR => match &a.t {
             Some(t) => Attr::Tensor(tensor(t)?),
             None => Attr::Other,
         },
         // Files from old exporters leave the type unset: infer it from what is filled in.
-        T::Undefined if !a.ints.is_empty() => Attr::Ints(a.ints.clone()),
-        T::Undefined if !a.floats.is_empty() => Attr::Floats(a.floats.clone()),
-        T::Undefined if !a.s.is_empty() => Attr::Str(String::from_utf8_lossy(&a.s).into_owned()),
+        UNDEFINED if !a.ints.is_empty() => Attr::Ints(a.ints.clone()),
+        UNDEFINED if !a.floats.is_empty() => Attr::Floats(a.floats.clone()),
+        UNDEFINED if !a.s.is_empty() => Attr::Str(String::from_utf8_lossy(&a.s).into_owned()),
         _ => Attr::Other,
     })
 }
@@ -275,9 +282,9 @@ fn attr(a: &pb::AttributeProto) -> Result<Attr, String> {
 /// Reads and decodes `path`.
 pub(crate) fn load(path: &Path) -> Result<Model, EngineError> {
     let bad = |m: String| EngineError::Model(m);
-    let proto = tract_onnx::onnx()
-        .proto_model_for_path(path)
-        .map_err(|e| bad(format!("not a readable ONNX file: {e:#}")))?;
+    let bytes = std::fs::read(path).map_err(|e| bad(format!("not a readable ONNX file: {e}")))?;
+    let proto = pb::ModelProto::decode(bytes.as_slice())
+        .map_err(|e| bad(format!("not a readable ONNX file: {e}")))?;
     let opset = proto
         .opset_import
         .iter()
@@ -296,9 +303,9 @@ pub(crate) fn load(path: &Path) -> Result<Model, EngineError> {
         if consts.contains_key(&vi.name) {
             continue; // an initializer listed as an input (IR < 4 files): a constant here
         }
-        let tensor_type = match vi.r#type.as_ref().and_then(|t| t.value.as_ref()) {
-            Some(pb::type_proto::Value::TensorType(t)) => t,
-            _ => return Err(bad(format!("input `{}` is not a tensor", vi.name))),
+        let tensor_type = match vi.r#type.as_ref().and_then(|t| t.tensor_type.as_ref()) {
+            Some(t) => t,
+            None => return Err(bad(format!("input `{}` is not a tensor", vi.name))),
         };
         if tensor_type.elem_type != FLOAT {
             return Err(bad(format!(
@@ -313,10 +320,8 @@ pub(crate) fn load(path: &Path) -> Result<Model, EngineError> {
             .map(|s| {
                 s.dim
                     .iter()
-                    .map(|d| match d.value {
-                        Some(pb::tensor_shape_proto::dimension::Value::DimValue(v)) if v > 0 => {
-                            Some(v as usize)
-                        }
+                    .map(|d| match d.dim_value {
+                        Some(v) if v > 0 => Some(v as usize),
                         _ => None,
                     })
                     .collect()
