@@ -29,7 +29,22 @@
 //!
 //! Config (`[detector.backend] kind = "native"`):
 //! - `threads` — worker threads, default `0` (every core); `1` runs single-threaded.
+//!
+//! ## Instruction sets
+//!
+//! Each backend runs one of three kernel sets, the best the CPU has unless told otherwise:
+//! `"avx512"` (this crate's AVX-512 kernels, element-wise loops compiled for AVX-512),
+//! `"avx2"` (the `gemm` crate for matrix products, element-wise loops compiled for AVX2+FMA) or
+//! `"portable"` (the `gemm` crate and loops compiled for the baseline target; `gemm` still picks
+//! its own kernels at run time). [`isa_path`] says which set a backend gets by default and
+//! [`NativeBackend::isa_path`] which one a loaded backend runs.
+//!
+//! The portable set can be forced, so that it is tested (and usable) on any CPU:
+//! - for one backend: [`NativeLoader::with_portable`] or [`NativeBackend::load_portable`];
+//! - for the whole process: the environment variable `ROTRACK_NATIVE_PORTABLE=1` ([`PORTABLE_ENV`];
+//!   `1`, `true`, `yes` or `on`), read once, at the first backend load.
 
+mod isa;
 mod kernels;
 mod onnx;
 mod plan;
@@ -52,6 +67,14 @@ pub const KIND: &str = "native";
 
 /// The ONNX operators the engine runs.
 pub const SUPPORTED_OPERATORS: &[&str] = plan::SUPPORTED;
+
+pub use isa::PORTABLE_ENV;
+
+/// The kernel set a backend loaded with the default settings runs on this CPU: `"avx512"`,
+/// `"avx2"` or `"portable"` (the latter also when [`PORTABLE_ENV`] forces it). See the crate docs.
+pub fn isa_path() -> &'static str {
+    isa::Isa::select(false).name()
+}
 
 /// How long the worker threads stay awake after [`InferenceBackend::prepare`] if no run comes
 /// (a run ends the wait): about the time a detector takes to letterbox a frame, with a margin.
@@ -88,12 +111,24 @@ pub struct NativeConfig {
 #[derive(Debug, Clone)]
 pub struct NativeLoader {
     config: NativeConfig,
+    portable: bool,
 }
 
 impl NativeLoader {
     /// A loader with this config.
     pub fn new(config: NativeConfig) -> Self {
-        NativeLoader { config }
+        NativeLoader {
+            config,
+            portable: false,
+        }
+    }
+
+    /// With `portable`, the backends this loader loads run the portable kernels whatever the
+    /// CPU has (see the crate docs); without, the best of the CPU (unless [`PORTABLE_ENV`]
+    /// forces the portable ones).
+    pub fn with_portable(mut self, portable: bool) -> Self {
+        self.portable = portable;
+        self
     }
 }
 
@@ -103,7 +138,11 @@ impl BackendLoader for NativeLoader {
     }
 
     fn load(&self, model: &Path) -> rotrack_infer::Result<Box<dyn InferenceBackend>> {
-        Ok(Box::new(NativeBackend::load(model, &self.config)?))
+        Ok(Box::new(NativeBackend::open(
+            model,
+            &self.config,
+            isa::Isa::select(self.portable),
+        )?))
     }
 }
 
@@ -118,6 +157,8 @@ pub struct NativeBackend {
     pool: Option<rayon::ThreadPool>,
     team: team::Team,
     plans: HashMap<Vec<Vec<usize>>, plan::Plan>,
+    /// The kernels of every plan.
+    isa: isa::Isa,
 }
 
 impl std::fmt::Debug for NativeBackend {
@@ -126,6 +167,7 @@ impl std::fmt::Debug for NativeBackend {
             .field("path", &self.path)
             .field("inputs", &self.inputs)
             .field("threads", &self.team.size())
+            .field("isa", &self.isa.name())
             .finish()
     }
 }
@@ -151,8 +193,23 @@ fn invalid(path: &Path, e: EngineError) -> InferError {
 
 impl NativeBackend {
     /// Reads `path`, checks that every operator is supported and, when the input shapes are fixed
-    /// in the file, prepares the plan at once (so shape errors surface at load time).
+    /// in the file, prepares the plan at once (so shape errors surface at load time). Runs the
+    /// best kernels of the CPU unless [`PORTABLE_ENV`] forces the portable ones.
     pub fn load(path: &Path, config: &NativeConfig) -> rotrack_infer::Result<Self> {
+        Self::open(path, config, isa::Isa::select(false))
+    }
+
+    /// Like [`load`](Self::load), with the portable kernels whatever the CPU has.
+    pub fn load_portable(path: &Path, config: &NativeConfig) -> rotrack_infer::Result<Self> {
+        Self::open(path, config, isa::Isa::PORTABLE)
+    }
+
+    /// The kernel set this backend runs: `"avx512"`, `"avx2"` or `"portable"`.
+    pub fn isa_path(&self) -> &'static str {
+        self.isa.name()
+    }
+
+    fn open(path: &Path, config: &NativeConfig, isa: isa::Isa) -> rotrack_infer::Result<Self> {
         check_model_file(KIND, path)?;
         let model = onnx::load(path).map_err(|e| invalid(path, e))?;
         if let Some(n) = model
@@ -170,7 +227,7 @@ impl NativeBackend {
             ));
         }
         let threads = thread_count(config.threads);
-        let pool = if pointwise::fast() {
+        let pool = if isa.avx512() {
             None
         } else {
             let pool = rayon::ThreadPoolBuilder::new()
@@ -211,18 +268,24 @@ impl NativeBackend {
             pool,
             team,
             plans: HashMap::new(),
+            isa,
         };
         let fixed: Option<Vec<Vec<usize>>> =
             backend.inputs.iter().map(TensorInfo::fixed_shape).collect();
         if let Some(shapes) = fixed {
-            let plan = guarded(|| plan::Plan::build(&backend.model, &shapes))
+            let plan = guarded(|| plan::Plan::build(&backend.model, &shapes, isa))
                 .map_err(|e| invalid(path, e))?;
             for (info, shape) in backend.outputs.iter_mut().zip(plan.output_shapes()) {
                 info.shape = shape.into_iter().map(Some).collect();
             }
             backend.plans.insert(shapes, plan);
         }
-        tracing::debug!("native: loaded {} ({} threads)", path.display(), threads);
+        tracing::debug!(
+            "native: loaded {} ({} threads, {} kernels)",
+            path.display(),
+            threads,
+            isa.name()
+        );
         Ok(backend)
     }
 }
@@ -248,11 +311,13 @@ impl InferenceBackend for NativeBackend {
         let ordered = ordered_inputs(&self.inputs, inputs)?;
         let key: Vec<Vec<usize>> = ordered.iter().map(|t| t.shape.clone()).collect();
         if !self.plans.contains_key(&key) {
-            let plan =
-                guarded(|| plan::Plan::build(&self.model, &key)).map_err(|e| InferError::Run {
+            let isa = self.isa;
+            let plan = guarded(|| plan::Plan::build(&self.model, &key, isa)).map_err(|e| {
+                InferError::Run {
                     backend: KIND.into(),
                     message: format!("cannot prepare the model for input shapes {key:?}: {e}"),
-                })?;
+                }
+            })?;
             if self.plans.len() >= MAX_PLANS {
                 self.plans.clear();
             }

@@ -5,9 +5,11 @@
 //! [`direct`] runs stride-1 convolutions on the same register tile from a padded input.
 //!
 //! On AVX-512 CPUs a register-blocked kernel computes [`ROWS`] channels x 64 pixels per step (24
-//! accumulators) and applies the bias and activation while the tile is in cache; elsewhere the
-//! `gemm` crate does the product and a second pass the epilogue.
+//! accumulators) and applies the bias and activation while the tile is in cache; elsewhere (or
+//! with the portable kernels forced, see [`Isa`]) the `gemm` crate does the product and a second
+//! pass the epilogue.
 
+use crate::isa::Isa;
 use crate::kernels::{self, Act};
 use crate::team::{split, Team};
 
@@ -51,18 +53,6 @@ thread_local! {
     static PANEL: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
-/// Whether the AVX-512 kernel runs on this CPU.
-pub(crate) fn fast() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx512f")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
 /// A pointer to an output buffer, shared by workers that write disjoint parts of it.
 #[derive(Clone, Copy)]
 pub(crate) struct SharedOut(pub(crate) *mut f32);
@@ -80,13 +70,15 @@ impl SharedOut {
 
 /// `y[co * ldy + p] = act(bias[co] + sum_ci w[co][ci] * x[ci * ldx + p])` for `p < n`, split
 /// over `team` if given: by pixels (so each thread reads what it wrote in earlier steps) when
-/// there are enough, by output channels otherwise.
+/// there are enough, by output channels otherwise. The AVX-512 kernel runs where `isa` has it,
+/// the `gemm` crate (on the rayon pool installed by the caller) elsewhere.
 ///
 /// # Safety
 /// `x` must be readable at `ci * ldx + p` for `ci < w.k`, `p < n`; `y` writable at `co * ldy + p`
 /// for `co < w.cout`, `p < n`, not aliasing `x`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) unsafe fn product(
+    isa: Isa,
     w: &PackedWeights,
     bias: &[f32],
     act: Act,
@@ -98,7 +90,7 @@ pub(crate) unsafe fn product(
     residual: Option<*const f32>,
     team: Option<&Team>,
 ) {
-    if !fast() {
+    if !isa.avx512() {
         // SAFETY: forwarded.
         unsafe {
             kernels::matmul(
@@ -120,7 +112,7 @@ pub(crate) unsafe fn product(
         for (co, &b) in bias.iter().enumerate().take(w.cout) {
             // SAFETY: row co of y, n values, as the caller guarantees.
             let row = unsafe { std::slice::from_raw_parts_mut(y.add(co * ldy), n) };
-            kernels::bias_act(row, b, act);
+            kernels::bias_act(isa, row, b, act);
             if let Some(r) = residual {
                 // SAFETY: the residual has y's layout (caller's guarantee).
                 let r = unsafe { std::slice::from_raw_parts(r.add(co * ldy), n) };
@@ -210,7 +202,7 @@ pub(crate) unsafe fn product(
 /// column). `y[co * ldy + oy * ow + ox] = act(bias[co] + ...)`; rows are split over `team`.
 ///
 /// # Safety
-/// AVX-512F must be available ([`fast`]); every `xpad + oy * pitch + ox + offs[k]` for `oy < oh`,
+/// AVX-512F must be available (an [`Isa`] with it); every `xpad + oy * pitch + ox + offs[k]` for `oy < oh`,
 /// `ox < ow` must be readable, and `y` writable at `co * ldy + oy * ow + ox` for `co < w.cout`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) unsafe fn direct(
@@ -460,35 +452,39 @@ mod tests {
             let pw = PackedWeights::new(&w, cout, k);
             // Output with a wider row stride than n, to check strides.
             let ldy = n + 3;
-            let mut y = vec![f32::NAN; cout * ldy];
-            // SAFETY: sizes match.
-            unsafe {
-                product(
-                    &pw,
-                    &bias,
-                    Act::None,
-                    x.as_ptr(),
-                    n,
-                    n,
-                    y.as_mut_ptr(),
-                    ldy,
-                    None,
-                    None,
-                )
-            };
-            for co in 0..cout {
-                for p in 0..n {
-                    let want: f32 =
-                        bias[co] + (0..k).map(|ci| w[co * k + ci] * x[ci * n + p]).sum::<f32>();
+            for isa in [Isa::detect(), Isa::PORTABLE] {
+                let mut y = vec![f32::NAN; cout * ldy];
+                // SAFETY: sizes match.
+                unsafe {
+                    product(
+                        isa,
+                        &pw,
+                        &bias,
+                        Act::None,
+                        x.as_ptr(),
+                        n,
+                        n,
+                        y.as_mut_ptr(),
+                        ldy,
+                        None,
+                        None,
+                    )
+                };
+                for co in 0..cout {
+                    for p in 0..n {
+                        let want: f32 =
+                            bias[co] + (0..k).map(|ci| w[co * k + ci] * x[ci * n + p]).sum::<f32>();
+                        assert!(
+                            (y[co * ldy + p] - want).abs() < 1e-3,
+                            "{cout}/{k}/{n} at {co},{p} ({})",
+                            isa.name()
+                        );
+                    }
                     assert!(
-                        (y[co * ldy + p] - want).abs() < 1e-3,
-                        "{cout}/{k}/{n} at {co},{p}"
+                        y[co * ldy + n..co * ldy + ldy].iter().all(|v| v.is_nan()),
+                        "wrote past n"
                     );
                 }
-                assert!(
-                    y[co * ldy + n..co * ldy + ldy].iter().all(|v| v.is_nan()),
-                    "wrote past n"
-                );
             }
         }
     }
@@ -525,6 +521,7 @@ mod speed {
                     let t = std::time::Instant::now();
                     unsafe {
                         product(
+                            Isa::detect(),
                             &pw,
                             &bias,
                             act,

@@ -1,8 +1,10 @@
 //! The native backend against tract (always) and ONNX Runtime (with `ORT_DYLIB_PATH`): YOLOX-Nano
 //! from `../shared/models`, and small synthetic graphs that exercise the operators and attributes
 //! YOLOX does not (groups, asymmetric pads, auto_pad, ceil_mode, negative slice steps, ...).
+//! Every comparison runs both kernel sets: the fast one (the best of the CPU: AVX-512, else AVX2)
+//! and the portable one, forced per backend.
 //! Tolerance: 1e-3 absolute on YOLOX's raw output (as between tract and ort), 1e-4 on the
-//! synthetic graphs. Shared-model tests print `SKIP:` when `../shared` is absent.
+//! synthetic graphs, for either set. Shared-model tests print `SKIP:` when `../shared` is absent.
 
 use std::path::{Path, PathBuf};
 
@@ -34,6 +36,65 @@ fn native(threads: usize) -> NativeLoader {
     NativeLoader::new(NativeConfig { threads })
 }
 
+/// The kernel sets every comparison runs: the fast one (false) and the forced portable one.
+const PATHS: [bool; 2] = [false, true];
+
+/// The kernel set the running CPU should give, from its features (the engine's own choice is
+/// checked against this).
+fn expected_isa() -> &'static str {
+    if std::env::var(rotrack_infer_native::PORTABLE_ENV).is_ok_and(|v| {
+        matches!(
+            v.trim().to_ascii_lowercase().as_str(),
+            "1" | "true" | "yes" | "on"
+        )
+    }) {
+        return "portable";
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::is_x86_feature_detected as has;
+        let avx2 = has!("avx2") && has!("fma");
+        if avx2 && has!("avx512f") && has!("avx512vl") {
+            return "avx512";
+        }
+        if avx2 {
+            return "avx2";
+        }
+    }
+    "portable"
+}
+
+#[test]
+fn the_engine_reports_the_kernels_of_this_cpu() {
+    let isa = rotrack_infer_native::isa_path();
+    eprintln!("native kernels on this CPU: {isa}");
+    assert_eq!(isa, expected_isa());
+}
+
+/// `ROTRACK_NATIVE_PORTABLE=1` forces the portable kernels for the whole process: checked in a
+/// child process running this test (the variable is read once per process).
+#[test]
+fn the_environment_variable_forces_the_portable_kernels() {
+    const CHILD: &str = "ROTRACK_NATIVE_TEST_CHILD";
+    if std::env::var_os(CHILD).is_some() {
+        assert_eq!(rotrack_infer_native::isa_path(), "portable");
+        return;
+    }
+    let name = "the_environment_variable_forces_the_portable_kernels";
+    let out = std::process::Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", name, "--test-threads", "1"])
+        .env(rotrack_infer_native::PORTABLE_ENV, "1")
+        .env(CHILD, "1")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && stdout.contains("1 passed"),
+        "child: {stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn tract() -> TractLoader {
     TractLoader::new(TractConfig { threads: 1 })
 }
@@ -58,21 +119,55 @@ fn yolox_matches_tract_and_ort() -> anyhow::Result<()> {
     let model = dir.join("yolox_nano.onnx");
     let x = pattern(vec![1, 3, 416, 416], 255.0);
     let want = run_one(tract().load(&model)?.as_mut(), &x);
-    for threads in [1, 2] {
-        let mut net = native(threads).load(&model)?;
-        assert_eq!(net.kind(), "native");
-        assert_eq!(net.inputs()[0].to_string(), "images [1,3,416,416]");
-        assert_eq!(net.outputs()[0].to_string(), "output [1,3549,85]");
-        let got = run_one(net.as_mut(), &x);
-        let diff = got.max_abs_diff(&want).expect("same shape");
-        eprintln!("{threads} threads: max |native - tract| {diff:.2e}");
-        assert!(
-            diff < 1e-3,
-            "{threads} threads: differs from tract by {diff}"
+    let fast = rotrack_infer_native::isa_path();
+    if fast != "avx512" {
+        eprintln!(
+            "no AVX-512 kernels on this CPU ({fast}): the fast path runs the portable kernels (gemm{})",
+            if fast == "avx2" { ", element-wise loops for AVX2" } else { "" }
         );
-        // A second run reuses the plan's buffers: same result.
-        assert_eq!(run_one(net.as_mut(), &x).data, got.data);
     }
+    let mut outputs = Vec::new();
+    for portable in PATHS {
+        for threads in [1, 2] {
+            let config = NativeConfig { threads };
+            let mut net = if portable {
+                NativeBackend::load_portable(&model, &config)?
+            } else {
+                NativeBackend::load(&model, &config)?
+            };
+            let isa = net.isa_path();
+            assert_eq!(isa, if portable { "portable" } else { fast });
+            let path = if portable {
+                "portable path"
+            } else {
+                "fast path"
+            };
+            assert_eq!(net.kind(), "native");
+            assert_eq!(net.inputs()[0].to_string(), "images [1,3,416,416]");
+            assert_eq!(net.outputs()[0].to_string(), "output [1,3549,85]");
+            let got = run_one(&mut net, &x);
+            let diff = got.max_abs_diff(&want).expect("same shape");
+            eprintln!("{path} ({isa} kernels), {threads} threads: max |native - tract| {diff:.2e}");
+            assert!(
+                diff < 1e-3,
+                "{path} ({isa}), {threads} threads: differs from tract by {diff}"
+            );
+            // A second run reuses the plan's buffers: same result.
+            assert_eq!(run_one(&mut net, &x).data, got.data);
+            outputs.push((portable, threads, got));
+        }
+    }
+    // The loader's switch gives the same kernels as `load_portable`.
+    let got = run_one(native(1).with_portable(true).load(&model)?.as_mut(), &x);
+    assert_eq!(
+        got.data, outputs[2].2.data,
+        "portable loader vs load_portable"
+    );
+    let between = outputs[0]
+        .2
+        .max_abs_diff(&outputs[2].2)
+        .expect("same shape");
+    eprintln!("max |fast - portable| {between:.2e} (1 thread)");
     match std::env::var_os("ORT_DYLIB_PATH") {
         Some(p) if Path::new(&p).is_file() => {
             let mut ort = OrtLoader::new(OrtConfig {
@@ -297,14 +392,22 @@ fn compare(
     let (_tmp, path) = write_model(name, input, output, nodes, inits)?;
     let x = pattern(input.iter().map(|&d| d as usize).collect(), 4.0);
     let want = run_one(tract().load(&path)?.as_mut(), &x);
-    for threads in [1, 2] {
-        let got = run_one(native(threads).load(&path)?.as_mut(), &x);
-        assert_eq!(got.shape, want.shape, "{name}: shape");
-        let diff = got.max_abs_diff(&want).unwrap();
-        assert!(
-            diff < 1e-4,
-            "{name} ({threads} threads): differs from tract by {diff}"
-        );
+    for portable in PATHS {
+        for threads in [1, 2] {
+            let got = run_one(
+                native(threads)
+                    .with_portable(portable)
+                    .load(&path)?
+                    .as_mut(),
+                &x,
+            );
+            assert_eq!(got.shape, want.shape, "{name}: shape");
+            let diff = got.max_abs_diff(&want).unwrap();
+            assert!(
+                diff < 1e-4,
+                "{name} ({threads} threads, portable {portable}): differs from tract by {diff}"
+            );
+        }
     }
     Ok(())
 }
