@@ -24,6 +24,9 @@ impl Smoother for PassThrough {
     fn delay(&self) -> usize {
         0
     }
+    fn flush(&mut self) -> Vec<Vec<f64>> {
+        Vec::new()
+    }
 }
 
 /// A motion compensator that always returns the identity (a static camera).

@@ -3,18 +3,20 @@
 //! The vocabulary every other ROTrack crate speaks: boxes, detections, frames (optional colour, depth,
 //! intrinsics, timestamps and IMU samples), warps, masks and track outputs; one trait per role
 //! ([`Detector`], [`MotionCompensator`], [`Smoother`], [`Associator`], [`OcclusionDetector`],
-//! [`Segmenter`]); the [`Error`] enum; and the component [`registry`] through which plugins register a
+//! [`Segmenter`], [`PointLocator`]); the depth-noise model ([`DepthNoise`]); the [`Error`] enum; and the component [`registry`] through which plugins register a
 //! factory per `(role, kind)` with [`register_component!`] and pipelines build them from TOML tables.
 //!
 //! No I/O and no heavy dependencies live here, so a plugin crate only needs this crate to take part.
 //! The one built-in component is the `none` smoother (and the `none` motion compensator), so that a
 //! pipeline without smoothing or motion compensation needs no plugin at all.
 
+pub mod depth;
 pub mod error;
 pub mod geometry;
 pub mod image;
 pub mod registry;
 pub mod roles;
+pub mod rotation;
 pub mod types;
 pub mod warp;
 
@@ -22,16 +24,18 @@ mod builtin;
 
 pub use builtin::{NoMotion, PassThrough};
 
+pub use depth::DepthNoise;
 pub use error::{Error, Result};
 pub use geometry::{BBox, IouConvention};
 pub use image::{ColorImage, DepthImage, Mask};
 pub use roles::{
     Assignment, AssociationStage, Associator, DepthProbe, Detector, Match, MotionCompensator,
-    MotionInput, OcclusionDetector, OcclusionVerdict, Prompt, Segmenter, Smoother, TrackState,
-    TrackView,
+    MotionInput, OcclusionDetector, OcclusionVerdict, PointContext, PointLocator, Prompt,
+    SegmentRequest, Segmenter, Smoother, TrackState, TrackView,
 };
 pub use types::{
-    Detection, Frame, ImuExtrinsics, ImuSample, Intrinsics, PointSource, TargetPoint, TrackOutput,
+    Detection, Frame, ImuExtrinsics, ImuSample, Intrinsics, LocateStats, PointSource, TargetPoint,
+    TrackOutput,
 };
 pub use warp::{Affine2, Warp};
 

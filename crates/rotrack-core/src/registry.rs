@@ -21,7 +21,7 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::roles::{
-    Associator, Detector, MotionCompensator, OcclusionDetector, Segmenter, Smoother,
+    Associator, Detector, MotionCompensator, OcclusionDetector, PointLocator, Segmenter, Smoother,
 };
 
 /// A trait-object type that is a pipeline role, with the role's name in configs.
@@ -47,6 +47,9 @@ impl Role for dyn OcclusionDetector {
 }
 impl Role for dyn Segmenter {
     const NAME: &'static str = "segmenter";
+}
+impl Role for dyn PointLocator {
+    const NAME: &'static str = "locate";
 }
 
 /// The type-erased output of a factory: a `Box<Box<dyn Role>>`.

@@ -3,10 +3,11 @@
 //! The tracker (in `rotrack-track`) owns the Kalman filter and the track lifecycle; the roles here
 //! only produce detections, warps, matches, occlusion verdicts and masks.
 
+use crate::depth::DepthNoise;
 use crate::error::Result;
 use crate::geometry::BBox;
-use crate::image::Mask;
-use crate::types::{Detection, Frame};
+use crate::image::{DepthImage, Mask};
+use crate::types::{Detection, Frame, Intrinsics, LocateStats, TrackOutput};
 use crate::warp::Warp;
 
 /// Produces detections for a frame.
@@ -50,6 +51,10 @@ pub trait Smoother: Send {
 
     /// How many samples the output lags the input (0 for causal filters).
     fn delay(&self) -> usize;
+
+    /// At the end of a stream, the smoothed values still owed for the last `delay()` samples (or
+    /// fewer when fewer were pushed), oldest first; empty for a causal filter.
+    fn flush(&mut self) -> Vec<Vec<f64>>;
 }
 
 /// State of a track in the lifecycle.
@@ -121,12 +126,13 @@ pub trait Associator: Send {
 pub struct DepthProbe {
     /// The track.
     pub track_id: u64,
-    /// Depth of the tracking point on the previous frame, metres (`None` when unknown).
-    pub previous_m: Option<f64>,
+    /// The target's depth, metres: what the point's depth was while it was last trusted (the
+    /// target-point stage keeps it as an exponential average of the trusted readings, so it is not
+    /// simply the previous frame's reading); `None` for a new track or one that never had depth.
+    pub target_m: Option<f64>,
     /// Depth at the tracking point on this frame, metres (`None` when the camera has no depth there).
     pub current_m: Option<f64>,
 }
-
 /// The occlusion detector's judgement.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum OcclusionVerdict {
@@ -145,10 +151,16 @@ impl OcclusionVerdict {
     }
 }
 
-/// Decides from depth readings whether a tracking point is occluded.
+/// Decides from depth readings whether a tracking point is occluded: the trigger of segmentation.
+///
+/// It also states the camera's depth-noise model, which every later stage that compares depths
+/// (the target-point stage's agreement tolerances) takes from it, so that σ(z) is configured once.
 pub trait OcclusionDetector: Send {
     /// Judges one probe.
     fn check(&mut self, probe: &DepthProbe) -> OcclusionVerdict;
+
+    /// The depth-noise model this detector judges with.
+    fn noise(&self) -> DepthNoise;
 }
 
 /// A segmentation prompt: a box and/or points, in pixels of the frame.
@@ -170,4 +182,104 @@ pub trait Segmenter: Send {
 
     /// Whether the segmenter reads `frame.color`.
     fn needs_color(&self) -> bool;
+}
+
+/// What the target-point stages see on one frame: the frame with its depth image and intrinsics
+/// (checked to be there and of the frame's size) and the depth-noise model of the occlusion
+/// detector.
+#[derive(Debug, Clone, Copy)]
+pub struct PointContext<'a> {
+    /// The frame.
+    pub frame: &'a Frame,
+    /// Its aligned depth image.
+    pub depth: &'a DepthImage,
+    /// Its colour intrinsics.
+    pub intrinsics: Intrinsics,
+    /// The depth-noise model (the occlusion detector's, or the D435 default without one).
+    pub noise: DepthNoise,
+}
+
+impl<'a> PointContext<'a> {
+    /// The context of `frame`: an error naming the frame when it has no depth image, no
+    /// intrinsics, or a depth image of another size.
+    pub fn of(frame: &'a Frame, noise: DepthNoise) -> Result<Self> {
+        let depth = frame.depth.as_deref().ok_or_else(|| {
+            crate::Error::frame(
+                frame.index,
+                "locating 3D target points needs a depth image; the frame has none",
+            )
+        })?;
+        let intrinsics = frame.intrinsics.ok_or_else(|| {
+            crate::Error::frame(
+                frame.index,
+                "locating 3D target points needs camera intrinsics; the frame has none",
+            )
+        })?;
+        if depth.width != frame.width || depth.height != frame.height {
+            return Err(crate::Error::frame(
+                frame.index,
+                format!(
+                    "depth image is {}x{} but the frame is {}x{}",
+                    depth.width, depth.height, frame.width, frame.height
+                ),
+            ));
+        }
+        Ok(PointContext {
+            frame,
+            depth,
+            intrinsics,
+            noise,
+        })
+    }
+}
+
+/// One track to segment on this frame: its index in the frame's tracks and its prompt.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SegmentRequest {
+    /// Index into the frame's tracks.
+    pub track: usize,
+    /// The prompt (the track's box, and points on the occluder).
+    pub prompt: Prompt,
+    /// The tracking point's depth reading that triggered the request, metres.
+    pub reading_m: Option<f64>,
+}
+
+/// The occlusion-resistant 3D target point of each track (the `[locate]` table): a state machine
+/// per track, driven by the pipeline through three stages per frame, with the occlusion decision and
+/// the segmentation between them:
+///
+/// 1. [`probe`](Self::probe): reads the depth at each track's tracking point (one probe per track,
+///    in track order);
+/// 2. (the [`OcclusionDetector`] judges each probe);
+/// 3. [`request`](Self::request): sets the point of every track whose verdict needs no mask (clear,
+///    held, found again in a remembered mask, ...) and returns a [`SegmentRequest`] for each track
+///    to segment (only when `can_segment`);
+/// 4. (the [`Segmenter`] runs once over all requests of the frame, one mask per request);
+/// 5. [`resolve`](Self::resolve): sets the points of the requested tracks from their masks.
+pub trait PointLocator: Send {
+    /// Stage 1: the depth at each track's tracking point, one probe per track.
+    fn probe(&mut self, ctx: &PointContext<'_>, tracks: &[TrackOutput]) -> Result<Vec<DepthProbe>>;
+
+    /// Stage 3: given one verdict per track, fills the points that need no mask and returns the
+    /// tracks to segment (none when `can_segment` is false).
+    fn request(
+        &mut self,
+        ctx: &PointContext<'_>,
+        tracks: &mut [TrackOutput],
+        verdicts: &[OcclusionVerdict],
+        can_segment: bool,
+    ) -> Result<Vec<SegmentRequest>>;
+
+    /// Stage 5: the points of the requested tracks from their masks (one mask per request, of the
+    /// frame's size).
+    fn resolve(
+        &mut self,
+        ctx: &PointContext<'_>,
+        tracks: &mut [TrackOutput],
+        requests: &[SegmentRequest],
+        masks: &[Mask],
+    ) -> Result<()>;
+
+    /// Stats summed over every frame so far.
+    fn totals(&self) -> LocateStats;
 }

@@ -162,3 +162,51 @@ pub struct TrackOutput {
     /// The 3D tracking point, when the pipeline locates targets.
     pub point: Option<TargetPoint>,
 }
+
+/// What the target-point stages did on one frame (or, summed, on a run).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct LocateStats {
+    /// Frames located.
+    pub frames: usize,
+    /// Track points located.
+    pub points: usize,
+    /// Occlusion triggers.
+    pub triggers: usize,
+    /// Calls to the segmenter (at most one per frame).
+    pub segmenter_calls: usize,
+    /// Prompts segmented.
+    pub prompts: usize,
+    /// Points taken from a new mask.
+    pub new_mask: usize,
+    /// Points that returned from a kept offset to the centre.
+    pub returned_to_centre: usize,
+    /// Masks with no pixel consistent with the target (it was held, or after `max_failures` the
+    /// centre reading was taken).
+    pub segment_failures: usize,
+    /// Points held at the hidden target's last depth.
+    pub held: usize,
+    /// Points found again inside a remembered mask, without segmenting.
+    pub reacquired: usize,
+    /// Triggers not segmented because too little of the box read the target's depth.
+    pub hidden: usize,
+    /// Points without any depth.
+    pub no_depth: usize,
+}
+
+impl LocateStats {
+    /// Adds another frame's stats.
+    pub fn add(&mut self, other: &LocateStats) {
+        self.frames += other.frames;
+        self.points += other.points;
+        self.triggers += other.triggers;
+        self.segmenter_calls += other.segmenter_calls;
+        self.prompts += other.prompts;
+        self.new_mask += other.new_mask;
+        self.returned_to_centre += other.returned_to_centre;
+        self.segment_failures += other.segment_failures;
+        self.held += other.held;
+        self.reacquired += other.reacquired;
+        self.hidden += other.hidden;
+        self.no_depth += other.no_depth;
+    }
+}

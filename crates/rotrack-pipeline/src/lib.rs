@@ -1,233 +1,107 @@
 //! # rotrack-pipeline
 //!
 //! Turns a tracker config (TOML) into a running pipeline, and is the one place where the stage order
-//! lives. Per frame:
+//! lives. Per frame ([`Pipeline::step`]):
 //!
-//! 1. `detector` → detections;
-//! 2. Kalman prediction of the tracks ([`rotrack_track::Tracker::predict`]);
-//! 3. `motion` → the warp from the previous frame (camera motion from images, or robot motion from the
-//!    IMU), applied to the predicted tracks;
-//! 4. `associator` → matches; the tracker updates the lifecycle and reports tracks;
-//! 5. `[locate]` / `[occlusion]` / `[segmenter]` (optional): each reported track's 3D target point
-//!    from the depth image, moved onto the unoccluded part of the target by the segmenter when the
-//!    occlusion detector triggers ([`rotrack_locate::TargetLocator`]).
+//! 1. **detect**: `[detector]` → detections;
+//! 2. **motion**: `[motion]` → the warp from the previous frame (camera motion from images, or robot
+//!    motion from the IMU);
+//! 3. **smooth**: `[motion.smoother]` (optional, any motion kind) → the smoothed warp
+//!    ([`motion::WarpSmoother`]; a centred smoother's delay is compensated by looking ahead over a
+//!    recorded sequence, and refused online);
+//! 4. **predict**: the Kalman prediction of the tracks ([`rotrack_track::Tracker::predict`]);
+//! 5. **warp**: the warp applied to the predicted tracks;
+//! 6. **associate**: `[associator]` → matches;
+//! 7. **update**: the tracker updates the lifecycle and reports tracks;
+//!
+//! then, with `[locate]` and/or `[occlusion]` (optional; [`points::PointStages`]):
+//!
+//! 8. **depth probe**: `[locate]` reads the depth at each track's tracking point;
+//! 9. **occlusion decision**: `[occlusion]` judges each probe (the trigger);
+//! 10. **segmentation request**: `[locate]` sets the points that need no mask and asks for masks
+//!     for the others;
+//! 11. **segment**: `[segmenter]` runs once over the frame's requests;
+//! 12. **resolve**: `[locate]` takes each requested track's point from its mask.
 //!
 //! Config tables: `[detector]` and `[associator]` (required), `[motion]` (optional; absent = static
 //! camera), `[tracker]` ([`rotrack_track::TrackerConfig`], optional), `[locate]`, `[occlusion]` and
-//! `[segmenter]` (optional; absent = no 3D points), plus `name` and `description` strings. Component tables are `{ kind = "...", ... }` and are built from the registry, so any
-//! plugin linked through the `rotrack` facade can be named. String fields may use `{sequence}`,
-//! `{sequence_dir}` and `{config_dir}`.
+//! `[segmenter]` (optional; absent = no 3D points), plus `name` and `description` strings. Component
+//! tables are `{ kind = "...", ... }` and are built from the registry, so any plugin linked through
+//! the `rotrack` facade can be named (`[locate]` without a `kind` is the paper's `anchor` locator).
+//! String fields may use `{sequence}`, `{sequence_dir}` and `{config_dir}`.
 
-use std::path::{Path, PathBuf};
+use std::collections::VecDeque;
+use std::path::Path;
 use std::time::{Duration, Instant};
 
-use rotrack_core::registry::{parse_toml, read_toml, BuildContext};
+mod config;
+pub mod motion;
+pub mod points;
+
+pub use config::{read_config_table, PipelineConfig};
+pub use points::{PointStages, PointsFrame};
+
+use motion::WarpSmoother;
+use rotrack_core::registry::BuildContext;
 use rotrack_core::{
-    Associator, Detection, Detector, Error, Frame, MotionCompensator, MotionInput, Result,
-    TrackOutput, Warp,
+    Associator, Detection, Detector, Error, Frame, LocateStats, MotionCompensator, MotionInput,
+    Result, Smoother, TrackOutput, Warp,
 };
 use rotrack_io::{open_sequence, FrameSource};
-use rotrack_locate::{LocateStats, TargetLocator};
-use rotrack_track::{Tracker, TrackerConfig};
+use rotrack_track::Tracker;
 
-/// A parsed tracker config: component tables kept as TOML until a sequence is known.
-#[derive(Debug, Clone)]
-pub struct PipelineConfig {
-    /// The file it came from (or `<inline>`), for error messages.
-    pub source: String,
-    /// The folder of the file, for `{config_dir}`.
-    pub config_dir: PathBuf,
-    /// `name`: the variant's name (defaults to the file stem).
-    pub name: String,
-    /// `description`.
-    pub description: String,
-    /// `[detector]`.
-    pub detector: toml::Table,
-    /// `[motion]`, absent for a static camera.
-    pub motion: Option<toml::Table>,
-    /// `[associator]`.
-    pub associator: toml::Table,
-    /// `[tracker]`.
-    pub tracker: TrackerConfig,
-    /// `[locate]`: 3D target point options.
-    pub locate: Option<toml::Table>,
-    /// `[occlusion]`: the occlusion detector that triggers segmentation.
-    pub occlusion: Option<toml::Table>,
-    /// `[segmenter]`: the promptable segmenter.
-    pub segmenter: Option<toml::Table>,
-}
-
-const TOP_LEVEL_KEYS: &[&str] = &[
-    "base",
-    "name",
-    "description",
-    "detector",
-    "motion",
-    "associator",
-    "tracker",
-    "locate",
-    "occlusion",
-    "segmenter",
-];
-
-/// Reads a config file with its `base` chain resolved: `base = "other.toml"` (relative to the file)
-/// loads that config first and merges this one over it, table by table (keys here replace keys
-/// there; nested tables merge, unless this file names another `kind`, which replaces the table). The
-/// `name` and `description` of a base are not inherited. A `base` cycle is an error.
-pub fn read_config_table(path: &Path) -> Result<toml::Table> {
-    read_with_base(path, &mut Vec::new())
-}
-
-fn read_with_base(path: &Path, chain: &mut Vec<PathBuf>) -> Result<toml::Table> {
-    let canonical = path.canonicalize().map_err(|e| Error::io(path, e))?;
-    if chain.contains(&canonical) {
-        return Err(Error::Config {
-            role: "base".into(),
-            kind: String::new(),
-            source_name: path.display().to_string(),
-            message: "the `base` chain loops back to this file".into(),
-        });
-    }
-    chain.push(canonical);
-    let mut table = read_toml(path)?;
-    let Some(base) = table.remove("base") else {
-        return Ok(table);
-    };
-    let Some(base) = base.as_str() else {
-        return Err(Error::Config {
-            role: "base".into(),
-            kind: String::new(),
-            source_name: path.display().to_string(),
-            message: "`base` must be a file name".into(),
-        });
-    };
-    let base_path = path.parent().unwrap_or(Path::new(".")).join(base);
-    let mut merged = read_with_base(&base_path, chain)?;
-    merged.remove("name");
-    merged.remove("description");
-    merge(&mut merged, table);
-    Ok(merged)
-}
-
-fn merge(into: &mut toml::Table, over: toml::Table) {
-    for (k, v) in over {
-        match (into.get_mut(&k), v) {
-            (Some(toml::Value::Table(a)), toml::Value::Table(b))
-                if !b.contains_key("kind") || a.get("kind") == b.get("kind") =>
-            {
-                merge(a, b)
-            }
-            (_, v) => {
-                into.insert(k, v);
-            }
-        }
-    }
+/// One component table of a config: its role, where it sits in the file, and the table with its
+/// `kind`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ComponentTable {
+    /// The role (`detector`, `motion`, `smoother`, ...), as registered.
+    pub role: &'static str,
+    /// The TOML path (`motion.smoother`), for errors.
+    pub at: &'static str,
+    /// The table, `kind` included.
+    pub table: toml::Table,
 }
 
 impl PipelineConfig {
-    /// Reads a config file.
-    pub fn from_file(path: &Path) -> Result<Self> {
-        let table = read_config_table(path)?;
-        let stem = path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        Self::from_table(table, &path.display().to_string(), &stem, dir)
-    }
-
-    /// Parses config text; `source` names it in errors and is the default name.
-    pub fn from_str(text: &str, source: &str) -> Result<Self> {
-        Self::from_table(
-            parse_toml(text, source)?,
-            source,
-            source,
-            PathBuf::from("."),
-        )
-    }
-
-    fn from_table(
-        mut t: toml::Table,
-        source: &str,
-        default_name: &str,
-        config_dir: PathBuf,
-    ) -> Result<Self> {
-        let err = |role: &str, message: String| Error::Config {
-            role: role.to_string(),
-            kind: String::new(),
-            source_name: source.to_string(),
-            message,
+    /// Every component table of the config, in stage order, as the pipeline builds them:
+    /// `[motion.smoother]` split from `[motion]` (the smoothing stage wraps any motion kind), and
+    /// `[locate]` with its default kind.
+    pub fn components(&self) -> Result<Vec<ComponentTable>> {
+        let entry = |role, at, table: &toml::Table| ComponentTable {
+            role,
+            at,
+            table: table.clone(),
         };
-        if let Some(k) = t.keys().find(|k| !TOP_LEVEL_KEYS.contains(&k.as_str())) {
-            return Err(err(
-                "config",
-                format!(
-                    "unknown table or key `{k}`; expected one of {}",
-                    TOP_LEVEL_KEYS.join(", ")
-                ),
-            ));
-        }
-        let mut table = |key: &str, required: bool| -> Result<Option<toml::Table>> {
-            match t.remove(key) {
-                Some(toml::Value::Table(tab)) => Ok(Some(tab)),
-                Some(other) => Err(err(
-                    key,
-                    format!("`{key}` must be a table, found {}", other.type_str()),
-                )),
-                None if required => Err(err(key, format!("missing table `[{key}]`"))),
-                None => Ok(None),
+        let mut out = vec![entry("detector", "detector", &self.detector)];
+        if let Some(m) = &self.motion {
+            let mut m = m.clone();
+            let smoother = m.remove("smoother");
+            out.push(entry("motion", "motion", &m));
+            match smoother {
+                Some(toml::Value::Table(t)) => out.push(entry("smoother", "motion.smoother", &t)),
+                Some(other) => {
+                    return Err(Error::Config {
+                        role: "motion.smoother".into(),
+                        kind: String::new(),
+                        source_name: self.source.clone(),
+                        message: format!("must be a table, found {}", other.type_str()),
+                    })
+                }
+                None => {}
             }
-        };
-        let detector = table("detector", true)?.unwrap_or_default();
-        let associator = table("associator", true)?.unwrap_or_default();
-        let motion = table("motion", false)?;
-        let locate = table("locate", false)?;
-        let occlusion = table("occlusion", false)?;
-        let segmenter = table("segmenter", false)?;
-        let tracker = match table("tracker", false)? {
-            Some(tab) => rotrack_core::registry::parse_config::<TrackerConfig>(&tab).map_err(
-                |e| match e {
-                    Error::Config { message, .. } => err("tracker", message),
-                    other => other,
-                },
-            )?,
-            None => TrackerConfig::default(),
-        };
-        let string =
-            |t: &toml::Table, key: &str| t.get(key).and_then(|v| v.as_str()).map(str::to_string);
-        Ok(PipelineConfig {
-            source: source.to_string(),
-            config_dir,
-            name: string(&t, "name").unwrap_or_else(|| default_name.to_string()),
-            description: string(&t, "description").unwrap_or_default(),
-            detector,
-            motion,
-            associator,
-            tracker,
-            locate,
-            occlusion,
-            segmenter,
-        })
-    }
-
-    /// The build context for a sequence folder: variables `sequence`, `sequence_dir`, `config_dir`,
-    /// `seq_length`.
-    pub fn context(
-        &self,
-        sequence_dir: &Path,
-        seq_name: &str,
-        seq_length: Option<u32>,
-        frame_rate: Option<f64>,
-    ) -> BuildContext {
-        let mut ctx = BuildContext::new(self.source.clone())
-            .with_var("sequence", seq_name)
-            .with_var("sequence_dir", sequence_dir.display().to_string())
-            .with_var("config_dir", self.config_dir.display().to_string());
-        if let Some(n) = seq_length {
-            ctx = ctx.with_var("seq_length", n.to_string());
         }
-        ctx.frame_rate = frame_rate;
-        ctx
+        out.push(entry("associator", "associator", &self.associator));
+        if self.locate.is_some() || self.occlusion.is_some() {
+            let t = points::locate_table(self.locate.as_ref());
+            out.push(entry("locate", "locate", &t));
+        }
+        if let Some(t) = &self.occlusion {
+            out.push(entry("occlusion", "occlusion", t));
+        }
+        if let Some(t) = &self.segmenter {
+            out.push(entry("segmenter", "segmenter", t));
+        }
+        Ok(out)
     }
 }
 
@@ -283,38 +157,109 @@ pub struct FrameStats {
 pub struct Pipeline {
     detector: Box<dyn Detector>,
     motion: Box<dyn MotionCompensator>,
+    smoother: Option<WarpSmoother>,
     associator: Box<dyn Associator>,
     tracker: Tracker,
+    points: Option<PointStages>,
     timings: StageTimings,
-    last_warp: Warp,
-    last_stats: FrameStats,
-    locator: Option<TargetLocator>,
+    /// Frames detected and motion-estimated, waiting for their smoothed warp (a centred smoother).
+    pending: VecDeque<Observed>,
+    /// Whether a smoother may delay (a recorded sequence, where the pipeline can look ahead).
+    lookahead: bool,
+    motion_frames: u64,
+    /// The frames tracked by the last [`Pipeline::step`] or [`Pipeline::finish`].
+    tracked: Vec<(Warp, FrameStats)>,
+    last: (Warp, FrameStats),
+}
+
+/// A frame after stages 1-2, waiting for its (smoothed) warp.
+struct Observed {
+    frame: Frame,
+    detections: Vec<Detection>,
+    detect: Duration,
+    motion: Duration,
 }
 
 impl Pipeline {
-    /// Builds every component of `cfg` in `ctx` for a sequence at `frame_rate` fps.
+    /// Builds every component of `cfg` in `ctx` for live use at `frame_rate` fps: each
+    /// [`step`](Self::step) returns the tracks of the frame it was given. A smoother that delays
+    /// its output (a centred Savitzky-Golay) is refused, since live frames cannot be looked ahead of.
     pub fn build(cfg: &PipelineConfig, ctx: &BuildContext, frame_rate: f64) -> Result<Self> {
-        let detector = ctx.build::<dyn Detector>(&cfg.detector, "detector")?;
-        let motion = match &cfg.motion {
-            Some(t) => ctx.build::<dyn MotionCompensator>(t, "motion")?,
-            None => Box::new(rotrack_core::NoMotion),
-        };
-        let associator = ctx.build::<dyn Associator>(&cfg.associator, "associator")?;
-        let locator = TargetLocator::from_tables(
+        Self::build_with(cfg, ctx, frame_rate, false)
+    }
+
+    /// Builds the pipeline for a recorded sequence: like [`build`](Self::build), but a delaying
+    /// smoother is compensated by looking ahead (a step may return an earlier frame's tracks, and
+    /// [`finish`](Self::finish) returns the last frames').
+    pub fn build_offline(
+        cfg: &PipelineConfig,
+        ctx: &BuildContext,
+        frame_rate: f64,
+    ) -> Result<Self> {
+        Self::build_with(cfg, ctx, frame_rate, true)
+    }
+
+    fn build_with(
+        cfg: &PipelineConfig,
+        ctx: &BuildContext,
+        frame_rate: f64,
+        lookahead: bool,
+    ) -> Result<Self> {
+        // The `anchor` locator is registered by rotrack-locate; keep it linked.
+        rotrack_locate::link();
+        let (mut detector, mut motion, mut smoother, mut associator) = (None, None, None, None);
+        let mut smoother_kind = String::new();
+        for c in cfg.components()? {
+            if c.role == "smoother" {
+                smoother_kind = c
+                    .table
+                    .get("kind")
+                    .and_then(|k| k.as_str())
+                    .unwrap_or("")
+                    .into();
+            }
+            match c.role {
+                "detector" => detector = Some(ctx.build::<dyn Detector>(&c.table, c.at)?),
+                "motion" => motion = Some(ctx.build::<dyn MotionCompensator>(&c.table, c.at)?),
+                "smoother" => smoother = Some(ctx.build::<dyn Smoother>(&c.table, c.at)?),
+                "associator" => associator = Some(ctx.build::<dyn Associator>(&c.table, c.at)?),
+                _ => {}
+            }
+        }
+        let points = PointStages::build(
             ctx,
             cfg.locate.as_ref(),
             cfg.occlusion.as_ref(),
             cfg.segmenter.as_ref(),
         )?;
+        let smoother = smoother.map(WarpSmoother::new);
+        if let Some(s) = smoother.as_ref().filter(|s| s.delay() > 0 && !lookahead) {
+            return Err(Error::Config {
+                role: "motion.smoother".into(),
+                kind: smoother_kind,
+                source_name: ctx.source.clone(),
+                message: format!(
+                    "this smoother delays its output by {} frames (a centred filter); live \
+                     frames cannot be looked ahead of: use a causal smoother (savgol `mode = \
+                     \"causal\"`), or run over a recorded sequence",
+                    s.delay()
+                ),
+            });
+        }
+        let missing = |role: &str| Error::component("pipeline", format!("no [{role}] was built"));
         Ok(Pipeline {
-            locator,
-            detector,
-            motion,
-            associator,
+            detector: detector.ok_or_else(|| missing("detector"))?,
+            motion: motion.unwrap_or_else(|| Box::new(rotrack_core::NoMotion)),
+            smoother,
+            associator: associator.ok_or_else(|| missing("associator"))?,
             tracker: Tracker::new(cfg.tracker.clone(), frame_rate),
+            points,
             timings: StageTimings::default(),
-            last_warp: Warp::IDENTITY,
-            last_stats: FrameStats::default(),
+            pending: VecDeque::new(),
+            lookahead,
+            motion_frames: 0,
+            tracked: Vec::new(),
+            last: (Warp::IDENTITY, FrameStats::default()),
         })
     }
 
@@ -322,65 +267,137 @@ impl Pipeline {
     pub fn needs_color(&self) -> bool {
         self.detector.needs_color()
             || self.motion.needs_color()
-            || self
-                .locator
-                .as_ref()
-                .is_some_and(TargetLocator::needs_color)
+            || self.points.as_ref().is_some_and(PointStages::needs_color)
     }
 
-    /// Processes one frame and returns the reported tracks.
+    /// How many frames the pipeline looks ahead (the smoother's delay; 0 live).
+    pub fn lookahead(&self) -> usize {
+        match &self.smoother {
+            Some(s) if self.lookahead => s.delay(),
+            _ => 0,
+        }
+    }
+
+    /// Processes one frame and returns the reported tracks: this frame's, or, while a delaying
+    /// smoother is compensated (offline), those of the frames that became complete (the frame
+    /// `lookahead()` back; none for the first frames).
     pub fn step(&mut self, frame: &Frame) -> Result<Vec<TrackOutput>> {
+        self.tracked.clear();
+        // 1. detect
         let t0 = Instant::now();
-        let dets = self.detector.detect(frame)?;
-        check_detections(frame, &dets)?;
+        let detections = self.detector.detect(frame)?;
+        check_detections(frame, &detections)?;
+        // 2. motion
         let t1 = Instant::now();
-        self.tracker.predict();
-        let t2 = Instant::now();
+        let failures = self.motion.failures();
         let warp = self.motion.estimate(&MotionInput {
             frame,
-            detections: &dets,
+            detections: &detections,
         })?;
         check_warp(frame, &warp)?;
-        let t3 = Instant::now();
+        // 3. smooth (the first frame and fallbacks measured nothing and are passed through)
+        let measured = self.motion_frames > 0 && self.motion.failures() == failures;
+        self.motion_frames += 1;
+        let warps = match self.smoother.as_mut() {
+            Some(s) => s.push(&warp, frame, measured),
+            None => vec![warp],
+        };
+        self.pending.push_back(Observed {
+            frame: frame.clone(),
+            detections,
+            detect: t1 - t0,
+            motion: t1.elapsed(),
+        });
+        let mut out = Vec::new();
+        for w in warps {
+            out.extend(self.track_next(w)?);
+        }
+        Ok(out)
+    }
+
+    /// At the end of a sequence: the tracks of the frames still waiting for a delayed smoothed
+    /// warp (none without a delaying smoother).
+    pub fn finish(&mut self) -> Result<Vec<TrackOutput>> {
+        self.tracked.clear();
+        let warps = self
+            .smoother
+            .as_mut()
+            .map(WarpSmoother::flush)
+            .unwrap_or_default();
+        let mut out = Vec::new();
+        for w in warps {
+            out.extend(self.track_next(w)?);
+        }
+        Ok(out)
+    }
+
+    /// Stages 4-12 for the oldest waiting frame, with its final warp.
+    fn track_next(&mut self, warp: Warp) -> Result<Vec<TrackOutput>> {
+        let Some(Observed {
+            frame,
+            detections: dets,
+            detect,
+            motion,
+        }) = self.pending.pop_front()
+        else {
+            return Err(Error::component(
+                "pipeline",
+                "internal: a smoothed warp came back for no waiting frame",
+            ));
+        };
+        let t0 = Instant::now();
+        // 4. predict
+        self.tracker.predict();
+        // 5. warp
         self.tracker.apply_warp(&warp);
+        // 6. associate
         let views = self.tracker.views();
         let assignment = self.associator.associate(&views, &dets);
         let prediction_error_px = mean_first_stage_error(&views, &dets, &assignment);
+        // 7. update
         let mut out = self.tracker.update(frame.index, &dets, &assignment);
-        let t4 = Instant::now();
-        let mut segmented = false;
-        if let Some(loc) = self.locator.as_mut() {
-            segmented = loc.locate(frame, &mut out)?.segmenter_calls > 0;
-        }
-        let t5 = Instant::now();
-        self.last_warp = warp;
+        let t1 = Instant::now();
+        // 8-12. depth probe, occlusion decision, segmentation request, segment, resolve
+        let segmented = match self.points.as_mut() {
+            Some(p) => p.locate(&frame, &mut out)?.segmented > 0,
+            None => false,
+        };
+        let t2 = Instant::now();
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
-        self.last_stats = FrameStats {
+        let stats = FrameStats {
             frame: frame.index,
-            detect_ms: ms(t1 - t0),
-            motion_ms: ms(t3 - t2),
-            track_ms: ms((t2 - t1) + (t4 - t3)),
-            locate_ms: ms(t5 - t4),
+            detect_ms: ms(detect),
+            motion_ms: ms(motion),
+            track_ms: ms(t1 - t0),
+            locate_ms: ms(t2 - t1),
             segmented,
             detections: dets.len(),
             prediction_error_px,
         };
         self.timings.frames += 1;
-        self.timings.detect += t1 - t0;
-        self.timings.motion += t3 - t2;
-        self.timings.track += (t2 - t1) + (t4 - t3);
-        self.timings.locate += t5 - t4;
+        self.timings.detect += detect;
+        self.timings.motion += motion;
+        self.timings.track += t1 - t0;
+        self.timings.locate += t2 - t1;
+        self.last = (warp, stats);
+        self.tracked.push(self.last);
         Ok(out)
     }
 
-    /// The warp used on the last frame.
+    /// The warp used on the last tracked frame.
     pub fn last_warp(&self) -> Warp {
-        self.last_warp
+        self.last.0
     }
 
-    /// What happened on the last frame.
+    /// What happened on the last tracked frame.
     pub fn last_stats(&self) -> FrameStats {
-        self.last_stats
+        self.last.1
+    }
+
+    /// The warp and stats of each frame tracked by the last [`step`](Self::step) or
+    /// [`finish`](Self::finish), in frame order.
+    pub fn tracked_frames(&self) -> &[(Warp, FrameStats)] {
+        &self.tracked
     }
 
     /// Stage timings so far.
@@ -393,9 +410,9 @@ impl Pipeline {
         self.motion.failures()
     }
 
-    /// Totals of the 3D target point stage, when it is on.
+    /// Totals of the 3D target point stages, when they are on.
     pub fn locate_stats(&self) -> Option<LocateStats> {
-        self.locator.as_ref().map(|l| *l.totals())
+        self.points.as_ref().map(PointStages::totals)
     }
 }
 
@@ -511,21 +528,28 @@ pub fn run_source(
         ));
     }
     let ctx = cfg.context(&dir, &name, Some(info.seq_length), Some(frame_rate));
-    let mut pipeline = Pipeline::build(cfg, &ctx, frame_rate)?;
+    let mut pipeline = Pipeline::build_offline(cfg, &ctx, frame_rate)?;
     let want_color = pipeline.needs_color();
     let mut tracks = Vec::new();
     let mut warps = Vec::new();
     let mut frame_stats = Vec::new();
     let mut frames = 0;
+    let mut keep = |p: &Pipeline| {
+        if opts.keep_warps {
+            for (w, s) in p.tracked_frames() {
+                warps.push(*w);
+                frame_stats.push(*s);
+            }
+        }
+    };
     while let Some(frame) = source.next_frame(want_color) {
         let frame = frame?;
         tracks.extend(pipeline.step(&frame)?);
-        if opts.keep_warps {
-            warps.push(pipeline.last_warp());
-            frame_stats.push(pipeline.last_stats());
-        }
+        keep(&pipeline);
         frames += 1;
     }
+    tracks.extend(pipeline.finish()?);
+    keep(&pipeline);
     let failures = pipeline.motion_failures();
     if failures > 0 {
         tracing::warn!(sequence = %name, failures, "motion compensation fell back to the identity on some frames");

@@ -1,9 +1,10 @@
-//! Small fixed-size vector and rotation helpers (no linear-algebra dependency needed for 3x3 work).
+//! Small fixed-size vector helpers and axis rotations; the SO(3) exponential and logarithm and the
+//! 3x3 products are `rotrack_core::rotation`'s, re-exported here.
 
 /// A 3-vector.
 pub type Vec3 = [f64; 3];
 /// A row-major 3x3 matrix.
-pub type Mat3 = [[f64; 3]; 3];
+pub use rotrack_core::rotation::Mat3;
 
 /// The identity matrix.
 pub const IDENTITY: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
@@ -54,25 +55,7 @@ pub fn mul_t_vec(m: &Mat3, v: Vec3) -> Vec3 {
     ]
 }
 
-/// `a b`.
-pub fn mul(a: &Mat3, b: &Mat3) -> Mat3 {
-    let mut r = [[0.0; 3]; 3];
-    for (i, row) in r.iter_mut().enumerate() {
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
-        }
-    }
-    r
-}
-
-/// `m^T`.
-pub fn transpose(m: &Mat3) -> Mat3 {
-    [
-        [m[0][0], m[1][0], m[2][0]],
-        [m[0][1], m[1][1], m[2][1]],
-        [m[0][2], m[1][2], m[2][2]],
-    ]
-}
+pub use rotrack_core::rotation::{exp_so3, log_so3, mat_mul as mul, transpose};
 
 /// Rotation by `angle` radians about the x axis.
 pub fn rot_x(angle: f64) -> Mat3 {
@@ -92,46 +75,6 @@ pub fn rot_z(angle: f64) -> Mat3 {
     [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
 }
 
-/// The rotation `exp([w]x)` for a rotation vector `w` (Rodrigues).
-pub fn exp_so3(w: Vec3) -> Mat3 {
-    let th = norm(w);
-    if th < 1e-12 {
-        return [[1.0, -w[2], w[1]], [w[2], 1.0, -w[0]], [-w[1], w[0], 1.0]];
-    }
-    let k = scale(w, 1.0 / th);
-    let (s, c) = th.sin_cos();
-    let v = 1.0 - c;
-    [
-        [
-            c + k[0] * k[0] * v,
-            k[0] * k[1] * v - k[2] * s,
-            k[0] * k[2] * v + k[1] * s,
-        ],
-        [
-            k[1] * k[0] * v + k[2] * s,
-            c + k[1] * k[1] * v,
-            k[1] * k[2] * v - k[0] * s,
-        ],
-        [
-            k[2] * k[0] * v - k[1] * s,
-            k[2] * k[1] * v + k[0] * s,
-            c + k[2] * k[2] * v,
-        ],
-    ]
-}
-
-/// The rotation vector of a rotation matrix (inverse of [`exp_so3`], angle below π).
-pub fn log_so3(r: &Mat3) -> Vec3 {
-    let tr = r[0][0] + r[1][1] + r[2][2];
-    let c = ((tr - 1.0) / 2.0).clamp(-1.0, 1.0);
-    let th = c.acos();
-    let axis = [r[2][1] - r[1][2], r[0][2] - r[2][0], r[1][0] - r[0][1]];
-    if th < 1e-9 {
-        return scale(axis, 0.5);
-    }
-    scale(axis, th / (2.0 * th.sin()))
-}
-
 /// The angle in radians of the rotation `a^T b` (the geodesic distance between two rotations).
 pub fn angle_between(a: &Mat3, b: &Mat3) -> f64 {
     norm(log_so3(&mul(&transpose(a), b)))
@@ -144,7 +87,7 @@ mod tests {
     #[test]
     fn exp_log_roundtrip() {
         let w = [0.1, -0.05, 0.2];
-        let r = exp_so3(w);
+        let r = exp_so3(&w);
         let back = log_so3(&r);
         for i in 0..3 {
             assert!((back[i] - w[i]).abs() < 1e-12);

@@ -294,7 +294,7 @@ mod tests {
             let t = t0 + (i as f64 + 0.5) * (t1 - t0) / n as f64;
             phi = math::mul(
                 &phi,
-                &math::exp_so3(math::scale(tr.angular_velocity(t), (t1 - t0) / n as f64)),
+                &math::exp_so3(&math::scale(tr.angular_velocity(t), (t1 - t0) / n as f64)),
             );
         }
         let rel = tr.relative_rotation(t0, t1);

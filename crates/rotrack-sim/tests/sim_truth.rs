@@ -253,7 +253,7 @@ fn imu_integrates_back_to_the_true_rotation() -> anyhow::Result<()> {
                 let m = 0.5 * (a + b);
                 let f = (m - w[0].t) / (w[1].t - w[0].t);
                 let g = [0, 1, 2].map(|k| w[0].gyro[k] + f * (w[1].gyro[k] - w[0].gyro[k]));
-                phi = math::mul(&phi, &math::exp_so3(math::scale(g, b - a)));
+                phi = math::mul(&phi, &math::exp_so3(&math::scale(g, b - a)));
             }
         }
         let truth = rots[k].1;

@@ -17,9 +17,11 @@ pub use rotrack_track as track;
 use rotrack_assoc_byte as _;
 use rotrack_detect_motfile as _;
 use rotrack_detect_yolox as _;
+#[cfg(feature = "native")]
 use rotrack_infer_native as _;
 #[cfg(feature = "ort")]
 use rotrack_infer_ort as _;
+#[cfg(feature = "tract")]
 use rotrack_infer_tract as _;
 use rotrack_motion_ecc as _;
 use rotrack_motion_imu as _;
@@ -44,10 +46,13 @@ pub fn link() {
     rotrack_motion_ecc::link();
     rotrack_motion_orb::link();
     rotrack_motion_sof::link();
+    rotrack_locate::link();
     rotrack_occlusion_depth::link();
     rotrack_segment_depth::link();
     rotrack_segment_mobilesam::link();
+    #[cfg(feature = "tract")]
     rotrack_infer_tract::link();
+    #[cfg(feature = "native")]
     rotrack_infer_native::link();
     rotrack_detect_yolox::link();
     #[cfg(feature = "ort")]

@@ -1,5 +1,6 @@
 //! RMC cost per frame: 200 Hz gyro, 30 fps camera, per-frame IMU windows as the RGB-D reader gives
-//! them (with the shared bracketing samples), causal Savitzky-Golay (7, 2) smoothing on.
+//! them (with the shared bracketing samples); the `*_savgol` cases add the pipeline's smoothing stage
+//! (causal Savitzky-Golay 7, 2) as `[motion.smoother]` builds it.
 //!
 //! Run: `cargo bench -p rotrack-motion-imu --bench bench_rmc`
 
@@ -7,10 +8,9 @@ use std::sync::Arc;
 
 use divan::counter::ItemsCount;
 use divan::Bencher;
-use rotrack_core::{
-    Frame, ImuExtrinsics, ImuSample, Intrinsics, MotionCompensator, MotionInput, Smoother,
-};
+use rotrack_core::{Frame, ImuExtrinsics, ImuSample, Intrinsics, MotionCompensator, MotionInput};
 use rotrack_motion_imu::{ImuMotion, ImuMotionConfig, WarpModel};
+use rotrack_pipeline::motion::WarpSmoother;
 use rotrack_smooth_savgol::{SavgolConfig, SavitzkyGolay};
 
 const FRAMES: u32 = 300;
@@ -61,9 +61,11 @@ fn frames() -> Vec<Frame> {
         .collect()
 }
 
-fn smoother() -> Option<Box<dyn Smoother>> {
+/// The pipeline's smoothing stage around a causal Savitzky-Golay (7, 2), as `[motion.smoother]`
+/// builds it.
+fn smoother() -> WarpSmoother {
     let s = SavitzkyGolay::new(SavgolConfig::default()).expect("valid savgol config");
-    Some(Box::new(s))
+    WarpSmoother::new(Box::new(s))
 }
 
 fn run(bencher: Bencher, model: WarpModel, smooth: bool) {
@@ -75,15 +77,19 @@ fn run(bencher: Bencher, model: WarpModel, smooth: bool) {
                 model,
                 ..Default::default()
             };
-            ImuMotion::new(config, if smooth { smoother() } else { None })
+            (ImuMotion::new(config), smooth.then(smoother))
         })
-        .bench_local_values(|mut rmc| {
-            for f in &frames {
+        .bench_local_values(|(mut rmc, mut smoother)| {
+            for (i, f) in frames.iter().enumerate() {
                 let w = rmc.estimate(&MotionInput {
                     frame: f,
                     detections: &[],
                 });
-                divan::black_box(w.ok());
+                let w = w.expect("estimates");
+                match smoother.as_mut() {
+                    Some(s) => divan::black_box(s.push(&w, f, i > 0)),
+                    None => divan::black_box(vec![w]),
+                };
             }
             assert_eq!(rmc.failures(), 0);
         });

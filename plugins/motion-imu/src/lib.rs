@@ -14,19 +14,21 @@
 //!      `tx = ±fx·tan θ`, `ty = ±fy·tan θ` and the roll `φ = ±θ`, the axes and signs from `[axes]`
 //!      (RealSense defaults: `tx = −fx·tan θy`, `ty = +fy·tan θx`, `φ = −θz`). The roll turns about the
 //!      principal point, or about the top-left pixel as in the paper and BoT-SORT (`roll_origin`).
-//!      `(φ, tx, ty)` go through the optional `[motion.smoother]` as in the paper.
+//!      The pipeline's `[motion.smoother]` stage smooths `(φ, tx, ty)` as in the paper (its
+//!      affine chart about the principal point is exactly these three).
 //!    - `model = "rotation"`: the exact pure-rotation homography `K·Rᵀ·K⁻¹` ([`Warp::Homography`]),
 //!      `R` the camera's rotation over the interval composed from the per-segment rotations; the
-//!      tracker applies it per track through its local affine. The smoother, if any, smooths the
-//!      rotation vector of `R`.
+//!      tracker applies it per track through its local affine. The pipeline's smoother, if any,
+//!      smooths the rotation vector of `R`.
 //!
 //! Where it cannot estimate (no samples for a frame, a gap longer than `max_gap_s`, duplicate or
 //! out-of-order or non-finite samples, a frame time that does not increase) it logs a
 //! `tracing::warn!`, counts the frame in [`MotionCompensator::failures`] and returns the identity
 //! (`on_failure = "identity"`, the default), or returns an error naming the frame
 //! (`on_failure = "error"`). Missing intrinsics or IMU extrinsics (neither on the frame nor
-//! configured) are always an error. The first frame's warp is the identity. Frames that fall back
-//! (and the still-start frames) are not fed to the smoother, so its window holds measured motion only.
+//! configured) are always an error. The first frame's warp is the identity. The pipeline does not
+//! feed the first frame or frames that fall back to its smoother, so the window holds measured
+//! motion only (the identity warps of a still start, `bias_still_s`, are fed: no motion measured).
 //!
 //! The compensator keeps the samples it has seen since the previous frame, so frames may carry
 //! overlapping sample windows (repeats are recognised); it needs no more than the reader's
@@ -45,7 +47,7 @@
 //! - `intrinsics = { fx, fy, cx, cy }`: overrides the frame's; unset;
 //! - `max_gap_s`: the longest tolerated time without a sample; unset = the frame interval;
 //! - `on_failure = "identity"` (| `"error"`);
-//! - `[smoother]` (the `[motion.smoother]` table): optional, e.g. `kind = "savgol"`.
+//! - `[motion.smoother]` is the pipeline's smoothing stage (any motion kind), not a key of this one.
 
 use std::collections::VecDeque;
 
@@ -53,17 +55,16 @@ use serde::{Deserialize, Serialize};
 
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{
-    Affine2, Error, Frame, ImuSample, Intrinsics, MotionCompensator, MotionInput, Result, Smoother,
-    Warp,
+    Affine2, Error, Frame, ImuSample, Intrinsics, MotionCompensator, MotionInput, Result, Warp,
 };
 
 /// Referenced by the `rotrack` facade so that the linker keeps this crate's registration.
 pub fn link() {}
 
 /// A 3x3 matrix, row-major.
-pub type Mat3 = [[f64; 3]; 3];
+pub use rotrack_core::rotation::Mat3;
 
-const IDENTITY3: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+use rotrack_core::rotation::IDENTITY3;
 
 // ---------------------------------------------------------------------------------------------------
 // Config
@@ -213,79 +214,12 @@ pub struct ImuMotionConfig {
     pub max_gap_s: Option<f64>,
     /// `identity` (counted fallback) or `error`.
     pub on_failure: OnFailure,
-    /// The `[motion.smoother]` component table.
-    pub smoother: Option<toml::Table>,
 }
 
 // ---------------------------------------------------------------------------------------------------
 // Rotation helpers
 
-/// `a · b`.
-#[inline]
-pub fn mat_mul(a: &Mat3, b: &Mat3) -> Mat3 {
-    let mut r = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            r[i][j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
-        }
-    }
-    r
-}
-
-/// `aᵀ`.
-#[inline]
-pub fn transpose(a: &Mat3) -> Mat3 {
-    [
-        [a[0][0], a[1][0], a[2][0]],
-        [a[0][1], a[1][1], a[2][1]],
-        [a[0][2], a[1][2], a[2][2]],
-    ]
-}
-
-#[inline]
-fn mat_vec(a: &Mat3, v: &[f64; 3]) -> [f64; 3] {
-    [
-        a[0][0] * v[0] + a[0][1] * v[1] + a[0][2] * v[2],
-        a[1][0] * v[0] + a[1][1] * v[1] + a[1][2] * v[2],
-        a[2][0] * v[0] + a[2][1] * v[1] + a[2][2] * v[2],
-    ]
-}
-
-/// The rotation `exp([θ]×)` of a rotation vector (Rodrigues' formula).
-pub fn exp_so3(theta: &[f64; 3]) -> Mat3 {
-    let [x, y, z] = *theta;
-    let a2 = x * x + y * y + z * z;
-    let k = [[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]];
-    let k2 = mat_mul(&k, &k);
-    // Series coefficients near zero keep full precision for the tiny per-segment rotations.
-    let (s, c) = if a2 < 1e-12 {
-        (1.0 - a2 / 6.0, 0.5 - a2 / 24.0)
-    } else {
-        let a = a2.sqrt();
-        (a.sin() / a, (1.0 - a.cos()) / a2)
-    };
-    let mut r = IDENTITY3;
-    for i in 0..3 {
-        for j in 0..3 {
-            r[i][j] += s * k[i][j] + c * k2[i][j];
-        }
-    }
-    r
-}
-
-/// The rotation vector of a rotation matrix (inverse of [`exp_so3`] for angles below π).
-pub fn log_so3(r: &Mat3) -> [f64; 3] {
-    let v = [r[2][1] - r[1][2], r[0][2] - r[2][0], r[1][0] - r[0][1]];
-    let cos = ((r[0][0] + r[1][1] + r[2][2] - 1.0) / 2.0).clamp(-1.0, 1.0);
-    let sin = 0.5 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    let angle = sin.atan2(cos);
-    let f = if sin < 1e-9 {
-        0.5 * (1.0 + angle * angle / 6.0)
-    } else {
-        angle / (2.0 * sin)
-    };
-    [f * v[0], f * v[1], f * v[2]]
-}
+pub use rotrack_core::rotation::{exp_so3, log_so3, mat_mul, mat_vec, transpose};
 
 /// The pure-rotation homography `K·M·K⁻¹`, scaled so that `h22 = 1`.
 pub fn rotation_homography(k: &Intrinsics, m: &Mat3) -> Mat3 {
@@ -459,7 +393,6 @@ pub fn integrate_gyro(
 /// RMC from the gyroscope; see the crate docs.
 pub struct ImuMotion {
     config: ImuMotionConfig,
-    smoother: Option<Box<dyn Smoother>>,
     /// Raw samples not yet needed, increasing in time; the first is at or before `prev_tau`.
     history: VecDeque<ImuSample>,
     prev_tau: Option<f64>,
@@ -474,7 +407,6 @@ impl std::fmt::Debug for ImuMotion {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ImuMotion")
             .field("config", &self.config)
-            .field("smoothing", &self.smoother.is_some())
             .field("prev_tau", &self.prev_tau)
             .field("bias", &self.bias)
             .field("failures", &self.failures)
@@ -498,8 +430,8 @@ enum FrameFailure {
 }
 
 impl ImuMotion {
-    /// A compensator with the given config and optional smoother.
-    pub fn new(config: ImuMotionConfig, smoother: Option<Box<dyn Smoother>>) -> Self {
+    /// A compensator with the given config.
+    pub fn new(config: ImuMotionConfig) -> Self {
         let bias = config.gyro_bias.or(if config.bias_still_s > 0.0 {
             None
         } else {
@@ -507,7 +439,6 @@ impl ImuMotion {
         });
         ImuMotion {
             config,
-            smoother,
             history: VecDeque::new(),
             prev_tau: None,
             bias,
@@ -610,15 +541,11 @@ impl ImuMotion {
         match self.config.model {
             WarpModel::Paper => {
                 let axes = &self.config.axes;
-                let mut p = [
+                let p = [
                     axes.roll.pick(&rot.angles),
                     k.fx * axes.tx.pick(&rot.angles).tan(),
                     k.fy * axes.ty.pick(&rot.angles).tan(),
                 ];
-                if let Some(s) = &mut self.smoother {
-                    let out = s.smooth(&p);
-                    p.copy_from_slice(&out[..3]);
-                }
                 let origin = match self.config.roll_origin {
                     RollOrigin::PrincipalPoint => (k.cx, k.cy),
                     RollOrigin::TopLeft => (0.0, 0.0),
@@ -626,12 +553,7 @@ impl ImuMotion {
                 Warp::Affine(paper_affine(p[0], p[1], p[2], origin))
             }
             WarpModel::Rotation => {
-                let mut r = rot.rotation;
-                if let Some(s) = &mut self.smoother {
-                    let v = s.smooth(&log_so3(&r));
-                    r = exp_so3(&[v[0], v[1], v[2]]);
-                }
-                Warp::Homography(rotation_homography(k, &transpose(&r)))
+                Warp::Homography(rotation_homography(k, &transpose(&rot.rotation)))
             }
         }
     }
@@ -762,16 +684,14 @@ fn check_config(c: &ImuMotionConfig) -> std::result::Result<(), String> {
     Ok(())
 }
 
-fn build(config: ImuMotionConfig, ctx: &BuildContext) -> Result<Box<dyn MotionCompensator>> {
+fn build(config: ImuMotionConfig, _ctx: &BuildContext) -> Result<Box<dyn MotionCompensator>> {
     check_config(&config).map_err(|message| Error::Config {
         role: String::new(),
         kind: String::new(),
         source_name: String::new(),
         message,
     })?;
-    let smoother =
-        ctx.build_optional::<dyn Smoother>(config.smoother.as_ref(), "motion.smoother")?;
-    Ok(Box::new(ImuMotion::new(config, smoother)))
+    Ok(Box::new(ImuMotion::new(config)))
 }
 
 rotrack_core::register_component! {

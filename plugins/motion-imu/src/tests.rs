@@ -99,7 +99,7 @@ fn estimate(m: &mut ImuMotion, f: &Frame) -> Warp {
 
 /// The warp of one frame interval during which the camera turns at constant rate `w` (camera frame).
 fn one_interval(model: WarpModel, w: [f64; 3]) -> Warp {
-    let mut m = ImuMotion::new(config(model), None);
+    let mut m = ImuMotion::new(config(model));
     let t1 = 1.0 / FPS;
     let samples = imu_samples(-0.02, t1 + 0.02, |_| w, BIAS);
     assert!(estimate(&mut m, &frame(1, 0.0, samples.clone(), 0.0)).is_identity());
@@ -254,7 +254,7 @@ fn top_left_roll_origin_is_the_papers_affine() {
     let theta = 2f64.to_radians();
     let mut cfg = config(WarpModel::Paper);
     cfg.roll_origin = RollOrigin::TopLeft;
-    let mut m = ImuMotion::new(cfg, None);
+    let mut m = ImuMotion::new(cfg);
     let samples = imu_samples(-0.02, 0.06, |_| [0.0, 0.0, theta * FPS], BIAS);
     estimate(&mut m, &frame(1, 0.0, samples.clone(), 0.0));
     let Warp::Affine(a) = estimate(&mut m, &frame(2, 1.0 / FPS, samples, 0.0)) else {
@@ -306,7 +306,7 @@ fn max_error(warp: &Warp, r: &Mat3) -> f64 {
 fn wobble_errors(true_offset: f64, configured_offset: Option<f64>, frames: u32) -> Vec<f64> {
     let mut cfg = config(WarpModel::Rotation);
     cfg.time_offset_s = configured_offset;
-    let mut m = ImuMotion::new(cfg, None);
+    let mut m = ImuMotion::new(cfg);
     // The rate as a function of IMU time.
     let w_imu = |t: f64| wobble(t - true_offset);
     let all = imu_samples(-0.1, frames as f64 / FPS + 0.2, w_imu, BIAS);
@@ -359,7 +359,7 @@ fn bias_is_estimated_from_a_still_start() {
         ..Default::default()
     };
     cfg.gyro_bias = None;
-    let mut m = ImuMotion::new(cfg, None);
+    let mut m = ImuMotion::new(cfg);
     let start = 0.6; // camera time when the robot starts turning
     let w = |t: f64| {
         if t < start {
@@ -390,7 +390,7 @@ fn bias_is_estimated_from_a_still_start() {
 }
 
 fn bad_run(cfg: ImuMotionConfig, edit: impl Fn(&mut Vec<ImuSample>)) -> (ImuMotion, Result<Warp>) {
-    let mut m = ImuMotion::new(cfg, None);
+    let mut m = ImuMotion::new(cfg);
     let samples = imu_samples(-0.02, 0.1, |_| [0.2, 0.1, 0.0], BIAS);
     estimate(&mut m, &frame(1, 0.0, samples[..5].to_vec(), 0.0));
     let mut second: Vec<_> = samples[4..].to_vec();
@@ -445,14 +445,14 @@ fn bad_input_falls_back_to_counted_identity_or_errors() {
     assert_eq!(m.failures(), 0);
 
     // A frame time that does not increase.
-    let mut m = ImuMotion::new(config(WarpModel::Paper), None);
+    let mut m = ImuMotion::new(config(WarpModel::Paper));
     let s = imu_samples(-0.02, 0.1, |_| [0.2, 0.0, 0.0], BIAS);
     estimate(&mut m, &frame(1, 0.05, s.clone(), 0.0));
     assert!(estimate(&mut m, &frame(2, 0.05, s, 0.0)).is_identity());
     assert_eq!(m.failures(), 1);
 
     // Missing intrinsics or extrinsics are errors naming the frame.
-    let mut m = ImuMotion::new(config(WarpModel::Paper), None);
+    let mut m = ImuMotion::new(config(WarpModel::Paper));
     let mut f = frame(3, 0.0, Vec::new(), 0.0);
     f.intrinsics = None;
     let e = m

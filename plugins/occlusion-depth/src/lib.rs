@@ -1,14 +1,18 @@
 //! # rotrack-occlusion-depth
 //!
 //! The occlusion trigger of ROTrack (occlusion kind `depth-jump`): a track's tracking point is
-//! judged occluded when its depth changes by more than a threshold between two frames (the paper
-//! uses 0.1 m), or when the camera has no depth there. A trigger makes the locator run the
-//! segmenter for that track.
+//! judged occluded when its depth differs from the target's depth (the point's depth while it was
+//! last trusted) by more than a threshold (the paper uses 0.1 m between frames), or when the camera
+//! has no depth there. A trigger makes the target-point stage look for the target's visible part
+//! (and run the segmenter for it when needed).
+//!
+//! This detector also states the camera's depth-noise model (`sigma_at_1m`), which the target-point
+//! stage uses for all its depth comparisons: σ(z) is configured here and nowhere else.
 //!
 //! A fixed threshold false-triggers at range, because the depth noise of a D435-class stereo camera
 //! grows with the square of the distance (about 4 mm at 1 m, 15 mm at 2 m, 60 mm at 4 m). With
 //! `noise_scaled = true` the threshold becomes `max(jump_m, noise_sigmas * sqrt(2) * sigma_at_1m * z²)`
-//! at the previous depth `z`: `sqrt(2)` because the change is the difference of two noisy readings.
+//! at the target depth `z`: `sqrt(2)` because the change is the difference of two noisy readings.
 //!
 //! Config keys (`[occlusion]`, `kind = "depth-jump"`) and defaults:
 //! - `jump_m = 0.1`: the depth change that triggers, metres;
@@ -18,7 +22,7 @@
 //! - `noise_sigmas = 3.0`: how many σ of the frame-to-frame difference a jump must exceed.
 
 use rotrack_core::registry::BuildContext;
-use rotrack_core::{DepthProbe, Error, OcclusionDetector, OcclusionVerdict, Result};
+use rotrack_core::{DepthNoise, DepthProbe, Error, OcclusionDetector, OcclusionVerdict, Result};
 use serde::{Deserialize, Serialize};
 
 /// Config of the `depth-jump` occlusion detector.
@@ -66,10 +70,17 @@ impl DepthJumpConfig {
         Ok(())
     }
 
-    /// The trigger threshold for a point whose previous depth is `z_m` metres.
+    /// The depth-noise model: σ(z) = `sigma_at_1m · z²`.
+    pub fn noise(&self) -> DepthNoise {
+        DepthNoise {
+            sigma_at_1m: self.sigma_at_1m,
+        }
+    }
+
+    /// The trigger threshold for a point whose target depth is `z_m` metres.
     pub fn threshold_m(&self, z_m: f64) -> f64 {
         if self.noise_scaled {
-            let sigma_diff = std::f64::consts::SQRT_2 * self.sigma_at_1m * z_m * z_m;
+            let sigma_diff = self.noise().difference_sigma(z_m);
             self.jump_m.max(self.noise_sigmas * sigma_diff)
         } else {
             self.jump_m
@@ -115,7 +126,7 @@ impl DepthJumpTrigger {
     }
 
     fn judge(&self, probe: &DepthProbe) -> OcclusionVerdict {
-        match (probe.previous_m, probe.current_m) {
+        match (probe.target_m, probe.current_m) {
             (_, None) if self.config.trigger_on_no_depth => OcclusionVerdict::NoDepth,
             (_, None) => OcclusionVerdict::Clear,
             // A first reading (new track, or after a frame without depth) has nothing to jump from.
@@ -139,6 +150,10 @@ impl OcclusionDetector for DepthJumpTrigger {
             self.triggers += 1;
         }
         verdict
+    }
+
+    fn noise(&self) -> DepthNoise {
+        self.config.noise()
     }
 }
 
@@ -167,7 +182,7 @@ mod tests {
     fn probe(prev: Option<f64>, cur: Option<f64>) -> DepthProbe {
         DepthProbe {
             track_id: 1,
-            previous_m: prev,
+            target_m: prev,
             current_m: cur,
         }
     }

@@ -116,24 +116,7 @@ fn pixel_bounds(b: &BBox, depth: &DepthImage) -> Option<(usize, usize, usize, us
 
 /// The median raw depth of the non-zero readings around `(u, v)`.
 fn point_raw(depth: &DepthImage, (u, v): (f64, f64), radius: u32) -> Option<u16> {
-    if !(u.is_finite() && v.is_finite()) {
-        return None;
-    }
-    let (x0, y0, r) = (u.round() as i64, v.round() as i64, radius as i64);
-    let mut vals = Vec::new();
-    for y in (y0 - r).max(0)..=(y0 + r).min(depth.height as i64 - 1) {
-        for x in (x0 - r).max(0)..=(x0 + r).min(depth.width as i64 - 1) {
-            let raw = depth.data[y as usize * depth.width as usize + x as usize];
-            if raw != 0 {
-                vals.push(raw);
-            }
-        }
-    }
-    if vals.is_empty() {
-        return None;
-    }
-    let mid = vals.len() / 2;
-    Some(*vals.select_nth_unstable(mid).1)
+    depth.window_median_raw(u, v, radius, 1)
 }
 
 impl DepthLayerSegmenter {

@@ -383,6 +383,24 @@ impl Smoother for SavitzkyGolay {
             StreamMode::Centred => (self.config.window - 1) / 2,
         }
     }
+
+    /// The fits over the last window evaluated at each of the samples the centred output has not
+    /// reached yet (the classic filter's end segment, as SciPy's `mode="interp"` treats it).
+    fn flush(&mut self) -> Vec<Vec<f64>> {
+        let n = self.history.first().map_or(0, VecDeque::len);
+        let owed = self.delay().min(n);
+        let order = self.config.order.min(n.saturating_sub(1));
+        (n - owed..n)
+            .map(|i| {
+                let offsets: Vec<f64> = (0..n).map(|j| j as f64 - i as f64).collect();
+                let w = lsq_weights(&offsets, order, 0);
+                self.history
+                    .iter()
+                    .map(|hist| hist.iter().zip(&w).map(|(x, wi)| x * wi).sum())
+                    .collect()
+            })
+            .collect()
+    }
 }
 
 fn build(config: SavgolConfig, _ctx: &BuildContext) -> Result<Box<dyn Smoother>> {
@@ -629,6 +647,32 @@ mod tests {
         }
         // The first output is the first sample (a degree-0 fit of one sample).
         assert_eq!(out[0], X3[0]);
+        // At the end, the values still owed are the batch filter's last three (its `interp` end:
+        // the fit over the last window), so a stream plus its flush is the whole centred filter.
+        let mut st = SavitzkyGolay::new(cfg).unwrap();
+        for &x in X3.iter() {
+            st.smooth(&[x, -x]);
+        }
+        let tail = st.flush();
+        assert_eq!(tail.len(), 3);
+        for (i, v) in tail.iter().enumerate() {
+            let want = batch[X3.len() - 3 + i];
+            assert!(
+                (v[0] - want).abs() < 1e-12 && (v[1] + want).abs() < 1e-12,
+                "{i}"
+            );
+        }
+        // Fewer samples than the delay: one value per sample, the fit over what there is.
+        let mut st = SavitzkyGolay::new(cfg).unwrap();
+        st.smooth(&[1.0]);
+        st.smooth(&[3.0]);
+        let tail = st.flush();
+        assert_eq!(tail.len(), 2);
+        assert!((tail[0][0] - 1.0).abs() < 1e-12 && (tail[1][0] - 3.0).abs() < 1e-12);
+        // A causal filter owes nothing.
+        let mut c = SavitzkyGolay::new(SavgolConfig::default()).unwrap();
+        c.smooth(&[1.0]);
+        assert!(c.flush().is_empty());
     }
 
     #[test]

@@ -19,18 +19,9 @@ pub struct Args {
 /// builds the whole pipeline.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let cfg = PipelineConfig::from_file(&args.config)?;
-    let raw = rotrack::pipeline::read_config_table(&args.config)?;
     let source = args.config.display().to_string();
-    for (key, value) in &raw {
-        if let toml::Value::Table(t) = value {
-            if key == "locate" {
-                rotrack::core::registry::parse_config::<rotrack::locate::LocateConfig>(t).map_err(
-                    |e| anyhow::anyhow!("invalid [locate] in {source}: {}", config_message(e)),
-                )?;
-            } else if key != "tracker" {
-                check_table(key, key, t, &source)?;
-            }
-        }
+    for c in cfg.components()? {
+        check_table(c.role, c.at, &c.table, &source)?;
     }
     if let Some(seq) = &args.sequence {
         let info = rotrack::io::SeqInfo::read(seq)?;

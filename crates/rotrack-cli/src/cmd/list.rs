@@ -1,4 +1,4 @@
-//! `rotrack list`: the registered components, and the `[locate]` table's keys.
+//! `rotrack list`: the registered components of every role, with their config keys and defaults.
 
 use rotrack::core::registry;
 
@@ -23,15 +23,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         println!("  {:<12} {}", f.kind, f.summary);
         let defaults = (f.defaults)();
-        for (k, v) in &defaults {
-            println!("      {k} = {v}");
-        }
-    }
-    if args.role.as_deref().is_none_or(|r| r == "locate") {
-        // Not a component with kinds: one table read by the pipeline's 3D point stage.
-        println!("[locate]");
-        println!("  (no kind)    3D target points: depth sampling and the occlusion-aware tracking-point state machine");
-        let defaults = toml::Table::try_from(rotrack::locate::LocateConfig::default())?;
         for (k, v) in &defaults {
             println!("      {k} = {v}");
         }

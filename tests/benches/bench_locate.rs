@@ -1,13 +1,14 @@
 //! Cost of locating 3D target points per frame, with and without occlusion handling, on 60 frames
 //! of the simulator's `occlusion` scenario (seed 1, true boxes as tracks, 640x480).
 //!
-//! `cargo bench -p rotrack-locate --bench bench_locate`. Each iteration runs a fresh locator over the
+//! `cargo bench -p rotrack-tests --bench bench_locate`. Each iteration runs a fresh locator over the
 //! 60 frames (the state machine needs the sequence), so divide the time by 60 for ms/frame.
 
 use std::sync::OnceLock;
 
-use rotrack_core::{Frame, OcclusionDetector, Segmenter, TrackOutput};
-use rotrack_locate::{LocateConfig, TargetLocator};
+use rotrack::core::{Frame, OcclusionDetector, Segmenter, TrackOutput};
+use rotrack::locate::{LocateConfig, TargetLocator};
+use rotrack::pipeline::PointStages;
 use rotrack_occlusion_depth::{DepthJumpConfig, DepthJumpTrigger};
 use rotrack_segment_depth::DepthLayerSegmenter;
 use rotrack_sim::{embedded, Scenario, Simulator};
@@ -35,13 +36,21 @@ fn sequence() -> &'static [(Frame, Vec<TrackOutput>)] {
     })
 }
 
-fn run(mut loc: TargetLocator) -> usize {
+fn run(mut loc: PointStages) -> usize {
     let mut n = 0;
     for (frame, tracks) in sequence() {
         let mut t = tracks.clone();
-        n += loc.locate(frame, &mut t).expect("locate").segmenter_calls;
+        n += (loc.locate(frame, &mut t).expect("locate").segmented > 0) as usize;
     }
     n
+}
+
+fn stages(
+    occlusion: Option<Box<dyn OcclusionDetector>>,
+    segmenter: Option<Box<dyn Segmenter>>,
+) -> PointStages {
+    let loc = TargetLocator::new(LocateConfig::default()).expect("locator");
+    PointStages::new(Box::new(loc), occlusion, segmenter).expect("stages")
 }
 
 fn occlusion() -> Option<Box<dyn OcclusionDetector>> {
@@ -55,9 +64,7 @@ fn occlusion() -> Option<Box<dyn OcclusionDetector>> {
 #[divan::bench(sample_count = 20)]
 fn centre_only_60_frames(bencher: divan::Bencher) {
     sequence();
-    bencher.bench_local(|| {
-        run(TargetLocator::new(LocateConfig::default(), None, None).expect("locator"))
-    });
+    bencher.bench_local(|| run(stages(None, None)));
 }
 
 #[divan::bench(sample_count = 20)]
@@ -65,6 +72,6 @@ fn depth_jump_and_depth_segmenter_60_frames(bencher: divan::Bencher) {
     sequence();
     bencher.bench_local(|| {
         let seg: Option<Box<dyn Segmenter>> = Some(Box::new(DepthLayerSegmenter::default()));
-        run(TargetLocator::new(LocateConfig::default(), occlusion(), seg).expect("locator"))
+        run(stages(occlusion(), seg))
     });
 }

@@ -1,7 +1,7 @@
 //! 3D point error of the tracking point on the simulator's `occlusion` scenario, with the true
 //! tracks (ground-truth boxes), with and without occlusion handling.
 //!
-//! `cargo run --release -p rotrack-locate --example occlusion_eval -- [frames] [seeds...]`
+//! `cargo run --release -p rotrack-tests --example occlusion_eval -- [frames] [seeds...]`
 //!
 //! Environment: `SCENARIO` (a scenario file instead of the embedded `occlusion`), `ANCHOR_Y` (default 0.5; 0.4 puts the point on the simulated torso), `NOISE=1`
 //! (noise-scaled trigger), `AT_PIXEL=1` (deproject at the tracking pixel, not along the anchor ray),
@@ -12,9 +12,10 @@
 use std::time::Instant;
 
 use anyhow::Result;
-use rotrack_core::{OcclusionDetector, PointSource, Segmenter};
-use rotrack_infer::BackendLoader;
-use rotrack_locate::{LocateConfig, TargetLocator};
+use rotrack::core::{OcclusionDetector, PointSource, Segmenter};
+use rotrack::infer::BackendLoader;
+use rotrack::locate::{LocateConfig, TargetLocator};
+use rotrack::pipeline::PointStages;
 use rotrack_occlusion_depth::{DepthJumpConfig, DepthJumpTrigger};
 use rotrack_segment_depth::DepthLayerSegmenter;
 use rotrack_sim::{embedded, Scenario, Simulator};
@@ -120,7 +121,7 @@ fn main() -> Result<()> {
     for &seed in &seeds {
         let sim = Simulator::new(scenario.clone(), seed);
         let cam = sim.camera_file();
-        let mut locators: Vec<TargetLocator> = (0..modes)
+        let mut locators: Vec<PointStages> = (0..modes)
             .map(|m| {
                 let occ: Option<Box<dyn OcclusionDetector>> = (m > 0)
                     .then(|| Box::new(DepthJumpTrigger::new(occlusion_config()).unwrap()) as _);
@@ -129,7 +130,11 @@ fn main() -> Result<()> {
                     2 => Some(Box::new(DepthLayerSegmenter::default())),
                     _ => Some(mobilesam_segmenter(mobilesam.as_deref().unwrap())?),
                 };
-                Ok(TargetLocator::new(locate_config(), occ, seg)?)
+                Ok(PointStages::new(
+                    Box::new(TargetLocator::new(locate_config())?),
+                    occ,
+                    seg,
+                )?)
             })
             .collect::<Result<_>>()?;
         let mut ratio = (0.0, 0usize);
@@ -158,7 +163,7 @@ fn main() -> Result<()> {
                 let t = &mut tallies[m];
                 t.seconds += t0.elapsed().as_secs_f64();
                 t.frames += 1;
-                t.frames_segmented += st.segmenter_calls;
+                t.frames_segmented += (st.segmented > 0) as usize;
                 for (g, tr) in f.gt.iter().zip(&tracks) {
                     if g.visibility < 0.05 {
                         continue;

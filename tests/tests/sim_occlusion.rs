@@ -17,9 +17,10 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use rotrack_core::{OcclusionDetector, PointSource, Segmenter};
-use rotrack_infer::BackendLoader;
-use rotrack_locate::{LocateConfig, TargetLocator};
+use rotrack::core::{OcclusionDetector, PointSource, Segmenter};
+use rotrack::infer::BackendLoader;
+use rotrack::locate::{LocateConfig, TargetLocator};
+use rotrack::pipeline::PointStages;
 use rotrack_occlusion_depth::{DepthJumpConfig, DepthJumpTrigger};
 use rotrack_segment_depth::DepthLayerSegmenter;
 use rotrack_sim::{embedded, Scenario, Simulator};
@@ -68,8 +69,12 @@ fn evaluate(
         let cam = sim.camera_file();
         let seg = make_segmenter()?;
         let color = seg.needs_color();
-        let mut plain = TargetLocator::new(cfg.clone(), None, None)?;
-        let mut handled = TargetLocator::new(cfg.clone(), Some(trigger()), Some(seg))?;
+        let mut plain = PointStages::new(Box::new(TargetLocator::new(cfg.clone())?), None, None)?;
+        let mut handled = PointStages::new(
+            Box::new(TargetLocator::new(cfg.clone())?),
+            Some(trigger()),
+            Some(seg),
+        )?;
         // Per person: the last frame seen, and whether its point was visible since it appeared.
         let mut seen_clear: HashMap<u64, (u32, bool)> = HashMap::new();
         for index in 1..=scenario.frames {
@@ -78,7 +83,7 @@ fn evaluate(
             let tracks = f.gt_tracks();
             let (mut a, mut b) = (tracks.clone(), tracks);
             plain.locate(&frame, &mut a)?;
-            frames_segmented += handled.locate(&frame, &mut b)?.segmenter_calls;
+            frames_segmented += (handled.locate(&frame, &mut b)?.segmented > 0) as usize;
             frames += 1;
             for ((g, pa), pb) in f.gt.iter().zip(&a).zip(&b) {
                 if g.visibility < 0.05 {
@@ -167,17 +172,17 @@ fn occlusion_handling_keeps_the_point_on_occluded_targets() -> anyhow::Result<()
 fn mobilesam_dir() -> Option<PathBuf> {
     let shared = std::env::var_os("ROTRACK_SHARED")
         .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared"));
     let dir = shared.join("models/mobilesam");
     if !(dir.join("encoder.onnx").is_file() && dir.join("decoder.onnx").is_file()) {
-        rotrack_core::skip!(
+        rotrack::core::skip!(
             "MobileSAM models not found under {} (set ROTRACK_SHARED)",
             dir.display()
         );
         return None;
     }
     if std::env::var_os("ORT_DYLIB_PATH").is_none() {
-        rotrack_core::skip!("ORT_DYLIB_PATH is not set (see scripts/install-ort.sh)");
+        rotrack::core::skip!("ORT_DYLIB_PATH is not set (see scripts/install-ort.sh)");
         return None;
     }
     Some(dir)

@@ -1,0 +1,179 @@
+//! The `[locate]` table: where a track's tracking point sits and how its depth is read and
+//! compared.
+
+use rotrack_core::{DepthNoise, Error, Result};
+use serde::{Deserialize, Serialize};
+
+/// Config of the locator (`[locate]` table).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LocateConfig {
+    /// Where the default tracking point sits in the box, as fractions of its width and height
+    /// (`[0.5, 0.5]`: the box centre, as in the paper; `[0.5, 0.4]` puts it on a person's torso).
+    pub anchor: [f64; 2],
+    /// Deproject the anchor pixel at the tracking point's depth, rather than the tracking pixel
+    /// itself. A kept-offset or new-mask pixel has the target's depth but may lie far from the
+    /// target's centre (on the legs, the head), so its own XYZ is off by that offset.
+    pub deproject_at_anchor: bool,
+    /// Half-size of the depth sampling window: `(2 r + 1)²` pixels, zeros ignored.
+    pub window_radius: u32,
+    /// When the window holds too few readings (a stereo dropout), a window of this half-size is
+    /// read instead, and its reading used when it agrees with the target's depth.
+    pub hole_radius: u32,
+    /// Fewest valid readings in the window for a depth to count.
+    pub min_valid: usize,
+    /// Two depths agree (a mask pixel with the target's last depth; in offset mode, the centre with
+    /// the point, which sends the point back to the centre) when they differ by at most
+    /// `agree_m + noise_sigmas · σ(z)` metres, σ(z) being the occlusion detector's depth-noise
+    /// model (`[occlusion] sigma_at_1m`; the D435's 4 mm at 1 m without an occlusion detector).
+    pub agree_m: f64,
+    /// How many σ of depth noise the agreement tolerance allows on top of `agree_m`.
+    pub noise_sigmas: f64,
+    /// Moved: the depth noise is stated once, by the occlusion detector (`[occlusion]
+    /// sigma_at_1m`). Accepted only to give a clear error.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise_sigma_at_1m: Option<f64>,
+    /// Weight of a new reading in the target's depth, which the occlusion detector compares the
+    /// next reading with (1: the last reading; smaller: an exponential average that halves the
+    /// noise of the comparison at 0.5, at a lag of about a frame for a walking target).
+    pub reference_smoothing: f64,
+    /// After a segmentation that found no pixel agreeing with the target (it is hidden), wait this
+    /// many frames before segmenting that track again, unless the reading changes (the occluder
+    /// moved); the target is held meanwhile (see `hold`).
+    pub retry_after: u32,
+    /// While the target is hidden, report its last depth along the anchor's ray (source `held`);
+    /// `false` reports the raw reading (on the occluder) instead.
+    pub hold: bool,
+    /// A reading behind the target's depth at the centre (the occluder the track was first seen
+    /// behind moved away, or the target walked away while hidden) becomes the target's depth once
+    /// it has been steady for this many frames; the target is held until then.
+    pub confirm_behind: u32,
+    /// How far the target's depth may drift per frame while it is hidden, metres: a mask pixel
+    /// agrees with a target hidden for `n` frames within the tolerance plus `n` times this
+    /// (0.03 m is about 1 m/s at 30 frames/s)...
+    pub hidden_drift_m: f64,
+    /// ...but at most this much, metres.
+    pub max_drift_m: f64,
+    /// For this many frames after a segmentation, a lost point is first looked for inside that
+    /// mask (moved and scaled with the box) among the pixels that still read the target's depth;
+    /// only when none does is the segmenter run again. 0 turns this off.
+    pub reuse_mask_for: u32,
+    /// Fewest frames between two segmentations of one track; the target is held in between.
+    pub min_interval: u32,
+    /// Longest a target is held (frames since its depth was last read): after that the reading
+    /// at its point becomes its depth, since a target that stays tracked this long has likely
+    /// moved to where the reading is.
+    pub max_hold: u32,
+    /// The segmenter runs only when at least this fraction of the box reads the target's depth
+    /// (within the tolerance and drift); below it the target is taken as hidden and held, since no
+    /// mask could show a visible part of it. 0 always segments.
+    pub min_visible: f64,
+    /// After this many failed segmentations in a row, accept the current reading as the target's
+    /// depth (the target itself moved rather than being occluded).
+    pub max_failures: u32,
+    /// Add the occluded point as a background prompt (it lies on the occluder or on the background).
+    pub background_point: bool,
+    /// Keep the offset in units of the box width and height (true) or in pixels (false).
+    pub scale_offset: bool,
+    /// Pixel stride when scanning a mask for candidate points.
+    pub mask_stride: u32,
+    /// Forget a track's state after this many frames without it.
+    pub forget_after: u32,
+}
+
+impl Default for LocateConfig {
+    fn default() -> Self {
+        LocateConfig {
+            anchor: [0.5, 0.5],
+            deproject_at_anchor: true,
+            window_radius: 2,
+            hole_radius: 6,
+            min_valid: 3,
+            agree_m: 0.15,
+            noise_sigmas: 2.0,
+            noise_sigma_at_1m: None,
+            reference_smoothing: 0.5,
+            retry_after: 15,
+            hold: true,
+            confirm_behind: 3,
+            hidden_drift_m: 0.03,
+            max_drift_m: 1.0,
+            reuse_mask_for: 45,
+            min_visible: 0.05,
+            min_interval: 5,
+            max_hold: 30,
+            max_failures: 3,
+            background_point: true,
+            scale_offset: true,
+            mask_stride: 2,
+            forget_after: 10,
+        }
+    }
+}
+
+impl LocateConfig {
+    /// Checks the numbers, naming the field that is wrong.
+    pub fn validate(&self) -> Result<()> {
+        if self.noise_sigma_at_1m.is_some() {
+            return Err(locate_config_error(
+                "`noise_sigma_at_1m` has moved: the depth noise is stated once, by the occlusion \
+                 detector (`[occlusion] sigma_at_1m`)"
+                    .into(),
+            ));
+        }
+        for (name, v) in [
+            ("agree_m", self.agree_m),
+            ("noise_sigmas", self.noise_sigmas),
+            ("hidden_drift_m", self.hidden_drift_m),
+            ("max_drift_m", self.max_drift_m),
+            ("min_visible", self.min_visible),
+        ] {
+            if !(v.is_finite() && v >= 0.0) || (name == "agree_m" && v == 0.0) {
+                return Err(locate_config_error(format!(
+                    "`{name}` must be a positive number, got {v}"
+                )));
+            }
+        }
+        if !self.anchor.iter().all(|a| (0.0..=1.0).contains(a)) {
+            return Err(locate_config_error(format!(
+                "`anchor` must be two fractions in [0, 1], got {:?}",
+                self.anchor
+            )));
+        }
+        if self.mask_stride == 0 {
+            return Err(locate_config_error(
+                "`mask_stride` must be at least 1".into(),
+            ));
+        }
+        if !(self.reference_smoothing > 0.0 && self.reference_smoothing <= 1.0) {
+            return Err(locate_config_error(format!(
+                "`reference_smoothing` must be in (0, 1], got {}",
+                self.reference_smoothing
+            )));
+        }
+        if self.min_visible >= 1.0 {
+            return Err(locate_config_error(format!(
+                "`min_visible` must be a fraction below 1, got {}",
+                self.min_visible
+            )));
+        }
+        Ok(())
+    }
+}
+
+impl LocateConfig {
+    /// The agreement tolerance at depth `z_m` under the depth-noise model `noise`.
+    pub fn tolerance_m(&self, z_m: f64, noise: &DepthNoise) -> f64 {
+        self.agree_m + noise.sigmas(self.noise_sigmas, z_m)
+    }
+}
+
+fn locate_config_error(message: String) -> Error {
+    // Role, kind and file are filled in by the registry's `BuildContext::build`.
+    Error::Config {
+        role: String::new(),
+        kind: String::new(),
+        source_name: String::new(),
+        message,
+    }
+}
