@@ -50,6 +50,46 @@ impl Role for dyn BackendLoader {
 /// The backend used when a component has no `backend` table.
 pub const DEFAULT_BACKEND: &str = "tract";
 
+/// What backend kind `auto` tries, in order: ONNX Runtime when its library loads (the fastest
+/// everywhere it was measured), else rotrack's own `native` engine (faster than tract with AVX-512
+/// and with its portable kernels; it refuses models with operators it does not run), else tract.
+pub const AUTO_ORDER: [&str; 3] = ["ort", "native", "tract"];
+
+/// Which backend a component ended up with, and why (for `rotrack run`'s summary).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BackendChoice {
+    /// The table's TOML path (`detector.backend`).
+    pub at: String,
+    /// The model file.
+    pub model: String,
+    /// The kind that loaded it.
+    pub kind: String,
+    /// Why that kind: the configured one, or what failed before it.
+    pub why: String,
+}
+
+static CHOICES: std::sync::Mutex<Vec<BackendChoice>> = std::sync::Mutex::new(Vec::new());
+
+/// The backend choices made so far in this process (every [`load_backend`] that succeeded), and
+/// forgets them.
+pub fn take_choices() -> Vec<BackendChoice> {
+    std::mem::take(&mut *CHOICES.lock().unwrap_or_else(|e| e.into_inner()))
+}
+
+fn record(choice: BackendChoice) {
+    tracing::info!(
+        "{}: backend `{}` for {} ({})",
+        choice.at,
+        choice.kind,
+        choice.model,
+        choice.why
+    );
+    CHOICES
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .push(choice);
+}
+
 /// Loads `model` with the backend described by `table` (the `[detector.backend]` table; `None` means
 /// `kind = "tract"`), trying the kinds listed in its `fallback` key in order when the first cannot be
 /// built or cannot load the model.
@@ -64,13 +104,21 @@ pub const DEFAULT_BACKEND: &str = "tract";
 /// A config error (a misspelt key) is reported at once; an unknown kind (a backend compiled out) or a
 /// load failure moves on to the next entry with a warning. When every entry fails, the error lists
 /// each failure. `at` is the table's TOML path, for messages.
+///
+/// `kind = "auto"` (with at most a `threads` key) tries [`AUTO_ORDER`]: `ort`, `native`, `tract`.
+/// The choice and its reason are logged and kept for [`take_choices`].
 pub fn load_backend(
     table: Option<&toml::Table>,
     at: &str,
     ctx: &BuildContext,
     model: &Path,
 ) -> rotrack_core::Result<Box<dyn InferenceBackend>> {
-    let candidates = candidates(table, at, ctx)?;
+    let auto = primary_kind(table) == "auto";
+    let candidates = if auto {
+        auto_candidates(table, at, ctx)?
+    } else {
+        candidates(table, at, ctx)?
+    };
     let mut failures = Vec::new();
     for (i, candidate) in candidates.iter().enumerate() {
         let kind = candidate
@@ -85,12 +133,24 @@ pub fn load_backend(
         };
         match attempt {
             Ok(backend) => {
-                if i > 0 {
-                    tracing::warn!(
-                        "{at}: using fallback backend `{kind}` after: {}",
-                        failures.join("; ")
-                    );
-                }
+                let why = match (auto, i) {
+                    (true, 0) => "auto: its library loaded".to_string(),
+                    (true, _) => format!("auto, after {}", failures.join("; ")),
+                    (false, 0) => "as configured".to_string(),
+                    (false, _) => {
+                        tracing::warn!(
+                            "{at}: using fallback backend `{kind}` after: {}",
+                            failures.join("; ")
+                        );
+                        format!("fallback, after {}", failures.join("; "))
+                    }
+                };
+                record(BackendChoice {
+                    at: at.to_string(),
+                    model: model.display().to_string(),
+                    kind: kind.clone(),
+                    why,
+                });
                 return Ok(backend);
             }
             Err(message) => failures.push(format!("`{kind}`: {message}")),
@@ -104,6 +164,41 @@ pub fn load_backend(
             failures.join("; ")
         ),
     ))
+}
+
+/// The candidates of `kind = "auto"`: each registered kind of [`AUTO_ORDER`], with `threads`.
+fn auto_candidates(
+    table: Option<&toml::Table>,
+    at: &str,
+    ctx: &BuildContext,
+) -> rotrack_core::Result<Vec<toml::Table>> {
+    let mut options = table.cloned().unwrap_or_default();
+    options.remove("kind");
+    let threads = options.remove("threads");
+    if let Some(k) = options.keys().next() {
+        return Err(rotrack_core::Error::Config {
+            role: at.to_string(),
+            kind: "auto".into(),
+            source_name: ctx.source.clone(),
+            message: format!(
+                "`auto` takes only `threads` (it picks among {}); found `{k}`: name a kind to set its options",
+                AUTO_ORDER.join(", ")
+            ),
+        });
+    }
+    let registered = rotrack_core::registry::kinds(<dyn BackendLoader as Role>::NAME);
+    Ok(AUTO_ORDER
+        .iter()
+        .filter(|k| registered.contains(k))
+        .map(|k| {
+            let mut t = toml::Table::new();
+            t.insert("kind".into(), toml::Value::String(k.to_string()));
+            if let Some(n) = &threads {
+                t.insert("threads".into(), n.clone());
+            }
+            t
+        })
+        .collect())
 }
 
 /// The primary table (without `fallback`) followed by each fallback as a table.
@@ -317,5 +412,38 @@ mod tests {
         .unwrap()
         .to_string();
         assert!(e.contains("/nonexistent/m.onnx"), "{e}");
+    }
+
+    #[test]
+    fn auto_takes_only_threads_and_records_what_it_chose() {
+        let ctx = BuildContext::new("t.toml");
+        let t = table("kind = \"auto\"\nlibrary = \"x.so\"");
+        let e = load_backend(Some(&t), "detector.backend", &ctx, Path::new("m.onnx"))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("`auto` takes only `threads`") && e.contains("library"),
+            "{e}"
+        );
+        // None of ort, native, tract is registered in this crate's tests: nothing can load.
+        let t = table("kind = \"auto\"\nthreads = 2");
+        let e = load_backend(Some(&t), "detector.backend", &ctx, Path::new("m.onnx"))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("no backend could load"), "{e}");
+        // A configured kind is recorded with its reason.
+        take_choices();
+        let t = table("kind = \"test-echo\"");
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("Cargo.toml");
+        load_backend(Some(&t), "segmenter.backend", &ctx, &file).unwrap();
+        let choices = take_choices();
+        assert!(
+            choices.iter().any(|c| c.at == "segmenter.backend"
+                && c.kind == "test-echo"
+                && c.why == "as configured"),
+            "{choices:?}"
+        );
     }
 }

@@ -54,8 +54,8 @@ pub mod models;
 pub mod tensor;
 
 pub use backend::{
-    check_model_file, load_backend, panic_message, thread_count, BackendLoader, InferenceBackend,
-    DEFAULT_BACKEND,
+    check_model_file, load_backend, panic_message, take_choices, thread_count, BackendChoice,
+    BackendLoader, InferenceBackend, AUTO_ORDER, DEFAULT_BACKEND,
 };
 pub use error::{InferError, Result};
 pub use tensor::{check_inputs, ordered_inputs, Tensor, TensorInfo};

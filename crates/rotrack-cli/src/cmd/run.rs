@@ -83,6 +83,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             t.ms_per_frame(t.locate)
         );
     }
+    for c in rotrack::infer::take_choices() {
+        println!(
+            "  {}: `{}` backend ({}) for {}",
+            c.at, c.kind, c.why, c.model
+        );
+    }
     if out.motion_failures > 0 {
         println!(
             "  motion compensation fell back to identity on {} frames",
