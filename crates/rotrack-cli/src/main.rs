@@ -32,8 +32,10 @@ enum Command {
     /// Simulate the default scenario, run every built tracker variant on it and compare them.
     Demo(cmd::demo::Args),
     /// Run many configs on many sequences; write a report with tables, CSVs and plots.
+    #[cfg(feature = "ablation")]
     Ablate(cmd::ablate::Args),
     /// Estimate the IMU-camera time offset, gyro scale and axis signs of a sequence.
+    #[cfg(feature = "ablation")]
     Calibrate(cmd::calibrate::Args),
     /// List the known models, or fetch them (cache folders first, then upstream; sha256-checked).
     Models(cmd::models::Args),
@@ -54,7 +56,9 @@ fn main() -> anyhow::Result<()> {
         Command::Eval(a) => cmd::eval::run(a),
         Command::Sim(a) => cmd::sim::run(a),
         Command::Demo(a) => cmd::demo::run(a),
+        #[cfg(feature = "ablation")]
         Command::Ablate(a) => cmd::ablate::run(a),
+        #[cfg(feature = "ablation")]
         Command::Calibrate(a) => cmd::calibrate::run(a),
         Command::Models(a) => cmd::models::run(a),
     }

@@ -1,6 +1,8 @@
 //! One module per subcommand.
 
+#[cfg(feature = "ablation")]
 pub mod ablate;
+#[cfg(feature = "ablation")]
 pub mod calibrate;
 pub mod check;
 pub mod demo;
