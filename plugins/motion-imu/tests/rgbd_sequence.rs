@@ -6,11 +6,13 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{ensure, Context, Result};
-use rotrack_core::registry::{read_toml, BuildContext};
-use rotrack_core::{Detection, ImuSample, MotionCompensator, MotionInput, Warp};
+use rotrack_core::registry::BuildContext;
+use rotrack_core::{Detection, ImuSample, MotionCompensator, MotionInput, Smoother, Warp};
 use rotrack_io::rgbd::{read_rotations, CameraFile, ImuMount, RgbdSequence, RgbdWriter};
 use rotrack_io::FrameSource;
 use rotrack_motion_imu::{exp_so3, mat_mul, rotation_homography, transpose, Mat3};
+use rotrack_pipeline::motion::WarpSmoother;
+use rotrack_pipeline::PipelineConfig;
 
 const FPS: f64 = 30.0;
 const OFFSET: f64 = 0.03;
@@ -133,13 +135,19 @@ fn paper_config_with_savgol_smoother_builds_and_runs() -> Result<()> {
     rotrack_motion_imu::link();
     rotrack_smooth_savgol::link();
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/rotrack.toml");
-    let config = read_toml(&path)?;
-    let motion = config
-        .get("motion")
-        .and_then(|v| v.as_table())
-        .context("configs/rotrack.toml has no [motion]")?;
+    // The motion and smoothing stages as the pipeline builds them from the config.
+    let components = PipelineConfig::from_file(&path)?.components()?;
+    let table = |role: &str| {
+        components
+            .iter()
+            .find(|c| c.role == role)
+            .map(|c| c.table.clone())
+            .with_context(|| format!("configs/rotrack.toml has no {role} table"))
+    };
     let ctx = BuildContext::new(path.display().to_string());
-    let mut rmc = ctx.build::<dyn MotionCompensator>(motion, "motion")?;
+    let mut rmc = ctx.build::<dyn MotionCompensator>(&table("motion")?, "motion")?;
+    let smoother = ctx.build::<dyn Smoother>(&table("smoother")?, "motion.smoother")?;
+    let mut smoother = WarpSmoother::new(smoother);
 
     let dir = scratch("paper");
     write_sequence(&dir)?;
@@ -147,10 +155,16 @@ fn paper_config_with_savgol_smoother_builds_and_runs() -> Result<()> {
     let mut moved = 0;
     while let Some(frame) = seq.next_frame(false) {
         let frame = frame?;
-        let warp = rmc.estimate(&MotionInput {
+        let raw = rmc.estimate(&MotionInput {
             frame: &frame,
             detections: &[],
         })?;
+        let smoothed = smoother.push(&raw, &frame, frame.index > 1);
+        ensure!(
+            smoothed.len() == 1,
+            "a causal smoother returns each frame's warp at once"
+        );
+        let warp = smoothed[0];
         ensure!(
             matches!(warp, Warp::Affine(_)),
             "paper model gives an affine"
