@@ -75,15 +75,28 @@ fn centred_smoothing_is_looked_ahead_offline_and_refused_live() -> anyhow::Resul
         raw.warps.iter().map(shift).collect(),
         run.warps.iter().map(shift).collect(),
     );
-    for k in 3..(FRAMES as usize - 2) {
-        let mean = (k - 2..=k + 2).map(|i| r[i].0).sum::<f64>() / 5.0;
+    let centred_mean = |k: usize| (k - 2..=k + 2).map(|i| r[i].0).sum::<f64>() / 5.0;
+    let close = |a: f64, b: f64| (a - b).abs() < 0.02 * (1.0 + b.abs());
+    let n = FRAMES as usize;
+    for (k, sk) in s.iter().enumerate().take(n - 2).skip(3) {
+        let mean = centred_mean(k);
         assert!(
-            (s[k].0 - mean).abs() < 0.02 * (1.0 + mean.abs()),
+            close(sk.0, mean),
             "frame {}: smoothed {} vs centred mean {mean}",
             k + 1,
-            s[k].0
+            sk.0
         );
     }
+    // The check can tell: a delayed output (frame k given the centred value of frame k - 2)
+    // would miss on most frames of this shaking camera.
+    let lagged = (5..n - 2)
+        .filter(|&k| close(s[k].0, centred_mean(k - 2)))
+        .count();
+    assert!(
+        lagged * 2 < n - 7,
+        "{lagged} of {} frames also fit a 2-frame lag",
+        n - 7
+    );
     // Same tracks frame for frame as a run would produce from these warps: every frame has rows.
     assert!(run.tracks.iter().any(|t| t.frame == FRAMES));
 
@@ -126,5 +139,47 @@ fn image_cmc_warps_can_be_smoothed() -> anyhow::Result<()> {
     assert!(differs, "the smoother changed no sof warp");
     // The first frame (nothing measured) passes through unsmoothed.
     assert_eq!(shift(&smoothed.warps[0]), shift(&plain.warps[0]));
+    Ok(())
+}
+
+#[test]
+fn a_centred_savgol_gives_each_frame_its_own_centred_value() -> anyhow::Result<()> {
+    use rotrack::core::registry::BuildContext;
+    use rotrack::core::{Affine2, Frame, Intrinsics, Smoother};
+    use rotrack::pipeline::motion::WarpSmoother;
+    rotrack::link();
+    let t: toml::Table = "kind = \"savgol\"\nwindow = 7\norder = 2\nmode = \"centred\"".parse()?;
+    let s = BuildContext::new("t").build::<dyn Smoother>(&t, "motion.smoother")?;
+    let mut ws = WarpSmoother::new(s);
+    let frame = Frame {
+        width: 640,
+        height: 480,
+        intrinsics: Some(Intrinsics {
+            fx: 600.0,
+            fy: 600.0,
+            cx: 320.0,
+            cy: 240.0,
+        }),
+        ..Default::default()
+    };
+    // A quadratic shift: an order-2 fit reproduces it, so frame k must get exactly u(k).
+    let u = |k: usize| 0.05 * (k * k) as f64 - 1.0;
+    let mut out = Vec::new();
+    for k in 0..30 {
+        let w = Warp::Affine(Affine2 {
+            m: [[1.0, 0.0, u(k)], [0.0, 1.0, 0.0]],
+        });
+        out.extend(ws.push(&w, &frame, k > 0));
+    }
+    out.extend(ws.flush());
+    assert_eq!(out.len(), 30);
+    for (k, w) in out.iter().enumerate() {
+        assert!(
+            (shift(w).0 - u(k)).abs() < 1e-9,
+            "frame {k}: {} vs {}",
+            shift(w).0,
+            u(k)
+        );
+    }
     Ok(())
 }
