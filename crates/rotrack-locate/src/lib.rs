@@ -14,7 +14,8 @@
 //! [`TargetLocator`] implements the [`PointLocator`](rotrack_core::PointLocator) role; the pipeline
 //! (`rotrack-pipeline`) runs its stages in order with the occlusion detector and the segmenter
 //! between them. Modules: [`config`] (the `[locate]` keys), `state` (the per-track state machine's
-//! state), `locator` (the three stages), `mask` (mask geometry), `pixels` (anchor and offset
+//! state), `locator` (the three stages: probe, and the glue of request and resolve), `decide` (the
+//! request stage's decisions), `resolve` (a point from a mask), `mask` (mask geometry), `pixels` (anchor and offset
 //! geometry), [`points`] (the points CSV written beside the MOT results).
 //!
 //! `[locate]` keys and defaults (see [`LocateConfig`] for each one's meaning): `anchor = [0.5, 0.5]`
@@ -32,10 +33,12 @@
 //! `forget_after = 10`.
 
 pub mod config;
+mod decide;
 mod locator;
 mod mask;
 mod pixels;
 pub mod points;
+mod resolve;
 mod state;
 
 #[cfg(test)]

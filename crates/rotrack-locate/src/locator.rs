@@ -36,38 +36,37 @@ use rotrack_core::{
 };
 
 use crate::config::LocateConfig;
-use crate::mask::{depth_fraction, pick_mask_pixel, reacquire};
-use crate::pixels::{anchor_of, clamp_pixel, clip_box, held_point, make_point, offset_pixel};
+use crate::pixels::{anchor_of, clamp_pixel, clip_box, offset_pixel};
 use crate::state::{Mode, PointState};
 
 /// One track's reading on this frame, kept from the probe stage to the request stage.
 #[derive(Debug, Clone, Copy)]
-struct Reading {
+pub(crate) struct Reading {
     /// The anchor pixel and its depth.
-    centre: (f64, f64),
-    centre_m: Option<f64>,
+    pub(crate) centre: (f64, f64),
+    pub(crate) centre_m: Option<f64>,
     /// The tracking pixel (the anchor, or the kept offset), its depth and where it came from.
-    pixel: (f64, f64),
-    depth_m: Option<f64>,
-    source: PointSource,
+    pub(crate) pixel: (f64, f64),
+    pub(crate) depth_m: Option<f64>,
+    pub(crate) source: PointSource,
 }
 
 /// What the request stage decided for a triggered track that needs a mask.
-struct Wanted {
+pub(crate) struct Wanted {
     /// Pixels on the occluder or the background (not the target), for the prompt.
-    background: Vec<(f64, f64)>,
+    pub(crate) background: Vec<(f64, f64)>,
     /// The tracking point's reading that triggered the segmentation.
-    depth_m: Option<f64>,
+    pub(crate) depth_m: Option<f64>,
 }
 
 /// Locates each track's 3D target point, frame after frame (locate kind `anchor`).
 #[derive(Debug)]
 pub struct TargetLocator {
-    config: LocateConfig,
-    states: HashMap<u64, PointState>,
+    pub(crate) config: LocateConfig,
+    pub(crate) states: HashMap<u64, PointState>,
     /// This frame's readings, one per track, from [`PointLocator::probe`].
-    readings: Vec<Reading>,
-    totals: LocateStats,
+    pub(crate) readings: Vec<Reading>,
+    pub(crate) totals: LocateStats,
 }
 
 impl TargetLocator {
@@ -133,270 +132,6 @@ impl TargetLocator {
             }
         }
         (r, state.reference_m)
-    }
-
-    /// One track's point from its reading and verdict, or what to segment for it.
-    fn decide(
-        &mut self,
-        ctx: &PointContext<'_>,
-        track: &mut TrackOutput,
-        r: Reading,
-        verdict: OcclusionVerdict,
-        can_segment: bool,
-    ) -> Option<Wanted> {
-        let (cfg, depth, noise, k) = (&self.config, ctx.depth, ctx.noise, &ctx.intrinsics);
-        let frame = ctx.frame.index;
-        let stats = &mut self.totals;
-        let state = self
-            .states
-            .entry(track.id)
-            .or_insert_with(|| PointState::new(frame));
-        let Reading {
-            centre,
-            centre_m,
-            pixel,
-            depth_m,
-            source,
-        } = r;
-        let Some(target_m) = state.reference_m.filter(|_| verdict.is_triggered()) else {
-            // No trigger (or a new track): the reading is the target's. The target's depth
-            // follows it through an exponential average, so that the noise of one reading
-            // moves it less.
-            if let Some(z) = depth_m {
-                let a = cfg.reference_smoothing;
-                let z = match state.reference_m {
-                    Some(r) if source != PointSource::NewMask && a < 1.0 => a * z + (1.0 - a) * r,
-                    _ => z,
-                };
-                state.confirm(frame, z);
-            }
-            track.point = Some(make_point(pixel, centre, depth_m, source, cfg, k, stats));
-            return None;
-        };
-        stats.triggers += 1;
-        tracing::debug!(frame, track = track.id, ?verdict, ?source, previous = ?state.reference_m, current = ?depth_m, "occlusion trigger");
-        if !can_segment {
-            // The baseline without handling: the reading is reported and followed.
-            if let Some(z) = depth_m {
-                state.confirm(frame, z);
-            }
-            track.point = Some(make_point(pixel, centre, depth_m, source, cfg, k, stats));
-            return None;
-        }
-
-        let tol = cfg.tolerance_m(target_m, &noise);
-        // The point of a target taken to be hidden: held at its depth, or the raw reading.
-        let hidden_point = move |stats: &mut LocateStats| {
-            if cfg.hold {
-                held_point(centre, target_m, k, stats)
-            } else {
-                make_point(pixel, centre, depth_m, source, cfg, k, stats)
-            }
-        };
-        // Hidden for longer than `max_hold` while still tracked: the target has most likely moved
-        // to where the reading is (walked up to the camera behind the "occluder", or the held
-        // depth was wrong), so the reading becomes the target's depth.
-        if let Some(d) =
-            depth_m.filter(|_| frame.saturating_sub(state.reference_frame) > cfg.max_hold)
-        {
-            tracing::debug!(
-                frame,
-                track = track.id,
-                depth = d,
-                "held too long; taking the reading"
-            );
-            state.confirm(frame, d);
-            state.mode = Mode::Center;
-            track.point = Some(make_point(pixel, centre, depth_m, source, cfg, k, stats));
-            return None;
-        }
-        // A reading behind the target's depth at the centre: the occluder the track was first seen
-        // behind has moved away, or the target walked away while hidden, or the point slipped onto
-        // the background. Trusted once it has been steady for `confirm_behind` frames; no
-        // segmentation, since a prompt cannot tell the three apart.
-        if let (PointSource::Center, Some(d)) = (source, depth_m) {
-            if d > target_m + tol {
-                if state.behind > 0
-                    && (d - state.behind_m).abs() <= cfg.tolerance_m(state.behind_m, &noise)
-                {
-                    state.behind += 1;
-                } else {
-                    (state.behind, state.behind_m) = (1, d);
-                }
-                if state.behind >= cfg.confirm_behind.max(1) {
-                    tracing::debug!(
-                        frame,
-                        track = track.id,
-                        depth = d,
-                        "reading behind the target confirmed"
-                    );
-                    state.confirm(frame, d);
-                    track.point = Some(make_point(pixel, centre, depth_m, source, cfg, k, stats));
-                } else {
-                    track.point = Some(hidden_point(stats));
-                }
-                return None;
-            }
-        }
-        state.behind = 0;
-
-        // Something in front of the point, no depth there, or the kept point lost the target.
-        // A mask from a recent segmentation, moved with the box, may still show part of the
-        // target: the point moves there without segmenting again.
-        let hidden = frame.saturating_sub(state.reference_frame) as f64;
-        let drift = (cfg.hidden_drift_m * hidden).min(cfg.max_drift_m);
-        let anchor = anchor_of(&track.bbox, cfg);
-        let found = state
-            .mask
-            .as_ref()
-            .filter(|m| frame.saturating_sub(m.frame) <= cfg.reuse_mask_for)
-            .and_then(|m| reacquire(m, depth, &track.bbox, anchor, target_m, drift, cfg, &noise));
-        if let Some((u, v, z)) = found {
-            state.keep_offset(&track.bbox, (u, v), cfg);
-            state.confirm(frame, z);
-            stats.reacquired += 1;
-            let source = PointSource::KeptOffset;
-            track.point = Some(make_point((u, v), centre, Some(z), source, cfg, k, stats));
-            return None;
-        }
-        // A mask can only help when some of the box still reads the target's depth; when too
-        // little does, the target is hidden and the segmenter is not run.
-        let b = clip_box(&track.bbox, depth);
-        let visible = depth_fraction(depth, &b, target_m, drift, cfg, &noise);
-        if visible < cfg.min_visible {
-            stats.hidden += 1;
-            tracing::debug!(
-                frame,
-                track = track.id,
-                visible,
-                "too little of the box at the target's depth; held"
-            );
-            track.point = Some(hidden_point(stats));
-            return None;
-        }
-        let moved = match (state.failed_reading_m, depth_m) {
-            // Only a reading behind the failed one says the occluder moved off the point; a nearer
-            // one is another occluder in front.
-            (Some(f), Some(d)) => d - f > cfg.tolerance_m(f, &noise),
-            // A hole where the occluder was says nothing about the target.
-            (Some(_), None) | (None, None) => false,
-            (None, Some(_)) => true,
-        };
-        let rested = state
-            .segmented_at
-            .is_none_or(|at| frame >= at.saturating_add(cfg.min_interval));
-        if rested && (frame >= state.retry_at || moved) {
-            state.segmented_at = Some(frame);
-            tracing::debug!(
-                frame,
-                track = track.id,
-                ?source,
-                ?depth_m,
-                target_m,
-                moved,
-                failures = state.failures,
-                "segment"
-            );
-            let mut background = Vec::new();
-            if depth_m.is_some() {
-                background.push(pixel);
-            }
-            if source == PointSource::KeptOffset && centre_m.is_some_and(|c| c < target_m - tol) {
-                background.push(centre);
-            }
-            return Some(Wanted {
-                background,
-                depth_m,
-            });
-        }
-        // Waiting to retry a failed segmentation: the target is hidden.
-        track.point = Some(hidden_point(stats));
-        None
-    }
-
-    /// Picks the new point from a mask, or holds the target's depth when nothing on the mask
-    /// agrees with it.
-    fn resolve_one(
-        &mut self,
-        ctx: &PointContext<'_>,
-        track: &mut TrackOutput,
-        reading_m: Option<f64>,
-        mask: &Mask,
-    ) {
-        let (cfg, depth, noise, k) = (&self.config, ctx.depth, ctx.noise, &ctx.intrinsics);
-        let frame = ctx.frame.index;
-        let stats = &mut self.totals;
-        let state = self
-            .states
-            .entry(track.id)
-            .or_insert_with(|| PointState::new(frame));
-        let bbox = clip_box(&track.bbox, depth);
-        // The longer the target has been hidden, the further its depth may have drifted.
-        let hidden = frame.saturating_sub(state.reference_frame) as f64;
-        let drift = (cfg.hidden_drift_m * hidden).min(cfg.max_drift_m);
-        let (cx, cy) = anchor_of(&track.bbox, cfg);
-        let anchor = clamp_pixel((cx, cy), depth);
-        let reference = state.reference_m;
-        let (pick, kept) = pick_mask_pixel(
-            mask,
-            depth,
-            &bbox,
-            (cx, cy),
-            reference,
-            drift,
-            frame,
-            cfg,
-            &noise,
-        );
-        if let Some((u, v, z)) = pick {
-            state.keep_offset(&track.bbox, (u, v), cfg);
-            state.mask = kept;
-            state.confirm(frame, z);
-            stats.new_mask += 1;
-            let source = PointSource::NewMask;
-            track.point = Some(make_point((u, v), anchor, Some(z), source, cfg, k, stats));
-            return;
-        }
-        // Nothing on the mask agrees with the target: it is hidden for now, or it moved. Hold its
-        // depth and retry later; after `max_failures` in a row take the reading as the target's
-        // new depth.
-        stats.segment_failures += 1;
-        state.failures += 1;
-        state.mode = Mode::Center;
-        tracing::debug!(
-            frame,
-            track = track.id,
-            ?reference,
-            failures = state.failures,
-            "no mask pixel agrees with the target"
-        );
-        let centre_m = depth.window_median_m(anchor.0, anchor.1, cfg.window_radius, cfg.min_valid);
-        let at_centre = PointSource::Center;
-        if state.failures >= cfg.max_failures.max(1) || reference.is_none() {
-            tracing::debug!(
-                frame,
-                track = track.id,
-                failures = state.failures,
-                "segmentation keeps failing; taking the centre's depth"
-            );
-            if let Some(z) = centre_m {
-                state.confirm(frame, z);
-            }
-            track.point = Some(make_point(
-                anchor, anchor, centre_m, at_centre, cfg, k, stats,
-            ));
-        } else {
-            // Back off: a target hidden this long is likely to stay hidden a while.
-            let wait = cfg
-                .retry_after
-                .saturating_mul(1 << (state.failures - 1).min(4));
-            state.retry_at = frame.saturating_add(wait);
-            state.failed_reading_m = reading_m;
-            track.point = Some(match (cfg.hold, reference) {
-                (true, Some(z)) => held_point(anchor, z, k, stats),
-                _ => make_point(anchor, anchor, centre_m, at_centre, cfg, k, stats),
-            });
-        }
     }
 }
 
