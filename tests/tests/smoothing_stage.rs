@@ -26,6 +26,19 @@ fn shaky(dir: &Path) -> anyhow::Result<std::path::PathBuf> {
     Ok(seq)
 }
 
+/// A fresh `shaky` sequence (in a folder kept alive by the returned guard) and options that keep
+/// every frame's warp.
+fn setup() -> anyhow::Result<(tempfile::TempDir, std::path::PathBuf, RunOptions)> {
+    rotrack::link();
+    let dir = tempfile::tempdir()?;
+    let seq = shaky(dir.path())?;
+    let opts = RunOptions {
+        keep_warps: true,
+        ..Default::default()
+    };
+    Ok((dir, seq, opts))
+}
+
 /// `configs/ablation/<variant>.toml` with a smoother table added to `[motion]`.
 fn with_smoother(variant: &str, smoother: &str) -> anyhow::Result<PipelineConfig> {
     let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/ablation");
@@ -48,13 +61,7 @@ fn shift(w: &Warp) -> (f64, f64) {
 
 #[test]
 fn centred_smoothing_is_looked_ahead_offline_and_refused_live() -> anyhow::Result<()> {
-    rotrack::link();
-    let dir = tempfile::tempdir()?;
-    let seq = shaky(dir.path())?;
-    let opts = RunOptions {
-        keep_warps: true,
-        ..Default::default()
-    };
+    let (_dir, seq, opts) = setup()?;
     let raw = run_sequence(
         &with_smoother("botsort-true-warps", "kind = \"none\"")?,
         &seq,
@@ -115,13 +122,7 @@ fn centred_smoothing_is_looked_ahead_offline_and_refused_live() -> anyhow::Resul
 
 #[test]
 fn image_cmc_warps_can_be_smoothed() -> anyhow::Result<()> {
-    rotrack::link();
-    let dir = tempfile::tempdir()?;
-    let seq = shaky(dir.path())?;
-    let opts = RunOptions {
-        keep_warps: true,
-        ..Default::default()
-    };
+    let (_dir, seq, opts) = setup()?;
     let cfg = with_smoother("botsort-sof", "kind = \"savgol\"\nwindow = 7\norder = 2")?;
     let smoothed = run_sequence(&cfg, &seq, &opts)?;
     let plain = run_sequence(

@@ -7,7 +7,7 @@ use rotrack_core::{LocateStats, OcclusionVerdict, PointContext, PointSource, Tra
 use crate::locator::{Reading, TargetLocator, Wanted};
 use crate::mask::{depth_fraction, reacquire};
 use crate::pixels::{anchor_of, clip_box, held_point, make_point};
-use crate::state::{Mode, PointState};
+use crate::state::Mode;
 
 impl TargetLocator {
     /// One track's point from its reading and verdict, or what to segment for it.
@@ -19,13 +19,8 @@ impl TargetLocator {
         verdict: OcclusionVerdict,
         can_segment: bool,
     ) -> Option<Wanted> {
-        let (cfg, depth, noise, k) = (&self.config, ctx.depth, ctx.noise, &ctx.intrinsics);
-        let frame = ctx.frame.index;
-        let stats = &mut self.totals;
-        let state = self
-            .states
-            .entry(track.id)
-            .or_insert_with(|| PointState::new(frame));
+        let (depth, noise, k, frame) = (ctx.depth, ctx.noise, &ctx.intrinsics, ctx.frame.index);
+        let (cfg, stats, state) = self.parts(track.id, frame);
         let Reading {
             centre,
             centre_m,

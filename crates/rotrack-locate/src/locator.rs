@@ -86,6 +86,20 @@ impl TargetLocator {
         &self.config
     }
 
+    /// The config, the running totals and `id`'s state (created on first sight at `frame`), to
+    /// be borrowed together by the stages.
+    pub(crate) fn parts(
+        &mut self,
+        id: u64,
+        frame: u32,
+    ) -> (&LocateConfig, &mut LocateStats, &mut PointState) {
+        let state = self
+            .states
+            .entry(id)
+            .or_insert_with(|| PointState::new(frame));
+        (&self.config, &mut self.totals, state)
+    }
+
     /// Reads one track's point: the anchor, or the kept offset unless the anchor reads the
     /// target's depth again.
     fn read(&mut self, ctx: &PointContext<'_>, track: &TrackOutput) -> (Reading, Option<f64>) {

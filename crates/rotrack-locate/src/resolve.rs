@@ -5,7 +5,7 @@ use rotrack_core::{Mask, PointContext, PointSource, TrackOutput};
 use crate::locator::TargetLocator;
 use crate::mask::pick_mask_pixel;
 use crate::pixels::{anchor_of, clamp_pixel, clip_box, held_point, make_point};
-use crate::state::{Mode, PointState};
+use crate::state::Mode;
 
 impl TargetLocator {
     /// Picks the new point from a mask, or holds the target's depth when nothing on the mask
@@ -17,13 +17,8 @@ impl TargetLocator {
         reading_m: Option<f64>,
         mask: &Mask,
     ) {
-        let (cfg, depth, noise, k) = (&self.config, ctx.depth, ctx.noise, &ctx.intrinsics);
-        let frame = ctx.frame.index;
-        let stats = &mut self.totals;
-        let state = self
-            .states
-            .entry(track.id)
-            .or_insert_with(|| PointState::new(frame));
+        let (depth, noise, k, frame) = (ctx.depth, ctx.noise, &ctx.intrinsics, ctx.frame.index);
+        let (cfg, stats, state) = self.parts(track.id, frame);
         let bbox = clip_box(&track.bbox, depth);
         // The longer the target has been hidden, the further its depth may have drifted.
         let hidden = frame.saturating_sub(state.reference_frame) as f64;
