@@ -1,6 +1,8 @@
 //! Rotation helpers for 3x3 work (row-major `[[f64; 3]; 3]` matrices, rotation vectors), shared by
 //! the IMU motion compensator, the motion-smoothing stage and the simulator.
 
+use crate::types::Intrinsics;
+
 /// A row-major 3x3 matrix.
 pub type Mat3 = [[f64; 3]; 3];
 
@@ -75,12 +77,39 @@ pub fn log_so3(r: &Mat3) -> [f64; 3] {
     [f * v[0], f * v[1], f * v[2]]
 }
 
+/// The determinant of `m`.
+pub fn det3(m: &Mat3) -> f64 {
+    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+}
+
+/// The camera matrix `K` of `k` and its inverse.
+pub fn camera_matrices(k: &Intrinsics) -> (Mat3, Mat3) {
+    let kk = [[k.fx, 0.0, k.cx], [0.0, k.fy, k.cy], [0.0, 0.0, 1.0]];
+    let kinv = [
+        [1.0 / k.fx, 0.0, -k.cx / k.fx],
+        [0.0, 1.0 / k.fy, -k.cy / k.fy],
+        [0.0, 0.0, 1.0],
+    ];
+    (kk, kinv)
+}
+
+/// The pure-rotation homography `K·M·K⁻¹`, scaled so that `h22 = 1`.
+pub fn rotation_homography(k: &Intrinsics, m: &Mat3) -> Mat3 {
+    let (kk, kinv) = camera_matrices(k);
+    let mut h = mat_mul(&mat_mul(&kk, m), &kinv);
+    let s = h[2][2];
+    if s.abs() > 1e-12 {
+        h.iter_mut().flatten().for_each(|v| *v /= s);
+    }
+    h
+}
+
 /// How far `r` is from a rotation: the largest entry of `rᵀr − I` (0 for a rotation), or infinity
 /// for a reflection (negative determinant).
 pub fn orthonormality_error(r: &Mat3) -> f64 {
-    let det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1])
-        - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
-        + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
+    let det = det3(r);
     if det.is_nan() || det <= 0.0 {
         return f64::INFINITY;
     }

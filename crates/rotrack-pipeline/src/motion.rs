@@ -23,8 +23,10 @@
 
 use std::collections::VecDeque;
 
-use rotrack_core::rotation::{exp_so3, log_so3, mat_mul, orthonormality_error, Mat3};
-use rotrack_core::{Affine2, Frame, Smoother, Warp};
+use rotrack_core::rotation::{
+    camera_matrices, det3, exp_so3, log_so3, mat_mul, orthonormality_error, rotation_homography,
+};
+use rotrack_core::{Affine2, Frame, Intrinsics, Smoother, Warp};
 
 /// Where a warp's chart is anchored, from the frame it was estimated on.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,8 +35,8 @@ enum Chart {
     Similarity { pivot: (f64, f64) },
     /// The six entries of an affine.
     AffineEntries,
-    /// The rotation vector of `R` in `H = K R K⁻¹` (`k`: fx, fy, cx, cy).
-    Rotation { k: [f64; 4] },
+    /// The rotation vector of `R` in `H = K R K⁻¹`.
+    Rotation { k: Intrinsics },
     /// The eight entries of a homography with `h22 = 1`.
     HomographyEntries,
 }
@@ -52,17 +54,6 @@ impl Chart {
     fn same_kind(&self, other: &Chart) -> bool {
         std::mem::discriminant(self) == std::mem::discriminant(other)
     }
-}
-
-fn k_matrices(k: &[f64; 4]) -> (Mat3, Mat3) {
-    let [fx, fy, cx, cy] = *k;
-    let kk = [[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]];
-    let kinv = [
-        [1.0 / fx, 0.0, -cx / fx],
-        [0.0, 1.0 / fy, -cy / fy],
-        [0.0, 0.0, 1.0],
-    ];
-    (kk, kinv)
 }
 
 /// The chart and coordinates of `warp` estimated on `frame`.
@@ -92,17 +83,14 @@ fn to_chart(warp: &Warp, frame: &Frame) -> (Chart, Vec<f64>) {
         }
         Warp::Homography(h) => {
             if let Some(k) = frame.intrinsics {
-                let kv = [k.fx, k.fy, k.cx, k.cy];
-                let (kk, kinv) = k_matrices(&kv);
+                let (kk, kinv) = camera_matrices(&k);
                 let m = mat_mul(&mat_mul(&kinv, h), &kk);
-                let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-                    - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-                    + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+                let det = det3(&m);
                 if det > 0.0 {
                     let s = det.cbrt();
                     let r = m.map(|row| row.map(|x| x / s));
                     if orthonormality_error(&r) < 1e-9 {
-                        return (Chart::Rotation { k: kv }, log_so3(&r).to_vec());
+                        return (Chart::Rotation { k }, log_so3(&r).to_vec());
                     }
                 }
             }
@@ -130,14 +118,7 @@ fn from_chart(chart: &Chart, p: &[f64]) -> Warp {
             m: [[p[0], p[1], p[2]], [p[3], p[4], p[5]]],
         }),
         Chart::Rotation { k } => {
-            let (kk, kinv) = k_matrices(&k);
-            let r = exp_so3(&[p[0], p[1], p[2]]);
-            let mut h = mat_mul(&mat_mul(&kk, &r), &kinv);
-            let s = h[2][2];
-            if s.abs() > 1e-12 {
-                h.iter_mut().flatten().for_each(|v| *v /= s);
-            }
-            Warp::Homography(h)
+            Warp::Homography(rotation_homography(&k, &exp_so3(&[p[0], p[1], p[2]])))
         }
         Chart::HomographyEntries => {
             Warp::Homography([[p[0], p[1], p[2]], [p[3], p[4], p[5]], [p[6], p[7], 1.0]])
@@ -253,7 +234,7 @@ impl WarpSmoother {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rotrack_core::{Intrinsics, PassThrough};
+    use rotrack_core::PassThrough;
 
     fn frame(k: Option<Intrinsics>) -> Frame {
         Frame {
@@ -314,11 +295,7 @@ mod tests {
         }
         // A rotation homography and a general one.
         let r = exp_so3(&[0.01, -0.02, 0.005]);
-        let (kk, kinv) = k_matrices(&[K.fx, K.fy, K.cx, K.cy]);
-        let mut h = mat_mul(&mat_mul(&kk, &r), &kinv);
-        let s = h[2][2];
-        h.iter_mut().flatten().for_each(|v| *v /= s);
-        let w = Warp::Homography(h);
+        let w = Warp::Homography(rotation_homography(&K, &r));
         let (chart, p) = to_chart(&w, &frame(Some(K)));
         assert!(matches!(chart, Chart::Rotation { .. }));
         assert!((p[0] - 0.01).abs() < 1e-12 && (p[1] + 0.02).abs() < 1e-12);

@@ -219,23 +219,9 @@ pub struct ImuMotionConfig {
 // ---------------------------------------------------------------------------------------------------
 // Rotation helpers
 
-pub use rotrack_core::rotation::{exp_so3, log_so3, mat_mul, mat_vec, transpose};
-
-/// The pure-rotation homography `K·M·K⁻¹`, scaled so that `h22 = 1`.
-pub fn rotation_homography(k: &Intrinsics, m: &Mat3) -> Mat3 {
-    let kk = [[k.fx, 0.0, k.cx], [0.0, k.fy, k.cy], [0.0, 0.0, 1.0]];
-    let kinv = [
-        [1.0 / k.fx, 0.0, -k.cx / k.fx],
-        [0.0, 1.0 / k.fy, -k.cy / k.fy],
-        [0.0, 0.0, 1.0],
-    ];
-    let mut h = mat_mul(&mat_mul(&kk, m), &kinv);
-    let s = h[2][2];
-    if s.abs() > 1e-12 {
-        h.iter_mut().flatten().for_each(|v| *v /= s);
-    }
-    h
-}
+pub use rotrack_core::rotation::{
+    exp_so3, log_so3, mat_mul, mat_vec, rotation_homography, transpose,
+};
 
 /// The paper's affine: roll `phi` about `origin`, then the shift `(tx, ty)`.
 pub fn paper_affine(phi: f64, tx: f64, ty: f64, origin: (f64, f64)) -> Affine2 {
