@@ -41,7 +41,8 @@ macro_rules! embed_configs {
 }
 
 /// The config files the demo runs, relative to `configs/`, embedded at build time so the demo needs
-/// no files on disk: the variants ([`VARIANTS`]) and every file their `base` chains name.
+/// no files on disk: the variants (the `ablation/` files, [`variants`]) and every file their `base`
+/// chains name.
 const CONFIGS: &[(&str, &str)] = embed_configs![
     "ablation/bytetrack.toml",
     "ablation/botsort.toml",
@@ -62,19 +63,14 @@ const CONFIGS: &[(&str, &str)] = embed_configs![
     "rotrack-rotation.toml",
 ];
 
-/// The variants of the comparison, in table order: every file of `configs/ablation/`, so the demo
-/// runs exactly what `rotrack ablate --configs configs/ablation` runs.
-const VARIANTS: &[&str] = &[
-    "ablation/bytetrack.toml",
-    "ablation/botsort.toml",
-    "ablation/botsort-ecc.toml",
-    "ablation/botsort-orb.toml",
-    "ablation/botsort-sof.toml",
-    "ablation/rotrack-imu.toml",
-    "ablation/rotrack-imu-centre.toml",
-    "ablation/rotrack-imu-rotation.toml",
-    "ablation/botsort-true-warps.toml",
-];
+/// The variants of the comparison, in table order: the embedded files of `configs/ablation/`, so
+/// the demo runs exactly what `rotrack ablate --configs configs/ablation` runs.
+fn variants() -> impl Iterator<Item = &'static str> {
+    CONFIGS
+        .iter()
+        .map(|(path, _)| *path)
+        .filter(|path| path.starts_with("ablation/"))
+}
 
 /// The first component kind of `cfg` that no plugin in this binary registered, as `(role, kind)`.
 fn missing_kind(cfg: &PipelineConfig) -> Option<(&'static str, String)> {
@@ -144,7 +140,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut rows = Vec::new();
     let mut drawn: Vec<(String, Vec<TrackOutput>)> = Vec::new();
     let mut legend = Vec::new();
-    for &path in VARIANTS {
+    for path in variants() {
         let cfg = match PipelineConfig::from_embedded(CONFIGS, path) {
             Ok(c) => c,
             Err(e) => {
@@ -442,7 +438,7 @@ mod tests {
     use rotrack::pipeline::{run_sequence, PipelineConfig, RunOptions};
     use rotrack_sim::{embedded, generate, Options, Scenario};
 
-    use super::{CONFIGS, VARIANTS};
+    use super::{variants, CONFIGS};
 
     fn configs_dir() -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs")
@@ -480,8 +476,8 @@ mod tests {
             .filter(|n| n.ends_with(".toml"))
             .map(|n| format!("ablation/{n}"))
             .collect();
-        let shown: BTreeSet<String> = VARIANTS.iter().map(|p| p.to_string()).collect();
-        assert_eq!(shown.len(), VARIANTS.len(), "a variant is listed twice");
+        let shown: BTreeSet<String> = variants().map(|p| p.to_string()).collect();
+        assert_eq!(shown.len(), variants().count(), "a variant is listed twice");
         assert_eq!(
             shown, on_disk,
             "the demo shows every file of configs/ablation"
@@ -491,7 +487,7 @@ mod tests {
     #[test]
     fn the_embedded_list_is_the_variants_and_their_base_chains() {
         let mut needed = BTreeSet::new();
-        for &v in VARIANTS {
+        for v in variants() {
             let mut path = v.to_string();
             while needed.insert(path.clone()) {
                 let table: toml::Table = text(&path).parse().unwrap();
@@ -515,7 +511,7 @@ mod tests {
 
     #[test]
     fn embedded_variants_resolve_as_their_files_do() {
-        for &v in VARIANTS {
+        for v in variants() {
             let e = PipelineConfig::from_embedded(CONFIGS, v).unwrap();
             let f = PipelineConfig::from_file(&configs_dir().join(v)).unwrap();
             assert_eq!(e.name, f.name, "{v}");
@@ -545,7 +541,7 @@ mod tests {
             progress: false,
         };
         generate(&s, 1, &seq, &options).unwrap();
-        for &v in VARIANTS {
+        for v in variants() {
             let cfg = PipelineConfig::from_embedded(CONFIGS, v).unwrap();
             assert_eq!(super::missing_kind(&cfg), None, "{v}");
             let run = run_sequence(&cfg, &seq, &RunOptions::default())
