@@ -1,0 +1,113 @@
+//! Bounded mutation tests of the parsers this project's configs and detections go through: a
+//! tracker config (parse, component tables, building every stage) and a MOTChallenge `det.txt`.
+//! Each mutated input must give a result or an error, never a panic. Mutations are single-byte
+//! replacements, deletions and truncations from a fixed-seed generator, so a failure reproduces.
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::Path;
+
+use rotrack::pipeline::{Pipeline, PipelineConfig};
+
+/// A fixed-seed linear congruential generator.
+struct Lcg(u64);
+
+impl Lcg {
+    fn next(&mut self, n: usize) -> usize {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 33) as usize) % n.max(1)
+    }
+}
+
+const ALPHABET: &[u8] = b"0123456789.,-+e=[]{}\"'#\n _abckindstrue";
+
+/// One mutation of `text`: a replaced byte, a deleted byte or a truncation.
+fn mutate(text: &str, rng: &mut Lcg) -> String {
+    let mut b = text.as_bytes().to_vec();
+    match rng.next(3) {
+        0 => {
+            let i = rng.next(b.len());
+            b[i] = ALPHABET[rng.next(ALPHABET.len())];
+        }
+        1 => {
+            b.remove(rng.next(b.len()));
+        }
+        _ => b.truncate(rng.next(b.len())),
+    }
+    String::from_utf8_lossy(&b).into_owned()
+}
+
+#[test]
+fn mutated_configs_never_panic() {
+    rotrack::link();
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
+    // A sequence folder with a det.txt, so that a mutation that keeps the config valid builds.
+    let seq_dir = tempfile::tempdir().unwrap();
+    let seq = seq_dir.path();
+    std::fs::create_dir_all(seq.join("det")).unwrap();
+    std::fs::write(
+        seq.join("det/det.txt"),
+        "1,-1,10,20,30,60,0.9,-1,-1,-1\n2,-1,11,21,30,60,0.8,-1,-1,-1\n",
+    )
+    .unwrap();
+    let mut rng = Lcg(17);
+    let (mut built, mut errors) = (0usize, 0usize);
+    for name in [
+        "botsort.toml",
+        "bytetrack.toml",
+        "rotrack.toml",
+        "rotrack-rotation.toml",
+        "botsort-sof.toml",
+        "botsort-orb.toml",
+        "botsort-ecc.toml",
+    ] {
+        let text = std::fs::read_to_string(dir.join(name)).unwrap();
+        for _ in 0..1000 {
+            let m = mutate(&text, &mut rng);
+            let outcome = catch_unwind(AssertUnwindSafe(|| {
+                let cfg = PipelineConfig::from_str(&m, name)?;
+                cfg.components()?;
+                let ctx = cfg.context(seq, "seq", Some(10), Some(30.0));
+                Pipeline::build(&cfg, &ctx, 30.0).map(|_| ())
+            }));
+            match outcome {
+                Ok(Ok(())) => built += 1,
+                Ok(Err(e)) => {
+                    assert!(!e.to_string().is_empty());
+                    errors += 1;
+                }
+                Err(_) => panic!("config {name} mutated to\n{m}\npanicked"),
+            }
+        }
+    }
+    eprintln!("mutated configs: {built} built, {errors} errors");
+    // Both outcomes occur: the mutations reach every stage's config, not only the TOML parser.
+    assert!(
+        built > 200 && errors > 200,
+        "{built} built, {errors} errors"
+    );
+}
+
+#[test]
+fn mutated_det_files_never_panic() {
+    let text = "1,-1,10.5,20,30,60,0.9,-1,-1,-1\n1,-1,100,20,30,60,0.4,-1,-1,-1\n\
+                2,-1,11,21,30,60,0.85,-1,-1,-1\n3,-1,12,22,31,61,0.8,-1,-1,-1\n";
+    let path = Path::new("det.txt");
+    let mut rng = Lcg(5);
+    let mut ok = 0usize;
+    for _ in 0..3000 {
+        let m = mutate(text, &mut rng);
+        let outcome = catch_unwind(|| rotrack::io::mot::parse_detections(&m, path, Some(3)));
+        match outcome {
+            Ok(Ok(frames)) => {
+                ok += 1;
+                assert!(frames.iter().flatten().all(|d| d.bbox.is_valid()));
+            }
+            Ok(Err(e)) => assert!(e.to_string().contains("det.txt"), "{e}"),
+            Err(_) => panic!("det.txt mutated to\n{m}\npanicked"),
+        }
+    }
+    assert!(ok > 100, "only {ok} mutations parsed");
+}
