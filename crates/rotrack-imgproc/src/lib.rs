@@ -17,19 +17,22 @@
 //! - [`rescale_warp`]: a warp estimated on a downscaled image expressed at full resolution;
 //! - [`cmc`]: the driver every image-based compensator shares ([`ImageCmc`]: grayscale and
 //!   downscale, feature mask, the previous frame's state, the fallback to the identity counted as a
-//!   failure), around the method's own [`AlignStep`].
+//!   failure), around the method's own [`AlignStep`];
+//! - [`options`]: the range checks the plugins apply to their numeric config options (the error
+//!   names the key, the value and the range).
 //!
 //! The harness that loads a sequence with true warps (`gmc_gt.txt`) and scores a motion compensator
 //! on it, for the accuracy tests and benches of the plugins, is not part of the library: it lives in
 //! `benches/support/eval.rs` and is included by those tests and benches as a module.
 //!
-//! This crate has no config keys; the plugins own theirs.
+//! This crate has no config keys; the plugins own theirs (and state their ranges).
 
 pub mod cmc;
 pub mod filter;
 pub mod fit;
 mod gray;
 pub mod mask;
+pub mod options;
 mod rng;
 
 pub use cmc::{AlignStep, FrameView, ImageCmc, MaskSpec};

@@ -273,6 +273,186 @@ where
     assert_eq!(back, C::default());
 }
 
+/// Config values a mutation may give a key: edges of the plugins' ranges, huge and negative
+/// integers, NaN, infinities and values of the wrong type.
+const MUTATED_VALUES: &[&str] = &[
+    "0",
+    "1",
+    "2",
+    "3",
+    "4",
+    "5",
+    "7",
+    "8",
+    "9",
+    "15",
+    "16",
+    "31",
+    "32",
+    "33",
+    "100",
+    "101",
+    "102",
+    "255",
+    "256",
+    "257",
+    "1000",
+    "1001",
+    "20000",
+    "20001",
+    "100000",
+    "100001",
+    "1000000000",
+    "9223372036854775807",
+    "-9223372036854775808",
+    "-1",
+    "-2",
+    "0.0",
+    "-0.0",
+    "1e-300",
+    "0.01",
+    "0.4",
+    "0.5",
+    "0.99",
+    "1.0",
+    "1.5",
+    "-1.0",
+    "2.5",
+    "10.0",
+    "1000.0",
+    "1e6",
+    "1e7",
+    "1e300",
+    "-1e300",
+    "nan",
+    "-nan",
+    "inf",
+    "-inf",
+    "\"x\"",
+    "true",
+    "[]",
+];
+
+/// A mutated value: one of [`MUTATED_VALUES`], a random integer or real of random magnitude, or
+/// a value near the key's default (`default`, when it is a number), which is usually in range.
+fn mutated_value(rng: &mut rotrack_imgproc::SplitMix64, default: Option<f64>) -> String {
+    match (rng.below(5), default) {
+        (0, _) => {
+            let magnitude = 10f64.powi(rng.below(12) as i32);
+            format!("{}", (rng.unit() * magnitude) as i64 - rng.below(2) as i64)
+        }
+        (1, _) => format!(
+            "{:e}",
+            (rng.unit() - 0.25) * 10f64.powi(rng.below(20) as i32 - 8)
+        ),
+        (2 | 3, Some(d)) if d.fract() == 0.0 => format!("{}", rng.below(2 * d as usize + 3)),
+        (2 | 3, Some(d)) => format!("{:e}", d * 2.0 * rng.unit()),
+        _ => MUTATED_VALUES[rng.below(MUTATED_VALUES.len())].to_string(),
+    }
+}
+
+/// A small textured colour frame (64x48) moved by `shift` pixels.
+fn small_frame(index: u32, shift: (f64, f64)) -> Frame {
+    let (w, h) = (64u32, 48u32);
+    let mut data = Vec::with_capacity(w as usize * h as usize * 3);
+    for y in 0..h {
+        for x in 0..w {
+            let v = texture(x as f64 * 4.0 - shift.0, y as f64 * 4.0 - shift.1).clamp(0.0, 255.0);
+            data.extend_from_slice(&[v as u8; 3]);
+        }
+    }
+    Frame {
+        index,
+        timestamp: index as f64 / 30.0,
+        width: w,
+        height: h,
+        color: Some(Arc::new(ColorImage {
+            width: w,
+            height: h,
+            data,
+        })),
+        ..Default::default()
+    }
+}
+
+/// Builds the registered motion compensator `kind` through the registry (as a pipeline does)
+/// from `mutations` configs, each with one or two of its keys set to a mutated value (fixed seed,
+/// so a failure reproduces), and runs every one that builds over three small frames. A build must
+/// give a compensator or a config error naming the table (`motion`) and the kind, and a range
+/// error must name a mutated key; nothing may panic. Returns `(built, refused)`.
+pub fn assert_mutated_configs_never_panic(kind: &str, mutations: usize) -> (usize, usize) {
+    use rotrack_core::registry::{factories, parse_toml, BuildContext};
+    use std::panic::{catch_unwind, AssertUnwindSafe};
+    let factory = factories()
+        .into_iter()
+        .find(|f| f.role == "motion" && f.kind == kind)
+        .unwrap_or_else(|| panic!("motion kind `{kind}` is not registered"));
+    // Each key with its default when it is a number (integers as whole reals).
+    let keys: Vec<(String, Option<f64>)> = (factory.defaults)()
+        .iter()
+        .map(|(k, v)| {
+            let d = v.as_integer().map(|i| i as f64).or(v.as_float());
+            (
+                k.clone(),
+                d.filter(|d| d.is_finite() && *d >= 0.0 && *d < 1e6),
+            )
+        })
+        .collect();
+    let frames = [
+        small_frame(1, (0.0, 0.0)),
+        small_frame(2, (1.5, -0.5)),
+        small_frame(3, (3.0, -1.0)),
+    ];
+    let detections = [Detection::new(BBox::new(20.0, 10.0, 34.0, 40.0), 0.9)];
+    let ctx = BuildContext::new("mutated.toml");
+    let mut rng = rotrack_imgproc::SplitMix64::new(0x5EED ^ kind.len() as u64);
+    let (mut built, mut refused) = (0, 0);
+    for _ in 0..mutations {
+        let mut text = format!("kind = \"{kind}\"\n");
+        let mut mutated: Vec<&str> = Vec::new();
+        for _ in 0..1 + usize::from(rng.below(10) < 3) {
+            let (key, default) = &keys[rng.below(keys.len())];
+            let key = key.as_str();
+            if !mutated.contains(&key) {
+                text.push_str(&format!("{key} = {}\n", mutated_value(&mut rng, *default)));
+                mutated.push(key);
+            }
+        }
+        let table = parse_toml(&text, "mutated.toml")
+            .unwrap_or_else(|e| panic!("the test wrote invalid TOML\n{text}{e}"));
+        let outcome = catch_unwind(AssertUnwindSafe(|| {
+            let mut comp = ctx.build::<dyn MotionCompensator>(&table, "motion")?;
+            for frame in &frames {
+                comp.estimate(&MotionInput {
+                    frame,
+                    detections: &detections,
+                })
+                .unwrap_or_else(|e| panic!("a built compensator failed on a frame: {e}"));
+            }
+            Ok::<_, Error>(())
+        }));
+        match outcome {
+            Ok(Ok(())) => built += 1,
+            Ok(Err(e)) => {
+                let e = e.to_string();
+                assert!(
+                    e.contains("motion") && e.contains(kind) && e.contains("mutated.toml"),
+                    "{text}{e}"
+                );
+                if e.contains("out of range") {
+                    assert!(
+                        mutated.iter().any(|k| e.contains(&format!("`{k}`"))),
+                        "{text}{e}"
+                    );
+                }
+                refused += 1;
+            }
+            Err(_) => panic!("motion `{kind}` config\n{text}panicked"),
+        }
+    }
+    (built, refused)
+}
+
 // ---- A synthetic HD frame pair with a known shift ----
 
 /// A value in `[0, 1)` hashed from a lattice point.
