@@ -141,8 +141,9 @@ pub fn good_features(
     // Strongest first; ties by raster order so the result is deterministic.
     cands.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
     let to_xy = |i: u32| [(i as usize % w) as f32, (i as usize / w) as f32];
-    if params.min_distance <= 1.0 {
-        // Distinct pixels are at least 1 apart, so only the count limits the result.
+    if params.min_distance.is_nan() || params.min_distance <= 1.0 {
+        // Distinct pixels are at least 1 apart, so only the count limits the result (a NaN
+        // distance, which the config refuses, is no limit either rather than a zero grid cell).
         return cands
             .iter()
             .take(params.max_corners)
@@ -150,7 +151,8 @@ pub fn good_features(
             .collect();
     }
     let md = params.min_distance as f32;
-    let cell = md.ceil() as usize;
+    // At least 2 (md > 1); an infinite distance saturates to one cell over the whole image.
+    let cell = (md.ceil() as usize).max(2);
     let (gw, gh) = (w.div_ceil(cell), h.div_ceil(cell));
     let mut grid: Vec<Vec<[f32; 2]>> = vec![Vec::new(); gw * gh];
     let mut out = Vec::new();
@@ -246,5 +248,29 @@ mod tests {
             .all(|p| p[0] >= 20.0));
         let flat = GrayImage::zeros(40, 40);
         assert!(good_features(&flat, &params, None).is_empty());
+    }
+
+    #[test]
+    fn non_finite_min_distance_neither_panics_nor_hangs() {
+        // A NaN distance used to give a zero grid cell and a division by zero.
+        let img = GrayImage::from_fn(40, 40, |x, y| {
+            if (10..30).contains(&x) && (10..30).contains(&y) {
+                200.0
+            } else {
+                0.0
+            }
+        });
+        let with = |min_distance| CornerParams {
+            max_corners: 4,
+            quality_level: 0.1,
+            min_distance,
+            block_size: 3,
+        };
+        // NaN is no limit (as a distance of at most 1): the count limits the result.
+        assert_eq!(good_features(&img, &with(f64::NAN), None).len(), 4);
+        // An infinite or huge distance keeps only the strongest corner.
+        for md in [f64::INFINITY, 1e30, 1e300] {
+            assert_eq!(good_features(&img, &with(md), None).len(), 1, "{md}");
+        }
     }
 }

@@ -10,25 +10,31 @@
 //!
 //! Motion kind `sof`. Config keys (defaults are BoT-SORT's and OpenCV's):
 //!
-//! | key | default | meaning |
-//! |---|---|---|
-//! | `downscale` | 2 | integer box downscale before estimation |
-//! | `max_corners` | 1000 | most corners per frame |
-//! | `quality_level` | 0.01 | corners weaker than this fraction of the best are dropped |
-//! | `min_distance` | 1.0 | smallest distance between corners, downscaled pixels |
-//! | `block_size` | 3 | structure tensor box side |
-//! | `mask_detections` | true | exclude detection boxes and a 2% border from corners (gmc.py masks them for ORB only; masking here cuts the SYNTH-640 error from 0.25 to 0.10 px) |
-//! | `win_size` | 21 | Lucas-Kanade window side |
-//! | `max_level` | 3 | pyramid levels above the base |
-//! | `max_iters` | 30 | Lucas-Kanade steps per level |
-//! | `epsilon` | 0.01 | Lucas-Kanade step length to stop at |
-//! | `min_eigen` | 0.001 | smallest mean per-pixel min eigenvalue of a trackable window |
-//! | `predict` | true | start each corner's search where the previous warp predicts it (OpenCV's `OPTFLOW_USE_INITIAL_FLOW`) |
-//! | `ransac_threshold` | 3.0 | inlier reprojection error, downscaled pixels |
-//! | `ransac_max_iters` | 2000 | most RANSAC hypotheses |
-//! | `ransac_confidence` | 0.99 | RANSAC stopping confidence |
-//! | `min_inliers` | 5 | fewer RANSAC inliers is a failure |
-//! | `seed` | 24301 | RANSAC seed (runs are deterministic) |
+//! | key | default | range | meaning |
+//! |---|---|---|---|
+//! | `downscale` | 2 | 1 to 32 | integer box downscale before estimation |
+//! | `max_corners` | 1000 | 1 to 20000 | most corners per frame |
+//! | `quality_level` | 0.01 | [0, 1) | corners weaker than this fraction of the best are dropped |
+//! | `min_distance` | 1.0 | [0, 1000] | smallest distance between corners, downscaled pixels |
+//! | `block_size` | 3 | odd, 1 to 31 | structure tensor box side |
+//! | `mask_detections` | true | | exclude detection boxes and a 2% border from corners (gmc.py masks them for ORB only; masking here cuts the SYNTH-640 error from 0.25 to 0.10 px) |
+//! | `win_size` | 21 | odd, 3 to 101 | Lucas-Kanade window side |
+//! | `max_level` | 3 | 0 to 8 | pyramid levels above the base |
+//! | `max_iters` | 30 | 1 to 1000 | Lucas-Kanade steps per level |
+//! | `epsilon` | 0.01 | [0, 10] | Lucas-Kanade step length to stop at |
+//! | `min_eigen` | 0.001 | [0, 1e6] | smallest mean per-pixel min eigenvalue of a trackable window |
+//! | `predict` | true | | start each corner's search where the previous warp predicts it (OpenCV's `OPTFLOW_USE_INITIAL_FLOW`) |
+//! | `ransac_threshold` | 3.0 | (0, 1000] | inlier reprojection error, downscaled pixels |
+//! | `ransac_max_iters` | 2000 | 1 to 100000 | most RANSAC hypotheses |
+//! | `ransac_confidence` | 0.99 | [0, 1] | RANSAC stopping confidence |
+//! | `min_inliers` | 5 | 0 to 100000 | fewer RANSAC inliers is a failure |
+//! | `seed` | 24301 | any | RANSAC seed (runs are deterministic) |
+//!
+//! Every numeric option is checked when the compensator is built ([`SofConfig::validate`]): a
+//! value outside its range (NaN and infinities included) is a config error naming the key, the
+//! value and the range. The upper bounds keep memory and time per frame bounded: a pyramid level
+//! holds `(w + 2 win_size + 4) (h + 2 win_size + 4)` floats three times, and a corner costs up to
+//! `(max_level + 1) max_iters win_size²` operations.
 
 mod corners;
 mod lk;
@@ -40,46 +46,48 @@ use rotrack_core::registry::BuildContext;
 use rotrack_core::{Affine2, MotionCompensator, Result};
 use rotrack_imgproc::cmc::{AlignStep, FrameView, ImageCmc, MaskSpec};
 use rotrack_imgproc::fit::{ransac, RansacConfig, WarpModel};
+use rotrack_imgproc::options::{int_in, odd_in, Interval};
 use rotrack_imgproc::GrayImage;
 use serde::{Deserialize, Serialize};
 
-/// Config of the `sof` motion compensator.
+/// Config of the `sof` motion compensator. The range of each numeric field is checked by
+/// [`SofConfig::validate`] when the compensator is built.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SofConfig {
-    /// Integer downscale factor applied before estimation.
+    /// Integer downscale factor applied before estimation, 1 to 32.
     pub downscale: u32,
-    /// Most corners per frame.
+    /// Most corners per frame, 1 to 20000.
     pub max_corners: usize,
-    /// Corners weaker than this fraction of the strongest are dropped.
+    /// Corners weaker than this fraction of the strongest are dropped, in [0, 1).
     pub quality_level: f64,
-    /// Smallest distance between corners, downscaled pixels.
+    /// Smallest distance between corners, downscaled pixels, in [0, 1000].
     pub min_distance: f64,
-    /// Side of the structure tensor box.
+    /// Side of the structure tensor box, odd, 1 to 31.
     pub block_size: usize,
     /// Exclude detection boxes and a 2% border from corner detection.
     pub mask_detections: bool,
-    /// Lucas-Kanade window side (odd).
+    /// Lucas-Kanade window side, odd, 3 to 101.
     pub win_size: usize,
-    /// Pyramid levels above the base image.
+    /// Pyramid levels above the base image, 0 to 8.
     pub max_level: usize,
-    /// Most Lucas-Kanade steps per level.
+    /// Most Lucas-Kanade steps per level, 1 to 1000.
     pub max_iters: usize,
-    /// Lucas-Kanade step length at which to stop, pixels.
+    /// Lucas-Kanade step length at which to stop, pixels, in [0, 10].
     pub epsilon: f64,
-    /// Smallest mean per-pixel minimum eigenvalue of a trackable window.
+    /// Smallest mean per-pixel minimum eigenvalue of a trackable window, in [0, 1e6].
     pub min_eigen: f64,
     /// Start each corner's search where the previous frame's warp predicts it.
     pub predict: bool,
-    /// RANSAC inlier threshold, downscaled pixels.
+    /// RANSAC inlier threshold, downscaled pixels, in (0, 1000].
     pub ransac_threshold: f64,
-    /// Most RANSAC hypotheses.
+    /// Most RANSAC hypotheses, 1 to 100000.
     pub ransac_max_iters: usize,
-    /// RANSAC stopping confidence.
+    /// RANSAC stopping confidence, in [0, 1].
     pub ransac_confidence: f64,
-    /// Fewer inliers than this is a failure (identity).
+    /// Fewer inliers than this is a failure (identity), 0 to 100000.
     pub min_inliers: usize,
-    /// RANSAC seed.
+    /// RANSAC seed (any).
     pub seed: u64,
 }
 
@@ -108,28 +116,23 @@ impl Default for SofConfig {
 }
 
 impl SofConfig {
-    fn validate(&self) -> std::result::Result<(), String> {
-        if self.downscale == 0 {
-            return Err("`downscale` must be at least 1".into());
-        }
-        if self.win_size < 3 || self.win_size.is_multiple_of(2) {
-            return Err(format!(
-                "`win_size` must be odd and at least 3, got {}",
-                self.win_size
-            ));
-        }
-        if self.block_size == 0 || self.block_size.is_multiple_of(2) {
-            return Err(format!("`block_size` must be odd, got {}", self.block_size));
-        }
-        if !(0.0..1.0).contains(&self.quality_level) {
-            return Err(format!(
-                "`quality_level` must be in [0, 1), got {}",
-                self.quality_level
-            ));
-        }
-        if self.ransac_threshold.is_nan() || self.ransac_threshold <= 0.0 {
-            return Err("`ransac_threshold` must be positive".into());
-        }
+    /// Checks every numeric option against its range (see the field docs); the error names the
+    /// key, the value and the range.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        int_in("downscale", self.downscale, 1..=32)?;
+        int_in("max_corners", self.max_corners, 1..=20_000)?;
+        Interval::closed_open(0.0, 1.0).check("quality_level", self.quality_level)?;
+        Interval::closed(0.0, 1000.0).check("min_distance", self.min_distance)?;
+        odd_in("block_size", self.block_size, 1..=31, false)?;
+        odd_in("win_size", self.win_size, 3..=101, false)?;
+        int_in("max_level", self.max_level, 0..=8)?;
+        int_in("max_iters", self.max_iters, 1..=1000)?;
+        Interval::closed(0.0, 10.0).check("epsilon", self.epsilon)?;
+        Interval::closed(0.0, 1e6).check("min_eigen", self.min_eigen)?;
+        Interval::open_closed(0.0, 1000.0).check("ransac_threshold", self.ransac_threshold)?;
+        int_in("ransac_max_iters", self.ransac_max_iters, 1..=100_000)?;
+        Interval::closed(0.0, 1.0).check("ransac_confidence", self.ransac_confidence)?;
+        int_in("min_inliers", self.min_inliers, 0..=100_000)?;
         Ok(())
     }
 }
@@ -297,5 +300,91 @@ mod tests {
     #[test]
     fn config_rejects_unknown_keys_and_bad_values() {
         crate::eval::assert_config_conventions("win_size = 4", SparseFlowCompensator::new);
+    }
+
+    /// The error of building `motion = { kind = "sof", <fields> }` through the registry.
+    fn build_error(fields: &str) -> String {
+        let t =
+            rotrack_core::registry::parse_toml(&format!("kind = \"sof\"\n{fields}"), "t").unwrap();
+        match BuildContext::new("cfg.toml").build::<dyn MotionCompensator>(&t, "motion") {
+            Ok(_) => panic!("`{fields}` was accepted"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn numeric_options_out_of_range_are_refused_naming_table_key_value_and_range() {
+        // Each of these panicked (division by zero, capacity overflow), asked for 160 GB or hung.
+        for (fields, key, value, range) in [
+            ("min_distance = nan", "min_distance", "NaN", "[0, 1000]"),
+            (
+                "block_size = 9223372036854775807",
+                "block_size",
+                "9223372036854775807",
+                "[1, 31]",
+            ),
+            ("block_size = 100001", "block_size", "100001", "[1, 31]"),
+            ("win_size = 100001", "win_size", "100001", "[3, 101]"),
+            ("win_size = 1001", "win_size", "1001", "[3, 101]"),
+            (
+                "max_iters = 1000000000",
+                "max_iters",
+                "1000000000",
+                "[1, 1000]",
+            ),
+            ("max_level = 100", "max_level", "100", "[0, 8]"),
+            ("max_corners = 0", "max_corners", "0", "[1, 20000]"),
+            ("min_eigen = nan", "min_eigen", "NaN", "[0, 1000000]"),
+            ("min_eigen = -1.0", "min_eigen", "-1", "[0, 1000000]"),
+            ("epsilon = inf", "epsilon", "inf", "[0, 10]"),
+            ("quality_level = -inf", "quality_level", "-inf", "[0, 1)"),
+            (
+                "ransac_threshold = 0.0",
+                "ransac_threshold",
+                "0",
+                "(0, 1000]",
+            ),
+            (
+                "ransac_confidence = 1.5",
+                "ransac_confidence",
+                "1.5",
+                "[0, 1]",
+            ),
+            (
+                "ransac_max_iters = 0",
+                "ransac_max_iters",
+                "0",
+                "[1, 100000]",
+            ),
+            (
+                "min_inliers = 1000000",
+                "min_inliers",
+                "1000000",
+                "[0, 100000]",
+            ),
+            ("downscale = 0", "downscale", "0", "[1, 32]"),
+        ] {
+            let e = build_error(fields);
+            for part in [
+                "motion",
+                "`sof`",
+                "cfg.toml",
+                &format!("`{key}` = {value} "),
+                range,
+            ] {
+                assert!(e.contains(part), "`{fields}`: {e} lacks {part}");
+            }
+        }
+        assert!(SofConfig::default().validate().is_ok());
+    }
+
+    #[test]
+    fn mutated_configs_never_panic() {
+        let (built, refused) = crate::eval::assert_mutated_configs_never_panic("sof", 3000);
+        eprintln!("sof: {built} mutated configs built and ran, {refused} refused");
+        assert!(
+            built > 300 && refused > 300,
+            "{built} built, {refused} refused"
+        );
     }
 }
