@@ -13,18 +13,23 @@
 //!
 //! Motion kind `ecc`. Config keys:
 //!
-//! | key | default | meaning |
-//! |---|---|---|
-//! | `downscale` | 2 | integer box downscale before estimation |
-//! | `motion` | `"euclidean"` | `translation`, `euclidean` or `affine` |
-//! | `levels` | 3 | pyramid levels (1 = no pyramid) |
-//! | `max_iters` | 50 | most Gauss-Newton steps per level |
-//! | `epsilon` | 1e-4 | stop a level when the parameter step is shorter |
-//! | `blur_ksize` | 5 | Gaussian pre-blur kernel side, 0 = none (OpenCV's `gaussFiltSize`: 5) |
-//! | `blur_sigma` | 0.0 | its sigma, 0 = OpenCV's default for the kernel |
-//! | `margin` | 0.04 | template border left out, fraction of the shorter side |
-//! | `mask_detections` | true | leave the previous frame's detection boxes out of the template |
-//! | `min_correlation` | 0.3 | a final correlation below this is a failure |
+//! | key | default | range | meaning |
+//! |---|---|---|---|
+//! | `downscale` | 2 | 1 to 32 | integer box downscale before estimation |
+//! | `motion` | `"euclidean"` | | `translation`, `euclidean` or `affine` |
+//! | `levels` | 3 | 1 to 8 | pyramid levels (1 = no pyramid) |
+//! | `max_iters` | 50 | 1 to 1000 | most Gauss-Newton steps per level |
+//! | `epsilon` | 1e-4 | (0, 10] | stop a level when the parameter step is shorter |
+//! | `blur_ksize` | 5 | 0 or odd, 1 to 31 | Gaussian pre-blur kernel side, 0 = none (OpenCV's `gaussFiltSize`: 5) |
+//! | `blur_sigma` | 0.0 | [0, 100] | its sigma, 0 = OpenCV's default for the kernel |
+//! | `margin` | 0.04 | [0, 0.4) | template border left out, fraction of the shorter side |
+//! | `mask_detections` | true | | leave the previous frame's detection boxes out of the template |
+//! | `min_correlation` | 0.3 | [0, 1] | a final correlation below this is a failure |
+//!
+//! Every numeric option is checked when the compensator is built ([`EccConfig::validate`]): a
+//! value outside its range (NaN and infinities included) is a config error naming the key, the
+//! value and the range. The upper bounds keep memory and time per frame bounded (a Gaussian kernel
+//! of `blur_ksize` taps, at most `levels max_iters` image-sized steps).
 
 mod align;
 
@@ -33,32 +38,34 @@ pub use align::{align, EccFailure, EccParams, EccResult, MotionModel};
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{Affine2, MotionCompensator, Result};
 use rotrack_imgproc::cmc::{AlignStep, FrameView, ImageCmc, MaskSpec};
+use rotrack_imgproc::options::{int_in, odd_in, Interval};
 use rotrack_imgproc::{filter, FeatureMask, GrayImage};
 use serde::{Deserialize, Serialize};
 
-/// Config of the `ecc` motion compensator.
+/// Config of the `ecc` motion compensator. The range of each numeric field is checked by
+/// [`EccConfig::validate`] when the compensator is built.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EccConfig {
-    /// Integer downscale factor applied before estimation.
+    /// Integer downscale factor applied before estimation, 1 to 32.
     pub downscale: u32,
     /// The warp family.
     pub motion: MotionModel,
-    /// Pyramid levels, 1 = no pyramid.
+    /// Pyramid levels, 1 = no pyramid, at most 8.
     pub levels: usize,
-    /// Most Gauss-Newton steps per level.
+    /// Most Gauss-Newton steps per level, 1 to 1000.
     pub max_iters: usize,
-    /// Stop a level when the parameter step is shorter than this.
+    /// Stop a level when the parameter step is shorter than this, in (0, 10].
     pub epsilon: f64,
-    /// Gaussian pre-blur kernel side (odd), 0 = none.
+    /// Gaussian pre-blur kernel side, odd, 1 to 31; 0 (or 1) = none.
     pub blur_ksize: usize,
-    /// Gaussian pre-blur sigma, 0 = the default for the kernel.
+    /// Gaussian pre-blur sigma, 0 = the default for the kernel, in [0, 100].
     pub blur_sigma: f64,
-    /// Template border left out, fraction of the shorter side.
+    /// Template border left out, fraction of the shorter side, in [0, 0.4).
     pub margin: f64,
     /// Leave the previous frame's detection boxes out of the template.
     pub mask_detections: bool,
-    /// A final correlation below this is a failure.
+    /// A final correlation below this is a failure, in [0, 1].
     pub min_correlation: f64,
 }
 
@@ -80,22 +87,17 @@ impl Default for EccConfig {
 }
 
 impl EccConfig {
-    fn validate(&self) -> std::result::Result<(), String> {
-        if self.downscale == 0 || self.levels == 0 || self.max_iters == 0 {
-            return Err("`downscale`, `levels` and `max_iters` must be at least 1".into());
-        }
-        if self.blur_ksize != 0 && self.blur_ksize.is_multiple_of(2) {
-            return Err(format!(
-                "`blur_ksize` must be odd or 0, got {}",
-                self.blur_ksize
-            ));
-        }
-        if !(0.0..0.4).contains(&self.margin) {
-            return Err(format!("`margin` must be in [0, 0.4), got {}", self.margin));
-        }
-        if self.epsilon.is_nan() || self.epsilon <= 0.0 {
-            return Err("`epsilon` must be positive".into());
-        }
+    /// Checks every numeric option against its range (see the field docs); the error names the
+    /// key, the value and the range.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        int_in("downscale", self.downscale, 1..=32)?;
+        int_in("levels", self.levels, 1..=8)?;
+        int_in("max_iters", self.max_iters, 1..=1000)?;
+        Interval::open_closed(0.0, 10.0).check("epsilon", self.epsilon)?;
+        odd_in("blur_ksize", self.blur_ksize, 1..=31, true)?;
+        Interval::closed(0.0, 100.0).check("blur_sigma", self.blur_sigma)?;
+        Interval::closed_open(0.0, 0.4).check("margin", self.margin)?;
+        Interval::closed(0.0, 1.0).check("min_correlation", self.min_correlation)?;
         Ok(())
     }
 }
@@ -223,5 +225,79 @@ mod tests {
     #[test]
     fn config_rejects_unknown_keys_and_bad_values() {
         crate::eval::assert_config_conventions("blur_ksize = 4", EccCompensator::new);
+    }
+
+    /// The error of building `motion = { kind = "ecc", <fields> }` through the registry.
+    fn build_error(fields: &str) -> String {
+        let t =
+            rotrack_core::registry::parse_toml(&format!("kind = \"ecc\"\n{fields}"), "t").unwrap();
+        match BuildContext::new("cfg.toml").build::<dyn MotionCompensator>(&t, "motion") {
+            Ok(_) => panic!("`{fields}` was accepted"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn numeric_options_out_of_range_are_refused_naming_table_key_value_and_range() {
+        // A huge `blur_ksize` panicked (capacity overflow); the floats took NaN, inf and negatives.
+        for (fields, key, value, range) in [
+            (
+                "blur_ksize = 9223372036854775807",
+                "blur_ksize",
+                "9223372036854775807",
+                "[1, 31] or 0",
+            ),
+            ("blur_ksize = 33", "blur_ksize", "33", "[1, 31] or 0"),
+            ("epsilon = nan", "epsilon", "NaN", "(0, 10]"),
+            ("epsilon = inf", "epsilon", "inf", "(0, 10]"),
+            ("epsilon = -1.0", "epsilon", "-1", "(0, 10]"),
+            ("min_correlation = nan", "min_correlation", "NaN", "[0, 1]"),
+            (
+                "min_correlation = -inf",
+                "min_correlation",
+                "-inf",
+                "[0, 1]",
+            ),
+            (
+                "min_correlation = -0.5",
+                "min_correlation",
+                "-0.5",
+                "[0, 1]",
+            ),
+            ("blur_sigma = nan", "blur_sigma", "NaN", "[0, 100]"),
+            ("blur_sigma = inf", "blur_sigma", "inf", "[0, 100]"),
+            ("blur_sigma = -2.0", "blur_sigma", "-2", "[0, 100]"),
+            ("margin = nan", "margin", "NaN", "[0, 0.4)"),
+            ("levels = 1000", "levels", "1000", "[1, 8]"),
+            (
+                "max_iters = 1000000000",
+                "max_iters",
+                "1000000000",
+                "[1, 1000]",
+            ),
+            ("downscale = 0", "downscale", "0", "[1, 32]"),
+        ] {
+            let e = build_error(fields);
+            for part in [
+                "motion",
+                "`ecc`",
+                "cfg.toml",
+                &format!("`{key}` = {value} "),
+                range,
+            ] {
+                assert!(e.contains(part), "`{fields}`: {e} lacks {part}");
+            }
+        }
+        assert!(EccConfig::default().validate().is_ok());
+    }
+
+    #[test]
+    fn mutated_configs_never_panic() {
+        let (built, refused) = crate::eval::assert_mutated_configs_never_panic("ecc", 3000);
+        eprintln!("ecc: {built} mutated configs built and ran, {refused} refused");
+        assert!(
+            built > 300 && refused > 300,
+            "{built} built, {refused} refused"
+        );
     }
 }
