@@ -13,24 +13,29 @@
 //!
 //! Motion kind `orb`. Config keys:
 //!
-//! | key | default | meaning |
-//! |---|---|---|
-//! | `downscale` | 2 | integer box downscale before estimation |
-//! | `fast_threshold` | 20.0 | FAST intensity threshold (gmc.py: 20) |
-//! | `max_keypoints` | 1500 | strongest keypoints kept per frame |
-//! | `border` | 0.02 | masked border, fraction of each side (gmc.py: 0.02) |
-//! | `mask_detections` | true | mask the detection boxes (gmc.py does) |
-//! | `blur_ksize` | 7 | Gaussian kernel of the descriptor's smoothing (ORB: 7) |
-//! | `blur_sigma` | 2.0 | its sigma (ORB: 2) |
-//! | `ratio` | 0.9 | ratio test: best distance below `ratio` times the second best (gmc.py: 0.9) |
-//! | `max_distance` | 64 | largest Hamming distance of a match |
-//! | `max_displacement` | 0.25 | largest displacement of a match, fraction of width and height (gmc.py: 0.25) |
-//! | `std_factor` | 2.5 | displacements further than this many standard deviations from the mean are dropped (gmc.py: 2.5) |
-//! | `ransac_threshold` | 3.0 | inlier reprojection error, downscaled pixels |
-//! | `ransac_max_iters` | 2000 | most RANSAC hypotheses |
-//! | `ransac_confidence` | 0.99 | RANSAC stopping confidence |
-//! | `min_inliers` | 5 | fewer RANSAC inliers is a failure |
-//! | `seed` | 24301 | seed of the RANSAC sampler and of the BRIEF pattern |
+//! | key | default | range | meaning |
+//! |---|---|---|---|
+//! | `downscale` | 2 | 1 to 32 | integer box downscale before estimation |
+//! | `fast_threshold` | 20.0 | [0, 255] | FAST intensity threshold (gmc.py: 20) |
+//! | `max_keypoints` | 1500 | 1 to 20000 | strongest keypoints kept per frame |
+//! | `border` | 0.02 | [0, 0.5) | masked border, fraction of each side (gmc.py: 0.02) |
+//! | `mask_detections` | true | | mask the detection boxes (gmc.py does) |
+//! | `blur_ksize` | 7 | odd, 1 to 31 | Gaussian kernel of the descriptor's smoothing (ORB: 7) |
+//! | `blur_sigma` | 2.0 | [0, 100] | its sigma, 0 = the default for the kernel (ORB: 2) |
+//! | `ratio` | 0.9 | (0, 1] | ratio test: best distance below `ratio` times the second best (gmc.py: 0.9) |
+//! | `max_distance` | 64 | 0 to 256 | largest Hamming distance of a match |
+//! | `max_displacement` | 0.25 | (0, 1] | largest displacement of a match, fraction of width and height (gmc.py: 0.25) |
+//! | `std_factor` | 2.5 | (0, 100] | displacements further than this many standard deviations from the mean are dropped (gmc.py: 2.5) |
+//! | `ransac_threshold` | 3.0 | (0, 1000] | inlier reprojection error, downscaled pixels |
+//! | `ransac_max_iters` | 2000 | 1 to 100000 | most RANSAC hypotheses |
+//! | `ransac_confidence` | 0.99 | [0, 1] | RANSAC stopping confidence |
+//! | `min_inliers` | 5 | 0 to 100000 | fewer RANSAC inliers is a failure |
+//! | `seed` | 24301 | any | seed of the RANSAC sampler and of the BRIEF pattern |
+//!
+//! Every numeric option is checked when the compensator is built ([`OrbConfig::validate`]): a
+//! value outside its range (NaN and infinities included) is a config error naming the key, the
+//! value and the range. The upper bounds keep memory and time per frame bounded (a Gaussian kernel
+//! of `blur_ksize` taps, matching at most `max_keypoints` keypoints against as many).
 
 mod brief;
 mod fast;
@@ -42,44 +47,46 @@ use rotrack_core::registry::BuildContext;
 use rotrack_core::{Affine2, MotionCompensator, Result};
 use rotrack_imgproc::cmc::{AlignStep, FrameView, ImageCmc, MaskSpec};
 use rotrack_imgproc::fit::{ransac, RansacConfig, WarpModel};
+use rotrack_imgproc::options::{int_in, odd_in, Interval};
 use rotrack_imgproc::{filter, FeatureMask, GrayImage};
 use serde::{Deserialize, Serialize};
 
-/// Config of the `orb` motion compensator.
+/// Config of the `orb` motion compensator. The range of each numeric field is checked by
+/// [`OrbConfig::validate`] when the compensator is built.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OrbConfig {
-    /// Integer downscale factor applied before estimation.
+    /// Integer downscale factor applied before estimation, 1 to 32.
     pub downscale: u32,
-    /// FAST intensity threshold.
+    /// FAST intensity threshold, in [0, 255].
     pub fast_threshold: f64,
-    /// Strongest keypoints kept per frame.
+    /// Strongest keypoints kept per frame, 1 to 20000.
     pub max_keypoints: usize,
-    /// Masked border, fraction of each side.
+    /// Masked border, fraction of each side, in [0, 0.5).
     pub border: f64,
     /// Mask the detection boxes.
     pub mask_detections: bool,
-    /// Gaussian kernel side of the descriptor smoothing.
+    /// Gaussian kernel side of the descriptor smoothing, odd, 1 to 31.
     pub blur_ksize: usize,
-    /// Gaussian sigma of the descriptor smoothing.
+    /// Gaussian sigma of the descriptor smoothing, 0 = the default for the kernel, in [0, 100].
     pub blur_sigma: f64,
-    /// Lowe ratio test threshold.
+    /// Lowe ratio test threshold, in (0, 1].
     pub ratio: f64,
-    /// Largest Hamming distance of a match.
+    /// Largest Hamming distance of a match, 0 to 256.
     pub max_distance: u32,
-    /// Largest match displacement, fraction of the image width and height.
+    /// Largest match displacement, fraction of the image width and height, in (0, 1].
     pub max_displacement: f64,
-    /// Displacement outlier cut, in standard deviations.
+    /// Displacement outlier cut, in standard deviations, in (0, 100].
     pub std_factor: f64,
-    /// RANSAC inlier threshold, downscaled pixels.
+    /// RANSAC inlier threshold, downscaled pixels, in (0, 1000].
     pub ransac_threshold: f64,
-    /// Most RANSAC hypotheses.
+    /// Most RANSAC hypotheses, 1 to 100000.
     pub ransac_max_iters: usize,
-    /// RANSAC stopping confidence.
+    /// RANSAC stopping confidence, in [0, 1].
     pub ransac_confidence: f64,
-    /// Fewer inliers than this is a failure (identity).
+    /// Fewer inliers than this is a failure (identity), 0 to 100000.
     pub min_inliers: usize,
-    /// Seed of the RANSAC sampler and the BRIEF pattern.
+    /// Seed of the RANSAC sampler and the BRIEF pattern (any).
     pub seed: u64,
 }
 
@@ -107,22 +114,23 @@ impl Default for OrbConfig {
 }
 
 impl OrbConfig {
-    fn validate(&self) -> std::result::Result<(), String> {
-        if self.downscale == 0 {
-            return Err("`downscale` must be at least 1".into());
-        }
-        if !(0.0..0.5).contains(&self.border) {
-            return Err(format!("`border` must be in [0, 0.5), got {}", self.border));
-        }
-        if !(0.0..=1.0).contains(&self.ratio) || self.ratio == 0.0 {
-            return Err(format!("`ratio` must be in (0, 1], got {}", self.ratio));
-        }
-        if self.blur_ksize.is_multiple_of(2) {
-            return Err(format!("`blur_ksize` must be odd, got {}", self.blur_ksize));
-        }
-        if !(self.ransac_threshold > 0.0 && self.max_displacement > 0.0) {
-            return Err("`ransac_threshold` and `max_displacement` must be positive".into());
-        }
+    /// Checks every numeric option against its range (see the field docs); the error names the
+    /// key, the value and the range.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        int_in("downscale", self.downscale, 1..=32)?;
+        Interval::closed(0.0, 255.0).check("fast_threshold", self.fast_threshold)?;
+        int_in("max_keypoints", self.max_keypoints, 1..=20_000)?;
+        Interval::closed_open(0.0, 0.5).check("border", self.border)?;
+        odd_in("blur_ksize", self.blur_ksize, 1..=31, false)?;
+        Interval::closed(0.0, 100.0).check("blur_sigma", self.blur_sigma)?;
+        Interval::open_closed(0.0, 1.0).check("ratio", self.ratio)?;
+        int_in("max_distance", self.max_distance, 0..=256)?;
+        Interval::open_closed(0.0, 1.0).check("max_displacement", self.max_displacement)?;
+        Interval::open_closed(0.0, 100.0).check("std_factor", self.std_factor)?;
+        Interval::open_closed(0.0, 1000.0).check("ransac_threshold", self.ransac_threshold)?;
+        int_in("ransac_max_iters", self.ransac_max_iters, 1..=100_000)?;
+        Interval::closed(0.0, 1.0).check("ransac_confidence", self.ransac_confidence)?;
+        int_in("min_inliers", self.min_inliers, 0..=100_000)?;
         Ok(())
     }
 }
@@ -458,5 +466,92 @@ mod tests {
     #[test]
     fn config_rejects_unknown_keys_and_bad_values() {
         crate::eval::assert_config_conventions("ratio = 1.5", OrbCompensator::new);
+    }
+
+    /// The error of building `motion = { kind = "orb", <fields> }` through the registry.
+    fn build_error(fields: &str) -> String {
+        let t =
+            rotrack_core::registry::parse_toml(&format!("kind = \"orb\"\n{fields}"), "t").unwrap();
+        match BuildContext::new("cfg.toml").build::<dyn MotionCompensator>(&t, "motion") {
+            Ok(_) => panic!("`{fields}` was accepted"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn numeric_options_out_of_range_are_refused_naming_table_key_value_and_range() {
+        // A huge `blur_ksize` panicked (capacity overflow); the floats took NaN, inf and negatives.
+        for (fields, key, value, range) in [
+            (
+                "blur_ksize = 9223372036854775807",
+                "blur_ksize",
+                "9223372036854775807",
+                "[1, 31]",
+            ),
+            ("blur_ksize = 33", "blur_ksize", "33", "[1, 31]"),
+            ("fast_threshold = nan", "fast_threshold", "NaN", "[0, 255]"),
+            ("fast_threshold = inf", "fast_threshold", "inf", "[0, 255]"),
+            ("fast_threshold = -5.0", "fast_threshold", "-5", "[0, 255]"),
+            ("blur_sigma = nan", "blur_sigma", "NaN", "[0, 100]"),
+            ("blur_sigma = -2.0", "blur_sigma", "-2", "[0, 100]"),
+            ("std_factor = nan", "std_factor", "NaN", "(0, 100]"),
+            ("std_factor = -1.0", "std_factor", "-1", "(0, 100]"),
+            (
+                "max_displacement = inf",
+                "max_displacement",
+                "inf",
+                "(0, 1]",
+            ),
+            (
+                "ransac_threshold = nan",
+                "ransac_threshold",
+                "NaN",
+                "(0, 1000]",
+            ),
+            (
+                "ransac_confidence = nan",
+                "ransac_confidence",
+                "NaN",
+                "[0, 1]",
+            ),
+            ("ratio = nan", "ratio", "NaN", "(0, 1]"),
+            ("border = -0.1", "border", "-0.1", "[0, 0.5)"),
+            (
+                "max_keypoints = 1000000000",
+                "max_keypoints",
+                "1000000000",
+                "[1, 20000]",
+            ),
+            ("max_distance = 1000", "max_distance", "1000", "[0, 256]"),
+            (
+                "ransac_max_iters = 0",
+                "ransac_max_iters",
+                "0",
+                "[1, 100000]",
+            ),
+            ("downscale = 100", "downscale", "100", "[1, 32]"),
+        ] {
+            let e = build_error(fields);
+            for part in [
+                "motion",
+                "`orb`",
+                "cfg.toml",
+                &format!("`{key}` = {value} "),
+                range,
+            ] {
+                assert!(e.contains(part), "`{fields}`: {e} lacks {part}");
+            }
+        }
+        assert!(OrbConfig::default().validate().is_ok());
+    }
+
+    #[test]
+    fn mutated_configs_never_panic() {
+        let (built, refused) = crate::eval::assert_mutated_configs_never_panic("orb", 3000);
+        eprintln!("orb: {built} mutated configs built and ran, {refused} refused");
+        assert!(
+            built > 300 && refused > 300,
+            "{built} built, {refused} refused"
+        );
     }
 }
