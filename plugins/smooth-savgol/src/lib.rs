@@ -14,7 +14,11 @@
 //!   `window - 1` pushes it returns the fit over the samples so far evaluated at that lagged sample
 //!   (sample 0 until the lag is reached). `window` must be odd.
 //!
-//! Config keys (defaults): `window = 7`, `order = 2`, `mode = "causal"`; `order < window`.
+//! Config keys (defaults): `window = 7`, `order = 2`, `mode = "causal"`; `window` in 1 to
+//! [`MAX_WINDOW`] (1001, odd for `centred`), `order` in 0 to [`MAX_ORDER`] (10) and below `window`.
+//! The bounds keep the set-up bounded (the streaming filter keeps `window` weight vectors, about
+//! `window²` numbers: 8 MB at 1001) and the least-squares fits well conditioned; the error names
+//! the key, the value and the range. The batch functions take the same bounds.
 //!
 //! The batch function [`savgol_filter`] (and [`savgol_derivative`]) mirrors SciPy's
 //! `scipy.signal.savgol_filter` for the `interp`, `mirror`, `nearest`, `constant` (zero) and `wrap`
@@ -31,19 +35,31 @@ use rotrack_core::{Error, Result, Smoother};
 /// Referenced by the `rotrack` facade so that the linker keeps this crate's registration.
 pub fn link() {}
 
+/// The longest window, samples.
+pub const MAX_WINDOW: usize = 1001;
+
+/// The highest polynomial order.
+pub const MAX_ORDER: usize = 10;
+
 /// Invalid Savitzky-Golay parameters or input.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum SavgolError {
-    /// `window` is 0, or even where an odd one is needed.
-    #[error("window must be {need}, got {window}")]
+    /// `window` is 0, above [`MAX_WINDOW`], or even where an odd one is needed.
+    #[error(
+        "`window` = {window} is out of range: must be {need} in [1, {}]",
+        MAX_WINDOW
+    )]
     Window {
         /// The window given.
         window: usize,
-        /// What it must be.
+        /// What it must be (besides in range).
         need: &'static str,
     },
-    /// `order` is not below `window`.
-    #[error("order must be below window, got order {order} for window {window}")]
+    /// `order` is not below `window`, or above [`MAX_ORDER`].
+    #[error(
+        "`order` = {order} is out of range: must be an integer in [0, {}] and below `window` ({window})",
+        MAX_ORDER
+    )]
     Order {
         /// The order given.
         order: usize,
@@ -155,13 +171,13 @@ fn solve_augmented(mut a: Vec<Vec<f64>>) -> Vec<f64> {
 }
 
 fn check(window: usize, order: usize, odd: bool) -> std::result::Result<(), SavgolError> {
-    if window == 0 || (odd && window.is_multiple_of(2)) {
+    if !(1..=MAX_WINDOW).contains(&window) || (odd && window.is_multiple_of(2)) {
         return Err(SavgolError::Window {
             window,
-            need: if odd { "odd and positive" } else { "positive" },
+            need: if odd { "an odd integer" } else { "an integer" },
         });
     }
-    if order >= window {
+    if order >= window || order > MAX_ORDER {
         return Err(SavgolError::Order { order, window });
     }
     Ok(())
@@ -282,9 +298,9 @@ pub enum StreamMode {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SavgolConfig {
-    /// Window length in samples (default 7).
+    /// Window length in samples (default 7), 1 to [`MAX_WINDOW`] (1001), odd for `centred`.
     pub window: usize,
-    /// Polynomial order, below `window` (default 2).
+    /// Polynomial order (default 2), 0 to [`MAX_ORDER`] (10) and below `window`.
     pub order: usize,
     /// `causal` (default) or `centred`.
     pub mode: StreamMode,
@@ -745,5 +761,169 @@ mod tests {
             .unwrap()
             .to_string();
         assert!(e.contains("windw"), "{e}");
+    }
+
+    /// The error of building `[motion.smoother]` = `{ kind = "savgol", <fields> }`.
+    fn build_error(fields: &str) -> String {
+        let t: toml::Table = format!("kind = \"savgol\"\n{fields}").parse().unwrap();
+        match BuildContext::new("cfg.toml").build::<dyn Smoother>(&t, "motion.smoother") {
+            Ok(_) => panic!("`{fields}` was accepted"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn window_and_order_are_bounded_naming_key_value_and_range() {
+        // A huge window panicked (capacity overflow); window 30000 took 41 s and 5 GB to set up.
+        for (fields, want) in [
+            (
+                "window = 9223372036854775807",
+                "`window` = 9223372036854775807 is out of range: must be an integer in [1, 1001]",
+            ),
+            (
+                "window = 30000",
+                "`window` = 30000 is out of range: must be an integer in [1, 1001]",
+            ),
+            (
+                "window = 1003\nmode = \"centred\"",
+                "`window` = 1003 is out of range: must be an odd integer in [1, 1001]",
+            ),
+            (
+                "window = 0",
+                "`window` = 0 is out of range: must be an integer in [1, 1001]",
+            ),
+            (
+                "window = 101\norder = 11",
+                "`order` = 11 is out of range: must be an integer in [0, 10] and below `window` (101)",
+            ),
+            (
+                "window = 5\norder = 9223372036854775807",
+                "`order` = 9223372036854775807 is out of range: must be an integer in [0, 10] \
+                 and below `window` (5)",
+            ),
+        ] {
+            let e = build_error(fields);
+            assert!(
+                e.contains(want) && e.contains("motion.smoother") && e.contains("cfg.toml"),
+                "`{fields}`: {e}"
+            );
+        }
+        // The largest window and order set up quickly and smooth a polynomial exactly.
+        let start = std::time::Instant::now();
+        let mut s = SavitzkyGolay::new(SavgolConfig {
+            window: MAX_WINDOW,
+            order: MAX_ORDER,
+            mode: StreamMode::Centred,
+        })
+        .unwrap();
+        assert!(
+            start.elapsed().as_secs_f64() < 10.0,
+            "{:?}",
+            start.elapsed()
+        );
+        assert_eq!(s.delay(), 500);
+        for k in 0..MAX_WINDOW + 10 {
+            let v = s.smooth(&[3.0 - 0.5 * k as f64])[0];
+            if k >= MAX_WINDOW - 1 {
+                let want = 3.0 - 0.5 * (k - 500) as f64;
+                assert!((v - want).abs() < 1e-6, "{k}: {v} vs {want}");
+            }
+        }
+        assert_eq!(s.flush().len(), 500);
+    }
+
+    /// A fixed-seed linear congruential generator.
+    struct Lcg(u64);
+
+    impl Lcg {
+        fn below(&mut self, n: usize) -> usize {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((self.0 >> 33) as usize) % n.max(1)
+        }
+    }
+
+    #[test]
+    fn mutated_configs_never_panic() {
+        // Edge and random values for each key, through the registry's build; every smoother that
+        // builds smooths a few samples and flushes. A panic fails the test.
+        const VALUES: &[&str] = &[
+            "0",
+            "1",
+            "2",
+            "3",
+            "4",
+            "5",
+            "7",
+            "10",
+            "11",
+            "12",
+            "100",
+            "1000",
+            "1001",
+            "1002",
+            "1003",
+            "30000",
+            "9223372036854775807",
+            "-1",
+            "-9223372036854775808",
+            "nan",
+            "inf",
+            "-inf",
+            "1.5",
+            "-0.0",
+            "1e300",
+            "\"causal\"",
+            "\"centred\"",
+            "\"centered\"",
+            "\"x\"",
+            "true",
+            "[]",
+        ];
+        let keys = ["window", "order", "mode"];
+        let ctx = BuildContext::new("mutated.toml");
+        let mut rng = Lcg(29);
+        let (mut built, mut refused) = (0usize, 0usize);
+        for _ in 0..2500 {
+            let mut text = String::from("kind = \"savgol\"\n");
+            for key in keys {
+                let typical = match key {
+                    "window" => rng.below(40).to_string(),
+                    "order" => rng.below(12).to_string(),
+                    _ => ["\"causal\"", "\"centred\""][rng.below(2)].to_string(),
+                };
+                match rng.below(5) {
+                    0 => {}
+                    1 | 2 => text.push_str(&format!("{key} = {typical}\n")),
+                    _ => text.push_str(&format!("{key} = {}\n", VALUES[rng.below(VALUES.len())])),
+                }
+            }
+            let t: toml::Table = text.parse().unwrap();
+            let outcome = std::panic::catch_unwind(|| {
+                let mut s = ctx.build::<dyn Smoother>(&t, "motion.smoother")?;
+                for k in 0..12 {
+                    let out = s.smooth(&[k as f64, -(k as f64)]);
+                    assert!(out.iter().all(|v| v.is_finite()), "{out:?}");
+                }
+                s.flush();
+                Ok::<_, Error>(())
+            });
+            match outcome {
+                Ok(Ok(())) => built += 1,
+                Ok(Err(e)) => {
+                    let e = e.to_string();
+                    assert!(e.contains("motion.smoother") && e.contains("savgol"), "{e}");
+                    refused += 1;
+                }
+                Err(_) => panic!("savgol config\n{text}panicked"),
+            }
+        }
+        eprintln!("savgol: {built} mutated configs built and ran, {refused} refused");
+        assert!(
+            built > 400 && refused > 400,
+            "{built} built, {refused} refused"
+        );
     }
 }
