@@ -1,10 +1,12 @@
-//! Built-in components that need no plugin: the `none` smoother and the `none` motion compensator.
+//! Built-in components that need no plugin: the `none` smoother, the `none` motion compensator and
+//! the `external` detector (detections passed in by the caller with each frame).
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
 use crate::registry::BuildContext;
-use crate::roles::{MotionCompensator, MotionInput, Smoother};
+use crate::roles::{Detector, MotionCompensator, MotionInput, Smoother};
+use crate::types::{Detection, Frame};
 use crate::warp::Warp;
 
 /// Config of the `none` components (no keys).
@@ -43,6 +45,38 @@ impl MotionCompensator for NoMotion {
     fn failures(&self) -> u64 {
         0
     }
+}
+
+/// The `external` detector: the caller passes each frame's detections to the pipeline
+/// (`Pipeline::step_with_detections`, or the live tracker's `push_frame` with detections); asked
+/// to detect by itself, it says so.
+#[derive(Debug, Default)]
+pub struct ExternalDetections;
+
+impl Detector for ExternalDetections {
+    fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>> {
+        Err(crate::Error::frame(
+            frame.index,
+            "detector kind `external` takes its detections from the caller with each frame \
+             (Pipeline::step_with_detections, or LiveTracker::push_frame with detections); \
+             none were passed",
+        ))
+    }
+    fn needs_color(&self) -> bool {
+        false
+    }
+}
+
+fn build_external(_: NoConfig, _: &BuildContext) -> Result<Box<dyn Detector>> {
+    Ok(Box::new(ExternalDetections))
+}
+
+crate::register_component! {
+    role: dyn Detector,
+    kind: "external",
+    summary: "detections passed in by the caller with each frame (a robot's own detector)",
+    config: NoConfig,
+    build: build_external,
 }
 
 fn build_pass_through(_: NoConfig, _: &BuildContext) -> Result<Box<dyn Smoother>> {

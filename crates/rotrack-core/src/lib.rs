@@ -22,16 +22,17 @@ pub mod warp;
 
 mod builtin;
 
-pub use builtin::{NoMotion, PassThrough};
+pub use builtin::{ExternalDetections, NoMotion, PassThrough};
 
 pub use depth::DepthNoise;
 pub use error::{Error, Result};
 pub use geometry::{BBox, IouConvention};
 pub use image::{ColorImage, DepthImage, Mask};
 pub use roles::{
-    Assignment, AssociationStage, Associator, DepthProbe, Detector, Match, MotionCompensator,
-    MotionInput, OcclusionDetector, OcclusionVerdict, PointContext, PointLocator, Prompt,
-    SegmentRequest, Segmenter, Smoother, TrackState, TrackView,
+    Assignment, AssociationStage, Associator, DepthProbe, Detector, LateMask, Match,
+    MotionCompensator, MotionInput, OcclusionDetector, OcclusionVerdict, PointContext,
+    PointLocator, Prompt, SegmentOutcome, SegmentRequest, Segmenter, Smoother, TrackState,
+    TrackView,
 };
 pub use types::{
     Detection, Frame, ImuExtrinsics, ImuSample, Intrinsics, LocateStats, PointSource, TargetPoint,

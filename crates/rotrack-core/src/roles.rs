@@ -280,6 +280,69 @@ pub trait PointLocator: Send {
         masks: &[Mask],
     ) -> Result<()>;
 
+    /// Asynchronous segmentation, on the frame of the requests: the requested tracks' masks will
+    /// come on a later frame, so their points are set now without one (the target held at its
+    /// depth), and no new request is made for them until [`resolve_late`](Self::resolve_late)
+    /// delivers theirs.
+    fn defer(
+        &mut self,
+        ctx: &PointContext<'_>,
+        tracks: &mut [TrackOutput],
+        requests: &[SegmentRequest],
+    ) -> Result<()> {
+        let _ = (tracks, requests);
+        Err(crate::Error::frame(
+            ctx.frame.index,
+            "this locator does not support asynchronous segmentation (use `run = \"sync\"`)",
+        ))
+    }
+
+    /// Asynchronous segmentation, on a later frame: masks computed on the frames of their
+    /// requests, applied to the tracks of this frame (carried forward with the box motion). A mask
+    /// whose track is no longer among `tracks` is dropped.
+    fn resolve_late(
+        &mut self,
+        ctx: &PointContext<'_>,
+        tracks: &mut [TrackOutput],
+        late: &[LateMask],
+    ) -> Result<()> {
+        let _ = (tracks, late);
+        Err(crate::Error::frame(
+            ctx.frame.index,
+            "this locator does not support asynchronous segmentation (use `run = \"sync\"`)",
+        ))
+    }
+
     /// Stats summed over every frame so far.
     fn totals(&self) -> LocateStats;
+}
+
+/// How an asynchronous segmentation request ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SegmentOutcome {
+    /// The mask, of the request frame's size.
+    Mask(Mask),
+    /// The segmenter failed (an error, or a panic on its worker): the message.
+    Failed(String),
+    /// Never segmented: superseded by a newer request for the same track, or dropped from a full
+    /// queue.
+    Dropped,
+}
+
+/// A mask computed on an earlier frame (asynchronous segmentation), with what the locator needs to
+/// carry it forward: the track's box and the depth image of the request's frame.
+#[derive(Debug, Clone)]
+pub struct LateMask {
+    /// The track.
+    pub track_id: u64,
+    /// The frame the request was made on.
+    pub frame: u32,
+    /// The track's box on that frame.
+    pub bbox: BBox,
+    /// That frame's depth image.
+    pub depth: std::sync::Arc<DepthImage>,
+    /// The tracking point's reading that triggered the request, metres.
+    pub reading_m: Option<f64>,
+    /// The mask, or why there is none.
+    pub outcome: SegmentOutcome,
 }

@@ -133,6 +133,9 @@ pub enum PointSource {
     Held,
     /// No valid depth could be found.
     NoDepth,
+    /// A pixel of the box at the target's depth, chosen without a mask while the target's mask is
+    /// being computed (asynchronous segmentation with `[locate] interim = "depth"`).
+    DepthLayer,
 }
 
 /// A track's 3D point on one frame.
@@ -191,6 +194,9 @@ pub struct LocateStats {
     pub hidden: usize,
     /// Points without any depth.
     pub no_depth: usize,
+    /// Segmentations that failed on the segmenter's side (an error, or a panic on the
+    /// asynchronous worker); the target was held as for a mask that disagrees.
+    pub segment_errors: usize,
 }
 
 impl LocateStats {
@@ -208,5 +214,6 @@ impl LocateStats {
         self.reacquired += other.reacquired;
         self.hidden += other.hidden;
         self.no_depth += other.no_depth;
+        self.segment_errors += other.segment_errors;
     }
 }

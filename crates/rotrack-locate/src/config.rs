@@ -4,6 +4,17 @@
 use rotrack_core::{DepthNoise, Error, Result};
 use serde::{Deserialize, Serialize};
 
+/// What the point is while a track's mask is being computed (`[locate] interim`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Interim {
+    /// The target's last depth along the anchor's ray.
+    #[default]
+    Hold,
+    /// The box pixel deepest inside the region at the target's depth.
+    Depth,
+}
+
 /// Config of the locator (`[locate]` table).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -48,6 +59,15 @@ pub struct LocateConfig {
     /// behind moved away, or the target walked away while hidden) becomes the target's depth once
     /// it has been steady for this many frames; the target is held until then.
     pub confirm_behind: u32,
+    /// The point while a track's mask is being computed (asynchronous segmentation): `hold` the
+    /// target's last depth along the anchor's ray (source `held`), or `depth`: the pixel of the
+    /// box deepest inside the region that reads the target's depth (source `depth-layer`), which
+    /// follows a target that moves while the segmenter works.
+    pub interim: Interim,
+    /// Segment on a reading behind the target's depth too (the paper: any jump, near or far),
+    /// instead of waiting `confirm_behind` frames for it to hold steady. A mask cannot tell an
+    /// occluder that moved away from a target that walked off, so ours is `false`.
+    pub segment_behind: bool,
     /// How far the target's depth may drift per frame while it is hidden, metres: a mask pixel
     /// agrees with a target hidden for `n` frames within the tolerance plus `n` times this
     /// (0.03 m is about 1 m/s at 30 frames/s)...
@@ -96,6 +116,8 @@ impl Default for LocateConfig {
             retry_after: 15,
             hold: true,
             confirm_behind: 3,
+            segment_behind: false,
+            interim: Interim::Hold,
             hidden_drift_m: 0.03,
             max_drift_m: 1.0,
             reuse_mask_for: 45,

@@ -4,8 +4,9 @@
 
 use rotrack_core::{LocateStats, OcclusionVerdict, PointContext, PointSource, TrackOutput};
 
+use crate::config::Interim;
 use crate::locator::{Reading, TargetLocator, Wanted};
-use crate::mask::{depth_fraction, reacquire};
+use crate::mask::{depth_fraction, reacquire, KeptMask};
 use crate::pixels::{anchor_of, clip_box, held_point, make_point};
 use crate::state::Mode;
 
@@ -84,7 +85,7 @@ impl TargetLocator {
         // behind has moved away, or the target walked away while hidden, or the point slipped onto
         // the background. Trusted once it has been steady for `confirm_behind` frames; no
         // segmentation, since a prompt cannot tell the three apart.
-        if let (PointSource::Center, Some(d)) = (source, depth_m) {
+        if let (PointSource::Center, Some(d), false) = (source, depth_m, cfg.segment_behind) {
             if d > target_m + tol {
                 if state.behind > 0
                     && (d - state.behind_m).abs() <= cfg.tolerance_m(state.behind_m, &noise)
@@ -142,6 +143,24 @@ impl TargetLocator {
                 "too little of the box at the target's depth; held"
             );
             track.point = Some(hidden_point(stats));
+            return None;
+        }
+        // A mask requested on an earlier frame is still being computed (asynchronous
+        // segmentation): the target is held until it comes back.
+        if state.in_flight.is_some() {
+            let interim = match cfg.interim {
+                Interim::Hold => None,
+                Interim::Depth => KeptMask::whole_box(&b, frame, cfg.mask_stride)
+                    .and_then(|m| reacquire(&m, depth, &b, anchor, target_m, drift, cfg, &noise)),
+            };
+            track.point = Some(match interim {
+                Some((u, v, z)) => {
+                    state.confirm(frame, z);
+                    let source = PointSource::DepthLayer;
+                    make_point((u, v), centre, Some(z), source, cfg, k, stats)
+                }
+                None => hidden_point(stats),
+            });
             return None;
         }
         let moved = match (state.failed_reading_m, depth_m) {

@@ -44,7 +44,7 @@ mod state;
 #[cfg(test)]
 mod tests;
 
-pub use config::LocateConfig;
+pub use config::{Interim, LocateConfig};
 pub use locator::TargetLocator;
 pub use points::{format_point_row, write_points_csv, POINTS_HEADER};
 pub use rotrack_core::LocateStats;

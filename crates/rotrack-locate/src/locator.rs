@@ -31,12 +31,12 @@
 use std::collections::HashMap;
 
 use rotrack_core::{
-    DepthProbe, Error, LocateStats, Mask, OcclusionVerdict, PointContext, PointLocator,
-    PointSource, Prompt, Result, SegmentRequest, TrackOutput,
+    DepthProbe, Error, LateMask, LocateStats, Mask, OcclusionVerdict, PointContext, PointLocator,
+    PointSource, Prompt, Result, SegmentOutcome, SegmentRequest, TrackOutput,
 };
 
 use crate::config::LocateConfig;
-use crate::pixels::{anchor_of, clamp_pixel, clip_box, offset_pixel};
+use crate::pixels::{anchor_of, clamp_pixel, clip_box, held_point, make_point, offset_pixel};
 use crate::state::{Mode, PointState};
 
 /// One track's reading on this frame, kept from the probe stage to the request stage.
@@ -257,6 +257,72 @@ impl PointLocator for TargetLocator {
                 )
             })?;
             self.resolve_one(ctx, track, req.reading_m, mask);
+        }
+        Ok(())
+    }
+
+    fn defer(
+        &mut self,
+        ctx: &PointContext<'_>,
+        tracks: &mut [TrackOutput],
+        requests: &[SegmentRequest],
+    ) -> Result<()> {
+        let (frame, k) = (ctx.frame.index, &ctx.intrinsics);
+        for req in requests {
+            let (n, reading) = (tracks.len(), self.readings.get(req.track).copied());
+            let (Some(track), Some(r)) = (tracks.get_mut(req.track), reading) else {
+                return Err(Error::frame(
+                    frame,
+                    format!("deferred request for track index {} of {n}", req.track),
+                ));
+            };
+            let (cfg, stats, state) = self.parts(track.id, frame);
+            state.in_flight = Some(frame);
+            // Until the mask comes back the target is taken to be hidden, as while a retry is due.
+            track.point = Some(match (cfg.hold, state.reference_m) {
+                (true, Some(z)) => held_point(r.centre, z, k, stats),
+                _ => make_point(r.pixel, r.centre, r.depth_m, r.source, cfg, k, stats),
+            });
+        }
+        Ok(())
+    }
+
+    fn resolve_late(
+        &mut self,
+        ctx: &PointContext<'_>,
+        tracks: &mut [TrackOutput],
+        late: &[LateMask],
+    ) -> Result<()> {
+        let frame = ctx.frame.index;
+        let mut calls: Vec<u32> = late
+            .iter()
+            .filter(|l| matches!(l.outcome, SegmentOutcome::Mask(_)))
+            .map(|l| l.frame)
+            .collect();
+        calls.dedup();
+        self.totals.segmenter_calls += calls.len();
+        for l in late {
+            if let SegmentOutcome::Mask(m) = &l.outcome {
+                if (m.width, m.height) != (l.depth.width, l.depth.height) {
+                    return Err(Error::frame(
+                        frame,
+                        format!(
+                            "segmenter mask of frame {} is {}x{} but that frame is {}x{}",
+                            l.frame, m.width, m.height, l.depth.width, l.depth.height
+                        ),
+                    ));
+                }
+                self.totals.prompts += 1;
+            }
+            match tracks.iter_mut().find(|t| t.id == l.track_id) {
+                Some(track) => self.resolve_late_one(ctx, track, l),
+                // The track is not reported on this frame: its mask is of no use any more.
+                None => {
+                    if let Some(s) = self.states.get_mut(&l.track_id) {
+                        s.in_flight = None;
+                    }
+                }
+            }
         }
         Ok(())
     }

@@ -64,6 +64,31 @@ pub(crate) struct KeptMask {
 }
 
 impl KeptMask {
+    /// Every cell of `bbox` on the stride grid (a mask that is the whole box), or `None` for an
+    /// empty box.
+    pub(crate) fn whole_box(bbox: &BBox, frame: u32, stride: u32) -> Option<Self> {
+        let s = stride.max(1) as usize;
+        let (x0, y0) = (bbox.x1.ceil() as usize, bbox.y1.ceil() as usize);
+        let (x1, y1) = (bbox.x2.floor() as usize, bbox.y2.floor() as usize);
+        if x1 < x0 || y1 < y0 {
+            return None;
+        }
+        let (gw, gh) = ((x1 - x0) / s + 1, (y1 - y0) / s + 1);
+        let (bw, bh) = (bbox.width().max(1.0), bbox.height().max(1.0));
+        Some(KeptMask {
+            frame,
+            gw,
+            gh,
+            fx: (0..gw)
+                .map(|gx| ((x0 + gx * s) as f64 - bbox.x1) / bw)
+                .collect(),
+            fy: (0..gh)
+                .map(|gy| ((y0 + gy * s) as f64 - bbox.y1) / bh)
+                .collect(),
+            cells: vec![true; gw * gh],
+        })
+    }
+
     /// The pixel of cell `(gx, gy)` in box `b`, inside the image.
     fn pixel(&self, b: &BBox, depth: &DepthImage, gx: usize, gy: usize) -> (usize, usize) {
         let u = (b.x1 + self.fx[gx] * b.width()).round();

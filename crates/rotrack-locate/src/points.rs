@@ -20,6 +20,7 @@ pub fn source_name(source: PointSource) -> &'static str {
         PointSource::NewMask => "new-mask",
         PointSource::Held => "held",
         PointSource::NoDepth => "no-depth",
+        PointSource::DepthLayer => "depth-layer",
     }
 }
 

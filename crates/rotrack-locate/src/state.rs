@@ -38,6 +38,8 @@ pub(crate) struct PointState {
     pub(crate) behind_m: f64,
     /// The mask of the last successful segmentation.
     pub(crate) mask: Option<KeptMask>,
+    /// Asynchronous segmentation: the frame of this track's request whose mask has not come back.
+    pub(crate) in_flight: Option<u32>,
 }
 
 impl PointState {
@@ -54,6 +56,7 @@ impl PointState {
             behind: 0,
             behind_m: 0.0,
             mask: None,
+            in_flight: None,
         }
     }
 

@@ -72,6 +72,7 @@ impl Stages {
             reacquired: after.reacquired - before.reacquired,
             hidden: after.hidden - before.hidden,
             no_depth: after.no_depth - before.no_depth,
+            segment_errors: after.segment_errors - before.segment_errors,
         })
     }
 
