@@ -14,10 +14,12 @@
 //! Errors are [`rotrack_core::Error`] values that name the file and line.
 
 pub mod images;
+pub mod imu_stream;
 pub mod mot;
 pub mod rgbd;
 pub mod source;
 
+pub use imu_stream::ImuStream;
 pub use mot::{read_detections, write_results, SeqInfo};
 pub use rgbd::{CameraFile, GtPoint, RgbdSequence, RgbdWriter};
 pub use source::{open_sequence, FrameSource, MotSequence};

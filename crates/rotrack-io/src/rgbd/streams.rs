@@ -1,10 +1,11 @@
 //! The streamed files `imu.csv` and `times.txt`: checked line-by-line readers, the IMU stream cut into
 //! per-frame windows, and whole-file reads for tools and tests.
 
-use std::collections::VecDeque;
 use std::path::Path;
 
 use rotrack_core::{Error, ImuSample, Result};
+
+use crate::imu_stream::ImuStream;
 
 use super::csv::{expect_header, CsvLines};
 use super::IMU_HEADER;
@@ -61,12 +62,11 @@ impl ImuReader {
     }
 }
 
-/// The IMU stream cut into per-frame windows with bracketing samples.
+/// The IMU file cut into per-frame windows with bracketing samples ([`ImuStream`], fed from the
+/// file as far as each window needs).
 pub(super) struct ImuWindows {
     reader: ImuReader,
-    /// Read-ahead: samples not yet fully consumed, increasing in time.
-    buf: VecDeque<ImuSample>,
-    prev_tau: Option<f64>,
+    stream: ImuStream,
 }
 
 impl ImuWindows {
@@ -74,37 +74,21 @@ impl ImuWindows {
     pub(super) fn open(path: &Path) -> Result<Self> {
         Ok(ImuWindows {
             reader: ImuReader::open(path)?,
-            buf: VecDeque::new(),
-            prev_tau: None,
+            stream: ImuStream::new(),
         })
     }
 
     /// The samples of `[prev τ, tau]` with their brackets; advances the stream.
     pub(super) fn window(&mut self, tau: f64) -> Result<Vec<ImuSample>> {
         // Read until one sample lies at or after `tau` (the upper bracket) or the file ends.
-        while self.buf.back().is_none_or(|s| s.t < tau) {
+        while self.stream.wants_more(tau) {
             match self.reader.next_sample()? {
-                Some(s) => self.buf.push_back(s),
+                // The reader has checked the sample (with the file's line in its errors).
+                Some(s) => self.stream.push(s)?,
                 None => break,
             }
         }
-        let start = match self.prev_tau {
-            // The last sample at or before the previous frame's time; the first sample when none is.
-            Some(p) => self.buf.iter().rposition(|s| s.t <= p).unwrap_or(0),
-            None => 0,
-        };
-        let end = self
-            .buf
-            .iter()
-            .position(|s| s.t >= tau)
-            .map_or(self.buf.len(), |i| i + 1);
-        let out: Vec<ImuSample> = self.buf.range(start..end.max(start)).copied().collect();
-        // Keep the last sample at or before `tau`: the next frame's lower bracket.
-        if let Some(keep) = self.buf.iter().rposition(|s| s.t <= tau) {
-            self.buf.drain(..keep);
-        }
-        self.prev_tau = Some(tau);
-        Ok(out)
+        Ok(self.stream.window(tau))
     }
 }
 
