@@ -35,11 +35,15 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 mod config;
+pub mod live;
 pub mod motion;
 pub mod points;
+pub mod segment_worker;
 
 pub use config::{read_config_table, PipelineConfig};
+pub use live::{CameraSetup, ImuStream, LiveFrame, LiveOutput, LiveTracker};
 pub use points::{PointStages, PointsFrame};
+pub use segment_worker::{Schedule, SegmentStats};
 
 use motion::WarpSmoother;
 use rotrack_core::registry::BuildContext;
@@ -99,7 +103,9 @@ impl PipelineConfig {
             out.push(entry("occlusion", "occlusion", t));
         }
         if let Some(t) = &self.segmenter {
-            out.push(entry("segmenter", "segmenter", t));
+            // `run`, `queue` and `lag_frames` are the pipeline's (when the segmenter runs).
+            let (t, _) = points::split_schedule(t, &self.source)?;
+            out.push(entry("segmenter", "segmenter", &t));
         }
         Ok(out)
     }
@@ -144,8 +150,11 @@ pub struct FrameStats {
     pub track_ms: f64,
     /// 3D target points (depth, occlusion checks, segmentation), ms.
     pub locate_ms: f64,
-    /// Whether the segmenter ran on this frame.
+    /// Whether the segmenter was asked on this frame (it ran in the step, or the requests went to
+    /// its worker).
     pub segmented: bool,
+    /// Masks of earlier frames applied on this frame (asynchronous segmentation).
+    pub masks_applied: usize,
     /// Number of detections.
     pub detections: usize,
     /// Mean distance in pixels between the predicted (and motion-compensated) centre of each track
@@ -282,10 +291,31 @@ impl Pipeline {
     /// smoother is compensated (offline), those of the frames that became complete (the frame
     /// `lookahead()` back; none for the first frames).
     pub fn step(&mut self, frame: &Frame) -> Result<Vec<TrackOutput>> {
+        self.step_inner(frame, None)
+    }
+
+    /// Like [`step`](Self::step), with this frame's detections from the caller instead of the
+    /// config's detector (detector kind `external`, or any other to bypass it).
+    pub fn step_with_detections(
+        &mut self,
+        frame: &Frame,
+        detections: Vec<Detection>,
+    ) -> Result<Vec<TrackOutput>> {
+        self.step_inner(frame, Some(detections))
+    }
+
+    fn step_inner(
+        &mut self,
+        frame: &Frame,
+        given: Option<Vec<Detection>>,
+    ) -> Result<Vec<TrackOutput>> {
         self.tracked.clear();
         // 1. detect
         let t0 = Instant::now();
-        let detections = self.detector.detect(frame)?;
+        let detections = match given {
+            Some(d) => d,
+            None => self.detector.detect(frame)?,
+        };
         check_detections(frame, &detections)?;
         // 2. motion
         let t1 = Instant::now();
@@ -358,9 +388,9 @@ impl Pipeline {
         let mut out = self.tracker.update(frame.index, &dets, &assignment);
         let t1 = Instant::now();
         // 8-12. depth probe, occlusion decision, segmentation request, segment, resolve
-        let segmented = match self.points.as_mut() {
-            Some(p) => p.locate(&frame, &mut out)?.segmented > 0,
-            None => false,
+        let located = match self.points.as_mut() {
+            Some(p) => p.locate(&frame, &mut out)?,
+            None => points::PointsFrame::default(),
         };
         let t2 = Instant::now();
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
@@ -370,7 +400,8 @@ impl Pipeline {
             motion_ms: ms(motion),
             track_ms: ms(t1 - t0),
             locate_ms: ms(t2 - t1),
-            segmented,
+            segmented: located.segmented > 0,
+            masks_applied: located.applied,
             detections: dets.len(),
             prediction_error_px,
         };
@@ -413,6 +444,17 @@ impl Pipeline {
     /// Totals of the 3D target point stages, when they are on.
     pub fn locate_stats(&self) -> Option<LocateStats> {
         self.points.as_ref().map(PointStages::totals)
+    }
+
+    /// Counts of the asynchronous segmentation, when the segmenter runs on its worker.
+    pub fn segment_stats(&self) -> Option<SegmentStats> {
+        self.points.as_ref().and_then(PointStages::segment_stats)
+    }
+
+    /// Whether asynchronous masks are applied a fixed number of frames after their request
+    /// (`lag_frames`; reproducible).
+    pub fn segment_lag_fixed(&self) -> bool {
+        self.points.as_ref().is_some_and(PointStages::lag_fixed)
     }
 }
 
@@ -492,6 +534,8 @@ pub struct RunOutput {
     pub frame_stats: Vec<FrameStats>,
     /// Totals of the 3D target point stage, when it is on.
     pub locate: Option<LocateStats>,
+    /// Counts of the asynchronous segmentation, when the segmenter runs on its worker.
+    pub segments: Option<SegmentStats>,
 }
 
 /// The folder name of a sequence directory.
@@ -529,6 +573,16 @@ pub fn run_source(
     }
     let ctx = cfg.context(&dir, &name, Some(info.seq_length), Some(frame_rate));
     let mut pipeline = Pipeline::build_offline(cfg, &ctx, frame_rate)?;
+    if pipeline
+        .segment_stats()
+        .is_some_and(|_| !pipeline.segment_lag_fixed())
+    {
+        tracing::warn!(
+            "[segmenter] run = \"async\" over a recorded sequence: each mask is applied when it \
+             comes back, which depends on this machine's speed; set `lag_frames` for a \
+             reproducible run"
+        );
+    }
     let want_color = pipeline.needs_color();
     let mut tracks = Vec::new();
     let mut warps = Vec::new();
@@ -564,5 +618,6 @@ pub fn run_source(
         warps,
         frame_stats,
         locate: pipeline.locate_stats(),
+        segments: pipeline.segment_stats(),
     })
 }

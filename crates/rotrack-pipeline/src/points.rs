@@ -1,11 +1,15 @@
 //! The 3D target-point stages of a frame: depth probe, occlusion decision, segmentation request,
-//! segmentation, point resolution (`[locate]`, `[occlusion]`, `[segmenter]`).
+//! segmentation, point resolution (`[locate]`, `[occlusion]`, `[segmenter]`). The segmenter runs
+//! inside the step (`run = "sync"`, the default) or on its own worker thread (`run = "async"`;
+//! [`crate::segment_worker`]).
 
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{
     DepthNoise, Error, Frame, LocateStats, OcclusionDetector, OcclusionVerdict, PointContext,
-    PointLocator, Prompt, Result, Segmenter, TrackOutput,
+    PointLocator, Prompt, Result, SegmentOutcome, SegmentRequest, Segmenter, TrackOutput,
 };
+
+use crate::segment_worker::{JobTrack, Schedule, SegmentStats, SegmentWorker};
 
 /// The locate kind used when `[locate]` names none (or is absent while `[occlusion]` is there).
 pub const DEFAULT_LOCATE_KIND: &str = "anchor";
@@ -13,8 +17,16 @@ pub const DEFAULT_LOCATE_KIND: &str = "anchor";
 /// What the target-point stages did on one frame.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct PointsFrame {
-    /// Tracks sent to the segmenter (0: it did not run).
+    /// Tracks sent to the segmenter (0: it did not run, or was not asked).
     pub segmented: usize,
+    /// Masks of earlier frames applied on this one (asynchronous segmentation).
+    pub applied: usize,
+}
+
+/// The segmenter, in the step or on its worker.
+enum SegStage {
+    Sync(Box<dyn Segmenter>),
+    Async(SegmentWorker),
 }
 
 /// The target-point stages: the locator, the occlusion detector that triggers segmentation, and
@@ -22,7 +34,8 @@ pub struct PointsFrame {
 pub struct PointStages {
     locator: Box<dyn PointLocator>,
     occlusion: Option<Box<dyn OcclusionDetector>>,
-    segmenter: Option<Box<dyn Segmenter>>,
+    segmenter: Option<SegStage>,
+    needs_color: bool,
 }
 
 impl std::fmt::Debug for PointStages {
@@ -32,6 +45,14 @@ impl std::fmt::Debug for PointStages {
             .field("segmenter", &self.segmenter.is_some())
             .finish()
     }
+}
+
+/// A `[segmenter]` table without the pipeline's schedule keys (`run`, `queue`, `lag_frames`), and
+/// the schedule they set.
+pub fn split_schedule(table: &toml::Table, source: &str) -> Result<(toml::Table, Schedule)> {
+    let mut t = table.clone();
+    let schedule = Schedule::take_from(&mut t, source)?;
+    Ok((t, schedule))
 }
 
 /// The `[locate]` table with its kind: [`DEFAULT_LOCATE_KIND`] when it names none.
@@ -67,15 +88,35 @@ impl PointStages {
         }
         let locator = ctx.build::<dyn PointLocator>(&locate_table(locate), "locate")?;
         let occlusion = ctx.build_optional::<dyn OcclusionDetector>(occlusion, "occlusion")?;
-        let segmenter = ctx.build_optional::<dyn Segmenter>(segmenter, "segmenter")?;
-        Self::new(locator, occlusion, segmenter).map(Some)
+        let (segmenter, schedule) = match segmenter {
+            Some(t) => {
+                let (t, schedule) = split_schedule(t, &ctx.source)?;
+                (
+                    ctx.build_optional::<dyn Segmenter>(Some(&t), "segmenter")?,
+                    schedule,
+                )
+            }
+            None => (None, Schedule::Sync),
+        };
+        Self::with_schedule(locator, occlusion, segmenter, schedule).map(Some)
     }
 
-    /// The stages from built components.
+    /// The stages from built components, the segmenter running inside the step.
     pub fn new(
         locator: Box<dyn PointLocator>,
         occlusion: Option<Box<dyn OcclusionDetector>>,
         segmenter: Option<Box<dyn Segmenter>>,
+    ) -> Result<Self> {
+        Self::with_schedule(locator, occlusion, segmenter, Schedule::Sync)
+    }
+
+    /// The stages from built components, the segmenter run as `schedule` says (a worker thread is
+    /// started for [`Schedule::Async`]).
+    pub fn with_schedule(
+        locator: Box<dyn PointLocator>,
+        occlusion: Option<Box<dyn OcclusionDetector>>,
+        segmenter: Option<Box<dyn Segmenter>>,
+        schedule: Schedule,
     ) -> Result<Self> {
         if occlusion.is_none() && segmenter.is_some() {
             return Err(Error::component(
@@ -83,16 +124,39 @@ impl PointStages {
                 "a segmenter needs an occlusion detector to trigger it",
             ));
         }
+        let needs_color = segmenter.as_ref().is_some_and(|s| s.needs_color());
+        let segmenter = match (segmenter, schedule) {
+            (None, _) => None,
+            (Some(s), Schedule::Sync) => Some(SegStage::Sync(s)),
+            (Some(s), Schedule::Async { queue, lag_frames }) => {
+                Some(SegStage::Async(SegmentWorker::start(s, queue, lag_frames)?))
+            }
+        };
         Ok(PointStages {
             locator,
             occlusion,
             segmenter,
+            needs_color,
         })
     }
 
     /// Whether the segmenter reads colour images.
     pub fn needs_color(&self) -> bool {
-        self.segmenter.as_ref().is_some_and(|s| s.needs_color())
+        self.needs_color
+    }
+
+    /// Whether asynchronous results are applied a fixed number of frames after their request.
+    pub fn lag_fixed(&self) -> bool {
+        matches!(&self.segmenter, Some(SegStage::Async(w)) if w.lag_frames().is_some())
+    }
+
+    /// Counts of the asynchronous segmentation (`None` when the segmenter runs in the step or
+    /// there is none).
+    pub fn segment_stats(&self) -> Option<SegmentStats> {
+        match &self.segmenter {
+            Some(SegStage::Async(w)) => Some(w.stats()),
+            _ => None,
+        }
     }
 
     /// The depth-noise model every depth comparison uses: the occlusion detector's, or the D435's
@@ -117,17 +181,54 @@ impl PointStages {
         // Segmentation request: points that need no mask are set; the others are requested.
         let can_segment = self.segmenter.is_some();
         let requests = self.locator.request(&ctx, tracks, &verdicts, can_segment)?;
-        let Some(segmenter) = self.segmenter.as_mut().filter(|_| !requests.is_empty()) else {
-            return Ok(PointsFrame { segmented: 0 });
-        };
-        // Segmentation: one call for every request of the frame (one image embedding).
-        let prompts: Vec<Prompt> = requests.iter().map(|r| r.prompt.clone()).collect();
-        let masks = segmenter.segment(frame, &prompts)?;
-        // Point resolution: the requested tracks' points from their masks.
-        self.locator.resolve(&ctx, tracks, &requests, &masks)?;
-        Ok(PointsFrame {
-            segmented: requests.len(),
-        })
+        match self.segmenter.as_mut() {
+            None => Ok(PointsFrame::default()),
+            Some(SegStage::Sync(_)) if requests.is_empty() => Ok(PointsFrame::default()),
+            Some(SegStage::Sync(segmenter)) => {
+                // Segmentation: one call for every request of the frame (one image embedding).
+                let prompts: Vec<Prompt> = requests.iter().map(|r| r.prompt.clone()).collect();
+                let masks = segmenter.segment(frame, &prompts)?;
+                // Point resolution: the requested tracks' points from their masks.
+                self.locator.resolve(&ctx, tracks, &requests, &masks)?;
+                Ok(PointsFrame {
+                    segmented: requests.len(),
+                    applied: 0,
+                })
+            }
+            Some(SegStage::Async(worker)) => {
+                // Point resolution of earlier frames' requests whose masks came back.
+                let late = worker.collect(frame.index)?;
+                self.locator.resolve_late(&ctx, tracks, &late)?;
+                let answered = |id: u64| {
+                    late.iter()
+                        .any(|l| l.track_id == id && l.outcome != SegmentOutcome::Dropped)
+                };
+                // A track whose mask just came back is not asked again on this frame.
+                let requests: Vec<SegmentRequest> = requests
+                    .into_iter()
+                    .filter(|r| !answered(tracks[r.track].id))
+                    .collect();
+                // The others wait for theirs, held meanwhile.
+                self.locator.defer(&ctx, tracks, &requests)?;
+                let jobs = requests
+                    .iter()
+                    .map(|r| JobTrack {
+                        track_id: tracks[r.track].id,
+                        bbox: tracks[r.track].bbox,
+                        prompt: r.prompt.clone(),
+                        reading_m: r.reading_m,
+                    })
+                    .collect();
+                worker.submit(frame, jobs)?;
+                Ok(PointsFrame {
+                    segmented: requests.len(),
+                    applied: late
+                        .iter()
+                        .filter(|l| l.outcome != SegmentOutcome::Dropped)
+                        .count(),
+                })
+            }
+        }
     }
 
     /// Stats summed over every frame so far.

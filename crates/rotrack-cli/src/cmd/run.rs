@@ -83,6 +83,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             t.ms_per_frame(t.locate)
         );
     }
+    if let Some(s) = &out.segments {
+        println!(
+            "  segmentation on its worker: {} requested, {} completed, {} failed, {} superseded, \
+             {} dropped; mask applied {:.1} frames after its trigger on average ({} at most)",
+            s.requested,
+            s.completed,
+            s.failed,
+            s.superseded,
+            s.dropped,
+            s.mean_lag_frames(),
+            s.lag_frames_max
+        );
+    }
     for c in rotrack::infer::take_choices() {
         println!(
             "  {}: `{}` backend ({}) for {}",
