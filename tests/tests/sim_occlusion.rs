@@ -19,8 +19,8 @@ use std::path::{Path, PathBuf};
 
 use rotrack::core::{OcclusionDetector, PointSource, Segmenter};
 use rotrack::infer::BackendLoader;
-use rotrack::locate::{LocateConfig, TargetLocator};
-use rotrack::pipeline::PointStages;
+use rotrack::locate::{Interim, LocateConfig, TargetLocator};
+use rotrack::pipeline::{PointStages, Schedule};
 use rotrack_occlusion_depth::{DepthJumpConfig, DepthJumpTrigger};
 use rotrack_segment_depth::DepthLayerSegmenter;
 use rotrack_sim::{embedded, Scenario, Simulator};
@@ -51,41 +51,63 @@ struct Outcome {
     frames_segmented: usize,
 }
 
-/// Seeds 1-3, 300 frames each, with the segmenter `make_segmenter` builds (colour frames when it
-/// reads colour).
-fn evaluate(
-    make_segmenter: &dyn Fn() -> anyhow::Result<Box<dyn Segmenter>>,
-) -> anyhow::Result<Outcome> {
+/// A segmenter, how it is scheduled, and the point while a mask is computed.
+type Variant<'a> = (
+    &'a dyn Fn() -> anyhow::Result<Box<dyn Segmenter>>,
+    Schedule,
+    Interim,
+);
+
+/// Seeds 1-3, 300 frames each, once per variant (each frame rendered once for all of them; colour
+/// frames when a segmenter reads colour).
+fn evaluate_all(variants: &[Variant<'_>]) -> anyhow::Result<Vec<Outcome>> {
     let scenario = Scenario::parse(embedded::OCCLUSION, std::path::Path::new("occlusion.toml"))?;
     // The simulator's target point is on the torso, at 0.4 of the box height from the top.
     let cfg = LocateConfig {
         anchor: [0.5, 0.4],
         ..Default::default()
     };
-    let (mut err_plain, mut err_handled) = (Vec::new(), Vec::new());
-    let (mut frames, mut frames_segmented, mut no_depth) = (0usize, 0usize, 0usize);
+    let n = variants.len();
+    let mut err_plain = Vec::new();
+    let mut err_handled = vec![Vec::new(); n];
+    let (mut frames, mut frames_segmented, mut no_depth) =
+        (0usize, vec![0usize; n], vec![0usize; n]);
     for seed in [1, 2, 3] {
         let sim = Simulator::new(scenario.clone(), seed);
         let cam = sim.camera_file();
-        let seg = make_segmenter()?;
-        let color = seg.needs_color();
         let mut plain = PointStages::new(Box::new(TargetLocator::new(cfg.clone())?), None, None)?;
-        let mut handled = PointStages::new(
-            Box::new(TargetLocator::new(cfg.clone())?),
-            Some(trigger()),
-            Some(seg),
-        )?;
+        let mut handled = Vec::new();
+        let mut color = false;
+        for (make, schedule, interim) in variants {
+            let seg = make()?;
+            color |= seg.needs_color();
+            let cfg = LocateConfig {
+                interim: *interim,
+                ..cfg.clone()
+            };
+            handled.push(PointStages::with_schedule(
+                Box::new(TargetLocator::new(cfg)?),
+                Some(trigger()),
+                Some(seg),
+                *schedule,
+            )?);
+        }
         // Per person: the last frame seen, and whether its point was visible since it appeared.
         let mut seen_clear: HashMap<u64, (u32, bool)> = HashMap::new();
         for index in 1..=scenario.frames {
             let f = sim.frame(index);
             let frame = f.to_frame(&cam, color);
             let tracks = f.gt_tracks();
-            let (mut a, mut b) = (tracks.clone(), tracks);
+            let mut a = tracks.clone();
             plain.locate(&frame, &mut a)?;
-            frames_segmented += (handled.locate(&frame, &mut b)?.segmented > 0) as usize;
+            let mut located = Vec::new();
+            for (v, stages) in handled.iter_mut().enumerate() {
+                let mut b = tracks.clone();
+                frames_segmented[v] += (stages.locate(&frame, &mut b)?.segmented > 0) as usize;
+                located.push(b);
+            }
             frames += 1;
-            for ((g, pa), pb) in f.gt.iter().zip(&a).zip(&b) {
+            for (i, g) in f.gt.iter().enumerate() {
                 if g.visibility < 0.05 {
                     continue;
                 }
@@ -96,14 +118,7 @@ fn evaluate(
                 }
                 let seen_before = entry.1;
                 *entry = (index, entry.1 || !hidden);
-                let (Some(pa), Some(pb)) = (pa.point, pb.point) else {
-                    anyhow::bail!("seed {seed} frame {index}: no point for track {}", g.id)
-                };
                 if !(hidden && seen_before) {
-                    continue;
-                }
-                if pb.source == PointSource::NoDepth {
-                    no_depth += 1;
                     continue;
                 }
                 let dist = |p: [f64; 3]| {
@@ -112,21 +127,43 @@ fn evaluate(
                         .sum::<f64>()
                         .sqrt()
                 };
+                let Some(pa) = a[i].point else {
+                    anyhow::bail!("seed {seed} frame {index}: no point for track {}", g.id)
+                };
                 if pa.source != PointSource::NoDepth {
                     err_plain.push(dist(pa.xyz));
                 }
-                err_handled.push(dist(pb.xyz));
+                for v in 0..n {
+                    let Some(pb) = located[v][i].point else {
+                        anyhow::bail!("seed {seed} frame {index}: no point for track {}", g.id)
+                    };
+                    if pb.source == PointSource::NoDepth {
+                        no_depth[v] += 1;
+                        continue;
+                    }
+                    err_handled[v].push(dist(pb.xyz));
+                }
             }
         }
     }
-    Ok(Outcome {
-        records: err_handled.len(),
-        median_plain_m: median(&mut err_plain),
-        median_handled_m: median(&mut err_handled),
-        no_depth,
-        frames,
-        frames_segmented,
-    })
+    let median_plain_m = median(&mut err_plain);
+    Ok((0..n)
+        .map(|v| Outcome {
+            records: err_handled[v].len(),
+            median_plain_m,
+            median_handled_m: median(&mut err_handled[v]),
+            no_depth: no_depth[v],
+            frames,
+            frames_segmented: frames_segmented[v],
+        })
+        .collect())
+}
+
+/// [`evaluate_all`] with one segmenter, run in the step.
+fn evaluate(
+    make_segmenter: &dyn Fn() -> anyhow::Result<Box<dyn Segmenter>>,
+) -> anyhow::Result<Outcome> {
+    Ok(evaluate_all(&[(make_segmenter, Schedule::Sync, Interim::Hold)])?.remove(0))
 }
 
 /// Checks an outcome: `max_fraction` is the largest fraction of frames segmented allowed.
@@ -165,6 +202,63 @@ fn check(o: &Outcome, name: &str, max_fraction: f64) {
 fn occlusion_handling_keeps_the_point_on_occluded_targets() -> anyhow::Result<()> {
     let o = evaluate(&|| Ok(Box::new(DepthLayerSegmenter::default())))?;
     check(&o, "depth segmenter", 0.10);
+    Ok(())
+}
+
+/// Asynchronous segmentation with the results applied a fixed number of frames after each request
+/// (so that the runs are reproducible): 10 and 25 frames bracket MobileSAM's encoder on ONNX
+/// Runtime at 30 fps on two cores (0.3-0.9 s). Holding the target while its mask is computed
+/// (`interim = "hold"`) keeps the median 3D error on occluded frames within 0.05 m of the
+/// synchronous run at 10 frames; the box's depth layer in the meantime (`interim = "depth"`, as
+/// `configs/rotrack-full.toml` runs) keeps it there at 25. Two runs give the same results.
+#[test]
+fn asynchronous_segmentation_keeps_the_3d_accuracy_and_is_reproducible() -> anyhow::Result<()> {
+    let make =
+        || -> anyhow::Result<Box<dyn Segmenter>> { Ok(Box::new(DepthLayerSegmenter::default())) };
+    let lagged = |lag| Schedule::Async {
+        queue: 2,
+        lag_frames: Some(lag),
+    };
+    let variants: [(Variant<'_>, &str); 5] = [
+        ((&make, Schedule::Sync, Interim::Hold), "sync"),
+        ((&make, lagged(10), Interim::Hold), "lag 10, hold"),
+        ((&make, lagged(10), Interim::Hold), "lag 10, hold (again)"),
+        ((&make, lagged(10), Interim::Depth), "lag 10, depth layer"),
+        ((&make, lagged(25), Interim::Depth), "lag 25, depth layer"),
+    ];
+    let o = evaluate_all(&variants.iter().map(|v| v.0).collect::<Vec<_>>())?;
+    let sync = &o[0];
+    check(sync, "depth segmenter, sync", 0.10);
+    for (a, (_, name)) in o.iter().zip(&variants).skip(1) {
+        eprintln!(
+            "async, {name}: median 3D error on occluded frames {:.3} m (sync {:.3} m), \
+             {} records, {} without depth, segmenter asked on {} frames (sync {})",
+            a.median_handled_m,
+            sync.median_handled_m,
+            a.records,
+            a.no_depth,
+            a.frames_segmented,
+            sync.frames_segmented
+        );
+    }
+    for v in [1, 3, 4] {
+        assert!(
+            (o[v].median_handled_m - sync.median_handled_m).abs() <= 0.05,
+            "{}: median {:.3} m against {:.3} m in sync",
+            variants[v].1,
+            o[v].median_handled_m,
+            sync.median_handled_m
+        );
+    }
+    let key = |o: &Outcome| {
+        (
+            o.median_handled_m,
+            o.records,
+            o.no_depth,
+            o.frames_segmented,
+        )
+    };
+    assert_eq!(key(&o[1]), key(&o[2]), "two runs with the same lag differ");
     Ok(())
 }
 
