@@ -6,6 +6,23 @@ use std::path::{Path, PathBuf};
 
 use rotrack_core::{BBox, Detection, Error, Result, TrackOutput};
 
+/// The most frames a sequence may have (`seqLength`, and any frame number in `det.txt`, `gt.txt`
+/// or a results file): ten million, 92 hours at 30 fps. The det.txt reader makes one (empty) list
+/// per frame, so an unbounded length would let a corrupt file ask for any amount of memory.
+pub const MAX_SEQ_LENGTH: u32 = 10_000_000;
+
+/// The largest image side in `seqinfo.ini` (`imWidth`, `imHeight`), pixels.
+pub const MAX_IMAGE_SIDE: u32 = 100_000;
+
+/// The largest absolute box coordinate or size in a `det.txt`, pixels: far beyond any image, so a
+/// larger value is a corrupt row.
+pub const MAX_BOX_COORDINATE: f64 = 1e6;
+
+/// `text` without a leading UTF-8 byte order mark (which some editors write).
+fn strip_bom(text: &str) -> &str {
+    text.strip_prefix('\u{feff}').unwrap_or(text)
+}
+
 /// The `[Sequence]` section of a MOTChallenge `seqinfo.ini`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SeqInfo {
@@ -33,10 +50,12 @@ impl SeqInfo {
         Self::parse(&text, &path)
     }
 
-    /// Parses the text of a `seqinfo.ini`; `path` names it in errors.
+    /// Parses the text of a `seqinfo.ini`; `path` names it in errors (with the line). A leading
+    /// UTF-8 byte order mark is skipped; a key given twice is an error; `seqLength` may be at most
+    /// [`MAX_SEQ_LENGTH`] and `imWidth` / `imHeight` at most [`MAX_IMAGE_SIDE`].
     pub fn parse(text: &str, path: &Path) -> Result<SeqInfo> {
         let mut kv: BTreeMap<String, (usize, String)> = BTreeMap::new();
-        for (i, line) in text.lines().enumerate() {
+        for (i, line) in strip_bom(text).lines().enumerate() {
             let line = line.trim();
             if line.is_empty()
                 || line.starts_with('[')
@@ -52,7 +71,15 @@ impl SeqInfo {
                     format!("expected `key=value`, found `{line}`"),
                 ));
             };
-            kv.insert(k.trim().to_string(), (i + 1, v.trim().to_string()));
+            let key = k.trim();
+            if let Some((first, _)) = kv.get(key) {
+                return Err(Error::parse(
+                    path,
+                    i + 1,
+                    format!("duplicate key `{key}` (first given on line {first})"),
+                ));
+            }
+            kv.insert(key.to_string(), (i + 1, v.trim().to_string()));
         }
         let get = |key: &str| -> Result<&(usize, String)> {
             kv.get(key)
@@ -74,6 +101,18 @@ impl SeqInfo {
                 "`frameRate` must be positive",
             ));
         }
+        let bounded = |key: &str, max: u32| -> Result<u32> {
+            let entry = get(key)?;
+            let v: u32 = num(path, key, entry)?;
+            if v > max {
+                return Err(Error::parse(
+                    path,
+                    entry.0,
+                    format!("`{key}` = {v} is out of range: must be at most {max}"),
+                ));
+            }
+            Ok(v)
+        };
         Ok(SeqInfo {
             name: kv.get("name").map(|v| v.1.clone()).unwrap_or_default(),
             im_dir: kv
@@ -81,9 +120,9 @@ impl SeqInfo {
                 .map(|v| v.1.clone())
                 .unwrap_or_else(|| "img1".into()),
             frame_rate,
-            seq_length: num(path, "seqLength", get("seqLength")?)?,
-            im_width: num(path, "imWidth", get("imWidth")?)?,
-            im_height: num(path, "imHeight", get("imHeight")?)?,
+            seq_length: bounded("seqLength", MAX_SEQ_LENGTH)?,
+            im_width: bounded("imWidth", MAX_IMAGE_SIDE)?,
+            im_height: bounded("imHeight", MAX_IMAGE_SIDE)?,
             im_ext: kv
                 .get("imExt")
                 .map(|v| v.1.clone())
@@ -119,7 +158,10 @@ fn field<T: std::str::FromStr>(
 /// per frame (index 0 is frame 1). Frames beyond the last row get empty lists up to `seq_length`.
 ///
 /// Errors name the file and line: too few fields, non-numeric fields, a frame below 1 or above
-/// `seq_length`, negative or non-finite sizes.
+/// `seq_length` (or [`MAX_SEQ_LENGTH`]), non-finite values, negative sizes, a coordinate or size
+/// beyond [`MAX_BOX_COORDINATE`] pixels. A `seq_length` above [`MAX_SEQ_LENGTH`] is an error
+/// (line 0). Scores are not bounded: real MOTChallenge detections (MOT15 ACF, MOT16/17 DPM) have
+/// scores outside [0, 1].
 pub fn read_detections(path: &Path, seq_length: Option<u32>) -> Result<Vec<Vec<Detection>>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     parse_detections(&text, path, seq_length)
@@ -131,8 +173,17 @@ pub fn parse_detections(
     path: &Path,
     seq_length: Option<u32>,
 ) -> Result<Vec<Vec<Detection>>> {
+    if let Some(n) = seq_length.filter(|&n| n > MAX_SEQ_LENGTH) {
+        return Err(Error::parse(
+            path,
+            0,
+            format!("seqLength {n} is out of range: must be at most {MAX_SEQ_LENGTH}"),
+        ));
+    }
+    let rows = parse_rows(text, path, RowFormat::Detections { seq_length })?;
+    // At most MAX_SEQ_LENGTH lists: the length is bounded above, and so is every row's frame.
     let mut frames: Vec<Vec<Detection>> = vec![Vec::new(); seq_length.unwrap_or(0) as usize];
-    for row in parse_rows(text, path, RowFormat::Detections { seq_length })? {
+    for row in rows {
         let frame = row.frame as usize;
         if frames.len() < frame {
             frames.resize(frame, Vec::new());
@@ -200,10 +251,11 @@ enum RowFormat {
     Tracks,
 }
 
-/// Parses every non-empty line of `text` as a row of `format`; errors name `path` and the line.
+/// Parses every non-empty line of `text` (after a UTF-8 byte order mark, if any) as a row of
+/// `format`; errors name `path` and the line.
 fn parse_rows(text: &str, path: &Path, format: RowFormat) -> Result<Vec<MotRow>> {
     let mut rows = Vec::new();
-    for (i, raw) in text.lines().enumerate() {
+    for (i, raw) in strip_bom(text).lines().enumerate() {
         let raw = raw.trim();
         if !raw.is_empty() {
             rows.push(parse_row(path, i + 1, raw, format)?);
@@ -230,11 +282,14 @@ fn parse_row(path: &Path, line: usize, raw: &str, format: RowFormat) -> Result<M
         ));
     }
     let frame_f: f64 = field(path, line, &cols, 0, "frame")?;
-    if frame_f.fract() != 0.0 || frame_f < 1.0 {
+    if frame_f.fract() != 0.0 || !(1.0..=MAX_SEQ_LENGTH as f64).contains(&frame_f) {
         return Err(Error::parse(
             path,
             line,
-            format!("frame must be a whole number >= 1, found `{}`", cols[0]),
+            format!(
+                "frame must be a whole number in [1, {MAX_SEQ_LENGTH}], found `{}`",
+                cols[0].trim()
+            ),
         ));
     }
     let frame = frame_f as u32;
@@ -269,6 +324,19 @@ fn parse_row(path: &Path, line: usize, raw: &str, format: RowFormat) -> Result<M
                     path,
                     line,
                     format!("negative box size {width}x{height}"),
+                ));
+            }
+            if [left, top, width, height]
+                .iter()
+                .any(|v| v.abs() > MAX_BOX_COORDINATE)
+            {
+                return Err(Error::parse(
+                    path,
+                    line,
+                    format!(
+                        "box {left},{top},{width},{height} has a coordinate or size beyond \
+                         ±{MAX_BOX_COORDINATE} pixels"
+                    ),
                 ));
             }
             (score, None, None)
@@ -391,5 +459,215 @@ mod tests {
         .unwrap();
         assert_eq!(s.seq_length, 3);
         assert_eq!(s.frame_rate, 25.0);
+    }
+
+    const SEQINFO: &str = "[Sequence]\nname=x\nimDir=img1\nframeRate=25\nseqLength=3\n\
+                           imWidth=640\nimHeight=480\nimExt=.jpg\n";
+
+    #[test]
+    fn seqinfo_bounds_seq_length_and_image_size() {
+        let p = Path::new("s/seqinfo.ini");
+        // About 1e9 frames made the det.txt reader allocate a list per frame (an abort).
+        let e = SeqInfo::parse(&SEQINFO.replace("seqLength=3", "seqLength=1000000000"), p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("s/seqinfo.ini:5")
+                && e.contains("`seqLength` = 1000000000")
+                && e.contains("10000000"),
+            "{e}"
+        );
+        let max = SEQINFO.replace("seqLength=3", &format!("seqLength={MAX_SEQ_LENGTH}"));
+        assert_eq!(SeqInfo::parse(&max, p).unwrap().seq_length, MAX_SEQ_LENGTH);
+        let e = SeqInfo::parse(&SEQINFO.replace("imWidth=640", "imWidth=4000000000"), p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("s/seqinfo.ini:6") && e.contains("`imWidth`"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn seqinfo_refuses_a_duplicate_key_naming_file_and_line() {
+        let text = SEQINFO.replace("seqLength=3\n", "seqLength=3\nseqLength=300\n");
+        let e = SeqInfo::parse(&text, Path::new("s/seqinfo.ini"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("s/seqinfo.ini:6")
+                && e.contains("duplicate key `seqLength`")
+                && e.contains("line 5"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_skipped() {
+        let s = SeqInfo::parse(&format!("\u{feff}{SEQINFO}"), Path::new("seqinfo.ini")).unwrap();
+        assert_eq!(s.seq_length, 3);
+        // Without the section header the first key follows the mark directly.
+        let bare = SEQINFO.replace("[Sequence]\n", "");
+        let s = SeqInfo::parse(&format!("\u{feff}{bare}"), Path::new("seqinfo.ini")).unwrap();
+        assert_eq!(s.name, "x");
+        let d = parse_detections(
+            "\u{feff}1,-1,10,20,30,40,0.9,-1,-1,-1\n",
+            Path::new("det.txt"),
+            Some(2),
+        )
+        .unwrap();
+        assert_eq!(d[0].len(), 1);
+        let rows = parse_rows(
+            "\u{feff}1,2,10,20,30,40\n",
+            Path::new("gt.txt"),
+            RowFormat::Tracks,
+        )
+        .unwrap();
+        assert_eq!(rows[0].frame, 1);
+    }
+
+    #[test]
+    fn det_rows_with_absurd_values_are_refused_naming_file_and_line() {
+        let p = Path::new("det/det.txt");
+        let good = "1,-1,10,20,30,40,0.9,-1,-1,-1\n";
+        for bad in [
+            "1,-1,nan,20,30,40,0.9",
+            "1,-1,10,inf,30,40,0.9",
+            "1,-1,10,20,30,40,nan",
+            "1,-1,10,20,30,40,-inf",
+            "1,-1,1e7,20,30,40,0.9",
+            "1,-1,10,-2000000,30,40,0.9",
+            "1,-1,10,20,1e300,40,0.9",
+            "1,-1,10,20,30,1000001,0.9",
+            "1000000000,-1,10,20,30,40,0.9",
+            "1e300,-1,10,20,30,40,0.9",
+        ] {
+            let e = parse_detections(&format!("{good}{bad}\n"), p, None)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("det/det.txt:2"), "`{bad}`: {e}");
+        }
+        // Scores are not bounded: MOT15 and MOT16/17 (DPM) detections have scores beyond [0, 1].
+        let d = parse_detections(
+            "1,-1,1359.1,413.27,120.26,362.77,2.3092,-1,-1,-1\n1,-1,10,20,30,40,-100\n\
+             1,-1,10,20,30,40,1e300\n1,-1,-1e6,-5,1e6,40,5\n",
+            p,
+            None,
+        )
+        .unwrap();
+        assert_eq!(d[0].len(), 4);
+        // A sequence length beyond the bound is refused before anything is allocated.
+        let e = parse_detections(good, p, Some(1_000_000_000))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("det/det.txt") && e.contains("seqLength 1000000000"),
+            "{e}"
+        );
+    }
+
+    /// A fixed-seed linear congruential generator.
+    struct Lcg(u64);
+
+    impl Lcg {
+        fn below(&mut self, n: usize) -> usize {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((self.0 >> 33) as usize) % n.max(1)
+        }
+    }
+
+    /// `text` with one value replaced: the text after the `k`-th separator up to the next one.
+    fn replace_value(text: &str, seps: &[char], k: usize, value: &str) -> String {
+        let starts: Vec<usize> = text
+            .char_indices()
+            .filter(|(_, c)| seps.contains(c))
+            .map(|(i, c)| i + c.len_utf8())
+            .collect();
+        let Some(&start) = starts.get(k % starts.len().max(1)) else {
+            return text.to_string();
+        };
+        let end = text[start..]
+            .find(|c: char| seps.contains(&c) || c == '\n')
+            .map_or(text.len(), |e| start + e);
+        format!("{}{value}{}", &text[..start], &text[end..])
+    }
+
+    #[test]
+    fn mutated_seqinfo_and_det_files_never_panic() {
+        // Values replaced by edge and random values, lines duplicated, a mark prepended; every
+        // outcome is a value or an error naming the file, and nothing is pre-allocated beyond
+        // the bound (the det.txt reader gets the parsed seqLength).
+        const VALUES: &[&str] = &[
+            "0",
+            "1",
+            "-1",
+            "2",
+            "25",
+            "1e6",
+            "1000001",
+            "10000001",
+            "1000000000",
+            "4294967295",
+            "4294967296",
+            "18446744073709551616",
+            "nan",
+            "inf",
+            "-inf",
+            "1e300",
+            "-1e300",
+            "0.5",
+            "1.5",
+            "5",
+            "-100",
+            "",
+            " ",
+            "x",
+            "=",
+            ",",
+        ];
+        let det = "1,-1,10.5,20,30,60,0.9,-1,-1,-1\n1,-1,100,20,30,60,0.4,-1,-1,-1\n\
+                   2,-1,11,21,30,60,0.85,-1,-1,-1\n3,-1,12,22,31,61,0.8,-1,-1,-1\n";
+        let mut rng = Lcg(11);
+        let (mut ok, mut refused) = (0usize, 0usize);
+        for _ in 0..3000 {
+            let mut ini = SEQINFO.to_string();
+            let mut txt = det.to_string();
+            for _ in 0..1 + rng.below(2) {
+                let v = VALUES[rng.below(VALUES.len())];
+                ini = replace_value(&ini, &['='], rng.below(8), v);
+                txt = replace_value(&txt, &[','], rng.below(40), v);
+            }
+            if rng.below(8) == 0 {
+                let lines: Vec<&str> = ini.lines().collect();
+                let dup = lines[rng.below(lines.len())];
+                ini = format!("{ini}{dup}\n");
+            }
+            if rng.below(8) == 0 {
+                ini = format!("\u{feff}{ini}");
+                txt = format!("\u{feff}{txt}");
+            }
+            let outcome = std::panic::catch_unwind(|| {
+                let info = SeqInfo::parse(&ini, Path::new("seqinfo.ini"))?;
+                assert!(info.seq_length <= MAX_SEQ_LENGTH);
+                let frames = parse_detections(&txt, Path::new("det.txt"), Some(info.seq_length))?;
+                assert!(frames.len() <= MAX_SEQ_LENGTH as usize);
+                assert!(frames.iter().flatten().all(|d| d.bbox.is_valid()));
+                Ok::<_, Error>(())
+            });
+            match outcome {
+                Ok(Ok(())) => ok += 1,
+                Ok(Err(e)) => {
+                    let e = e.to_string();
+                    assert!(e.contains("seqinfo.ini") || e.contains("det.txt"), "{e}");
+                    refused += 1;
+                }
+                Err(_) => panic!("seqinfo.ini\n{ini}\ndet.txt\n{txt}\npanicked"),
+            }
+        }
+        eprintln!("seqinfo.ini + det.txt: {ok} mutations parsed, {refused} refused");
+        assert!(ok > 300 && refused > 300, "{ok} parsed, {refused} refused");
     }
 }
