@@ -51,6 +51,9 @@ fn check_table(role: &str, at: &str, t: &toml::Table, source: &str) -> anyhow::R
         .and_then(|k| k.as_str())
         .ok_or_else(|| anyhow::anyhow!("missing `kind` for {at} in {source}"))?;
     let all = factories();
+    if role == "backend" && kind == "auto" {
+        return check_auto_backend(at, t, source);
+    }
     let Some(f) = all.iter().find(|f| f.role == role && f.kind == kind) else {
         let known: Vec<_> = all
             .iter()
@@ -78,9 +81,74 @@ fn check_table(role: &str, at: &str, t: &toml::Table, source: &str) -> anyhow::R
     Ok(())
 }
 
+/// `kind = "auto"`: at most `threads`, valid for each backend `auto` may pick.
+fn check_auto_backend(at: &str, t: &toml::Table, source: &str) -> anyhow::Result<()> {
+    let mut fields = t.clone();
+    fields.remove("kind");
+    if let Some(k) = fields.keys().find(|k| *k != "threads") {
+        anyhow::bail!(
+            "invalid config for {at} `auto` in {source}: `auto` takes only `threads` (it picks \
+             among {}); found `{k}`: name a kind to set its options",
+            rotrack::infer::AUTO_ORDER.join(", ")
+        );
+    }
+    for f in factories()
+        .iter()
+        .filter(|f| f.role == "backend" && rotrack::infer::AUTO_ORDER.contains(&f.kind))
+    {
+        if let Err(e) = (f.check)(&fields) {
+            let message = config_message(e);
+            anyhow::bail!(
+                "invalid config for {at} `auto` (as `{}`) in {source}: {message}",
+                f.kind
+            );
+        }
+    }
+    Ok(())
+}
+
 fn config_message(e: rotrack::core::Error) -> String {
     match e {
         rotrack::core::Error::Config { message, .. } => message,
         other => other.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every shipped config passes `rotrack check` (kinds registered, fields valid, `auto`
+    /// backends included).
+    #[test]
+    fn every_shipped_config_checks() {
+        rotrack::link();
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+        let mut n = 0;
+        for dir in [root.clone(), root.join("ablation")] {
+            for e in std::fs::read_dir(&dir).unwrap() {
+                let path = e.unwrap().path();
+                if path.extension().is_some_and(|x| x == "toml") {
+                    run(Args {
+                        config: path.clone(),
+                        sequence: None,
+                    })
+                    .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
+                    n += 1;
+                }
+            }
+        }
+        assert!(n >= 15, "only {n} configs");
+    }
+
+    #[test]
+    fn auto_backend_takes_only_threads() {
+        rotrack::link();
+        let t: toml::Table =
+            toml::from_str("kind = \"auto\"\nthreads = 2\nlibrary = \"x\"").unwrap();
+        let e = check_table("backend", "detector.backend", &t, "x.toml").unwrap_err();
+        assert!(e.to_string().contains("only `threads`"), "{e}");
+        let t: toml::Table = toml::from_str("kind = \"auto\"\nthreads = 2").unwrap();
+        check_table("backend", "detector.backend", &t, "x.toml").unwrap();
     }
 }
