@@ -2,9 +2,49 @@
 //!
 //! Each subcommand lives in its own module under `cmd/` with an `Args` struct and a `run` function.
 
+use std::process::ExitCode;
+
 use clap::{Parser, Subcommand};
 
+/// `println!` that returns a failed write (as a [`StdoutError`]) instead of panicking, so that a
+/// closed pipe (`rotrack list | head -1`) ends the command quietly: use it as `outln!(...)?`.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*).map_err($crate::StdoutError)
+    }};
+}
+
+/// `print!` as [`outln!`] is `println!`.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        write!(std::io::stdout().lock(), $($arg)*).map_err($crate::StdoutError)
+    }};
+}
+
 mod cmd;
+
+/// A write to stdout that failed, e.g. because the reader of a pipe has gone.
+#[derive(Debug)]
+pub struct StdoutError(pub std::io::Error);
+
+impl std::fmt::Display for StdoutError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "cannot write to stdout: {}", self.0)
+    }
+}
+
+impl std::error::Error for StdoutError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.0)
+    }
+}
+
+/// The exit status of a command whose output pipe was closed: 128 + SIGPIPE, what a shell reports
+/// for a program the signal ended (the conventional status of `yes | head -1`), so that a script
+/// with `pipefail` can tell the command did not finish.
+const BROKEN_PIPE_STATUS: u8 = 141;
 
 /// ROTrack: multi-object tracking for mobile robots with RGB-D cameras and IMUs.
 #[derive(Parser)]
@@ -41,7 +81,25 @@ enum Command {
     Models(cmd::models::Args),
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        // The reader went away (`rotrack list | head -1`): stop quietly, as the signal would.
+        Err(e)
+            if e.downcast_ref::<StdoutError>()
+                .is_some_and(|s| s.0.kind() == std::io::ErrorKind::BrokenPipe) =>
+        {
+            ExitCode::from(BROKEN_PIPE_STATUS)
+        }
+        // As `fn main() -> anyhow::Result<()>` reports an error.
+        Err(e) => {
+            eprintln!("Error: {e:?}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
     let filter = std::env::var("RUST_LOG").unwrap_or_else(|_| cli.log.clone());
     tracing_subscriber::fmt()

@@ -73,23 +73,31 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             eprintln!("failed: {} on {}: {e}", j.config, j.sequence);
         }
     }
-    println!(
+    outln!(
         "{:<24} {:>7} {:>7} {:>7} {:>6}",
-        "variant", "HOTA", "IDF1", "MOTA", "IDSW"
-    );
+        "variant",
+        "HOTA",
+        "IDF1",
+        "MOTA",
+        "IDSW"
+    )?;
     for (c, e) in result.configs.iter().zip(&result.combined) {
         match e {
-            Some(e) => println!(
+            Some(e) => outln!(
                 "{:<24} {:>7.2} {:>7.2} {:>7.2} {:>6}",
-                c.name, e.scores.hota, e.scores.idf1, e.scores.mota, e.scores.idsw
-            ),
-            None => println!(
+                c.name,
+                e.scores.hota,
+                e.scores.idf1,
+                e.scores.mota,
+                e.scores.idsw
+            )?,
+            None => outln!(
                 "{:<24} {:>7}",
                 c.name,
                 if c.config.is_err() { "failed" } else { "n/a" }
-            ),
+            )?,
         }
     }
-    println!("report: {}", report.display());
+    outln!("report: {}", report.display())?;
     Ok(())
 }

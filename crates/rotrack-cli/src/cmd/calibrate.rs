@@ -30,22 +30,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..Default::default()
     };
     let c = calibrate_sequence(&args.sequence, &opts)?;
-    println!(
+    outln!(
         "time_offset_s = {:.4}   # IMU time minus camera time",
         c.time_offset_s
-    );
-    println!(
+    )?;
+    outln!(
         "gyro_scale    = [{:.3}, {:.3}, {:.3}]   # per camera axis x, y, z",
-        c.gyro_scale[0], c.gyro_scale[1], c.gyro_scale[2]
-    );
-    println!(
+        c.gyro_scale[0],
+        c.gyro_scale[1],
+        c.gyro_scale[2]
+    )?;
+    outln!(
         "axis_signs    = [{}, {}, {}]",
-        c.axis_signs[0], c.axis_signs[1], c.axis_signs[2]
-    );
-    println!(
+        c.axis_signs[0],
+        c.axis_signs[1],
+        c.axis_signs[2]
+    )?;
+    outln!(
         "fit residual  = {:.4} deg per frame over {} frames ({})",
-        c.residual_deg, c.frames, args.method
-    );
+        c.residual_deg,
+        c.frames,
+        args.method
+    )?;
     if args.write {
         let path = args.sequence.join("camera.toml");
         let mut cam = CameraFile::read(&path)?;
@@ -56,7 +62,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
         }
         cam.write(&path)?;
-        println!("wrote {}", path.display());
+        outln!("wrote {}", path.display())?;
     }
     Ok(())
 }

@@ -32,13 +32,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             Some(info.frame_rate),
         );
         Pipeline::build(&cfg, &ctx, info.frame_rate)?;
-        println!(
+        outln!(
             "{}: OK (built for {})",
             args.config.display(),
             seq.display()
-        );
+        )?;
     } else {
-        println!("{}: OK", args.config.display());
+        outln!("{}: OK", args.config.display())?;
     }
     Ok(())
 }

@@ -109,13 +109,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .clone()
         .unwrap_or_else(|| std::env::temp_dir().join("rotrack-demo"));
     let seq_dir = out.join(&scenario.name);
-    println!(
+    outln!(
         "simulating `{}` ({} frames, seed {}) into {}",
         args.scenario,
         args.frames,
         args.seed,
         seq_dir.display()
-    );
+    )?;
     let summary = generate(
         &scenario,
         args.seed,
@@ -125,14 +125,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             progress: true,
         },
     )?;
-    println!(
+    outln!(
         "  {} frames in {:.1} s, {} gt boxes (mean visibility {:.2}), {} detections",
         summary.frames,
         summary.seconds,
         summary.gt_boxes,
         summary.mean_visibility,
         summary.detections
-    );
+    )?;
 
     let results_dir = out.join("results");
     std::fs::create_dir_all(&results_dir).with_context(|| results_dir.display().to_string())?;
@@ -213,34 +213,57 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
 
-    println!();
-    println!("The configs/ablation variants on the same simulated detections:");
-    println!(
+    outln!()?;
+    outln!("The configs/ablation variants on the same simulated detections:")?;
+    outln!(
         "{:<26} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9} {:>15}  note",
-        "variant", "HOTA", "IDF1", "MOTA", "IDSW", "motion ms", "3D err m", "hidden err m (n)"
-    );
+        "variant",
+        "HOTA",
+        "IDF1",
+        "MOTA",
+        "IDSW",
+        "motion ms",
+        "3D err m",
+        "hidden err m (n)"
+    )?;
     for r in &rows {
         match &r.cells {
-            Some(c) => println!(
+            Some(c) => outln!(
                 "{:<26} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9} {:>15}  {}",
-                r.name, c[0], c[1], c[2], c[3], c[4], c[5], c[6], r.note
-            ),
-            None => println!(
+                r.name,
+                c[0],
+                c[1],
+                c[2],
+                c[3],
+                c[4],
+                c[5],
+                c[6],
+                r.note
+            )?,
+            None => outln!(
                 "{:<26} {:>6} {:>6} {:>6} {:>5} {:>10} {:>9} {:>15}  {}",
-                r.name, "-", "-", "-", "-", "-", "-", "-", r.note
-            ),
+                r.name,
+                "-",
+                "-",
+                "-",
+                "-",
+                "-",
+                "-",
+                "-",
+                r.note
+            )?,
         }
     }
-    println!();
+    outln!()?;
     for (name, path, description) in &legend {
-        println!("{name:<26} configs/{path}: {description}");
+        outln!("{name:<26} configs/{path}: {description}")?;
     }
     let annotated = out.join("annotated");
     let written = annotate(&seq_dir, &annotated, summary.frames, &drawn)?;
-    println!();
-    println!("sequence:  {}", seq_dir.display());
-    println!("results:   {}", results_dir.display());
-    println!("annotated: {} ({written} frames)", annotated.display());
+    outln!()?;
+    outln!("sequence:  {}", seq_dir.display())?;
+    outln!("results:   {}", results_dir.display())?;
+    outln!("annotated: {} ({written} frames)", annotated.display())?;
     Ok(())
 }
 

@@ -78,9 +78,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         OutputFormat::Csv => Format::Csv,
         OutputFormat::Json => Format::Json,
     };
-    print!("{}", render(&report, format));
+    out!("{}", render(&report, format))?;
     if matches!(format, Format::Json) {
-        println!();
+        outln!()?;
     }
     Ok(())
 }

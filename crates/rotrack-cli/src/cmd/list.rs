@@ -18,13 +18,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             continue;
         }
         if f.role != last_role {
-            println!("[{}]", f.role);
+            outln!("[{}]", f.role)?;
             last_role = f.role;
         }
-        println!("  {:<12} {}", f.kind, f.summary);
+        outln!("  {:<12} {}", f.kind, f.summary)?;
         let defaults = (f.defaults)();
         for (k, v) in &defaults {
-            println!("      {k} = {v}");
+            outln!("      {k} = {v}")?;
         }
     }
     Ok(())

@@ -40,21 +40,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn list() -> anyhow::Result<()> {
-    println!(
+    outln!(
         "search order: {}",
         models::search_dirs()
             .iter()
             .map(|d| d.display().to_string())
             .collect::<Vec<_>>()
             .join(", ")
-    );
+    )?;
     for e in models::catalogue() {
         let status = match models::resolve(&e.name, None, None) {
             Ok(p) => format!("found {}", p.display()),
             Err(err @ rotrack::infer::InferError::Checksum { .. }) => format!("BAD {err}"),
             Err(_) => "not found (run `rotrack models fetch`)".into(),
         };
-        println!(
+        outln!(
             "{}\n  {} ({} bytes)\n  sha256 {}\n  from {}\n  {status}",
             e.name,
             e.summary,
@@ -65,7 +65,7 @@ fn list() -> anyhow::Result<()> {
                 .map(|u| u.describe())
                 .collect::<Vec<_>>()
                 .join(", ")
-        );
+        )?;
     }
     Ok(())
 }
@@ -107,9 +107,9 @@ fn fetch(names: Vec<String>, dir: Option<PathBuf>, accept: Vec<String>) -> anyho
     let mut failed = 0;
     for e in entries {
         match models::fetch(&e, &dest, &accept) {
-            Ok(Fetched::Cached(p)) => println!("{}: verified {}", e.name, p.display()),
+            Ok(Fetched::Cached(p)) => outln!("{}: verified {}", e.name, p.display())?,
             Ok(Fetched::Downloaded { path, from }) => {
-                println!("{}: downloaded from {from} to {}", e.name, path.display())
+                outln!("{}: downloaded from {from} to {}", e.name, path.display())?
             }
             Err(err) => {
                 eprintln!("{}: {err}", e.name);

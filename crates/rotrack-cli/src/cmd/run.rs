@@ -55,14 +55,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let t = out.timings;
     let track_s = t.track.as_secs_f64();
-    println!(
+    outln!(
         "{}: {} frames, {} track rows -> {}",
         out.sequence,
         out.frames,
         out.tracks.len(),
         args.out.display()
-    );
-    println!(
+    )?;
+    outln!(
         "  detector {:.3} ms/frame, motion {:.3} ms/frame, tracker {:.4} ms/frame ({:.0} frames/s)",
         t.ms_per_frame(t.detect),
         t.ms_per_frame(t.motion),
@@ -72,19 +72,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } else {
             f64::INFINITY
         }
-    );
+    )?;
     if let (Some(p), Some(l)) = (&points_path, &out.locate) {
-        println!(
+        outln!(
             "  3D points -> {} ({} triggers, segmenter on {} of {} frames, {:.3} ms/frame)",
             p.display(),
             l.triggers,
             l.segmenter_calls,
             l.frames,
             t.ms_per_frame(t.locate)
-        );
+        )?;
     }
     if let Some(s) = &out.segments {
-        println!(
+        outln!(
             "  segmentation on its worker: {} requested, {} completed, {} failed, {} superseded, \
              {} dropped; mask applied {:.1} frames after its trigger on average ({} at most)",
             s.requested,
@@ -94,19 +94,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s.dropped,
             s.mean_lag_frames(),
             s.lag_frames_max
-        );
+        )?;
     }
     for c in rotrack::infer::take_choices() {
-        println!(
+        outln!(
             "  {}: `{}` backend ({}) for {}",
-            c.at, c.kind, c.why, c.model
-        );
+            c.at,
+            c.kind,
+            c.why,
+            c.model
+        )?;
     }
     if out.motion_failures > 0 {
-        println!(
+        outln!(
             "  motion compensation fell back to identity on {} frames",
             out.motion_failures
-        );
+        )?;
     }
     Ok(())
 }

@@ -52,7 +52,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let s = generate(&scenario, args.seed, &args.out, &opts)
         .with_context(|| format!("generating {} into {}", args.scenario, args.out.display()))?;
-    println!(
+    outln!(
         "wrote {} frames to {} in {:.1} s ({:.0} frames/s): {} gt boxes (mean visibility {:.2}), {} detections, {} IMU samples",
         s.frames,
         s.dir.display(),
@@ -62,6 +62,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         s.mean_visibility,
         s.detections,
         s.imu_samples
-    );
+    )?;
     Ok(())
 }
