@@ -67,6 +67,7 @@ fn occlusion_config() -> DepthJumpConfig {
 /// MobileSAM on ONNX Runtime (2 threads) from `encoder.onnx` and `decoder.onnx` in `dir`.
 fn mobilesam_segmenter(dir: &std::path::Path) -> Result<Box<dyn Segmenter>> {
     let loader = rotrack_infer_ort::OrtLoader::new(rotrack_infer_ort::OrtConfig {
+        spin_wait: None,
         threads: 2,
         library: None,
     });

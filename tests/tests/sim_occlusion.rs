@@ -207,10 +207,11 @@ fn occlusion_handling_keeps_the_point_on_occluded_targets() -> anyhow::Result<()
 
 /// Asynchronous segmentation with the results applied a fixed number of frames after each request
 /// (so that the runs are reproducible): 10 and 25 frames bracket MobileSAM's encoder on ONNX
-/// Runtime at 30 fps on two cores (0.3-0.9 s). Holding the target while its mask is computed
+/// Runtime at 30 fps on two cores (0.3-0.9 s), 100 frames the 3-4 s it takes on one thread beside
+/// YOLOX at camera rate (`configs/rotrack-full.toml`, BENCHMARKS.md). Holding the target while its mask is computed
 /// (`interim = "hold"`) keeps the median 3D error on occluded frames within 0.05 m of the
 /// synchronous run at 10 frames; the box's depth layer in the meantime (`interim = "depth"`, as
-/// `configs/rotrack-full.toml` runs) keeps it there at 25. Two runs give the same results.
+/// `configs/rotrack-full.toml` runs) keeps it there at 25 and 100. Two runs give the same results.
 #[test]
 fn asynchronous_segmentation_keeps_the_3d_accuracy_and_is_reproducible() -> anyhow::Result<()> {
     let make =
@@ -219,12 +220,13 @@ fn asynchronous_segmentation_keeps_the_3d_accuracy_and_is_reproducible() -> anyh
         queue: 2,
         lag_frames: Some(lag),
     };
-    let variants: [(Variant<'_>, &str); 5] = [
+    let variants: [(Variant<'_>, &str); 6] = [
         ((&make, Schedule::Sync, Interim::Hold), "sync"),
         ((&make, lagged(10), Interim::Hold), "lag 10, hold"),
         ((&make, lagged(10), Interim::Hold), "lag 10, hold (again)"),
         ((&make, lagged(10), Interim::Depth), "lag 10, depth layer"),
         ((&make, lagged(25), Interim::Depth), "lag 25, depth layer"),
+        ((&make, lagged(100), Interim::Depth), "lag 100, depth layer"),
     ];
     let o = evaluate_all(&variants.iter().map(|v| v.0).collect::<Vec<_>>())?;
     let sync = &o[0];
@@ -241,7 +243,7 @@ fn asynchronous_segmentation_keeps_the_3d_accuracy_and_is_reproducible() -> anyh
             sync.frames_segmented
         );
     }
-    for v in [1, 3, 4] {
+    for v in [1, 3, 4, 5] {
         assert!(
             (o[v].median_handled_m - sync.median_handled_m).abs() <= 0.05,
             "{}: median {:.3} m against {:.3} m in sync",
@@ -289,6 +291,7 @@ fn occlusion_handling_with_mobilesam_on_ort() -> anyhow::Result<()> {
     };
     let make = || -> anyhow::Result<Box<dyn Segmenter>> {
         let loader = rotrack_infer_ort::OrtLoader::new(rotrack_infer_ort::OrtConfig {
+            spin_wait: None,
             threads: 2,
             library: None,
         });

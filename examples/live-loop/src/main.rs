@@ -140,7 +140,7 @@ fn main() -> Result<()> {
             t0 + Duration::from_secs_f64((r.timestamp - t_first) / args.pace)
         }
     };
-    let (mut compute_ms, mut e2e_ms) = (Vec::new(), Vec::new());
+    let (mut compute_ms, mut e2e_ms, mut trigger_ms) = (Vec::new(), Vec::new(), Vec::new());
     let (mut dropped, mut next_imu) = (0usize, 0usize);
     let t0 = Instant::now();
     let mut i = 0;
@@ -171,6 +171,9 @@ fn main() -> Result<()> {
             .with_context(|| format!("frame {}", r.index))?;
         let latency = out.latency.as_secs_f64() * 1e3;
         compute_ms.push(latency);
+        if out.stats.segmented {
+            trigger_ms.push(latency);
+        }
         e2e_ms.push(Instant::now().saturating_duration_since(at).as_secs_f64() * 1e3);
         if !args.quiet {
             let mut line = format!(
@@ -221,6 +224,8 @@ fn main() -> Result<()> {
         "wall_s": wall,
         "processed_per_s": processed as f64 / wall,
         "latency_ms": { "p50": percentile(&c, 0.5), "p99": percentile(&c, 0.99), "max": c.last().copied().unwrap_or(0.0) },
+        "trigger_frames": trigger_ms.len(),
+        "trigger_latency_max_ms": trigger_ms.iter().copied().fold(0.0, f64::max),
         "end_to_end_ms": { "p50": percentile(&e, 0.5), "p99": percentile(&e, 0.99), "max": e.last().copied().unwrap_or(0.0) },
         "segmentation": seg.map(|s| serde_json::json!({
             "requested": s.requested, "completed": s.completed, "failed": s.failed,
@@ -235,7 +240,8 @@ fn main() -> Result<()> {
     });
     eprintln!(
         "{}: {processed} of {} frames in {wall:.1} s ({:.1} processed/s, {dropped} dropped); \
-         latency p50 {:.1} / p99 {:.1} / max {:.1} ms (end to end p99 {:.1} ms)",
+         latency p50 {:.1} / p99 {:.1} / max {:.1} ms (end to end p99 {:.1} ms; {} frames \
+         sent requests to the segmenter, the slowest in {:.1} ms)",
         name,
         recorded.len(),
         processed as f64 / wall,
@@ -243,6 +249,8 @@ fn main() -> Result<()> {
         percentile(&c, 0.99),
         c.last().copied().unwrap_or(0.0),
         percentile(&e, 0.99),
+        trigger_ms.len(),
+        trigger_ms.iter().copied().fold(0.0, f64::max),
     );
     if let Some(s) = seg {
         eprintln!(

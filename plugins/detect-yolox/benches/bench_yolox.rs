@@ -61,6 +61,7 @@ fn detector(kind: &str) -> Option<YoloxDetector> {
     } else {
         std::env::var_os("ORT_DYLIB_PATH")?;
         OrtLoader::new(OrtConfig {
+            spin_wait: None,
             threads,
             library: None,
         })

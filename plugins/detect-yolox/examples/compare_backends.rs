@@ -44,6 +44,7 @@ fn main() -> anyhow::Result<()> {
         names.push("ort");
         dets.push(
             OrtLoader::new(OrtConfig {
+                spin_wait: None,
                 threads,
                 library: None,
             })

@@ -56,6 +56,7 @@ fn native(model: &Path) -> Result<Box<dyn InferenceBackend>, InferError> {
 fn ort_loader() -> Option<OrtLoader> {
     match std::env::var_os("ORT_DYLIB_PATH") {
         Some(p) if Path::new(&p).is_file() => Some(OrtLoader::new(OrtConfig {
+            spin_wait: None,
             threads: 2,
             library: None,
         })),

@@ -171,6 +171,7 @@ fn yolox_matches_tract_and_ort() -> anyhow::Result<()> {
     match std::env::var_os("ORT_DYLIB_PATH") {
         Some(p) if Path::new(&p).is_file() => {
             let mut ort = OrtLoader::new(OrtConfig {
+                spin_wait: None,
                 threads: 2,
                 library: None,
             })

@@ -11,7 +11,9 @@
 //!
 //! Config (`[detector.backend] kind = "ort"`):
 //! - `threads` — intra-op threads, default `0` (every core);
-//! - `library` — path of `libonnxruntime.so`, default: the `ORT_DYLIB_PATH` environment variable.
+//! - `library` — path of `libonnxruntime.so`, default: the `ORT_DYLIB_PATH` environment variable;
+//! - `spin_wait` — whether idle threads spin-wait for the next run (ONNX Runtime's default when
+//!   absent; `false` when the model shares the cores with other work).
 
 use std::borrow::Cow;
 use std::path::{Path, PathBuf};
@@ -42,6 +44,11 @@ pub struct OrtConfig {
     /// Path of the ONNX Runtime shared library; `ORT_DYLIB_PATH` when absent.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub library: Option<PathBuf>,
+    /// Whether idle intra-op threads spin-wait for the next run (ONNX Runtime's default, when
+    /// absent). `false` gives the cores back between runs: for models that share the CPU with
+    /// other work, such as a detector beside a segmenter on its worker thread.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spin_wait: Option<bool>,
 }
 
 fn unavailable(message: impl Into<String>) -> InferError {
@@ -163,12 +170,18 @@ impl OrtBackend {
             path: path.into(),
             message: e.to_string(),
         };
-        let session = Session::builder(&env)
+        let mut builder = Session::builder(&env)
             .map_err(|e| invalid(&e))?
             .with_intra_threads(thread_count(config.threads))
-            .map_err(|e| invalid(&e))?
-            .commit_from_file(path)
             .map_err(|e| invalid(&e))?;
+        if let Some(spin) = config.spin_wait {
+            builder = builder
+                .with_intra_op_spinning(spin)
+                .map_err(|e| invalid(&e))?
+                .with_inter_op_spinning(spin)
+                .map_err(|e| invalid(&e))?;
+        }
+        let session = builder.commit_from_file(path).map_err(|e| invalid(&e))?;
         let inputs = session
             .inputs()
             .iter()

@@ -8,6 +8,7 @@ use rotrack_infer_ort::{library_path, OrtConfig, OrtLoader};
 #[test]
 fn a_missing_library_is_reported_as_unavailable() {
     let cfg = OrtConfig {
+        spin_wait: None,
         threads: 1,
         library: Some(PathBuf::from("/nonexistent/libonnxruntime.so")),
     };
@@ -29,6 +30,7 @@ fn a_file_that_is_not_a_library_is_an_error() {
     std::fs::write(fake.path(), b"not a shared object").unwrap();
     let model = tempfile::NamedTempFile::new().unwrap();
     let cfg = OrtConfig {
+        spin_wait: None,
         threads: 1,
         library: Some(fake.path().to_path_buf()),
     };

@@ -45,6 +45,7 @@ fn sam(loader: &dyn BackendLoader, shared: &Path) -> MobileSam {
 fn ort_loader() -> Option<OrtLoader> {
     match std::env::var_os("ORT_DYLIB_PATH") {
         Some(p) if Path::new(&p).is_file() => Some(OrtLoader::new(OrtConfig {
+            spin_wait: None,
             threads: 2,
             library: None,
         })),

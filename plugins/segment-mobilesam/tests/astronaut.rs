@@ -156,6 +156,7 @@ fn ort_segments_the_astronaut_and_reuses_the_embedding() -> anyhow::Result<()> {
     }
     run_reference(
         &OrtLoader::new(OrtConfig {
+            spin_wait: None,
             threads: 2,
             library: None,
         }),
