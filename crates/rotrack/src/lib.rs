@@ -13,6 +13,11 @@ pub use rotrack_locate as locate;
 pub use rotrack_pipeline as pipeline;
 pub use rotrack_track as track;
 
+/// The streaming API for a robot's loop: build a tracker from a config, push IMU samples as they
+/// arrive and each frame (with or without its detections), get tracks and 3D points back
+/// (`examples/live-loop`).
+pub use rotrack_pipeline::{CameraSetup, ImuStream, LiveFrame, LiveOutput, LiveTracker};
+
 // Plugins: referenced so the linker keeps their registrations.
 use rotrack_assoc_byte as _;
 use rotrack_detect_motfile as _;

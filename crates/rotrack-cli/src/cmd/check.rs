@@ -67,6 +67,28 @@ fn check_table(role: &str, at: &str, t: &toml::Table, source: &str) -> anyhow::R
     };
     let mut fields = t.clone();
     fields.remove("kind");
+    if role == "backend" {
+        // `fallback`: the backends tried in order when this one fails to load (the loader's key).
+        if let Some(list) = fields.remove("fallback") {
+            let toml::Value::Array(list) = list else {
+                anyhow::bail!("invalid config for {at} in {source}: `fallback` must be a list");
+            };
+            for (i, entry) in list.iter().enumerate() {
+                let table = match entry {
+                    toml::Value::String(kind) => {
+                        toml::Table::from_iter([("kind".to_string(), kind.clone().into())])
+                    }
+                    toml::Value::Table(t) => t.clone(),
+                    other => anyhow::bail!(
+                        "invalid config for {at}.fallback[{i}] in {source}: expected a kind or a \
+                         table, found {}",
+                        other.type_str()
+                    ),
+                };
+                check_table("backend", &format!("{at}.fallback[{i}]"), &table, source)?;
+            }
+        }
+    }
     if let Err(e) = (f.check)(&fields) {
         let message = config_message(e);
         anyhow::bail!("invalid config for {at} `{kind}` in {source}: {message}");
@@ -150,5 +172,11 @@ mod tests {
         assert!(e.to_string().contains("only `threads`"), "{e}");
         let t: toml::Table = toml::from_str("kind = \"auto\"\nthreads = 2").unwrap();
         check_table("backend", "detector.backend", &t, "x.toml").unwrap();
+        let t: toml::Table = toml::from_str(
+            "kind = \"ort\"\nfallback = [\"tract\", { kind = \"tract\", threads = -1 }]",
+        )
+        .unwrap();
+        let e = check_table("backend", "detector.backend", &t, "x.toml").unwrap_err();
+        assert!(e.to_string().contains("fallback[1]"), "{e}");
     }
 }
