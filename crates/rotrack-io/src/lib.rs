@@ -13,12 +13,14 @@
 //!
 //! Errors are [`rotrack_core::Error`] values that name the file and line.
 
+pub mod atomic;
 pub mod images;
 pub mod imu_stream;
 pub mod mot;
 pub mod rgbd;
 pub mod source;
 
+pub use atomic::{write_atomic, write_atomic_bytes};
 pub use imu_stream::ImuStream;
 pub use mot::{read_detections, write_results, SeqInfo};
 pub use rgbd::{CameraFile, GtPoint, RgbdSequence, RgbdWriter};

@@ -202,17 +202,18 @@ pub fn format_result(t: &TrackOutput) -> String {
     )
 }
 
-/// Writes results in the MOTChallenge format, creating parent folders.
+/// Writes results in the MOTChallenge format, creating parent folders. The file is written
+/// atomically ([`crate::atomic::write_atomic`]): on error nothing is left under `path`.
 pub fn write_results(path: &Path, tracks: &[TrackOutput]) -> Result<()> {
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
     }
-    let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
-    let mut w = std::io::BufWriter::new(file);
-    for t in tracks {
-        writeln!(w, "{}", format_result(t)).map_err(|e| Error::io(path, e))?;
-    }
-    w.flush().map_err(|e| Error::io(path, e))
+    crate::atomic::write_atomic(path, |w| {
+        for t in tracks {
+            writeln!(w, "{}", format_result(t))?;
+        }
+        Ok(())
+    })
 }
 
 /// One row of a MOTChallenge results or ground-truth file.
@@ -669,5 +670,37 @@ mod tests {
         }
         eprintln!("seqinfo.ini + det.txt: {ok} mutations parsed, {refused} refused");
         assert!(ok > 300 && refused > 300, "{ok} parsed, {refused} refused");
+    }
+
+    #[test]
+    fn write_results_is_atomic_and_leaves_no_temporary_on_error() {
+        let dir = std::env::temp_dir().join(format!("rotrack-mot-atomic-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let track = TrackOutput {
+            frame: 1,
+            id: 2,
+            bbox: BBox::new(0.0, 0.0, 10.0, 20.0),
+            score: 0.5,
+            point: None,
+        };
+        let ok = dir.join("sub").join("seq.txt");
+        write_results(&ok, &[track]).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&ok).unwrap(),
+            "1,2,0.0000,0.0000,10.0000,20.0000,0.5000,-1,-1,-1\n"
+        );
+        // The final name is taken by a non-empty folder: the rename fails after the data was written.
+        let bad = dir.join("sub").join("busy.txt");
+        std::fs::create_dir_all(bad.join("x")).unwrap();
+        let err = write_results(&bad, &[track]).unwrap_err().to_string();
+        assert!(err.contains("busy.txt"), "{err}");
+        assert!(bad.is_dir());
+        let mut names: Vec<String> = std::fs::read_dir(dir.join("sub"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["busy.txt", "seq.txt"]);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

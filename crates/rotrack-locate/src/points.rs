@@ -24,6 +24,32 @@ pub fn source_name(source: PointSource) -> &'static str {
     }
 }
 
+fn write_atomic<F>(path: &Path, write: F) -> Result<()>
+where
+    F: FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+{
+    static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "points.csv".into());
+    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let tmp = path.with_file_name(format!("{name}.tmp-{}-{n}", std::process::id()));
+    let result = (|| -> std::io::Result<()> {
+        let mut w = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
+        write(&mut w)?;
+        w.flush()?;
+        let file = w.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        drop(file);
+        std::fs::rename(&tmp, path)
+    })();
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::io(path, e)
+    })
+}
+
 /// One CSV row for a track that has a point, `None` otherwise.
 pub fn format_point_row(t: &TrackOutput) -> Option<String> {
     let p = t.point?;
@@ -41,16 +67,18 @@ pub fn format_point_row(t: &TrackOutput) -> Option<String> {
     ))
 }
 
-/// Writes the points of `tracks` (those that have one) to `path`.
+/// Writes the points of `tracks` (those that have one) to `path`, atomically: into
+/// `<name>.tmp-<pid>-<n>` beside it, flushed, fsynced and renamed over `path`. On error nothing is
+/// left under `path` and the temporary is removed. (The same scheme as `rotrack_io::write_atomic`;
+/// this crate does not depend on `rotrack-io`.)
 pub fn write_points_csv(path: &Path, tracks: &[TrackOutput]) -> Result<()> {
-    let io = |e| Error::io(path, e);
-    let file = std::fs::File::create(path).map_err(io)?;
-    let mut w = std::io::BufWriter::new(file);
-    writeln!(w, "{POINTS_HEADER}").map_err(io)?;
-    for row in tracks.iter().filter_map(format_point_row) {
-        writeln!(w, "{row}").map_err(io)?;
-    }
-    w.flush().map_err(io)
+    write_atomic(path, |w| {
+        writeln!(w, "{POINTS_HEADER}")?;
+        for row in tracks.iter().filter_map(format_point_row) {
+            writeln!(w, "{row}")?;
+        }
+        Ok(())
+    })
 }
 
 #[cfg(test)]
@@ -93,5 +121,23 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(msg.contains("/nonexistent/dir/p.csv"), "{msg}");
+    }
+
+    #[test]
+    fn a_failed_write_leaves_no_file_and_no_temporary() {
+        let dir = std::env::temp_dir().join(format!("rotrack-points-fail-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        // The final name is a non-empty folder, so the last step (the rename) fails.
+        let path = dir.join("points.csv");
+        std::fs::create_dir_all(path.join("x")).unwrap();
+        let msg = write_points_csv(&path, &[]).unwrap_err().to_string();
+        assert!(msg.contains("points.csv"), "{msg}");
+        let names: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["points.csv"]);
+        assert!(path.is_dir());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
