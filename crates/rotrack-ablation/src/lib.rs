@@ -3,8 +3,9 @@
 //! What users came for: compare tracker variants on the same sequences and see why one wins.
 //!
 //! - [`run_ablation`] runs every config on every sequence (rayon across jobs, a progress bar),
-//!   writes each job's MOTChallenge results as soon as it finishes (an interrupted run keeps them;
-//!   `resume` reuses them), evaluates with `rotrack-eval`, and [`report::write_report`] writes a report
+//!   writes each job's MOTChallenge results as soon as it finishes, with a [`manifest`] beside them
+//!   (an interrupted run keeps them; `resume` reuses those whose manifest matches the current config
+//!   and sequence and whose results file is complete, and runs the others again), evaluates with `rotrack-eval`, and [`report::write_report`] writes a report
 //!   folder: `report.md`, `metrics.csv` (every metric per config and sequence and COMBINED;
 //!   deterministic), `timing.csv` (ms per frame of each stage and FPS per config), `frames.csv`
 //!   (per-frame stage timings and Kalman prediction error) and PNG plots ([`plots`]).
@@ -12,9 +13,12 @@
 //!   rotation the gyro predicts with the rotation image-based camera motion compensation measures,
 //!   over a whole sequence (a least-squares fit with faer).
 //!
-//! A config that fails to parse or build is reported as failed (with its error) and the others go on.
+//! A config that fails to parse or build, or whose `name` is not a plain file name, is reported as
+//! failed (with its error) and the others go on. Every file is written atomically
+//! ([`rotrack_io::write_atomic`]), so none is left half-written under its final name.
 
 pub mod calibrate;
+pub mod manifest;
 pub mod plots;
 pub mod report;
 pub mod runner;

@@ -9,11 +9,9 @@ use crate::plots::{line_panels, metric_bars, motion_sample};
 use crate::runner::{AblationResult, JobResult, JobStatus};
 use crate::{machine_name, AblationError, Result};
 
+/// Writes a report file atomically: on error nothing is left under `path`.
 fn write(path: &Path, text: &str) -> Result<()> {
-    std::fs::write(path, text).map_err(|e| AblationError::Report {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    })
+    rotrack_io::write_atomic_bytes(path, text.as_bytes()).map_err(AblationError::Core)
 }
 
 const METRIC_HEADER: &str = "config,sequence,status,HOTA,DetA,AssA,DetRe,DetPr,AssRe,AssPr,LocA,MOTA,MOTP,MODA,IDF1,IDR,IDP,IDSW,Frag,FP,FN,MT,PT,ML,Recall,Precision";
@@ -64,14 +62,11 @@ impl TimingRow {
     }
 }
 
-/// Timing of a config over all its jobs that ran now.
+/// Timing of a config over all its jobs that ran now or were reused (timings from the manifest).
 pub fn timing_of(result: &AblationResult, config: &str) -> TimingRow {
     let mut r = TimingRow::default();
     let (mut d, mut m, mut t, mut l) = (0.0, 0.0, 0.0, 0.0);
-    for j in result
-        .jobs_of(config)
-        .filter(|j| j.status == JobStatus::Done)
-    {
+    for j in result.jobs_of(config).filter(|j| j.has_run_data()) {
         r.frames += j.timings.frames;
         d += j.timings.detect.as_secs_f64();
         m += j.timings.motion.as_secs_f64();
@@ -124,7 +119,7 @@ pub fn write_report(result: &AblationResult, out: &Path) -> Result<PathBuf> {
     );
     let mut frames = String::from("config,sequence,frame,detect_ms,motion_ms,track_ms,detections,prediction_error_px,roll_deg,center_du_px,center_dv_px\n");
     for j in &result.jobs {
-        if j.status != JobStatus::Done {
+        if !j.has_run_data() {
             continue;
         }
         let t = &j.timings;
@@ -356,7 +351,7 @@ fn motion_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<bool> 
     for j in result
         .jobs
         .iter()
-        .filter(|j| j.sequence == seq && j.status == JobStatus::Done)
+        .filter(|j| j.sequence == seq && j.has_run_data())
     {
         dir = Some(j.sequence_dir.clone());
         if j.warps.iter().any(|w| !w.is_identity()) {
@@ -409,7 +404,7 @@ fn prediction_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<bo
     let series: Vec<(String, Vec<(f64, f64)>)> = result
         .jobs
         .iter()
-        .filter(|j| j.sequence == seq && j.status == JobStatus::Done)
+        .filter(|j| j.sequence == seq && j.has_run_data())
         .map(|j| {
             (
                 j.config.clone(),
@@ -442,7 +437,7 @@ fn points_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<bool> 
     let jobs: Vec<&JobResult> = result
         .jobs
         .iter()
-        .filter(|j| j.sequence == seq && j.status == JobStatus::Done && !j.points.is_empty())
+        .filter(|j| j.sequence == seq && j.has_run_data() && !j.points.is_empty())
         .collect();
     let Some(first) = jobs.first() else {
         return Ok(false);

@@ -9,9 +9,13 @@ use rotrack_eval::{
     evaluate_sequence, BenchmarkChoice, SequenceCounts, SequenceEval, SequenceInput, COMBINED,
 };
 use rotrack_pipeline::{
-    run_sequence, sequence_name, FrameStats, PipelineConfig, RunOptions, StageTimings,
+    run_sequence, sequence_name, FrameStats, PipelineConfig, RunOptions, RunOutput, StageTimings,
 };
 
+use crate::manifest::{
+    check_reuse, config_digest, count_rows, manifest_path, sequence_frames, sequence_key, JobKey,
+    JobManifest, MANIFEST_VERSION,
+};
 use crate::Result;
 
 /// What to run.
@@ -25,7 +29,9 @@ pub struct AblationPlan {
     pub out: PathBuf,
     /// Override every sequence's frame rate.
     pub frame_rate: Option<f64>,
-    /// Reuse results files already in `out/results` instead of running those jobs again.
+    /// Reuse results files already in `out/results` instead of running those jobs again, when
+    /// their manifest matches the current config and sequence and the results file is complete
+    /// ([`crate::manifest::check_reuse`]); other jobs are run again.
     pub resume: bool,
     /// Show a progress bar.
     pub progress: bool,
@@ -47,7 +53,8 @@ pub struct ConfigEntry {
 pub enum JobStatus {
     /// Ran now.
     Done,
-    /// Results reused from an earlier run (`resume`); no timings.
+    /// Results reused from an earlier run (`resume`); timings and per-frame data come from the
+    /// job's manifest.
     Reused,
     /// Failed, with the error.
     Failed(String),
@@ -80,6 +87,15 @@ pub struct JobResult {
     pub results_path: PathBuf,
     /// 3D target points `(frame, track id, xyz)`, when the config locates targets.
     pub points: Vec<(u32, u64, [f64; 3])>,
+    /// With `resume`: why an earlier result was not reused and the job ran again.
+    pub redo_reason: Option<String>,
+}
+
+impl JobResult {
+    /// Whether the job has timings and per-frame data: it ran now or was reused from a manifest.
+    pub fn has_run_data(&self) -> bool {
+        matches!(self.status, JobStatus::Done | JobStatus::Reused)
+    }
 }
 
 /// Everything an ablation produced.
@@ -102,16 +118,58 @@ impl AblationResult {
     }
 }
 
+/// Whether `name` is a plain file name: letters, digits, `-`, `_` and `.`, not starting with `.`
+/// (so `results/<name>/` stays inside the report folder).
+pub fn is_plain_name(name: &str) -> bool {
+    !name.is_empty()
+        && !name.starts_with('.')
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+}
+
+/// `s` with every character that [`is_plain_name`] refuses replaced by `_`.
+fn plain(s: &str) -> String {
+    let t: String = s
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    match t.strip_prefix('.') {
+        Some(rest) => format!("_{rest}"),
+        None if t.is_empty() => "config".into(),
+        None => t,
+    }
+}
+
 fn unique_names(paths: &[PathBuf]) -> Vec<ConfigEntry> {
     let mut out: Vec<ConfigEntry> = Vec::new();
     for p in paths {
-        let config = PipelineConfig::from_file(p).map_err(|e| e.to_string());
+        let mut config = PipelineConfig::from_file(p).map_err(|e| e.to_string());
+        let stem = || {
+            plain(
+                &p.file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+            )
+        };
         let base = match &config {
-            Ok(c) => c.name.clone(),
-            Err(_) => p
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "config".into()),
+            Ok(c) if is_plain_name(&c.name) => c.name.clone(),
+            Ok(c) => {
+                let msg = format!(
+                    "{}: config name {:?} is not a plain file name (letters, digits, '-', '_', '.', not starting with '.')",
+                    p.display(),
+                    c.name
+                );
+                config = Err(msg);
+                stem()
+            }
+            Err(_) => stem(),
         };
         let mut name = base.clone();
         let mut k = 2;
@@ -135,7 +193,16 @@ pub fn results_path(out: &Path, config: &str, sequence: &str) -> PathBuf {
         .join(format!("{sequence}.txt"))
 }
 
-fn run_job(plan: &AblationPlan, entry: &ConfigEntry, seq_dir: &Path) -> JobResult {
+/// Runs one config on one sequence folder (normally [`run_sequence`]).
+pub type SequenceRunner<'a> =
+    dyn Fn(&PipelineConfig, &Path, &RunOptions) -> rotrack_core::Result<RunOutput> + Sync + 'a;
+
+fn run_job(
+    plan: &AblationPlan,
+    entry: &ConfigEntry,
+    seq_dir: &Path,
+    runner: &SequenceRunner<'_>,
+) -> JobResult {
     let sequence = sequence_name(seq_dir);
     let results = results_path(&plan.out, &entry.name, &sequence);
     let mut job = JobResult {
@@ -151,6 +218,7 @@ fn run_job(plan: &AblationPlan, entry: &ConfigEntry, seq_dir: &Path) -> JobResul
         motion_failures: 0,
         results_path: results.clone(),
         points: Vec::new(),
+        redo_reason: None,
     };
     let cfg = match &entry.config {
         Ok(c) => c,
@@ -159,16 +227,56 @@ fn run_job(plan: &AblationPlan, entry: &ConfigEntry, seq_dir: &Path) -> JobResul
             return job;
         }
     };
-    if plan.resume && results.is_file() {
+    let key = match config_digest(&entry.path) {
+        Ok(digest) => JobKey {
+            config: entry.name.clone(),
+            config_digest: digest,
+            sequence_dir: sequence_key(seq_dir),
+            sequence_frames: sequence_frames(seq_dir),
+            frame_rate: plan.frame_rate,
+        },
+        Err(e) => {
+            job.status = JobStatus::Failed(e);
+            return job;
+        }
+    };
+    let reused = if plan.resume {
+        match check_reuse(&results, &key) {
+            Ok(m) => Some(m),
+            Err(why) => {
+                tracing::info!(config = %entry.name, sequence = %sequence, reason = %why, "redoing job");
+                job.redo_reason = Some(why);
+                None
+            }
+        }
+    } else {
+        None
+    };
+    if let Some(m) = reused {
         job.status = JobStatus::Reused;
+        job.frames = m.frames;
+        job.timings = (&m.timings).into();
+        job.frame_stats = m.frame_stats.iter().map(Into::into).collect();
+        job.warps = m.warps.iter().map(Into::into).collect();
+        job.motion_failures = m.motion_failures;
+        job.points = m.points;
     } else {
         let opts = RunOptions {
             frame_rate: plan.frame_rate,
             keep_warps: true,
         };
-        match run_sequence(cfg, seq_dir, &opts) {
+        // A manifest left from an earlier run must not vouch for the results written now.
+        let mpath = manifest_path(&results);
+        if let Err(e) = std::fs::remove_file(&mpath) {
+            if e.kind() != std::io::ErrorKind::NotFound {
+                job.status = JobStatus::Failed(format!("removing {}: {e}", mpath.display()));
+                return job;
+            }
+        }
+        match runner(cfg, seq_dir, &opts) {
             Ok(out) => {
                 if let Err(e) = rotrack_io::write_results(&results, &out.tracks) {
+                    tracing::warn!(config = %entry.name, sequence = %sequence, error = %e, "writing results failed");
                     job.status = JobStatus::Failed(e.to_string());
                     return job;
                 }
@@ -182,6 +290,11 @@ fn run_job(plan: &AblationPlan, entry: &ConfigEntry, seq_dir: &Path) -> JobResul
                     .iter()
                     .filter_map(|t| t.point.map(|p| (t.frame, t.id, p.xyz)))
                     .collect();
+                if let Err(e) = write_manifest(&job, key, &results) {
+                    tracing::warn!(config = %entry.name, sequence = %sequence, error = %e, "writing the manifest failed");
+                    job.status = JobStatus::Failed(e);
+                    return job;
+                }
             }
             Err(e) => {
                 tracing::warn!(config = %entry.name, sequence = %sequence, error = %e, "job failed");
@@ -201,9 +314,38 @@ fn run_job(plan: &AblationPlan, entry: &ConfigEntry, seq_dir: &Path) -> JobResul
     job
 }
 
+/// Writes the manifest of a job that ran now, after its results file.
+fn write_manifest(job: &JobResult, key: JobKey, results: &Path) -> std::result::Result<(), String> {
+    let (rows, results_bytes) =
+        count_rows(results).map_err(|e| format!("reading {}: {e}", results.display()))?;
+    let m = JobManifest {
+        version: MANIFEST_VERSION,
+        key,
+        frames: job.frames,
+        rows,
+        results_bytes,
+        timings: (&job.timings).into(),
+        motion_failures: job.motion_failures,
+        frame_stats: job.frame_stats.iter().map(Into::into).collect(),
+        warps: job.warps.iter().map(Into::into).collect(),
+        points: job.points.clone(),
+    };
+    let path = manifest_path(results);
+    let text = serde_json::to_vec(&m).map_err(|e| format!("{}: {e}", path.display()))?;
+    rotrack_io::write_atomic_bytes(&path, &text).map_err(|e| e.to_string())
+}
+
 /// Runs the plan: every config on every sequence, in parallel across jobs. Results files are written
 /// as jobs finish; the report is written by [`crate::report::write_report`].
 pub fn run_ablation(plan: &AblationPlan) -> Result<AblationResult> {
+    run_ablation_with(plan, &run_sequence)
+}
+
+/// [`run_ablation`] with another way to run a config on a sequence (tests use a stand-in).
+pub fn run_ablation_with(
+    plan: &AblationPlan,
+    runner: &SequenceRunner<'_>,
+) -> Result<AblationResult> {
     std::fs::create_dir_all(&plan.out).map_err(|e| rotrack_core::Error::io(&plan.out, e))?;
     let configs = unique_names(&plan.configs);
     let pairs: Vec<(usize, &PathBuf)> = (0..configs.len())
@@ -221,7 +363,7 @@ pub fn run_ablation(plan: &AblationPlan) -> Result<AblationResult> {
     let jobs: Vec<JobResult> = pairs
         .par_iter()
         .map(|&(c, s)| {
-            let j = run_job(plan, &configs[c], s);
+            let j = run_job(plan, &configs[c], s, runner);
             bar.set_message(format!("{} on {}", j.config, j.sequence));
             bar.inc(1);
             j
@@ -245,4 +387,260 @@ pub fn run_ablation(plan: &AblationPlan) -> Result<AblationResult> {
         jobs,
         combined,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rotrack_core::{BBox, TrackOutput};
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    const FRAMES: u32 = 6;
+
+    fn tmp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!(
+            "rotrack-ablation-runner-{}-{name}",
+            std::process::id()
+        ));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    /// A tiny MOT sequence: `FRAMES` frames, one person standing still, with ground truth.
+    fn sequence(dir: &Path) -> PathBuf {
+        let seq = dir.join("seqs").join("tiny");
+        std::fs::create_dir_all(seq.join("gt")).unwrap();
+        std::fs::write(
+            seq.join("seqinfo.ini"),
+            format!("[Sequence]\nname=tiny\nimDir=img1\nframeRate=30\nseqLength={FRAMES}\nimWidth=640\nimHeight=480\nimExt=.jpg\n"),
+        )
+        .unwrap();
+        let gt: String = (1..=FRAMES)
+            .map(|f| format!("{f},1,100,100,50,120,1,1,1\n"))
+            .collect();
+        std::fs::write(seq.join("gt").join("gt.txt"), gt).unwrap();
+        seq
+    }
+
+    /// A config file: `head` (its name, ...) and stages that parse (the stand-in runner never builds
+    /// them, so no plugin is needed).
+    fn config(dir: &Path, file: &str, head: &str) -> PathBuf {
+        let p = dir.join(file);
+        let body = format!("{head}\n[detector]\nkind = \"motfile\"\npath = \"{{sequence_dir}}/det/det.txt\"\n\n[associator]\nkind = \"byte\"\n");
+        std::fs::write(&p, body).unwrap();
+        p
+    }
+
+    /// A stand-in for the pipeline: one track on the true box on every frame; counts its calls.
+    fn runner(
+        calls: &AtomicUsize,
+    ) -> impl Fn(&PipelineConfig, &Path, &RunOptions) -> rotrack_core::Result<RunOutput> + Sync + '_
+    {
+        move |cfg, dir, _| {
+            calls.fetch_add(1, Ordering::SeqCst);
+            let n = rotrack_io::SeqInfo::read(dir)?.seq_length;
+            let tracks = (1..=n)
+                .map(|frame| TrackOutput {
+                    frame,
+                    id: 1,
+                    bbox: BBox::from_tlwh(100.0, 100.0, 50.0, 120.0),
+                    score: 0.9,
+                    point: None,
+                })
+                .collect();
+            Ok(RunOutput {
+                sequence: sequence_name(dir),
+                config: cfg.name.clone(),
+                frames: n,
+                tracks,
+                timings: StageTimings {
+                    frames: n as u64,
+                    detect: std::time::Duration::from_micros(1500),
+                    ..Default::default()
+                },
+                motion_failures: 0,
+                warps: vec![Warp::default(); n as usize],
+                frame_stats: (1..=n)
+                    .map(|frame| FrameStats {
+                        frame,
+                        detect_ms: 0.25,
+                        detections: 1,
+                        ..Default::default()
+                    })
+                    .collect(),
+                locate: None,
+                segments: None,
+            })
+        }
+    }
+
+    fn job<'a>(r: &'a AblationResult, config: &str) -> &'a JobResult {
+        r.jobs.iter().find(|j| j.config == config).unwrap()
+    }
+
+    #[test]
+    fn resume_reuses_intact_jobs_and_redoes_truncated_or_changed_ones() {
+        let dir = tmp("resume");
+        let seq = sequence(&dir);
+        let a = config(&dir, "a.toml", "name = \"a\"\n");
+        let b = config(&dir, "b.toml", "name = \"b\"\n");
+        let mut plan = AblationPlan {
+            configs: vec![a.clone(), b.clone()],
+            sequences: vec![seq],
+            out: dir.join("out"),
+            ..Default::default()
+        };
+        let calls = AtomicUsize::new(0);
+        let first = run_ablation_with(&plan, &runner(&calls)).unwrap();
+        assert_eq!(
+            calls.load(Ordering::SeqCst),
+            2,
+            "{:?}",
+            first.jobs.iter().map(|j| &j.status).collect::<Vec<_>>()
+        );
+        for j in &first.jobs {
+            assert_eq!(
+                j.status,
+                JobStatus::Done,
+                "{}: {:?}",
+                j.config,
+                first.configs[0].config
+            );
+            assert!(manifest_path(&j.results_path).is_file());
+            assert!(j.eval.as_ref().unwrap().scores.hota > 90.0);
+        }
+
+        // Everything intact: both reused, with their timings and per-frame rows from the manifest.
+        plan.resume = true;
+        calls.store(0, Ordering::SeqCst);
+        let again = run_ablation_with(&plan, &runner(&calls)).unwrap();
+        assert_eq!(calls.load(Ordering::SeqCst), 0);
+        for j in &again.jobs {
+            assert_eq!(j.status, JobStatus::Reused, "{}", j.config);
+            assert_eq!(j.redo_reason, None);
+            assert_eq!(j.frames, FRAMES);
+            assert_eq!(j.frame_stats.len(), FRAMES as usize);
+            assert_eq!(j.timings, job(&first, &j.config).timings);
+            assert!(j.eval.as_ref().unwrap().scores.hota > 90.0);
+        }
+        crate::report::write_report(&again, &plan.out).unwrap();
+        let timing = std::fs::read_to_string(plan.out.join("timing.csv")).unwrap();
+        assert!(
+            timing.contains("\na,tiny,6,") && timing.contains("\nb,tiny,6,"),
+            "{timing}"
+        );
+        let frames = std::fs::read_to_string(plan.out.join("frames.csv")).unwrap();
+        assert_eq!(frames.lines().count(), 1 + 2 * FRAMES as usize, "{frames}");
+        let md = std::fs::read_to_string(plan.out.join("report.md")).unwrap();
+        assert!(md.contains("| a | 6 |") && md.contains("| b | 6 |"), "{md}");
+
+        // a's results truncated (half a disk-full write), b's config edited: both run again.
+        let ra = job(&first, "a").results_path.clone();
+        let text = std::fs::read_to_string(&ra).unwrap();
+        std::fs::write(&ra, &text[..text.len() / 2]).unwrap();
+        config(&dir, "b.toml", "name = \"b\"\ndescription = \"changed\"\n");
+        calls.store(0, Ordering::SeqCst);
+        let redo = run_ablation_with(&plan, &runner(&calls)).unwrap();
+        assert_eq!(calls.load(Ordering::SeqCst), 2);
+        let ja = job(&redo, "a");
+        assert_eq!(ja.status, JobStatus::Done);
+        assert!(
+            ja.redo_reason.as_deref().unwrap().contains("incomplete"),
+            "{:?}",
+            ja.redo_reason
+        );
+        assert_eq!(std::fs::read_to_string(&ra).unwrap(), text);
+        let jb = job(&redo, "b");
+        assert_eq!(jb.status, JobStatus::Done);
+        assert!(
+            jb.redo_reason
+                .as_deref()
+                .unwrap()
+                .contains("config changed"),
+            "{:?}",
+            jb.redo_reason
+        );
+
+        // A zero-byte result without a manifest (an old run's disk-full leftover) is not reused.
+        std::fs::write(&ra, "").unwrap();
+        std::fs::remove_file(manifest_path(&ra)).unwrap();
+        calls.store(0, Ordering::SeqCst);
+        let redo = run_ablation_with(&plan, &runner(&calls)).unwrap();
+        assert_eq!(calls.load(Ordering::SeqCst), 1);
+        assert_eq!(job(&redo, "a").status, JobStatus::Done);
+        assert_eq!(job(&redo, "b").status, JobStatus::Reused);
+        assert!(job(&redo, "a").eval.as_ref().unwrap().scores.hota > 90.0);
+
+        // The same result under another frame-rate override is not reused either.
+        plan.frame_rate = Some(15.0);
+        calls.store(0, Ordering::SeqCst);
+        run_ablation_with(&plan, &runner(&calls)).unwrap();
+        assert_eq!(calls.load(Ordering::SeqCst), 2);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn config_names_that_are_not_plain_file_names_are_refused() {
+        let dir = tmp("names");
+        let seq = sequence(&dir);
+        let up = config(&dir, "up.toml", "name = \"../../x\"\n");
+        let abs = config(&dir, "abs.toml", "name = \"/tmp/rotrack-abs\"\n");
+        let hidden = config(&dir, "hidden.toml", "name = \".x\"\n");
+        let ok = config(&dir, "ok.toml", "name = \"ok-1_v2.0\"\n");
+        let plan = AblationPlan {
+            configs: vec![up.clone(), abs.clone(), hidden.clone(), ok],
+            sequences: vec![seq],
+            out: dir.join("sub").join("out"),
+            ..Default::default()
+        };
+        let calls = AtomicUsize::new(0);
+        let r = run_ablation_with(&plan, &runner(&calls)).unwrap();
+        assert_eq!(calls.load(Ordering::SeqCst), 1);
+        for (c, file) in r.configs.iter().zip([&up, &abs, &hidden]) {
+            let e = c.config.as_ref().unwrap_err();
+            assert!(
+                e.contains(&file.display().to_string()) && e.contains("not a plain file name"),
+                "{e}"
+            );
+            assert!(is_plain_name(&c.name), "{}", c.name);
+        }
+        assert_eq!(r.configs[3].name, "ok-1_v2.0");
+        assert_eq!(r.jobs[3].status, JobStatus::Done);
+        for j in &r.jobs[..3] {
+            assert!(matches!(j.status, JobStatus::Failed(_)));
+        }
+        assert!(!dir.join("x").exists() && !Path::new("/tmp/rotrack-abs").exists());
+        assert!(!is_plain_name("") && !is_plain_name("a/b") && !is_plain_name("a b"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_failed_report_write_leaves_no_temporary_behind() {
+        let dir = tmp("report");
+        let seq = sequence(&dir);
+        let a = config(&dir, "a.toml", "name = \"a\"");
+        let plan = AblationPlan {
+            configs: vec![a],
+            sequences: vec![seq],
+            out: dir.join("out"),
+            ..Default::default()
+        };
+        let calls = AtomicUsize::new(0);
+        let r = run_ablation_with(&plan, &runner(&calls)).unwrap();
+        // `report.md` cannot be replaced (a non-empty folder holds its name).
+        std::fs::create_dir_all(plan.out.join("report.md").join("x")).unwrap();
+        let e = crate::report::write_report(&r, &plan.out)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("report.md"), "{e}");
+        let left: Vec<String> = std::fs::read_dir(&plan.out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.contains(".tmp-"))
+            .collect();
+        assert!(left.is_empty(), "{left:?}");
+        assert!(plan.out.join("metrics.csv").is_file() && plan.out.join("metrics.png").is_file());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

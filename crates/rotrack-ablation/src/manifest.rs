@@ -1,0 +1,366 @@
+//! The manifest stored beside each job's results file: what produced it and what the report needs.
+//!
+//! `results/<config>/<sequence>.txt` gets `results/<config>/<sequence>.manifest.json`, written
+//! (atomically) after the results file. `resume` reuses a job only when its manifest parses, was
+//! made from the same config (digest of the merged TOML), the same sequence folder and frame count and
+//! the same frame-rate override, and the results file is complete (its size and row count match).
+
+use std::path::{Path, PathBuf};
+
+use rotrack_core::Warp;
+use rotrack_pipeline::{FrameStats, StageTimings};
+use serde::{Deserialize, Serialize};
+
+/// The version of the manifest format.
+pub const MANIFEST_VERSION: u32 = 1;
+
+/// The manifest file of a results file (`<sequence>.txt` -> `<sequence>.manifest.json`).
+pub fn manifest_path(results: &Path) -> PathBuf {
+    let stem = results
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    results.with_file_name(format!("{stem}.manifest.json"))
+}
+
+/// SHA-256 (hex) of a config's merged TOML (its `base` chain resolved, serialised with `toml`), so
+/// that an edit to the config or to any file of its base chain changes it.
+pub fn config_digest(path: &Path) -> Result<String, String> {
+    let table = rotrack_pipeline::read_config_table(path).map_err(|e| e.to_string())?;
+    let text = toml::to_string(&table).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(hex(&sha256(text.as_bytes())))
+}
+
+/// SHA-256 (FIPS 180-4); written here to keep the crate's dependencies as they are.
+pub fn sha256(data: &[u8]) -> [u8; 32] {
+    const K: [u32; 64] = [
+        0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4,
+        0xab1c5ed5, 0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe,
+        0x9bdc06a7, 0xc19bf174, 0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f,
+        0x4a7484aa, 0x5cb0a9dc, 0x76f988da, 0x983e5152, 0xa831c66d, 0xb00327c8, 0xbf597fc7,
+        0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967, 0x27b70a85, 0x2e1b2138, 0x4d2c6dfc,
+        0x53380d13, 0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85, 0xa2bfe8a1, 0xa81a664b,
+        0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070, 0x19a4c116,
+        0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
+        0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7,
+        0xc67178f2,
+    ];
+    let mut h: [u32; 8] = [
+        0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a, 0x510e527f, 0x9b05688c, 0x1f83d9ab,
+        0x5be0cd19,
+    ];
+    let mut msg = data.to_vec();
+    msg.push(0x80);
+    while msg.len() % 64 != 56 {
+        msg.push(0);
+    }
+    msg.extend_from_slice(&((data.len() as u64).wrapping_mul(8)).to_be_bytes());
+    for block in msg.chunks_exact(64) {
+        let mut w = [0u32; 64];
+        for (i, c) in block.chunks_exact(4).enumerate() {
+            w[i] = u32::from_be_bytes([c[0], c[1], c[2], c[3]]);
+        }
+        for i in 16..64 {
+            let s0 = w[i - 15].rotate_right(7) ^ w[i - 15].rotate_right(18) ^ (w[i - 15] >> 3);
+            let s1 = w[i - 2].rotate_right(17) ^ w[i - 2].rotate_right(19) ^ (w[i - 2] >> 10);
+            w[i] = w[i - 16]
+                .wrapping_add(s0)
+                .wrapping_add(w[i - 7])
+                .wrapping_add(s1);
+        }
+        let [mut a, mut b, mut c, mut d, mut e, mut f, mut g, mut hh] = h;
+        for i in 0..64 {
+            let s1 = e.rotate_right(6) ^ e.rotate_right(11) ^ e.rotate_right(25);
+            let ch = (e & f) ^ (!e & g);
+            let t1 = hh
+                .wrapping_add(s1)
+                .wrapping_add(ch)
+                .wrapping_add(K[i])
+                .wrapping_add(w[i]);
+            let s0 = a.rotate_right(2) ^ a.rotate_right(13) ^ a.rotate_right(22);
+            let maj = (a & b) ^ (a & c) ^ (b & c);
+            let t2 = s0.wrapping_add(maj);
+            hh = g;
+            g = f;
+            f = e;
+            e = d.wrapping_add(t1);
+            d = c;
+            c = b;
+            b = a;
+            a = t1.wrapping_add(t2);
+        }
+        for (x, y) in h.iter_mut().zip([a, b, c, d, e, f, g, hh]) {
+            *x = x.wrapping_add(y);
+        }
+    }
+    let mut out = [0u8; 32];
+    for (o, x) in out.chunks_exact_mut(4).zip(h) {
+        o.copy_from_slice(&x.to_be_bytes());
+    }
+    out
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The sequence folder as recorded (absolute when it can be resolved).
+pub fn sequence_key(dir: &Path) -> String {
+    std::fs::canonicalize(dir)
+        .unwrap_or_else(|_| dir.to_path_buf())
+        .display()
+        .to_string()
+}
+
+/// Frame count of a sequence from its `seqinfo.ini` (`None` when unreadable).
+pub fn sequence_frames(dir: &Path) -> Option<u32> {
+    rotrack_io::SeqInfo::read(dir).ok().map(|i| i.seq_length)
+}
+
+/// What a job's results must match to be reused.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JobKey {
+    /// Config name.
+    pub config: String,
+    /// [`config_digest`] of the config file.
+    pub config_digest: String,
+    /// [`sequence_key`] of the sequence folder.
+    pub sequence_dir: String,
+    /// [`sequence_frames`] of the sequence.
+    pub sequence_frames: Option<u32>,
+    /// The plan's frame-rate override.
+    pub frame_rate: Option<f64>,
+}
+
+/// Stage totals in nanoseconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct TimingsRecord {
+    /// Frames timed.
+    pub frames: u64,
+    /// Detector, ns.
+    pub detect_ns: u64,
+    /// Motion compensation, ns.
+    pub motion_ns: u64,
+    /// Tracker, ns.
+    pub track_ns: u64,
+    /// 3D points, ns.
+    pub locate_ns: u64,
+}
+
+impl From<&StageTimings> for TimingsRecord {
+    fn from(t: &StageTimings) -> Self {
+        let ns = |d: std::time::Duration| d.as_nanos().min(u64::MAX as u128) as u64;
+        Self {
+            frames: t.frames,
+            detect_ns: ns(t.detect),
+            motion_ns: ns(t.motion),
+            track_ns: ns(t.track),
+            locate_ns: ns(t.locate),
+        }
+    }
+}
+
+impl From<&TimingsRecord> for StageTimings {
+    fn from(t: &TimingsRecord) -> Self {
+        use std::time::Duration;
+        Self {
+            frames: t.frames,
+            detect: Duration::from_nanos(t.detect_ns),
+            motion: Duration::from_nanos(t.motion_ns),
+            track: Duration::from_nanos(t.track_ns),
+            locate: Duration::from_nanos(t.locate_ns),
+        }
+    }
+}
+
+/// One frame's statistics.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct FrameRecord {
+    /// 1-based frame.
+    pub frame: u32,
+    /// Detector, ms.
+    pub detect_ms: f64,
+    /// Motion compensation, ms.
+    pub motion_ms: f64,
+    /// Tracker, ms.
+    pub track_ms: f64,
+    /// 3D points, ms.
+    pub locate_ms: f64,
+    /// Segmenter asked.
+    pub segmented: bool,
+    /// Masks applied.
+    pub masks_applied: usize,
+    /// Detections.
+    pub detections: usize,
+    /// Kalman prediction error, px.
+    pub prediction_error_px: Option<f64>,
+}
+
+impl From<&FrameStats> for FrameRecord {
+    fn from(f: &FrameStats) -> Self {
+        Self {
+            frame: f.frame,
+            detect_ms: f.detect_ms,
+            motion_ms: f.motion_ms,
+            track_ms: f.track_ms,
+            locate_ms: f.locate_ms,
+            segmented: f.segmented,
+            masks_applied: f.masks_applied,
+            detections: f.detections,
+            prediction_error_px: f.prediction_error_px,
+        }
+    }
+}
+
+impl From<&FrameRecord> for FrameStats {
+    fn from(f: &FrameRecord) -> Self {
+        Self {
+            frame: f.frame,
+            detect_ms: f.detect_ms,
+            motion_ms: f.motion_ms,
+            track_ms: f.track_ms,
+            locate_ms: f.locate_ms,
+            segmented: f.segmented,
+            masks_applied: f.masks_applied,
+            detections: f.detections,
+            prediction_error_px: f.prediction_error_px,
+        }
+    }
+}
+
+/// A frame's warp.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WarpRecord {
+    /// The two rows of an affine map.
+    Affine([[f64; 3]; 2]),
+    /// A homography.
+    Homography([[f64; 3]; 3]),
+}
+
+impl From<&Warp> for WarpRecord {
+    fn from(w: &Warp) -> Self {
+        match w {
+            Warp::Affine(a) => WarpRecord::Affine(a.m),
+            Warp::Homography(h) => WarpRecord::Homography(*h),
+        }
+    }
+}
+
+impl From<&WarpRecord> for Warp {
+    fn from(w: &WarpRecord) -> Self {
+        match w {
+            WarpRecord::Affine(m) => Warp::Affine(rotrack_core::Affine2 { m: *m }),
+            WarpRecord::Homography(h) => Warp::Homography(*h),
+        }
+    }
+}
+
+/// The manifest of one job.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JobManifest {
+    /// [`MANIFEST_VERSION`].
+    pub version: u32,
+    /// What produced the results.
+    pub key: JobKey,
+    /// Frames processed.
+    pub frames: u32,
+    /// Rows in the results file.
+    pub rows: u64,
+    /// Size of the results file in bytes.
+    pub results_bytes: u64,
+    /// Stage timings.
+    pub timings: TimingsRecord,
+    /// Frames on which motion compensation fell back to the identity.
+    pub motion_failures: u64,
+    /// Per-frame statistics.
+    pub frame_stats: Vec<FrameRecord>,
+    /// Per-frame warps.
+    pub warps: Vec<WarpRecord>,
+    /// 3D target points `(frame, track id, xyz)`.
+    pub points: Vec<(u32, u64, [f64; 3])>,
+}
+
+/// Rows (non-empty lines) and bytes of a results file.
+pub fn count_rows(results: &Path) -> std::io::Result<(u64, u64)> {
+    let bytes = std::fs::read(results)?;
+    let rows = bytes
+        .split(|&b| b == b'\n')
+        .filter(|l| !l.iter().all(u8::is_ascii_whitespace))
+        .count() as u64;
+    Ok((rows, bytes.len() as u64))
+}
+
+/// The manifest of `results` if the job can be reused under `key`, else why not.
+pub fn check_reuse(results: &Path, key: &JobKey) -> Result<JobManifest, String> {
+    let mpath = manifest_path(results);
+    if !results.is_file() {
+        return Err(format!("no results file {}", results.display()));
+    }
+    let text = std::fs::read_to_string(&mpath)
+        .map_err(|e| format!("no readable manifest {} ({e})", mpath.display()))?;
+    let m: JobManifest = serde_json::from_str(&text)
+        .map_err(|e| format!("manifest {} does not parse ({e})", mpath.display()))?;
+    if m.version != MANIFEST_VERSION {
+        return Err(format!(
+            "manifest {} has version {}, not {MANIFEST_VERSION}",
+            mpath.display(),
+            m.version
+        ));
+    }
+    if m.key.config_digest != key.config_digest {
+        return Err("the config changed since the results were written".into());
+    }
+    if m.key.sequence_dir != key.sequence_dir {
+        return Err(format!(
+            "the results are of sequence {}, not {}",
+            m.key.sequence_dir, key.sequence_dir
+        ));
+    }
+    if m.key.sequence_frames != key.sequence_frames {
+        return Err(format!(
+            "the sequence had {:?} frames, now {:?}",
+            m.key.sequence_frames, key.sequence_frames
+        ));
+    }
+    if m.key.frame_rate != key.frame_rate {
+        return Err(format!(
+            "the frame-rate override was {:?}, now {:?}",
+            m.key.frame_rate, key.frame_rate
+        ));
+    }
+    let (rows, bytes) =
+        count_rows(results).map_err(|e| format!("reading {}: {e}", results.display()))?;
+    if rows != m.rows || bytes != m.results_bytes {
+        return Err(format!(
+            "results file {} is incomplete ({rows} rows, {bytes} bytes; the manifest says {} rows, {} bytes)",
+            results.display(),
+            m.rows,
+            m.results_bytes
+        ));
+    }
+    Ok(m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sha256_matches_the_standard_vectors() {
+        assert_eq!(
+            hex(&sha256(b"")),
+            "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"
+        );
+        assert_eq!(
+            hex(&sha256(b"abc")),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
+        assert_eq!(
+            hex(&sha256(
+                b"abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"
+            )),
+            "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1"
+        );
+    }
+}
