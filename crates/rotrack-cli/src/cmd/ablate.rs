@@ -21,7 +21,9 @@ pub struct Args {
     /// Override every sequence's frame rate.
     #[arg(long)]
     pub frame_rate: Option<f64>,
-    /// Reuse results already in `<out>/results` (after an interrupted run).
+    /// Reuse results already in `<out>/results` (after an interrupted run) whose manifest matches the
+    /// current config and sequence and whose results file is complete; other jobs run again, with a
+    /// line saying why.
     #[arg(long)]
     pub resume: bool,
 }
@@ -47,7 +49,8 @@ fn expand(paths: &[PathBuf], is_item: impl Fn(&Path) -> bool) -> anyhow::Result<
     Ok(out)
 }
 
-/// Runs the ablation and writes the report.
+/// Runs the ablation and writes the report. Every failed job is printed with its error; when any job
+/// failed the command fails too (after writing what it could), naming the failed jobs.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let configs = expand(&args.configs, |p| {
         p.is_file() && p.extension().is_some_and(|e| e == "toml")
@@ -67,12 +70,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         plan.sequences.len()
     );
     let result = run_ablation(&plan)?;
-    let report = write_report(&result, &args.out)?;
+    let mut reused = 0;
     for j in &result.jobs {
-        if let JobStatus::Failed(e) = &j.status {
-            eprintln!("failed: {} on {}: {e}", j.config, j.sequence);
+        match (&j.status, &j.redo_reason) {
+            (JobStatus::Reused, _) => reused += 1,
+            (_, Some(why)) => eprintln!("redoing {} on {}: {why}", j.config, j.sequence),
+            _ => {}
         }
     }
+    if plan.resume {
+        eprintln!("reused {reused} of {} jobs", result.jobs.len());
+    }
+    let failed: Vec<String> = result
+        .jobs
+        .iter()
+        .filter_map(|j| match &j.status {
+            JobStatus::Failed(e) => {
+                eprintln!("failed: {} on {}: {e}", j.config, j.sequence);
+                Some(format!("{} on {}", j.config, j.sequence))
+            }
+            _ => None,
+        })
+        .collect();
+    let report = write_report(&result, &args.out);
     outln!(
         "{:<24} {:>7} {:>7} {:>7} {:>6}",
         "variant",
@@ -94,10 +114,86 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             None => outln!(
                 "{:<24} {:>7}",
                 c.name,
-                if c.config.is_err() { "failed" } else { "n/a" }
+                if result
+                    .jobs_of(&c.name)
+                    .any(|j| matches!(j.status, JobStatus::Failed(_)))
+                {
+                    "failed"
+                } else {
+                    "n/a"
+                }
             )?,
         }
     }
+    let report = report.context("writing the report")?;
     outln!("report: {}", report.display())?;
+    anyhow::ensure!(
+        failed.is_empty(),
+        "{} of {} jobs failed: {}",
+        failed.len(),
+        result.jobs.len(),
+        failed.join(", ")
+    );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(name: &str) -> PathBuf {
+        let d =
+            std::env::temp_dir().join(format!("rotrack-cli-ablate-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn args(dir: &Path, configs: Vec<PathBuf>) -> Args {
+        let seq = dir.join("tiny");
+        std::fs::create_dir_all(&seq).unwrap();
+        std::fs::write(
+            seq.join("seqinfo.ini"),
+            "[Sequence]\nname=tiny\nimDir=img1\nframeRate=30\nseqLength=3\nimWidth=64\nimHeight=48\nimExt=.jpg\n",
+        )
+        .unwrap();
+        Args {
+            configs,
+            sequences: vec![seq],
+            out: dir.join("out"),
+            frame_rate: None,
+            resume: false,
+        }
+    }
+
+    #[test]
+    fn a_failing_config_makes_ablate_fail_after_writing_the_report() {
+        let dir = tmp("failing");
+        let bad = dir.join("broken.toml");
+        std::fs::write(&bad, "name = \"broken\"\n[detector\n").unwrap();
+        let e = run(args(&dir, vec![bad])).unwrap_err().to_string();
+        assert!(e.contains("1 of 1 jobs failed: broken on tiny"), "{e}");
+        assert!(dir.join("out").join("report.md").is_file());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_config_name_that_leaves_the_report_folder_is_refused() {
+        let dir = tmp("name");
+        let bad = dir.join("escape.toml");
+        std::fs::write(
+            &bad,
+            "name = \"../../x\"\n[detector]\nkind = \"motfile\"\npath = \"det.txt\"\n[associator]\nkind = \"byte\"\n",
+        )
+        .unwrap();
+        let e = run(args(&dir, vec![bad.clone()])).unwrap_err().to_string();
+        assert!(e.contains("jobs failed: escape on tiny"), "{e}");
+        let md = std::fs::read_to_string(dir.join("out").join("report.md")).unwrap();
+        assert!(
+            md.contains(&bad.display().to_string()) && md.contains("not a plain file name"),
+            "{md}"
+        );
+        assert!(!dir.join("x").exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
