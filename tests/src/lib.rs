@@ -27,6 +27,25 @@ pub fn shared_or_skip(what: &str) -> Option<PathBuf> {
     }
 }
 
+/// Generates `frames` frames of a simulator scenario (the text of one of `rotrack_sim::embedded`'s
+/// scenarios) with `seed` into `dir/<name>` and returns that folder.
+pub fn sim_sequence(
+    dir: &Path,
+    scenario: &str,
+    name: &str,
+    seed: u64,
+    frames: u32,
+) -> anyhow::Result<PathBuf> {
+    let s = rotrack_sim::Scenario::parse(scenario, Path::new(name))?;
+    let seq = dir.join(name);
+    let opts = rotrack_sim::Options {
+        frames: Some(frames),
+        progress: false,
+    };
+    rotrack_sim::generate(&s, seed, &seq, &opts)?;
+    Ok(seq)
+}
+
 /// A config file of the repository.
 pub fn config(name: &str) -> PathBuf {
     workspace_root().join("configs").join(name)

@@ -14,23 +14,12 @@ use rotrack::pipeline::{
     run_sequence, sequence_name, CameraSetup, LiveFrame, LiveTracker, PipelineConfig, PointStages,
     RunOptions, Schedule,
 };
-use rotrack_sim::{embedded, generate, Options, Scenario};
+use rotrack_sim::{embedded, Scenario};
 
 const FRAMES: u32 = 150;
 
 fn occlusion_sequence(dir: &Path) -> anyhow::Result<PathBuf> {
-    let s = Scenario::parse(embedded::OCCLUSION, Path::new("occlusion"))?;
-    let seq = dir.join("sim-occlusion");
-    generate(
-        &s,
-        2,
-        &seq,
-        &Options {
-            frames: Some(FRAMES),
-            progress: false,
-        },
-    )?;
-    Ok(seq)
+    rotrack_tests::sim_sequence(dir, embedded::OCCLUSION, "sim-occlusion", 2, FRAMES)
 }
 
 fn config(name: &str) -> anyhow::Result<PipelineConfig> {

@@ -7,23 +7,12 @@ use std::path::Path;
 
 use rotrack::core::Warp;
 use rotrack::pipeline::{run_sequence, Pipeline, PipelineConfig, RunOptions};
-use rotrack_sim::{embedded, generate, Options, Scenario};
+use rotrack_sim::embedded;
 
 const FRAMES: u32 = 40;
 
 fn shaky(dir: &Path) -> anyhow::Result<std::path::PathBuf> {
-    let s = Scenario::parse(embedded::SHAKY, Path::new("shaky"))?;
-    let seq = dir.join("sim-shaky");
-    generate(
-        &s,
-        1,
-        &seq,
-        &Options {
-            frames: Some(FRAMES),
-            progress: false,
-        },
-    )?;
-    Ok(seq)
+    rotrack_tests::sim_sequence(dir, embedded::SHAKY, "sim-shaky", 1, FRAMES)
 }
 
 /// A fresh `shaky` sequence (in a folder kept alive by the returned guard) and options that keep

@@ -110,61 +110,6 @@ impl From<&TimingsRecord> for StageTimings {
     }
 }
 
-/// One frame's statistics.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct FrameRecord {
-    /// 1-based frame.
-    pub frame: u32,
-    /// Detector, ms.
-    pub detect_ms: f64,
-    /// Motion compensation, ms.
-    pub motion_ms: f64,
-    /// Tracker, ms.
-    pub track_ms: f64,
-    /// 3D points, ms.
-    pub locate_ms: f64,
-    /// Segmenter asked.
-    pub segmented: bool,
-    /// Masks applied.
-    pub masks_applied: usize,
-    /// Detections.
-    pub detections: usize,
-    /// Kalman prediction error, px.
-    pub prediction_error_px: Option<f64>,
-}
-
-impl From<&FrameStats> for FrameRecord {
-    fn from(f: &FrameStats) -> Self {
-        Self {
-            frame: f.frame,
-            detect_ms: f.detect_ms,
-            motion_ms: f.motion_ms,
-            track_ms: f.track_ms,
-            locate_ms: f.locate_ms,
-            segmented: f.segmented,
-            masks_applied: f.masks_applied,
-            detections: f.detections,
-            prediction_error_px: f.prediction_error_px,
-        }
-    }
-}
-
-impl From<&FrameRecord> for FrameStats {
-    fn from(f: &FrameRecord) -> Self {
-        Self {
-            frame: f.frame,
-            detect_ms: f.detect_ms,
-            motion_ms: f.motion_ms,
-            track_ms: f.track_ms,
-            locate_ms: f.locate_ms,
-            segmented: f.segmented,
-            masks_applied: f.masks_applied,
-            detections: f.detections,
-            prediction_error_px: f.prediction_error_px,
-        }
-    }
-}
-
 /// A frame's warp.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -211,7 +156,7 @@ pub struct JobManifest {
     /// Frames on which motion compensation fell back to the identity.
     pub motion_failures: u64,
     /// Per-frame statistics.
-    pub frame_stats: Vec<FrameRecord>,
+    pub frame_stats: Vec<FrameStats>,
     /// Per-frame warps.
     pub warps: Vec<WarpRecord>,
     /// 3D target points `(frame, track id, xyz)`.

@@ -256,7 +256,7 @@ fn run_job(
         job.status = JobStatus::Reused;
         job.frames = m.frames;
         job.timings = (&m.timings).into();
-        job.frame_stats = m.frame_stats.iter().map(Into::into).collect();
+        job.frame_stats = m.frame_stats.clone();
         job.warps = m.warps.iter().map(Into::into).collect();
         job.motion_failures = m.motion_failures;
         job.points = m.points;
@@ -326,7 +326,7 @@ fn write_manifest(job: &JobResult, key: JobKey, results: &Path) -> std::result::
         results_bytes,
         timings: (&job.timings).into(),
         motion_failures: job.motion_failures,
-        frame_stats: job.frame_stats.iter().map(Into::into).collect(),
+        frame_stats: job.frame_stats.clone(),
         warps: job.warps.iter().map(Into::into).collect(),
         points: job.points.clone(),
     };

@@ -64,9 +64,14 @@ pub(crate) struct KeptMask {
 }
 
 impl KeptMask {
-    /// Every cell of `bbox` on the stride grid (a mask that is the whole box), or `None` for an
-    /// empty box.
-    pub(crate) fn whole_box(bbox: &BBox, frame: u32, stride: u32) -> Option<Self> {
+    /// The cells of `bbox` on the stride grid, each on the mask where `on(x, y)` holds for its
+    /// pixel; `None` for an empty box.
+    pub(crate) fn over_box(
+        bbox: &BBox,
+        frame: u32,
+        stride: u32,
+        on: impl Fn(usize, usize) -> bool,
+    ) -> Option<Self> {
         let s = stride.max(1) as usize;
         let (x0, y0) = (bbox.x1.ceil() as usize, bbox.y1.ceil() as usize);
         let (x1, y1) = (bbox.x2.floor() as usize, bbox.y2.floor() as usize);
@@ -85,8 +90,16 @@ impl KeptMask {
             fy: (0..gh)
                 .map(|gy| ((y0 + gy * s) as f64 - bbox.y1) / bh)
                 .collect(),
-            cells: vec![true; gw * gh],
+            cells: (0..gh)
+                .flat_map(|gy| (0..gw).map(move |gx| (gx, gy)))
+                .map(|(gx, gy)| on(x0 + gx * s, y0 + gy * s))
+                .collect(),
         })
+    }
+
+    /// Every cell of `bbox` (a mask that is the whole box), or `None` for an empty box.
+    pub(crate) fn whole_box(bbox: &BBox, frame: u32, stride: u32) -> Option<Self> {
+        Self::over_box(bbox, frame, stride, |_, _| true)
     }
 
     /// The pixel of cell `(gx, gy)` in box `b`, inside the image.
@@ -240,23 +253,10 @@ pub(crate) fn pick_mask_pixel(
         let i = (y0 + gy * s) * width + x0 + gx * s;
         (mask.data[i] != 0 && depth.data[i] != 0).then_some(depth.data[i])
     };
-    let (bw, bh) = (bbox.width().max(1.0), bbox.height().max(1.0));
-    let kept = KeptMask {
-        frame,
-        gw,
-        gh,
-        fx: (0..gw)
-            .map(|gx| ((x0 + gx * s) as f64 - bbox.x1) / bw)
-            .collect(),
-        fy: (0..gh)
-            .map(|gy| ((y0 + gy * s) as f64 - bbox.y1) / bh)
-            .collect(),
-        cells: (0..gh)
-            .flat_map(|gy| (0..gw).map(move |gx| (gx, gy)))
-            .map(|(gx, gy)| mask.data[(y0 + gy * s) * width + x0 + gx * s] != 0)
-            .collect(),
-    };
-    let kept = kept.cells.iter().any(|&c| c).then_some(kept);
+    let kept = KeptMask::over_box(bbox, frame, cfg.mask_stride, |x, y| {
+        mask.data[y * width + x] != 0
+    })
+    .filter(|k| k.cells.iter().any(|&c| c));
 
     let target_m = match reference_m {
         Some(z) => z,

@@ -7,7 +7,7 @@
 use std::io::Write;
 use std::path::Path;
 
-use rotrack_core::{Error, PointSource, Result, TrackOutput};
+use rotrack_core::{PointSource, Result, TrackOutput};
 
 /// The header line of the points file.
 pub const POINTS_HEADER: &str = "frame,id,u,v,depth_m,x,y,z,source";
@@ -22,32 +22,6 @@ pub fn source_name(source: PointSource) -> &'static str {
         PointSource::NoDepth => "no-depth",
         PointSource::DepthLayer => "depth-layer",
     }
-}
-
-fn write_atomic<F>(path: &Path, write: F) -> Result<()>
-where
-    F: FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
-{
-    static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "points.csv".into());
-    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let tmp = path.with_file_name(format!("{name}.tmp-{}-{n}", std::process::id()));
-    let result = (|| -> std::io::Result<()> {
-        let mut w = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
-        write(&mut w)?;
-        w.flush()?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        drop(file);
-        std::fs::rename(&tmp, path)
-    })();
-    result.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io(path, e)
-    })
 }
 
 /// One CSV row for a track that has a point, `None` otherwise.
@@ -69,10 +43,9 @@ pub fn format_point_row(t: &TrackOutput) -> Option<String> {
 
 /// Writes the points of `tracks` (those that have one) to `path`, atomically: into
 /// `<name>.tmp-<pid>-<n>` beside it, flushed, fsynced and renamed over `path`. On error nothing is
-/// left under `path` and the temporary is removed. (The same scheme as `rotrack_io::write_atomic`;
-/// this crate does not depend on `rotrack-io`.)
+/// left under `path` and the temporary is removed ([`rotrack_io::write_atomic`]).
 pub fn write_points_csv(path: &Path, tracks: &[TrackOutput]) -> Result<()> {
-    write_atomic(path, |w| {
+    rotrack_io::write_atomic(path, |w| {
         writeln!(w, "{POINTS_HEADER}")?;
         for row in tracks.iter().filter_map(format_point_row) {
             writeln!(w, "{row}")?;

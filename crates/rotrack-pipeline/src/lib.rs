@@ -137,8 +137,9 @@ impl StageTimings {
     }
 }
 
-/// What happened on one frame, for per-frame reports and plots.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+/// What happened on one frame, for per-frame reports and plots (and the ablation's resume
+/// manifests, hence serialisable).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FrameStats {
     /// 1-based frame index.
     pub frame: u32,

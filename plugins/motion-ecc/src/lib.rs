@@ -227,67 +227,49 @@ mod tests {
         crate::eval::assert_config_conventions("blur_ksize = 4", EccCompensator::new);
     }
 
-    /// The error of building `motion = { kind = "ecc", <fields> }` through the registry.
-    fn build_error(fields: &str) -> String {
-        let t =
-            rotrack_core::registry::parse_toml(&format!("kind = \"ecc\"\n{fields}"), "t").unwrap();
-        match BuildContext::new("cfg.toml").build::<dyn MotionCompensator>(&t, "motion") {
-            Ok(_) => panic!("`{fields}` was accepted"),
-            Err(e) => e.to_string(),
-        }
-    }
-
     #[test]
     fn numeric_options_out_of_range_are_refused_naming_table_key_value_and_range() {
         // A huge `blur_ksize` panicked (capacity overflow); the floats took NaN, inf and negatives.
-        for (fields, key, value, range) in [
-            (
-                "blur_ksize = 9223372036854775807",
-                "blur_ksize",
-                "9223372036854775807",
-                "[1, 31] or 0",
-            ),
-            ("blur_ksize = 33", "blur_ksize", "33", "[1, 31] or 0"),
-            ("epsilon = nan", "epsilon", "NaN", "(0, 10]"),
-            ("epsilon = inf", "epsilon", "inf", "(0, 10]"),
-            ("epsilon = -1.0", "epsilon", "-1", "(0, 10]"),
-            ("min_correlation = nan", "min_correlation", "NaN", "[0, 1]"),
-            (
-                "min_correlation = -inf",
-                "min_correlation",
-                "-inf",
-                "[0, 1]",
-            ),
-            (
-                "min_correlation = -0.5",
-                "min_correlation",
-                "-0.5",
-                "[0, 1]",
-            ),
-            ("blur_sigma = nan", "blur_sigma", "NaN", "[0, 100]"),
-            ("blur_sigma = inf", "blur_sigma", "inf", "[0, 100]"),
-            ("blur_sigma = -2.0", "blur_sigma", "-2", "[0, 100]"),
-            ("margin = nan", "margin", "NaN", "[0, 0.4)"),
-            ("levels = 1000", "levels", "1000", "[1, 8]"),
-            (
-                "max_iters = 1000000000",
-                "max_iters",
-                "1000000000",
-                "[1, 1000]",
-            ),
-            ("downscale = 0", "downscale", "0", "[1, 32]"),
-        ] {
-            let e = build_error(fields);
-            for part in [
-                "motion",
-                "`ecc`",
-                "cfg.toml",
-                &format!("`{key}` = {value} "),
-                range,
-            ] {
-                assert!(e.contains(part), "`{fields}`: {e} lacks {part}");
-            }
-        }
+        crate::eval::assert_out_of_range_refused(
+            "ecc",
+            &[
+                (
+                    "blur_ksize = 9223372036854775807",
+                    "blur_ksize",
+                    "9223372036854775807",
+                    "[1, 31] or 0",
+                ),
+                ("blur_ksize = 33", "blur_ksize", "33", "[1, 31] or 0"),
+                ("epsilon = nan", "epsilon", "NaN", "(0, 10]"),
+                ("epsilon = inf", "epsilon", "inf", "(0, 10]"),
+                ("epsilon = -1.0", "epsilon", "-1", "(0, 10]"),
+                ("min_correlation = nan", "min_correlation", "NaN", "[0, 1]"),
+                (
+                    "min_correlation = -inf",
+                    "min_correlation",
+                    "-inf",
+                    "[0, 1]",
+                ),
+                (
+                    "min_correlation = -0.5",
+                    "min_correlation",
+                    "-0.5",
+                    "[0, 1]",
+                ),
+                ("blur_sigma = nan", "blur_sigma", "NaN", "[0, 100]"),
+                ("blur_sigma = inf", "blur_sigma", "inf", "[0, 100]"),
+                ("blur_sigma = -2.0", "blur_sigma", "-2", "[0, 100]"),
+                ("margin = nan", "margin", "NaN", "[0, 0.4)"),
+                ("levels = 1000", "levels", "1000", "[1, 8]"),
+                (
+                    "max_iters = 1000000000",
+                    "max_iters",
+                    "1000000000",
+                    "[1, 1000]",
+                ),
+                ("downscale = 0", "downscale", "0", "[1, 32]"),
+            ],
+        );
         assert!(EccConfig::default().validate().is_ok());
     }
 

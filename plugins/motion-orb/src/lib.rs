@@ -468,80 +468,62 @@ mod tests {
         crate::eval::assert_config_conventions("ratio = 1.5", OrbCompensator::new);
     }
 
-    /// The error of building `motion = { kind = "orb", <fields> }` through the registry.
-    fn build_error(fields: &str) -> String {
-        let t =
-            rotrack_core::registry::parse_toml(&format!("kind = \"orb\"\n{fields}"), "t").unwrap();
-        match BuildContext::new("cfg.toml").build::<dyn MotionCompensator>(&t, "motion") {
-            Ok(_) => panic!("`{fields}` was accepted"),
-            Err(e) => e.to_string(),
-        }
-    }
-
     #[test]
     fn numeric_options_out_of_range_are_refused_naming_table_key_value_and_range() {
         // A huge `blur_ksize` panicked (capacity overflow); the floats took NaN, inf and negatives.
-        for (fields, key, value, range) in [
-            (
-                "blur_ksize = 9223372036854775807",
-                "blur_ksize",
-                "9223372036854775807",
-                "[1, 31]",
-            ),
-            ("blur_ksize = 33", "blur_ksize", "33", "[1, 31]"),
-            ("fast_threshold = nan", "fast_threshold", "NaN", "[0, 255]"),
-            ("fast_threshold = inf", "fast_threshold", "inf", "[0, 255]"),
-            ("fast_threshold = -5.0", "fast_threshold", "-5", "[0, 255]"),
-            ("blur_sigma = nan", "blur_sigma", "NaN", "[0, 100]"),
-            ("blur_sigma = -2.0", "blur_sigma", "-2", "[0, 100]"),
-            ("std_factor = nan", "std_factor", "NaN", "(0, 100]"),
-            ("std_factor = -1.0", "std_factor", "-1", "(0, 100]"),
-            (
-                "max_displacement = inf",
-                "max_displacement",
-                "inf",
-                "(0, 1]",
-            ),
-            (
-                "ransac_threshold = nan",
-                "ransac_threshold",
-                "NaN",
-                "(0, 1000]",
-            ),
-            (
-                "ransac_confidence = nan",
-                "ransac_confidence",
-                "NaN",
-                "[0, 1]",
-            ),
-            ("ratio = nan", "ratio", "NaN", "(0, 1]"),
-            ("border = -0.1", "border", "-0.1", "[0, 0.5)"),
-            (
-                "max_keypoints = 1000000000",
-                "max_keypoints",
-                "1000000000",
-                "[1, 20000]",
-            ),
-            ("max_distance = 1000", "max_distance", "1000", "[0, 256]"),
-            (
-                "ransac_max_iters = 0",
-                "ransac_max_iters",
-                "0",
-                "[1, 100000]",
-            ),
-            ("downscale = 100", "downscale", "100", "[1, 32]"),
-        ] {
-            let e = build_error(fields);
-            for part in [
-                "motion",
-                "`orb`",
-                "cfg.toml",
-                &format!("`{key}` = {value} "),
-                range,
-            ] {
-                assert!(e.contains(part), "`{fields}`: {e} lacks {part}");
-            }
-        }
+        crate::eval::assert_out_of_range_refused(
+            "orb",
+            &[
+                (
+                    "blur_ksize = 9223372036854775807",
+                    "blur_ksize",
+                    "9223372036854775807",
+                    "[1, 31]",
+                ),
+                ("blur_ksize = 33", "blur_ksize", "33", "[1, 31]"),
+                ("fast_threshold = nan", "fast_threshold", "NaN", "[0, 255]"),
+                ("fast_threshold = inf", "fast_threshold", "inf", "[0, 255]"),
+                ("fast_threshold = -5.0", "fast_threshold", "-5", "[0, 255]"),
+                ("blur_sigma = nan", "blur_sigma", "NaN", "[0, 100]"),
+                ("blur_sigma = -2.0", "blur_sigma", "-2", "[0, 100]"),
+                ("std_factor = nan", "std_factor", "NaN", "(0, 100]"),
+                ("std_factor = -1.0", "std_factor", "-1", "(0, 100]"),
+                (
+                    "max_displacement = inf",
+                    "max_displacement",
+                    "inf",
+                    "(0, 1]",
+                ),
+                (
+                    "ransac_threshold = nan",
+                    "ransac_threshold",
+                    "NaN",
+                    "(0, 1000]",
+                ),
+                (
+                    "ransac_confidence = nan",
+                    "ransac_confidence",
+                    "NaN",
+                    "[0, 1]",
+                ),
+                ("ratio = nan", "ratio", "NaN", "(0, 1]"),
+                ("border = -0.1", "border", "-0.1", "[0, 0.5)"),
+                (
+                    "max_keypoints = 1000000000",
+                    "max_keypoints",
+                    "1000000000",
+                    "[1, 20000]",
+                ),
+                ("max_distance = 1000", "max_distance", "1000", "[0, 256]"),
+                (
+                    "ransac_max_iters = 0",
+                    "ransac_max_iters",
+                    "0",
+                    "[1, 100000]",
+                ),
+                ("downscale = 100", "downscale", "100", "[1, 32]"),
+            ],
+        );
         assert!(OrbConfig::default().validate().is_ok());
     }
 

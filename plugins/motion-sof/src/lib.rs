@@ -302,79 +302,61 @@ mod tests {
         crate::eval::assert_config_conventions("win_size = 4", SparseFlowCompensator::new);
     }
 
-    /// The error of building `motion = { kind = "sof", <fields> }` through the registry.
-    fn build_error(fields: &str) -> String {
-        let t =
-            rotrack_core::registry::parse_toml(&format!("kind = \"sof\"\n{fields}"), "t").unwrap();
-        match BuildContext::new("cfg.toml").build::<dyn MotionCompensator>(&t, "motion") {
-            Ok(_) => panic!("`{fields}` was accepted"),
-            Err(e) => e.to_string(),
-        }
-    }
-
     #[test]
     fn numeric_options_out_of_range_are_refused_naming_table_key_value_and_range() {
         // Each of these panicked (division by zero, capacity overflow), asked for 160 GB or hung.
-        for (fields, key, value, range) in [
-            ("min_distance = nan", "min_distance", "NaN", "[0, 1000]"),
-            (
-                "block_size = 9223372036854775807",
-                "block_size",
-                "9223372036854775807",
-                "[1, 31]",
-            ),
-            ("block_size = 100001", "block_size", "100001", "[1, 31]"),
-            ("win_size = 100001", "win_size", "100001", "[3, 101]"),
-            ("win_size = 1001", "win_size", "1001", "[3, 101]"),
-            (
-                "max_iters = 1000000000",
-                "max_iters",
-                "1000000000",
-                "[1, 1000]",
-            ),
-            ("max_level = 100", "max_level", "100", "[0, 8]"),
-            ("max_corners = 0", "max_corners", "0", "[1, 20000]"),
-            ("min_eigen = nan", "min_eigen", "NaN", "[0, 1000000]"),
-            ("min_eigen = -1.0", "min_eigen", "-1", "[0, 1000000]"),
-            ("epsilon = inf", "epsilon", "inf", "[0, 10]"),
-            ("quality_level = -inf", "quality_level", "-inf", "[0, 1)"),
-            (
-                "ransac_threshold = 0.0",
-                "ransac_threshold",
-                "0",
-                "(0, 1000]",
-            ),
-            (
-                "ransac_confidence = 1.5",
-                "ransac_confidence",
-                "1.5",
-                "[0, 1]",
-            ),
-            (
-                "ransac_max_iters = 0",
-                "ransac_max_iters",
-                "0",
-                "[1, 100000]",
-            ),
-            (
-                "min_inliers = 1000000",
-                "min_inliers",
-                "1000000",
-                "[0, 100000]",
-            ),
-            ("downscale = 0", "downscale", "0", "[1, 32]"),
-        ] {
-            let e = build_error(fields);
-            for part in [
-                "motion",
-                "`sof`",
-                "cfg.toml",
-                &format!("`{key}` = {value} "),
-                range,
-            ] {
-                assert!(e.contains(part), "`{fields}`: {e} lacks {part}");
-            }
-        }
+        crate::eval::assert_out_of_range_refused(
+            "sof",
+            &[
+                ("min_distance = nan", "min_distance", "NaN", "[0, 1000]"),
+                (
+                    "block_size = 9223372036854775807",
+                    "block_size",
+                    "9223372036854775807",
+                    "[1, 31]",
+                ),
+                ("block_size = 100001", "block_size", "100001", "[1, 31]"),
+                ("win_size = 100001", "win_size", "100001", "[3, 101]"),
+                ("win_size = 1001", "win_size", "1001", "[3, 101]"),
+                (
+                    "max_iters = 1000000000",
+                    "max_iters",
+                    "1000000000",
+                    "[1, 1000]",
+                ),
+                ("max_level = 100", "max_level", "100", "[0, 8]"),
+                ("max_corners = 0", "max_corners", "0", "[1, 20000]"),
+                ("min_eigen = nan", "min_eigen", "NaN", "[0, 1000000]"),
+                ("min_eigen = -1.0", "min_eigen", "-1", "[0, 1000000]"),
+                ("epsilon = inf", "epsilon", "inf", "[0, 10]"),
+                ("quality_level = -inf", "quality_level", "-inf", "[0, 1)"),
+                (
+                    "ransac_threshold = 0.0",
+                    "ransac_threshold",
+                    "0",
+                    "(0, 1000]",
+                ),
+                (
+                    "ransac_confidence = 1.5",
+                    "ransac_confidence",
+                    "1.5",
+                    "[0, 1]",
+                ),
+                (
+                    "ransac_max_iters = 0",
+                    "ransac_max_iters",
+                    "0",
+                    "[1, 100000]",
+                ),
+                (
+                    "min_inliers = 1000000",
+                    "min_inliers",
+                    "1000000",
+                    "[0, 100000]",
+                ),
+                ("downscale = 0", "downscale", "0", "[1, 32]"),
+            ],
+        );
         assert!(SofConfig::default().validate().is_ok());
     }
 

@@ -380,6 +380,26 @@ fn small_frame(index: u32, shift: (f64, f64)) -> Frame {
 /// so a failure reproduces), and runs every one that builds over three small frames. A build must
 /// give a compensator or a config error naming the table (`motion`) and the kind, and a range
 /// error must name a mutated key; nothing may panic. Returns `(built, refused)`.
+/// Builds `motion = { kind = "<kind>", <fields> }` through the registry for each case
+/// `(fields, key, value, range)` and checks that it is refused with an error naming the table, the
+/// kind, the file, `` `key` = value `` and the range.
+pub fn assert_out_of_range_refused(kind: &str, cases: &[(&str, &str, &str, &str)]) {
+    for (fields, key, value, range) in cases {
+        let t = rotrack_core::registry::parse_toml(&format!("kind = \"{kind}\"\n{fields}"), "t")
+            .expect("test fields parse");
+        let ctx = rotrack_core::registry::BuildContext::new("cfg.toml");
+        let e = match ctx.build::<dyn MotionCompensator>(&t, "motion") {
+            Ok(_) => panic!("`{fields}` was accepted"),
+            Err(e) => e.to_string(),
+        };
+        let kind = format!("`{kind}`");
+        let named = format!("`{key}` = {value} ");
+        for part in ["motion", kind.as_str(), "cfg.toml", named.as_str(), range] {
+            assert!(e.contains(part), "`{fields}`: {e} lacks {part}");
+        }
+    }
+}
+
 pub fn assert_mutated_configs_never_panic(kind: &str, mutations: usize) -> (usize, usize) {
     use rotrack_core::registry::{factories, parse_toml, BuildContext};
     use std::panic::{catch_unwind, AssertUnwindSafe};
