@@ -640,4 +640,70 @@ mod tests {
             assert!(e.contains(needle) && e.contains("x.toml"), "{text}: {e}");
         }
     }
+
+    /// Thousands of mutated schedule tables: each is taken or refused with an error naming a key,
+    /// never a panic.
+    #[test]
+    fn mutated_schedule_keys_never_panic() {
+        let values = [
+            "\"sync\"",
+            "\"async\"",
+            "\"ASYNC\"",
+            "\"\"",
+            "0",
+            "1",
+            "-1",
+            "2",
+            "64",
+            "65",
+            "10000",
+            "10001",
+            "9223372036854775807",
+            "-9223372036854775808",
+            "1.5",
+            "nan",
+            "inf",
+            "true",
+            "[]",
+            "{}",
+            "\"2\"",
+        ];
+        let keys = ["run", "queue", "lag_frames"];
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let (mut taken, mut refused) = (0, 0);
+        for _ in 0..3000 {
+            let mut text = String::from("kind = \"depth\"\n");
+            for key in keys {
+                if next() % 3 != 0 {
+                    let v = values[(next() % values.len() as u64) as usize];
+                    text += &format!("{key} = {v}\n");
+                }
+            }
+            let mut t: toml::Table = toml::from_str(&text).unwrap();
+            match Schedule::take_from(&mut t, "m.toml") {
+                Ok(_) => {
+                    taken += 1;
+                    assert!(keys.iter().all(|k| !t.contains_key(*k)), "{text}");
+                }
+                Err(e) => {
+                    refused += 1;
+                    let e = e.to_string();
+                    assert!(
+                        keys.iter().any(|k| e.contains(&format!("`{k}`"))),
+                        "{text}: {e}"
+                    );
+                }
+            }
+        }
+        assert!(
+            taken > 100 && refused > 100,
+            "{taken} taken, {refused} refused"
+        );
+    }
 }
