@@ -71,6 +71,19 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// Bad input in a recording (MCAP, ROS bag): the file, the topic and the message's 0-based
+    /// index on that topic (when the problem is one message).
+    #[error("{}: {}{message}", path.display(), recording_place(topic, *index))]
+    Recording {
+        /// The recording file.
+        path: PathBuf,
+        /// The topic (empty when the problem is the file itself).
+        topic: String,
+        /// 0-based index of the message on its topic, when one message is at fault.
+        index: Option<u64>,
+        /// What is wrong.
+        message: String,
+    },
     /// A failure inside a component, with the component named.
     #[error("{component}: {message}")]
     Component {
@@ -127,11 +140,35 @@ impl Error {
         }
     }
 
+    /// Bad input in a recording: `topic` may be empty (the file itself), `index` is the message's
+    /// 0-based index on its topic.
+    pub fn recording(
+        path: impl Into<PathBuf>,
+        topic: impl Into<String>,
+        index: Option<u64>,
+        message: impl Into<String>,
+    ) -> Self {
+        Error::Recording {
+            path: path.into(),
+            topic: topic.into(),
+            index,
+            message: message.into(),
+        }
+    }
+
     /// A problem on one frame.
     pub fn frame(frame: u32, message: impl Into<String>) -> Self {
         Error::Frame {
             frame,
             message: message.into(),
         }
+    }
+}
+
+fn recording_place(topic: &str, index: Option<u64>) -> String {
+    match (topic.is_empty(), index) {
+        (true, _) => String::new(),
+        (false, None) => format!("topic {topic}: "),
+        (false, Some(i)) => format!("topic {topic} message {i}: "),
     }
 }

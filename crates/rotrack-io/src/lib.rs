@@ -14,13 +14,16 @@
 //! Errors are [`rotrack_core::Error`] values that name the file and line.
 
 pub mod atomic;
+pub mod camera_model;
 pub mod images;
 pub mod imu_stream;
 pub mod mot;
+pub mod recording;
 pub mod rgbd;
 pub mod source;
 
 pub use atomic::{write_atomic, write_atomic_bytes};
+pub use camera_model::Distortion;
 pub use imu_stream::ImuStream;
 pub use mot::{read_detections, write_results, SeqInfo};
 pub use rgbd::{CameraFile, GtPoint, RgbdSequence, RgbdWriter};
