@@ -19,8 +19,7 @@ use faer::prelude::*;
 use faer::Mat;
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{ImuSample, MotionCompensator, MotionInput, Warp};
-use rotrack_io::rgbd::{read_imu, CameraFile};
-use rotrack_io::{open_sequence, FrameSource};
+use rotrack_io::{open_sequence_with, FrameSource};
 
 use crate::{AblationError, Result};
 
@@ -33,6 +32,8 @@ pub struct CalibrationOptions {
     pub max_offset_s: f64,
     /// Grid step of the search.
     pub step_s: f64,
+    /// Which topics of a recording to read (folders ignore it).
+    pub topics: rotrack_io::recording::SourceOptions,
 }
 
 impl Default for CalibrationOptions {
@@ -41,6 +42,7 @@ impl Default for CalibrationOptions {
             method: "sof".into(),
             max_offset_s: 0.1,
             step_s: 0.001,
+            topics: Default::default(),
         }
     }
 }
@@ -220,22 +222,50 @@ pub fn fit(
     })
 }
 
-/// Calibrates an RGB-D + IMU sequence folder (docs/FORMAT.md) with image-based CMC of kind
-/// `opts.method`.
-pub fn calibrate_sequence(dir: &Path, opts: &CalibrationOptions) -> Result<Calibration> {
-    let camera = CameraFile::read(&dir.join("camera.toml"))?;
-    let imu = read_imu(&dir.join("imu.csv"))?;
-    let mut source: Box<dyn FrameSource> = open_sequence(dir)?;
+/// Calibrates a sequence with an IMU (an RGB-D + IMU folder, docs/FORMAT.md, or a recording)
+/// with image-based CMC of kind `opts.method`.
+pub fn calibrate_sequence(path: &Path, opts: &CalibrationOptions) -> Result<Calibration> {
+    let mut source: Box<dyn FrameSource> = open_sequence_with(path, &opts.topics)?;
+    calibrate_source(source.as_mut(), opts)
+}
+
+/// Calibrates an opened frame source: its intrinsics and IMU rotation come from the frames, the
+/// IMU stream from [`FrameSource::all_imu`].
+pub fn calibrate_source(
+    source: &mut dyn FrameSource,
+    opts: &CalibrationOptions,
+) -> Result<Calibration> {
+    let name = source.dir().display().to_string();
+    let no_imu = || {
+        rotrack_core::Error::component(
+            "calibrate",
+            format!("{name} has no IMU samples: calibration needs a gyroscope"),
+        )
+    };
+    let imu = source.all_imu()?.ok_or_else(no_imu)?;
     let ctx = BuildContext::new(format!("calibrate --method {}", opts.method));
     let mut table = toml::Table::new();
     table.insert("kind".into(), toml::Value::String(opts.method.clone()));
     let mut cmc: Box<dyn MotionCompensator> =
         ctx.build::<dyn MotionCompensator>(&table, "motion")?;
-    let k = camera.intrinsics();
     let mut rows = Vec::new();
     let mut prev_t: Option<f64> = None;
+    let mut camera: Option<(rotrack_core::Intrinsics, rotrack_core::ImuExtrinsics)> = None;
     while let Some(frame) = source.next_frame(cmc.needs_color()) {
         let frame = frame?;
+        let (k, _) = match camera {
+            Some(c) => c,
+            None => {
+                let k = frame.intrinsics.ok_or_else(|| {
+                    rotrack_core::Error::frame(
+                        frame.index,
+                        "calibration needs the colour intrinsics",
+                    )
+                })?;
+                let e = frame.imu_extrinsics.ok_or_else(no_imu)?;
+                *camera.insert((k, e))
+            }
+        };
         let warp = cmc.estimate(&MotionInput {
             frame: &frame,
             detections: &[],
@@ -255,7 +285,10 @@ pub fn calibrate_sequence(dir: &Path, opts: &CalibrationOptions) -> Result<Calib
             "image CMC failed on some frames; they count as no motion"
         );
     }
-    fit(&rows, &imu, &camera.imu_extrinsics().imu_to_camera, opts)
+    let (_, ext) = camera.ok_or_else(|| {
+        rotrack_core::Error::component("calibrate", format!("{name} has no frames"))
+    })?;
+    fit(&rows, &imu, &ext.imu_to_camera, opts)
 }
 
 #[cfg(test)]

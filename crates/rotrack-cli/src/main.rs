@@ -77,6 +77,11 @@ enum Command {
     /// Estimate the IMU-camera time offset, gyro scale and axis signs of a sequence.
     #[cfg(feature = "ablation")]
     Calibrate(cmd::calibrate::Args),
+    /// Show what a recording or sequence holds: topics, types, counts, rates, image formats, and
+    /// what a tracker would read (and what is missing for RMC and 3D points).
+    Inspect(cmd::inspect::Args),
+    /// Convert a recording or sequence into the folder format, an MCAP or a ROS 1 bag.
+    Convert(cmd::convert::Args),
     /// List the known models, or fetch them (cache folders first, then upstream; sha256-checked).
     Models(cmd::models::Args),
 }
@@ -119,5 +124,7 @@ fn run() -> anyhow::Result<()> {
         #[cfg(feature = "ablation")]
         Command::Calibrate(a) => cmd::calibrate::run(a),
         Command::Models(a) => cmd::models::run(a),
+        Command::Inspect(a) => cmd::inspect::run(a),
+        Command::Convert(a) => cmd::convert::run(a),
     }
 }

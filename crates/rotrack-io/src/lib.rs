@@ -27,4 +27,4 @@ pub use camera_model::Distortion;
 pub use imu_stream::ImuStream;
 pub use mot::{read_detections, write_results, SeqInfo};
 pub use rgbd::{CameraFile, GtPoint, RgbdSequence, RgbdWriter};
-pub use source::{open_sequence, FrameSource, MotSequence};
+pub use source::{open_sequence, open_sequence_with, FrameSource, MotSequence};

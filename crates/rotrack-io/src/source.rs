@@ -19,6 +19,12 @@ pub trait FrameSource: Send {
     /// The next frame (1-based indices, in order), `None` after the last. `load_color` asks for the
     /// colour image; sources without images return an error naming the missing file when asked.
     fn next_frame(&mut self, load_color: bool) -> Option<Result<Frame>>;
+
+    /// Every IMU sample of the sequence at once (IMU clock), for tools that need the whole stream
+    /// (calibration); `None` when the source has no IMU or cannot give it up front.
+    fn all_imu(&mut self) -> Result<Option<Vec<rotrack_core::ImuSample>>> {
+        Ok(None)
+    }
 }
 
 /// A plain MOTChallenge sequence folder: `seqinfo.ini` and optionally `img1/`.
@@ -100,13 +106,32 @@ impl FrameSource for MotSequence {
     }
 }
 
-/// Opens a sequence folder with the reader that fits it.
-///
-/// A folder with a `camera.toml` is an RGB-D + IMU sequence ([`crate::rgbd::RgbdSequence`]); any other
-/// is read as a plain MOTChallenge sequence ([`MotSequence`]).
-pub fn open_sequence(dir: &Path) -> Result<Box<dyn FrameSource>> {
-    if crate::rgbd::is_rgbd_sequence(dir) {
-        return Ok(Box::new(crate::rgbd::RgbdSequence::open(dir)?));
+/// Opens a sequence folder or recording with the reader that fits it (default topic options).
+pub fn open_sequence(path: &Path) -> Result<Box<dyn FrameSource>> {
+    open_sequence_with(path, &crate::recording::SourceOptions::default())
+}
+
+/// Opens a sequence with the reader that fits the path:
+/// - a `.mcap` or `.bag` file, or a ROS 2 bag folder: [`crate::recording::RecordingSource`] with
+///   the topic options `o` (the `[source]` table of a config);
+/// - a folder with a `camera.toml`: an RGB-D + IMU sequence ([`crate::rgbd::RgbdSequence`]);
+/// - any other folder: a plain MOTChallenge sequence ([`MotSequence`]).
+pub fn open_sequence_with(
+    path: &Path,
+    o: &crate::recording::SourceOptions,
+) -> Result<Box<dyn FrameSource>> {
+    if let Some(file) = crate::recording::recording_file(path) {
+        return Ok(Box::new(crate::recording::open_recording(&file, o)?));
     }
-    Ok(Box::new(MotSequence::open(dir)?))
+    if path.is_file() {
+        return Err(rotrack_core::Error::parse(
+            path,
+            0,
+            "not a sequence: expected a folder (MOTChallenge, RGB-D + IMU, EuRoC, TUM) or a .mcap / .bag recording",
+        ));
+    }
+    if crate::rgbd::is_rgbd_sequence(path) {
+        return Ok(Box::new(crate::rgbd::RgbdSequence::open(path)?));
+    }
+    Ok(Box::new(MotSequence::open(path)?))
 }

@@ -32,6 +32,9 @@ pub struct PipelineConfig {
     pub occlusion: Option<toml::Table>,
     /// `[segmenter]`: the promptable segmenter.
     pub segmenter: Option<toml::Table>,
+    /// `[source]`: which topics of a recording (MCAP, ROS 1 bag) to read and how; folder
+    /// sequences ignore it.
+    pub input: rotrack_io::recording::SourceOptions,
 }
 
 const TOP_LEVEL_KEYS: &[&str] = &[
@@ -45,6 +48,7 @@ const TOP_LEVEL_KEYS: &[&str] = &[
     "locate",
     "occlusion",
     "segmenter",
+    "source",
 ];
 
 /// Reads a config file with its `base` chain resolved: `base = "other.toml"` (relative to the file)
@@ -261,6 +265,11 @@ impl PipelineConfig {
         let locate = table("locate", false)?;
         let occlusion = table("occlusion", false)?;
         let segmenter = table("segmenter", false)?;
+        let input = match table("source", false)? {
+            Some(tab) => rotrack_io::recording::SourceOptions::from_table(&tab)
+                .map_err(|m| err("source", m))?,
+            None => Default::default(),
+        };
         let tracker = match table("tracker", false)? {
             Some(tab) => rotrack_core::registry::parse_config::<TrackerConfig>(&tab).map_err(
                 |e| match e {
@@ -284,6 +293,7 @@ impl PipelineConfig {
             locate,
             occlusion,
             segmenter,
+            input,
         })
     }
 

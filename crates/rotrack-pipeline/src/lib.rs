@@ -51,7 +51,7 @@ use rotrack_core::{
     Associator, Detection, Detector, Error, Frame, LocateStats, MotionCompensator, MotionInput,
     Result, Smoother, TrackOutput, Warp,
 };
-use rotrack_io::{open_sequence, FrameSource};
+use rotrack_io::{open_sequence_with, FrameSource};
 use rotrack_track::Tracker;
 
 /// One component table of a config: its role, where it sits in the file, and the table with its
@@ -552,7 +552,7 @@ pub fn run_sequence(
     sequence_dir: &Path,
     opts: &RunOptions,
 ) -> Result<RunOutput> {
-    let mut source = open_sequence(sequence_dir)?;
+    let mut source = open_sequence_with(sequence_dir, &cfg.input)?;
     run_source(cfg, source.as_mut(), opts)
 }
 

@@ -225,9 +225,10 @@ impl Simulator {
         }
     }
 
-    /// The camera timestamp of frame `index` (1-based).
+    /// The camera timestamp of frame `index` (1-based), rounded to the microsecond as the IMU
+    /// stamps are: a recording's integer nanosecond stamps then carry exactly the same times.
     pub fn frame_time(&self, index: u32) -> f64 {
-        (index - 1) as f64 / self.scenario.fps
+        ((index - 1) as f64 / self.scenario.fps * 1e6).round() / 1e6
     }
 
     fn pose(&self, t: f64) -> CameraPose {

@@ -550,7 +550,17 @@ impl MotionCompensator for ImuMotion {
         let frame = input.frame;
         let ext = frame.imu_extrinsics;
         let imu_to_camera = self.config.imu_to_camera.or(ext.map(|e| e.imu_to_camera)).ok_or_else(|| {
-            Error::frame(frame.index, "motion imu: the frame has no IMU extrinsics and `imu_to_camera` is not configured")
+            if frame.imu.is_empty() {
+                Error::frame(
+                    frame.index,
+                    "motion imu: the sequence has no gyroscope (no IMU samples, no IMU extrinsics): \
+                     a MOTChallenge folder, a TUM RGB-D folder, a folder without camera.toml and imu.csv, \
+                     or a recording without an IMU topic; use an image-based motion kind (ecc, orb, sof) \
+                     or record the IMU",
+                )
+            } else {
+                Error::frame(frame.index, "motion imu: the frame has no IMU extrinsics and `imu_to_camera` is not configured")
+            }
         })?;
         let offset = self
             .config

@@ -8,7 +8,8 @@ use rotrack_ablation::calibrate::{calibrate_sequence, CalibrationOptions};
 /// Arguments of `rotrack calibrate`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// An RGB-D + IMU sequence folder (docs/FORMAT.md).
+    /// A sequence with an IMU: an RGB-D + IMU folder (docs/FORMAT.md), EuRoC folder, or a
+    /// recording (`.mcap`, `.bag`).
     #[arg(long)]
     pub sequence: PathBuf,
     /// Image-based motion compensation used as the reference (`sof`, `orb`, `ecc`).
@@ -17,9 +18,11 @@ pub struct Args {
     /// Largest |offset| searched, seconds.
     #[arg(long, default_value_t = 0.1)]
     pub max_offset: f64,
-    /// Write the offset (and flipped axes) into the sequence's camera.toml.
+    /// Write the offset (and flipped axes) into the sequence's camera.toml (folders only).
     #[arg(long)]
     pub write: bool,
+    #[command(flatten)]
+    pub topics: super::TopicArgs,
 }
 
 /// Estimates and prints (or writes) the calibration.
@@ -27,6 +30,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let opts = CalibrationOptions {
         method: args.method.clone(),
         max_offset_s: args.max_offset,
+        topics: args.topics.apply(Default::default()),
         ..Default::default()
     };
     let c = calibrate_sequence(&args.sequence, &opts)?;
@@ -54,6 +58,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     )?;
     if args.write {
         let path = args.sequence.join("camera.toml");
+        if !path.is_file() {
+            anyhow::bail!(
+                "--write updates a folder's camera.toml and {} has none; for a recording put \
+                 `time_offset_s = {:.4}` in the config's [source] table",
+                args.sequence.display(),
+                c.time_offset_s
+            );
+        }
         let mut cam = CameraFile::read(&path)?;
         cam.imu.time_offset_s = c.time_offset_s;
         for (row, &s) in cam.imu.rotation.iter_mut().zip(&c.axis_signs) {

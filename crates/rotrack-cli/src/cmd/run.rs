@@ -11,7 +11,8 @@ pub struct Args {
     /// Tracker config (TOML).
     #[arg(long)]
     pub config: PathBuf,
-    /// Sequence folder (MOTChallenge layout, optionally with depth and IMU).
+    /// Sequence: a folder (MOTChallenge, RGB-D + IMU, EuRoC, TUM RGB-D) or a recording
+    /// (`.mcap`, ROS 2 bag folder, ROS 1 `.bag`).
     #[arg(long)]
     pub sequence: PathBuf,
     /// Results file to write (MOTChallenge format).
@@ -24,11 +25,14 @@ pub struct Args {
     /// (default: beside the results, `<out stem>.points.csv`).
     #[arg(long)]
     pub points: Option<PathBuf>,
+    #[command(flatten)]
+    pub topics: super::TopicArgs,
 }
 
 /// Runs the config and writes the results.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let cfg = PipelineConfig::from_file(&args.config)?;
+    let mut cfg = PipelineConfig::from_file(&args.config)?;
+    cfg.input = args.topics.apply(cfg.input);
     let out = run_sequence(
         &cfg,
         &args.sequence,

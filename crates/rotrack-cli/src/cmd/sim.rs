@@ -24,6 +24,14 @@ pub struct Args {
     /// Hide the progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Also write the sensor streams as a recording beside the folder: `mcap` (ROS 2, the topics
+    /// of a RealSense robot; opens in Foxglove) or `bag` (ROS 1) at `<out>.mcap` / `<out>.bag`.
+    /// The folder keeps det/ and gt/, which `run` finds for the recording by its name.
+    #[arg(long, default_value = "folder", value_parser = ["folder", "mcap", "bag"])]
+    pub format: String,
+    /// With `--format mcap|bag`: colour as JPEG at this quality instead of raw rgb8.
+    #[arg(long, value_name = "QUALITY")]
+    pub jpeg: Option<u8>,
 }
 
 /// Loads a scenario from a file, or from the embedded copies by name.
@@ -62,6 +70,36 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         s.mean_visibility,
         s.detections,
         s.imu_samples
+    )?;
+    let format = match args.format.as_str() {
+        "mcap" => rotrack::io::recording::RecordingFormat::Mcap,
+        "bag" => rotrack::io::recording::RecordingFormat::Bag,
+        _ => return Ok(()),
+    };
+    let mut rec = args.out.clone().into_os_string();
+    rec.push(if args.format == "mcap" {
+        ".mcap"
+    } else {
+        ".bag"
+    });
+    let rec = PathBuf::from(rec);
+    let mut src = rotrack::io::open_sequence(&args.out)?;
+    let w = rotrack::io::recording::write_recording(
+        src.as_mut(),
+        &rec,
+        &rotrack::io::recording::WriteOptions {
+            format,
+            jpeg_quality: args.jpeg,
+        },
+        &mut |_| {},
+    )
+    .with_context(|| format!("writing {}", rec.display()))?;
+    outln!(
+        "wrote {} ({} frames, {} IMU samples, {:.1} MB)",
+        rec.display(),
+        w.frames,
+        w.imu_samples,
+        w.bytes as f64 / 1e6
     )?;
     Ok(())
 }

@@ -7,12 +7,29 @@
 pub mod msgs;
 
 mod bag;
+mod convert;
+mod inspect;
+mod mcap_file;
+mod source;
+mod topics;
 
 pub use bag::{BagContainer, BagWriter};
+pub use convert::{
+    rotation_to_quaternion, topic, write_folder, write_recording, RecordingFormat, WriteOptions,
+    WriteSummary, COLOR_FRAME, IMU_FRAME, STAMP_BASE_NS,
+};
+pub use inspect::{topic_stats, TopicStats};
+pub use mcap_file::{McapContainer, McapWriter};
+pub use source::{
+    decode_color, decode_depth, index_recording, ns_to_s, PlannedFrame, RecordingIndex,
+    RecordingSource,
+};
+pub use topics::{select_topics, SourceOptions, StampSource, TopicSelection, SOURCE_KEYS};
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
-use rotrack_core::Result;
+use rotrack_core::{Error, Result};
 
 /// How a recording serialises its messages.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -30,8 +47,10 @@ pub struct TopicInfo {
     pub name: String,
     /// The message type as the recording states it (`sensor_msgs/msg/Image` or `sensor_msgs/Image`).
     pub msg_type: String,
-    /// How its messages are serialised.
-    pub serialization: Serialization,
+    /// How its messages are serialised, when it is a ROS serialisation this crate decodes.
+    pub serialization: Option<Serialization>,
+    /// The message encoding as the file states it (`cdr`, `ros1`, `json`, ...).
+    pub encoding: String,
     /// Number of messages (from the file's index or summary).
     pub count: u64,
 }
@@ -75,4 +94,49 @@ pub trait Container: Send + Sync {
         wanted: &dyn Fn(usize) -> bool,
         visit: &mut dyn FnMut(RawMessage<'_>) -> Result<bool>,
     ) -> Result<()>;
+}
+
+/// Which recording a path names, if any: an `.mcap` or `.bag` file, or a ROS 2 bag folder
+/// (`metadata.yaml` beside its `.mcap` files).
+pub fn recording_file(path: &Path) -> Option<PathBuf> {
+    if path.is_file() {
+        let ext = path.extension()?.to_str()?;
+        return matches!(ext, "mcap" | "bag" | "db3").then(|| path.to_path_buf());
+    }
+    if path.is_dir() && path.join("metadata.yaml").is_file() {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+            .ok()?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| matches!(p.extension().and_then(|e| e.to_str()), Some("mcap" | "db3")))
+            .collect();
+        files.sort();
+        return files.into_iter().next();
+    }
+    None
+}
+
+/// Opens a recording file as a container (MCAP or ROS 1 bag, by extension and magic bytes).
+pub fn open_container(path: &Path) -> Result<Arc<dyn Container>> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    match ext {
+        "mcap" => Ok(Arc::new(McapContainer::open(path)?)),
+        "bag" => Ok(Arc::new(BagContainer::open(path)?)),
+        "db3" => Err(Error::recording(
+            path,
+            "",
+            None,
+            "ROS 2 sqlite3 (.db3) bags are not read; convert it to MCAP with `ros2 bag convert` (storage_id: mcap) and pass the .mcap",
+        )),
+        _ => Err(Error::recording(
+            path,
+            "",
+            None,
+            "not a recording: expected a .mcap or .bag file",
+        )),
+    }
+}
+
+/// Opens a recording as a frame source with the given topic options.
+pub fn open_recording(path: &Path, o: &SourceOptions) -> Result<RecordingSource> {
+    RecordingSource::new(open_container(path)?, o)
 }

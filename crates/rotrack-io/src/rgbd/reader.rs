@@ -137,6 +137,14 @@ impl FrameSource for RgbdSequence {
         self.inner.dir()
     }
 
+    fn all_imu(&mut self) -> Result<Option<Vec<rotrack_core::ImuSample>>> {
+        let path = self.inner.dir().join(IMU_FILE);
+        if self.imu.is_none() {
+            return Ok(None);
+        }
+        super::read_imu(&path).map(Some)
+    }
+
     fn next_frame(&mut self, load_color: bool) -> Option<Result<Frame>> {
         // After an error the streams are in an unknown place: stop rather than yield shifted frames.
         if self.failed {

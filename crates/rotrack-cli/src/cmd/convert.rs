@@ -1,0 +1,73 @@
+//! `rotrack convert`: any sequence or recording into the folder format, an MCAP or a ROS 1 bag.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use rotrack::io::open_sequence_with;
+use rotrack::io::recording::{write_folder, write_recording, RecordingFormat, WriteOptions};
+
+/// Arguments of `rotrack convert`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The input: a recording (`.mcap`, ROS 2 bag folder, `.bag`) or a sequence folder.
+    pub input: PathBuf,
+    /// The output: `<name>.mcap`, `<name>.bag`, or a folder (the RGB-D + IMU format) that must not exist.
+    pub output: PathBuf,
+    /// Write colour as JPEG at this quality (MCAP and bag outputs) instead of raw rgb8.
+    #[arg(long, value_name = "QUALITY")]
+    pub jpeg: Option<u8>,
+    /// Hide the progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    #[command(flatten)]
+    pub topics: super::TopicArgs,
+}
+
+/// Converts and prints what was written.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let opts = args.topics.apply(Default::default());
+    let mut src = open_sequence_with(&args.input, &opts)
+        .with_context(|| format!("opening {}", args.input.display()))?;
+    let n = src.info().seq_length as u64;
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(n).with_style(
+            indicatif::ProgressStyle::with_template(
+                "convert [{bar:40}] {pos}/{len} frames ({per_sec}, eta {eta})",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        )
+    };
+    let start = std::time::Instant::now();
+    let mut progress = |k: u32| bar.set_position(k as u64);
+    let s = match RecordingFormat::from_path(&args.output) {
+        Some(format) => write_recording(
+            src.as_mut(),
+            &args.output,
+            &WriteOptions {
+                format,
+                jpeg_quality: args.jpeg,
+            },
+            &mut progress,
+        ),
+        None => write_folder(src.as_mut(), &args.output, &mut progress),
+    }
+    .with_context(|| {
+        format!(
+            "converting {} to {}",
+            args.input.display(),
+            args.output.display()
+        )
+    })?;
+    bar.finish_and_clear();
+    outln!(
+        "wrote {}: {} frames, {} IMU samples in {:.1} s",
+        args.output.display(),
+        s.frames,
+        s.imu_samples,
+        start.elapsed().as_secs_f64()
+    )?;
+    Ok(())
+}
