@@ -1035,7 +1035,7 @@ mod tests {
         }
     }
     fn pad(v: &mut Vec<u8>, n: usize) {
-        v.extend(std::iter::repeat(0u8).take(n));
+        v.extend(std::iter::repeat_n(0u8, n));
     }
     const CDR_LE: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 
