@@ -34,8 +34,11 @@ const OP_CONNECTION: u8 = 0x07;
 /// rewritten in place once the index position is known.
 const BAG_HEADER_LEN: usize = 4096;
 const NS_PER_S: u64 = 1_000_000_000;
-/// The bag header record's fields take about 70 bytes; more than this is corruption.
-const MAX_BAG_HEADER_FIELDS: u64 = 1 << 16;
+/// Record headers take tens of bytes; more than this is corruption.
+const MAX_RECORD_HEADER: u64 = 1 << 16;
+/// The largest decompressed size believed for a compressed chunk (recorders close chunks near
+/// 768 KiB): `rosbag` allocates a chunk's stated size before decompressing it.
+const MAX_COMPRESSED_CHUNK: u64 = 1 << 30;
 
 fn file_error(path: &Path, message: impl Into<String>) -> Error {
     Error::recording(path, "", None, message)
@@ -70,10 +73,10 @@ struct BagHeader {
     chunk_count: u32,
 }
 
-/// Splits a record header into its `name=value` fields.
 /// One `name=value` header field, split at the first `=`.
 type Field<'a> = (&'a [u8], &'a [u8]);
 
+/// Splits a record header into its `name=value` fields.
 fn header_fields(mut buf: &[u8]) -> std::result::Result<Vec<Field<'_>>, String> {
     let mut out = Vec::new();
     while !buf.is_empty() {
@@ -130,7 +133,7 @@ fn read_bag_header(path: &Path) -> Result<BagHeader> {
     }
     let len_of = |b: Vec<u8>| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as u64;
     let header_len = len_of(read(4)?);
-    if header_len > MAX_BAG_HEADER_FIELDS {
+    if header_len > MAX_RECORD_HEADER {
         return Err(file_error(
             path,
             format!("the bag header record claims a {header_len}-byte header; corrupt?"),
@@ -189,6 +192,55 @@ fn read_bag_header(path: &Path) -> Result<BagHeader> {
     })
 }
 
+/// Checks the chunk record at `pos` before `rosbag` reads it: inside the chunk section, a chunk
+/// (op 5), and, when compressed, a believable decompressed size.
+fn check_chunk_record(
+    file: &mut File,
+    pos: u64,
+    index_pos: u64,
+) -> std::result::Result<(), String> {
+    let mut read = |at: u64, n: u64| -> std::result::Result<Vec<u8>, String> {
+        if at + n > index_pos {
+            return Err("it runs past the chunk section".into());
+        }
+        let mut buf = vec![0u8; n as usize];
+        file.seek(SeekFrom::Start(at))
+            .and_then(|_| file.read_exact(&mut buf))
+            .map_err(|e| format!("cannot read it ({e})"))?;
+        Ok(buf)
+    };
+    let u32_at = |b: &[u8]| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as u64;
+    let header_len = u32_at(&read(pos, 4)?);
+    if header_len > MAX_RECORD_HEADER {
+        return Err(format!("its record header claims {header_len} bytes"));
+    }
+    let header = read(pos + 4, header_len)?;
+    let data_len = u32_at(&read(pos + 4 + header_len, 4)?);
+    if pos + 8 + header_len + data_len > index_pos {
+        return Err("its data runs past the chunk section".into());
+    }
+    let (mut op, mut compression, mut size) = (None, None, None);
+    for (name, value) in header_fields(&header)? {
+        match name {
+            b"op" => op = value.first().copied(),
+            b"compression" => compression = Some(value),
+            b"size" if value.len() == 4 => size = Some(u32_at(value)),
+            _ => {}
+        }
+    }
+    if op != Some(OP_CHUNK) {
+        return Err("no chunk record is there".into());
+    }
+    match (compression, size) {
+        (Some(b"none"), Some(_)) => Ok(()),
+        (Some(_), Some(size)) if size > MAX_COMPRESSED_CHUNK => Err(format!(
+            "a compressed chunk claiming {size} bytes decompressed; corrupt?"
+        )),
+        (Some(_), Some(_)) => Ok(()),
+        _ => Err("its header lacks compression or size".into()),
+    }
+}
+
 impl BagContainer {
     /// Opens a bag: reads its connections and per-connection message counts from the index.
     ///
@@ -199,7 +251,10 @@ impl BagContainer {
         // Panic audit of rosbag 0.6.3: its cursors check every length, its entry iterators only
         // panic on sizes its record readers have already checked, and its times cannot overflow;
         // what is left is `RosBag` slicing its map with the header's `index_pos` unchecked, which
-        // `read_bag_header` validates first.
+        // `read_bag_header` validates first, and its allocating a compressed chunk's stated size
+        // up front, which `check_chunk_record` bounds. Not guarded: a crafted lz4 chunk may
+        // decompress to far more than its `size` field (memory use; it is then refused for the
+        // size mismatch).
         let header = read_bag_header(path)?;
         let bag =
             RosBag::new(path).map_err(|e| file_error(path, format!("not a ROS 1 bag: {e}")))?;
@@ -281,6 +336,7 @@ impl BagContainer {
         }
 
         let mut chunks = Vec::with_capacity(chunk_infos.len());
+        let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
         for (pos, entries) in chunk_infos {
             if pos < header.start_pos || pos >= header.index_pos {
                 return Err(file_error(
@@ -288,6 +344,9 @@ impl BagContainer {
                     format!("the index puts a chunk at byte {pos}, outside the chunk section"),
                 ));
             }
+            check_chunk_record(&mut file, pos, header.index_pos).map_err(|m| {
+                file_error(path, format!("the chunk the index puts at byte {pos}: {m}"))
+            })?;
             let mut chunk_topics = Vec::new();
             for (conn, count) in entries {
                 let Some(&t) = conn_topic.get(&conn) else {
@@ -1067,6 +1126,26 @@ mod tests {
         let mut v = bytes.clone();
         v[at..at + 4].copy_from_slice(&u32::MAX.to_le_bytes());
         assert!(try_bag(&bad, &v).unwrap().contains(&name));
+        // A chunk rewritten as lz4 claiming ~4 GiB decompressed is refused before rosbag
+        // allocates that much (a one-chunk bag, so only the index position moves).
+        let one = dir.join("one.bag");
+        write_bag(&one, 1, 2, None);
+        let mut v = std::fs::read(&one).unwrap();
+        let at = 13 + BAG_HEADER_LEN;
+        let hl = u32::from_le_bytes(v[at..at + 4].try_into().unwrap()) as usize;
+        let mut header = Vec::new();
+        field(&mut header, "op", &[OP_CHUNK]);
+        field(&mut header, "compression", b"lz4");
+        field(&mut header, "size", &0xFFFF_FFF0u32.to_le_bytes());
+        let mut rec = (header.len() as u32).to_le_bytes().to_vec();
+        rec.extend_from_slice(&header);
+        let shift = (4 + hl) - rec.len();
+        v.splice(at..at + 4 + hl, rec);
+        let old = find(&v, b"index_pos=").unwrap() + 10;
+        let old = u64::from_le_bytes(v[old..old + 8].try_into().unwrap());
+        set_index_pos(&mut v, old - shift as u64);
+        let err = try_bag(&bad, &v).unwrap();
+        assert!(err.contains("compressed chunk claiming"), "{err}");
         // Not a bag at all.
         assert!(try_bag(&bad, b"hello").unwrap().contains("ROSBAG"));
         let _ = std::fs::remove_dir_all(&dir);

@@ -1295,7 +1295,8 @@ mod tests {
     fn tf_message_cdr_matches_hand_layout() {
         let mut v = CDR_LE.to_vec(); // encapsulation
         u32le(&mut v, 2); // [0..4) transforms count
-                          // transforms[0]
+
+        // transforms[0]
         i32le(&mut v, 2); // [4..8) stamp.sec
         u32le(&mut v, 3); // [8..12) stamp.nanosec
         u32le(&mut v, 6); // [12..16) frame_id length "world" + NUL
@@ -1305,7 +1306,8 @@ mod tests {
         v.extend_from_slice(b"cam\0"); // [28..32)
         f64s(&mut v, &[1.0, 2.0, 3.0]); // [32..56) translation (already aligned to 8)
         f64s(&mut v, &[0.0, 0.0, 0.0, 1.0]); // [56..88) rotation
-                                             // transforms[1]
+
+        // transforms[1]
         i32le(&mut v, 4); // [88..92) stamp.sec
         u32le(&mut v, 5); // [92..96) stamp.nanosec
         u32le(&mut v, 2); // [96..100) frame_id length "a" + NUL
