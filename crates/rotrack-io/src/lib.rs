@@ -8,6 +8,8 @@
 //! - [`rgbd`]: the RGB-D + IMU sequence format of `docs/FORMAT.md` (`camera.toml`, `times.txt`,
 //!   `imu.csv`, `depth/`, the simulator's `gt/` files): the streaming [`RgbdSequence`] reader and the
 //!   [`RgbdWriter`];
+//! - [`euroc`]: EuRoC MAV / ASL folders (`mav0/cam0`, `mav0/imu0`): the [`EurocSequence`] reader;
+//! - [`tum`]: TUM RGB-D benchmark folders (`rgb.txt`, `depth.txt`): the [`TumSequence`] reader;
 //! - [`source`]: the [`FrameSource`] trait that pipelines pull frames from, and [`open_sequence`], which
 //!   picks the reader for a sequence folder.
 //!
@@ -15,16 +17,20 @@
 
 pub mod atomic;
 pub mod camera_model;
+pub mod euroc;
 pub mod images;
 pub mod imu_stream;
 pub mod mot;
 pub mod recording;
 pub mod rgbd;
 pub mod source;
+pub mod tum;
 
 pub use atomic::{write_atomic, write_atomic_bytes};
 pub use camera_model::Distortion;
+pub use euroc::{is_euroc_folder, EurocSequence};
 pub use imu_stream::ImuStream;
 pub use mot::{read_detections, write_results, SeqInfo};
 pub use rgbd::{CameraFile, GtPoint, RgbdSequence, RgbdWriter};
 pub use source::{open_sequence, FrameSource, MotSequence};
+pub use tum::{is_tum_folder, TumSequence};
