@@ -13,6 +13,7 @@
 //!
 //! Errors are [`rotrack_core::Error`] values that name the file and line.
 
+pub mod align;
 pub mod atomic;
 pub mod camera_model;
 pub mod images;
@@ -22,6 +23,7 @@ pub mod recording;
 pub mod rgbd;
 pub mod source;
 
+pub use align::DepthAligner;
 pub use atomic::{write_atomic, write_atomic_bytes};
 pub use camera_model::Distortion;
 pub use imu_stream::ImuStream;
