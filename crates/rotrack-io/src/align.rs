@@ -467,7 +467,7 @@ impl DepthAligner {
         let bounds = self.color_bounds;
         let project = |q: &[f32; 3], z: f32| -> Option<(f32, f32)> {
             let pz = z * q[2] + t[2];
-            if !(pz > 0.0) {
+            if pz.is_nan() || pz <= 0.0 {
                 return None;
             }
             let iz = 1.0 / pz;
@@ -475,7 +475,7 @@ impl DepthAligner {
             let y = (z * q[1] + t[1]) * iz;
             let (x, y) = if DISTORTED {
                 if let Some(b) = bounds {
-                    if !(x >= b[0] && x <= b[1] && y >= b[2] && y <= b[3]) {
+                    if !((b[0]..=b[1]).contains(&x) && (b[2]..=b[3]).contains(&y)) {
                         return None;
                     }
                 }
