@@ -196,9 +196,10 @@ pub struct DepthAligner {
     depth: CameraModel,
     color: CameraModel,
     depth_to_color: Pose,
-    /// `R · ray` for every depth pixel corner, `(width + 1) * (height + 1)` row-major; corner `(i, j)`
-    /// sits at pixel coordinates `(i - 0.5, j - 0.5)`. NaN where undistortion failed.
-    corners: Vec<[f32; 3]>,
+    /// `R · ray` for every depth pixel corner, one table per component (so the per-row pass
+    /// vectorises), each `(width + 1) * (height + 1)` row-major; corner `(i, j)` sits at pixel
+    /// coordinates `(i - 0.5, j - 0.5)`. NaN where undistortion failed.
+    corners: [Vec<f32>; 3],
     /// The colour-frame `z` of each depth pixel centre's unit-depth ray (`R[2] · ray`), row-major.
     /// NaN where undistortion failed.
     center_z: Vec<f32>,
@@ -285,6 +286,22 @@ fn check_pose(pose: &Pose) -> Result<(), AlignError> {
     Ok(())
 }
 
+/// Depth pixels per chunk of the per-row passes in [`DepthAligner::align_into`].
+const CHUNK: usize = 64;
+
+/// `ceil(x)` clamped to `0..=hi` (`0 <= hi <= MAX_SIDE`), NaN giving 0, without `f32::ceil` (a libm
+/// call on baseline x86-64) or a saturating float-to-int cast, so that it vectorises.
+#[inline(always)]
+fn ceil_clamped(x: f32, hi: f32) -> i32 {
+    // 2^23: adding it to a float in 0..2^22 rounds it to the nearest integer, which then sits in the
+    // low mantissa bits.
+    const MAGIC: f32 = 8_388_608.0;
+    // `max` and `min` ignore a NaN operand, so x is a number in 0..=hi here.
+    let x = x.max(0.0).min(hi);
+    let nearest = ((x + MAGIC).to_bits() - MAGIC.to_bits()) as i32;
+    nearest + ((nearest as f32) < x) as i32
+}
+
 /// The undistorted normalised coordinates of pixel coordinates `(px, py)`.
 fn pixel_ray(m: &CameraModel, px: f64, py: f64) -> Option<(f64, f64)> {
     let k = &m.intrinsics;
@@ -310,21 +327,18 @@ impl DepthAligner {
         check_pose(&depth_to_color)?;
 
         let r = &depth_to_color.rotation;
-        let rotate = |x: f64, y: f64| -> [f32; 3] {
-            [
-                (r[0][0] * x + r[0][1] * y + r[0][2]) as f32,
-                (r[1][0] * x + r[1][1] * y + r[1][2]) as f32,
-                (r[2][0] * x + r[2][1] * y + r[2][2]) as f32,
-            ]
-        };
         let (dw, dh) = (depth.width as usize, depth.height as usize);
-        let mut corners = Vec::with_capacity((dw + 1) * (dh + 1));
+        let mut corners: [Vec<f32>; 3] =
+            std::array::from_fn(|_| Vec::with_capacity((dw + 1) * (dh + 1)));
         for j in 0..=dh {
             for i in 0..=dw {
-                corners.push(match pixel_ray(&depth, i as f64 - 0.5, j as f64 - 0.5) {
-                    Some((x, y)) => rotate(x, y),
-                    None => [f32::NAN; 3],
-                });
+                let ray = pixel_ray(&depth, i as f64 - 0.5, j as f64 - 0.5);
+                for (table, r) in corners.iter_mut().zip(r) {
+                    table.push(match ray {
+                        Some((x, y)) => (r[0] * x + r[1] * y + r[2]) as f32,
+                        None => f32::NAN,
+                    });
+                }
             }
         }
         let mut center_z = Vec::with_capacity(dw * dh);
@@ -452,83 +466,134 @@ impl DepthAligner {
     }
 
     /// The per-pixel loop; `DISTORTED` picks the colour projection at compile time.
+    ///
+    /// Each depth row is done in chunks of [`CHUNK`] pixels and three passes: the corner
+    /// projections (branch-free, so it vectorises), the colour lens for a distorted colour camera,
+    /// the covered rectangles (branch-free again), then the z-buffered fill.
     fn splat<const DISTORTED: bool>(&self, depth: &DepthImage, out: &mut [u16]) {
         let inv_scale = 1.0 / depth.scale_m;
         let tr = &self.depth_to_color.translation;
         // The translation in raw depth units, so that points are `raw * (R ray) + t'`.
-        let t = [
+        let (tx, ty, tz) = (
             (tr[0] * inv_scale) as f32,
             (tr[1] * inv_scale) as f32,
             (tr[2] * inv_scale) as f32,
-        ];
+        );
         let k = &self.color.intrinsics;
         let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
         let distortion = self.color.distortion;
         let bounds = self.color_bounds;
-        let project = |q: &[f32; 3], z: f32| -> Option<(f32, f32)> {
-            let pz = z * q[2] + t[2];
-            if pz.is_nan() || pz <= 0.0 {
-                return None;
-            }
-            let iz = 1.0 / pz;
-            let x = (z * q[0] + t[0]) * iz;
-            let y = (z * q[1] + t[1]) * iz;
-            let (x, y) = if DISTORTED {
-                if let Some(b) = bounds {
-                    if !((b[0]..=b[1]).contains(&x) && (b[2]..=b[3]).contains(&y)) {
-                        return None;
-                    }
-                }
-                let (xd, yd) = distortion.distort(x as f64, y as f64);
-                (xd as f32, yd as f32)
-            } else {
-                (x, y)
-            };
-            let (u, v) = (fx * x + cx, fy * y + cy);
-            (u.is_finite() && v.is_finite()).then_some((u, v))
-        };
-
         let (cw, ch) = (self.color.width as f32, self.color.height as f32);
-        let cstride = self.color.width as usize;
+        let (cols, rows) = (self.color.width as usize, self.color.height as usize);
         let dw = self.depth.width as usize;
         let stride = dw + 1;
+        let [qx, qy, qz] = &self.corners;
+
+        // Per chunk: colour-frame depth (0 = skip), the two corners' normalised colour
+        // coordinates, then the covered colour pixel ranges `x0..x1`, `y0..y1`.
+        let mut zc = [0f32; CHUNK];
+        let mut xa = [0f32; CHUNK];
+        let mut ya = [0f32; CHUNK];
+        let mut xb = [0f32; CHUNK];
+        let mut yb = [0f32; CHUNK];
+        let mut x0 = [0i32; CHUNK];
+        let mut x1 = [0i32; CHUNK];
+        let mut y0 = [0i32; CHUNK];
+        let mut y1 = [0i32; CHUNK];
+
         for (v, row) in depth.data.chunks_exact(dw).enumerate() {
-            let top = &self.corners[v * stride..(v + 1) * stride];
-            let bottom = &self.corners[(v + 1) * stride..(v + 2) * stride];
+            let top = v * stride;
+            let bottom = (v + 1) * stride + 1;
             let center_z = &self.center_z[v * dw..(v + 1) * dw];
-            for (u, (&raw, &rz)) in row.iter().zip(center_z).enumerate() {
-                if raw == 0 {
-                    continue;
+            for start in (0..dw).step_by(CHUNK) {
+                let n = CHUNK.min(dw - start);
+                let raw = &row[start..start + n];
+                let rz = &center_z[start..start + n];
+                let (ax, ay, az) = (
+                    &qx[top + start..top + start + n],
+                    &qy[top + start..top + start + n],
+                    &qz[top + start..top + start + n],
+                );
+                let (bx, by, bz) = (
+                    &qx[bottom + start..bottom + start + n],
+                    &qy[bottom + start..bottom + start + n],
+                    &qz[bottom + start..bottom + start + n],
+                );
+                // Pass 1: project both corners. Invalid pixels (no depth, a ray that did not
+                // undistort (NaN), a corner behind the colour camera, a depth outside 1..=65535)
+                // get zc = 0.
+                for i in 0..n {
+                    let z = raw[i] as f32;
+                    let pa = z * az[i] + tz;
+                    let pb = z * bz[i] + tz;
+                    let (ia, ib) = (1.0 / pa, 1.0 / pb);
+                    xa[i] = (z * ax[i] + tx) * ia;
+                    ya[i] = (z * ay[i] + ty) * ia;
+                    xb[i] = (z * bx[i] + tx) * ib;
+                    yb[i] = (z * by[i] + ty) * ib;
+                    let c = z * rz[i] + tz;
+                    let ok = raw[i] != 0 && pa > 0.0 && pb > 0.0 && (0.5..65535.5).contains(&c);
+                    zc[i] = if ok { c } else { 0.0 };
                 }
-                let z = raw as f32;
-                let zc = z * rz + t[2];
-                // Also rejects NaN (a ray that did not undistort).
-                if !(0.5..65535.5).contains(&zc) {
-                    continue;
+                // Pass 2 (distorted colour only): the lens, inside the worthwhile bounds.
+                if DISTORTED {
+                    for i in 0..n {
+                        if zc[i] == 0.0 {
+                            continue;
+                        }
+                        let inside = |x: f32, y: f32| match bounds {
+                            Some(b) => (b[0]..=b[1]).contains(&x) && (b[2]..=b[3]).contains(&y),
+                            None => true,
+                        };
+                        if !(inside(xa[i], ya[i]) && inside(xb[i], yb[i])) {
+                            zc[i] = 0.0;
+                            continue;
+                        }
+                        let (x, y) = distortion.distort(xa[i] as f64, ya[i] as f64);
+                        (xa[i], ya[i]) = (x as f32, y as f32);
+                        let (x, y) = distortion.distort(xb[i] as f64, yb[i] as f64);
+                        (xb[i], yb[i]) = (x as f32, y as f32);
+                    }
                 }
-                let Some((ua, va)) = project(&top[u], z) else {
-                    continue;
-                };
-                let Some((ub, vb)) = project(&bottom[u + 1], z) else {
-                    continue;
-                };
-                let (u0, u1) = if ua <= ub { (ua, ub) } else { (ub, ua) };
-                let (v0, v1) = if va <= vb { (va, vb) } else { (vb, va) };
-                // Colour pixel centres k with u0 - m <= k < u1 + m, clamped to the image.
-                let x0 = (u0 - SEAM_MARGIN_PX).ceil().max(0.0) as usize;
-                let x1 = (u1 + SEAM_MARGIN_PX).ceil().min(cw) as usize;
-                let y0 = (v0 - SEAM_MARGIN_PX).ceil().max(0.0) as usize;
-                let y1 = (v1 + SEAM_MARGIN_PX).ceil().min(ch) as usize;
-                if x0 >= x1 || y0 >= y1 {
-                    continue;
+                // Pass 3: the colour pixel centres `k` with `lo - m <= k < hi + m`, clamped to the
+                // image (NaN and infinities clamp too; their pixels have zc = 0 and are skipped).
+                for i in 0..n {
+                    let (ua, ub) = (fx * xa[i] + cx, fx * xb[i] + cx);
+                    let (va, vb) = (fy * ya[i] + cy, fy * yb[i] + cy);
+                    x0[i] = ceil_clamped(ua.min(ub) - SEAM_MARGIN_PX, cw);
+                    x1[i] = ceil_clamped(ua.max(ub) + SEAM_MARGIN_PX, cw);
+                    y0[i] = ceil_clamped(va.min(vb) - SEAM_MARGIN_PX, ch);
+                    y1[i] = ceil_clamped(va.max(vb) + SEAM_MARGIN_PX, ch);
                 }
-                // 1..=65535 by the range check above.
-                let zi = (zc + 0.5) as u16;
-                let zm1 = zi - 1;
-                for y in y0..y1 {
-                    for o in &mut out[y * cstride + x0..y * cstride + x1] {
-                        // Nearest wins, 0 (empty) loses to anything: 0 - 1 wraps to 65535.
-                        *o = o.wrapping_sub(1).min(zm1) + 1;
+                // Pass 4: the z-buffered fill. The buffer keeps `min(o - 1, z - 1) + 1` with
+                // wrapping arithmetic: an empty 0 wraps to 65535 and loses to anything, and
+                // `z - 1 = 65535` leaves a cell unchanged (so masked-off cells can be "written").
+                for i in 0..n {
+                    if zc[i] == 0.0 || x0[i] >= x1[i] || y0[i] >= y1[i] {
+                        continue;
+                    }
+                    // 1..=65535 by pass 1.
+                    let zm1 = (zc[i] + 0.5) as u16 - 1;
+                    let (c0, r0) = (x0[i] as usize, y0[i] as usize);
+                    let (nc, nr) = (x1[i] as usize - c0, y1[i] as usize - r0);
+                    if nc <= 3 && nr <= 3 && c0 + 3 <= cols && r0 + 3 <= rows {
+                        // The common case (a footprint of at most 3x3 colour pixels away from the
+                        // right and bottom edges): a branch-free masked 3x3 update.
+                        let cz: [u16; 3] =
+                            std::array::from_fn(|c| if c < nc { zm1 } else { u16::MAX });
+                        for dy in 0..3 {
+                            let rz = if dy < nr { cz } else { [u16::MAX; 3] };
+                            let at = (r0 + dy) * cols + c0;
+                            for (o, z) in out[at..at + 3].iter_mut().zip(rz) {
+                                *o = o.wrapping_sub(1).min(z).wrapping_add(1);
+                            }
+                        }
+                    } else {
+                        for y in r0..r0 + nr {
+                            for o in &mut out[y * cols + c0..y * cols + c0 + nc] {
+                                *o = o.wrapping_sub(1).min(zm1).wrapping_add(1);
+                            }
+                        }
                     }
                 }
             }
@@ -591,10 +656,11 @@ mod tests {
     #[test]
     fn identity_maps_every_pixel_onto_itself() {
         let k = intr(385.3, 384.7, 321.2, 238.9);
-        let m = cam(k, Distortion::None, 64, 48);
+        // 100 columns: one full chunk of the row passes and a remainder.
+        let m = cam(k, Distortion::None, 100, 37);
         let a = DepthAligner::new(m, m, Pose::IDENTITY).unwrap();
         let mut rng = Rng(7);
-        let data: Vec<u16> = (0..64 * 48)
+        let data: Vec<u16> = (0..100 * 37)
             .map(|_| {
                 if rng.below(4) == 0 {
                     0
@@ -604,8 +670,8 @@ mod tests {
             })
             .collect();
         let img = DepthImage {
-            width: 64,
-            height: 48,
+            width: 100,
+            height: 37,
             data,
             scale_m: 0.001,
         };
