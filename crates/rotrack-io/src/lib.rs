@@ -15,6 +15,7 @@
 //!
 //! Errors are [`rotrack_core::Error`] values that name the file and line.
 
+pub mod align;
 pub mod atomic;
 pub mod camera_model;
 pub mod euroc;
@@ -26,6 +27,7 @@ pub mod rgbd;
 pub mod source;
 pub mod tum;
 
+pub use align::DepthAligner;
 pub use atomic::{write_atomic, write_atomic_bytes};
 pub use camera_model::Distortion;
 pub use euroc::{is_euroc_folder, EurocSequence};
