@@ -115,6 +115,8 @@ pub fn open_sequence(path: &Path) -> Result<Box<dyn FrameSource>> {
 /// - a `.mcap` or `.bag` file, or a ROS 2 bag folder: [`crate::recording::RecordingSource`] with
 ///   the topic options `o` (the `[source]` table of a config);
 /// - a folder with a `camera.toml`: an RGB-D + IMU sequence ([`crate::rgbd::RgbdSequence`]);
+/// - a EuRoC/ASL folder ([`crate::euroc::EurocSequence`]) or a TUM RGB-D folder
+///   ([`crate::tum::TumSequence`]);
 /// - any other folder: a plain MOTChallenge sequence ([`MotSequence`]).
 pub fn open_sequence_with(
     path: &Path,
@@ -132,6 +134,20 @@ pub fn open_sequence_with(
     }
     if crate::rgbd::is_rgbd_sequence(path) {
         return Ok(Box::new(crate::rgbd::RgbdSequence::open(path)?));
+    }
+    if crate::euroc::is_euroc_folder(path) {
+        return Ok(Box::new(crate::euroc::EurocSequence::open(path)?));
+    }
+    if crate::tum::is_tum_folder(path) {
+        return Ok(Box::new(crate::tum::TumSequence::open(path)?));
+    }
+    if !path.join("seqinfo.ini").is_file() && path.is_dir() {
+        return Err(rotrack_core::Error::parse(
+            path.join("seqinfo.ini"),
+            0,
+            "not a sequence folder: no seqinfo.ini (MOTChallenge), camera.toml (RGB-D + IMU), \
+             mav0/cam0/data.csv (EuRoC) or rgb.txt + depth.txt (TUM RGB-D)",
+        ));
     }
     Ok(Box::new(MotSequence::open(path)?))
 }

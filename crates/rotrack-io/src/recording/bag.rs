@@ -321,7 +321,8 @@ impl BagContainer {
                     topics.push(TopicInfo {
                         name: topic,
                         msg_type: tp,
-                        serialization: Serialization::Ros1,
+                        serialization: Some(Serialization::Ros1),
+                        encoding: "ros1".into(),
                         count: 0,
                     });
                     topics.len() - 1
@@ -930,7 +931,7 @@ mod tests {
         assert_eq!(topics[0].name, "/camera/imu");
         assert_eq!(topics[0].msg_type, "sensor_msgs/Imu");
         assert_eq!(topics[0].count, 70);
-        assert_eq!(topics[0].serialization, Serialization::Ros1);
+        assert_eq!(topics[0].serialization, Some(Serialization::Ros1));
         assert_eq!(topics[1].name, "/camera/color/image_raw");
         assert_eq!(topics[1].base_type(), "sensor_msgs/Image");
         assert_eq!(topics[1].count, 14);

@@ -357,6 +357,26 @@ pub fn write_recording(
     if summary.frames == 0 {
         return Err(Error::recording(out, "", None, "the source has no frames"));
     }
+    // The IMU samples after the last frame's window (a calibration searches past the ends).
+    if let Some(all) = source.all_imu()? {
+        let slot = match imu_slot {
+            Some(s) => s,
+            None => o.add::<Imu>(topic::IMU)?,
+        };
+        for s in all.iter().filter(|s| s.t > last_imu_t) {
+            let m = Imu {
+                header: header(s.t, IMU_FRAME),
+                orientation: [0.0, 0.0, 0.0, 1.0],
+                orientation_covariance: [-1.0, 0., 0., 0., 0., 0., 0., 0., 0.],
+                angular_velocity: s.gyro,
+                linear_acceleration: s.accel,
+                ..Default::default()
+            };
+            o.write(slot, stamp(s.t), &m)?;
+            last_imu_t = s.t;
+            summary.imu_samples += 1;
+        }
+    }
     o.finish()?;
     summary.bytes = std::fs::metadata(out).map(|m| m.len()).unwrap_or(0);
     Ok(summary)
@@ -436,6 +456,12 @@ pub fn write_folder(
             w.write_frame(f.index, f.timestamp, f.color.as_deref(), f.depth.as_deref())?;
             summary.frames += 1;
             progress(summary.frames);
+        }
+        if let (Some(w), Some(all)) = (&mut writer, source.all_imu()?) {
+            for s in all.iter().filter(|s| s.t > last_imu_t) {
+                w.write_imu(s)?;
+                summary.imu_samples += 1;
+            }
         }
         let Some(w) = writer else {
             return Err(Error::io(

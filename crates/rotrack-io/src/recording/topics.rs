@@ -227,7 +227,7 @@ pub(crate) fn sibling_info(image_topic: &str) -> Vec<String> {
 
 /// Picks the topics: a `[source]` name when given (it must exist and have the right type), else
 /// the first RealSense default present, else the one topic of the right type (an error lists the
-/// candidates when several fit). Colour is required; depth, IMU and camera infos are optional
+/// candidates when several fit); topics without messages are only taken when named. Colour is required; depth, IMU and camera infos are optional
 /// here (the tracker config decides what it needs).
 pub fn select_topics(c: &dyn Container, o: &SourceOptions) -> Result<TopicSelection> {
     let topics = c.topics();
@@ -277,6 +277,7 @@ pub fn select_topics(c: &dyn Container, o: &SourceOptions) -> Result<TopicSelect
         cands.iter().find_map(|n| {
             topics.iter().position(|t| {
                 t.name == *n
+                    && t.count > 0
                     && t.serialization.is_some()
                     && want.iter().any(|w| *w == t.base_type())
             })
@@ -290,7 +291,7 @@ pub fn select_topics(c: &dyn Container, o: &SourceOptions) -> Result<TopicSelect
             Some(i) => i,
             None => {
                 let cands =
-                    list(&|t| is_image(t) && !looks_depth(&t.name) && t.serialization.is_some());
+                    list(&|t| is_image(t) && !looks_depth(&t.name) && t.serialization.is_some() && t.count > 0);
                 match cands.as_slice() {
                     [one] => index_of(topics, one),
                     [] => {
@@ -331,7 +332,7 @@ pub fn select_topics(c: &dyn Container, o: &SourceOptions) -> Result<TopicSelect
                 Some(i) => (Some(i), false),
                 None => {
                     let cands =
-                        list(&|t| is_image(t) && looks_depth(&t.name) && t.serialization.is_some());
+                        list(&|t| is_image(t) && looks_depth(&t.name) && t.serialization.is_some() && t.count > 0);
                     let aligned: Vec<_> = cands
                         .iter()
                         .filter(|t| t.name.contains("aligned"))
@@ -375,7 +376,7 @@ pub fn select_topics(c: &dyn Container, o: &SourceOptions) -> Result<TopicSelect
             gyro = default(GYRO_DEFAULTS, &[IMU]);
         }
         if imu.is_none() && gyro.is_none() {
-            let cands = list(&|t| t.base_type() == IMU && t.serialization.is_some());
+            let cands = list(&|t| t.base_type() == IMU && t.serialization.is_some() && t.count > 0);
             let gyros: Vec<_> = cands.iter().filter(|t| t.name.contains("gyro")).collect();
             match (cands.as_slice(), gyros.as_slice()) {
                 ([one], _) => imu = Some(index_of(topics, one)),
