@@ -8,6 +8,7 @@
 //! - [`rgbd`]: the RGB-D + IMU sequence format of `docs/FORMAT.md` (`camera.toml`, `times.txt`,
 //!   `imu.csv`, `depth/`, the simulator's `gt/` files): the streaming [`RgbdSequence`] reader and the
 //!   [`RgbdWriter`];
+//! - [`undistort`]: the [`Undistorter`] remap from a distorted camera to its pinhole image;
 //! - [`source`]: the [`FrameSource`] trait that pipelines pull frames from, and [`open_sequence`], which
 //!   picks the reader for a sequence folder.
 //!
@@ -21,6 +22,7 @@ pub mod mot;
 pub mod recording;
 pub mod rgbd;
 pub mod source;
+pub mod undistort;
 
 pub use atomic::{write_atomic, write_atomic_bytes};
 pub use camera_model::Distortion;
@@ -28,3 +30,4 @@ pub use imu_stream::ImuStream;
 pub use mot::{read_detections, write_results, SeqInfo};
 pub use rgbd::{CameraFile, GtPoint, RgbdSequence, RgbdWriter};
 pub use source::{open_sequence, FrameSource, MotSequence};
+pub use undistort::Undistorter;
