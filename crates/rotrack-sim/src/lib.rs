@@ -211,6 +211,7 @@ impl Simulator {
                 cy,
                 width: s.camera.width,
                 height: s.camera.height,
+                ..Default::default()
             },
             depth: DepthCamera {
                 scale_m: s.depth.scale_m,
@@ -221,7 +222,9 @@ impl Simulator {
                 rotation: math::IDENTITY,
                 time_offset_s: s.imu.time_offset_s,
                 rate_hz: s.imu.rate_hz,
+                ..Default::default()
             },
+            ..Default::default()
         }
     }
 

@@ -52,6 +52,7 @@ fn write_sequence(dir: &Path) -> Result<CameraFile> {
             rotation: IMU_TO_CAMERA,
             time_offset_s: OFFSET,
             rate_hz: 200.0,
+            ..Default::default()
         },
         ..Default::default()
     };

@@ -7,21 +7,32 @@ use std::path::{Path, PathBuf};
 
 use rotrack_core::{Error, Result};
 
-/// Streams numeric CSV rows of a file, one line at a time, with 1-based line numbers.
+/// Streams numeric CSV rows of a file (or of a text, for parsing without a file), one line at a
+/// time, with 1-based line numbers.
 pub(super) struct CsvLines {
     pub(super) path: PathBuf,
-    lines: std::io::Lines<BufReader<File>>,
+    lines: std::io::Lines<Box<dyn BufRead + Send>>,
     pub(super) line: usize,
 }
 
 impl CsvLines {
     pub(super) fn open(path: &Path) -> Result<Self> {
         let file = File::open(path).map_err(|e| Error::io(path, e))?;
-        Ok(CsvLines {
+        Ok(Self::from_reader(path, Box::new(BufReader::new(file))))
+    }
+
+    /// Rows of `text`; `path` names it in errors.
+    pub(super) fn from_text(path: &Path, text: &str) -> Self {
+        let cursor = std::io::Cursor::new(text.as_bytes().to_vec());
+        Self::from_reader(path, Box::new(cursor))
+    }
+
+    fn from_reader(path: &Path, r: Box<dyn BufRead + Send>) -> Self {
+        CsvLines {
             path: path.to_path_buf(),
-            lines: BufReader::new(file).lines(),
+            lines: r.lines(),
             line: 0,
-        })
+        }
     }
 
     /// The next non-empty line, trimmed, with its number.
@@ -47,12 +58,36 @@ impl CsvLines {
         names: &[&str; N],
     ) -> Result<[f64; N]> {
         let cols: Vec<&str> = text.split(',').map(str::trim).collect();
+        self.parse_fields(line, &cols, names, "comma-separated")
+    }
+
+    /// Like [`Self::numbers`], but a row without a comma is split at runs of spaces and tabs.
+    pub(super) fn numbers_or_spaced<const N: usize>(
+        &self,
+        line: usize,
+        text: &str,
+        names: &[&str; N],
+    ) -> Result<[f64; N]> {
+        if text.contains(',') {
+            return self.numbers(line, text, names);
+        }
+        let cols: Vec<&str> = text.split_whitespace().collect();
+        self.parse_fields(line, &cols, names, "comma- or space-separated")
+    }
+
+    fn parse_fields<const N: usize>(
+        &self,
+        line: usize,
+        cols: &[&str],
+        names: &[&str; N],
+        how: &str,
+    ) -> Result<[f64; N]> {
         if cols.len() != N {
             return Err(Error::parse(
                 &self.path,
                 line,
                 format!(
-                    "expected {N} comma-separated fields ({}), found {}",
+                    "expected {N} {how} fields ({}), found {}",
                     names.join(","),
                     cols.len()
                 ),
@@ -82,17 +117,32 @@ impl CsvLines {
 
 /// Reads the first non-empty line and checks that it is `header` (spaces ignored).
 pub(super) fn expect_header(csv: &mut CsvLines, header: &str) -> Result<()> {
+    expect_one_header(csv, &[header]).map(|_| ())
+}
+
+/// Reads the first non-empty line and checks that it is one of `headers` (spaces ignored, a leading
+/// UTF-8 byte order mark skipped); returns which.
+pub(super) fn expect_one_header(csv: &mut CsvLines, headers: &[&str]) -> Result<usize> {
+    let wanted = headers
+        .iter()
+        .map(|h| format!("`{h}`"))
+        .collect::<Vec<_>>()
+        .join(" or ");
     match csv.next_line()? {
-        Some((_, h)) if h.replace(' ', "") == header => Ok(()),
-        Some((line, h)) => Err(Error::parse(
-            &csv.path,
-            line,
-            format!("expected the header `{header}`, found `{h}`"),
-        )),
+        Some((line, h)) => {
+            let got = h.trim_start_matches('\u{feff}').replace(' ', "");
+            headers.iter().position(|w| *w == got).ok_or_else(|| {
+                Error::parse(
+                    &csv.path,
+                    line,
+                    format!("expected the header {wanted}, found `{h}`"),
+                )
+            })
+        }
         None => Err(Error::parse(
             &csv.path,
             0,
-            format!("empty file; expected the header `{header}`"),
+            format!("empty file; expected the header {wanted}"),
         )),
     }
 }

@@ -31,12 +31,14 @@ pub(super) fn small_camera() -> CameraFile {
             cy: 3.0,
             width: 8,
             height: 6,
+            ..Default::default()
         },
         depth: DepthCamera::default(),
         imu: ImuMount {
             time_offset_s: 0.004,
             ..Default::default()
         },
+        ..Default::default()
     }
 }
 

@@ -49,6 +49,7 @@
 // `writer` (`RgbdWriter`).
 mod camera;
 mod csv;
+mod layout;
 mod reader;
 mod streams;
 mod truth;
@@ -59,9 +60,12 @@ mod fixtures;
 
 use std::path::{Path, PathBuf};
 
-pub use camera::{CameraFile, ColorCamera, DepthCamera, ImuMount};
+pub use camera::{
+    CameraFile, ColorCamera, DepthCamera, ImageFiles, ImuMount, TimeUnit, TimesConfig,
+    TIME_UNIT_RULE,
+};
 pub use reader::RgbdSequence;
-pub use streams::{read_imu, read_times};
+pub use streams::{parse_imu, parse_times, read_imu, read_imu_with, read_times, read_times_with};
 pub use truth::{read_points, read_rotations, read_warps, GtPoint};
 pub use writer::RgbdWriter;
 
@@ -75,6 +79,8 @@ pub const IMU_FILE: &str = "imu.csv";
 pub const DEPTH_DIR: &str = "depth";
 /// The header line of `imu.csv`.
 pub const IMU_HEADER: &str = "t,gx,gy,gz,ax,ay,az";
+/// The header line of a gyro-only `imu.csv` (its samples get zero acceleration).
+pub const IMU_GYRO_HEADER: &str = "t,gx,gy,gz";
 /// The header line of `gt/points.csv`.
 pub const POINTS_HEADER: &str = "frame,id,x,y,z,u,v,visibility";
 /// The header line of `gt/rotation.csv`.

@@ -1,25 +1,34 @@
 //! [`RgbdSequence`]: the streaming frame source that assembles each frame from `times.txt`, `imu.csv`,
-//! the depth PNG and the colour image.
+//! the depth PNG and the colour image (found by `[images]` of `camera.toml`, undistorted when
+//! `[color]` states a distortion).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use rotrack_core::{Error, Frame, Result};
 
-use super::camera::CameraFile;
+use super::camera::{CameraFile, NamePattern};
+use super::layout::ImagePaths;
 use super::streams::{ImuWindows, TimesReader};
-use super::{depth_path, CAMERA_FILE, DEPTH_DIR, IMU_FILE, TIMES_FILE};
-use crate::images::load_depth;
+use super::{CAMERA_FILE, DEPTH_DIR, IMU_FILE, TIMES_FILE};
+use crate::images::{load_color, load_depth};
 use crate::mot::SeqInfo;
 use crate::source::{FrameSource, MotSequence};
+use crate::undistort::Undistorter;
 
 /// A streaming reader of an RGB-D + IMU sequence folder; see the [module docs](crate::rgbd).
+///
+/// When `camera.toml` states a lens distortion (`[color] distortion_model`), every colour and depth
+/// image is undistorted on reading ([`Undistorter`], built once when the sequence opens): frames are
+/// pinhole images with the stated intrinsics, which is what [`Frame::intrinsics`] says.
 pub struct RgbdSequence {
     inner: MotSequence,
     camera: CameraFile,
+    color_paths: ImagePaths,
+    depth_paths: Option<ImagePaths>,
+    undistorter: Option<Undistorter>,
     times: Option<TimesReader>,
     imu: Option<ImuWindows>,
-    has_depth: bool,
     failed: bool,
 }
 
@@ -30,14 +39,39 @@ impl std::fmt::Debug for RgbdSequence {
             .field("camera", &self.camera)
             .field("has_times", &self.times.is_some())
             .field("has_imu", &self.imu.is_some())
-            .field("has_depth", &self.has_depth)
+            .field("has_depth", &self.depth_paths.is_some())
+            .field("undistorts", &self.undistorter.is_some())
             .finish()
     }
 }
 
+/// The image files that `list` or `pattern` name, or `default`.
+fn resolve(
+    dir: &Path,
+    list: Option<&str>,
+    pattern: Option<&str>,
+    start: u32,
+    frames: u32,
+    cam_path: &Path,
+) -> Result<Option<ImagePaths>> {
+    if let Some(list) = list {
+        return ImagePaths::read_list(dir, list, frames).map(Some);
+    }
+    if let Some(p) = pattern {
+        let pattern = NamePattern::parse(p).map_err(|m| Error::parse(cam_path, 0, m))?;
+        return Ok(Some(ImagePaths::Pattern {
+            dir: dir.to_path_buf(),
+            pattern,
+            start,
+        }));
+    }
+    Ok(None)
+}
+
 impl RgbdSequence {
     /// Opens a sequence folder: reads `seqinfo.ini` and `camera.toml` (checking that their image sizes
-    /// agree) and opens `times.txt` and `imu.csv` when present.
+    /// agree), reads the `[images]` list files, builds the undistortion map when `[color]` states a
+    /// distortion, and opens `times.txt` and `imu.csv` when present.
     pub fn open(dir: &Path) -> Result<Self> {
         let inner = MotSequence::open(dir)?;
         let cam_path = dir.join(CAMERA_FILE);
@@ -53,25 +87,64 @@ impl RgbdSequence {
                 ),
             ));
         }
+        let im = &camera.images;
+        let (start, frames) = (im.start.unwrap_or(1), info.seq_length);
+        let color_paths = resolve(
+            dir,
+            im.list.as_deref(),
+            im.pattern.as_deref(),
+            start,
+            frames,
+            &cam_path,
+        )?
+        .unwrap_or_else(|| ImagePaths::Default {
+            dir: dir.to_path_buf(),
+            sub: info.im_dir.clone(),
+            ext: info.im_ext.clone(),
+        });
+        let depth_paths = match resolve(
+            dir,
+            im.depth_list.as_deref(),
+            im.depth_pattern.as_deref(),
+            start,
+            frames,
+            &cam_path,
+        )? {
+            Some(p) => Some(p),
+            None => dir.join(DEPTH_DIR).is_dir().then(|| ImagePaths::Default {
+                dir: dir.to_path_buf(),
+                sub: DEPTH_DIR.into(),
+                ext: ".png".into(),
+            }),
+        };
+        let undistorter = (!camera.color.distortion.is_none()).then(|| {
+            Undistorter::new(
+                camera.intrinsics(),
+                camera.color.distortion,
+                camera.color.width,
+                camera.color.height,
+            )
+        });
         let times_path = dir.join(TIMES_FILE);
         let times = if times_path.is_file() {
-            Some(TimesReader::open(&times_path)?)
+            Some(TimesReader::open(&times_path, camera.times.time_unit)?)
         } else {
             None
         };
         let imu_path = dir.join(IMU_FILE);
         let imu = if imu_path.is_file() {
-            Some(ImuWindows::open(&imu_path)?)
+            Some(ImuWindows::open(&imu_path, camera.imu.time_unit)?)
         } else {
             None
         };
-        let has_depth = dir.join(DEPTH_DIR).is_dir();
         Ok(RgbdSequence {
             inner,
             camera,
+            color_paths,
+            depth_paths,
+            undistorter,
             times,
             imu,
-            has_depth,
             failed: false,
         })
     }
@@ -81,22 +154,72 @@ impl RgbdSequence {
         &self.camera
     }
 
+    /// The colour image file of `frame` (1-based): the default `<imDir>/<frame:06><imExt>`, or as
+    /// `[images]` of `camera.toml` names it; `None` beyond the end of a list.
+    pub fn image_path(&self, frame: u32) -> Option<PathBuf> {
+        self.color_paths.path(frame)
+    }
+
+    /// The depth image file of `frame`, `None` when the sequence has no depth.
+    pub fn depth_path(&self, frame: u32) -> Option<PathBuf> {
+        self.depth_paths.as_ref()?.path(frame)
+    }
+
+    /// Whether frames are undistorted on reading (`camera.toml` states a lens distortion).
+    pub fn undistorts(&self) -> bool {
+        self.undistorter.is_some()
+    }
+
+    /// Whether `imu.csv` has accelerometer columns: `Some(false)` for a gyro-only file (whose
+    /// samples carry zero acceleration), `None` without `imu.csv`.
+    pub fn imu_has_accel(&self) -> Option<bool> {
+        self.imu.as_ref().map(ImuWindows::has_accel)
+    }
+
     fn read_frame(&mut self, want_color: bool) -> Option<Result<Frame>> {
-        let mut frame = match self.inner.next_frame(want_color)? {
+        // The colour image is loaded here (not by `inner`), from wherever `[images]` puts it.
+        let mut frame = match self.inner.next_frame(false)? {
             Ok(f) => f,
             Err(e) => return Some(Err(e)),
         };
-        Some(self.fill(&mut frame).map(|()| frame))
+        Some(self.fill(&mut frame, want_color).map(|()| frame))
     }
 
-    fn fill(&mut self, frame: &mut Frame) -> Result<()> {
+    fn fill(&mut self, frame: &mut Frame, want_color: bool) -> Result<()> {
         let index = frame.index;
         if let Some(times) = &mut self.times {
             frame.timestamp = times.next_time(index)?;
         }
         frame.intrinsics = Some(self.camera.intrinsics());
-        if self.has_depth {
-            let path = depth_path(self.inner.dir(), index);
+        if want_color {
+            let path = self
+                .color_paths
+                .path(index)
+                .ok_or_else(|| Error::frame(index, "the [images] list has no entry for it"))?;
+            let img = load_color(&path)?;
+            if (img.width, img.height) != (frame.width, frame.height) {
+                return Err(Error::frame(
+                    index,
+                    format!(
+                        "image {} is {}x{} but seqinfo.ini says {}x{}",
+                        path.display(),
+                        img.width,
+                        img.height,
+                        frame.width,
+                        frame.height
+                    ),
+                ));
+            }
+            let img = match &self.undistorter {
+                Some(u) => u.color(&img),
+                None => img,
+            };
+            frame.color = Some(Arc::new(img));
+        }
+        if let Some(paths) = &self.depth_paths {
+            let path = paths
+                .path(index)
+                .ok_or_else(|| Error::frame(index, "the depth list has no entry for it"))?;
             if !path.is_file() {
                 return Err(Error::frame(
                     index,
@@ -117,6 +240,10 @@ impl RgbdSequence {
                     ),
                 ));
             }
+            let depth = match &self.undistorter {
+                Some(u) => u.depth(&depth),
+                None => depth,
+            };
             frame.depth = Some(Arc::new(depth));
         }
         if let Some(imu) = &mut self.imu {
@@ -185,6 +312,56 @@ mod tests {
         expect_frame_error(&dir, true, &["frame 2", "depth", "4x6", "8x6"]);
         std::fs::remove_file(depth_path(&dir, 2)).unwrap();
         expect_frame_error(&dir, false, &["frame 2", "missing depth"]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+#[cfg(test)]
+mod distortion_tests {
+    use crate::camera_model::Distortion;
+    use crate::images::{load_color, load_depth};
+    use crate::rgbd::fixtures::{scratch, small_camera};
+    use crate::rgbd::{depth_path, RgbdSequence, RgbdWriter};
+    use crate::source::FrameSource;
+    use crate::undistort::Undistorter;
+    use rotrack_core::{ColorImage, DepthImage};
+
+    #[test]
+    fn frames_are_undistorted_when_the_camera_states_a_distortion() {
+        let dir = scratch("distorted");
+        let mut cam = small_camera();
+        cam.color.distortion = Distortion::PlumbBob {
+            k1: 0.4,
+            k2: 0.0,
+            p1: 0.0,
+            p2: 0.0,
+            k3: 0.0,
+        };
+        cam.color.fx = 5.0;
+        cam.color.fy = 5.0;
+        let mut w = RgbdWriter::create(&dir, "D", 10.0, &cam).unwrap();
+        let color = ColorImage::new(8, 6, (0..144).map(|i| (i * 7) as u8).collect()).unwrap();
+        let depth = DepthImage {
+            width: 8,
+            height: 6,
+            data: (0..48).map(|i| 500 + i * 3).collect(),
+            scale_m: 0.001,
+        };
+        w.write_frame(1, 0.0, Some(&color), Some(&depth)).unwrap();
+        w.finish().unwrap();
+        let mut seq = RgbdSequence::open(&dir).unwrap();
+        assert!(seq.undistorts());
+        assert_eq!(seq.camera(), &cam);
+        let f = seq.next_frame(true).unwrap().unwrap();
+        let u = Undistorter::new(cam.intrinsics(), cam.color.distortion, 8, 6);
+        let raw = load_color(&seq.image_path(1).unwrap()).unwrap();
+        assert_eq!(raw, color);
+        let want = u.color(&raw);
+        assert_ne!(want, raw);
+        assert_eq!(f.color.as_deref(), Some(&want));
+        let raw_depth = load_depth(&depth_path(&dir, 1), 0.001).unwrap();
+        assert_eq!(f.depth.as_deref(), Some(&u.depth(&raw_depth)));
+        assert_eq!(f.intrinsics, Some(cam.intrinsics()));
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use rotrack_core::{Affine2, ColorImage, DepthImage, Detection, Error, ImuSample, Result};
 
-use super::camera::CameraFile;
+use super::camera::{CameraFile, ImageFiles, TimeUnit};
 use super::truth::GtPoint;
 use super::{
     depth_path, instances_path, CAMERA_FILE, DEPTH_DIR, IMU_FILE, IMU_HEADER, POINTS_HEADER,
@@ -102,6 +102,11 @@ impl RgbdWriter {
     /// Creates (or reuses) `dir`, writes `camera.toml` and a provisional `seqinfo.ini` (rewritten by
     /// [`Self::finish`] with the final `seqLength`), and creates `times.txt` and `imu.csv`. Colour frames
     /// are PNG (`imExt=.png`).
+    ///
+    /// The camera file is written as given (a stated distortion included: the images given to
+    /// [`Self::write_frame`] are then the distorted camera images, which the reader undistorts),
+    /// except for this writer's own layout: `[images]` is left out (images get the default names) and
+    /// a declared `time_unit = "ns"` becomes `"s"` (times are written in seconds).
     pub fn create(dir: &Path, name: &str, frame_rate: f64, camera: &CameraFile) -> Result<Self> {
         if !(frame_rate.is_finite() && frame_rate > 0.0) {
             return Err(Error::parse(
@@ -113,11 +118,20 @@ impl RgbdWriter {
         camera
             .check()
             .map_err(|m| Error::parse(dir.join(CAMERA_FILE), 0, m))?;
+        // This writer's own layout: default image names, times in seconds.
+        let mut camera = camera.clone();
+        camera.images = ImageFiles::default();
+        if camera.times.time_unit == TimeUnit::Ns {
+            camera.times.time_unit = TimeUnit::S;
+        }
+        if camera.imu.time_unit == TimeUnit::Ns {
+            camera.imu.time_unit = TimeUnit::S;
+        }
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         camera.write(&dir.join(CAMERA_FILE))?;
         let mut w = RgbdWriter {
             dir: dir.to_path_buf(),
-            camera: *camera,
+            camera,
             im_ext: ".png".into(),
             times: LazyFile::new(dir.join(TIMES_FILE), None),
             imu: LazyFile::new(dir.join(IMU_FILE), Some(IMU_HEADER)),
