@@ -57,6 +57,8 @@ mod writer;
 
 #[cfg(test)]
 mod fixtures;
+#[cfg(test)]
+mod fuzz;
 
 use std::path::{Path, PathBuf};
 
