@@ -126,21 +126,51 @@ impl Undistorter {
             return img.clone();
         }
         let src = &img.data;
-        let (sx, sy) = (self.step_x * 3, self.step_y * 3);
         let mut out = vec![0u8; src.len()];
-        for ((o, &c), w) in out.chunks_exact_mut(3).zip(&self.cell).zip(&self.weights) {
-            if c < 0 {
-                continue;
+        let pixels = out.chunks_exact_mut(3).zip(&self.cell).zip(&self.weights);
+        if self.step_x == 1 && self.step_y > 0 {
+            // The usual case: each cell is two 6-byte runs, one per row, read as fixed-size arrays
+            // (one bounds check each).
+            let row = self.step_y * 3;
+            for ((o, &c), w) in pixels {
+                if c < 0 {
+                    continue;
+                }
+                let a = c as usize * 3;
+                let (Some(top), Some(bot)) = (src.get(a..a + 6), src.get(a + row..a + row + 6))
+                else {
+                    continue;
+                };
+                let (top, bot): (&[u8; 6], &[u8; 6]) = match (top.try_into(), bot.try_into()) {
+                    (Ok(t), Ok(b)) => (t, b),
+                    _ => continue,
+                };
+                let [w0, w1, w2, w3] = w.map(u32::from);
+                let ch = |k: usize| {
+                    let v = w0 * u32::from(top[k])
+                        + w1 * u32::from(top[k + 3])
+                        + w2 * u32::from(bot[k])
+                        + w3 * u32::from(bot[k + 3]);
+                    ((v + ONE / 2) >> 14) as u8
+                };
+                o.copy_from_slice(&[ch(0), ch(1), ch(2)]);
             }
-            let a = c as usize * 3;
-            let (b, cc, dd) = (a + sx, a + sy, a + sy + sx);
-            let [w0, w1, w2, w3] = w.map(u32::from);
-            for ch in 0..3 {
-                let v = w0 * u32::from(src[a + ch])
-                    + w1 * u32::from(src[b + ch])
-                    + w2 * u32::from(src[cc + ch])
-                    + w3 * u32::from(src[dd + ch]);
-                o[ch] = ((v + ONE / 2) >> 14) as u8;
+        } else {
+            // A one-pixel-wide or -high image: the cell's neighbours may coincide.
+            let (sx, sy) = (self.step_x * 3, self.step_y * 3);
+            for ((o, &c), w) in pixels {
+                if c < 0 {
+                    continue;
+                }
+                let a = c as usize * 3;
+                blend(o, w, |k| {
+                    [
+                        src[a + k],
+                        src[a + sx + k],
+                        src[a + sy + k],
+                        src[a + sy + sx + k],
+                    ]
+                });
             }
         }
         ColorImage {
@@ -172,6 +202,18 @@ impl Undistorter {
             data,
             scale_m: img.scale_m,
         }
+    }
+}
+
+/// Writes the three channels of one output pixel: `px(k)` gives channel `k` of the cell's four
+/// pixels, weighted by `w` (Q14) and rounded.
+#[inline(always)]
+fn blend(out: &mut [u8], w: &[u16; 4], px: impl Fn(usize) -> [u8; 4]) {
+    let [w0, w1, w2, w3] = w.map(u32::from);
+    for (k, o) in out.iter_mut().enumerate().take(3) {
+        let [p0, p1, p2, p3] = px(k).map(u32::from);
+        let v = w0 * p0 + w1 * p1 + w2 * p2 + w3 * p3;
+        *o = ((v + ONE / 2) >> 14) as u8;
     }
 }
 
@@ -347,7 +389,7 @@ mod tests {
         let data: Vec<u16> = (0..w * h)
             .map(|i| {
                 let (u, v) = (i % w, i / w);
-                if r() % 17 == 0 {
+                if r().is_multiple_of(17) {
                     0
                 } else {
                     levels[((u / 7 + v / 5) % 5) as usize]
