@@ -7,18 +7,35 @@
 //! [`RgbdSequence::open`] reads `seqinfo.ini` and `camera.toml` and then streams: each call of
 //! [`FrameSource::next_frame`](crate::source::FrameSource::next_frame) reads one line of `times.txt`,
 //! as many lines of `imu.csv` as the frame needs, one depth PNG and (when asked) one colour image.
-//! Nothing is loaded for the whole sequence. Each [`Frame`](rotrack_core::Frame) carries:
-//! - `timestamp`: from `times.txt` (camera clock), or `(index - 1) / frameRate` without that file;
-//! - `depth`: always, when the sequence has a `depth/` folder (size checked against the colour frame);
+//! Nothing is loaded for the whole sequence (except the `[images]` list files). Each
+//! [`Frame`](rotrack_core::Frame) carries:
+//! - `timestamp`: from `times.txt` (camera clock, converted to seconds), or `(index - 1) / frameRate`
+//!   without that file;
+//! - `color` (when asked) and `depth`: the depth always, when the sequence has a `depth/` folder or
+//!   names its depth images (size checked against the colour frame). When `[color]` states a lens
+//!   distortion both are undistorted ([`Undistorter`](crate::undistort::Undistorter), colour bilinear,
+//!   depth nearest) to pinhole images with the stated intrinsics;
 //! - `intrinsics` and `imu_extrinsics` from `camera.toml` (`imu_extrinsics` only when `imu.csv` exists);
 //! - `imu`: the samples of the interval `[τ(k-1), τ(k)]` in IMU time, `τ = t + time_offset_s`,
 //!   *including the bracketing samples*: the last sample at or before `τ(k-1)` and the first at or
 //!   after `τ(k)` (when the stream has them). Consecutive frames therefore share their boundary
 //!   sample(s). Frame 1 gets every sample from the start of `imu.csv` up to its bracket at `τ(1)`.
 //!
+//! Where the files are and how they state time is up to `camera.toml` (see `docs/FORMAT.md`):
+//! - `[images]`: colour and depth images by a list file (`list`, `depth_list`: one path per line,
+//!   frame k = the k-th line that is neither empty nor a `#` comment) or a name pattern (`pattern`,
+//!   `depth_pattern`, e.g. `rgb/frame_{:05}.png`, numbered from `start`, default 1); by default
+//!   `<imDir>/<frame:06><imExt>` and `depth/<frame:06>.png`;
+//! - `[times] time_unit`, `[imu] time_unit`: `"s"`, `"ns"` or `"auto"` (the default:
+//!   [`TIME_UNIT_RULE`]); `times.txt` rows may also be space-separated (`frame t`);
+//! - `imu.csv` may be gyro-only (header [`IMU_GYRO_HEADER`]): its samples get zero acceleration;
+//! - `[color] distortion_model` and `distortion = [...]`: a lens distortion
+//!   ([`Distortion::from_named`](crate::camera_model::Distortion::from_named) names the models).
+//!
 //! Bad input is an error naming the file and line, or the frame: non-finite IMU values, IMU timestamps
 //! that do not increase strictly (duplicates included), frame times that do not increase, a frame
-//! number out of order in `times.txt`, depth whose size differs from the colour frame, missing files.
+//! number out of order in `times.txt`, times whose unit the rule cannot tell, a list file of the wrong
+//! length, depth whose size differs from the colour frame, missing files.
 //!
 //! # Writing
 //! [`RgbdWriter::create`] writes `seqinfo.ini` and `camera.toml` and opens the streamed files; then call,
@@ -28,7 +45,8 @@
 //! [`RgbdWriter::write_warp`], [`RgbdWriter::write_rotation`], [`RgbdWriter::write_instances`]; finish
 //! with [`RgbdWriter::finish`], which flushes everything. A file is only created when something is
 //! written to it (`imu.csv` and `times.txt` always exist). Numbers are written with Rust's shortest
-//! round-trip formatting, so reading back gives the same `f64` values.
+//! round-trip formatting, so reading back gives the same `f64` values. The writer uses the default
+//! image names and seconds; [`CameraFile::write`] writes every key back (distortion, units, names).
 //!
 //! ```no_run
 //! use std::path::Path;
@@ -44,9 +62,9 @@
 //! # Ok(()) }
 //! ```
 
-// Layout: `camera` (camera.toml), `csv` (the line reader the other readers share), `streams` (imu.csv and
-// times.txt), `reader` (the `RgbdSequence` frame source), `truth` (the ground-truth files under gt/) and
-// `writer` (`RgbdWriter`).
+// Layout: `camera` (camera.toml), `csv` (the line reader the other readers share), `layout` (where the
+// image files are), `streams` (imu.csv and times.txt), `reader` (the `RgbdSequence` frame source),
+// `truth` (the ground-truth files under gt/) and `writer` (`RgbdWriter`); `fuzz` tests the parsers.
 mod camera;
 mod csv;
 mod layout;
