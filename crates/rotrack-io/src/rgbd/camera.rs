@@ -31,7 +31,7 @@ impl TimeUnit {
 }
 
 /// How a time column is read when no `time_unit` is declared (see `docs/FORMAT.md`).
-pub const TIME_UNIT_RULE: &str = "with no `time_unit` declared, a first time that is a whole number \
+pub const TIME_UNIT_RULE: &str = "with `time_unit` absent or \"auto\", a first time that is a whole number \
 of at least 1e11 means nanoseconds, a first time below 1e11 means seconds (anything else is refused), \
 and in a file read as seconds a step of 1e5 or more between rows is refused";
 
