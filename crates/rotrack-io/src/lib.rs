@@ -10,6 +10,7 @@
 //!   [`RgbdWriter`];
 //! - [`euroc`]: EuRoC MAV / ASL folders (`mav0/cam0`, `mav0/imu0`): the [`EurocSequence`] reader;
 //! - [`tum`]: TUM RGB-D benchmark folders (`rgb.txt`, `depth.txt`): the [`TumSequence`] reader;
+//! - [`undistort`]: the [`Undistorter`] remap from a distorted camera to its pinhole image;
 //! - [`source`]: the [`FrameSource`] trait that pipelines pull frames from, and [`open_sequence`], which
 //!   picks the reader for a sequence folder.
 //!
@@ -26,6 +27,7 @@ pub mod recording;
 pub mod rgbd;
 pub mod source;
 pub mod tum;
+pub mod undistort;
 
 pub use align::DepthAligner;
 pub use atomic::{write_atomic, write_atomic_bytes};
@@ -36,3 +38,4 @@ pub use mot::{read_detections, write_results, SeqInfo};
 pub use rgbd::{CameraFile, GtPoint, RgbdSequence, RgbdWriter};
 pub use source::{open_sequence, open_sequence_with, FrameSource, MotSequence};
 pub use tum::{is_tum_folder, TumSequence};
+pub use undistort::Undistorter;
