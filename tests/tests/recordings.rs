@@ -302,7 +302,10 @@ fn bad_recordings_are_errors_naming_file_topic_and_message() {
     let t = Tiny::new(&p);
     t.w.finish().unwrap();
     let e = open_err(&p, &SourceOptions::default());
-    assert!(e.contains("empty.mcap") && e.contains("no messages"), "{e}");
+    assert!(
+        e.contains("empty.mcap") && e.contains("no colour images") && e.contains("0 messages"),
+        "{e}"
+    );
 
     // Truncated and corrupted files: errors naming the file, never a panic.
     let bytes = std::fs::read(&good).unwrap();

@@ -303,8 +303,9 @@ fn run_job(
             }
         }
     }
-    if seq_dir.join("gt").join("gt.txt").is_file() {
-        match SequenceInput::read(seq_dir, &results)
+    let truth_dir = rotrack_io::recording::companion_dir(seq_dir);
+    if truth_dir.join("gt").join("gt.txt").is_file() {
+        match SequenceInput::read(&truth_dir, &results)
             .and_then(|i| evaluate_sequence(&i, BenchmarkChoice::Auto))
         {
             Ok(e) => job.eval = Some(e),

@@ -539,8 +539,9 @@ pub struct RunOutput {
     pub segments: Option<SegmentStats>,
 }
 
-/// The folder name of a sequence directory.
+/// The name of a sequence: its folder's name, or a recording file's name without the extension.
 pub fn sequence_name(dir: &Path) -> String {
+    let dir = rotrack_io::recording::companion_dir(dir);
     dir.file_name()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| dir.display().to_string())

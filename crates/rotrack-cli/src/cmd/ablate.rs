@@ -12,7 +12,8 @@ pub struct Args {
     /// Tracker configs (TOML); a folder stands for every `*.toml` in it.
     #[arg(long, num_args = 1.., required = true)]
     pub configs: Vec<PathBuf>,
-    /// Sequence folders; a folder without `seqinfo.ini` stands for every sequence folder in it.
+    /// Sequences: folders (MOTChallenge, RGB-D + IMU, EuRoC, TUM) or recordings (`.mcap`, `.bag`); a
+    /// folder that is none of these stands for every sequence in it.
     #[arg(long, num_args = 1.., required = true)]
     pub sequences: Vec<PathBuf>,
     /// The report folder.
@@ -55,7 +56,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let configs = expand(&args.configs, |p| {
         p.is_file() && p.extension().is_some_and(|e| e == "toml")
     })?;
-    let sequences = expand(&args.sequences, |p| p.join("seqinfo.ini").is_file())?;
+    let sequences = expand(&args.sequences, |p| {
+        p.join("seqinfo.ini").is_file()
+            || rotrack::io::recording::recording_file(p).is_some()
+            || rotrack::io::is_euroc_folder(p)
+            || rotrack::io::is_tum_folder(p)
+    })?;
     let plan = AblationPlan {
         configs,
         sequences,

@@ -373,7 +373,6 @@ pub fn write_recording(
                 ..Default::default()
             };
             o.write(slot, stamp(s.t), &m)?;
-            last_imu_t = s.t;
             summary.imu_samples += 1;
         }
     }
@@ -431,6 +430,8 @@ pub fn write_folder(
                             cy: k.cy,
                             width: f.width,
                             height: f.height,
+                            // Sources deliver undistorted (pinhole) images.
+                            distortion: Default::default(),
                         },
                         depth: DepthCamera {
                             scale_m: f.depth.as_ref().map_or(0.001, |d| d.scale_m),

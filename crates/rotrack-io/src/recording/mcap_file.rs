@@ -295,3 +295,91 @@ impl Drop for McapWriter {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("rotrack-mcap-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn sample(path: &Path, compress: bool) {
+        let mut w = McapWriter::create(path, compress).unwrap();
+        let a = w
+            .add_topic("/a", "std_msgs/msg/String", "string data")
+            .unwrap();
+        let b = w
+            .add_topic("/b", "std_msgs/msg/String", "string data")
+            .unwrap();
+        for i in 0..50u64 {
+            let payload: Vec<u8> = (0..200).map(|k| (k as u64 * 7 + i) as u8).collect();
+            w.write(if i % 3 == 0 { b } else { a }, 1000 + i, &payload)
+                .unwrap();
+        }
+        w.finish().unwrap();
+    }
+
+    #[test]
+    fn writes_and_reads_back_topics_counts_and_messages() {
+        let dir = scratch("roundtrip");
+        for compress in [false, true] {
+            let p = dir.join(format!("r{compress}.mcap"));
+            sample(&p, compress);
+            let c = McapContainer::open(&p).unwrap();
+            let names: Vec<_> = c
+                .topics()
+                .iter()
+                .map(|t| (t.name.as_str(), t.count))
+                .collect();
+            assert_eq!(names, vec![("/a", 33), ("/b", 17)]);
+            assert_eq!(c.topics()[0].serialization, Some(Serialization::Cdr));
+            let mut seen = Vec::new();
+            c.for_each(&|t| t == 1, &mut |m| {
+                seen.push((m.index, m.log_time_ns, m.data[0]));
+                Ok(true)
+            })
+            .unwrap();
+            assert_eq!(seen.len(), 17);
+            assert_eq!(seen[1], (1, 1003, 3));
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_flipped_byte_in_a_chunk_and_a_cut_file_are_errors_naming_the_file() {
+        let dir = scratch("crc");
+        let p = dir.join("good.mcap");
+        sample(&p, false);
+        let bytes = std::fs::read(&p).unwrap();
+        // A payload byte (message 10 of /a starts with 10... find a run of the sample bytes).
+        let needle: Vec<u8> = (0..20).map(|k| (k as u64 * 7 + 10) as u8).collect();
+        let at = bytes
+            .windows(needle.len())
+            .position(|w| w == needle.as_slice())
+            .expect("payload is stored uncompressed");
+        let mut bad = bytes.clone();
+        bad[at + 5] ^= 0x10;
+        let q = dir.join("flipped.mcap");
+        std::fs::write(&q, &bad).unwrap();
+        let e = McapContainer::open(&q)
+            .and_then(|c| c.for_each(&|_| true, &mut |_| Ok(true)))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("flipped.mcap") && e.contains("CRC"), "{e}");
+        let q = dir.join("cut.mcap");
+        std::fs::write(&q, &bytes[..bytes.len() * 2 / 3]).unwrap();
+        let e = McapContainer::open(&q)
+            .and_then(|c| c.for_each(&|_| true, &mut |_| Ok(true)))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("cut.mcap"), "{e}");
+        std::fs::write(&q, b"not an mcap at all").unwrap();
+        let e = McapContainer::open(&q).unwrap_err().to_string();
+        assert!(e.contains("cut.mcap") && e.contains("magic"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -140,3 +140,14 @@ pub fn open_container(path: &Path) -> Result<Arc<dyn Container>> {
 pub fn open_recording(path: &Path, o: &SourceOptions) -> Result<RecordingSource> {
     RecordingSource::new(open_container(path)?, o)
 }
+
+/// The folder that holds a sequence's `det/` and `gt/`: for a recording file `<dir>/<name>.mcap`
+/// (or `.bag`) its companion folder `<dir>/<name>`, for a ROS 2 bag folder or a sequence folder the
+/// folder itself.
+pub fn companion_dir(path: &Path) -> PathBuf {
+    if path.is_file() && recording_file(path).is_some() {
+        path.with_extension("")
+    } else {
+        path.to_path_buf()
+    }
+}

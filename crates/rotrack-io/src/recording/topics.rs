@@ -290,8 +290,9 @@ pub fn select_topics(c: &dyn Container, o: &SourceOptions) -> Result<TopicSelect
         None => match default(COLOR_DEFAULTS, &images) {
             Some(i) => i,
             None => {
-                let cands =
-                    list(&|t| is_image(t) && !looks_depth(&t.name) && t.serialization.is_some() && t.count > 0);
+                let cands = list(&|t| {
+                    is_image(t) && !looks_depth(&t.name) && t.serialization.is_some() && t.count > 0
+                });
                 match cands.as_slice() {
                     [one] => index_of(topics, one),
                     [] => {
@@ -300,7 +301,7 @@ pub fn select_topics(c: &dyn Container, o: &SourceOptions) -> Result<TopicSelect
                             "",
                             None,
                             format!(
-                                "no colour image topic (sensor_msgs/Image or CompressedImage whose name does not say depth); topics: {}",
+                                "no colour images: no sensor_msgs/Image or CompressedImage topic (whose name does not say depth) has messages; topics: {}",
                                 names(topics)
                             ),
                         ))
@@ -331,8 +332,12 @@ pub fn select_topics(c: &dyn Container, o: &SourceOptions) -> Result<TopicSelect
             None => match default(DEPTH_DEFAULTS, &images) {
                 Some(i) => (Some(i), false),
                 None => {
-                    let cands =
-                        list(&|t| is_image(t) && looks_depth(&t.name) && t.serialization.is_some() && t.count > 0);
+                    let cands = list(&|t| {
+                        is_image(t)
+                            && looks_depth(&t.name)
+                            && t.serialization.is_some()
+                            && t.count > 0
+                    });
                     let aligned: Vec<_> = cands
                         .iter()
                         .filter(|t| t.name.contains("aligned"))
@@ -457,7 +462,7 @@ fn names(topics: &[TopicInfo]) -> String {
     }
     topics
         .iter()
-        .map(|t| format!("{} [{}]", t.name, t.msg_type))
+        .map(|t| format!("{} [{}, {} messages]", t.name, t.msg_type, t.count))
         .collect::<Vec<_>>()
         .join(", ")
 }

@@ -269,7 +269,7 @@ impl FrameSource for RgbdSequence {
         if self.imu.is_none() {
             return Ok(None);
         }
-        super::read_imu(&path).map(Some)
+        super::read_imu_with(&path, self.camera.imu.time_unit).map(Some)
     }
 
     fn next_frame(&mut self, load_color: bool) -> Option<Result<Frame>> {
