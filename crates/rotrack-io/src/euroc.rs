@@ -22,8 +22,8 @@
 //! - `timestamp`: the `data.csv` time in seconds (`ns / 1e9`, absolute, the same clock as the IMU);
 //! - `color` when asked (grey to RGB), size checked against the sequence size;
 //! - `depth`: never (EuRoC has none);
-//! - `intrinsics`: the pinhole `intrinsics` of `cam0/sensor.yaml`, for the **distorted** images: this
-//!   reader does not undistort; [`EurocSequence::distortion`] reports the lens model;
+//! - `intrinsics`: the pinhole `intrinsics` of `cam0/sensor.yaml`, for the stored (distorted) images; the
+//!   reader undistorts the images on reading; [`EurocSequence::distortion`] reports the lens model;
 //! - `imu_extrinsics` and `imu` when the sequence has `imu0/data.csv`: the rotation
 //!   `v_cam = R_BS(cam)ᵀ · R_BS(imu) · v_imu` (both `T_BS` map sensor to body), clock offset 0, and the
 //!   samples of each frame interval cut by [`ImuStream`] with the bracket rule of the
@@ -310,6 +310,8 @@ pub fn imu_to_camera(cam_t_bs: &[[f64; 4]; 4], imu_t_bs: &[[f64; 4]; 4]) -> [[f6
 
 /// A streaming reader of an EuRoC / ASL folder; see the [module docs](self).
 pub struct EurocSequence {
+    /// Remaps distorted images to the pinhole camera of `intrinsics()` (none without distortion).
+    undistort: Option<crate::undistort::Undistorter>,
     dir: PathBuf,
     mav0: PathBuf,
     info: SeqInfo,
@@ -395,7 +397,11 @@ impl EurocSequence {
             im_height: size.1,
             im_ext: ".png".to_string(),
         };
+        let undistort = (!camera.distortion.is_none()).then(|| {
+            crate::undistort::Undistorter::new(camera.intrinsics, camera.distortion, size.0, size.1)
+        });
         Ok(EurocSequence {
+            undistort,
             dir: path.to_path_buf(),
             mav0,
             info,
@@ -414,7 +420,7 @@ impl EurocSequence {
         self.camera.intrinsics
     }
 
-    /// The lens distortion of `cam0/sensor.yaml`; the reader does not undistort the images.
+    /// The lens distortion of `cam0/sensor.yaml`; frames come out undistorted.
     pub fn distortion(&self) -> Distortion {
         self.camera.distortion
     }
@@ -476,7 +482,10 @@ impl EurocSequence {
                     ),
                 ));
             }
-            Some(Arc::new(img))
+            Some(Arc::new(match &self.undistort {
+                Some(u) => u.color(&img),
+                None => img,
+            }))
         } else {
             None
         };
@@ -508,6 +517,19 @@ impl FrameSource for EurocSequence {
 
     fn dir(&self) -> &Path {
         &self.dir
+    }
+
+    fn all_imu(&mut self) -> Result<Option<Vec<ImuSample>>> {
+        let Some((_, imu)) = &self.imu else {
+            return Ok(None);
+        };
+        // A second reader of the same file: the frames' stream is left where it is.
+        let mut r = EurocImu::open(&imu.path)?;
+        let mut out = Vec::new();
+        while let Some(s) = r.next_sample()? {
+            out.push(s);
+        }
+        Ok(Some(out))
     }
 
     fn next_frame(&mut self, load_color: bool) -> Option<Result<Frame>> {
@@ -1056,8 +1078,13 @@ pub(crate) mod tests {
             assert!((f.timestamp - 1_403_636_579.763_555_6 - 0.05 * (n - 1) as f64).abs() < 1e-6);
             let c = f.color.as_ref().unwrap();
             assert_eq!((c.width, c.height), (4, 3));
+            // The stored (distorted) image, and the frame: that image undistorted.
+            let raw = load_color(&seq.image_path(n).unwrap()).unwrap();
             let g = 10 * n as u8;
-            assert_eq!(c.pixel(2, 1), [g, g, g]);
+            assert_eq!(raw.pixel(2, 1), [g, g, g]);
+            let u = crate::undistort::Undistorter::new(seq.intrinsics(), seq.distortion(), 4, 3);
+            assert!(!u.is_identity());
+            assert_eq!(**c, u.color(&raw));
             assert!(f.depth.is_none());
             assert_eq!(f.intrinsics, Some(seq.intrinsics()));
             let ext = f.imu_extrinsics.unwrap();

@@ -22,7 +22,8 @@
 //! images' size; its `[depth]` and `[imu]` tables are ignored). Otherwise the folder name must contain
 //! `freiburg1`, `freiburg2` or `freiburg3`, and the benchmark's published calibration of that sensor is
 //! used ([`freiburg_calibration`]), including the lens distortion of fr1 and fr2 (the images are stored
-//! distorted; this reader does not undistort, see [`TumSequence::distortion`]).
+//! distorted; this reader undistorts colour and depth on reading, so frames are pinhole images with
+//! [`TumSequence::intrinsics`]).
 //!
 //! # What a frame carries
 //! `timestamp` (the colour image's), `depth` always, `color` when asked, `intrinsics`; **no IMU**:
@@ -199,6 +200,8 @@ struct Pair {
 /// A streaming reader of a TUM RGB-D folder; see the [module docs](self).
 #[derive(Debug)]
 pub struct TumSequence {
+    /// Remaps the distorted colour and depth images to the pinhole camera of `intrinsics()`.
+    undistort: Option<crate::undistort::Undistorter>,
     dir: PathBuf,
     info: SeqInfo,
     pairs: Vec<Pair>,
@@ -293,7 +296,10 @@ impl TumSequence {
             im_height: size.1,
             im_ext: ".png".to_string(),
         };
+        let undistort = (!distortion.is_none())
+            .then(|| crate::undistort::Undistorter::new(intrinsics, distortion, size.0, size.1));
         Ok(TumSequence {
+            undistort,
             dir: dir.to_path_buf(),
             info,
             pairs,
@@ -311,7 +317,8 @@ impl TumSequence {
         self.intrinsics
     }
 
-    /// The lens distortion (none with a `camera.toml`); the reader does not undistort the images.
+    /// The lens distortion of the stored images (none with a `camera.toml`); frames come out
+    /// undistorted.
     pub fn distortion(&self) -> Distortion {
         self.distortion
     }
@@ -393,7 +400,10 @@ impl TumSequence {
                     ),
                 ));
             }
-            Some(Arc::new(img))
+            Some(Arc::new(match &self.undistort {
+                Some(u) => u.color(&img),
+                None => img,
+            }))
         } else {
             None
         };
@@ -403,7 +413,10 @@ impl TumSequence {
             width: w,
             height: h,
             color,
-            depth: Some(Arc::new(depth)),
+            depth: Some(Arc::new(match &self.undistort {
+                Some(u) => u.depth(&depth),
+                None => depth,
+            })),
             intrinsics: Some(self.intrinsics),
             imu_extrinsics: None,
             imu: self.imu_empty.clone(),
@@ -579,12 +592,24 @@ mod tests {
             n += 1;
             assert_eq!(f.index, n as u32);
             assert_eq!(f.timestamp, RGB_T[i]);
+            // fr1 is distorted: the frames are the stored images undistorted.
+            let (cp, dp) = seq.image_paths(n as u32).unwrap();
+            let (raw_c, raw_d) = (
+                load_color(&cp).unwrap(),
+                load_depth(&dp, DEPTH_SCALE_M).unwrap(),
+            );
+            assert_eq!(raw_d.data[5], 5000 * (j as u16 + 1));
+            assert_eq!(
+                raw_c.pixel(3, 2),
+                [10 * (i as u8 + 1), 5 * (i as u8 + 1), 3]
+            );
+            let (w, h) = seq.image_size();
+            let u = crate::undistort::Undistorter::new(seq.intrinsics(), seq.distortion(), w, h);
             let d = f.depth.as_ref().unwrap();
             assert_eq!(d.scale_m, DEPTH_SCALE_M);
-            assert_eq!(d.data[5], 5000 * (j as u16 + 1));
-            assert!((d.depth_m(1, 1).unwrap() - (j + 1) as f64).abs() < 1e-9);
+            assert_eq!(**d, u.depth(&raw_d));
             match &f.color {
-                Some(c) => assert_eq!(c.pixel(3, 2), [10 * (i as u8 + 1), 5 * (i as u8 + 1), 3]),
+                Some(c) => assert_eq!(**c, u.color(&raw_c)),
                 None => assert_eq!(n % 2, 0),
             }
             assert_eq!(f.intrinsics, Some(seq.intrinsics()));

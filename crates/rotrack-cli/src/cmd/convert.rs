@@ -62,6 +62,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )
     })?;
     bar.finish_and_clear();
+    // A folder output also gets the input's detections and ground truth (MOTChallenge det/ and gt/,
+    // from a recording's companion folder), so it runs and evaluates as the input does.
+    let mut copied = Vec::new();
+    if RecordingFormat::from_path(&args.output).is_none() {
+        let from = rotrack::io::recording::companion_dir(&args.input);
+        for sub in ["det", "gt"] {
+            let src_dir = from.join(sub);
+            if src_dir.is_dir() && !args.output.join(sub).exists() {
+                copy_tree(&src_dir, &args.output.join(sub))?;
+                copied.push(sub);
+            }
+        }
+    }
     outln!(
         "wrote {}: {} frames, {} IMU samples in {:.1} s",
         args.output.display(),
@@ -69,5 +82,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         s.imu_samples,
         start.elapsed().as_secs_f64()
     )?;
+    if !copied.is_empty() {
+        outln!(
+            "  with {} from {}",
+            copied.join(" and "),
+            rotrack::io::recording::companion_dir(&args.input).display()
+        )?;
+    }
+    Ok(())
+}
+
+fn copy_tree(from: &std::path::Path, to: &std::path::Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(to).with_context(|| format!("creating {}", to.display()))?;
+    for e in std::fs::read_dir(from).with_context(|| format!("reading {}", from.display()))? {
+        let e = e?;
+        let dst = to.join(e.file_name());
+        if e.file_type()?.is_dir() {
+            copy_tree(&e.path(), &dst)?;
+        } else {
+            std::fs::copy(e.path(), &dst)
+                .with_context(|| format!("copying {} to {}", e.path().display(), dst.display()))?;
+        }
+    }
     Ok(())
 }
