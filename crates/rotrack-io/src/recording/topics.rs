@@ -47,7 +47,8 @@ pub struct SourceOptions {
     pub depth_info: Option<String>,
     /// `header` (default) or `log`.
     pub stamps: StampSource,
-    /// Metres per raw unit of 16-bit depth (default 0.001, the RealSense and ROS convention).
+    /// Metres per raw unit of 16-bit depth (default: the RealSense Viewer's `Depth Units` option when
+    /// the bag has one, else 0.001, the RealSense and ROS convention).
     pub depth_scale_m: Option<f64>,
     /// Depth images farther than this from a colour frame's stamp do not pair with it (default:
     /// half the median colour frame interval).
