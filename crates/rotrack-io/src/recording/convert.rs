@@ -10,7 +10,7 @@
 
 use std::path::Path;
 
-use rotrack_core::{Error, Frame, ImuExtrinsics, Intrinsics, Result};
+use rotrack_core::{Error, Frame, Intrinsics, Result};
 
 use super::msgs::{
     CameraInfo, CompressedImage, Header, Image, Imu, RosMessage, TfMessage, Transform,
@@ -87,7 +87,7 @@ pub struct WriteSummary {
 }
 
 enum Sink {
-    Mcap(McapWriter),
+    Mcap(Box<McapWriter>),
     Bag(BagWriter),
 }
 
@@ -118,7 +118,7 @@ impl Out {
 
     fn finish(self) -> Result<()> {
         match self.sink {
-            Sink::Mcap(w) => w.finish(),
+            Sink::Mcap(w) => (*w).finish(),
             Sink::Bag(w) => w.finish(),
         }
     }
@@ -205,7 +205,7 @@ pub fn write_recording(
         RecordingFormat::Bag => Serialization::Ros1,
     };
     let sink = match opts.format {
-        RecordingFormat::Mcap => Sink::Mcap(McapWriter::create(out, true)?),
+        RecordingFormat::Mcap => Sink::Mcap(Box::new(McapWriter::create(out, true)?)),
         RecordingFormat::Bag => Sink::Bag(BagWriter::create(out)?),
     };
     let mut o = Out {
@@ -238,7 +238,7 @@ pub fn write_recording(
             ));
         };
         if !wrote_tf {
-            let ext = f.imu_extrinsics.unwrap_or(ImuExtrinsics::default());
+            let ext = f.imu_extrinsics.unwrap_or_default();
             let tfm = TfMessage {
                 transforms: vec![
                     TransformStamped {

@@ -176,7 +176,7 @@ pub fn index_recording(c: &dyn Container, o: &SourceOptions) -> Result<Recording
                 (&mut depth_first, &mut depth, &mut depth_frame)
             };
             if first.is_none() {
-                let (size, enc, frame_id) = peek_image(c, m.topic, s, m.data).map_err(|e| err(e))?;
+                let (size, enc, frame_id) = peek_image(c, m.topic, s, m.data).map_err(&err)?;
                 *first = Some((size, enc));
                 *frame = frame_id;
             }
