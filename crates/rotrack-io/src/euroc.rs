@@ -114,25 +114,14 @@ pub fn parse_cam_csv(text: &str, path: &Path) -> Result<Vec<CamRow>> {
         let ns = parse_ns(cols[0]).map_err(|m| Error::parse(path, line, m))?;
         let file = cols[1];
         check_relative_file(file).map_err(|m| Error::parse(path, line, m))?;
-        if let Some(prev) = rows.last() {
-            if ns <= prev.ns {
-                return Err(Error::parse(
-                    path,
-                    line,
-                    format!(
-                        "timestamp {ns} does not increase (line {} has {}); times must increase strictly",
-                        prev.line, prev.ns
-                    ),
-                ));
-            }
-        }
-        if rows.len() >= MAX_SEQ_LENGTH as usize {
-            return Err(Error::parse(
-                path,
-                line,
-                format!("more than {MAX_SEQ_LENGTH} frames"),
-            ));
-        }
+        check_next_row(
+            path,
+            line,
+            ns,
+            rows.last().map(|p| (p.line, p.ns)),
+            rows.len(),
+            "frames",
+        )?;
         rows.push(CamRow {
             ns,
             file: file.to_string(),
@@ -631,6 +620,37 @@ fn parse_ns(s: &str) -> std::result::Result<u64, String> {
 }
 
 /// A file name that stays inside its folder: relative, no `..`, not empty.
+/// The checks every row of a frame list gets: its time comes strictly after the previous row's
+/// (`prev`: that row's line and time), and the list stays within [`MAX_SEQ_LENGTH`] `what`.
+pub(crate) fn check_next_row<T: PartialOrd + std::fmt::Display>(
+    path: &Path,
+    line: usize,
+    t: T,
+    prev: Option<(usize, T)>,
+    rows: usize,
+    what: &str,
+) -> Result<()> {
+    if let Some((prev_line, prev_t)) = prev {
+        if t <= prev_t {
+            return Err(Error::parse(
+                path,
+                line,
+                format!(
+                    "timestamp {t} does not increase (line {prev_line} has {prev_t}); times must increase strictly"
+                ),
+            ));
+        }
+    }
+    if rows >= MAX_SEQ_LENGTH as usize {
+        return Err(Error::parse(
+            path,
+            line,
+            format!("more than {MAX_SEQ_LENGTH} {what}"),
+        ));
+    }
+    Ok(())
+}
+
 pub(crate) fn check_relative_file(file: &str) -> std::result::Result<(), String> {
     if file.is_empty() {
         return Err("the file name is empty".into());
@@ -1368,21 +1388,7 @@ pub(crate) mod tests {
         let _ = std::fs::remove_dir_all(&root);
     }
 
-    /// A tiny deterministic PRNG (xorshift64*), enough to mutate text.
-    pub(crate) struct Rng(pub(crate) u64);
-
-    impl Rng {
-        pub(crate) fn next(&mut self) -> u64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
-        }
-
-        pub(crate) fn below(&mut self, n: usize) -> usize {
-            (self.next() % n.max(1) as u64) as usize
-        }
-    }
+    pub(crate) use crate::test_rng::Rng;
 
     /// One random mutation: byte edits, a truncation, a deleted or duplicated line, or several.
     pub(crate) fn mutate(rng: &mut Rng, text: &str) -> String {

@@ -26,6 +26,8 @@ pub mod mot;
 pub mod recording;
 pub mod rgbd;
 pub mod source;
+#[cfg(test)]
+mod test_rng;
 pub mod tum;
 pub mod undistort;
 

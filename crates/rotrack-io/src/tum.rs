@@ -42,7 +42,7 @@ use rotrack_core::{Error, Frame, ImuSample, Intrinsics, Result};
 use crate::camera_model::Distortion;
 use crate::euroc::check_relative_file;
 use crate::images::{load_color, load_depth};
-use crate::mot::{SeqInfo, MAX_SEQ_LENGTH};
+use crate::mot::SeqInfo;
 use crate::rgbd::{CameraFile, CAMERA_FILE};
 use crate::source::FrameSource;
 
@@ -106,25 +106,14 @@ pub fn parse_tum_list(text: &str, path: &Path) -> Result<Vec<TumEntry>> {
             }
         };
         check_relative_file(cols[1]).map_err(|m| Error::parse(path, line, m))?;
-        if let Some(prev) = out.last() {
-            if time <= prev.t {
-                return Err(Error::parse(
-                    path,
-                    line,
-                    format!(
-                        "timestamp {time} does not increase (line {} has {}); times must increase strictly",
-                        prev.line, prev.t
-                    ),
-                ));
-            }
-        }
-        if out.len() >= MAX_SEQ_LENGTH as usize {
-            return Err(Error::parse(
-                path,
-                line,
-                format!("more than {MAX_SEQ_LENGTH} rows"),
-            ));
-        }
+        crate::euroc::check_next_row(
+            path,
+            line,
+            time,
+            out.last().map(|p| (p.line, p.t)),
+            out.len(),
+            "rows",
+        )?;
         out.push(TumEntry {
             t: time,
             file: cols[1].to_string(),

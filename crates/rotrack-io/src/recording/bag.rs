@@ -1159,14 +1159,8 @@ mod tests {
         write_bag(&good, 3, 3, Some(150));
         let bytes = std::fs::read(&good).unwrap();
         let bad = dir.join("m.bag");
-        // xorshift64*: deterministic, no dependency.
-        let mut s = 0x2545_F491_4F6C_DD1Du64;
-        let mut rnd = |n: usize| {
-            s ^= s >> 12;
-            s ^= s << 25;
-            s ^= s >> 27;
-            (s.wrapping_mul(0x2545_F491_4F6C_DD1D) % n.max(1) as u64) as usize
-        };
+        let mut rng = crate::test_rng::Rng(0x2545_F491_4F6C_DD1D);
+        let mut rnd = |n: usize| rng.below(n);
         let (mut ok, mut refused) = (0, 0);
         for _ in 0..300 {
             let mut v = bytes.clone();

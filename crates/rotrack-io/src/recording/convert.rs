@@ -176,6 +176,18 @@ pub fn rotation_to_quaternion(r: &[[f64; 3]; 3]) -> [f64; 4] {
     q.map(|v| v / n)
 }
 
+/// One IMU sample as a `sensor_msgs/Imu` without orientation.
+fn imu_message(s: &rotrack_core::ImuSample) -> Imu {
+    Imu {
+        header: header(s.t, IMU_FRAME),
+        orientation: [0.0, 0.0, 0.0, 1.0],
+        orientation_covariance: [-1.0, 0., 0., 0., 0., 0., 0., 0., 0.],
+        angular_velocity: s.gyro,
+        linear_acceleration: s.accel,
+        ..Default::default()
+    }
+}
+
 fn camera_info(t: f64, k: &Intrinsics, w: u32, h: u32) -> CameraInfo {
     CameraInfo {
         header: header(t, COLOR_FRAME),
@@ -275,15 +287,7 @@ pub fn write_recording(
             };
             let from = last_imu_t;
             for s in f.imu.iter().filter(|s| s.t > from) {
-                let m = Imu {
-                    header: header(s.t, IMU_FRAME),
-                    orientation: [0.0, 0.0, 0.0, 1.0],
-                    orientation_covariance: [-1.0, 0., 0., 0., 0., 0., 0., 0., 0.],
-                    angular_velocity: s.gyro,
-                    linear_acceleration: s.accel,
-                    ..Default::default()
-                };
-                o.write(slot, stamp(s.t), &m)?;
+                o.write(slot, stamp(s.t), &imu_message(s))?;
                 last_imu_t = s.t;
                 summary.imu_samples += 1;
             }
@@ -364,15 +368,7 @@ pub fn write_recording(
             None => o.add::<Imu>(topic::IMU)?,
         };
         for s in all.iter().filter(|s| s.t > last_imu_t) {
-            let m = Imu {
-                header: header(s.t, IMU_FRAME),
-                orientation: [0.0, 0.0, 0.0, 1.0],
-                orientation_covariance: [-1.0, 0., 0., 0., 0., 0., 0., 0., 0.],
-                angular_velocity: s.gyro,
-                linear_acceleration: s.accel,
-                ..Default::default()
-            };
-            o.write(slot, stamp(s.t), &m)?;
+            o.write(slot, stamp(s.t), &imu_message(s))?;
             summary.imu_samples += 1;
         }
     }

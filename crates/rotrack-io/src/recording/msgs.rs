@@ -1510,19 +1510,7 @@ mod tests {
         }
     }
 
-    /// A tiny deterministic PRNG (xorshift64*), so the fuzz test needs no dependency.
-    struct Rng(u64);
-    impl Rng {
-        fn next(&mut self) -> u64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-        }
-        fn below(&mut self, n: usize) -> usize {
-            (self.next() % n.max(1) as u64) as usize
-        }
-    }
+    use crate::test_rng::Rng;
 
     /// Applies one to three random mutations.
     fn mutate(rng: &mut Rng, v: &mut Vec<u8>) {

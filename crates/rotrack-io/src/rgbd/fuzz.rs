@@ -8,21 +8,7 @@ use super::layout::parse_list;
 use super::{parse_imu, parse_times, CameraFile, TimeUnit};
 use crate::undistort::Undistorter;
 
-/// xorshift64*: deterministic, good enough to pick mutations.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-}
+use crate::test_rng::Rng;
 
 /// Pieces that parsers care about: structure, numbers at the edges, units, placeholders.
 const TOKENS: &[&str] = &[
