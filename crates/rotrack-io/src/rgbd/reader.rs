@@ -137,6 +137,17 @@ impl RgbdSequence {
         } else {
             None
         };
+        // IMU samples need real frame times: (index - 1) / frameRate would put each frame's gyro
+        // window in the wrong place whenever the camera's rate varies.
+        if imu.is_some() && times.is_none() {
+            return Err(Error::io(
+                &times_path,
+                std::io::Error::new(
+                    std::io::ErrorKind::NotFound,
+                    "the sequence has imu.csv but no times.txt: the frame times the IMU windows need are missing (write `frame,t` lines, docs/FORMAT.md)",
+                ),
+            ));
+        }
         Ok(RgbdSequence {
             inner,
             camera,
@@ -292,6 +303,16 @@ mod tests {
     use crate::images::save_depth;
     use crate::rgbd::fixtures::{expect_frame_error, scratch, write_seq};
     use crate::rgbd::{depth_path, TIMES_FILE};
+
+    #[test]
+    fn imu_without_frame_times_is_refused() {
+        let dir = scratch("notimes");
+        write_seq(&dir);
+        std::fs::remove_file(dir.join(TIMES_FILE)).unwrap();
+        let e = super::RgbdSequence::open(&dir).unwrap_err().to_string();
+        assert!(e.contains("times.txt") && e.contains("imu.csv"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn rejects_bad_times_and_depth() {
