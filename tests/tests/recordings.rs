@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use rotrack::io::open_sequence_with;
 use rotrack::io::recording::msgs::{CameraInfo, Header, Image, Imu, RosMessage};
 use rotrack::io::recording::{
-    open_recording, write_recording, McapWriter, RecordingFormat, Serialization, SourceOptions,
-    WriteOptions,
+    open_recording, write_recording, ChunkCompression, McapWriter, RecordingFormat, Serialization,
+    SourceOptions, WriteOptions,
 };
 use rotrack::pipeline::{run_sequence, PipelineConfig, RunOptions};
 use rotrack_ablation::calibrate::{calibrate_sequence, CalibrationOptions};
@@ -30,6 +30,7 @@ fn write_as(seq: &Path, format: RecordingFormat, ext: &str) -> PathBuf {
         &WriteOptions {
             format,
             jpeg_quality: None,
+            compression: ChunkCompression::Zstd,
         },
         &mut |_| {},
     )
@@ -116,7 +117,7 @@ fn header(t_ns: i64) -> Header {
 
 impl Tiny {
     fn new(path: &Path) -> Self {
-        let mut w = McapWriter::create(path, false).unwrap();
+        let mut w = McapWriter::create(path, ChunkCompression::None).unwrap();
         let color = w
             .add_topic(
                 "/camera/color/image_raw",
@@ -256,7 +257,7 @@ fn bad_recordings_are_errors_naming_file_topic_and_message() {
 
     // An unknown image encoding.
     let p = dir.join("enc.mcap");
-    let mut w = McapWriter::create(&p, false).unwrap();
+    let mut w = McapWriter::create(&p, ChunkCompression::None).unwrap();
     let c = w
         .add_topic(
             "/camera/color/image_raw",

@@ -16,6 +16,9 @@ pub struct Args {
     /// Write colour as JPEG at this quality (MCAP and bag outputs) instead of raw rgb8.
     #[arg(long, value_name = "QUALITY")]
     pub jpeg: Option<u8>,
+    /// MCAP chunk compression.
+    #[arg(long, default_value = "lz4", value_parser = ["none", "lz4", "zstd"])]
+    pub compression: String,
     /// Hide the progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -49,6 +52,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             &WriteOptions {
                 format,
                 jpeg_quality: args.jpeg,
+                compression: super::chunk_compression(&args.compression),
             },
             &mut progress,
         ),

@@ -52,3 +52,13 @@ impl TopicArgs {
         o
     }
 }
+
+/// The chunk compression a `--compression` value names (clap has checked it).
+pub fn chunk_compression(name: &str) -> rotrack::io::recording::ChunkCompression {
+    use rotrack::io::recording::ChunkCompression;
+    match name {
+        "none" => ChunkCompression::None,
+        "zstd" => ChunkCompression::Zstd,
+        _ => ChunkCompression::Lz4,
+    }
+}

@@ -32,6 +32,9 @@ pub struct Args {
     /// With `--format mcap|bag`: colour as JPEG at this quality instead of raw rgb8.
     #[arg(long, value_name = "QUALITY")]
     pub jpeg: Option<u8>,
+    /// With `--format mcap`: chunk compression.
+    #[arg(long, default_value = "lz4", value_parser = ["none", "lz4", "zstd"])]
+    pub compression: String,
 }
 
 /// Loads a scenario from a file, or from the embedded copies by name.
@@ -90,6 +93,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &rotrack::io::recording::WriteOptions {
             format,
             jpeg_quality: args.jpeg,
+            compression: super::chunk_compression(&args.compression),
         },
         &mut |_| {},
     )

@@ -73,6 +73,8 @@ pub struct WriteOptions {
     pub format: RecordingFormat,
     /// Colour as JPEG `CompressedImage` (at this quality) instead of raw `rgb8`.
     pub jpeg_quality: Option<u8>,
+    /// MCAP chunk compression (bags are written uncompressed).
+    pub compression: super::ChunkCompression,
 }
 
 /// Counts of what [`write_recording`] wrote.
@@ -217,7 +219,7 @@ pub fn write_recording(
         RecordingFormat::Bag => Serialization::Ros1,
     };
     let sink = match opts.format {
-        RecordingFormat::Mcap => Sink::Mcap(Box::new(McapWriter::create(out, true)?)),
+        RecordingFormat::Mcap => Sink::Mcap(Box::new(McapWriter::create(out, opts.compression)?)),
         RecordingFormat::Bag => Sink::Bag(BagWriter::create(out)?),
     };
     let mut o = Out {

@@ -204,8 +204,31 @@ impl Container for McapContainer {
     }
 }
 
-/// Writes an MCAP file with ROS 2 topics (CDR messages with `ros2msg` schemas), zstd-compressed
-/// chunks and a summary, as `ros2 bag record -s mcap` does. The file appears under its name only
+/// How an MCAP writer compresses its chunks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ChunkCompression {
+    /// Uncompressed chunks: the fastest to read (rosbag2's default).
+    None,
+    /// LZ4: about half the size of raw images, read several times faster than zstd (the default
+    /// of `rotrack convert` and `rotrack sim`).
+    #[default]
+    Lz4,
+    /// Zstandard: the smallest files, the slowest to read.
+    Zstd,
+}
+
+impl ChunkCompression {
+    fn mcap(self) -> Option<mcap::Compression> {
+        match self {
+            ChunkCompression::None => None,
+            ChunkCompression::Lz4 => Some(mcap::Compression::Lz4),
+            ChunkCompression::Zstd => Some(mcap::Compression::Zstd),
+        }
+    }
+}
+
+/// Writes an MCAP file with ROS 2 topics (CDR messages with `ros2msg` schemas), chunks (compressed
+/// or not) and a summary, as `ros2 bag record -s mcap` does. The file appears under its name only
 /// when [`finish`](Self::finish) succeeds.
 pub struct McapWriter {
     path: PathBuf,
@@ -216,14 +239,14 @@ pub struct McapWriter {
 
 impl McapWriter {
     /// Creates the file (written to a temporary name beside it until [`finish`](Self::finish));
-    /// `compress` chooses zstd chunks.
-    pub fn create(path: &Path, compress: bool) -> Result<Self> {
+    /// `compression` chooses how chunks are compressed.
+    pub fn create(path: &Path, compression: ChunkCompression) -> Result<Self> {
         let tmp = crate::atomic::temporary_path(path);
         let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
         let opts = mcap::WriteOptions::new()
             .profile("ros2")
             .library(concat!("rotrack-io ", env!("CARGO_PKG_VERSION")))
-            .compression(compress.then_some(mcap::Compression::Zstd))
+            .compression(compression.mcap())
             .chunk_size(Some(4 << 20));
         let writer = opts
             .create(BufWriter::new(file))
@@ -307,8 +330,8 @@ mod tests {
         d
     }
 
-    fn sample(path: &Path, compress: bool) {
-        let mut w = McapWriter::create(path, compress).unwrap();
+    fn sample(path: &Path, compression: ChunkCompression) {
+        let mut w = McapWriter::create(path, compression).unwrap();
         let a = w
             .add_topic("/a", "std_msgs/msg/String", "string data")
             .unwrap();
@@ -326,9 +349,13 @@ mod tests {
     #[test]
     fn writes_and_reads_back_topics_counts_and_messages() {
         let dir = scratch("roundtrip");
-        for compress in [false, true] {
-            let p = dir.join(format!("r{compress}.mcap"));
-            sample(&p, compress);
+        for compression in [
+            ChunkCompression::None,
+            ChunkCompression::Lz4,
+            ChunkCompression::Zstd,
+        ] {
+            let p = dir.join(format!("r{compression:?}.mcap"));
+            sample(&p, compression);
             let c = McapContainer::open(&p).unwrap();
             let names: Vec<_> = c
                 .topics()
@@ -353,7 +380,7 @@ mod tests {
     fn a_flipped_byte_in_a_chunk_and_a_cut_file_are_errors_naming_the_file() {
         let dir = scratch("crc");
         let p = dir.join("good.mcap");
-        sample(&p, false);
+        sample(&p, ChunkCompression::None);
         let bytes = std::fs::read(&p).unwrap();
         // A payload byte (message 10 of /a starts with 10... find a run of the sample bytes).
         let needle: Vec<u8> = (0..20).map(|k| (k as u64 * 7 + 10) as u8).collect();

@@ -19,7 +19,7 @@ pub use convert::{
     WriteSummary, COLOR_FRAME, IMU_FRAME, STAMP_BASE_NS,
 };
 pub use inspect::{topic_stats, TopicStats};
-pub use mcap_file::{McapContainer, McapWriter};
+pub use mcap_file::{ChunkCompression, McapContainer, McapWriter};
 pub use source::{
     decode_color, decode_depth, index_recording, ns_to_s, PlannedFrame, RecordingIndex,
     RecordingSource,

@@ -1243,7 +1243,7 @@ mod tests {
     /// is missing.
     fn write(path: &Path) {
         let cdr = Serialization::Cdr;
-        let mut w = McapWriter::create(path, true).unwrap();
+        let mut w = McapWriter::create(path, crate::recording::ChunkCompression::Zstd).unwrap();
         let tf = w
             .add_topic(
                 "/tf_static",
