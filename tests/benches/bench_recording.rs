@@ -19,7 +19,14 @@ const FRAMES: u32 = 30;
 
 fn main() {
     divan::main();
+    if let Some(f) = FILES.get() {
+        if let Some(dir) = f.folder.parent() {
+            let _ = std::fs::remove_dir_all(dir);
+        }
+    }
 }
+
+static FILES: OnceLock<Files> = OnceLock::new();
 
 struct Files {
     folder: PathBuf,
@@ -31,8 +38,7 @@ struct Files {
 }
 
 fn files() -> &'static Files {
-    static F: OnceLock<Files> = OnceLock::new();
-    F.get_or_init(|| {
+    FILES.get_or_init(|| {
         let dir =
             std::env::temp_dir().join(format!("rotrack-bench-recording-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
