@@ -472,6 +472,22 @@ fn bad_input_falls_back_to_counted_identity_or_errors() {
         })
         .unwrap_err()
         .to_string();
+    // No samples and no extrinsics: a sequence without a gyroscope, said so.
+    assert!(f.imu.is_empty());
+    assert!(e.contains("frame 3") && e.contains("no gyroscope"), "{e}");
+    // Samples but no extrinsics: the rotation is what is missing.
+    f.imu = std::sync::Arc::from(vec![rotrack_core::ImuSample {
+        t: f.timestamp,
+        gyro: [0.0; 3],
+        accel: [0.0; 3],
+    }]);
+    let e = m
+        .estimate(&MotionInput {
+            frame: &f,
+            detections: &[],
+        })
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("frame 3") && e.contains("imu_to_camera"), "{e}");
 }
 
