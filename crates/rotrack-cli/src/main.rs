@@ -15,6 +15,15 @@ macro_rules! outln {
     }};
 }
 
+/// `eprintln!` that never panics: with stderr closed there is nowhere to report to, so a failed
+/// write is dropped (`eprintln!` would panic and turn an error exit into a crash).
+macro_rules! errln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr().lock(), $($arg)*);
+    }};
+}
+
 /// `print!` as [`outln!`] is `println!`.
 macro_rules! out {
     ($($arg:tt)*) => {{
@@ -98,7 +107,7 @@ fn main() -> ExitCode {
         }
         // As `fn main() -> anyhow::Result<()>` reports an error.
         Err(e) => {
-            eprintln!("Error: {e:?}");
+            errln!("Error: {e:?}");
             ExitCode::FAILURE
         }
     }

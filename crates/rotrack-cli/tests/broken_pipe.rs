@@ -32,3 +32,16 @@ fn list_into_an_open_pipe_prints_every_role() {
         "{stdout}"
     );
 }
+
+#[test]
+fn an_error_with_stderr_closed_is_an_error_exit_not_a_crash() {
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = Command::new(env!("CARGO_BIN_EXE_rotrack"))
+        .args(["check", "/nonexistent/config.toml"])
+        .stderr(writer)
+        .output()
+        .unwrap();
+    // 1: the command's error exit; a panic on the closed stderr would exit with 101.
+    assert_eq!(out.status.code(), Some(1), "{:?}", out.status);
+}

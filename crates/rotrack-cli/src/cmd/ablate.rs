@@ -70,7 +70,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         resume: args.resume,
         progress: true,
     };
-    eprintln!(
+    errln!(
         "running {} configs on {} sequences",
         plan.configs.len(),
         plan.sequences.len()
@@ -80,19 +80,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for j in &result.jobs {
         match (&j.status, &j.redo_reason) {
             (JobStatus::Reused, _) => reused += 1,
-            (_, Some(why)) => eprintln!("redoing {} on {}: {why}", j.config, j.sequence),
+            (_, Some(why)) => errln!("redoing {} on {}: {why}", j.config, j.sequence),
             _ => {}
         }
     }
     if plan.resume {
-        eprintln!("reused {reused} of {} jobs", result.jobs.len());
+        errln!("reused {reused} of {} jobs", result.jobs.len());
     }
     let failed: Vec<String> = result
         .jobs
         .iter()
         .filter_map(|j| match &j.status {
             JobStatus::Failed(e) => {
-                eprintln!("failed: {} on {}: {e}", j.config, j.sequence);
+                errln!("failed: {} on {}: {e}", j.config, j.sequence);
                 Some(format!("{} on {}", j.config, j.sequence))
             }
             _ => None,

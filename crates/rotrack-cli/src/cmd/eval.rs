@@ -64,7 +64,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )
     })?;
     for s in &report.skipped {
-        eprintln!("skipped {}: {}", s.name, s.reason);
+        errln!("skipped {}: {}", s.name, s.reason);
     }
     if report.sequences.is_empty() {
         bail!(

@@ -112,7 +112,7 @@ fn fetch(names: Vec<String>, dir: Option<PathBuf>, accept: Vec<String>) -> anyho
                 outln!("{}: downloaded from {from} to {}", e.name, path.display())?
             }
             Err(err) => {
-                eprintln!("{}: {err}", e.name);
+                errln!("{}: {err}", e.name);
                 failed += 1;
             }
         }
