@@ -1161,11 +1161,11 @@ pub(crate) mod tests {
         let _ = std::fs::remove_dir_all(&root);
     }
 
-    fn err_of<T: std::fmt::Debug>(r: Result<T>) -> String {
+    pub(crate) fn err_of<T: std::fmt::Debug>(r: Result<T>) -> String {
         r.unwrap_err().to_string()
     }
 
-    fn assert_has(e: &str, needles: &[&str]) {
+    pub(crate) fn assert_has(e: &str, needles: &[&str]) {
         for n in needles {
             assert!(e.contains(n), "`{n}` not in: {e}");
         }

@@ -465,7 +465,7 @@ fn median_rate(pairs: &[Pair]) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::euroc::tests::{mutate, scratch, Rng};
+    use crate::euroc::tests::{assert_has, err_of, mutate, scratch, Rng};
 
     fn write_rgb(path: &Path, w: u32, h: u32, v: u8) {
         image::RgbImage::from_pixel(w, h, image::Rgb([v, v / 2, 3]))
@@ -629,16 +629,6 @@ mod tests {
             }
         );
         let _ = std::fs::remove_dir_all(&root);
-    }
-
-    fn err_of<T: std::fmt::Debug>(r: Result<T>) -> String {
-        r.unwrap_err().to_string()
-    }
-
-    fn assert_has(e: &str, needles: &[&str]) {
-        for n in needles {
-            assert!(e.contains(n), "`{n}` not in: {e}");
-        }
     }
 
     #[test]
