@@ -741,21 +741,13 @@ fn t_bs_of(yaml: &Yaml) -> Result<[[f64; 4]; 4]> {
 /// Checks that the upper-left 3x3 block is a rotation (orthonormal within 1e-3, determinant +1) and
 /// that the bottom row is `0 0 0 1`.
 fn check_rigid(t: &[[f64; 4]; 4]) -> std::result::Result<(), String> {
-    for i in 0..3 {
-        for j in 0..3 {
-            let dot: f64 = (0..3).map(|k| t[i][k] * t[j][k]).sum();
-            let want = if i == j { 1.0 } else { 0.0 };
-            if (dot - want).abs() > 1e-3 {
-                return Err(format!(
-                    "rotation part is not orthonormal (row {i} · row {j} = {dot})"
-                ));
-            }
-        }
+    let r = [0, 1, 2].map(|i| [t[i][0], t[i][1], t[i][2]]);
+    if let Some((i, j, dot)) = crate::rgbd::camera::non_orthonormal_rows(&r) {
+        return Err(format!(
+            "rotation part is not orthonormal (row {i} · row {j} = {dot})"
+        ));
     }
-    let det = t[0][0] * (t[1][1] * t[2][2] - t[1][2] * t[2][1])
-        - t[0][1] * (t[1][0] * t[2][2] - t[1][2] * t[2][0])
-        + t[0][2] * (t[1][0] * t[2][1] - t[1][1] * t[2][0]);
-    if det < 0.0 {
+    if rotrack_core::rotation::det3(&r) < 0.0 {
         return Err("rotation part has determinant -1 (a reflection)".into());
     }
     let bottom = [0.0, 0.0, 0.0, 1.0];

@@ -18,7 +18,7 @@
 //!
 //! # Calibration
 //! The benchmark ships no calibration file. When the folder has a `camera.toml`
-//! ([`CameraFile`](crate::rgbd::CameraFile)), its `[color]` intrinsics are used (its size must be the
+//! ([`crate::rgbd::CameraFile`]), its `[color]` intrinsics are used (its size must be the
 //! images' size; its `[depth]` and `[imu]` tables are ignored). Otherwise the folder name must contain
 //! `freiburg1`, `freiburg2` or `freiburg3`, and the benchmark's published calibration of that sensor is
 //! used ([`freiburg_calibration`]), including the lens distortion of fr1 and fr2 (the images are stored

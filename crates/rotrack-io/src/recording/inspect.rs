@@ -78,11 +78,7 @@ pub fn topic_stats(c: &dyn Container) -> Result<Vec<TopicStats>> {
                     }
                 } else if base == COMPRESSED {
                     if let Ok(i) = CompressedImage::decode(s, m.data) {
-                        let size = image::ImageReader::new(std::io::Cursor::new(i.data))
-                            .with_guessed_format()
-                            .ok()
-                            .and_then(|r| r.into_dimensions().ok())
-                            .unwrap_or((0, 0));
+                        let size = super::source::compressed_size(&i).unwrap_or((0, 0));
                         st.image = Some((size.0, size.1, i.format));
                     }
                 }

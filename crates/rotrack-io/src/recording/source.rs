@@ -584,7 +584,7 @@ fn compressed_payload<'a>(m: &CompressedImage<'a>) -> &'a [u8] {
     }
 }
 
-fn compressed_size(m: &CompressedImage<'_>) -> std::result::Result<(u32, u32), String> {
+pub(crate) fn compressed_size(m: &CompressedImage<'_>) -> std::result::Result<(u32, u32), String> {
     let r = image::ImageReader::new(std::io::Cursor::new(compressed_payload(m)))
         .with_guessed_format()
         .map_err(|e| format!("cannot read the compressed image: {e}"))?;
@@ -786,7 +786,8 @@ fn strip(frame: &str) -> &str {
 struct Decoded {
     frame: usize,
     color: Option<ColorImage>,
-    depth: Option<DepthImage>,
+    /// Shared when one depth image pairs with two colour frames.
+    depth: Option<Arc<DepthImage>>,
 }
 
 /// The most decoded frames the decoding thread runs ahead of the tracker.
@@ -794,7 +795,8 @@ const AHEAD: usize = 4;
 /// The most images held while waiting for their partner on the other topic.
 const MAX_PENDING: usize = 256;
 
-/// A recording read as a sequence of frames; see the [module docs](self).
+/// A recording read as a sequence of frames: an index pass when opened, then frames decoded on a
+/// thread of their own (see the [recording module](crate::recording)).
 pub struct RecordingSource {
     container: Arc<dyn Container>,
     index: Arc<RecordingIndex>,
@@ -901,7 +903,7 @@ impl RecordingSource {
             width: self.index.color_size.0,
             height: self.index.color_size.1,
             color: d.color.map(Arc::new),
-            depth: d.depth.map(Arc::new),
+            depth: d.depth,
             intrinsics: self.index.intrinsics,
             imu_extrinsics: self.index.imu_extrinsics,
             imu,
@@ -1042,7 +1044,6 @@ fn decode_frames(
                 break;
             }
             let Some((color, depth)) = pending.remove(&next) else { break };
-            let depth = depth.map(|d| Arc::try_unwrap(d).unwrap_or_else(|d| (*d).clone()));
             if !emit(Decoded { frame: next, color, depth }) {
                 stop = true;
                 return Ok(false);

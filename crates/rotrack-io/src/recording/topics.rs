@@ -233,8 +233,15 @@ pub(crate) fn sibling_info(image_topic: &str) -> Vec<String> {
 pub fn select_topics(c: &dyn Container, o: &SourceOptions) -> Result<TopicSelection> {
     let topics = c.topics();
     let path = c.path();
-    let list = |pred: &dyn Fn(&TopicInfo) -> bool| -> Vec<&TopicInfo> {
-        topics.iter().filter(|t| pred(t)).collect()
+    // The indices of the topics that `pred` accepts.
+    let list = |pred: &dyn Fn(&TopicInfo) -> bool| -> Vec<usize> {
+        (0..topics.len()).filter(|&i| pred(&topics[i])).collect()
+    };
+    let names_of = |many: &[usize]| -> String {
+        many.iter()
+            .map(|&i| topics[i].name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
     };
     let named = |key: &str, name: &str, want: &[&str]| -> Result<usize> {
         let Some(i) = topics.iter().position(|t| t.name == name) else {
@@ -295,7 +302,7 @@ pub fn select_topics(c: &dyn Container, o: &SourceOptions) -> Result<TopicSelect
                     is_image(t) && !looks_depth(&t.name) && t.serialization.is_some() && t.count > 0
                 });
                 match cands.as_slice() {
-                    [one] => index_of(topics, one),
+                    [one] => *one,
                     [] => {
                         return Err(Error::recording(
                             path,
@@ -314,7 +321,7 @@ pub fn select_topics(c: &dyn Container, o: &SourceOptions) -> Result<TopicSelect
                             None,
                             format!(
                                 "several colour image topics could be meant: {}; choose one with [source] color = \"...\" or --color-topic",
-                                many.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ")
+                                names_of(many)
                             ),
                         ))
                     }
@@ -339,13 +346,14 @@ pub fn select_topics(c: &dyn Container, o: &SourceOptions) -> Result<TopicSelect
                             && t.serialization.is_some()
                             && t.count > 0
                     });
-                    let aligned: Vec<_> = cands
+                    let aligned: Vec<usize> = cands
                         .iter()
-                        .filter(|t| t.name.contains("aligned"))
+                        .copied()
+                        .filter(|&i| topics[i].name.contains("aligned"))
                         .collect();
                     match (aligned.as_slice(), cands.as_slice()) {
-                        ([one], _) => (Some(index_of(topics, one)), true),
-                        (_, [one]) => (Some(index_of(topics, one)), false),
+                        ([one], _) => (Some(*one), true),
+                        (_, [one]) => (Some(*one), false),
                         (_, []) => (None, false),
                         (_, many) => {
                             return Err(Error::recording(
@@ -354,7 +362,7 @@ pub fn select_topics(c: &dyn Container, o: &SourceOptions) -> Result<TopicSelect
                                 None,
                                 format!(
                                     "several depth image topics could be meant: {}; choose one with [source] depth = \"...\" or --depth-topic",
-                                    many.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ")
+                                    names_of(many)
                                 ),
                             ))
                         }
@@ -383,10 +391,14 @@ pub fn select_topics(c: &dyn Container, o: &SourceOptions) -> Result<TopicSelect
         }
         if imu.is_none() && gyro.is_none() {
             let cands = list(&|t| t.base_type() == IMU && t.serialization.is_some() && t.count > 0);
-            let gyros: Vec<_> = cands.iter().filter(|t| t.name.contains("gyro")).collect();
+            let gyros: Vec<usize> = cands
+                .iter()
+                .copied()
+                .filter(|&i| topics[i].name.contains("gyro"))
+                .collect();
             match (cands.as_slice(), gyros.as_slice()) {
-                ([one], _) => imu = Some(index_of(topics, one)),
-                (_, [g]) => gyro = Some(index_of(topics, g)),
+                ([one], _) => imu = Some(*one),
+                (_, [g]) => gyro = Some(*g),
                 ([], _) => {}
                 (many, _) => {
                     return Err(Error::recording(
@@ -395,7 +407,7 @@ pub fn select_topics(c: &dyn Container, o: &SourceOptions) -> Result<TopicSelect
                         None,
                         format!(
                             "several IMU topics could be meant: {}; choose with [source] imu = \"...\" (or gyro = / accel =) or --imu-topic",
-                            many.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ")
+                            names_of(many)
                         ),
                     ))
                 }
@@ -448,13 +460,6 @@ pub fn select_topics(c: &dyn Container, o: &SourceOptions) -> Result<TopicSelect
         depth_info,
         tf,
     })
-}
-
-fn index_of(topics: &[TopicInfo], t: &TopicInfo) -> usize {
-    topics
-        .iter()
-        .position(|x| std::ptr::eq(x, t))
-        .unwrap_or_default()
 }
 
 fn names(topics: &[TopicInfo]) -> String {

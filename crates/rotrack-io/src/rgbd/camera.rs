@@ -388,19 +388,12 @@ impl CameraFile {
         if !r.iter().flatten().all(|v| v.is_finite()) {
             return Err("[imu] rotation has a non-finite entry".into());
         }
-        // R Rᵀ = I within a loose tolerance: hand-typed rotations carry few decimals.
-        for i in 0..3 {
-            for j in 0..3 {
-                let dot: f64 = (0..3).map(|k| r[i][k] * r[j][k]).sum();
-                let want = if i == j { 1.0 } else { 0.0 };
-                if (dot - want).abs() > 1e-3 {
-                    return Err(format!(
-                        "[imu] rotation is not a rotation matrix (row {i} · row {j} = {dot})"
-                    ));
-                }
-            }
+        if let Some((i, j, dot)) = non_orthonormal_rows(r) {
+            return Err(format!(
+                "[imu] rotation is not a rotation matrix (row {i} · row {j} = {dot})"
+            ));
         }
-        if det3(r) < 0.0 {
+        if rotrack_core::rotation::det3(r) < 0.0 {
             return Err("[imu] rotation has determinant -1 (a reflection)".into());
         }
         if !self.imu.time_offset_s.is_finite() {
@@ -439,10 +432,19 @@ impl CameraFile {
     }
 }
 
-fn det3(r: &[[f64; 3]; 3]) -> f64 {
-    r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1])
-        - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
-        + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0])
+/// The first pair of rows of `r` whose dot product is off `R Rᵀ = I` by more than 1e-3 (a loose
+/// tolerance: hand-typed rotations carry few decimals), with that dot product.
+pub(crate) fn non_orthonormal_rows(r: &[[f64; 3]; 3]) -> Option<(usize, usize, f64)> {
+    for i in 0..3 {
+        for j in 0..3 {
+            let dot: f64 = (0..3).map(|k| r[i][k] * r[j][k]).sum();
+            let want = if i == j { 1.0 } else { 0.0 };
+            if (dot - want).abs() > 1e-3 {
+                return Some((i, j, dot));
+            }
+        }
+    }
+    None
 }
 
 #[cfg(test)]

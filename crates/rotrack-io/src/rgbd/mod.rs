@@ -65,7 +65,7 @@
 // Layout: `camera` (camera.toml), `csv` (the line reader the other readers share), `layout` (where the
 // image files are), `streams` (imu.csv and times.txt), `reader` (the `RgbdSequence` frame source),
 // `truth` (the ground-truth files under gt/) and `writer` (`RgbdWriter`); `fuzz` tests the parsers.
-mod camera;
+pub(crate) mod camera;
 mod csv;
 mod layout;
 mod reader;
