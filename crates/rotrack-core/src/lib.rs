@@ -14,6 +14,7 @@ pub mod depth;
 pub mod error;
 pub mod geometry;
 pub mod image;
+pub mod options;
 pub mod registry;
 pub mod roles;
 pub mod rotation;

@@ -70,8 +70,12 @@ pub struct ComponentFactory {
     pub defaults: fn() -> toml::Table,
     /// The factory.
     pub build: BuildFn,
-    /// Validates the fields (unknown keys, types) without building anything.
+    /// Validates the fields (unknown keys, types, [`ranges`](Self::ranges) and the component's own
+    /// consistency checks) without building anything or reading any file.
     pub check: fn(&toml::Table) -> Result<()>,
+    /// The stated ranges of its numeric options (checked by [`check`](Self::check) and before
+    /// every build; printed by `rotrack list`).
+    pub ranges: &'static [crate::options::Rule],
 }
 
 inventory::collect!(ComponentFactory);
@@ -253,6 +257,17 @@ pub fn parse_config<C: DeserializeOwned>(fields: &toml::Table) -> Result<C> {
         })
 }
 
+/// Checks fields against a component's ranges, as a config error the registry annotates with the
+/// table, the kind and the file. Used by [`register_component!`](crate::register_component).
+pub fn check_ranges(rules: &[crate::options::Rule], fields: &toml::Table) -> Result<()> {
+    crate::options::check_rules(rules, fields).map_err(|message| Error::Config {
+        role: String::new(),
+        kind: String::new(),
+        source_name: String::new(),
+        message,
+    })
+}
+
 /// The defaults of a config type as a TOML table (fields that are `None` by default are absent).
 pub fn defaults_of<C: Default + Serialize>() -> toml::Table {
     toml::Table::try_from(C::default()).unwrap_or_default()
@@ -291,25 +306,50 @@ pub fn parse_toml(text: &str, source: &str) -> Result<toml::Table> {
 ///     kind: "motfile",
 ///     summary: "detections from a MOTChallenge det.txt",
 ///     config: MotFileConfig,
+///     ranges: MOTFILE_RANGES,          // optional: &'static [options::Rule]
+///     validate: MotFileConfig::check,  // optional: fn(&MotFileConfig) -> Result<()>
 ///     build: build_motfile,   // fn(MotFileConfig, &BuildContext) -> Result<Box<dyn Detector>>
 /// }
 /// ```
+///
+/// `ranges` and `validate` run in `rotrack check` (no file is read) and before every build.
 #[macro_export]
 macro_rules! register_component {
-    (role: $role:ty, kind: $kind:literal, summary: $summary:literal, config: $cfg:ty, build: $build:path $(,)?) => {
+    (role: $role:ty, kind: $kind:literal, summary: $summary:literal, config: $cfg:ty,
+     $(ranges: $ranges:expr,)? $(validate: $validate:expr,)? build: $build:path $(,)?) => {
         $crate::inventory::submit! {
             $crate::registry::ComponentFactory {
                 role: <$role as $crate::registry::Role>::NAME,
                 kind: $kind,
                 summary: $summary,
                 defaults: $crate::registry::defaults_of::<$cfg>,
-                check: |fields| $crate::registry::parse_config::<$cfg>(fields).map(|_| ()),
+                ranges: $crate::__ranges_or_none!($($ranges)?),
+                check: |fields| {
+                    let _cfg: $cfg = $crate::registry::parse_config(fields)?;
+                    $crate::registry::check_ranges($crate::__ranges_or_none!($($ranges)?), fields)?;
+                    $( let v: fn(&$cfg) -> $crate::Result<()> = $validate; v(&_cfg)?; )?
+                    Ok(())
+                },
                 build: |fields, ctx| {
                     let cfg: $cfg = $crate::registry::parse_config(fields)?;
+                    $crate::registry::check_ranges($crate::__ranges_or_none!($($ranges)?), fields)?;
+                    $( let v: fn(&$cfg) -> $crate::Result<()> = $validate; v(&cfg)?; )?
                     let f: fn($cfg, &$crate::registry::BuildContext) -> $crate::Result<Box<$role>> = $build;
                     Ok($crate::registry::erase::<$role>(f(cfg, ctx)?))
                 },
             }
         }
+    };
+}
+
+/// The `ranges` of [`register_component!`](crate::register_component), none when not given.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __ranges_or_none {
+    () => {
+        &[]
+    };
+    ($ranges:expr) => {
+        $ranges
     };
 }

@@ -271,12 +271,17 @@ impl PipelineConfig {
             None => Default::default(),
         };
         let tracker = match table("tracker", false)? {
-            Some(tab) => rotrack_core::registry::parse_config::<TrackerConfig>(&tab).map_err(
-                |e| match e {
-                    Error::Config { message, .. } => err("tracker", message),
-                    other => other,
-                },
-            )?,
+            Some(tab) => {
+                let parsed = rotrack_core::registry::parse_config::<TrackerConfig>(&tab).map_err(
+                    |e| match e {
+                        Error::Config { message, .. } => err("tracker", message),
+                        other => other,
+                    },
+                )?;
+                rotrack_core::options::check_rules(rotrack_track::TRACKER_RANGES, &tab)
+                    .map_err(|m| err("tracker", m))?;
+                parsed
+            }
             None => TrackerConfig::default(),
         };
         let string =

@@ -20,4 +20,4 @@ pub mod kalman;
 pub mod tracker;
 
 pub use kalman::{KalmanFilter, KalmanModel};
-pub use tracker::{OutputPolicy, RemovalPolicy, Tracker, TrackerConfig};
+pub use tracker::{OutputPolicy, RemovalPolicy, Tracker, TrackerConfig, TRACKER_RANGES};

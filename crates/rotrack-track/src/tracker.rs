@@ -46,6 +46,20 @@ pub enum RemovalPolicy {
     Reference,
 }
 
+/// The stated range of every numeric option of [`TrackerConfig`] (checked when a config is
+/// read). Scores are not bounded by 1 (some detectors' are not), only kept finite and sane.
+pub const TRACKER_RANGES: &[rotrack_core::options::Rule] = &[
+    rotrack_core::options::Rule::real(
+        "new_track_thresh",
+        rotrack_core::options::Interval::closed(0.0, 1e6),
+    ),
+    rotrack_core::options::Rule::int("track_buffer", 0, 1_000_000),
+    rotrack_core::options::Rule::real(
+        "duplicate_thresh",
+        rotrack_core::options::Interval::closed(0.0, 1.0),
+    ),
+];
+
 /// Tracker options (the `[tracker]` table).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

@@ -202,11 +202,37 @@ fn build_byte(cfg: ByteConfig, ctx: &BuildContext) -> Result<Box<dyn Associator>
     Ok(Box::new(ByteAssociator::new(cfg)))
 }
 
+/// The stated range of every numeric option of [`ByteConfig`] (checked by `rotrack check` and
+/// before every build; printed by `rotrack list`).
+pub const BYTE_RANGES: &[rotrack_core::options::Rule] = &[
+    rotrack_core::options::Rule::real(
+        "high_thresh",
+        rotrack_core::options::Interval::closed(0.0, 1e6),
+    ),
+    rotrack_core::options::Rule::real(
+        "low_thresh",
+        rotrack_core::options::Interval::closed(0.0, 1e6),
+    ),
+    rotrack_core::options::Rule::real(
+        "match_thresh",
+        rotrack_core::options::Interval::closed(0.0, 1.0),
+    ),
+    rotrack_core::options::Rule::real(
+        "second_match_thresh",
+        rotrack_core::options::Interval::closed(0.0, 1.0),
+    ),
+    rotrack_core::options::Rule::real(
+        "unconfirmed_match_thresh",
+        rotrack_core::options::Interval::closed(0.0, 1.0),
+    ),
+];
+
 rotrack_core::register_component! {
     role: dyn Associator,
     kind: "byte",
     summary: "ByteTrack two-stage IoU association (BoT-SORT without ReID through its options)",
     config: ByteConfig,
+    ranges: BYTE_RANGES,
     build: build_byte,
 }
 

@@ -31,27 +31,46 @@ impl Default for MotFileConfig {
     }
 }
 
-/// Replays the rows of a det.txt.
+/// Replays the rows of a det.txt: streamed frame by frame from the file (memory flat in the
+/// sequence length; [`rotrack_io::DetectionStream`]) or from lists given in code.
 #[derive(Debug)]
 pub struct MotFileDetector {
-    frames: Vec<Vec<Detection>>,
+    source: Rows,
+}
+
+#[derive(Debug)]
+enum Rows {
+    Lists(Vec<Vec<Detection>>),
+    File(rotrack_io::DetectionStream),
 }
 
 impl MotFileDetector {
     /// A detector over per-frame detection lists (index 0 = frame 1).
     pub fn new(frames: Vec<Vec<Detection>>) -> Self {
-        MotFileDetector { frames }
+        MotFileDetector {
+            source: Rows::Lists(frames),
+        }
+    }
+
+    /// A detector reading a det.txt as frames are asked for.
+    pub fn from_stream(stream: rotrack_io::DetectionStream) -> Self {
+        MotFileDetector {
+            source: Rows::File(stream),
+        }
     }
 }
 
 impl Detector for MotFileDetector {
     fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>> {
-        Ok(frame
-            .index
-            .checked_sub(1)
-            .and_then(|i| self.frames.get(i as usize))
-            .cloned()
-            .unwrap_or_default())
+        match &mut self.source {
+            Rows::Lists(frames) => Ok(frame
+                .index
+                .checked_sub(1)
+                .and_then(|i| frames.get(i as usize))
+                .cloned()
+                .unwrap_or_default()),
+            Rows::File(stream) => stream.frame(frame.index),
+        }
     }
 
     fn needs_color(&self) -> bool {
@@ -62,20 +81,23 @@ impl Detector for MotFileDetector {
 fn build(cfg: MotFileConfig, ctx: &BuildContext) -> Result<Box<dyn Detector>> {
     let path = ctx.path(&cfg.path)?;
     let seq_length = ctx.vars.get("seq_length").and_then(|s| s.parse().ok());
-    let mut frames = rotrack_io::read_detections(&path, seq_length)?;
-    if let Some(min) = cfg.min_score {
-        for f in &mut frames {
-            f.retain(|d| d.score >= min);
-        }
-    }
-    Ok(Box::new(MotFileDetector::new(frames)))
+    let stream =
+        rotrack_io::DetectionStream::open(&path, seq_length)?.with_min_score(cfg.min_score);
+    Ok(Box::new(MotFileDetector::from_stream(stream)))
 }
+
+/// The stated range of [`MotFileConfig`]'s `min_score`.
+pub const MOTFILE_RANGES: &[rotrack_core::options::Rule] = &[rotrack_core::options::Rule::real(
+    "min_score",
+    rotrack_core::options::Interval::closed(-1e6, 1e6),
+)];
 
 rotrack_core::register_component! {
     role: dyn Detector,
     kind: "motfile",
     summary: "detections from a MOTChallenge det.txt",
     config: MotFileConfig,
+    ranges: MOTFILE_RANGES,
     build: build,
 }
 

@@ -406,11 +406,25 @@ pub fn build(config: YoloxConfig, ctx: &BuildContext) -> rotrack_core::Result<Bo
     Ok(Box::new(det))
 }
 
+/// The stated range of every numeric option of [`YoloxConfig`] (checked by `rotrack check` and
+/// before every build; printed by `rotrack list`).
+pub const YOLOX_RANGES: &[rotrack_core::options::Rule] = &[
+    rotrack_core::options::Rule::real(
+        "score_thresh",
+        rotrack_core::options::Interval::closed(0.0, 1.0),
+    ),
+    rotrack_core::options::Rule::real(
+        "nms_thresh",
+        rotrack_core::options::Interval::closed(0.0, 1.0),
+    ),
+];
+
 rotrack_core::register_component! {
     role: dyn Detector,
     kind: "yolox",
     summary: "YOLOX on an ONNX backend (letterbox, grid decoding, class-wise NMS, class filter by name)",
     config: YoloxConfig,
+    ranges: YOLOX_RANGES,
     build: build,
 }
 

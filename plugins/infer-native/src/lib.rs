@@ -372,11 +372,17 @@ fn build_loader(
     Ok(Box::new(NativeLoader::new(config)))
 }
 
+/// The stated range of every numeric option of [`NativeConfig`] (checked by `rotrack check` and
+/// before every build; printed by `rotrack list`).
+pub const NATIVE_RANGES: &[rotrack_core::options::Rule] =
+    &[rotrack_core::options::Rule::int("threads", 0, 1024)];
+
 rotrack_core::register_component! {
     role: dyn BackendLoader,
     kind: "native",
     summary: "rotrack's own pure-Rust engine for convolutional ONNX models (YOLOX): fastest pure-Rust option",
     config: NativeConfig,
+    ranges: NATIVE_RANGES,
     build: build_loader,
 }
 

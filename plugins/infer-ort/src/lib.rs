@@ -254,11 +254,17 @@ fn build_loader(
     Ok(Box::new(OrtLoader::new(config)))
 }
 
+/// The stated range of every numeric option of [`OrtConfig`] (checked by `rotrack check` and
+/// before every build; printed by `rotrack list`).
+pub const ORT_RANGES: &[rotrack_core::options::Rule] =
+    &[rotrack_core::options::Rule::int("threads", 0, 1024)];
+
 rotrack_core::register_component! {
     role: dyn BackendLoader,
     kind: "ort",
     summary: "ONNX inference with ONNX Runtime (library from `library` or ORT_DYLIB_PATH)",
     config: OrtConfig,
+    ranges: ORT_RANGES,
     build: build_loader,
 }
 

@@ -404,11 +404,17 @@ fn build_loader(
     Ok(Box::new(TractLoader::new(config)))
 }
 
+/// The stated range of every numeric option of [`TractConfig`] (checked by `rotrack check` and
+/// before every build; printed by `rotrack list`).
+pub const TRACT_RANGES: &[rotrack_core::options::Rule] =
+    &[rotrack_core::options::Rule::int("threads", 0, 1024)];
+
 rotrack_core::register_component! {
     role: dyn BackendLoader,
     kind: "tract",
     summary: "ONNX inference with tract (pure Rust, the default)",
     config: TractConfig,
+    ranges: TRACT_RANGES,
     build: build_loader,
 }
 

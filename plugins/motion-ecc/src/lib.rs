@@ -35,12 +35,26 @@ mod align;
 
 pub use align::{align, EccFailure, EccParams, EccResult, MotionModel};
 
+use rotrack_core::options::check_config;
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{Affine2, MotionCompensator, Result};
 use rotrack_imgproc::cmc::{AlignStep, FrameView, ImageCmc, MaskSpec};
-use rotrack_imgproc::options::{int_in, odd_in, Interval};
+use rotrack_imgproc::options::{Interval, Rule};
 use rotrack_imgproc::{filter, FeatureMask, GrayImage};
 use serde::{Deserialize, Serialize};
+
+/// The stated range of every numeric option of [`EccConfig`] (checked by `rotrack check` and at
+/// build; printed by `rotrack list`).
+pub const ECC_RANGES: &[Rule] = &[
+    Rule::int("downscale", 1, 32),
+    Rule::int("levels", 1, 8),
+    Rule::int("max_iters", 1, 1000),
+    Rule::real("epsilon", Interval::open_closed(0.0, 10.0)),
+    Rule::odd("blur_ksize", 1, 31, true),
+    Rule::real("blur_sigma", Interval::closed(0.0, 100.0)),
+    Rule::real("margin", Interval::closed_open(0.0, 0.4)),
+    Rule::real("min_correlation", Interval::closed(0.0, 1.0)),
+];
 
 /// Config of the `ecc` motion compensator. The range of each numeric field is checked by
 /// [`EccConfig::validate`] when the compensator is built.
@@ -90,15 +104,7 @@ impl EccConfig {
     /// Checks every numeric option against its range (see the field docs); the error names the
     /// key, the value and the range.
     pub fn validate(&self) -> std::result::Result<(), String> {
-        int_in("downscale", self.downscale, 1..=32)?;
-        int_in("levels", self.levels, 1..=8)?;
-        int_in("max_iters", self.max_iters, 1..=1000)?;
-        Interval::open_closed(0.0, 10.0).check("epsilon", self.epsilon)?;
-        odd_in("blur_ksize", self.blur_ksize, 1..=31, true)?;
-        Interval::closed(0.0, 100.0).check("blur_sigma", self.blur_sigma)?;
-        Interval::closed_open(0.0, 0.4).check("margin", self.margin)?;
-        Interval::closed(0.0, 1.0).check("min_correlation", self.min_correlation)?;
-        Ok(())
+        check_config(ECC_RANGES, self)
     }
 }
 
@@ -207,6 +213,7 @@ rotrack_core::register_component! {
     kind: "ecc",
     summary: "camera motion from ECC image alignment (euclidean, affine or translation), coarse to fine",
     config: EccConfig,
+    ranges: ECC_RANGES,
     build: build,
 }
 

@@ -690,11 +690,33 @@ fn build(config: ImuMotionConfig, _ctx: &BuildContext) -> Result<Box<dyn MotionC
     Ok(Box::new(ImuMotion::new(config)))
 }
 
+/// The stated range of every numeric option of [`ImuMotionConfig`] (checked by `rotrack check` and
+/// before every build; printed by `rotrack list`).
+pub const IMU_RANGES: &[rotrack_core::options::Rule] = &[
+    rotrack_core::options::Rule::real(
+        "time_offset_s",
+        rotrack_core::options::Interval::closed(-10.0, 10.0),
+    ),
+    rotrack_core::options::Rule::reals(
+        "gyro_bias",
+        rotrack_core::options::Interval::closed(-100.0, 100.0),
+    ),
+    rotrack_core::options::Rule::real(
+        "bias_still_s",
+        rotrack_core::options::Interval::closed(0.0, 3600.0),
+    ),
+    rotrack_core::options::Rule::real(
+        "max_gap_s",
+        rotrack_core::options::Interval::open_closed(0.0, 3600.0),
+    ),
+];
+
 rotrack_core::register_component! {
     role: dyn MotionCompensator,
     kind: "imu",
     summary: "robot motion compensation from the gyro: paper affine or exact rotation homography",
     config: ImuMotionConfig,
+    ranges: IMU_RANGES,
     build: build,
 }
 

@@ -43,13 +43,33 @@ mod fast;
 pub use brief::{hamming, Descriptor, Pattern, PATCH_RADIUS};
 pub use fast::{detect, detect_into, Corner};
 
+use rotrack_core::options::check_config;
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{Affine2, MotionCompensator, Result};
 use rotrack_imgproc::cmc::{AlignStep, FrameView, ImageCmc, MaskSpec};
 use rotrack_imgproc::fit::{ransac, RansacConfig, WarpModel};
-use rotrack_imgproc::options::{int_in, odd_in, Interval};
+use rotrack_imgproc::options::{Interval, Rule};
 use rotrack_imgproc::{filter, FeatureMask, GrayImage};
 use serde::{Deserialize, Serialize};
+
+/// The stated range of every numeric option of [`OrbConfig`] (checked by `rotrack check` and at
+/// build; printed by `rotrack list`).
+pub const ORB_RANGES: &[Rule] = &[
+    Rule::int("downscale", 1, 32),
+    Rule::real("fast_threshold", Interval::closed(0.0, 255.0)),
+    Rule::int("max_keypoints", 1, 20_000),
+    Rule::real("border", Interval::closed_open(0.0, 0.5)),
+    Rule::odd("blur_ksize", 1, 31, false),
+    Rule::real("blur_sigma", Interval::closed(0.0, 100.0)),
+    Rule::real("ratio", Interval::open_closed(0.0, 1.0)),
+    Rule::int("max_distance", 0, 256),
+    Rule::real("max_displacement", Interval::open_closed(0.0, 1.0)),
+    Rule::real("std_factor", Interval::open_closed(0.0, 100.0)),
+    Rule::real("ransac_threshold", Interval::open_closed(0.0, 1000.0)),
+    Rule::int("ransac_max_iters", 1, 100_000),
+    Rule::real("ransac_confidence", Interval::closed(0.0, 1.0)),
+    Rule::int("min_inliers", 0, 100_000),
+];
 
 /// Config of the `orb` motion compensator. The range of each numeric field is checked by
 /// [`OrbConfig::validate`] when the compensator is built.
@@ -117,21 +137,7 @@ impl OrbConfig {
     /// Checks every numeric option against its range (see the field docs); the error names the
     /// key, the value and the range.
     pub fn validate(&self) -> std::result::Result<(), String> {
-        int_in("downscale", self.downscale, 1..=32)?;
-        Interval::closed(0.0, 255.0).check("fast_threshold", self.fast_threshold)?;
-        int_in("max_keypoints", self.max_keypoints, 1..=20_000)?;
-        Interval::closed_open(0.0, 0.5).check("border", self.border)?;
-        odd_in("blur_ksize", self.blur_ksize, 1..=31, false)?;
-        Interval::closed(0.0, 100.0).check("blur_sigma", self.blur_sigma)?;
-        Interval::open_closed(0.0, 1.0).check("ratio", self.ratio)?;
-        int_in("max_distance", self.max_distance, 0..=256)?;
-        Interval::open_closed(0.0, 1.0).check("max_displacement", self.max_displacement)?;
-        Interval::open_closed(0.0, 100.0).check("std_factor", self.std_factor)?;
-        Interval::open_closed(0.0, 1000.0).check("ransac_threshold", self.ransac_threshold)?;
-        int_in("ransac_max_iters", self.ransac_max_iters, 1..=100_000)?;
-        Interval::closed(0.0, 1.0).check("ransac_confidence", self.ransac_confidence)?;
-        int_in("min_inliers", self.min_inliers, 0..=100_000)?;
-        Ok(())
+        check_config(ORB_RANGES, self)
     }
 }
 
@@ -448,6 +454,7 @@ rotrack_core::register_component! {
     kind: "orb",
     summary: "camera motion from ORB features (FAST + rotated BRIEF) matched with a ratio test and a RANSAC partial affine",
     config: OrbConfig,
+    ranges: ORB_RANGES,
     build: build,
 }
 

@@ -42,13 +42,33 @@ mod lk;
 pub use corners::{good_features, min_eigenvalues, CornerParams};
 pub use lk::{track, LkParams, LkPyramid};
 
+use rotrack_core::options::check_config;
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{Affine2, MotionCompensator, Result};
 use rotrack_imgproc::cmc::{AlignStep, FrameView, ImageCmc, MaskSpec};
 use rotrack_imgproc::fit::{ransac, RansacConfig, WarpModel};
-use rotrack_imgproc::options::{int_in, odd_in, Interval};
+use rotrack_imgproc::options::{Interval, Rule};
 use rotrack_imgproc::GrayImage;
 use serde::{Deserialize, Serialize};
+
+/// The stated range of every numeric option of [`SofConfig`] (checked by `rotrack check` and at
+/// build; printed by `rotrack list`).
+pub const SOF_RANGES: &[Rule] = &[
+    Rule::int("downscale", 1, 32),
+    Rule::int("max_corners", 1, 20_000),
+    Rule::real("quality_level", Interval::closed_open(0.0, 1.0)),
+    Rule::real("min_distance", Interval::closed(0.0, 1000.0)),
+    Rule::odd("block_size", 1, 31, false),
+    Rule::odd("win_size", 3, 101, false),
+    Rule::int("max_level", 0, 8),
+    Rule::int("max_iters", 1, 1000),
+    Rule::real("epsilon", Interval::closed(0.0, 10.0)),
+    Rule::real("min_eigen", Interval::closed(0.0, 1e6)),
+    Rule::real("ransac_threshold", Interval::open_closed(0.0, 1000.0)),
+    Rule::int("ransac_max_iters", 1, 100_000),
+    Rule::real("ransac_confidence", Interval::closed(0.0, 1.0)),
+    Rule::int("min_inliers", 0, 100_000),
+];
 
 /// Config of the `sof` motion compensator. The range of each numeric field is checked by
 /// [`SofConfig::validate`] when the compensator is built.
@@ -119,21 +139,7 @@ impl SofConfig {
     /// Checks every numeric option against its range (see the field docs); the error names the
     /// key, the value and the range.
     pub fn validate(&self) -> std::result::Result<(), String> {
-        int_in("downscale", self.downscale, 1..=32)?;
-        int_in("max_corners", self.max_corners, 1..=20_000)?;
-        Interval::closed_open(0.0, 1.0).check("quality_level", self.quality_level)?;
-        Interval::closed(0.0, 1000.0).check("min_distance", self.min_distance)?;
-        odd_in("block_size", self.block_size, 1..=31, false)?;
-        odd_in("win_size", self.win_size, 3..=101, false)?;
-        int_in("max_level", self.max_level, 0..=8)?;
-        int_in("max_iters", self.max_iters, 1..=1000)?;
-        Interval::closed(0.0, 10.0).check("epsilon", self.epsilon)?;
-        Interval::closed(0.0, 1e6).check("min_eigen", self.min_eigen)?;
-        Interval::open_closed(0.0, 1000.0).check("ransac_threshold", self.ransac_threshold)?;
-        int_in("ransac_max_iters", self.ransac_max_iters, 1..=100_000)?;
-        Interval::closed(0.0, 1.0).check("ransac_confidence", self.ransac_confidence)?;
-        int_in("min_inliers", self.min_inliers, 0..=100_000)?;
-        Ok(())
+        check_config(SOF_RANGES, self)
     }
 }
 
@@ -282,6 +288,7 @@ rotrack_core::register_component! {
     kind: "sof",
     summary: "camera motion from sparse optical flow: Shi-Tomasi corners, pyramidal Lucas-Kanade, RANSAC partial affine",
     config: SofConfig,
+    ranges: SOF_RANGES,
     build: build,
 }
 

@@ -164,11 +164,30 @@ fn build_depth_jump(
     Ok(Box::new(DepthJumpTrigger::new(config)?))
 }
 
+/// The stated range of every numeric option of [`DepthJumpConfig`] (checked by `rotrack check` and
+/// before every build; printed by `rotrack list`).
+pub const DEPTH_JUMP_RANGES: &[rotrack_core::options::Rule] = &[
+    rotrack_core::options::Rule::real(
+        "jump_m",
+        rotrack_core::options::Interval::open_closed(0.0, 100.0),
+    ),
+    rotrack_core::options::Rule::real(
+        "sigma_at_1m",
+        rotrack_core::options::Interval::open_closed(0.0, 1.0),
+    ),
+    rotrack_core::options::Rule::real(
+        "noise_sigmas",
+        rotrack_core::options::Interval::open_closed(0.0, 100.0),
+    ),
+];
+
 rotrack_core::register_component! {
     role: dyn OcclusionDetector,
     kind: "depth-jump",
     summary: "occluded when the tracking point's depth jumps by more than jump_m (optionally scaled with the z² depth noise) or reads 0",
     config: DepthJumpConfig,
+    ranges: DEPTH_JUMP_RANGES,
+    validate: DepthJumpConfig::validate,
     build: build_depth_jump,
 }
 

@@ -267,11 +267,27 @@ fn build_depth(config: DepthSegmenterConfig, _: &BuildContext) -> Result<Box<dyn
     Ok(Box::new(DepthLayerSegmenter::new(config)?))
 }
 
+/// The stated range of every numeric option of [`DepthSegmenterConfig`] (checked by `rotrack check` and
+/// before every build; printed by `rotrack list`).
+pub const DEPTH_SEGMENTER_RANGES: &[rotrack_core::options::Rule] = &[
+    rotrack_core::options::Rule::real(
+        "gap_at_1m_m",
+        rotrack_core::options::Interval::open_closed(0.0, 10.0),
+    ),
+    rotrack_core::options::Rule::real(
+        "min_fraction",
+        rotrack_core::options::Interval::closed_open(0.0, 1.0),
+    ),
+    rotrack_core::options::Rule::int("point_radius", 0, 1000),
+];
+
 rotrack_core::register_component! {
     role: dyn Segmenter,
     kind: "depth",
     summary: "model-free: the depth layer of the box behind the occluder (no weights needed)",
     config: DepthSegmenterConfig,
+    ranges: DEPTH_SEGMENTER_RANGES,
+    validate: DepthSegmenterConfig::validate,
     build: build_depth,
 }
 

@@ -422,11 +422,19 @@ pub fn build(
     Ok(Box::new(sam))
 }
 
+/// The stated range of every numeric option of [`MobileSamConfig`] (checked by `rotrack check` and
+/// before every build; printed by `rotrack list`).
+pub const MOBILESAM_RANGES: &[rotrack_core::options::Rule] = &[rotrack_core::options::Rule::real(
+    "mask_threshold",
+    rotrack_core::options::Interval::closed(-100.0, 100.0),
+)];
+
 rotrack_core::register_component! {
     role: dyn Segmenter,
     kind: "mobilesam",
     summary: "MobileSAM encoder + decoder on an inference backend; the image embedding is computed once per frame",
     config: MobileSamConfig,
+    ranges: MOBILESAM_RANGES,
     build: build,
 }
 

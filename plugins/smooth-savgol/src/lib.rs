@@ -419,21 +419,44 @@ impl Smoother for SavitzkyGolay {
     }
 }
 
-fn build(config: SavgolConfig, _ctx: &BuildContext) -> Result<Box<dyn Smoother>> {
-    let s = SavitzkyGolay::new(config).map_err(|e| Error::Config {
+fn config_error(e: SavgolError) -> Error {
+    Error::Config {
         role: String::new(),
         kind: String::new(),
         source_name: String::new(),
         message: e.to_string(),
-    })?;
+    }
+}
+
+/// The window and order checks of [`SavitzkyGolay::new`], without computing any weights.
+fn validate(config: &SavgolConfig) -> Result<()> {
+    check(
+        config.window,
+        config.order,
+        config.mode == StreamMode::Centred,
+    )
+    .map_err(config_error)
+}
+
+fn build(config: SavgolConfig, _ctx: &BuildContext) -> Result<Box<dyn Smoother>> {
+    let s = SavitzkyGolay::new(config).map_err(config_error)?;
     Ok(Box::new(s))
 }
+
+/// The stated range of every numeric option of [`SavgolConfig`] (checked by `rotrack check` and
+/// before every build; printed by `rotrack list`).
+pub const SAVGOL_RANGES: &[rotrack_core::options::Rule] = &[
+    rotrack_core::options::Rule::int("window", 1, MAX_WINDOW as i64),
+    rotrack_core::options::Rule::int("order", 0, MAX_ORDER as i64),
+];
 
 rotrack_core::register_component! {
     role: dyn Smoother,
     kind: "savgol",
     summary: "Savitzky-Golay smoothing, causal (no delay) or centred (delay (window-1)/2)",
     config: SavgolConfig,
+    ranges: SAVGOL_RANGES,
+    validate: validate,
     build: build,
 }
 
@@ -786,7 +809,11 @@ mod tests {
             ),
             (
                 "window = 1003\nmode = \"centred\"",
-                "`window` = 1003 is out of range: must be an odd integer in [1, 1001]",
+                "`window` = 1003 is out of range: must be an integer in [1, 1001]",
+            ),
+            (
+                "window = 1000\nmode = \"centred\"",
+                "`window` = 1000 is out of range: must be an odd integer in [1, 1001]",
             ),
             (
                 "window = 0",

@@ -1,4 +1,5 @@
-//! `rotrack list`: the registered components of every role, with their config keys and defaults.
+//! `rotrack list`: the registered components of every role, with their config keys, defaults and
+//! the stated range of each numeric key.
 
 use rotrack::core::registry;
 
@@ -24,8 +25,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outln!("  {:<12} {}", f.kind, f.summary)?;
         let defaults = (f.defaults)();
         for (k, v) in &defaults {
-            outln!("      {k} = {v}")?;
+            match registry_rule(f, k) {
+                Some(range) => outln!("      {k} = {v}    # {range}")?,
+                None => outln!("      {k} = {v}")?,
+            }
+        }
+        // Ranged keys without a default (optional ones).
+        for r in f.ranges.iter().filter(|r| !defaults.contains_key(r.key)) {
+            outln!("      {} (optional)    # {}", r.key, r.range.describe())?;
         }
     }
     Ok(())
+}
+
+/// The stated range of `key` in words, when the component states one.
+fn registry_rule(f: &registry::ComponentFactory, key: &str) -> Option<String> {
+    rotrack::core::options::rule_for(f.ranges, key).map(|r| r.range.describe())
 }
