@@ -33,6 +33,7 @@ macro_rules! out {
 }
 
 mod cmd;
+mod interrupt;
 
 /// A write to stdout that failed, e.g. because the reader of a pipe has gone.
 #[derive(Debug)]
@@ -104,6 +105,11 @@ fn main() -> ExitCode {
                 .is_some_and(|s| s.0.kind() == std::io::ErrorKind::BrokenPipe) =>
         {
             ExitCode::from(BROKEN_PIPE_STATUS)
+        }
+        // Ctrl-C: the command stopped after writing a complete prefix and said so.
+        Err(e) if e.downcast_ref::<interrupt::Interrupted>().is_some() => {
+            errln!("{e}");
+            ExitCode::from(interrupt::INTERRUPTED_STATUS)
         }
         // As `fn main() -> anyhow::Result<()>` reports an error.
         Err(e) => {

@@ -162,7 +162,7 @@ const FIELD_NAMES: [&str; 9] = [
 /// Parses the text of a MOTChallenge ground-truth or results file (comma separated, or whitespace
 /// separated when a line has no comma) and checks it with [`check_rows`]; `path` names it in errors.
 ///
-/// Refused, with the file and line named: fewer than 6 fields, a non-numeric or non-finite field
+/// A leading UTF-8 byte order mark is skipped. Refused, with the file and line named: fewer than 6 fields, a non-numeric or non-finite field
 /// among the first 9, a frame that is not a whole number in `1..=seq_length`, an id that is not a
 /// whole number >= 0, a negative width or height, a second row with the same (frame, id), and in
 /// results a class above 1 (TrackEval evaluates pedestrians only).
@@ -172,6 +172,8 @@ pub fn parse_rows(
     kind: FileKind,
     seq_length: Option<u32>,
 ) -> Result<Vec<BoxRow>> {
+    // A UTF-8 byte order mark (spreadsheet exports) is not part of the first row.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut rows = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
@@ -387,6 +389,21 @@ mod tests {
         assert_eq!(rows[0].class, Some(-1.0));
         assert_eq!(rows[1].line, 3);
         assert_eq!(rows[1].class, None);
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_skipped_and_non_finite_scores_refused() {
+        let rows = parse("\u{feff}1,3,10,20,30,40,0.9\n", FileKind::Results).unwrap();
+        assert_eq!((rows[0].frame, rows[0].id, rows[0].conf), (1, 3, 0.9));
+        for conf in ["nan", "inf", "-inf", "1e400"] {
+            let e = parse(&format!("1,3,10,20,30,40,{conf}\n"), FileKind::GroundTruth)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.starts_with("r.txt:1:") && e.contains("conf"),
+                "{conf}: {e}"
+            );
+        }
     }
 
     #[test]

@@ -58,6 +58,83 @@ where
     }
 }
 
+/// A file written piece by piece (results as frames finish) that appears under its final name only
+/// when [`AtomicWriter::commit`] succeeds: until then the rows go to a temporary beside it, which is
+/// removed if the writer is dropped uncommitted or a write fails. Memory stays flat however long
+/// the file grows.
+pub struct AtomicWriter {
+    path: PathBuf,
+    tmp: PathBuf,
+    out: Option<BufWriter<File>>,
+}
+
+impl AtomicWriter {
+    /// Starts writing `path` (its folder must exist).
+    pub fn create(path: &Path) -> Result<Self> {
+        let tmp = temporary_path(path);
+        let file = File::create(&tmp).map_err(|e| Error::io(path, e))?;
+        Ok(AtomicWriter {
+            path: path.to_path_buf(),
+            tmp,
+            out: Some(BufWriter::new(file)),
+        })
+    }
+
+    /// The final path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Writes with `f` to the temporary; an error names the final path.
+    pub fn write_with<F>(&mut self, f: F) -> Result<()>
+    where
+        F: FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+    {
+        let Some(out) = self.out.as_mut() else {
+            return Err(Error::io(
+                &self.path,
+                std::io::Error::other("the writer was already committed"),
+            ));
+        };
+        f(out).map_err(|e| Error::io(&self.path, e))
+    }
+
+    /// Flushes, fsyncs and renames the temporary over the final path.
+    pub fn commit(mut self) -> Result<()> {
+        let Some(out) = self.out.take() else {
+            return Ok(());
+        };
+        let result = (|| -> std::io::Result<()> {
+            let file = out.into_inner().map_err(|e| e.into_error())?;
+            file.sync_all()?;
+            drop(file);
+            std::fs::rename(&self.tmp, &self.path)
+        })();
+        match result {
+            Ok(()) => {
+                if let Some(dir) = self.path.parent().filter(|p| !p.as_os_str().is_empty()) {
+                    if let Ok(d) = File::open(dir) {
+                        let _ = d.sync_all();
+                    }
+                }
+                Ok(())
+            }
+            Err(e) => {
+                let _ = std::fs::remove_file(&self.tmp);
+                Err(Error::io(&self.path, e))
+            }
+        }
+    }
+}
+
+impl Drop for AtomicWriter {
+    fn drop(&mut self) {
+        if self.out.take().is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
 /// [`write_atomic`] of a byte string.
 pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
     write_atomic(path, |w| w.write_all(bytes))
@@ -124,5 +201,24 @@ mod tests {
         assert!(!path.exists());
         assert!(entries(&dir).is_empty());
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn an_atomic_writer_appears_only_when_committed() {
+        let dir = tmp_dir("writer");
+        let path = dir.join("r.txt");
+        let mut w = AtomicWriter::create(&path).unwrap();
+        w.write_with(|o| writeln!(o, "1,2")).unwrap();
+        assert!(!path.exists(), "visible before commit");
+        w.commit().unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "1,2\n");
+        assert_eq!(entries(&dir), vec!["r.txt".to_string()]);
+        // Dropped without commit: the old file stays, the temporary goes.
+        let mut w = AtomicWriter::create(&path).unwrap();
+        w.write_with(|o| writeln!(o, "torn")).unwrap();
+        drop(w);
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "1,2\n");
+        assert_eq!(entries(&dir), vec!["r.txt".to_string()]);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -26,18 +26,20 @@ pub mod mot;
 pub mod recording;
 pub mod rgbd;
 pub mod source;
+pub mod streaming;
 #[cfg(test)]
 mod test_rng;
 pub mod tum;
 pub mod undistort;
 
 pub use align::DepthAligner;
-pub use atomic::{write_atomic, write_atomic_bytes};
+pub use atomic::{write_atomic, write_atomic_bytes, AtomicWriter};
 pub use camera_model::Distortion;
 pub use euroc::{is_euroc_folder, EurocSequence};
 pub use imu_stream::ImuStream;
 pub use mot::{read_detections, write_results, SeqInfo};
 pub use rgbd::{CameraFile, GtPoint, RgbdSequence, RgbdWriter};
 pub use source::{open_sequence, open_sequence_with, FrameSource, MotSequence};
+pub use streaming::{DetectionStream, ResultsWriter};
 pub use tum::{is_tum_folder, TumSequence};
 pub use undistort::Undistorter;

@@ -19,7 +19,7 @@ pub const MAX_IMAGE_SIDE: u32 = 100_000;
 pub const MAX_BOX_COORDINATE: f64 = 1e6;
 
 /// `text` without a leading UTF-8 byte order mark (which some editors write).
-fn strip_bom(text: &str) -> &str {
+pub(crate) fn strip_bom(text: &str) -> &str {
     text.strip_prefix('\u{feff}').unwrap_or(text)
 }
 
@@ -243,7 +243,7 @@ pub fn read_rows(path: &Path) -> Result<Vec<MotRow>> {
 
 /// The row layout a reader expects.
 #[derive(Debug, Clone, Copy)]
-enum RowFormat {
+pub(crate) enum RowFormat {
     /// `det.txt`: `frame,-1,left,top,width,height,score,...`. The id column is not read (rows get id
     /// -1), a frame beyond `seq_length` is an error, and sizes must not be negative.
     Detections { seq_length: Option<u32> },
@@ -266,7 +266,7 @@ fn parse_rows(text: &str, path: &Path, format: RowFormat) -> Result<Vec<MotRow>>
 }
 
 /// Parses one row: `raw` is the trimmed, non-empty text of the 1-based line `line` of `path`.
-fn parse_row(path: &Path, line: usize, raw: &str, format: RowFormat) -> Result<MotRow> {
+pub(crate) fn parse_row(path: &Path, line: usize, raw: &str, format: RowFormat) -> Result<MotRow> {
     let min_fields = match format {
         RowFormat::Detections { .. } => 7,
         RowFormat::Tracks => 6,

@@ -54,6 +54,36 @@ pub fn write_points_csv(path: &Path, tracks: &[TrackOutput]) -> Result<()> {
     })
 }
 
+/// The points file written as frames finish (flat memory on long runs): rows go to a temporary that
+/// replaces `path` on [`PointsWriter::commit`] ([`rotrack_io::AtomicWriter`]).
+pub struct PointsWriter {
+    file: rotrack_io::AtomicWriter,
+}
+
+impl PointsWriter {
+    /// Starts `path` with the header line.
+    pub fn create(path: &Path) -> Result<Self> {
+        let mut file = rotrack_io::AtomicWriter::create(path)?;
+        file.write_with(|w| writeln!(w, "{POINTS_HEADER}"))?;
+        Ok(PointsWriter { file })
+    }
+
+    /// Appends the points of `tracks` (those that have one).
+    pub fn write(&mut self, tracks: &[TrackOutput]) -> Result<()> {
+        self.file.write_with(|w| {
+            for row in tracks.iter().filter_map(format_point_row) {
+                writeln!(w, "{row}")?;
+            }
+            Ok(())
+        })
+    }
+
+    /// Makes the file appear under its final name, complete.
+    pub fn commit(self) -> Result<()> {
+        self.file.commit()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -89,6 +119,14 @@ mod tests {
         write_points_csv(&path, &tracks).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
         assert_eq!(text, "frame,id,u,v,depth_m,x,y,z,source\n3,9,10.00,20.50,2.0000,0.1000,-0.2000,2.0000,kept-offset\n");
+        // The streaming writer gives the same file, and nothing before its commit.
+        let streamed = dir.join("streamed.csv");
+        let mut w = PointsWriter::create(&streamed).unwrap();
+        w.write(&tracks[..1]).unwrap();
+        w.write(&tracks[1..]).unwrap();
+        assert!(!streamed.exists());
+        w.commit().unwrap();
+        assert_eq!(std::fs::read_to_string(&streamed).unwrap(), text);
         std::fs::remove_dir_all(&dir).unwrap();
         let msg = write_points_csv(Path::new("/nonexistent/dir/p.csv"), &tracks)
             .unwrap_err()

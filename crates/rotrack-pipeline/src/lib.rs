@@ -67,6 +67,11 @@ pub struct ComponentTable {
 }
 
 impl PipelineConfig {
+    /// Whether the config locates 3D target points (a `[locate]` or `[occlusion]` table).
+    pub fn locates(&self) -> bool {
+        self.locate.is_some() || self.occlusion.is_some()
+    }
+
     /// Every component table of the config, in stage order, as the pipeline builds them:
     /// `[motion.smoother]` split from `[motion]` (the smoothing stage wraps any motion kind), and
     /// `[locate]` with its default kind.
@@ -95,7 +100,7 @@ impl PipelineConfig {
             }
         }
         out.push(entry("associator", "associator", &self.associator));
-        if self.locate.is_some() || self.occlusion.is_some() {
+        if self.locates() {
             let t = points::locate_table(self.locate.as_ref());
             out.push(entry("locate", "locate", &t));
         }
@@ -563,6 +568,37 @@ pub fn run_source(
     source: &mut dyn FrameSource,
     opts: &RunOptions,
 ) -> Result<RunOutput> {
+    let mut tracks = Vec::new();
+    let mut out = run_source_streaming(cfg, source, opts, None, &mut |rows| {
+        tracks.extend_from_slice(rows);
+        Ok(())
+    })?;
+    out.tracks = tracks;
+    Ok(out)
+}
+
+/// [`run_sequence`] in flat memory: each frame's reported tracks go to `sink` as the frame finishes
+/// (the output's `tracks` stay empty), and the run ends early, after the frame in progress and the
+/// pipeline's flush, once `stop` is set (an interrupted `rotrack run`).
+pub fn run_sequence_streaming(
+    cfg: &PipelineConfig,
+    sequence_dir: &Path,
+    opts: &RunOptions,
+    stop: Option<&std::sync::atomic::AtomicBool>,
+    sink: &mut dyn FnMut(&[TrackOutput]) -> Result<()>,
+) -> Result<RunOutput> {
+    let mut source = open_sequence_with(sequence_dir, &cfg.input)?;
+    run_source_streaming(cfg, source.as_mut(), opts, stop, sink)
+}
+
+/// [`run_source`] in flat memory; see [`run_sequence_streaming`].
+pub fn run_source_streaming(
+    cfg: &PipelineConfig,
+    source: &mut dyn FrameSource,
+    opts: &RunOptions,
+    stop: Option<&std::sync::atomic::AtomicBool>,
+    sink: &mut dyn FnMut(&[TrackOutput]) -> Result<()>,
+) -> Result<RunOutput> {
     let info = source.info().clone();
     let dir = source.dir().to_path_buf();
     let name = sequence_name(&dir);
@@ -586,7 +622,6 @@ pub fn run_source(
         );
     }
     let want_color = pipeline.needs_color();
-    let mut tracks = Vec::new();
     let mut warps = Vec::new();
     let mut frame_stats = Vec::new();
     let mut frames = 0;
@@ -598,13 +633,17 @@ pub fn run_source(
             }
         }
     };
-    while let Some(frame) = source.next_frame(want_color) {
+    let stopped = || stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed));
+    while !stopped() {
+        let Some(frame) = source.next_frame(want_color) else {
+            break;
+        };
         let frame = frame?;
-        tracks.extend(pipeline.step(&frame)?);
+        sink(&pipeline.step(&frame)?)?;
         keep(&pipeline);
         frames += 1;
     }
-    tracks.extend(pipeline.finish()?);
+    sink(&pipeline.finish()?)?;
     keep(&pipeline);
     let failures = pipeline.motion_failures();
     if failures > 0 {
@@ -614,7 +653,7 @@ pub fn run_source(
         sequence: name,
         config: cfg.name.clone(),
         frames,
-        tracks,
+        tracks: Vec::new(),
         timings: pipeline.timings(),
         motion_failures: failures,
         warps,

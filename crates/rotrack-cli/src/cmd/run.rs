@@ -3,7 +3,9 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use rotrack::pipeline::{run_sequence, PipelineConfig, RunOptions};
+use rotrack::io::ResultsWriter;
+use rotrack::locate::PointsWriter;
+use rotrack::pipeline::{run_sequence_streaming, PipelineConfig, RunOptions};
 
 /// Arguments of `rotrack run`.
 #[derive(clap::Args)]
@@ -29,16 +31,37 @@ pub struct Args {
     pub topics: super::TopicArgs,
 }
 
-/// Runs the config and writes the results.
+/// Runs the config and writes the results as frames finish (memory flat in the sequence length).
+/// The results and points files appear under their names when the run ends; on Ctrl-C the run
+/// stops after the frame in progress and both hold the frames done so far.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let mut cfg = PipelineConfig::from_file(&args.config)?;
     cfg.input = args.topics.apply(cfg.input);
-    let out = run_sequence(
+    let points_path = cfg.locates().then(|| {
+        args.points
+            .clone()
+            .unwrap_or_else(|| args.out.with_extension("points.csv"))
+    });
+    let mut results = ResultsWriter::create(&args.out)?;
+    let mut points = points_path
+        .as_deref()
+        .map(PointsWriter::create)
+        .transpose()?;
+    let stop = crate::interrupt::install();
+    let out = run_sequence_streaming(
         &cfg,
         &args.sequence,
         &RunOptions {
             frame_rate: args.frame_rate,
             keep_warps: false,
+        },
+        Some(stop),
+        &mut |rows| {
+            results.write(rows)?;
+            if let Some(p) = points.as_mut() {
+                p.write(rows)?;
+            }
+            Ok(())
         },
     )
     .with_context(|| {
@@ -48,22 +71,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.sequence.display()
         )
     })?;
-    rotrack::io::write_results(&args.out, &out.tracks)?;
-    let points_path = out.locate.map(|_| {
-        args.points
-            .clone()
-            .unwrap_or_else(|| args.out.with_extension("points.csv"))
-    });
-    if let Some(p) = &points_path {
-        rotrack::locate::write_points_csv(p, &out.tracks)?;
+    let rows = results.rows();
+    results.commit()?;
+    if let Some(p) = points {
+        p.commit()?;
     }
+    let interrupted = stop.load(std::sync::atomic::Ordering::SeqCst);
     let t = out.timings;
     let track_s = t.track.as_secs_f64();
     outln!(
         "{}: {} frames, {} track rows -> {}",
         out.sequence,
         out.frames,
-        out.tracks.len(),
+        rows,
         args.out.display()
     )?;
     outln!(
@@ -114,6 +134,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "  motion compensation fell back to identity on {} frames",
             out.motion_failures
         )?;
+    }
+    if interrupted {
+        return Err(crate::interrupt::Interrupted(format!(
+            "stopped after frame {}; {} holds frames 1 to {0}",
+            out.frames,
+            args.out.display()
+        ))
+        .into());
     }
     Ok(())
 }

@@ -189,9 +189,19 @@ impl RgbdSequence {
 
     fn read_frame(&mut self, want_color: bool) -> Option<Result<Frame>> {
         // The colour image is loaded here (not by `inner`), from wherever `[images]` puts it.
-        let mut frame = match self.inner.next_frame(false)? {
-            Ok(f) => f,
-            Err(e) => return Some(Err(e)),
+        let mut frame = match self.inner.next_frame(false) {
+            Some(Ok(f)) => f,
+            Some(Err(e)) => return Some(Err(e)),
+            None => {
+                // The end: the IMU rows after the last frame's window are checked too, so that
+                // a malformed or out-of-order row anywhere in imu.csv is an error.
+                if let Some(imu) = &mut self.imu {
+                    if let Err(e) = imu.check_rest() {
+                        return Some(Err(e));
+                    }
+                }
+                return None;
+            }
         };
         Some(self.fill(&mut frame, want_color).map(|()| frame))
     }
@@ -341,6 +351,35 @@ mod tests {
         expect_frame_error(&dir, true, &["frame 2", "depth", "4x6", "8x6"]);
         std::fs::remove_file(depth_path(&dir, 2)).unwrap();
         expect_frame_error(&dir, false, &["frame 2", "missing depth"]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Rows after the last frame's IMU window go through the same checks as the others.
+    #[test]
+    fn imu_rows_after_the_last_frame_are_checked() {
+        let dir = scratch("imutail");
+        write_seq(&dir);
+        let path = dir.join(crate::rgbd::IMU_FILE);
+        let good = std::fs::read_to_string(&path).unwrap();
+        let lines = good.lines().count();
+        for (tail, needle) in [
+            ("9.0,nan,0,0,0,0,0\n", "not finite"),
+            ("0.1,0,0,0,0,0,0\n", "decreasing"),
+            ("9.0,1,2\n", "imu.csv"),
+        ] {
+            std::fs::write(&path, format!("{good}2.0,0,0,0,0,0,0\n{tail}")).unwrap();
+            let line = format!("imu.csv:{}", lines + 2);
+            expect_frame_error(&dir, false, &[line.as_str(), needle]);
+        }
+        // A good tail is read to the end without an error.
+        std::fs::write(&path, format!("{good}2.0,0,0,0,0,0,0\n")).unwrap();
+        let mut seq = super::RgbdSequence::open(&dir).unwrap();
+        let mut n = 0;
+        while let Some(f) = crate::source::FrameSource::next_frame(&mut seq, false) {
+            f.unwrap();
+            n += 1;
+        }
+        assert_eq!(n, 4);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

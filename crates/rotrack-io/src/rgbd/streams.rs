@@ -169,6 +169,13 @@ impl ImuWindows {
         }
         Ok(self.stream.window(tau))
     }
+
+    /// Reads the rest of the file through the same checks (after the last frame), so that a bad
+    /// row after the last frame's window is an error too; the samples are not kept.
+    pub(super) fn check_rest(&mut self) -> Result<()> {
+        while self.reader.next_sample()?.is_some() {}
+        Ok(())
+    }
 }
 
 /// Streams `times.txt` (`frame,t` or `frame t`), checking frame order and increasing times.

@@ -67,8 +67,18 @@ pub fn read_rotations(path: &Path) -> Result<Vec<(u32, [[f64; 3]; 3])>> {
     Ok(out)
 }
 
+/// The smallest size of a warp's 2x2 determinant [`read_warps`] accepts (a warp that shrinks an area
+/// a millionfold is not a camera motion between two frames, and its inverse would blow up).
+pub const MIN_WARP_DET: f64 = 1e-6;
+/// The largest size of a warp's 2x2 determinant [`read_warps`] accepts.
+pub const MAX_WARP_DET: f64 = 1e6;
+/// The largest shift of a warp in pixels [`read_warps`] accepts.
+pub const MAX_WARP_SHIFT: f64 = 1e6;
+
 /// Reads a GMC-file (`index<TAB>h00<TAB>h01<TAB>h02<TAB>h10<TAB>h11<TAB>h12`, e.g. `gt/warps.txt`).
-/// Row `i` is the warp into frame `i + 1`.
+/// Row `i` is the warp into frame `i + 1`. Every warp must be finite and invertible: the size of
+/// its 2x2 determinant within [`MIN_WARP_DET`]..=[`MAX_WARP_DET`] and its shift within
+/// [`MAX_WARP_SHIFT`] px, else the error names the file and line.
 pub fn read_warps(path: &Path) -> Result<Vec<Affine2>> {
     let mut csv = CsvLines::open(path)?;
     let mut out = Vec::new();
@@ -84,6 +94,24 @@ pub fn read_warps(path: &Path) -> Result<Vec<Affine2>> {
                 path,
                 line,
                 format!("expected index {}, found `{}`", out.len(), v[0]),
+            ));
+        }
+        let det = v[1] * v[5] - v[2] * v[4];
+        if !(MIN_WARP_DET..=MAX_WARP_DET).contains(&det.abs())
+            || v[3].abs() > MAX_WARP_SHIFT
+            || v[6].abs() > MAX_WARP_SHIFT
+        {
+            return Err(Error::parse(
+                path,
+                line,
+                format!(
+                    "warp {} is not a usable image motion: the determinant of its 2x2 part is \
+                     {det} (must be between {MIN_WARP_DET} and {MAX_WARP_DET} in size) and its \
+                     shift ({}, {}) must be within {MAX_WARP_SHIFT} px",
+                    out.len(),
+                    v[3],
+                    v[6]
+                ),
             ));
         }
         out.push(Affine2::new([v[1], v[2], v[3], v[4], v[5], v[6]]));

@@ -1,0 +1,159 @@
+//! Long runs: `rotrack run` streams a long det.txt and, on Ctrl-C, stops after the frame in progress
+//! leaving complete results (a valid prefix, no torn line, no temporary) and exit status 130; ranges
+//! are checked by `rotrack check` without a sequence.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rotrack-longrun-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(d.join("det")).unwrap();
+    d
+}
+
+/// A sequence of `frames` frames with two boxes walking across each.
+fn long_sequence(dir: &Path, frames: u32) {
+    std::fs::write(
+        dir.join("seqinfo.ini"),
+        format!(
+            "[Sequence]\nname=L\nimDir=img1\nframeRate=30\nseqLength={frames}\nimWidth=640\n\
+             imHeight=480\nimExt=.jpg\n"
+        ),
+    )
+    .unwrap();
+    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("det/det.txt")).unwrap());
+    for f in 1..=frames {
+        let x = (f % 500) as f64;
+        writeln!(w, "{f},-1,{x},100,40,90,0.9").unwrap();
+        writeln!(w, "{f},-1,{},300,40,90,0.8", 500.0 - x).unwrap();
+    }
+}
+
+fn write_config(dir: &Path) -> PathBuf {
+    let p = dir.join("c.toml");
+    std::fs::write(
+        &p,
+        "[detector]\nkind = \"motfile\"\n[associator]\nkind = \"byte\"\n",
+    )
+    .unwrap();
+    p
+}
+
+#[cfg(unix)]
+#[test]
+fn ctrl_c_leaves_a_complete_prefix_and_exit_130() {
+    let dir = scratch("sigint");
+    let frames = 500_000;
+    long_sequence(&dir, frames);
+    let cfg = write_config(&dir);
+    let out = dir.join("res/L.txt");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rotrack"))
+        .args(["run", "--config"])
+        .arg(&cfg)
+        .arg("--sequence")
+        .arg(&dir)
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until frames are being written (the temporary beside the results has rows).
+    let started = Instant::now();
+    loop {
+        let written: u64 = std::fs::read_dir(dir.join("res"))
+            .map(|d| d.map(|e| e.unwrap().metadata().unwrap().len()).sum())
+            .unwrap_or(0);
+        if written > 0 {
+            break;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "no results temporary appeared"
+        );
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the run ended before it was interrupted: {status:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let result = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains("interrupted: stopped after frame"),
+        "{stderr}"
+    );
+    // Only the final file is left, and every line of it is a whole row.
+    let names: Vec<String> = std::fs::read_dir(dir.join("res"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, vec!["L.txt".to_string()]);
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(text.ends_with('\n'));
+    let mut last = 0;
+    for line in text.lines() {
+        let cols: Vec<&str> = line.split(',').collect();
+        assert_eq!(cols.len(), 10, "torn line `{line}`");
+        let f: u32 = cols[0].parse().unwrap();
+        assert!(f >= last);
+        last = f;
+    }
+    assert!(last > 0 && last < frames, "last frame {last}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn check_without_a_sequence_refuses_out_of_range_options() {
+    let dir = scratch("check");
+    for (table, key) in [
+        ("[motion]\nkind = \"sof\"\nwin_size = 100001\n", "win_size"),
+        ("[motion]\nkind = \"ecc\"\nepsilon = nan\n", "epsilon"),
+        ("[tracker]\nnew_track_thresh = -1.0\n", "new_track_thresh"),
+        (
+            "[motion]\nkind = \"imu\"\n[motion.smoother]\nkind = \"savgol\"\nwindow = 30000\n",
+            "window",
+        ),
+    ] {
+        let p = dir.join("bad.toml");
+        std::fs::write(
+            &p,
+            format!("[detector]\nkind = \"motfile\"\n[associator]\nkind = \"byte\"\n{table}"),
+        )
+        .unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_rotrack"))
+            .arg("check")
+            .arg(&p)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{key}: {stderr}");
+        assert!(
+            stderr.contains("bad.toml") && stderr.contains(&format!("`{key}`")),
+            "{key}: {stderr}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn list_shows_the_range_beside_each_default() {
+    let out = Command::new(env!("CARGO_BIN_EXE_rotrack"))
+        .args(["list", "--role", "motion"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("win_size = 21    # an odd integer in [3, 101]"),
+        "{text}"
+    );
+}
