@@ -319,7 +319,7 @@ mod tests {
             score: 0.5,
             point: None,
         };
-        w.write(&[t.clone(), t]).unwrap();
+        w.write(&[t, t]).unwrap();
         assert_eq!(w.rows(), 2);
         assert!(!out.exists());
         w.commit().unwrap();

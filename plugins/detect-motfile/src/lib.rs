@@ -41,7 +41,7 @@ pub struct MotFileDetector {
 #[derive(Debug)]
 enum Rows {
     Lists(Vec<Vec<Detection>>),
-    File(rotrack_io::DetectionStream),
+    File(Box<rotrack_io::DetectionStream>),
 }
 
 impl MotFileDetector {
@@ -55,7 +55,7 @@ impl MotFileDetector {
     /// A detector reading a det.txt as frames are asked for.
     pub fn from_stream(stream: rotrack_io::DetectionStream) -> Self {
         MotFileDetector {
-            source: Rows::File(stream),
+            source: Rows::File(Box::new(stream)),
         }
     }
 }
