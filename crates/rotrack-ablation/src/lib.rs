@@ -8,7 +8,10 @@
 //!   and sequence and whose results file is complete, and runs the others again), evaluates with `rotrack-eval`, and [`report::write_report`] writes a report
 //!   folder: `report.md`, `metrics.csv` (every metric per config and sequence and COMBINED;
 //!   deterministic), `timing.csv` (ms per frame of each stage and FPS per config), `frames.csv`
-//!   (per-frame stage timings and Kalman prediction error) and PNG plots ([`plots`]).
+//!   (per-frame stage timings, Kalman prediction error, warp error), `points.csv` (3D target
+//!   points) and PNG plots ([`figures`]): each motion source's warp error against the true warps
+//!   ([`warp_error`]), the 3D target point with and without RMC and per track id ([`points3d`],
+//!   the paper's Figs. 7 and 8), with their numbers in `report.md`.
 //! - [`calibrate`] estimates the IMU-camera time offset, gyro scale and axis signs by aligning the
 //!   rotation the gyro predicts with the rotation image-based camera motion compensation measures,
 //!   over a whole sequence (a least-squares fit with faer).
@@ -18,10 +21,13 @@
 //! ([`rotrack_io::write_atomic`]), so none is left half-written under its final name.
 
 pub mod calibrate;
+pub mod figures;
 pub mod manifest;
 pub mod plots;
+pub mod points3d;
 pub mod report;
 pub mod runner;
+pub mod warp_error;
 
 pub use runner::{run_ablation, AblationPlan, AblationResult, JobResult, JobStatus};
 

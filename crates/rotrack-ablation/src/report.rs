@@ -5,8 +5,13 @@ use std::path::{Path, PathBuf};
 
 use rotrack_eval::Scores;
 
-use crate::plots::{line_panels, metric_bars, motion_sample};
+use crate::figures::{
+    motion_figure, motion_plot, points_figure, points_plot, prediction_plot, rmc_x_plot,
+    x_per_id_plot, MotionFigure, PointsFigure, ReportOptions,
+};
+use crate::plots::{metric_bars, motion_sample};
 use crate::runner::{AblationResult, JobResult, JobStatus};
+use crate::warp_error::warp_error;
 use crate::{machine_name, AblationError, Result};
 
 /// Writes a report file atomically: on error nothing is left under `path`.
@@ -83,10 +88,24 @@ pub fn timing_of(result: &AblationResult, config: &str) -> TimingRow {
     r
 }
 
-/// Writes `report.md`, `metrics.csv`, `timing.csv`, `frames.csv` and the plots into `out`.
-/// Returns the path of `report.md`.
+/// Writes `report.md`, `metrics.csv`, `timing.csv`, `frames.csv`, `points.csv` and the plots into
+/// `out`, with the default [`ReportOptions`]. Returns the path of `report.md`.
 pub fn write_report(result: &AblationResult, out: &Path) -> Result<PathBuf> {
+    write_report_with(result, out, &ReportOptions::default())
+}
+
+/// [`write_report`] with options.
+pub fn write_report_with(
+    result: &AblationResult,
+    out: &Path,
+    opts: &ReportOptions,
+) -> Result<PathBuf> {
     std::fs::create_dir_all(out).map_err(|e| rotrack_core::Error::io(out, e))?;
+    let motion: Vec<MotionFigure> = result
+        .sequences
+        .iter()
+        .filter_map(|s| motion_figure(result, s, opts))
+        .collect();
 
     // metrics.csv: deterministic (no timings).
     let mut csv = String::from(METRIC_HEADER);
@@ -117,7 +136,8 @@ pub fn write_report(result: &AblationResult, out: &Path) -> Result<PathBuf> {
     let mut timing = String::from(
         "config,sequence,frames,detect_ms,motion_ms,track_ms,locate_ms,fps,motion_failures\n",
     );
-    let mut frames = String::from("config,sequence,frame,detect_ms,motion_ms,track_ms,detections,prediction_error_px,roll_deg,center_du_px,center_dv_px\n");
+    let mut frames = String::from("config,sequence,frame,detect_ms,motion_ms,track_ms,detections,prediction_error_px,roll_deg,center_du_px,center_dv_px,warp_error_px\n");
+    let mut points = String::from("config,sequence,frame,id,x,y,z\n");
     for j in &result.jobs {
         if !j.has_run_data() {
             continue;
@@ -143,16 +163,27 @@ pub fn write_report(result: &AblationResult, out: &Path) -> Result<PathBuf> {
             row.fps(),
             j.motion_failures
         );
-        let (cx, cy) = image_centre(&j.sequence_dir);
-        for (fs, w) in j.frame_stats.iter().zip(&j.warps) {
-            let m = motion_sample(w, cx, cy);
+        let (w, h) = crate::figures::image_size(&j.sequence_dir);
+        let (cx, cy) = (w / 2.0, h / 2.0);
+        let reference = motion
+            .iter()
+            .find(|m| m.sequence == j.sequence)
+            .map(|m| &m.reference_warps);
+        for (i, (fs, warp)) in j.frame_stats.iter().zip(&j.warps).enumerate() {
+            let m = motion_sample(warp, cx, cy);
+            // Against the reference of the sequence (frame 1 has no motion).
+            let we = reference
+                .and_then(|r| r.get(i))
+                .filter(|_| i > 0)
+                .map(|r| format!("{:.4}", warp_error(warp, r, w, h)))
+                .unwrap_or_default();
             let pe = fs
                 .prediction_error_px
                 .map(|v| format!("{v:.3}"))
                 .unwrap_or_default();
             let _ = writeln!(
                 frames,
-                "{},{},{},{:.4},{:.4},{:.4},{},{},{:.5},{:.4},{:.4}",
+                "{},{},{},{:.4},{:.4},{:.4},{},{},{:.5},{:.4},{:.4},{}",
                 j.config,
                 j.sequence,
                 fs.frame,
@@ -163,12 +194,21 @@ pub fn write_report(result: &AblationResult, out: &Path) -> Result<PathBuf> {
                 pe,
                 m.roll_deg,
                 m.du,
-                m.dv
+                m.dv,
+                we
+            );
+        }
+        for (f, id, xyz) in crate::points3d::with_depth(&j.points) {
+            let _ = writeln!(
+                points,
+                "{},{},{f},{id},{:.6},{:.6},{:.6}",
+                j.config, j.sequence, xyz[0], xyz[1], xyz[2]
             );
         }
     }
     write(&out.join("timing.csv"), &timing)?;
     write(&out.join("frames.csv"), &frames)?;
+    write(&out.join("points.csv"), &points)?;
 
     // Plots.
     let ok_configs: Vec<usize> = (0..result.configs.len())
@@ -198,10 +238,17 @@ pub fn write_report(result: &AblationResult, out: &Path) -> Result<PathBuf> {
             "HOTA, IDF1 and ID switches per variant (COMBINED)",
         ));
     }
+    let motion_fig = motion.first();
+    let motion_png = match motion_fig {
+        Some(m) => motion_plot(m, &out.join("warp_error.png"))?,
+        None => false,
+    };
+    let points_fig = points_figure(result);
+    if let Some(p) = &points_fig {
+        rmc_x_plot(p, &out.join("rmc_point_x.png"))?;
+        x_per_id_plot(p, &out.join("point_x_per_id.png"))?;
+    }
     if let Some(seq) = result.sequences.first() {
-        if motion_plot(result, seq, &out.join("motion_alignment.png"))? {
-            plots.push(("motion_alignment.png", "Per-frame image motion from each motion source (roll and shift of the image centre)"));
-        }
         if points_plot(result, seq, &out.join("points_xyz.png"))? {
             plots.push((
                 "points_xyz.png",
@@ -321,195 +368,131 @@ pub fn write_report(result: &AblationResult, out: &Path) -> Result<PathBuf> {
             );
         }
     }
+    if let Some(m) = motion_fig {
+        motion_section(&mut md, m, motion_png);
+    }
+    if let Some(p) = &points_fig {
+        points_section(&mut md, p);
+    }
     let _ = writeln!(md, "\n## Plots\n");
     for (file, caption) in &plots {
         let _ = writeln!(md, "### {caption}\n\n![{caption}]({file})\n");
     }
-    let _ = writeln!(md, "Files: `metrics.csv` (every metric, deterministic), `timing.csv`, `frames.csv` (per frame), `results/<variant>/<sequence>.txt`.");
+    let _ = writeln!(md, "Files: `metrics.csv` (every metric, deterministic), `timing.csv`, `frames.csv` (per frame, with the warp error against the reference), `points.csv` (every 3D target point), `results/<variant>/<sequence>.txt`.");
     let md_path = out.join("report.md");
     write(&md_path, &md)?;
     Ok(md_path)
 }
 
-fn image_centre(seq_dir: &Path) -> (f64, f64) {
-    rotrack_io::SeqInfo::read(seq_dir)
-        .map(|i| (i.im_width as f64 / 2.0, i.im_height as f64 / 2.0))
-        .unwrap_or((320.0, 240.0))
-}
-
-fn true_warps(seq_dir: &Path) -> Option<Vec<rotrack_core::Affine2>> {
-    [seq_dir.join("gt/warps.txt"), seq_dir.join("gmc_gt.txt")]
-        .iter()
-        .find(|p| p.is_file())
-        .and_then(|p| rotrack_io::rgbd::read_warps(p).ok())
-}
-
-/// Roll and centre shift per frame for every variant that compensates motion, plus the true warps.
-fn motion_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<bool> {
-    let mut series: Vec<(String, Vec<rotrack_core::Warp>)> = Vec::new();
-    let mut dir = None;
-    for j in result
-        .jobs
-        .iter()
-        .filter(|j| j.sequence == seq && j.has_run_data())
-    {
-        dir = Some(j.sequence_dir.clone());
-        if j.warps.iter().any(|w| !w.is_identity()) {
-            series.push((j.config.clone(), j.warps.clone()));
-        }
+/// The warp error table and plot.
+fn motion_section(md: &mut String, m: &MotionFigure, png: bool) {
+    let _ = writeln!(
+        md,
+        "\n## Motion compensation error on {} (the paper's Fig. 5, as errors)\n",
+        m.sequence
+    );
+    let _ = writeln!(
+        md,
+        "Per frame, the mean distance (px) over a 3×3 grid of image points between where each \
+         source's warp and {} move them; \"no compensation\" is the reference motion itself. \
+         Variants with the same warps are one row.\n",
+        m.reference.describe()
+    );
+    let _ = writeln!(
+        md,
+        "| motion source | mean (px) | median | p95 | max | frames |\n|---|---|---|---|---|---|"
+    );
+    let row = |md: &mut String, name: &str, s: &crate::warp_error::ErrorStats| {
+        let _ = writeln!(
+            md,
+            "| {name} | {:.3} | {:.3} | {:.3} | {:.3} | {} |",
+            s.mean, s.median, s.p95, s.max, s.frames
+        );
+    };
+    for s in &m.sources {
+        row(md, &s.label(), &s.stats);
     }
-    let Some(dir) = dir else { return Ok(false) };
-    if let Some(t) = true_warps(&dir) {
-        series.insert(
-            0,
-            (
-                "true warp".into(),
-                t.into_iter().map(rotrack_core::Warp::Affine).collect(),
-            ),
+    row(md, "no compensation", &m.baseline_stats);
+    let exact: Vec<String> = m
+        .sources
+        .iter()
+        .filter(|s| s.is_exact())
+        .map(|s| format!("`{}`", s.label()))
+        .collect();
+    if !exact.is_empty() {
+        let _ = writeln!(
+            md,
+            "\n{} equal the reference on every frame and are not drawn.",
+            exact.join(", ")
         );
     }
-    if series.is_empty() {
-        return Ok(false);
+    if png {
+        let _ = writeln!(
+            md,
+            "\n![Warp error per motion source against the reference](warp_error.png)"
+        );
     }
-    let (cx, cy) = image_centre(&dir);
-    let panel = |title: &str, unit: &str, f: fn(&crate::plots::MotionSample) -> f64| {
-        (
-            title.to_string(),
-            unit.to_string(),
-            series
-                .iter()
-                .map(|(n, ws)| {
-                    (
-                        n.clone(),
-                        ws.iter()
-                            .enumerate()
-                            .skip(1)
-                            .map(|(i, w)| ((i + 1) as f64, f(&motion_sample(w, cx, cy))))
-                            .collect(),
-                    )
-                })
-                .collect(),
-        )
-    };
-    let panels = vec![
-        panel("roll (rotation of the image)", "roll (deg)", |m| m.roll_deg),
-        panel("horizontal shift of the image centre", "du (px)", |m| m.du),
-        panel("vertical shift of the image centre", "dv (px)", |m| m.dv),
-    ];
-    line_panels(path, &format!("Image motion per frame on {seq}"), &panels)?;
-    Ok(true)
 }
 
-fn prediction_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<bool> {
-    let series: Vec<(String, Vec<(f64, f64)>)> = result
-        .jobs
-        .iter()
-        .filter(|j| j.sequence == seq && j.has_run_data())
-        .map(|j| {
-            (
-                j.config.clone(),
-                j.frame_stats
-                    .iter()
-                    .filter_map(|f| f.prediction_error_px.map(|e| (f.frame as f64, e)))
-                    .collect::<Vec<_>>(),
-            )
-        })
-        .filter(|(_, p)| !p.is_empty())
-        .collect();
-    if series.is_empty() {
-        return Ok(false);
+/// Fig. 7 and Fig. 8: tables and plots.
+fn points_section(md: &mut String, p: &PointsFigure) {
+    let _ = writeln!(
+        md,
+        "\n## 3D target point with and without RMC on {} (the paper's Fig. 7)\n",
+        p.sequence
+    );
+    let _ = writeln!(
+        md,
+        "The target is the longest track of the variant with RMC; its counterpart without RMC is \
+         the track nearest to it (within {} m) on most frames. d = x with RMC − x without, on the \
+         frames both have a point (`points.csv`).\n",
+        crate::points3d::MATCH_DIST_M
+    );
+    let _ = writeln!(
+        md,
+        "| with RMC | track | without RMC | track | frames | mean d (m) | MSE (m²) | max abs d (m) | mean abs x error vs truth, with / without (m) |\n|---|---|---|---|---|---|---|---|---|"
+    );
+    for c in &p.comparisons {
+        let truth = c
+            .truth_errors()
+            .map(|(a, b)| format!("{a:.4} / {b:.4}"))
+            .unwrap_or_else(|| "no truth".into());
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {:.4} | {:.6} | {:.4} | {truth} |",
+            c.with,
+            c.track_with,
+            c.without,
+            c.track_without,
+            c.stats.frames,
+            c.stats.mean,
+            c.stats.mse,
+            c.stats.max_abs
+        );
     }
-    let panels = vec![(
-        "mean distance between predicted track centre and matched detection (first association stage)".to_string(),
-        "error (px)".to_string(),
-        series,
-    )];
-    line_panels(path, &format!("Kalman prediction error on {seq}"), &panels)?;
-    Ok(true)
-}
-
-/// A labelled 3D trajectory `(frame, xyz)`.
-type PointSeries = (String, Vec<(f64, [f64; 3])>);
-
-/// x, y, z over frames of the longest track of the first variant that locates targets, for every
-/// such variant (same detections and motion give the same track ids), with the nearest true point.
-fn points_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<bool> {
-    let jobs: Vec<&JobResult> = result
-        .jobs
-        .iter()
-        .filter(|j| j.sequence == seq && j.has_run_data() && !j.points.is_empty())
-        .collect();
-    let Some(first) = jobs.first() else {
-        return Ok(false);
-    };
-    let mut counts: std::collections::BTreeMap<u64, usize> = Default::default();
-    for p in &first.points {
-        *counts.entry(p.1).or_default() += 1;
-    }
-    let Some((&track, _)) = counts
-        .iter()
-        .max_by_key(|(id, n)| (**n, std::cmp::Reverse(**id)))
-    else {
-        return Ok(false);
-    };
-    let mut series: Vec<PointSeries> = jobs
-        .iter()
-        .map(|j| {
-            let pts = j
-                .points
-                .iter()
-                .filter(|p| p.1 == track)
-                .map(|p| (p.0 as f64, p.2))
-                .collect();
-            (j.config.clone(), pts)
-        })
-        .collect();
-    // The ground-truth person: the one whose true point is nearest to the track's on most frames.
-    let gt_path = first.sequence_dir.join("gt/points.csv");
-    if let Ok(gt) = rotrack_io::rgbd::read_points(&gt_path) {
-        let mut votes: std::collections::BTreeMap<u64, usize> = Default::default();
-        for &(f, _, xyz) in first.points.iter().filter(|p| p.1 == track) {
-            let nearest = gt.iter().filter(|g| g.frame == f).min_by(|a, b| {
-                dist(&a.xyz, &xyz)
-                    .partial_cmp(&dist(&b.xyz, &xyz))
-                    .unwrap_or(std::cmp::Ordering::Equal)
-            });
-            if let Some(g) = nearest {
-                *votes.entry(g.id).or_default() += 1;
-            }
+    let _ = writeln!(
+        md,
+        "\n![x of the target's 3D point with and without RMC](rmc_point_x.png)"
+    );
+    let _ = writeln!(
+        md,
+        "\n## x of the 3D point per track id on {} (the paper's Fig. 8)\n",
+        p.sequence
+    );
+    for (name, _, spans) in &p.per_id {
+        let _ = writeln!(
+            md,
+            "`{name}`: {} tracks (points with a depth).\n\n| id | frames | first | last | mean x (m) | min x | max x |\n|---|---|---|---|---|---|---|",
+            spans.len()
+        );
+        for s in spans {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3} |",
+                s.id, s.frames, s.first, s.last, s.x_mean, s.x_min, s.x_max
+            );
         }
-        if let Some((&gid, _)) = votes.iter().max_by_key(|(_, n)| **n) {
-            let (f0, f1) = series[0]
-                .1
-                .iter()
-                .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
-            let pts: Vec<(f64, [f64; 3])> = gt
-                .iter()
-                .filter(|g| g.id == gid && (g.frame as f64) >= f0 && (g.frame as f64) <= f1)
-                .map(|g| (g.frame as f64, g.xyz))
-                .collect();
-            series.insert(0, (format!("ground truth (person {gid})"), pts));
-        }
+        md.push('\n');
     }
-    let axis = |k: usize, name: &str| {
-        (
-            format!("{name} of track {track} (camera frame)"),
-            format!("{name} (m)"),
-            series
-                .iter()
-                .map(|(n, p)| (n.clone(), p.iter().map(|q| (q.0, q.1[k])).collect()))
-                .collect(),
-        )
-    };
-    let panels = vec![axis(0, "x"), axis(1, "y"), axis(2, "z")];
-    line_panels(
-        path,
-        &format!("3D target point over frames on {seq}"),
-        &panels,
-    )?;
-    Ok(true)
-}
-
-fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    let _ = writeln!(md, "![x of the 3D point per track id](point_x_per_id.png)");
 }

@@ -3,7 +3,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use rotrack_ablation::report::write_report;
+use rotrack_ablation::figures::ReportOptions;
+use rotrack_ablation::report::write_report_with;
 use rotrack_ablation::{run_ablation, AblationPlan, JobStatus};
 
 /// Arguments of `rotrack ablate`.
@@ -27,6 +28,10 @@ pub struct Args {
     /// line saying why.
     #[arg(long)]
     pub resume: bool,
+    /// Compare every motion source's warps with this variant's in the report (default: the true
+    /// warps when a sequence has them, else the first sparse-flow, ORB, ECC, replay or IMU variant).
+    #[arg(long, value_name = "VARIANT")]
+    pub motion_reference: Option<String>,
 }
 
 fn expand(paths: &[PathBuf], is_item: impl Fn(&Path) -> bool) -> anyhow::Result<Vec<PathBuf>> {
@@ -98,7 +103,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             _ => None,
         })
         .collect();
-    let report = write_report(&result, &args.out);
+    let opts = ReportOptions {
+        motion_reference: args.motion_reference.clone(),
+    };
+    let report = write_report_with(&result, &args.out, &opts);
     outln!(
         "{:<24} {:>7} {:>7} {:>7} {:>6}",
         "variant",
@@ -169,6 +177,7 @@ mod tests {
             out: dir.join("out"),
             frame_rate: None,
             resume: false,
+            motion_reference: None,
         }
     }
 

@@ -52,6 +52,7 @@ const CONFIGS: &[(&str, &str)] = embed_configs![
     "ablation/rotrack-imu.toml",
     "ablation/rotrack-imu-centre.toml",
     "ablation/rotrack-imu-rotation.toml",
+    "ablation/rotrack-no-rmc.toml",
     "ablation/botsort-true-warps.toml",
     "bytetrack.toml",
     "botsort.toml",
