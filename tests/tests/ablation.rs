@@ -3,7 +3,8 @@
 //!   above no compensation, and at least 100x cheaper per frame;
 //! - `calibrate` recovers a 40 ms camera-IMU offset within 5 ms, and RMC with the recovered offset
 //!   scores at least as well as with the true one minus 0.5 HOTA;
-//! - a report has its plots and CSVs, and the same command twice gives the same metrics CSV;
+//! - a report has its plots and CSVs, and the same command twice gives the same metrics CSV; with
+//!   RMC and without, on the same 3D point configuration, it compares the target's 3D point (Fig. 7);
 //! - a config that fails to build is reported as failed and the others still run.
 
 use std::path::{Path, PathBuf};
@@ -117,7 +118,7 @@ fn rmc_matches_the_best_cmc_on_shaky_and_costs_far_less() {
     let text = std::fs::read_to_string(&md).unwrap();
     for png in [
         "metrics.png",
-        "motion_alignment.png",
+        "warp_error.png",
         "prediction_error.png",
         "points_xyz.png",
     ] {
@@ -215,6 +216,7 @@ fn reports_are_reproducible_and_failed_configs_do_not_stop_the_others() {
                 config("ablation/botsort.toml"),
                 broken.clone(),
                 config("ablation/rotrack-imu.toml"),
+                config("ablation/rotrack-no-rmc.toml"),
             ],
             sequences: vec![seq.clone()],
             out: dir.join(tag),
@@ -235,6 +237,16 @@ fn reports_are_reproducible_and_failed_configs_do_not_stop_the_others() {
             "the report names the failure"
         );
         assert!(plan.out.join("results/rotrack-imu/shaky-3.txt").is_file());
+        // Fig. 7: rotrack-imu against rotrack-no-rmc (same [locate], [occlusion], [segmenter]).
+        assert!(
+            md.lines()
+                .any(|l| l.starts_with("| rotrack-imu | ") && l.contains(" | rotrack-no-rmc | ")),
+            "{md}"
+        );
+        for png in ["warp_error.png", "rmc_point_x.png", "point_x_per_id.png"] {
+            assert!(plan.out.join(png).is_file(), "{png} missing");
+            assert!(md.contains(&format!("]({png})")), "{png} not in the report");
+        }
         std::fs::read_to_string(plan.out.join("metrics.csv")).unwrap()
     };
     let a = csv("a");

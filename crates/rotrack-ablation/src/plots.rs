@@ -287,7 +287,8 @@ fn draw_panel(
         .map_err(|e| err(path, e))?;
     chart
         .configure_mesh()
-        .light_line_style(RGBColor(235, 235, 235))
+        .light_line_style(RGBColor(238, 238, 238))
+        .max_light_lines(1)
         .x_labels(12)
         .y_labels(8)
         .x_label_formatter(&int_tick)
@@ -462,7 +463,8 @@ pub fn metric_bars(
             chart
                 .configure_mesh()
                 .disable_y_mesh()
-                .light_line_style(RGBColor(235, 235, 235))
+                .light_line_style(RGBColor(238, 238, 238))
+                .max_light_lines(1)
                 .y_labels(n * 2 + 3)
                 .y_label_formatter(&label)
                 .x_label_formatter(&int_tick)
@@ -499,7 +501,8 @@ pub fn metric_bars(
             chart
                 .configure_mesh()
                 .disable_y_mesh()
-                .light_line_style(RGBColor(235, 235, 235))
+                .light_line_style(RGBColor(238, 238, 238))
+                .max_light_lines(1)
                 .y_labels(0)
                 .x_labels(6)
                 .x_label_formatter(&int_tick)
