@@ -13,6 +13,7 @@
 pub mod depth;
 pub mod error;
 pub mod geometry;
+pub mod gyro;
 pub mod image;
 pub mod registry;
 pub mod roles;

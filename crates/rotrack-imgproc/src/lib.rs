@@ -1,7 +1,7 @@
 //! # rotrack-imgproc
 //!
 //! The image primitives that the image-based camera motion compensators (`motion-ecc`,
-//! `motion-orb`, `motion-sof`) share, so that no plugin depends on another:
+//! `motion-orb`, `motion-sof`, and the gyro-aided `motion-gyroflow`) share, so that no plugin depends on another:
 //!
 //! - [`GrayImage`]: a row-major `f32` grayscale image (BT.601 luma, as OpenCV's `COLOR_RGB2GRAY`),
 //!   built from the core's [`ColorImage`](rotrack_core::ColorImage) with an integer box
@@ -9,6 +9,10 @@
 //!   `resize(.., INTER_LINEAR)` and `INTER_AREA`), bilinear sampling with replicated borders;
 //! - [`filter`]: separable Gaussian blur (OpenCV's kernel and `BORDER_REFLECT_101`), Gaussian
 //!   pyramids (`pyrDown`'s 5-tap kernel), Sobel and Scharr gradients normalised to intensity per pixel;
+//! - [`corners`]: Shi-Tomasi corners (OpenCV's `goodFeaturesToTrack`) and a cheap grid selection
+//!   of a few well-spread corners;
+//! - [`lk`]: pyramidal Lucas-Kanade tracking (OpenCV's `calcOpticalFlowPyrLK`), optionally seeded
+//!   at predicted positions;
 //! - [`fit`]: least-squares and RANSAC fits of a partial affine (rotation, uniform scale,
 //!   translation: OpenCV's `estimateAffinePartial2D`) and of a full affine, with a fixed seed so runs
 //!   are deterministic;
@@ -28,9 +32,11 @@
 //! This crate has no config keys; the plugins own theirs (and state their ranges).
 
 pub mod cmc;
+pub mod corners;
 pub mod filter;
 pub mod fit;
 mod gray;
+pub mod lk;
 pub mod mask;
 pub mod options;
 mod rng;

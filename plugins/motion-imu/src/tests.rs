@@ -3,6 +3,7 @@
 use std::sync::Arc;
 
 use super::*;
+use rotrack_core::rotation::IDENTITY3;
 use rotrack_core::{Frame, ImuExtrinsics};
 
 const K: Intrinsics = Intrinsics {

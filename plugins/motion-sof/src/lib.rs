@@ -36,11 +36,8 @@
 //! holds `(w + 2 win_size + 4) (h + 2 win_size + 4)` floats three times, and a corner costs up to
 //! `(max_level + 1) max_iters win_size²` operations.
 
-mod corners;
-mod lk;
-
-pub use corners::{good_features, min_eigenvalues, CornerParams};
-pub use lk::{track, LkParams, LkPyramid};
+pub use rotrack_imgproc::corners::{good_features, min_eigenvalues, CornerParams};
+pub use rotrack_imgproc::lk::{track, LkParams, LkPyramid};
 
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{Affine2, MotionCompensator, Result};

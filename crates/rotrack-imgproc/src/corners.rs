@@ -1,7 +1,7 @@
 //! Shi-Tomasi "good features to track": corners where the smaller eigenvalue of the gradient
 //! structure tensor is large (Shi and Tomasi 1994), picked as OpenCV's `goodFeaturesToTrack` does.
 
-use rotrack_imgproc::{filter, FeatureMask, GrayImage};
+use crate::{filter, FeatureMask, GrayImage};
 
 /// Settings of the corner detector (BoT-SORT's `feature_params`).
 #[derive(Debug, Clone, Copy)]
