@@ -13,6 +13,8 @@
 //!   of a few well-spread corners;
 //! - [`lk`]: pyramidal Lucas-Kanade tracking (OpenCV's `calcOpticalFlowPyrLK`), optionally seeded
 //!   at predicted positions;
+//! - [`sparse`]: grid-spread corners and a Lucas-Kanade search seeded at predicted positions that
+//!   builds no whole-image gradients or pyramid (cost per point, not per pixel);
 //! - [`fit`]: least-squares and RANSAC fits of a partial affine (rotation, uniform scale,
 //!   translation: OpenCV's `estimateAffinePartial2D`) and of a full affine, with a fixed seed so runs
 //!   are deterministic;
@@ -40,6 +42,7 @@ pub mod lk;
 pub mod mask;
 pub mod options;
 mod rng;
+pub mod sparse;
 
 pub use cmc::{AlignStep, FrameView, ImageCmc, MaskSpec};
 pub use gray::{GrayImage, ImageError};

@@ -29,6 +29,7 @@ use rotrack_infer_ort as _;
 #[cfg(feature = "tract")]
 use rotrack_infer_tract as _;
 use rotrack_motion_ecc as _;
+use rotrack_motion_gyroflow as _;
 use rotrack_motion_imu as _;
 use rotrack_motion_orb as _;
 use rotrack_motion_replay as _;
@@ -51,6 +52,7 @@ pub fn link() {
     rotrack_motion_ecc::link();
     rotrack_motion_orb::link();
     rotrack_motion_sof::link();
+    rotrack_motion_gyroflow::link();
     rotrack_locate::link();
     rotrack_occlusion_depth::link();
     rotrack_segment_depth::link();

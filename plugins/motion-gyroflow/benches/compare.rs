@@ -1,0 +1,269 @@
+//! Warp error and cost of every motion compensator on simulated RGB-D + IMU sequences with true
+//! warps, in one run: none, imu (paper, rotation), gyroflow (paper, rotation; with and without
+//! online estimation), ecc, orb, sof.
+//!
+//! Run: `cargo bench -p rotrack-motion-gyroflow --bench compare` (environment: `GF_FRAMES`, default
+//! 150; `GF_SEEDS`, default 3; `GF_SCENARIOS`, default `walk,shaky,crowd`; `GF_OUT`, the folder
+//! for the generated sequences, default a temporary one). Each sequence is generated with
+//! `rotrack-sim` (configs/sim/<scenario>.toml, seeds 1..=GF_SEEDS), read back through
+//! `rotrack-io` as the pipeline reads it, and held in memory. Error: per frame, the mean distance
+//! between the estimated and the true warp (`gt/warps.txt`) on the 4 corners and the centre, full
+//! resolution (the statistic of the CMC plugins' `synth640` tests); a homography is evaluated
+//! at those points. Cost: the calling thread's CPU time per frame (`/proc/thread-self/schedstat`),
+//! one rayon thread, frames already decoded.
+//!
+//! A second table: the `shaky` sequences with a deliberately wrong `time_offset_s` (+-40 ms) in
+//! `camera.toml` and `gyro_scale = [0.8, 0.8, 0.8]`, gyroflow with and without online estimation,
+//! and the final online estimates (truth: offset 0, scale 1).
+
+#[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
+#[allow(dead_code)]
+mod eval;
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use rotrack_core::registry::BuildContext;
+use rotrack_core::{Affine2, Detection, Frame, MotionCompensator, MotionInput, Warp};
+use rotrack_motion_gyroflow::{GyroflowConfig, GyroflowMotion};
+
+struct Seq {
+    name: String,
+    frames: Vec<Frame>,
+    dets: Vec<Vec<Detection>>,
+    truth: Vec<Affine2>,
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn generate(out: &Path, scenario: &str, seed: u64, frames: u32) -> Result<PathBuf> {
+    let sc = rotrack_sim::Scenario::load(&root().join(format!("configs/sim/{scenario}.toml")))?;
+    let dir = out.join(format!("{scenario}-{seed}"));
+    if !dir.join("gt/warps.txt").is_file() {
+        rotrack_sim::generate(
+            &sc,
+            seed,
+            &dir,
+            &rotrack_sim::Options {
+                frames: Some(frames),
+                progress: false,
+            },
+        )?;
+    }
+    Ok(dir)
+}
+
+fn load(dir: &Path, name: String) -> Result<Seq> {
+    let mut src = rotrack_io::open_sequence(dir)?;
+    let mut frames = Vec::new();
+    while let Some(f) = src.next_frame(true) {
+        let mut f = f?;
+        f.depth = None;
+        frames.push(f);
+    }
+    let truth = eval::read_gmc(&dir.join("gt/warps.txt"))?;
+    let dets =
+        rotrack_io::mot::read_detections(&dir.join("det/det.txt"), Some(frames.len() as u32))?;
+    Ok(Seq {
+        name,
+        frames,
+        dets,
+        truth,
+    })
+}
+
+fn error(w: &Warp, truth: &Affine2, width: f64, height: f64) -> f64 {
+    let pts = [
+        (0.0, 0.0),
+        (width, 0.0),
+        (0.0, height),
+        (width, height),
+        (width / 2.0, height / 2.0),
+    ];
+    pts.iter()
+        .map(|&(x, y)| {
+            let (a, b) = w.apply(x, y);
+            let (c, d) = truth.apply(x, y);
+            (a - c).hypot(b - d)
+        })
+        .sum::<f64>()
+        / 5.0
+}
+
+/// Mean error, CPU ms per frame, failures.
+fn score(seq: &Seq, comp: &mut dyn MotionCompensator) -> Result<(f64, f64, u64)> {
+    let mut errs = Vec::new();
+    let mut cpu = 0u64;
+    for (k, f) in seq.frames.iter().enumerate() {
+        let t0 = eval::thread_cpu_ns().unwrap_or(0);
+        let w = comp.estimate(&MotionInput {
+            frame: f,
+            detections: &seq.dets[k],
+        })?;
+        let t1 = eval::thread_cpu_ns().unwrap_or(0);
+        if k > 0 {
+            cpu += t1 - t0;
+            errs.push(error(&w, &seq.truth[k], f.width as f64, f.height as f64));
+        }
+    }
+    let n = errs.len().max(1) as f64;
+    Ok((
+        errs.iter().sum::<f64>() / n,
+        cpu as f64 / 1e6 / n,
+        comp.failures(),
+    ))
+}
+
+const METHODS: &[(&str, &str)] = &[
+    ("none", "kind = \"none\""),
+    ("imu paper", "kind = \"imu\"\nmodel = \"paper\""),
+    ("imu rotation", "kind = \"imu\"\nmodel = \"rotation\""),
+    ("gyroflow paper", "kind = \"gyroflow\"\nmodel = \"paper\""),
+    (
+        "gyroflow rotation",
+        "kind = \"gyroflow\"\nmodel = \"rotation\"",
+    ),
+    (
+        "gyroflow rotation + online",
+        "kind = \"gyroflow\"\nmodel = \"rotation\"\n[online]\nenabled = true",
+    ),
+    (
+        "gyroflow rotation, similarity",
+        "kind = \"gyroflow\"\nmodel = \"rotation\"\nresidual = \"similarity\"",
+    ),
+    ("ecc", "kind = \"ecc\""),
+    ("orb", "kind = \"orb\""),
+    ("sof", "kind = \"sof\""),
+];
+
+fn build(spec: &str) -> Result<Box<dyn MotionCompensator>> {
+    let t: toml::Table = spec.parse()?;
+    Ok(BuildContext::new("<compare>").build::<dyn MotionCompensator>(&t, "motion")?)
+}
+
+fn main() -> Result<()> {
+    rotrack_motion_imu::link();
+    rotrack_motion_ecc::link();
+    rotrack_motion_orb::link();
+    rotrack_motion_sof::link();
+    rotrack_motion_gyroflow::link();
+    let frames: u32 = std::env::var("GF_FRAMES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(150);
+    let seeds: u64 = std::env::var("GF_SEEDS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(3);
+    let scenarios = std::env::var("GF_SCENARIOS").unwrap_or_else(|_| "walk,shaky,crowd".into());
+    let out = std::env::var_os("GF_OUT")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| std::env::temp_dir().join("gyroflow-compare"));
+    let only = std::env::var("GF_METHODS").ok();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    println!(
+        "| scenario | method | error px (mean over seeds) | CPU ms/frame (1 thread) | fallbacks |"
+    );
+    println!("|---|---|---|---|---|");
+    for scenario in scenarios.split(',') {
+        let mut seqs = Vec::new();
+        for s in 1..=seeds {
+            let dir = generate(&out, scenario, s, frames).context("simulate")?;
+            seqs.push(load(&dir, format!("{scenario}-{s}"))?);
+        }
+        for (name, spec) in METHODS {
+            if only
+                .as_deref()
+                .is_some_and(|o| !o.split(',').any(|m| m == *name))
+            {
+                continue;
+            }
+            let (mut e, mut ms, mut fails) = (0.0, f64::INFINITY, 0);
+            let mut per = Vec::new();
+            for seq in &seqs {
+                let mut comp = build(spec)?;
+                let (se, sms, sf) = pool.install(|| score(seq, comp.as_mut()))?;
+                per.push(format!("{}: {se:.3}", seq.name));
+                e += se / seqs.len() as f64;
+                ms = ms.min(sms);
+                fails += sf;
+            }
+            println!(
+                "| {scenario} | {name} | {e:.3} ({}) | {ms:.3} | {fails} |",
+                per.join(", ")
+            );
+        }
+        if scenario == "shaky" {
+            wrong_calibration(&out, &seqs, &pool)?;
+        }
+    }
+    Ok(())
+}
+
+/// Gyroflow on the shaky sequences with a wrong offset in camera.toml and a wrong gyro scale.
+fn wrong_calibration(out: &Path, clean: &[Seq], pool: &rayon::ThreadPool) -> Result<()> {
+    println!();
+    println!("| camera.toml offset | gyro_scale | online | error px | final offset ms | final scale x, y, z |");
+    println!("|---|---|---|---|---|---|");
+    for (offset, scale) in [(0.0, 1.0), (0.04, 0.8), (-0.04, 0.8)] {
+        for online in [false, true] {
+            let (mut e, mut offs, mut scales) = (0.0, Vec::new(), Vec::new());
+            for seq in clean {
+                let seq = if offset == 0.0 {
+                    None
+                } else {
+                    let src = out.join(&seq.name);
+                    let dst = out.join(format!("{}-off{}", seq.name, (offset * 1000.0) as i64));
+                    copy_dir(&src, &dst)?;
+                    let path = dst.join("camera.toml");
+                    let mut cam = rotrack_io::rgbd::CameraFile::read(&path)?;
+                    cam.imu.time_offset_s = offset;
+                    cam.write(&path)?;
+                    Some(load(&dst, seq.name.clone())?)
+                };
+                let seq = seq.as_ref().unwrap_or(seq);
+                let mut cfg = GyroflowConfig {
+                    model: rotrack_core::gyro::WarpModel::Rotation,
+                    gyro_scale: [scale; 3],
+                    ..Default::default()
+                };
+                cfg.online.enabled = online;
+                let mut comp = GyroflowMotion::new(cfg)?;
+                let (se, _, _) = pool.install(|| score(seq, &mut comp))?;
+                e += se / clean.len() as f64;
+                offs.push(format!("{:.1}", comp.report().time_offset_s * 1000.0));
+                let s = comp.gyro_scale();
+                scales.push(format!("{:.3}/{:.3}/{:.3}", s[0], s[1], s[2]));
+            }
+            println!(
+                "| {:+.0} ms | {scale} | {online} | {e:.3} | {} | {} |",
+                offset * 1000.0,
+                offs.join(", "),
+                scales.join(", ")
+            );
+        }
+    }
+    println!();
+    Ok(())
+}
+
+fn copy_dir(src: &Path, dst: &Path) -> Result<()> {
+    std::fs::create_dir_all(dst)?;
+    for e in std::fs::read_dir(src)? {
+        let e = e?;
+        let to = dst.join(e.file_name());
+        if e.file_type()?.is_dir() {
+            copy_dir(&e.path(), &to)?;
+        } else if e.file_name() == "camera.toml" {
+            // Copied, never linked: it is rewritten.
+            let _ = std::fs::remove_file(&to);
+            std::fs::copy(e.path(), &to)?;
+        } else if !to.exists() {
+            std::fs::hard_link(e.path(), &to)
+                .or_else(|_| std::fs::copy(e.path(), &to).map(|_| ()))?;
+        }
+    }
+    Ok(())
+}

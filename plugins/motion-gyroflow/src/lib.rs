@@ -1,0 +1,743 @@
+//! # rotrack-motion-gyroflow
+//!
+//! Gyro-aided camera motion compensation, motion kind `gyroflow`: the gyroscope predicts the
+//! frame-to-frame warp (either model of the `imu` kind: the paper's affine or the exact rotation
+//! homography, [`rotrack_core::gyro`]), and a cheap image check measures what a gyro cannot see:
+//! camera translation, a gyro scale error, a time offset.
+//!
+//! Per frame:
+//! 1. the gyro is integrated over `[τ(k-1), τ(k)]`, `τ = t + time_offset_s (+ the online
+//!    correction)`, rates `ω_cam = diag(s) R (ω_imu - b)` with the gyro scale `s`;
+//! 2. a few background corners of the previous frame (one per cell of a grid of about
+//!    `max_corners` cells, outside the detection boxes and a 2% border, picked by their
+//!    structure tensor on a few candidates per cell: [`rotrack_imgproc::sparse`]) are tracked into
+//!    this frame by Lucas-Kanade **seeded at their gyro-predicted positions**, over `max_level + 1`
+//!    levels of a 2x2-box pyramid, on the image downscaled by `downscale`;
+//! 3. the residual motion, predicted to tracked positions, is fitted robustly (IRLS, Tukey,
+//!    [`fit::fit_residual`]): `residual = "translation-scale"` (default), `"similarity"` or
+//!    `"affine"`; the warp is `residual ∘ gyro`.
+//!
+//! When fewer than `min_inliers` corners (or a fraction below `min_inlier_ratio` of the tracked
+//! ones) agree, or the correction moves a corner of the image by more than `max_correction_px`
+//! (crowd, blur, no texture, dark), the frame **falls back to the gyro warp** (never to the
+//! identity), with a `tracing::warn!` and a count in `failures()` ([`GyroflowMotion::report`]
+//! gives the per-frame details). A sequence with no IMU at all (no samples and no extrinsics) runs
+//! image-only: the prediction is then the identity. A frame whose gyro cannot be integrated (a
+//! gap) is predicted by the identity, counted in [`GyroflowMotion::gyro_failures`].
+//!
+//! Optional online estimation (`[online] enabled = true`, [`online`]): the IMU-camera time offset
+//! and the per-axis gyro scale, tracked over a sliding window of frames from the image-measured
+//! rotations; the estimates are used for the next frames and reported ([`GyroflowMotion::report`]).
+//! An offset correction that needs gyro samples the reader has not delivered yet (the reader cuts
+//! each frame's window at its configured offset) holds the newest rate for that part.
+//!
+//! Config keys (defaults; numeric ranges are checked when built, the error naming the key, the value
+//! and the range):
+//!
+//! | key | default | range | meaning |
+//! |---|---|---|---|
+//! | `model` | `"paper"` | `paper`, `rotation` | the gyro warp model, as for `imu` |
+//! | `roll_origin`, `[axes]` | as `imu` | | the paper model's roll centre and axis mapping |
+//! | `imu_to_camera`, `time_offset_s`, `gyro_bias`, `intrinsics` | unset | | override the frame's, as for `imu` |
+//! | `gyro_scale` | `[1, 1, 1]` | each in [0.1, 10] | gyro scale per camera axis (`rotrack calibrate`) |
+//! | `max_gap_s` | frame interval | > 0 | longest tolerated time without a sample |
+//! | `downscale` | 2 | 1 to 16 | integer box downscale before tracking |
+//! | `max_corners` | 160 | 4 to 2000 | grid cells (at most one corner each) |
+//! | `corner_candidates` | 3 | 1 to 8 | candidates per cell side |
+//! | `corner_min_eigen` | 4.0 | [0, 1e6] | smallest corner strength (mean min eigenvalue, intensity²/px²) |
+//! | `mask_detections` | true | | keep corners out of the detection boxes |
+//! | `win_size` | 9 | odd, 3 to 51 | Lucas-Kanade window side |
+//! | `max_level` | 1 | 0 to 4 | pyramid levels above the base |
+//! | `max_iters` | 8 | 1 to 100 | Lucas-Kanade steps per level |
+//! | `epsilon` | 0.03 | [0, 10] | Lucas-Kanade step length to stop at, pixels |
+//! | `residual` | `"translation-scale"` | `translation-scale`, `similarity`, `affine` | the residual model |
+//! | `inlier_px` | 2.0 | (0, 100] | inlier distance, full-resolution pixels |
+//! | `min_inliers` | 12 | 3 to 10000 | fewer agreeing corners fall back to the gyro |
+//! | `min_inlier_ratio` | 0.4 | [0, 1] | a smaller inlier fraction falls back to the gyro |
+//! | `max_correction_px` | 40 | (0, 10000] | a larger correction (at the image corners) falls back |
+//! | `[online] enabled` | false | | estimate time offset and gyro scale online |
+//! | `[online] window_frames` | 90 | 20 to 1000 | frames in the estimation window |
+//! | `[online] max_offset_s` | 0.1 | (0, 1] | largest offset correction |
+//! | `[online] min_rotation_deg` | 3.0 | [0, 360] | an axis turned less over the window keeps its scale |
+//! | `[online] estimate_offset`, `estimate_scale` | true | | which to estimate |
+
+pub mod fit;
+mod online;
+
+use std::collections::VecDeque;
+
+use serde::{Deserialize, Serialize};
+
+use rotrack_core::gyro::{gyro_warp, integrate_gyro, AxisMap, RollOrigin, WarpModel};
+use rotrack_core::registry::BuildContext;
+use rotrack_core::rotation::{mat_mul, transpose, Mat3};
+use rotrack_core::{
+    Affine2, Error, ImuSample, Intrinsics, MotionCompensator, MotionInput, Result, Warp,
+};
+use rotrack_imgproc::options::{int_in, odd_in, Interval};
+use rotrack_imgproc::sparse::{
+    grid_corners, half_pyramid, track_seeded, GridCornerParams, SeededLkParams,
+};
+use rotrack_imgproc::{frame_gray, FeatureMask, GrayImage};
+
+pub use fit::ResidualModel;
+
+/// Referenced by the `rotrack` facade so that the linker keeps this crate's registration.
+pub fn link() {}
+
+const NAME: &str = "motion gyroflow";
+
+/// The `[online]` table: online estimation of the time offset and the gyro scale.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OnlineConfig {
+    /// Whether to estimate at all.
+    pub enabled: bool,
+    /// Frames in the sliding window, 20 to 1000.
+    pub window_frames: usize,
+    /// Largest offset correction, seconds, in (0, 1].
+    pub max_offset_s: f64,
+    /// An axis that turned less than this over the window keeps its scale, degrees, in [0, 360].
+    pub min_rotation_deg: f64,
+    /// Estimate the time offset.
+    pub estimate_offset: bool,
+    /// Estimate the gyro scale.
+    pub estimate_scale: bool,
+}
+
+impl Default for OnlineConfig {
+    fn default() -> Self {
+        OnlineConfig {
+            enabled: false,
+            window_frames: 90,
+            max_offset_s: 0.1,
+            min_rotation_deg: 3.0,
+            estimate_offset: true,
+            estimate_scale: true,
+        }
+    }
+}
+
+/// Config of the `gyroflow` motion compensator; see the crate docs for each key.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GyroflowConfig {
+    /// The gyro warp model.
+    pub model: WarpModel,
+    /// Centre of the paper model's roll.
+    pub roll_origin: RollOrigin,
+    /// Axis mapping and signs of the paper model.
+    pub axes: AxisMap,
+    /// Overrides the frame's IMU-to-camera rotation.
+    pub imu_to_camera: Option<Mat3>,
+    /// Overrides the frame's IMU clock offset, seconds.
+    pub time_offset_s: Option<f64>,
+    /// Gyro bias, rad/s, IMU frame.
+    pub gyro_bias: Option<[f64; 3]>,
+    /// Gyro scale per camera axis, each in [0.1, 10].
+    pub gyro_scale: [f64; 3],
+    /// Overrides the frame's intrinsics.
+    pub intrinsics: Option<Intrinsics>,
+    /// Longest tolerated time without an IMU sample (default: the frame interval).
+    pub max_gap_s: Option<f64>,
+    /// Integer downscale before tracking, 1 to 16.
+    pub downscale: u32,
+    /// Grid cells (at most one corner each), 4 to 2000.
+    pub max_corners: usize,
+    /// Candidates per cell side, 1 to 8.
+    pub corner_candidates: usize,
+    /// Smallest corner strength, in [0, 1e6].
+    pub corner_min_eigen: f64,
+    /// Keep corners out of the detection boxes.
+    pub mask_detections: bool,
+    /// Lucas-Kanade window side, odd, 3 to 51.
+    pub win_size: usize,
+    /// Pyramid levels above the base, 0 to 4.
+    pub max_level: usize,
+    /// Lucas-Kanade steps per level, 1 to 100.
+    pub max_iters: usize,
+    /// Lucas-Kanade step length to stop at, in [0, 10].
+    pub epsilon: f64,
+    /// The residual model.
+    pub residual: ResidualModel,
+    /// Inlier distance, full-resolution pixels, in (0, 100].
+    pub inlier_px: f64,
+    /// Fewest agreeing corners, 3 to 10000.
+    pub min_inliers: usize,
+    /// Smallest inlier fraction of the tracked corners, in [0, 1].
+    pub min_inlier_ratio: f64,
+    /// Largest correction at the image corners, pixels, in (0, 10000].
+    pub max_correction_px: f64,
+    /// Online estimation of the time offset and the gyro scale.
+    pub online: OnlineConfig,
+}
+
+impl Default for GyroflowConfig {
+    fn default() -> Self {
+        GyroflowConfig {
+            model: WarpModel::Paper,
+            roll_origin: RollOrigin::PrincipalPoint,
+            axes: AxisMap::default(),
+            imu_to_camera: None,
+            time_offset_s: None,
+            gyro_bias: None,
+            gyro_scale: [1.0; 3],
+            intrinsics: None,
+            max_gap_s: None,
+            downscale: 2,
+            max_corners: 160,
+            corner_candidates: 3,
+            corner_min_eigen: 4.0,
+            mask_detections: true,
+            win_size: 9,
+            max_level: 1,
+            max_iters: 8,
+            epsilon: 0.03,
+            residual: ResidualModel::TranslationScale,
+            inlier_px: 2.0,
+            min_inliers: 12,
+            min_inlier_ratio: 0.4,
+            max_correction_px: 40.0,
+            online: OnlineConfig::default(),
+        }
+    }
+}
+
+impl GyroflowConfig {
+    /// Checks every option against its range; the error names the key, the value and the range.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        if let Some(r) = &self.imu_to_camera {
+            let rrt = mat_mul(r, &transpose(r));
+            let off = (0..3)
+                .flat_map(|i| (0..3).map(move |j| (i, j)))
+                .map(|(i, j)| (rrt[i][j] - if i == j { 1.0 } else { 0.0 }).abs())
+                .fold(0.0, f64::max);
+            if !off.is_finite() || off > 1e-3 {
+                return Err("`imu_to_camera` is not a rotation matrix".into());
+            }
+        }
+        if self.time_offset_s.is_some_and(|t| !t.is_finite()) {
+            return Err("`time_offset_s` must be finite".into());
+        }
+        if self
+            .gyro_bias
+            .is_some_and(|b| !b.iter().all(|v| v.is_finite()))
+        {
+            return Err("`gyro_bias` must be finite".into());
+        }
+        for s in self.gyro_scale {
+            Interval::closed(0.1, 10.0).check("gyro_scale", s)?;
+        }
+        if let Some(g) = self.max_gap_s {
+            Interval::open_closed(0.0, 1e6).check("max_gap_s", g)?;
+        }
+        if let Some(k) = &self.intrinsics {
+            if !(k.fx > 0.0 && k.fy > 0.0 && k.cx.is_finite() && k.cy.is_finite()) {
+                return Err("`intrinsics` needs positive fx, fy and finite cx, cy".into());
+            }
+        }
+        let a = &self.axes;
+        if a.tx.axis == a.ty.axis || a.tx.axis == a.roll.axis || a.ty.axis == a.roll.axis {
+            return Err("`axes` tx, ty and roll must use three different axes".into());
+        }
+        int_in("downscale", self.downscale, 1..=16)?;
+        int_in("max_corners", self.max_corners, 4..=2000)?;
+        int_in("corner_candidates", self.corner_candidates, 1..=8)?;
+        Interval::closed(0.0, 1e6).check("corner_min_eigen", self.corner_min_eigen)?;
+        odd_in("win_size", self.win_size, 3..=51, false)?;
+        int_in("max_level", self.max_level, 0..=4)?;
+        int_in("max_iters", self.max_iters, 1..=100)?;
+        Interval::closed(0.0, 10.0).check("epsilon", self.epsilon)?;
+        Interval::open_closed(0.0, 100.0).check("inlier_px", self.inlier_px)?;
+        int_in("min_inliers", self.min_inliers, 3..=10_000)?;
+        Interval::closed(0.0, 1.0).check("min_inlier_ratio", self.min_inlier_ratio)?;
+        Interval::open_closed(0.0, 1e4).check("max_correction_px", self.max_correction_px)?;
+        let o = &self.online;
+        int_in("online.window_frames", o.window_frames, 20..=1000)?;
+        Interval::open_closed(0.0, 1.0).check("online.max_offset_s", o.max_offset_s)?;
+        Interval::closed(0.0, 360.0).check("online.min_rotation_deg", o.min_rotation_deg)?;
+        Ok(())
+    }
+}
+
+/// What happened on one frame.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FrameReport {
+    /// The frame index.
+    pub frame: u32,
+    /// Whether the gyro predicted this frame.
+    pub gyro: bool,
+    /// Background corners of the previous frame.
+    pub corners: usize,
+    /// Corners tracked into this frame.
+    pub tracked: usize,
+    /// Corners that agree with the fitted residual.
+    pub inliers: usize,
+    /// Why the frame fell back to the gyro warp; `None` when the image check was applied.
+    pub fallback: Option<String>,
+    /// The residual warp applied on top of the gyro prediction (identity on a fallback).
+    pub residual: Affine2,
+    /// The time offset in use (configured + online correction), seconds.
+    pub time_offset_s: f64,
+    /// The gyro scale in use per camera axis.
+    pub gyro_scale: [f64; 3],
+}
+
+struct Previous {
+    pyramid: Vec<GrayImage>,
+    corners: Vec<[f32; 2]>,
+}
+
+/// Gyro-aided camera motion compensation; see the crate docs.
+pub struct GyroflowMotion {
+    cfg: GyroflowConfig,
+    corner_params: Option<GridCornerParams>,
+    lk: SeededLkParams,
+    history: VecDeque<ImuSample>,
+    /// The previous frame's time, IMU clock with the configured offset (no online correction).
+    prev_tau: Option<f64>,
+    /// The previous frame's downscaled size.
+    size: Option<(usize, usize)>,
+    previous: Option<Previous>,
+    online: Option<online::OnlineEstimator>,
+    report: FrameReport,
+    failures: u64,
+    gyro_failures: u64,
+    warned_no_imu: bool,
+}
+
+impl std::fmt::Debug for GyroflowMotion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GyroflowMotion")
+            .field("config", &self.cfg)
+            .field("report", &self.report)
+            .field("failures", &self.failures)
+            .finish()
+    }
+}
+
+/// Full-resolution pixel of a downscaled one (pixel centres at integers).
+#[inline]
+fn up(q: [f32; 2], f: f64) -> [f64; 2] {
+    let c = 0.5 / f - 0.5;
+    [f * (q[0] as f64 - c), f * (q[1] as f64 - c)]
+}
+
+#[inline]
+fn down(p: (f64, f64), f: f64) -> [f32; 2] {
+    let c = 0.5 / f - 0.5;
+    [(p.0 / f + c) as f32, (p.1 / f + c) as f32]
+}
+
+/// `residual ∘ gyro`.
+fn compose(residual: &Affine2, gyro: &Warp) -> Warp {
+    match gyro {
+        Warp::Affine(a) => Warp::Affine(residual.compose(a)),
+        Warp::Homography(h) => {
+            let r = &residual.m;
+            let r3 = [r[0], r[1], [0.0, 0.0, 1.0]];
+            Warp::Homography(mat_mul(&r3, h))
+        }
+    }
+}
+
+/// The rotation (camera axes, radians) that a warp implies at the principal point.
+fn image_angles(w: &Warp, k: &Intrinsics) -> [f64; 3] {
+    let (u, v) = w.apply(k.cx, k.cy);
+    let a = w.local_affine(k.cx, k.cy);
+    let roll = a.m[1][0].atan2(a.m[0][0]);
+    [
+        ((v - k.cy) / k.fy).atan(),
+        -((u - k.cx) / k.fx).atan(),
+        -roll,
+    ]
+}
+
+impl GyroflowMotion {
+    /// A compensator for `cfg`; an invalid config is an [`Error::Config`] naming the key.
+    pub fn new(cfg: GyroflowConfig) -> Result<Self> {
+        cfg.validate().map_err(|message| Error::Config {
+            role: String::new(),
+            kind: String::new(),
+            source_name: String::new(),
+            message,
+        })?;
+        let lk = SeededLkParams {
+            win_size: cfg.win_size,
+            max_level: cfg.max_level,
+            max_iters: cfg.max_iters,
+            epsilon: cfg.epsilon as f32,
+            min_eigen: cfg.corner_min_eigen as f32 * 0.25,
+        };
+        let online = cfg.online.enabled.then(|| online::OnlineEstimator {
+            window: cfg.online.window_frames,
+            max_offset_s: cfg.online.max_offset_s,
+            min_rotation_rad: cfg.online.min_rotation_deg.to_radians(),
+            estimate_offset: cfg.online.estimate_offset,
+            estimate_scale: cfg.online.estimate_scale,
+            delta: 0.0,
+            scale: cfg.gyro_scale,
+            obs: VecDeque::new(),
+            updates: 0,
+        });
+        Ok(GyroflowMotion {
+            cfg,
+            corner_params: None,
+            lk,
+            history: VecDeque::new(),
+            prev_tau: None,
+            size: None,
+            previous: None,
+            online,
+            report: FrameReport::default(),
+            failures: 0,
+            gyro_failures: 0,
+            warned_no_imu: false,
+        })
+    }
+
+    /// What happened on the last frame (corners, inliers, fallback, the offset and scale in use).
+    pub fn report(&self) -> &FrameReport {
+        &self.report
+    }
+
+    /// Frames whose gyro could not be integrated (predicted by the identity instead).
+    pub fn gyro_failures(&self) -> u64 {
+        self.gyro_failures
+    }
+
+    /// The time offset in use: configured (or the frame's) plus the online correction. `None`
+    /// before the first frame with an IMU.
+    pub fn time_offset_s(&self) -> Option<f64> {
+        self.prev_tau.map(|_| self.report.time_offset_s)
+    }
+
+    /// The gyro scale in use per camera axis.
+    pub fn gyro_scale(&self) -> [f64; 3] {
+        self.online
+            .as_ref()
+            .map_or(self.cfg.gyro_scale, |o| o.scale)
+    }
+
+    fn delta(&self) -> f64 {
+        self.online.as_ref().map_or(0.0, |o| o.delta)
+    }
+
+    /// Adds new samples (repeats and non-finite ones skipped) and drops those no longer needed.
+    fn merge(&mut self, samples: &[ImuSample], tau: f64) {
+        for s in samples {
+            if !(s.t.is_finite() && s.gyro.iter().all(|v| v.is_finite())) {
+                continue;
+            }
+            if self.history.back().is_none_or(|l| s.t > l.t) {
+                self.history.push_back(*s);
+            }
+        }
+        let mut keep_from = tau - 0.2 - self.delta().abs();
+        if let Some(t) = self.online.as_ref().and_then(|o| o.oldest_needed()) {
+            keep_from = keep_from.min(t);
+        }
+        let n = self
+            .history
+            .partition_point(|s| s.t < keep_from)
+            .saturating_sub(1);
+        self.history.drain(..n);
+    }
+
+    /// The gyro warp of this frame: `Ok(None)` when the sequence has no IMU, `Err` for a frame
+    /// whose gyro cannot be integrated (the reason).
+    fn gyro_prediction(
+        &mut self,
+        input: &MotionInput<'_>,
+    ) -> Result<std::result::Result<Option<(Warp, f64, f64)>, String>> {
+        let frame = input.frame;
+        let ext = frame.imu_extrinsics;
+        let Some(r) = self.cfg.imu_to_camera.or(ext.map(|e| e.imu_to_camera)) else {
+            if !frame.imu.is_empty() {
+                return Err(Error::frame(
+                    frame.index,
+                    format!("{NAME}: the frame has IMU samples but no IMU extrinsics, and `imu_to_camera` is not configured"),
+                ));
+            }
+            if !self.warned_no_imu {
+                self.warned_no_imu = true;
+                tracing::warn!(
+                    frame = frame.index,
+                    "{NAME}: the sequence has no IMU; running image-only (identity prediction)"
+                );
+            }
+            return Ok(Ok(None));
+        };
+        let k = self.cfg.intrinsics.or(frame.intrinsics).ok_or_else(|| {
+            Error::frame(
+                frame.index,
+                format!("{NAME}: the frame has no intrinsics and none are configured"),
+            )
+        })?;
+        let offset = self
+            .cfg
+            .time_offset_s
+            .or(ext.map(|e| e.time_offset_s))
+            .unwrap_or(0.0);
+        let tau = frame.timestamp + offset;
+        if !tau.is_finite() {
+            return Err(Error::frame(
+                frame.index,
+                format!("{NAME}: timestamp {} is not finite", frame.timestamp),
+            ));
+        }
+        self.merge(&frame.imu, tau);
+        self.report.time_offset_s = offset + self.delta();
+        let Some(prev) = self.prev_tau.replace(tau) else {
+            return Ok(Ok(Some((Warp::IDENTITY, tau, tau))));
+        };
+        if tau <= prev {
+            return Ok(Err(format!(
+                "frame time (IMU clock {tau} s) does not increase over the previous {prev} s"
+            )));
+        }
+        let scale = self.gyro_scale();
+        let scaled = [0, 1, 2].map(|i| r[i].map(|v| v * scale[i]));
+        let bias = self.cfg.gyro_bias.unwrap_or([0.0; 3]);
+        let d = self.delta();
+        let max_gap = self.cfg.max_gap_s.unwrap_or(tau - prev) + d.abs();
+        let samples = self.history.make_contiguous();
+        match integrate_gyro(samples, prev + d, tau + d, &scaled, &bias, max_gap) {
+            Ok(rot) => Ok(Ok(Some((
+                gyro_warp(
+                    &rot,
+                    &k,
+                    self.cfg.model,
+                    &self.cfg.axes,
+                    self.cfg.roll_origin,
+                ),
+                prev,
+                tau,
+            )))),
+            Err(e) => Ok(Err(e.to_string())),
+        }
+    }
+
+    /// The residual warp that the tracked corners show on top of `pred`, or why there is none.
+    fn refine(
+        &self,
+        prev: &Previous,
+        cur: &[GrayImage],
+        pred: &Warp,
+        full: (f64, f64),
+        report: &mut FrameReport,
+    ) -> std::result::Result<Affine2, String> {
+        let f = self.cfg.downscale as f64;
+        report.corners = prev.corners.len();
+        if prev.corners.len() < self.cfg.min_inliers {
+            return Err(format!(
+                "only {} background corners (need {})",
+                prev.corners.len(),
+                self.cfg.min_inliers
+            ));
+        }
+        let seeds: Vec<[f32; 2]> = prev
+            .corners
+            .iter()
+            .map(|&q| {
+                let p = up(q, f);
+                down(pred.apply(p[0], p[1]), f)
+            })
+            .collect();
+        let tracked = track_seeded(&prev.pyramid, cur, &prev.corners, &seeds, &self.lk);
+        let (mut pr, mut ob) = (Vec::new(), Vec::new());
+        for (s, t) in seeds.iter().zip(&tracked) {
+            if let Some(t) = t {
+                pr.push(up(*s, f));
+                ob.push(up(*t, f));
+            }
+        }
+        report.tracked = pr.len();
+        if pr.len() < self.cfg.min_inliers {
+            return Err(format!(
+                "only {} of {} corners tracked",
+                pr.len(),
+                prev.corners.len()
+            ));
+        }
+        let (w, h) = full;
+        let fit = fit::fit_residual(
+            &pr,
+            &ob,
+            self.cfg.residual,
+            [w / 2.0, h / 2.0],
+            w.max(h) / 2.0,
+            self.cfg.inlier_px,
+        )
+        .ok_or_else(|| format!("no residual fit from {} tracked corners", pr.len()))?;
+        report.inliers = fit.inliers;
+        if fit.inliers < self.cfg.min_inliers
+            || (fit.inliers as f64) < self.cfg.min_inlier_ratio * pr.len() as f64
+        {
+            return Err(format!(
+                "only {} of {} tracked corners agree",
+                fit.inliers,
+                pr.len()
+            ));
+        }
+        let worst = [(0.0, 0.0), (w, 0.0), (0.0, h), (w, h)]
+            .iter()
+            .map(|&(x, y)| {
+                let (u, v) = fit.warp.apply(x, y);
+                (u - x).hypot(v - y)
+            })
+            .fold(0.0, f64::max);
+        if worst > self.cfg.max_correction_px {
+            return Err(format!(
+                "the correction moves an image corner by {worst:.1} px (limit {})",
+                self.cfg.max_correction_px
+            ));
+        }
+        Ok(fit.warp)
+    }
+}
+
+impl MotionCompensator for GyroflowMotion {
+    fn estimate(&mut self, input: &MotionInput<'_>) -> Result<Warp> {
+        let frame = input.frame;
+        let ds = self.cfg.downscale as usize;
+        let gray = frame_gray(input, ds, NAME)?;
+        let size = (gray.width, gray.height);
+        if let Some(prev) = self.size.filter(|s| *s != size) {
+            return Err(Error::frame(
+                frame.index,
+                format!("{NAME}: frame size {size:?} differs from the previous {prev:?}"),
+            ));
+        }
+        self.size = Some(size);
+        let pyramid = half_pyramid(gray, self.cfg.max_level);
+        let mut report = FrameReport {
+            frame: frame.index,
+            residual: Affine2::IDENTITY,
+            ..Default::default()
+        };
+        let gyro = self.gyro_prediction(input)?;
+        report.time_offset_s = self.report.time_offset_s;
+        report.gyro_scale = self.gyro_scale();
+        let (pred, interval) = match gyro {
+            Ok(Some((w, t0, t1))) => {
+                report.gyro = true;
+                (w, Some((t0, t1)))
+            }
+            Ok(None) => (Warp::IDENTITY, None),
+            Err(why) => {
+                self.gyro_failures += 1;
+                tracing::warn!(
+                    frame = frame.index,
+                    "{NAME}: {why}; predicting the identity"
+                );
+                (Warp::IDENTITY, None)
+            }
+        };
+        let full = (
+            (size.0 * ds).max(frame.width as usize) as f64,
+            (size.1 * ds).max(frame.height as usize) as f64,
+        );
+        let full = if frame.width > 0 && frame.height > 0 {
+            (frame.width as f64, frame.height as f64)
+        } else {
+            full
+        };
+        let warp = match self.previous.take() {
+            None => Warp::IDENTITY,
+            Some(prev) => {
+                let r = self.refine(&prev, &pyramid, &pred, full, &mut report);
+                match r {
+                    Ok(res) => {
+                        report.residual = res;
+                        compose(&res, &pred)
+                    }
+                    Err(why) => {
+                        self.failures += 1;
+                        tracing::warn!(
+                            frame = frame.index,
+                            "{NAME}: {why}; using the gyro warp alone"
+                        );
+                        report.fallback = Some(why);
+                        pred
+                    }
+                }
+            }
+        };
+        // Corners for the next frame, outside this frame's boxes and a 2% border.
+        let params = *self.corner_params.get_or_insert_with(|| {
+            let n = self.cfg.max_corners as f64;
+            let aspect = size.0 as f64 / size.1.max(1) as f64;
+            let cols = (n * aspect).sqrt().round().max(1.0) as usize;
+            let rows = (self.cfg.max_corners / cols).max(1);
+            GridCornerParams {
+                cells: (cols, rows),
+                candidates: self.cfg.corner_candidates,
+                half: 2,
+                min_eigen: self.cfg.corner_min_eigen as f32,
+            }
+        });
+        let dets = if self.cfg.mask_detections {
+            input.detections
+        } else {
+            &[]
+        };
+        let mask = FeatureMask::for_frame(size.0, size.1, 0.02, dets, ds as f64);
+        let corners = grid_corners(&pyramid[0], Some(&mask), &params);
+        self.previous = Some(Previous { pyramid, corners });
+        // Online estimation from the frames the image check accepted.
+        if let (Some((t0, t1)), true, Some(k)) = (
+            interval,
+            report.fallback.is_none() && t1_gt(interval),
+            self.cfg.intrinsics.or(frame.intrinsics),
+        ) {
+            let r = self
+                .cfg
+                .imu_to_camera
+                .or(frame.imu_extrinsics.map(|e| e.imu_to_camera));
+            let bias = self.cfg.gyro_bias.unwrap_or([0.0; 3]);
+            if let (Some(est), Some(r)) = (self.online.as_mut(), r) {
+                est.push(online::Observation {
+                    t0,
+                    t1,
+                    b: image_angles(&warp, &k),
+                });
+                est.update(self.history.make_contiguous(), &r, &bias);
+                report.gyro_scale = est.scale;
+            }
+        }
+        if report.fallback.is_some() || self.report.frame == 0 {
+            tracing::debug!(frame = frame.index, ?report, "{NAME}");
+        }
+        self.report = report;
+        Ok(warp)
+    }
+
+    fn needs_color(&self) -> bool {
+        true
+    }
+
+    fn failures(&self) -> u64 {
+        self.failures
+    }
+}
+
+/// Whether an interval is a real one (not the first frame's).
+fn t1_gt(interval: Option<(f64, f64)>) -> bool {
+    interval.is_some_and(|(a, b)| b > a)
+}
+
+fn build(cfg: GyroflowConfig, _ctx: &BuildContext) -> Result<Box<dyn MotionCompensator>> {
+    Ok(Box::new(GyroflowMotion::new(cfg)?))
+}
+
+rotrack_core::register_component! {
+    role: dyn MotionCompensator,
+    kind: "gyroflow",
+    summary: "gyro-aided CMC: the gyro's warp checked and corrected by a few background corners tracked from their gyro-predicted positions; falls back to the gyro",
+    config: GyroflowConfig,
+    build: build,
+}
+
+#[cfg(test)]
+mod tests;
