@@ -110,7 +110,7 @@ fn every_motion_compensator_honours_the_contract() -> Result<()> {
     rotrack::link();
     let registered = kinds("motion");
     assert!(registered.contains(&"none"), "registered: {registered:?}");
-    for k in ["ecc", "orb", "sof"] {
+    for k in ["ecc", "orb", "sof", "gyroflow"] {
         assert!(
             registered.contains(&k),
             "`{k}` is not registered (is it linked through the facade?): {registered:?}"

@@ -44,6 +44,8 @@
 //! - `gyro_bias = [bx, by, bz]` (rad/s, IMU frame): unset; `bias_still_s = 0.0`: when > 0 and no
 //!   `gyro_bias` is given, the bias is the mean rate of the samples up to `τ(1) + bias_still_s`,
 //!   assuming the robot stands still that long (warps are the identity until then);
+//! - `gyro_scale = [sx, sy, sz]`: the gyro scale per camera axis, each in [0.1, 10] (what `rotrack
+//!   calibrate` prints): rates are `diag(s) R (ω − b)`; unset = `[1, 1, 1]`;
 //! - `intrinsics = { fx, fy, cx, cy }`: overrides the frame's; unset;
 //! - `max_gap_s`: the longest tolerated time without a sample; unset = the frame interval;
 //! - `on_failure = "identity"` (| `"error"`);
@@ -94,6 +96,8 @@ pub struct ImuMotionConfig {
     pub time_offset_s: Option<f64>,
     /// Gyro bias in rad/s, IMU frame.
     pub gyro_bias: Option<[f64; 3]>,
+    /// Gyro scale per camera axis (`rotrack calibrate`'s `gyro_scale`); unset = `[1, 1, 1]`.
+    pub gyro_scale: Option<[f64; 3]>,
     /// Seconds of still start to estimate the bias from (0 = off).
     pub bias_still_s: f64,
     /// Overrides the frame's intrinsics.
@@ -349,6 +353,10 @@ impl MotionCompensator for ImuMotion {
             }
         };
         let max_gap = self.config.max_gap_s.unwrap_or(tau - prev);
+        let imu_to_camera = match self.config.gyro_scale {
+            Some(s) => [0, 1, 2].map(|i| imu_to_camera[i].map(|v| v * s[i])),
+            None => imu_to_camera,
+        };
         let integrated = integrate_gyro(
             self.history.make_contiguous(),
             prev,
@@ -391,6 +399,14 @@ fn check_config(c: &ImuMotionConfig) -> std::result::Result<(), String> {
         .is_some_and(|b| !b.iter().all(|v| v.is_finite()))
     {
         return Err("`gyro_bias` must be finite".into());
+    }
+    if c.gyro_scale
+        .is_some_and(|s| !s.iter().all(|v| (0.1..=10.0).contains(v)))
+    {
+        return Err(format!(
+            "`gyro_scale` = {:?} is out of range: each must be in [0.1, 10]",
+            c.gyro_scale.unwrap_or_default()
+        ));
     }
     if !(c.bias_still_s.is_finite() && c.bias_still_s >= 0.0) {
         return Err("`bias_still_s` must be >= 0".into());

@@ -516,6 +516,7 @@ fn config_defaults_round_trip_and_errors_name_fields() {
             "imu_to_camera",
         ),
         ("bias_stil_s = 1.0", "bias_stil_s"),
+        ("gyro_scale = [1.0, 0.0, 1.0]", "gyro_scale"),
     ] {
         let t: toml::Table = format!("kind = \"imu\"\n{body}").parse().unwrap();
         let e = ctx
@@ -541,5 +542,31 @@ fn so3_helpers_are_inverse_and_exact() {
         for i in 0..3 {
             assert!((back[i] - theta[i]).abs() < 1e-12);
         }
+    }
+}
+
+#[test]
+fn gyro_scale_scales_each_camera_axis_rate() {
+    // A gyro that reads 0.8 of the true rate, corrected by `gyro_scale = 1.25`, gives the warp of
+    // the true rate; the same scale on another axis changes nothing here.
+    let w = [0.0, 0.3, 0.0];
+    let read = [0.0, 0.24, 0.0];
+    let want = one_interval(WarpModel::Rotation, w);
+    for (scale, same) in [([1.0, 1.25, 1.0], true), ([1.25, 1.0, 1.25], false)] {
+        let mut m = ImuMotion::new(ImuMotionConfig {
+            gyro_scale: Some(scale),
+            ..config(WarpModel::Rotation)
+        });
+        let t1 = 1.0 / FPS;
+        let samples = imu_samples(-0.02, t1 + 0.02, |_| read, BIAS);
+        estimate(&mut m, &frame(1, 0.0, samples.clone(), 0.0));
+        let got = estimate(&mut m, &frame(2, t1, samples, 0.0));
+        let (a, b) = (got.apply(320.0, 240.0), want.apply(320.0, 240.0));
+        let d = (a.0 - b.0).hypot(a.1 - b.1);
+        assert_eq!(
+            d < 1e-6,
+            same,
+            "scale {scale:?}: {d} px from the true-rate warp"
+        );
     }
 }
