@@ -5,7 +5,6 @@
 //! Run: `cargo bench -p rotrack-motion-gyroflow --bench bench_gyroflow`.
 
 #[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
-#[allow(dead_code)]
 mod eval;
 
 use std::path::Path;

@@ -17,7 +17,6 @@
 //! and the final online estimates (truth: offset 0, scale 1).
 
 #[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
-#[allow(dead_code)]
 mod eval;
 
 use std::path::{Path, PathBuf};
@@ -210,20 +209,20 @@ fn wrong_calibration(out: &Path, clean: &[Seq], pool: &rayon::ThreadPool) -> Res
     for (offset, scale) in [(0.0, 1.0), (0.04, 0.8), (-0.04, 0.8)] {
         for online in [false, true] {
             let (mut e, mut offs, mut scales) = (0.0, Vec::new(), Vec::new());
-            for seq in clean {
-                let seq = if offset == 0.0 {
+            for base in clean {
+                let owned = if offset == 0.0 {
                     None
                 } else {
-                    let src = out.join(&seq.name);
-                    let dst = out.join(format!("{}-off{}", seq.name, (offset * 1000.0) as i64));
+                    let src = out.join(&base.name);
+                    let dst = out.join(format!("{}-off{}", base.name, (offset * 1000.0) as i64));
                     copy_dir(&src, &dst)?;
                     let path = dst.join("camera.toml");
                     let mut cam = rotrack_io::rgbd::CameraFile::read(&path)?;
                     cam.imu.time_offset_s = offset;
                     cam.write(&path)?;
-                    Some(load(&dst, seq.name.clone())?)
+                    Some(load(&dst, base.name.clone())?)
                 };
-                let seq = seq.as_ref().unwrap_or(seq);
+                let seq = owned.as_ref().unwrap_or(base);
                 let mut cfg = GyroflowConfig {
                     model: rotrack_core::gyro::WarpModel::Rotation,
                     gyro_scale: [scale; 3],

@@ -71,12 +71,14 @@ fn solve(a: &mut [[f64; 7]; 7], b: &mut [f64; 7], n: usize) -> Option<[f64; 7]> 
         }
         a.swap(col, piv);
         b.swap(col, piv);
+        let pivot_row = a[col];
+        let pivot_b = b[col];
         for row in col + 1..n {
-            let f = a[row][col] / a[col][col];
-            for k in col..n {
-                a[row][k] -= f * a[col][k];
+            let f = a[row][col] / pivot_row[col];
+            for (v, p) in a[row][col..n].iter_mut().zip(&pivot_row[col..n]) {
+                *v -= f * p;
             }
-            b[row] -= f * b[col];
+            b[row] -= f * pivot_b;
         }
     }
     let mut x = [0.0; 7];

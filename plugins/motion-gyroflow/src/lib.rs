@@ -283,6 +283,10 @@ pub struct FrameReport {
     pub gyro_scale: [f64; 3],
 }
 
+/// A frame's gyro prediction: `Ok(None)` without an IMU, `Ok(Some((warp, τ(k-1), τ(k))))`, or
+/// why the gyro could not be integrated.
+type GyroOutcome = std::result::Result<Option<(Warp, f64, f64)>, String>;
+
 struct Previous {
     pyramid: Vec<GrayImage>,
     corners: Vec<[f32; 2]>,
@@ -446,10 +450,7 @@ impl GyroflowMotion {
 
     /// The gyro warp of this frame: `Ok(None)` when the sequence has no IMU, `Err` for a frame
     /// whose gyro cannot be integrated (the reason).
-    fn gyro_prediction(
-        &mut self,
-        input: &MotionInput<'_>,
-    ) -> Result<std::result::Result<Option<(Warp, f64, f64)>, String>> {
+    fn gyro_prediction(&mut self, input: &MotionInput<'_>) -> Result<GyroOutcome> {
         let frame = input.frame;
         let ext = frame.imu_extrinsics;
         let Some(r) = self.cfg.imu_to_camera.or(ext.map(|e| e.imu_to_camera)) else {

@@ -202,14 +202,7 @@ fn the_image_check_corrects_a_wrong_gyro_and_recovers_translation() {
 fn without_an_imu_it_runs_image_only() {
     let mut comp = GyroflowMotion::new(GyroflowConfig::default()).unwrap();
     let frames: Vec<Frame> = (0..3)
-        .map(|k| {
-            frame(
-                k,
-                image((2.0 * k as f64, -1.0 * k as f64), false),
-                0.0,
-                false,
-            )
-        })
+        .map(|k| frame(k, image((2.0 * k as f64, -(k as f64)), false), 0.0, false))
         .collect();
     let warps = run(&mut comp, &frames, &[]);
     for w in &warps[1..] {
