@@ -455,6 +455,10 @@ pub const IMU_RANGES: &[rotrack_core::options::Rule] = &[
         "max_gap_s",
         rotrack_core::options::Interval::open_closed(0.0, 3600.0),
     ),
+    rotrack_core::options::Rule::reals(
+        "gyro_scale",
+        rotrack_core::options::Interval::closed(0.1, 10.0),
+    ),
 ];
 
 rotrack_core::register_component! {
