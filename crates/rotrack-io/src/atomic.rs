@@ -76,7 +76,7 @@ impl AtomicWriter {
         Ok(AtomicWriter {
             path: path.to_path_buf(),
             tmp,
-            out: Some(BufWriter::new(file)),
+            out: Some(BufWriter::with_capacity(1 << 16, file)),
         })
     }
 

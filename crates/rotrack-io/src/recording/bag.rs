@@ -14,14 +14,14 @@
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
-use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use rosbag::{ChunkRecord, IndexRecord, MessageRecord, RosBag};
 use rotrack_core::{Error, Result};
 
 use super::{Container, RawMessage, Serialization, TopicInfo};
+use crate::atomic::AtomicWriter;
 
 const MAGIC: &[u8] = b"#ROSBAG V2.0\n";
 const OP_MSG_DATA: u8 = 0x02;
@@ -459,8 +459,6 @@ impl Container for BagContainer {
 // ---------------------------------------------------------------------------------------------
 // Writing
 
-static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
-
 /// One header field `name=value`.
 fn field(buf: &mut Vec<u8>, name: &str, value: &[u8]) {
     let len = name.len() + 1 + value.len();
@@ -514,9 +512,8 @@ struct ChunkInfoOut {
 /// without `finish` removes its temporary, so nothing half-written appears under the final name.
 pub struct BagWriter {
     path: PathBuf,
-    tmp: PathBuf,
-    /// `None` once finished.
-    out: Option<BufWriter<File>>,
+    /// The temporary that becomes the file on [`finish`](Self::finish); `None` once finished.
+    out: Option<AtomicWriter>,
     /// Bytes written so far.
     pos: u64,
     conns: Vec<ConnOut>,
@@ -537,17 +534,10 @@ impl BagWriter {
 
     /// Creates the file (under a temporary name until [`finish`](Self::finish)).
     pub fn create(path: &Path) -> Result<Self> {
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "bag".into());
-        let n = TMP_COUNTER.fetch_add(1, Ordering::Relaxed);
-        let tmp = path.with_file_name(format!("{name}.tmp-{}-{n}", std::process::id()));
-        let file = File::create(&tmp).map_err(|e| Error::io(path, e))?;
+        let out = AtomicWriter::create(path)?;
         let mut w = BagWriter {
             path: path.to_owned(),
-            tmp,
-            out: Some(BufWriter::with_capacity(1 << 16, file)),
+            out: Some(out),
             pos: 0,
             conns: Vec::new(),
             chunk: Vec::new(),
@@ -696,29 +686,11 @@ impl BagWriter {
         let Some(mut out) = self.out.take() else {
             return Ok(());
         };
-        let result = (|| -> std::io::Result<()> {
-            out.seek(SeekFrom::Start(MAGIC.len() as u64))?;
-            out.write_all(&header)?;
-            out.flush()?;
-            let file = out.into_inner().map_err(|e| e.into_error())?;
-            file.sync_all()?;
-            drop(file);
-            std::fs::rename(&self.tmp, &self.path)
-        })();
-        match result {
-            Ok(()) => {
-                if let Some(dir) = self.path.parent().filter(|p| !p.as_os_str().is_empty()) {
-                    if let Ok(d) = File::open(dir) {
-                        let _ = d.sync_all();
-                    }
-                }
-                Ok(())
-            }
-            Err(e) => {
-                let _ = std::fs::remove_file(&self.tmp);
-                Err(Error::io(&self.path, e))
-            }
-        }
+        out.write_with(|w| {
+            w.seek(SeekFrom::Start(MAGIC.len() as u64))?;
+            w.write_all(&header)
+        })?;
+        out.commit()
     }
 
     /// Appends bytes to the file.
@@ -726,7 +698,7 @@ impl BagWriter {
         let Some(out) = self.out.as_mut() else {
             return Err(file_error(&self.path, "the bag writer is already finished"));
         };
-        out.write_all(bytes).map_err(|e| Error::io(&self.path, e))?;
+        out.write_with(|w| w.write_all(bytes))?;
         self.pos += bytes.len() as u64;
         Ok(())
     }
@@ -776,16 +748,6 @@ impl BagWriter {
         self.chunk = chunk;
         self.chunk.clear();
         Ok(())
-    }
-}
-
-impl Drop for BagWriter {
-    fn drop(&mut self) {
-        if let Some(out) = self.out.take() {
-            // Not finished: discard the temporary.
-            drop(out);
-            let _ = std::fs::remove_file(&self.tmp);
-        }
     }
 }
 
