@@ -90,7 +90,7 @@ pub struct WriteSummary {
 
 enum Sink {
     Mcap(Box<McapWriter>),
-    Bag(BagWriter),
+    Bag(Box<BagWriter>),
 }
 
 struct Out {
@@ -220,7 +220,7 @@ pub fn write_recording(
     };
     let sink = match opts.format {
         RecordingFormat::Mcap => Sink::Mcap(Box::new(McapWriter::create(out, opts.compression)?)),
-        RecordingFormat::Bag => Sink::Bag(BagWriter::create(out)?),
+        RecordingFormat::Bag => Sink::Bag(Box::new(BagWriter::create(out)?)),
     };
     let mut o = Out {
         sink,
