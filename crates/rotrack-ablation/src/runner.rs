@@ -472,6 +472,7 @@ mod tests {
                     .collect(),
                 locate: None,
                 segments: None,
+                masks: Vec::new(),
             })
         }
     }

@@ -72,6 +72,8 @@ enum Command {
     List(cmd::list::Args),
     /// Run a tracker config on a sequence and write MOTChallenge results.
     Run(cmd::run::Args),
+    /// Draw a run's results over its sequence: annotated PNG frames and an animated GIF.
+    Draw(cmd::draw::Args),
     /// Check a config: kinds registered, fields valid; with --sequence, build every component.
     Check(cmd::check::Args),
     /// Score results against MOTChallenge ground truth: HOTA, CLEAR MOT and IDF1 as TrackEval.
@@ -125,6 +127,7 @@ fn run() -> anyhow::Result<()> {
         Command::List(a) => cmd::list::run(a),
         Command::Run(a) => cmd::run::run(a),
         Command::Check(a) => cmd::check::run(a),
+        Command::Draw(a) => cmd::draw::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Sim(a) => cmd::sim::run(a),
         Command::Demo(a) => cmd::demo::run(a),

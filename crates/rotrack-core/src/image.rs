@@ -122,3 +122,94 @@ impl Mask {
         any.then_some([x1, y1, x2, y2])
     }
 }
+
+/// The mask a segmenter returned for one track on one frame, cropped to the rectangle around its
+/// pixels (what a run keeps of its masks, for pictures: see `RunOutput::masks` in rotrack-pipeline).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TrackMask {
+    /// 1-based frame the mask was computed on.
+    pub frame: u32,
+    /// The track.
+    pub id: u64,
+    /// Left column of the crop in the frame.
+    pub x: u32,
+    /// Top row of the crop in the frame.
+    pub y: u32,
+    /// Crop width in pixels (at least 1).
+    pub width: u32,
+    /// Crop height in pixels (at least 1).
+    pub height: u32,
+    /// `width * height` bytes, row-major: 1 inside, 0 outside.
+    pub data: Vec<u8>,
+}
+
+impl TrackMask {
+    /// `mask` cropped to its bounding box, `None` when it has no pixel.
+    pub fn crop(frame: u32, id: u64, mask: &Mask) -> Option<Self> {
+        let [x1, y1, x2, y2] = mask.bounding_box()?;
+        let (w, h) = (x2 - x1 + 1, y2 - y1 + 1);
+        let mut data = Vec::with_capacity(w as usize * h as usize);
+        for y in y1..=y2 {
+            let row = (y * mask.width) as usize;
+            data.extend(
+                mask.data[row + x1 as usize..=row + x2 as usize]
+                    .iter()
+                    .map(|&v| u8::from(v != 0)),
+            );
+        }
+        Some(TrackMask {
+            frame,
+            id,
+            x: x1,
+            y: y1,
+            width: w,
+            height: h,
+            data,
+        })
+    }
+
+    /// Whether the frame pixel `(x, y)` is inside the mask (false outside the crop).
+    #[inline]
+    pub fn contains(&self, x: i64, y: i64) -> bool {
+        let (cx, cy) = (x - self.x as i64, y - self.y as i64);
+        cx >= 0
+            && cy >= 0
+            && cx < self.width as i64
+            && cy < self.height as i64
+            && self.data[cy as usize * self.width as usize + cx as usize] != 0
+    }
+}
+
+#[cfg(test)]
+mod track_mask_tests {
+    use super::*;
+
+    #[test]
+    fn crop_keeps_the_pixels_and_their_frame_position() {
+        let (w, h) = (8u32, 6u32);
+        let mut data = vec![0u8; (w * h) as usize];
+        for (x, y) in [(2, 1), (5, 1), (3, 4)] {
+            data[y * w as usize + x] = 1;
+        }
+        let mask = Mask {
+            width: w,
+            height: h,
+            data,
+            score: 1.0,
+        };
+        let c = TrackMask::crop(7, 3, &mask).unwrap();
+        assert_eq!((c.x, c.y, c.width, c.height), (2, 1, 4, 4));
+        for y in -1..h as i64 + 1 {
+            for x in -1..w as i64 + 1 {
+                assert_eq!(c.contains(x, y), mask.contains(x, y), "({x}, {y})");
+            }
+        }
+        let empty = Mask {
+            width: w,
+            height: h,
+            data: vec![0; (w * h) as usize],
+            score: 1.0,
+        };
+        assert_eq!(TrackMask::crop(1, 1, &empty), None);
+    }
+}

@@ -27,7 +27,7 @@ pub use builtin::{ExternalDetections, NoMotion, PassThrough};
 pub use depth::DepthNoise;
 pub use error::{Error, Result};
 pub use geometry::{BBox, IouConvention};
-pub use image::{ColorImage, DepthImage, Mask};
+pub use image::{ColorImage, DepthImage, Mask, TrackMask};
 pub use roles::{
     Assignment, AssociationStage, Associator, DepthProbe, Detector, LateMask, Match,
     MotionCompensator, MotionInput, OcclusionDetector, OcclusionVerdict, PointContext,

@@ -14,7 +14,7 @@ use rotrack_core::{Error, Result};
 static COUNTER: AtomicU64 = AtomicU64::new(0);
 
 /// The temporary beside `path` that [`write_atomic`] writes first (unique within this process).
-pub(crate) fn temporary_path(path: &Path) -> PathBuf {
+pub fn temporary_path(path: &Path) -> PathBuf {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())

@@ -16,7 +16,8 @@
 //! between them. Modules: [`config`] (the `[locate]` keys), `state` (the per-track state machine's
 //! state), `locator` (the three stages: probe, and the glue of request and resolve), `decide` (the
 //! request stage's decisions), `resolve` (a point from a mask), `mask` (mask geometry), `pixels` (anchor and offset
-//! geometry), [`points`] (the points CSV written beside the MOT results).
+//! geometry), [`points`] (the points CSV written beside the MOT results), [`mask_file`] (the masks
+//! CSV written beside them when a run segmented).
 //!
 //! `[locate]` keys and defaults (see [`LocateConfig`] for each one's meaning): `anchor = [0.5, 0.5]`
 //! (the default tracking point as fractions of the box; the paper's box centre),
@@ -36,6 +37,7 @@ pub mod config;
 mod decide;
 mod locator;
 mod mask;
+pub mod mask_file;
 mod pixels;
 pub mod points;
 mod resolve;
@@ -46,7 +48,8 @@ mod tests;
 
 pub use config::{Interim, LocateConfig};
 pub use locator::TargetLocator;
-pub use points::{format_point_row, write_points_csv, POINTS_HEADER};
+pub use mask_file::{read_masks_csv, write_masks_csv, MASKS_HEADER};
+pub use points::{format_point_row, read_points_csv, write_points_csv, PointRow, POINTS_HEADER};
 pub use rotrack_core::LocateStats;
 
 use rotrack_core::registry::BuildContext;

@@ -2,12 +2,13 @@
 //!
 //! CSV with the header `frame,id,u,v,depth_m,x,y,z,source`: the tracking pixel, its depth in metres
 //! (0 when none), camera-frame XYZ in metres (x right, y down, z forward; zeros when no depth), and
-//! where the point came from (`center`, `kept-offset`, `new-mask`, `held`, `no-depth`).
+//! where the point came from (`center`, `kept-offset`, `new-mask`, `held`, `no-depth`,
+//! `depth-layer`). [`read_points_csv`] reads it back (for `rotrack draw`).
 
 use std::io::Write;
 use std::path::Path;
 
-use rotrack_core::{PointSource, Result, TrackOutput};
+use rotrack_core::{Error, PointSource, Result, TargetPoint, TrackOutput};
 
 /// The header line of the points file.
 pub const POINTS_HEADER: &str = "frame,id,u,v,depth_m,x,y,z,source";
@@ -22,6 +23,117 @@ pub fn source_name(source: PointSource) -> &'static str {
         PointSource::NoDepth => "no-depth",
         PointSource::DepthLayer => "depth-layer",
     }
+}
+
+/// The point source a config-file name names ([`source_name`]'s inverse).
+pub fn source_of(name: &str) -> Option<PointSource> {
+    [
+        PointSource::Center,
+        PointSource::KeptOffset,
+        PointSource::NewMask,
+        PointSource::Held,
+        PointSource::NoDepth,
+        PointSource::DepthLayer,
+    ]
+    .into_iter()
+    .find(|s| source_name(*s) == name)
+}
+
+/// One row of a points file.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointRow {
+    /// 1-based frame.
+    pub frame: u32,
+    /// Track id.
+    pub id: u64,
+    /// The point.
+    pub point: TargetPoint,
+    /// The 1-based line in the file.
+    pub line: usize,
+}
+
+/// Reads a points file written by [`write_points_csv`]; errors name the file and line.
+pub fn read_points_csv(path: &Path) -> Result<Vec<PointRow>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse_points_csv(&text, path)
+}
+
+/// Parses the text of a points file; `path` names it in errors (with the line). The header is
+/// required; frames must be in `1..=`[`rotrack_io::mot::MAX_SEQ_LENGTH`], numbers finite, sources
+/// known.
+pub fn parse_points_csv(text: &str, path: &Path) -> Result<Vec<PointRow>> {
+    let mut lines = text
+        .strip_prefix('\u{feff}')
+        .unwrap_or(text)
+        .lines()
+        .enumerate();
+    match lines.next() {
+        Some((_, h)) if h.trim() == POINTS_HEADER => {}
+        _ => {
+            return Err(Error::parse(
+                path,
+                1,
+                format!("expected the header `{POINTS_HEADER}`"),
+            ))
+        }
+    }
+    let mut rows = Vec::new();
+    for (i, raw) in lines {
+        let line = i + 1;
+        let raw = raw.trim();
+        if raw.is_empty() {
+            continue;
+        }
+        let cols: Vec<&str> = raw.split(',').map(str::trim).collect();
+        if cols.len() != 9 {
+            return Err(Error::parse(
+                path,
+                line,
+                format!("expected 9 comma-separated fields, found {}", cols.len()),
+            ));
+        }
+        let frame: u32 = cols[0]
+            .parse()
+            .ok()
+            .filter(|f| (1..=rotrack_io::mot::MAX_SEQ_LENGTH).contains(f))
+            .ok_or_else(|| {
+                Error::parse(
+                    path,
+                    line,
+                    format!(
+                        "frame must be a whole number in [1, {}], found `{}`",
+                        rotrack_io::mot::MAX_SEQ_LENGTH,
+                        cols[0]
+                    ),
+                )
+            })?;
+        let id: u64 = cols[1]
+            .parse()
+            .map_err(|_| Error::parse(path, line, format!("bad id `{}`", cols[1])))?;
+        let mut v = [0.0f64; 6];
+        for (k, name) in ["u", "v", "depth_m", "x", "y", "z"].iter().enumerate() {
+            v[k] = cols[2 + k]
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| Error::parse(path, line, format!("bad {name} `{}`", cols[2 + k])))?;
+        }
+        let source = source_of(cols[8]).ok_or_else(|| {
+            Error::parse(path, line, format!("unknown point source `{}`", cols[8]))
+        })?;
+        rows.push(PointRow {
+            frame,
+            id,
+            point: TargetPoint {
+                pixel: (v[0], v[1]),
+                depth_m: v[2],
+                xyz: [v[3], v[4], v[5]],
+                source,
+            },
+            line,
+        });
+    }
+    Ok(rows)
 }
 
 /// One CSV row for a track that has a point, `None` otherwise.
@@ -57,7 +169,7 @@ pub fn write_points_csv(path: &Path, tracks: &[TrackOutput]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rotrack_core::{BBox, TargetPoint};
+    use rotrack_core::BBox;
 
     #[test]
     fn writes_header_and_rows_for_tracks_with_points() {

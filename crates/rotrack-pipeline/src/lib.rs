@@ -49,7 +49,7 @@ use motion::WarpSmoother;
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{
     Associator, Detection, Detector, Error, Frame, LocateStats, MotionCompensator, MotionInput,
-    Result, Smoother, TrackOutput, Warp,
+    Result, Smoother, TrackMask, TrackOutput, Warp,
 };
 use rotrack_io::{open_sequence_with, FrameSource};
 use rotrack_track::Tracker;
@@ -179,6 +179,8 @@ pub struct Pipeline {
     motion_frames: u64,
     /// The frames tracked by the last [`Pipeline::step`] or [`Pipeline::finish`].
     tracked: Vec<(Warp, FrameStats)>,
+    /// The masks that came back during the last [`Pipeline::step`] or [`Pipeline::finish`].
+    masks: Vec<TrackMask>,
     last: (Warp, FrameStats),
 }
 
@@ -269,6 +271,7 @@ impl Pipeline {
             lookahead,
             motion_frames: 0,
             tracked: Vec::new(),
+            masks: Vec::new(),
             last: (Warp::IDENTITY, FrameStats::default()),
         })
     }
@@ -311,6 +314,7 @@ impl Pipeline {
         given: Option<Vec<Detection>>,
     ) -> Result<Vec<TrackOutput>> {
         self.tracked.clear();
+        self.masks.clear();
         // 1. detect
         let t0 = Instant::now();
         let detections = match given {
@@ -350,6 +354,7 @@ impl Pipeline {
     /// warp (none without a delaying smoother).
     pub fn finish(&mut self) -> Result<Vec<TrackOutput>> {
         self.tracked.clear();
+        self.masks.clear();
         let warps = self
             .smoother
             .as_mut()
@@ -390,7 +395,11 @@ impl Pipeline {
         let t1 = Instant::now();
         // 8-12. depth probe, occlusion decision, segmentation request, segment, resolve
         let located = match self.points.as_mut() {
-            Some(p) => p.locate(&frame, &mut out)?,
+            Some(p) => {
+                let located = p.locate(&frame, &mut out)?;
+                self.masks.extend_from_slice(p.masks());
+                located
+            }
             None => points::PointsFrame::default(),
         };
         let t2 = Instant::now();
@@ -424,6 +433,13 @@ impl Pipeline {
     /// What happened on the last tracked frame.
     pub fn last_stats(&self) -> FrameStats {
         self.last.1
+    }
+
+    /// The segmentation masks that came back during the last [`step`](Self::step) or
+    /// [`finish`](Self::finish), cropped to their pixels, each naming its frame and track (with
+    /// asynchronous segmentation, the frame of the request).
+    pub fn masks(&self) -> &[TrackMask] {
+        &self.masks
     }
 
     /// The warp and stats of each frame tracked by the last [`step`](Self::step) or
@@ -537,6 +553,8 @@ pub struct RunOutput {
     pub locate: Option<LocateStats>,
     /// Counts of the asynchronous segmentation, when the segmenter runs on its worker.
     pub segments: Option<SegmentStats>,
+    /// Every segmentation mask of the run, cropped to its pixels (in the order they came back).
+    pub masks: Vec<TrackMask>,
 }
 
 /// The name of a sequence: its folder's name, or a recording file's name without the extension.
@@ -589,8 +607,10 @@ pub fn run_source(
     let mut tracks = Vec::new();
     let mut warps = Vec::new();
     let mut frame_stats = Vec::new();
+    let mut masks = Vec::new();
     let mut frames = 0;
     let mut keep = |p: &Pipeline| {
+        masks.extend_from_slice(p.masks());
         if opts.keep_warps {
             for (w, s) in p.tracked_frames() {
                 warps.push(*w);
@@ -621,5 +641,6 @@ pub fn run_source(
         frame_stats,
         locate: pipeline.locate_stats(),
         segments: pipeline.segment_stats(),
+        masks,
     })
 }

@@ -6,7 +6,8 @@
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{
     DepthNoise, Error, Frame, LocateStats, OcclusionDetector, OcclusionVerdict, PointContext,
-    PointLocator, Prompt, Result, SegmentOutcome, SegmentRequest, Segmenter, TrackOutput,
+    PointLocator, Prompt, Result, SegmentOutcome, SegmentRequest, Segmenter, TrackMask,
+    TrackOutput,
 };
 
 use crate::segment_worker::{JobTrack, Schedule, SegmentStats, SegmentWorker};
@@ -36,6 +37,8 @@ pub struct PointStages {
     occlusion: Option<Box<dyn OcclusionDetector>>,
     segmenter: Option<SegStage>,
     needs_color: bool,
+    /// The masks that came back on the last [`PointStages::locate`], cropped.
+    masks: Vec<TrackMask>,
 }
 
 impl std::fmt::Debug for PointStages {
@@ -137,6 +140,7 @@ impl PointStages {
             occlusion,
             segmenter,
             needs_color,
+            masks: Vec::new(),
         })
     }
 
@@ -170,6 +174,7 @@ impl PointStages {
 
     /// Fills `point` of every track on `frame` (which needs a depth image and intrinsics).
     pub fn locate(&mut self, frame: &Frame, tracks: &mut [TrackOutput]) -> Result<PointsFrame> {
+        self.masks.clear();
         let ctx = PointContext::of(frame, self.noise())?;
         // Depth probe: the depth at each track's tracking point.
         let probes = self.locator.probe(&ctx, tracks)?;
@@ -188,6 +193,12 @@ impl PointStages {
                 // Segmentation: one call for every request of the frame (one image embedding).
                 let prompts: Vec<Prompt> = requests.iter().map(|r| r.prompt.clone()).collect();
                 let masks = segmenter.segment(frame, &prompts)?;
+                self.masks.extend(
+                    requests
+                        .iter()
+                        .zip(&masks)
+                        .filter_map(|(r, m)| TrackMask::crop(frame.index, tracks[r.track].id, m)),
+                );
                 // Point resolution: the requested tracks' points from their masks.
                 self.locator.resolve(&ctx, tracks, &requests, &masks)?;
                 Ok(PointsFrame {
@@ -198,6 +209,11 @@ impl PointStages {
             Some(SegStage::Async(worker)) => {
                 // Point resolution of earlier frames' requests whose masks came back.
                 let late = worker.collect(frame.index)?;
+                self.masks
+                    .extend(late.iter().filter_map(|l| match &l.outcome {
+                        SegmentOutcome::Mask(m) => TrackMask::crop(l.frame, l.track_id, m),
+                        _ => None,
+                    }));
                 self.locator.resolve_late(&ctx, tracks, &late)?;
                 let answered = |id: u64| {
                     late.iter()
@@ -229,6 +245,12 @@ impl PointStages {
                 })
             }
         }
+    }
+
+    /// The masks that came back on the last [`locate`](Self::locate), cropped to their pixels:
+    /// this frame's (in the step), or earlier frames' (from the worker; each names its frame).
+    pub fn masks(&self) -> &[TrackMask] {
+        &self.masks
     }
 
     /// Stats summed over every frame so far.

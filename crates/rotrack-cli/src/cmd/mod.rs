@@ -7,6 +7,7 @@ pub mod calibrate;
 pub mod check;
 pub mod convert;
 pub mod demo;
+pub mod draw;
 pub mod eval;
 pub mod inspect;
 pub mod list;

@@ -25,6 +25,14 @@ pub struct Args {
     /// (default: beside the results, `<out stem>.points.csv`).
     #[arg(long)]
     pub points: Option<PathBuf>,
+    /// Where to write the segmentation masks (CSV, for `rotrack draw --masks`) when the run
+    /// segmented (default: beside the results, `<out stem>.masks.csv`).
+    #[arg(long)]
+    pub masks: Option<PathBuf>,
+    /// Also write the run as an MCAP file that Foxglove opens: colour frames, 2D annotations,
+    /// 3D target points in the camera frame, and each frame's warp (JSON-encoded Foxglove schemas).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub viz: Option<PathBuf>,
     #[command(flatten)]
     pub topics: super::TopicArgs,
 }
@@ -38,7 +46,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &args.sequence,
         &RunOptions {
             frame_rate: args.frame_rate,
-            keep_warps: false,
+            keep_warps: args.viz.is_some(),
         },
     )
     .with_context(|| {
@@ -57,6 +65,31 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(p) = &points_path {
         rotrack::locate::write_points_csv(p, &out.tracks)?;
     }
+    let masks_path = (!out.masks.is_empty()).then(|| {
+        args.masks
+            .clone()
+            .unwrap_or_else(|| args.out.with_extension("masks.csv"))
+    });
+    if let Some(p) = &masks_path {
+        rotrack::locate::write_masks_csv(p, &out.masks)?;
+    }
+    let viz = match &args.viz {
+        None => None,
+        Some(v) => {
+            // The sequence is read again for its colour images.
+            let mut source = rotrack::io::open_sequence_with(&args.sequence, &cfg.input)?;
+            let counts = rotrack_viz::write_run(
+                v,
+                source.as_mut(),
+                &out.tracks,
+                &out.masks,
+                &out.warps,
+                rotrack::io::recording::ChunkCompression::Lz4,
+            )
+            .with_context(|| format!("writing {}", v.display()))?;
+            Some((v, counts))
+        }
+    };
     let t = out.timings;
     let track_s = t.track.as_secs_f64();
     outln!(
@@ -87,6 +120,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             t.ms_per_frame(t.locate)
         )?;
     }
+    if let Some(p) = &masks_path {
+        outln!("  {} masks -> {}", out.masks.len(), p.display())?;
+    }
     if let Some(s) = &out.segments {
         outln!(
             "  segmentation on its worker: {} requested, {} completed, {} failed, {} superseded, \
@@ -98,6 +134,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s.dropped,
             s.mean_lag_frames(),
             s.lag_frames_max
+        )?;
+    }
+    if let Some((v, counts)) = &viz {
+        let n: u64 = counts.messages.values().sum();
+        outln!(
+            "  Foxglove MCAP -> {} ({} frames, {n} messages)",
+            v.display(),
+            counts.frames
         )?;
     }
     for c in rotrack::infer::take_choices() {

@@ -241,10 +241,20 @@ impl McapWriter {
     /// Creates the file (written to a temporary name beside it until [`finish`](Self::finish));
     /// `compression` chooses how chunks are compressed.
     pub fn create(path: &Path, compression: ChunkCompression) -> Result<Self> {
+        Self::create_with_profile(path, compression, "ros2")
+    }
+
+    /// Like [`create`](Self::create), with the file's `profile` (`ros2`, or `""` for a file of
+    /// JSON-encoded Foxglove messages written with [`add_channel`](Self::add_channel)).
+    pub fn create_with_profile(
+        path: &Path,
+        compression: ChunkCompression,
+        profile: &str,
+    ) -> Result<Self> {
         let tmp = crate::atomic::temporary_path(path);
         let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
         let opts = mcap::WriteOptions::new()
-            .profile("ros2")
+            .profile(profile)
             .library(concat!("rotrack-io ", env!("CARGO_PKG_VERSION")))
             .compression(compression.mcap())
             .chunk_size(Some(4 << 20));
@@ -277,7 +287,28 @@ impl McapWriter {
             .map_err(|e| mcap_err(&path, "cannot write", e))
     }
 
-    /// Writes one CDR message; `log_time_ns` is the record (receive) time.
+    /// Adds a topic whose schema `schema_name` is `schema` in `schema_encoding` (e.g. a JSON Schema,
+    /// `jsonschema`) and whose messages are in `message_encoding` (e.g. `json`); returns its
+    /// channel id.
+    pub fn add_channel(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema_encoding: &str,
+        schema: &[u8],
+        message_encoding: &str,
+    ) -> Result<u16> {
+        let path = self.path.clone();
+        let w = self.writer()?;
+        let id = w
+            .add_schema(schema_name, schema_encoding, schema)
+            .map_err(|e| mcap_err(&path, "cannot write", e))?;
+        w.add_channel(id, topic, message_encoding, &BTreeMap::new())
+            .map_err(|e| mcap_err(&path, "cannot write", e))
+    }
+
+    /// Writes one message (CDR for [`add_topic`](Self::add_topic) channels); `log_time_ns` is the
+    /// record (receive) time.
     pub fn write(&mut self, channel: u16, log_time_ns: u64, data: &[u8]) -> Result<()> {
         self.sequence = self.sequence.wrapping_add(1);
         let header = mcap::records::MessageHeader {

@@ -1,0 +1,154 @@
+//! `rotrack draw`: a run's results drawn over its sequence: annotated PNG frames and an animated
+//! GIF (boxes coloured by id, `id score` labels, the tracking point by its source, mask outlines,
+//! trajectory tails, camera-frame XYZ).
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context};
+use rotrack::core::{TrackMask, TrackOutput};
+use rotrack_viz::{draw_sequence, DrawOptions, PngFrames, Style};
+
+/// Arguments of `rotrack draw`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The sequence the results are of (a folder or a recording).
+    #[arg(long)]
+    pub sequence: PathBuf,
+    /// Results file (MOTChallenge format, as `rotrack run --out` writes).
+    #[arg(long)]
+    pub results: PathBuf,
+    /// The 3D points file of the run (`<out>.points.csv`), to mark each tracking point and its XYZ.
+    #[arg(long)]
+    pub points: Option<PathBuf>,
+    /// The masks file of the run (`<out>.masks.csv`), to outline the masks where segmentation ran.
+    #[arg(long)]
+    pub masks: Option<PathBuf>,
+    /// Output folder for the frames (`<frame:06>.png`) and the animation.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The animation's file (default: `<out>/<sequence name>.gif`).
+    #[arg(long, conflicts_with = "no_gif")]
+    pub gif: Option<PathBuf>,
+    /// Write no animation.
+    #[arg(long)]
+    pub no_gif: bool,
+    /// Shrink the animation's frames by this factor (1: full size).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=16))]
+    pub gif_scale: u32,
+    /// Only these frames as PNG files (comma-separated, 1-based); the animation has every frame.
+    #[arg(long, value_delimiter = ',', conflicts_with = "no_png")]
+    pub frames: Option<Vec<u32>>,
+    /// Write no PNG frames (only the animation).
+    #[arg(long)]
+    pub no_png: bool,
+    /// Frames of trajectory tail behind each track (0: none).
+    #[arg(long, default_value_t = 30)]
+    pub trail: usize,
+    /// Label font size in pixels.
+    #[arg(long, default_value_t = 14.0)]
+    pub font_size: f32,
+}
+
+/// The tracks of a results file, with the points of a points file attached (errors name the file
+/// and line).
+pub fn read_run(results: &Path, points: Option<&Path>) -> anyhow::Result<Vec<TrackOutput>> {
+    let rows = rotrack::io::mot::read_rows(results)?;
+    let mut tracks = Vec::with_capacity(rows.len());
+    let mut at: HashMap<(u32, u64), usize> = HashMap::new();
+    for r in rows {
+        if r.id < 0 {
+            bail!(
+                "{}:{}: track id {} is negative",
+                results.display(),
+                r.line,
+                r.id
+            );
+        }
+        if at.insert((r.frame, r.id as u64), tracks.len()).is_some() {
+            bail!(
+                "{}:{}: a second row for track {} on frame {}",
+                results.display(),
+                r.line,
+                r.id,
+                r.frame
+            );
+        }
+        tracks.push(TrackOutput {
+            frame: r.frame,
+            id: r.id as u64,
+            bbox: r.bbox,
+            score: r.conf,
+            point: None,
+        });
+    }
+    if let Some(p) = points {
+        for row in rotrack::locate::read_points_csv(p)? {
+            let Some(&i) = at.get(&(row.frame, row.id)) else {
+                bail!(
+                    "{}:{}: track {} on frame {} is not in {}",
+                    p.display(),
+                    row.line,
+                    row.id,
+                    row.frame,
+                    results.display()
+                );
+            };
+            tracks[i].point = Some(row.point);
+        }
+    }
+    Ok(tracks)
+}
+
+/// Runs the command.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let tracks = read_run(&args.results, args.points.as_deref())?;
+    let masks: Vec<TrackMask> = match &args.masks {
+        Some(m) => rotrack::locate::read_masks_csv(m)?,
+        None => Vec::new(),
+    };
+    let gif = if args.no_gif {
+        None
+    } else {
+        Some(args.gif.clone().unwrap_or_else(|| {
+            let name = rotrack::pipeline::sequence_name(&args.sequence);
+            args.out.join(format!("{name}.gif"))
+        }))
+    };
+    let png = match (&args.frames, args.no_png) {
+        (_, true) => PngFrames::None,
+        (Some(f), false) => PngFrames::Only(f.clone()),
+        (None, false) => PngFrames::All,
+    };
+    let opts = DrawOptions {
+        style: Style {
+            trail: args.trail,
+            font_px: args.font_size,
+            ..Style::default()
+        },
+        png,
+        gif: gif.clone(),
+        gif_scale: args.gif_scale,
+        ..DrawOptions::default()
+    };
+    let s =
+        draw_sequence(&args.sequence, &tracks, &masks, &args.out, &opts).with_context(|| {
+            format!(
+                "drawing {} over {}",
+                args.results.display(),
+                args.sequence.display()
+            )
+        })?;
+    outln!(
+        "{} frames drawn in {:.2} s ({:.0} frames/s): {} PNG files in {}",
+        s.frames,
+        s.seconds,
+        s.frames as f64 / s.seconds.max(1e-9),
+        s.png,
+        args.out.display()
+    )?;
+    if let Some(g) = gif {
+        outln!("animation: {} ({} frames)", g.display(), s.gif_frames)?;
+    }
+    Ok(())
+}

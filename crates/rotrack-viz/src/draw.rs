@@ -1,0 +1,217 @@
+//! A run drawn over its sequence: annotated PNG frames and an animated GIF ([`draw_sequence`]).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use rotrack_core::{ColorImage, Error, Result, TrackMask, TrackOutput};
+use rotrack_io::{FrameSource, MotSequence, SeqInfo};
+
+use crate::anim::GifWriter;
+use crate::annotate::{scenes, FrameScene, Painter, Style};
+
+/// Which frames are written as PNG files.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub enum PngFrames {
+    /// Every frame.
+    #[default]
+    All,
+    /// None (only the animation).
+    None,
+    /// These frames (1-based; others are skipped).
+    Only(Vec<u32>),
+}
+
+/// What [`draw_sequence`] writes and how.
+#[derive(Debug, Clone)]
+pub struct DrawOptions {
+    /// How frames are drawn.
+    pub style: Style,
+    /// Which frames go to `<out>/<png_prefix><frame:06>.png`.
+    pub png: PngFrames,
+    /// The PNG file names' prefix.
+    pub png_prefix: String,
+    /// Where to write the animation of every frame (`None`: no animation).
+    pub gif: Option<PathBuf>,
+    /// The animation's frames are the drawn frames shrunk by this factor (1: full size).
+    pub gif_scale: u32,
+    /// The animation's frame rate (`None`: the sequence's).
+    pub gif_fps: Option<f64>,
+}
+
+impl Default for DrawOptions {
+    fn default() -> Self {
+        DrawOptions {
+            style: Style::default(),
+            png: PngFrames::All,
+            png_prefix: String::new(),
+            gif: None,
+            gif_scale: 2,
+            gif_fps: None,
+        }
+    }
+}
+
+/// What [`draw_sequence`] wrote.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct DrawSummary {
+    /// Frames drawn.
+    pub frames: usize,
+    /// PNG files written.
+    pub png: usize,
+    /// Frames in the animation.
+    pub gif_frames: usize,
+    /// Wall time, seconds.
+    pub seconds: f64,
+}
+
+/// Frames in flight at once: painted in parallel, then appended to the animation in order.
+const BATCH: usize = 32;
+
+/// Draws `tracks` (and `masks`) over the colour frames of the sequence `seq` (any source
+/// [`rotrack_io::open_sequence`] opens: folders are read in parallel, recordings in order) into
+/// `out` as `opts` says. A track on a frame the sequence does not have is an error naming it.
+pub fn draw_sequence(
+    seq: &Path,
+    tracks: &[TrackOutput],
+    masks: &[TrackMask],
+    out: &Path,
+    opts: &DrawOptions,
+) -> Result<DrawSummary> {
+    let start = Instant::now();
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    // Folders with a seqinfo.ini and images: each frame's file is read on its own thread.
+    let folder = SeqInfo::read(seq)
+        .ok()
+        .filter(|i| seq.join(&i.im_dir).is_dir())
+        .map(|_| MotSequence::open(seq))
+        .transpose()?;
+    let mut source: Option<Box<dyn FrameSource>> = match folder {
+        Some(_) => None,
+        None => Some(rotrack_io::open_sequence(seq)?),
+    };
+    let info = match (&folder, &source) {
+        (Some(f), _) => f.info().clone(),
+        (None, Some(s)) => s.info().clone(),
+        (None, None) => unreachable!("one of the two is opened"),
+    };
+    let frames = info.seq_length;
+    if let Some(t) = tracks.iter().find(|t| t.frame == 0 || t.frame > frames) {
+        return Err(Error::frame(
+            t.frame,
+            format!(
+                "track {} is on frame {} but {} has frames 1..={frames}",
+                t.id,
+                t.frame,
+                seq.display()
+            ),
+        ));
+    }
+    let all = scenes(frames, tracks, masks, opts.style.trail);
+    let wanted = |f: u32| match &opts.png {
+        PngFrames::All => true,
+        PngFrames::None => false,
+        PngFrames::Only(list) => list.contains(&f),
+    };
+    let painter = Painter::new(opts.style.clone());
+    let mut gif: Option<GifWriter> = None;
+    let mut summary = DrawSummary::default();
+    let needed: Vec<&FrameScene> = all
+        .iter()
+        .filter(|s| opts.gif.is_some() || wanted(s.frame))
+        .collect();
+    for batch in needed.chunks(BATCH) {
+        // Load the batch's images: in parallel from files, in order from a recording.
+        let images: Vec<Result<ColorImage>> = match (&folder, source.as_mut()) {
+            (Some(f), _) => batch
+                .par_iter()
+                .map(|s| rotrack_io::images::load_color(&f.image_path(s.frame)))
+                .collect(),
+            (None, Some(src)) => batch
+                .iter()
+                .map(|s| next_color(src.as_mut(), s.frame, seq))
+                .collect(),
+            (None, None) => unreachable!("one of the two is opened"),
+        };
+        let painted: Vec<Result<ColorImage>> = batch
+            .par_iter()
+            .zip(images)
+            .map(|(scene, img)| {
+                let mut img = img?;
+                painter.paint(&mut img, scene);
+                if wanted(scene.frame) {
+                    let path = out.join(format!("{}{:06}.png", opts.png_prefix, scene.frame));
+                    save_png(&path, &img)?;
+                }
+                Ok(img)
+            })
+            .collect();
+        for (scene, img) in batch.iter().zip(painted) {
+            let img = img?;
+            summary.frames += 1;
+            summary.png += usize::from(wanted(scene.frame));
+            if let Some(path) = &opts.gif {
+                if gif.is_none() {
+                    let fps = opts.gif_fps.unwrap_or(info.frame_rate);
+                    gif = Some(GifWriter::create(
+                        path,
+                        img.width,
+                        img.height,
+                        opts.gif_scale,
+                        fps,
+                    )?);
+                }
+                if let Some(g) = gif.as_mut() {
+                    g.push(&img)?;
+                }
+            }
+        }
+    }
+    if let Some(g) = gif {
+        summary.gif_frames = g.finish()?;
+    }
+    summary.seconds = start.elapsed().as_secs_f64();
+    Ok(summary)
+}
+
+/// The colour image of frame `want` from a source read in order (frames before it are skipped).
+fn next_color(src: &mut dyn FrameSource, want: u32, seq: &Path) -> Result<ColorImage> {
+    loop {
+        let Some(frame) = src.next_frame(true) else {
+            return Err(Error::frame(
+                want,
+                format!("{} ended before this frame", seq.display()),
+            ));
+        };
+        let frame = frame?;
+        if frame.index < want {
+            continue;
+        }
+        return match frame.color {
+            Some(c) if frame.index == want => Ok(std::sync::Arc::unwrap_or_clone(c)),
+            _ => Err(Error::frame(
+                want,
+                format!("{} has no colour image for this frame", seq.display()),
+            )),
+        };
+    }
+}
+
+/// Writes `img` as a PNG with fast compression (a drawn frame is written once and looked at).
+pub fn save_png(path: &Path, img: &ColorImage) -> Result<()> {
+    use image::ImageEncoder as _;
+    let mut bytes = Vec::with_capacity(img.data.len() / 2);
+    image::codecs::png::PngEncoder::new_with_quality(
+        &mut bytes,
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::Sub,
+    )
+    .write_image(
+        &img.data,
+        img.width,
+        img.height,
+        image::ExtendedColorType::Rgb8,
+    )
+    .map_err(|e| Error::parse(path, 0, format!("cannot encode PNG: {e}")))?;
+    std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
+}
