@@ -1,5 +1,6 @@
 //! Bounded mutation tests of the parsers this project's configs and detections go through: a
-//! tracker config (parse, component tables, building every stage) and a MOTChallenge `det.txt`.
+//! tracker config (parse, component tables, building every stage), a MOTChallenge `det.txt`, and
+//! the points and masks CSVs that `rotrack draw` reads.
 //! Each mutated input must give a result or an error, never a panic. Mutations are single-byte
 //! replacements, deletions and truncations from a fixed-seed generator, so a failure reproduces.
 
@@ -107,6 +108,80 @@ fn mutated_det_files_never_panic() {
             }
             Ok(Err(e)) => assert!(e.to_string().contains("det.txt"), "{e}"),
             Err(_) => panic!("det.txt mutated to\n{m}\npanicked"),
+        }
+    }
+    assert!(ok > 100, "only {ok} mutations parsed");
+}
+
+/// Up to three mutations of `text`.
+fn mutate_some(text: &str, rng: &mut Lcg) -> String {
+    let mut m = text.to_string();
+    for _ in 0..=rng.next(3) {
+        if !m.is_empty() {
+            m = mutate(&m, rng);
+        }
+    }
+    m
+}
+
+#[test]
+fn mutated_points_files_never_panic() {
+    let text = "frame,id,u,v,depth_m,x,y,z,source\n\
+                1,3,320.50,240.00,2.0000,0.0100,0.0200,2.0000,center\n\
+                2,3,321.00,241.00,2.1000,0.0110,0.0210,2.1000,kept-offset\n\
+                2,4,100.00,50.00,0.0000,0.0000,0.0000,0.0000,no-depth\n\
+                3,3,322.00,242.00,2.2000,0.0120,0.0220,2.2000,held\n";
+    let path = Path::new("run.points.csv");
+    assert_eq!(
+        rotrack::locate::points::parse_points_csv(text, path)
+            .unwrap()
+            .len(),
+        4
+    );
+    let mut rng = Lcg(23);
+    let mut ok = 0usize;
+    for _ in 0..4000 {
+        let m = mutate_some(text, &mut rng);
+        match catch_unwind(|| rotrack::locate::points::parse_points_csv(&m, path)) {
+            Ok(Ok(rows)) => {
+                ok += 1;
+                assert!(rows
+                    .iter()
+                    .all(|r| r.frame >= 1 && r.point.depth_m.is_finite()));
+            }
+            Ok(Err(e)) => assert!(e.to_string().starts_with("run.points.csv:"), "{e}"),
+            Err(_) => panic!("points file mutated to\n{m}\npanicked"),
+        }
+    }
+    assert!(ok > 100, "only {ok} mutations parsed");
+}
+
+#[test]
+fn mutated_masks_files_never_panic() {
+    let text = "frame,id,x,y,width,height,runs\n\
+                4,2,10,3,3,2,0 2 3 1\n\
+                9,5,100,40,4,3,1 5 2 4\n";
+    let path = Path::new("run.masks.csv");
+    assert_eq!(
+        rotrack::locate::mask_file::parse_masks_csv(text, path)
+            .unwrap()
+            .len(),
+        2
+    );
+    let mut rng = Lcg(29);
+    let mut ok = 0usize;
+    for _ in 0..4000 {
+        let m = mutate_some(text, &mut rng);
+        match catch_unwind(|| rotrack::locate::mask_file::parse_masks_csv(&m, path)) {
+            Ok(Ok(masks)) => {
+                ok += 1;
+                for k in masks {
+                    assert_eq!(k.data.len(), (k.width * k.height) as usize);
+                    assert!(k.frame >= 1 && k.width >= 1 && k.height >= 1);
+                }
+            }
+            Ok(Err(e)) => assert!(e.to_string().starts_with("run.masks.csv:"), "{e}"),
+            Err(_) => panic!("masks file mutated to\n{m}\npanicked"),
         }
     }
     assert!(ok > 100, "only {ok} mutations parsed");

@@ -1,5 +1,6 @@
 //! A run drawn over its sequence: annotated PNG frames and an animated GIF ([`draw_sequence`]).
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -214,4 +215,54 @@ pub fn save_png(path: &Path, img: &ColorImage) -> Result<()> {
     )
     .map_err(|e| Error::parse(path, 0, format!("cannot encode PNG: {e}")))?;
     std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
+}
+
+/// The tracks of a results file (MOTChallenge format), with the points of a points file
+/// (`<out>.points.csv`) attached to their rows; errors name the file and line (a negative id, a
+/// second row of a track on one frame, a point without a result row).
+pub fn read_run(results: &Path, points: Option<&Path>) -> Result<Vec<TrackOutput>> {
+    let rows = rotrack_io::mot::read_rows(results)?;
+    let mut tracks = Vec::with_capacity(rows.len());
+    let mut at: HashMap<(u32, u64), usize> = HashMap::new();
+    for r in rows {
+        if r.id < 0 {
+            return Err(Error::parse(
+                results,
+                r.line,
+                format!("track id {} is negative", r.id),
+            ));
+        }
+        if at.insert((r.frame, r.id as u64), tracks.len()).is_some() {
+            return Err(Error::parse(
+                results,
+                r.line,
+                format!("a second row for track {} on frame {}", r.id, r.frame),
+            ));
+        }
+        tracks.push(TrackOutput {
+            frame: r.frame,
+            id: r.id as u64,
+            bbox: r.bbox,
+            score: r.conf,
+            point: None,
+        });
+    }
+    if let Some(p) = points {
+        for row in rotrack_locate::read_points_csv(p)? {
+            let Some(&i) = at.get(&(row.frame, row.id)) else {
+                return Err(Error::parse(
+                    p,
+                    row.line,
+                    format!(
+                        "track {} on frame {} is not in {}",
+                        row.id,
+                        row.frame,
+                        results.display()
+                    ),
+                ));
+            };
+            tracks[i].point = Some(row.point);
+        }
+    }
+    Ok(tracks)
 }

@@ -3,18 +3,19 @@
 //! variant of `configs/ablation` (the same files `rotrack ablate --configs configs/ablation` runs,
 //! embedded in the binary with the configs their `base` chains name) whose components are built into
 //! this binary on the same simulated detections, scores each against the ground truth and prints a
-//! comparison table. A few frames are drawn with the tracked boxes and ids into `<out>/annotated/`.
+//! comparison table. Four frames of each variant are drawn (`rotrack_viz`: boxes, ids, scores, 3D
+//! points, tails) into `<out>/annotated/`, with an animation of the first variant that has 3D points.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use rotrack::core::registry::kinds;
-use rotrack::core::{ColorImage, TrackOutput};
-use rotrack::io::images::{load_color, save_color};
+use rotrack::core::{TrackMask, TrackOutput};
 use rotrack::pipeline::{run_sequence, PipelineConfig, RunOptions};
 use rotrack_eval::{evaluate_sequence, point_metrics, BenchmarkChoice, PointRecord, SequenceInput};
 use rotrack_sim::{embedded, generate, Options, Scenario};
+use rotrack_viz::{draw_sequence, DrawOptions, PngFrames};
 
 /// Arguments of `rotrack demo`.
 #[derive(clap::Args)]
@@ -138,7 +139,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     std::fs::create_dir_all(&results_dir).with_context(|| results_dir.display().to_string())?;
     let gt_points = read_gt_points(&seq_dir)?;
     let mut rows = Vec::new();
-    let mut drawn: Vec<(String, Vec<TrackOutput>)> = Vec::new();
+    let mut drawn: Vec<(String, Vec<TrackOutput>, Vec<TrackMask>)> = Vec::new();
     let mut legend = Vec::new();
     for path in variants() {
         let cfg = match PipelineConfig::from_embedded(CONFIGS, path) {
@@ -161,7 +162,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             });
             continue;
         }
-        let result = (|| -> anyhow::Result<(Row, Vec<TrackOutput>)> {
+        let result = (|| -> anyhow::Result<(Row, Vec<TrackOutput>, Vec<TrackMask>)> {
             let run = run_sequence(&cfg, &seq_dir, &RunOptions::default())?;
             let slug: String = cfg
                 .name
@@ -198,11 +199,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     note,
                 },
                 run.tracks,
+                run.masks,
             ))
         })();
         match result {
-            Ok((row, tracks)) => {
-                drawn.push((cfg.name.clone(), tracks));
+            Ok((row, tracks, masks)) => {
+                drawn.push((cfg.name.clone(), tracks, masks));
                 rows.push(row);
             }
             Err(e) => rows.push(Row {
@@ -259,11 +261,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outln!("{name:<26} configs/{path}: {description}")?;
     }
     let annotated = out.join("annotated");
-    let written = annotate(&seq_dir, &annotated, summary.frames, &drawn)?;
+    let (written, gif) = annotate(&seq_dir, &annotated, summary.frames, &drawn)?;
     outln!()?;
     outln!("sequence:  {}", seq_dir.display())?;
     outln!("results:   {}", results_dir.display())?;
     outln!("annotated: {} ({written} frames)", annotated.display())?;
+    if let Some(g) = gif {
+        outln!("animation: {}", g.display())?;
+    }
     Ok(())
 }
 
@@ -344,113 +349,40 @@ fn point_error(tracks: &[TrackOutput], gt: &GtPoints) -> Option<(f64, Option<(f6
     Some((m.all.median_m, occluded))
 }
 
-/// Draws each variant's boxes and ids on four frames spread over the sequence.
+/// Draws each variant's tracks on four frames spread over the sequence (`<variant>_<frame>.png`),
+/// and the whole run of the first variant with 3D points as an animation (`<variant>.gif`).
+/// Returns the PNG files and the animation written.
 fn annotate(
     seq_dir: &Path,
     out: &Path,
     frames: u32,
-    runs: &[(String, Vec<TrackOutput>)],
-) -> anyhow::Result<usize> {
-    std::fs::create_dir_all(out).with_context(|| out.display().to_string())?;
+    runs: &[(String, Vec<TrackOutput>, Vec<TrackMask>)],
+) -> anyhow::Result<(usize, Option<PathBuf>)> {
     let picks: Vec<u32> = (1..=4).map(|i| (frames * i / 5).max(1)).collect();
+    let animated = runs
+        .iter()
+        .position(|(_, tracks, _)| tracks.iter().any(|t| t.point.is_some()));
     let mut n = 0;
-    for &f in &picks {
-        let base = load_color(&seq_dir.join("img1").join(format!("{f:06}.png")))?;
-        for (name, tracks) in runs {
-            let mut img = base.clone();
-            for t in tracks.iter().filter(|t| t.frame == f) {
-                let color = id_color(t.id);
-                draw_rect(&mut img, t.bbox.x1, t.bbox.y1, t.bbox.x2, t.bbox.y2, color);
-                draw_number(
-                    &mut img,
-                    t.bbox.x1 as i64 + 2,
-                    t.bbox.y1 as i64 + 2,
-                    t.id,
-                    color,
-                );
-            }
-            let slug: String = name
-                .chars()
-                .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
-                .collect();
-            save_color(&out.join(format!("{slug}_{f:06}.png")), &img)?;
-            n += 1;
+    let mut gif = None;
+    for (i, (name, tracks, masks)) in runs.iter().enumerate() {
+        let slug: String = name
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+            .collect();
+        let opts = DrawOptions {
+            png: PngFrames::Only(picks.clone()),
+            png_prefix: format!("{slug}_"),
+            gif: (animated == Some(i)).then(|| out.join(format!("{slug}.gif"))),
+            ..DrawOptions::default()
+        };
+        let s = draw_sequence(seq_dir, tracks, masks, out, &opts)
+            .with_context(|| format!("drawing {name}"))?;
+        n += s.png;
+        if s.gif_frames > 0 {
+            gif = opts.gif;
         }
     }
-    Ok(n)
-}
-
-fn id_color(id: u64) -> [u8; 3] {
-    const PALETTE: [[u8; 3]; 8] = [
-        [255, 60, 60],
-        [60, 220, 60],
-        [60, 120, 255],
-        [255, 220, 0],
-        [255, 0, 255],
-        [0, 230, 230],
-        [255, 140, 0],
-        [255, 255, 255],
-    ];
-    PALETTE[(id % 8) as usize]
-}
-
-fn put(img: &mut ColorImage, x: i64, y: i64, c: [u8; 3]) {
-    if x >= 0 && y >= 0 && (x as u32) < img.width && (y as u32) < img.height {
-        let i = (y as usize * img.width as usize + x as usize) * 3;
-        img.data[i..i + 3].copy_from_slice(&c);
-    }
-}
-
-fn draw_rect(img: &mut ColorImage, x1: f64, y1: f64, x2: f64, y2: f64, c: [u8; 3]) {
-    let (x1, y1, x2, y2) = (
-        x1.round() as i64,
-        y1.round() as i64,
-        x2.round() as i64,
-        y2.round() as i64,
-    );
-    for w in 0..2 {
-        for x in x1..=x2 {
-            put(img, x, y1 + w, c);
-            put(img, x, y2 - w, c);
-        }
-        for y in y1..=y2 {
-            put(img, x1 + w, y, c);
-            put(img, x2 - w, y, c);
-        }
-    }
-}
-
-/// A 3x5 pixel font for the digits, scaled 2x.
-fn draw_number(img: &mut ColorImage, x: i64, y: i64, n: u64, c: [u8; 3]) {
-    const DIGITS: [[u8; 5]; 10] = [
-        [7, 5, 5, 5, 7],
-        [2, 6, 2, 2, 7],
-        [7, 1, 7, 4, 7],
-        [7, 1, 7, 1, 7],
-        [5, 5, 7, 1, 1],
-        [7, 4, 7, 1, 7],
-        [7, 4, 7, 5, 7],
-        [7, 1, 1, 1, 1],
-        [7, 5, 7, 5, 7],
-        [7, 5, 7, 1, 7],
-    ];
-    for (k, ch) in n.to_string().bytes().enumerate() {
-        let glyph = DIGITS[(ch - b'0') as usize];
-        for (row, bits) in glyph.iter().enumerate() {
-            for col in 0..3 {
-                if bits & (4 >> col) != 0 {
-                    for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                        put(
-                            img,
-                            x + k as i64 * 8 + col * 2 + dx,
-                            y + row as i64 * 2 + dy,
-                            c,
-                        );
-                    }
-                }
-            }
-        }
-    }
+    Ok((n, gif))
 }
 
 #[cfg(test)]

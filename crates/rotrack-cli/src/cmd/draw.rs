@@ -2,11 +2,10 @@
 //! GIF (boxes coloured by id, `id score` labels, the tracking point by its source, mask outlines,
 //! trajectory tails, camera-frame XYZ).
 
-use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use anyhow::{bail, Context};
-use rotrack::core::{TrackMask, TrackOutput};
+use anyhow::Context;
+use rotrack::core::TrackMask;
 use rotrack_viz::{draw_sequence, DrawOptions, PngFrames, Style};
 
 /// Arguments of `rotrack draw`.
@@ -50,59 +49,9 @@ pub struct Args {
     pub font_size: f32,
 }
 
-/// The tracks of a results file, with the points of a points file attached (errors name the file
-/// and line).
-pub fn read_run(results: &Path, points: Option<&Path>) -> anyhow::Result<Vec<TrackOutput>> {
-    let rows = rotrack::io::mot::read_rows(results)?;
-    let mut tracks = Vec::with_capacity(rows.len());
-    let mut at: HashMap<(u32, u64), usize> = HashMap::new();
-    for r in rows {
-        if r.id < 0 {
-            bail!(
-                "{}:{}: track id {} is negative",
-                results.display(),
-                r.line,
-                r.id
-            );
-        }
-        if at.insert((r.frame, r.id as u64), tracks.len()).is_some() {
-            bail!(
-                "{}:{}: a second row for track {} on frame {}",
-                results.display(),
-                r.line,
-                r.id,
-                r.frame
-            );
-        }
-        tracks.push(TrackOutput {
-            frame: r.frame,
-            id: r.id as u64,
-            bbox: r.bbox,
-            score: r.conf,
-            point: None,
-        });
-    }
-    if let Some(p) = points {
-        for row in rotrack::locate::read_points_csv(p)? {
-            let Some(&i) = at.get(&(row.frame, row.id)) else {
-                bail!(
-                    "{}:{}: track {} on frame {} is not in {}",
-                    p.display(),
-                    row.line,
-                    row.id,
-                    row.frame,
-                    results.display()
-                );
-            };
-            tracks[i].point = Some(row.point);
-        }
-    }
-    Ok(tracks)
-}
-
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let tracks = read_run(&args.results, args.points.as_deref())?;
+    let tracks = rotrack_viz::read_run(&args.results, args.points.as_deref())?;
     let masks: Vec<TrackMask> = match &args.masks {
         Some(m) => rotrack::locate::read_masks_csv(m)?,
         None => Vec::new(),
