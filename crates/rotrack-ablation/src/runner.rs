@@ -35,6 +35,9 @@ pub struct AblationPlan {
     pub resume: bool,
     /// Show a progress bar.
     pub progress: bool,
+    /// Also write each job that runs as a Foxglove MCAP ([`viz_path`]; reused jobs are not
+    /// written again).
+    pub viz: bool,
 }
 
 /// One config of the plan.
@@ -193,6 +196,35 @@ pub fn results_path(out: &Path, config: &str, sequence: &str) -> PathBuf {
         .join(format!("{sequence}.txt"))
 }
 
+/// Where `ablate --viz` writes a job's Foxglove MCAP: `<out>/viz/<config>/<sequence>.mcap`.
+pub fn viz_path(out: &Path, config: &str, sequence: &str) -> PathBuf {
+    out.join("viz")
+        .join(config)
+        .join(format!("{sequence}.mcap"))
+}
+
+/// Writes a run as a Foxglove MCAP at `path` (the sequence is read again for its images).
+fn write_viz(
+    cfg: &PipelineConfig,
+    seq_dir: &Path,
+    out: &RunOutput,
+    path: &Path,
+) -> rotrack_core::Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| rotrack_core::Error::io(dir, e))?;
+    }
+    let mut source = rotrack_io::open_sequence_with(seq_dir, &cfg.input)?;
+    rotrack_viz::write_run(
+        path,
+        source.as_mut(),
+        &out.tracks,
+        &out.masks,
+        &out.warps,
+        rotrack_io::recording::ChunkCompression::Lz4,
+    )
+    .map(|_| ())
+}
+
 /// Runs one config on one sequence folder (normally [`run_sequence`]).
 pub type SequenceRunner<'a> =
     dyn Fn(&PipelineConfig, &Path, &RunOptions) -> rotrack_core::Result<RunOutput> + Sync + 'a;
@@ -279,6 +311,14 @@ fn run_job(
                     tracing::warn!(config = %entry.name, sequence = %sequence, error = %e, "writing results failed");
                     job.status = JobStatus::Failed(e.to_string());
                     return job;
+                }
+                if plan.viz {
+                    let path = viz_path(&plan.out, &entry.name, &sequence);
+                    if let Err(e) = write_viz(cfg, seq_dir, &out, &path) {
+                        tracing::warn!(config = %entry.name, sequence = %sequence, error = %e, "writing the Foxglove MCAP failed");
+                        job.status = JobStatus::Failed(e.to_string());
+                        return job;
+                    }
                 }
                 job.frames = out.frames;
                 job.timings = out.timings;

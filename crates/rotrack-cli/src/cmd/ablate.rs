@@ -27,6 +27,10 @@ pub struct Args {
     /// line saying why.
     #[arg(long)]
     pub resume: bool,
+    /// Also write each job as a Foxglove MCAP, `<out>/viz/<config>/<sequence>.mcap` (colour
+    /// frames, 2D annotations, 3D points, warps; see `rotrack run --viz`).
+    #[arg(long)]
+    pub viz: bool,
 }
 
 fn expand(paths: &[PathBuf], is_item: impl Fn(&Path) -> bool) -> anyhow::Result<Vec<PathBuf>> {
@@ -69,6 +73,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         frame_rate: args.frame_rate,
         resume: args.resume,
         progress: true,
+        viz: args.viz,
     };
     errln!(
         "running {} configs on {} sequences",
