@@ -100,3 +100,39 @@ fn gif_frame_640x480_half(b: Bencher) {
 fn font_rasterise_once() -> Painter {
     Painter::new(Style::default())
 }
+
+/// A folder sequence of `n` 640x480 PNG frames with five tracks on each, in a temporary folder.
+fn sequence(n: u32) -> (std::path::PathBuf, Vec<TrackOutput>) {
+    let dir = std::env::temp_dir().join(format!("rotrack-viz-seq-{}-{n}", std::process::id()));
+    std::fs::create_dir_all(dir.join("img1")).unwrap();
+    std::fs::write(
+        dir.join("seqinfo.ini"),
+        format!(
+            "[Sequence]\nname=bench\nimDir=img1\nframeRate=30\nseqLength={n}\nimWidth=640\nimHeight=480\nimExt=.png\n"
+        ),
+    )
+    .unwrap();
+    let img = frame();
+    for f in 1..=n {
+        rotrack_viz::draw::save_png(&dir.join(format!("img1/{f:06}.png")), &img).unwrap();
+    }
+    let scene = scene();
+    let tracks = (1..=n)
+        .flat_map(|f| scene.tracks.iter().map(move |t| TrackOutput { frame: f, ..*t }))
+        .collect();
+    (dir, tracks)
+}
+
+/// `rotrack draw`'s work on 64 frames: read each PNG, paint, write the PNG, and append to the GIF
+/// (frames per second = 64 / time).
+#[divan::bench(args = [true, false])]
+fn draw_sequence_64_frames(b: Bencher, gif: bool) {
+    let (seq, tracks) = sequence(64);
+    let out = seq.join("out");
+    let opts = rotrack_viz::DrawOptions {
+        gif: gif.then(|| out.join("a.gif")),
+        ..Default::default()
+    };
+    b.bench_local(|| rotrack_viz::draw_sequence(&seq, &tracks, &[], &out, &opts).unwrap());
+    let _ = std::fs::remove_dir_all(&seq);
+}

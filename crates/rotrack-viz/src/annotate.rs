@@ -73,7 +73,9 @@ pub fn scenes(
     for m in masks.iter().filter(|m| (1..=frames).contains(&m.frame)) {
         masks_by_frame.entry(m.frame).or_default().push(m.clone());
     }
-    let mut history: HashMap<u64, VecDeque<(u32, (f64, f64))>> = HashMap::new();
+    // Per track: (frame, box centre) of its recent frames.
+    type Tail = VecDeque<(u32, (f64, f64))>;
+    let mut history: HashMap<u64, Tail> = HashMap::new();
     let mut out = Vec::with_capacity(frames as usize);
     for frame in 1..=frames {
         let tracks = by_frame.remove(&frame).unwrap_or_default();

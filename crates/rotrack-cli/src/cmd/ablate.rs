@@ -174,6 +174,7 @@ mod tests {
             out: dir.join("out"),
             frame_rate: None,
             resume: false,
+            viz: false,
         }
     }
 
