@@ -118,7 +118,12 @@ fn sequence(n: u32) -> (std::path::PathBuf, Vec<TrackOutput>) {
     }
     let scene = scene();
     let tracks = (1..=n)
-        .flat_map(|f| scene.tracks.iter().map(move |t| TrackOutput { frame: f, ..*t }))
+        .flat_map(|f| {
+            scene
+                .tracks
+                .iter()
+                .map(move |t| TrackOutput { frame: f, ..*t })
+        })
         .collect();
     (dir, tracks)
 }

@@ -236,6 +236,7 @@ impl Painter {
                 self.font.line_height(),
             );
             let (x, y) = label_origin(&t.bbox, w, h, width, height);
+            let h0 = h;
             c.fill_rect(x, y, x + w as i64 - 1, y + h as i64 - 1, color, 255);
             self.font.draw(&mut c, x + pad, y, &text, text_on(color));
             if let (true, Some(p)) = (st.xyz, t.point) {
@@ -250,9 +251,22 @@ impl Painter {
                 );
                 // Under the box, inside the image.
                 let below = BBox::new(t.bbox.x1, t.bbox.y2 + 2.0 + h as f64, t.bbox.x2, 0.0);
-                let (x, y) = label_origin(&below, w, h, width, height);
-                c.fill_rect(x, y, x + w as i64 - 1, y + h as i64 - 1, [0, 0, 0], 170);
-                self.small.draw(&mut c, x + pad, y, &text, color);
+                let (bx, mut by) = label_origin(&below, w, h, width, height);
+                // A box below or above the image clamps both labels to the same edge: stack them.
+                let (lw, lh) = (self.font.width(&format!("#{} {:.2}", t.id, t.score)), h0);
+                let overlaps = bx < x + lw as i64 + 2 * pad
+                    && x < bx + w as i64
+                    && by < y + lh as i64
+                    && y < by + h as i64;
+                if overlaps {
+                    by = if y + (lh + h) as i64 <= height as i64 {
+                        y + lh as i64
+                    } else {
+                        (y - h as i64).max(0)
+                    };
+                }
+                c.fill_rect(bx, by, bx + w as i64 - 1, by + h as i64 - 1, [0, 0, 0], 170);
+                self.small.draw(&mut c, bx + pad, by, &text, color);
             }
         }
         if st.legend {
