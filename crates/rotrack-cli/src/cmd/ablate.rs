@@ -32,6 +32,10 @@ pub struct Args {
     /// warps when a sequence has them, else the first sparse-flow, ORB, ECC, replay or IMU variant).
     #[arg(long, value_name = "VARIANT")]
     pub motion_reference: Option<String>,
+    /// Also write each job as a Foxglove MCAP, `<out>/viz/<config>/<sequence>.mcap` (colour
+    /// frames, 2D annotations, 3D points, warps; see `rotrack run --viz`).
+    #[arg(long)]
+    pub viz: bool,
 }
 
 fn expand(paths: &[PathBuf], is_item: impl Fn(&Path) -> bool) -> anyhow::Result<Vec<PathBuf>> {
@@ -74,6 +78,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         frame_rate: args.frame_rate,
         resume: args.resume,
         progress: true,
+        viz: args.viz,
     };
     errln!(
         "running {} configs on {} sequences",
@@ -178,6 +183,7 @@ mod tests {
             frame_rate: None,
             resume: false,
             motion_reference: None,
+            viz: false,
         }
     }
 
