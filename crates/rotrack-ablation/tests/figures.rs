@@ -128,6 +128,7 @@ fn run(cfg: &PipelineConfig, dir: &Path, _: &RunOptions) -> rotrack_core::Result
             .collect(),
         locate: None,
         segments: None,
+        masks: Vec::new(),
     })
 }
 
