@@ -14,6 +14,7 @@ pub mod depth;
 pub mod error;
 pub mod geometry;
 pub mod gyro;
+pub mod gyro_fit;
 pub mod image;
 pub mod options;
 pub mod registry;

@@ -61,204 +61,31 @@
 //! | `[online] min_rotation_deg` | 3.0 | [0, 360] | an axis turned less over the window keeps its scale |
 //! | `[online] estimate_offset`, `estimate_scale` | true | | which to estimate |
 
+mod config;
 pub mod fit;
 mod online;
 
 use std::collections::VecDeque;
 
-use serde::{Deserialize, Serialize};
-
-use rotrack_core::gyro::{gyro_warp, integrate_gyro, AxisMap, RollOrigin, WarpModel};
+use rotrack_core::gyro::{gyro_warp, integrate_gyro};
+use rotrack_core::gyro_fit::ImageRotation;
 use rotrack_core::registry::BuildContext;
-use rotrack_core::rotation::{mat_mul, transpose, Mat3};
+use rotrack_core::rotation::mat_mul;
 use rotrack_core::{
     Affine2, Error, ImuSample, Intrinsics, MotionCompensator, MotionInput, Result, Warp,
 };
-use rotrack_imgproc::options::{int_in, odd_in, Interval};
 use rotrack_imgproc::sparse::{
     grid_corners, half_pyramid, track_seeded, GridCornerParams, SeededLkParams,
 };
 use rotrack_imgproc::{frame_gray, FeatureMask, GrayImage};
 
+pub use config::{GyroflowConfig, OnlineConfig, GYROFLOW_RANGES};
 pub use fit::ResidualModel;
 
 /// Referenced by the `rotrack` facade so that the linker keeps this crate's registration.
 pub fn link() {}
 
 const NAME: &str = "motion gyroflow";
-
-/// The `[online]` table: online estimation of the time offset and the gyro scale.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct OnlineConfig {
-    /// Whether to estimate at all.
-    pub enabled: bool,
-    /// Frames in the sliding window, 20 to 1000.
-    pub window_frames: usize,
-    /// Largest offset correction, seconds, in (0, 1].
-    pub max_offset_s: f64,
-    /// An axis that turned less than this over the window keeps its scale, degrees, in [0, 360].
-    pub min_rotation_deg: f64,
-    /// Estimate the time offset.
-    pub estimate_offset: bool,
-    /// Estimate the gyro scale.
-    pub estimate_scale: bool,
-}
-
-impl Default for OnlineConfig {
-    fn default() -> Self {
-        OnlineConfig {
-            enabled: false,
-            window_frames: 90,
-            max_offset_s: 0.1,
-            min_rotation_deg: 3.0,
-            estimate_offset: true,
-            estimate_scale: true,
-        }
-    }
-}
-
-/// Config of the `gyroflow` motion compensator; see the crate docs for each key.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct GyroflowConfig {
-    /// The gyro warp model.
-    pub model: WarpModel,
-    /// Centre of the paper model's roll.
-    pub roll_origin: RollOrigin,
-    /// Axis mapping and signs of the paper model.
-    pub axes: AxisMap,
-    /// Overrides the frame's IMU-to-camera rotation.
-    pub imu_to_camera: Option<Mat3>,
-    /// Overrides the frame's IMU clock offset, seconds.
-    pub time_offset_s: Option<f64>,
-    /// Gyro bias, rad/s, IMU frame.
-    pub gyro_bias: Option<[f64; 3]>,
-    /// Gyro scale per camera axis, each in [0.1, 10].
-    pub gyro_scale: [f64; 3],
-    /// Overrides the frame's intrinsics.
-    pub intrinsics: Option<Intrinsics>,
-    /// Longest tolerated time without an IMU sample (default: the frame interval).
-    pub max_gap_s: Option<f64>,
-    /// Integer downscale before tracking, 1 to 16.
-    pub downscale: u32,
-    /// Grid cells (at most one corner each), 4 to 2000.
-    pub max_corners: usize,
-    /// Candidates per cell side, 1 to 8.
-    pub corner_candidates: usize,
-    /// Smallest corner strength, in [0, 1e6].
-    pub corner_min_eigen: f64,
-    /// Keep corners out of the detection boxes.
-    pub mask_detections: bool,
-    /// Lucas-Kanade window side, odd, 3 to 51.
-    pub win_size: usize,
-    /// Pyramid levels above the base, 0 to 4.
-    pub max_level: usize,
-    /// Lucas-Kanade steps per level, 1 to 100.
-    pub max_iters: usize,
-    /// Lucas-Kanade step length to stop at, in [0, 10].
-    pub epsilon: f64,
-    /// The residual model.
-    pub residual: ResidualModel,
-    /// Inlier distance, full-resolution pixels, in (0, 100].
-    pub inlier_px: f64,
-    /// Fewest agreeing corners, 3 to 10000.
-    pub min_inliers: usize,
-    /// Smallest inlier fraction of the tracked corners, in [0, 1].
-    pub min_inlier_ratio: f64,
-    /// Largest correction at the image corners, pixels, in (0, 10000].
-    pub max_correction_px: f64,
-    /// Online estimation of the time offset and the gyro scale.
-    pub online: OnlineConfig,
-}
-
-impl Default for GyroflowConfig {
-    fn default() -> Self {
-        GyroflowConfig {
-            model: WarpModel::Paper,
-            roll_origin: RollOrigin::PrincipalPoint,
-            axes: AxisMap::default(),
-            imu_to_camera: None,
-            time_offset_s: None,
-            gyro_bias: None,
-            gyro_scale: [1.0; 3],
-            intrinsics: None,
-            max_gap_s: None,
-            downscale: 2,
-            max_corners: 160,
-            corner_candidates: 3,
-            corner_min_eigen: 4.0,
-            mask_detections: true,
-            win_size: 9,
-            max_level: 1,
-            max_iters: 8,
-            epsilon: 0.03,
-            residual: ResidualModel::TranslationScale,
-            inlier_px: 2.0,
-            min_inliers: 12,
-            min_inlier_ratio: 0.4,
-            max_correction_px: 40.0,
-            online: OnlineConfig::default(),
-        }
-    }
-}
-
-impl GyroflowConfig {
-    /// Checks every option against its range; the error names the key, the value and the range.
-    pub fn validate(&self) -> std::result::Result<(), String> {
-        if let Some(r) = &self.imu_to_camera {
-            let rrt = mat_mul(r, &transpose(r));
-            let off = (0..3)
-                .flat_map(|i| (0..3).map(move |j| (i, j)))
-                .map(|(i, j)| (rrt[i][j] - if i == j { 1.0 } else { 0.0 }).abs())
-                .fold(0.0, f64::max);
-            if !off.is_finite() || off > 1e-3 {
-                return Err("`imu_to_camera` is not a rotation matrix".into());
-            }
-        }
-        if self.time_offset_s.is_some_and(|t| !t.is_finite()) {
-            return Err("`time_offset_s` must be finite".into());
-        }
-        if self
-            .gyro_bias
-            .is_some_and(|b| !b.iter().all(|v| v.is_finite()))
-        {
-            return Err("`gyro_bias` must be finite".into());
-        }
-        for s in self.gyro_scale {
-            Interval::closed(0.1, 10.0).check("gyro_scale", s)?;
-        }
-        if let Some(g) = self.max_gap_s {
-            Interval::open_closed(0.0, 1e6).check("max_gap_s", g)?;
-        }
-        if let Some(k) = &self.intrinsics {
-            if !(k.fx > 0.0 && k.fy > 0.0 && k.cx.is_finite() && k.cy.is_finite()) {
-                return Err("`intrinsics` needs positive fx, fy and finite cx, cy".into());
-            }
-        }
-        let a = &self.axes;
-        if a.tx.axis == a.ty.axis || a.tx.axis == a.roll.axis || a.ty.axis == a.roll.axis {
-            return Err("`axes` tx, ty and roll must use three different axes".into());
-        }
-        int_in("downscale", self.downscale, 1..=16)?;
-        int_in("max_corners", self.max_corners, 4..=2000)?;
-        int_in("corner_candidates", self.corner_candidates, 1..=8)?;
-        Interval::closed(0.0, 1e6).check("corner_min_eigen", self.corner_min_eigen)?;
-        odd_in("win_size", self.win_size, 3..=51, false)?;
-        int_in("max_level", self.max_level, 0..=4)?;
-        int_in("max_iters", self.max_iters, 1..=100)?;
-        Interval::closed(0.0, 10.0).check("epsilon", self.epsilon)?;
-        Interval::open_closed(0.0, 100.0).check("inlier_px", self.inlier_px)?;
-        int_in("min_inliers", self.min_inliers, 3..=10_000)?;
-        Interval::closed(0.0, 1.0).check("min_inlier_ratio", self.min_inlier_ratio)?;
-        Interval::open_closed(0.0, 1e4).check("max_correction_px", self.max_correction_px)?;
-        let o = &self.online;
-        int_in("online.window_frames", o.window_frames, 20..=1000)?;
-        Interval::open_closed(0.0, 1.0).check("online.max_offset_s", o.max_offset_s)?;
-        Interval::closed(0.0, 360.0).check("online.min_rotation_deg", o.min_rotation_deg)?;
-        Ok(())
-    }
-}
 
 /// What happened on one frame.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -275,6 +102,13 @@ pub struct FrameReport {
     pub inliers: usize,
     /// Why the frame fell back to the gyro warp; `None` when the image check was applied.
     pub fallback: Option<String>,
+    /// Whether the significance gate kept the gyro warp (the fit was fine, but not needed).
+    pub gated: bool,
+    /// Median distance, over the fit's inliers, between the gyro-predicted and the tracked
+    /// positions (full-resolution pixels; 0 when nothing was fitted).
+    pub gyro_residual_px: f64,
+    /// The same median after the fitted correction.
+    pub fit_residual_px: f64,
     /// The residual warp applied on top of the gyro prediction (identity on a fallback).
     pub residual: Affine2,
     /// The time offset in use (configured + online correction), seconds.
@@ -306,6 +140,7 @@ pub struct GyroflowMotion {
     online: Option<online::OnlineEstimator>,
     report: FrameReport,
     failures: u64,
+    gated: u64,
     gyro_failures: u64,
     warned_no_imu: bool,
 }
@@ -331,6 +166,11 @@ fn up(q: [f32; 2], f: f64) -> [f64; 2] {
 fn down(p: (f64, f64), f: f64) -> [f32; 2] {
     let c = 0.5 / f - 0.5;
     [(p.0 / f + c) as f32, (p.1 / f + c) as f32]
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
 /// `residual ∘ gyro`.
@@ -360,12 +200,7 @@ fn image_angles(w: &Warp, k: &Intrinsics) -> [f64; 3] {
 impl GyroflowMotion {
     /// A compensator for `cfg`; an invalid config is an [`Error::Config`] naming the key.
     pub fn new(cfg: GyroflowConfig) -> Result<Self> {
-        cfg.validate().map_err(|message| Error::Config {
-            role: String::new(),
-            kind: String::new(),
-            source_name: String::new(),
-            message,
-        })?;
+        check(&cfg)?;
         let lk = SeededLkParams {
             win_size: cfg.win_size,
             max_level: cfg.max_level,
@@ -375,6 +210,7 @@ impl GyroflowMotion {
         };
         let online = cfg.online.enabled.then(|| online::OnlineEstimator {
             window: cfg.online.window_frames,
+            every: cfg.online.every_frames,
             max_offset_s: cfg.online.max_offset_s,
             min_rotation_rad: cfg.online.min_rotation_deg.to_radians(),
             estimate_offset: cfg.online.estimate_offset,
@@ -382,6 +218,7 @@ impl GyroflowMotion {
             delta: 0.0,
             scale: cfg.gyro_scale,
             obs: VecDeque::new(),
+            pushed: 0,
             updates: 0,
         });
         Ok(GyroflowMotion {
@@ -395,6 +232,7 @@ impl GyroflowMotion {
             online,
             report: FrameReport::default(),
             failures: 0,
+            gated: 0,
             gyro_failures: 0,
             warned_no_imu: false,
         })
@@ -403,6 +241,11 @@ impl GyroflowMotion {
     /// What happened on the last frame (corners, inliers, fallback, the offset and scale in use).
     pub fn report(&self) -> &FrameReport {
         &self.report
+    }
+
+    /// Frames where the significance gate kept the gyro warp (not counted in `failures()`).
+    pub fn gated_frames(&self) -> u64 {
+        self.gated
     }
 
     /// Frames whose gyro could not be integrated (predicted by the identity instead).
@@ -528,6 +371,8 @@ impl GyroflowMotion {
         full: (f64, f64),
         report: &mut FrameReport,
     ) -> std::result::Result<Affine2, String> {
+        report.gyro_residual_px = 0.0;
+        report.fit_residual_px = 0.0;
         let f = self.cfg.downscale as f64;
         report.corners = prev.corners.len();
         if prev.corners.len() < self.cfg.min_inliers {
@@ -572,6 +417,19 @@ impl GyroflowMotion {
         )
         .ok_or_else(|| format!("no residual fit from {} tracked corners", pr.len()))?;
         report.inliers = fit.inliers;
+        let (mut r0, mut r1) = (Vec::new(), Vec::new());
+        for (p, o) in pr.iter().zip(&ob) {
+            let (u, v) = fit.warp.apply(p[0], p[1]);
+            let e1 = (o[0] - u).hypot(o[1] - v);
+            if e1 < self.cfg.inlier_px {
+                r0.push((o[0] - p[0]).hypot(o[1] - p[1]));
+                r1.push(e1);
+            }
+        }
+        if !r0.is_empty() {
+            report.gyro_residual_px = median(&mut r0);
+            report.fit_residual_px = median(&mut r1);
+        }
         if fit.inliers < self.cfg.min_inliers
             || (fit.inliers as f64) < self.cfg.min_inlier_ratio * pr.len() as f64
         {
@@ -644,14 +502,28 @@ impl MotionCompensator for GyroflowMotion {
         } else {
             full
         };
+        let mut measured = None;
         let warp = match self.previous.take() {
             None => Warp::IDENTITY,
             Some(prev) => {
                 let r = self.refine(&prev, &pyramid, &pred, full, &mut report);
                 match r {
                     Ok(res) => {
-                        report.residual = res;
-                        compose(&res, &pred)
+                        measured = Some(compose(&res, &pred));
+                        // The significance gate: a correction the corners do not clearly call
+                        // for (parallax, LK noise) is not applied; the gyro is kept.
+                        let g = report.gyro_residual_px;
+                        let significant = !report.gyro
+                            || (g > self.cfg.gate_px
+                                && report.fit_residual_px <= (1.0 - self.cfg.gate_gain) * g);
+                        if significant {
+                            report.residual = res;
+                            compose(&res, &pred)
+                        } else {
+                            report.gated = true;
+                            self.gated += 1;
+                            pred
+                        }
                     }
                     Err(why) => {
                         self.failures += 1;
@@ -686,24 +558,30 @@ impl MotionCompensator for GyroflowMotion {
         let mask = FeatureMask::for_frame(size.0, size.1, 0.02, dets, ds as f64);
         let corners = grid_corners(&pyramid[0], Some(&mask), &params);
         self.previous = Some(Previous { pyramid, corners });
-        // Online estimation from the frames the image check accepted.
-        if let (Some((t0, t1)), true, Some(k)) = (
-            interval,
-            report.fallback.is_none() && t1_gt(interval),
+        // Online estimation from the frames whose corners gave a fit (gated or not).
+        if let (Some((t0, t1)), Some(m), Some(k)) = (
+            interval.filter(|(a, b)| b > a),
+            measured,
             self.cfg.intrinsics.or(frame.intrinsics),
         ) {
             let r = self
                 .cfg
                 .imu_to_camera
                 .or(frame.imu_extrinsics.map(|e| e.imu_to_camera));
-            let bias = self.cfg.gyro_bias.unwrap_or([0.0; 3]);
             if let (Some(est), Some(r)) = (self.online.as_mut(), r) {
-                est.push(online::Observation {
+                est.push(ImageRotation {
                     t0,
                     t1,
-                    b: image_angles(&warp, &k),
+                    angles: image_angles(&m, &k),
                 });
-                est.update(self.history.make_contiguous(), &r, &bias);
+                if est.update(self.history.make_contiguous(), &r) {
+                    tracing::debug!(
+                        frame = frame.index,
+                        offset_s = est.delta,
+                        scale = ?est.scale,
+                        "{NAME}: online estimate"
+                    );
+                }
                 report.gyro_scale = est.scale;
             }
         }
@@ -723,9 +601,13 @@ impl MotionCompensator for GyroflowMotion {
     }
 }
 
-/// Whether an interval is a real one (not the first frame's).
-fn t1_gt(interval: Option<(f64, f64)>) -> bool {
-    interval.is_some_and(|(a, b)| b > a)
+fn check(cfg: &GyroflowConfig) -> Result<()> {
+    cfg.validate().map_err(|message| Error::Config {
+        role: String::new(),
+        kind: String::new(),
+        source_name: String::new(),
+        message,
+    })
 }
 
 fn build(cfg: GyroflowConfig, _ctx: &BuildContext) -> Result<Box<dyn MotionCompensator>> {
@@ -737,6 +619,8 @@ rotrack_core::register_component! {
     kind: "gyroflow",
     summary: "gyro-aided CMC: the gyro's warp checked and corrected by a few background corners tracked from their gyro-predicted positions; falls back to the gyro",
     config: GyroflowConfig,
+    ranges: GYROFLOW_RANGES,
+    validate: check,
     build: build,
 }
 

@@ -1,7 +1,7 @@
 use std::sync::Arc;
 
 use super::*;
-use rotrack_core::gyro::IntervalRotation;
+use rotrack_core::gyro::{AxisMap, IntervalRotation, RollOrigin, WarpModel};
 use rotrack_core::rotation::{exp_so3, IDENTITY3};
 use rotrack_core::{BBox, ColorImage, Detection, Frame, ImuExtrinsics};
 

@@ -1,0 +1,205 @@
+//! The `gyroflow` kind's config, its stated option ranges ([`GYROFLOW_RANGES`]) and their checks.
+
+use serde::{Deserialize, Serialize};
+
+use rotrack_core::gyro::{AxisMap, RollOrigin, WarpModel};
+use rotrack_core::options::{check_config, int_in, Interval, Rule};
+use rotrack_core::rotation::{mat_mul, transpose, Mat3};
+use rotrack_core::Intrinsics;
+
+use crate::fit::ResidualModel;
+
+/// The stated ranges of the top-level numeric options (the `[online]` table is checked by
+/// [`OnlineConfig::validate`]).
+pub const GYROFLOW_RANGES: &[Rule] = &[
+    Rule::reals("gyro_scale", Interval::closed(0.1, 10.0)),
+    Rule::real("max_gap_s", Interval::open_closed(0.0, 1e6)),
+    Rule::int("downscale", 1, 16),
+    Rule::int("max_corners", 4, 2000),
+    Rule::int("corner_candidates", 1, 8),
+    Rule::real("corner_min_eigen", Interval::closed(0.0, 1e6)),
+    Rule::odd("win_size", 3, 51, false),
+    Rule::int("max_level", 0, 4),
+    Rule::int("max_iters", 1, 100),
+    Rule::real("epsilon", Interval::closed(0.0, 10.0)),
+    Rule::real("inlier_px", Interval::open_closed(0.0, 100.0)),
+    Rule::int("min_inliers", 3, 10_000),
+    Rule::real("min_inlier_ratio", Interval::closed(0.0, 1.0)),
+    Rule::real("max_correction_px", Interval::open_closed(0.0, 1e4)),
+    Rule::real("gate_px", Interval::closed(0.0, 100.0)),
+    Rule::real("gate_gain", Interval::closed(0.0, 1.0)),
+];
+
+/// The `[online]` table: online estimation of the time offset and the gyro scale.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OnlineConfig {
+    /// Whether to estimate at all.
+    pub enabled: bool,
+    /// Frames in the sliding window, 20 to 1000.
+    pub window_frames: usize,
+    /// Largest offset correction, seconds, in (0, 1].
+    pub max_offset_s: f64,
+    /// An axis that turned less than this over the window keeps its scale, degrees, in [0, 360].
+    pub min_rotation_deg: f64,
+    /// Estimate the time offset.
+    pub estimate_offset: bool,
+    /// Estimate the gyro scale.
+    pub estimate_scale: bool,
+    /// Frames between two offset searches, 1 to 1000.
+    pub every_frames: usize,
+}
+
+impl Default for OnlineConfig {
+    fn default() -> Self {
+        OnlineConfig {
+            enabled: false,
+            window_frames: 90,
+            max_offset_s: 0.1,
+            min_rotation_deg: 3.0,
+            estimate_offset: true,
+            estimate_scale: true,
+            every_frames: 10,
+        }
+    }
+}
+
+/// Config of the `gyroflow` motion compensator; see the crate docs for each key.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GyroflowConfig {
+    /// The gyro warp model.
+    pub model: WarpModel,
+    /// Centre of the paper model's roll.
+    pub roll_origin: RollOrigin,
+    /// Axis mapping and signs of the paper model.
+    pub axes: AxisMap,
+    /// Overrides the frame's IMU-to-camera rotation.
+    pub imu_to_camera: Option<Mat3>,
+    /// Overrides the frame's IMU clock offset, seconds.
+    pub time_offset_s: Option<f64>,
+    /// Gyro bias, rad/s, IMU frame.
+    pub gyro_bias: Option<[f64; 3]>,
+    /// Gyro scale per camera axis, each in [0.1, 10].
+    pub gyro_scale: [f64; 3],
+    /// Overrides the frame's intrinsics.
+    pub intrinsics: Option<Intrinsics>,
+    /// Longest tolerated time without an IMU sample (default: the frame interval).
+    pub max_gap_s: Option<f64>,
+    /// Integer downscale before tracking, 1 to 16.
+    pub downscale: u32,
+    /// Grid cells (at most one corner each), 4 to 2000.
+    pub max_corners: usize,
+    /// Candidates per cell side, 1 to 8.
+    pub corner_candidates: usize,
+    /// Smallest corner strength, in [0, 1e6].
+    pub corner_min_eigen: f64,
+    /// Keep corners out of the detection boxes.
+    pub mask_detections: bool,
+    /// Lucas-Kanade window side, odd, 3 to 51.
+    pub win_size: usize,
+    /// Pyramid levels above the base, 0 to 4.
+    pub max_level: usize,
+    /// Lucas-Kanade steps per level, 1 to 100.
+    pub max_iters: usize,
+    /// Lucas-Kanade step length to stop at, in [0, 10].
+    pub epsilon: f64,
+    /// The residual model.
+    pub residual: ResidualModel,
+    /// Inlier distance, full-resolution pixels, in (0, 100].
+    pub inlier_px: f64,
+    /// Fewest agreeing corners, 3 to 10000.
+    pub min_inliers: usize,
+    /// Smallest inlier fraction of the tracked corners, in [0, 1].
+    pub min_inlier_ratio: f64,
+    /// Largest correction at the image corners, pixels, in (0, 10000].
+    pub max_correction_px: f64,
+    /// Significance gate: the gyro-only prediction's median residual over the fit's inliers must
+    /// exceed this (full-resolution pixels, in [0, 100]) for the correction to be applied.
+    pub gate_px: f64,
+    /// Significance gate: the correction must cut that median residual by at least this fraction,
+    /// in [0, 1].
+    pub gate_gain: f64,
+    /// Online estimation of the time offset and the gyro scale.
+    pub online: OnlineConfig,
+}
+
+impl OnlineConfig {
+    /// Checks the `[online]` table's ranges (keys named `online.<key>`).
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        int_in("online.window_frames", self.window_frames, 20..=1000)?;
+        Interval::open_closed(0.0, 1.0).check("online.max_offset_s", self.max_offset_s)?;
+        Interval::closed(0.0, 360.0).check("online.min_rotation_deg", self.min_rotation_deg)?;
+        int_in("online.every_frames", self.every_frames, 1..=1000)?;
+        Ok(())
+    }
+}
+
+impl Default for GyroflowConfig {
+    fn default() -> Self {
+        GyroflowConfig {
+            model: WarpModel::Paper,
+            roll_origin: RollOrigin::PrincipalPoint,
+            axes: AxisMap::default(),
+            imu_to_camera: None,
+            time_offset_s: None,
+            gyro_bias: None,
+            gyro_scale: [1.0; 3],
+            intrinsics: None,
+            max_gap_s: None,
+            downscale: 2,
+            max_corners: 160,
+            corner_candidates: 3,
+            corner_min_eigen: 4.0,
+            mask_detections: true,
+            win_size: 9,
+            max_level: 1,
+            max_iters: 8,
+            epsilon: 0.03,
+            residual: ResidualModel::TranslationScale,
+            inlier_px: 2.0,
+            min_inliers: 12,
+            min_inlier_ratio: 0.4,
+            max_correction_px: 40.0,
+            gate_px: 1.5,
+            gate_gain: 0.5,
+            online: OnlineConfig::default(),
+        }
+    }
+}
+
+impl GyroflowConfig {
+    /// Checks every option against its range; the error names the key, the value and the range.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        if let Some(r) = &self.imu_to_camera {
+            let rrt = mat_mul(r, &transpose(r));
+            let off = (0..3)
+                .flat_map(|i| (0..3).map(move |j| (i, j)))
+                .map(|(i, j)| (rrt[i][j] - if i == j { 1.0 } else { 0.0 }).abs())
+                .fold(0.0, f64::max);
+            if !off.is_finite() || off > 1e-3 {
+                return Err("`imu_to_camera` is not a rotation matrix".into());
+            }
+        }
+        if self.time_offset_s.is_some_and(|t| !t.is_finite()) {
+            return Err("`time_offset_s` must be finite".into());
+        }
+        if self
+            .gyro_bias
+            .is_some_and(|b| !b.iter().all(|v| v.is_finite()))
+        {
+            return Err("`gyro_bias` must be finite".into());
+        }
+        if let Some(k) = &self.intrinsics {
+            if !(k.fx > 0.0 && k.fy > 0.0 && k.cx.is_finite() && k.cy.is_finite()) {
+                return Err("`intrinsics` needs positive fx, fy and finite cx, cy".into());
+            }
+        }
+        let a = &self.axes;
+        if a.tx.axis == a.ty.axis || a.tx.axis == a.roll.axis || a.ty.axis == a.roll.axis {
+            return Err("`axes` tx, ty and roll must use three different axes".into());
+        }
+        check_config(GYROFLOW_RANGES, self)?;
+        self.online.validate()
+    }
+}
