@@ -117,6 +117,35 @@ pub fn half_pyramid(img: GrayImage, levels: usize) -> Vec<GrayImage> {
 }
 
 /// The settings of [`track_seeded`].
+/// Fills `out` (`side x side`, row-major) with the bilinear samples of `img` at
+/// `(x + u - r, y + v - r)`, `r = side / 2`: one set of weights for the whole window (its pixels
+/// share the sub-pixel phase), clamped sampling only where the window leaves the image.
+fn sample_window(img: &GrayImage, x: f32, y: f32, side: usize, out: &mut [f32]) {
+    let r = (side / 2) as f32;
+    let (ox, oy) = (x - r, y - r);
+    let (fx, fy) = (ox.floor(), oy.floor());
+    let (ax, ay) = (ox - fx, oy - fy);
+    let (x0, y0) = (fx as isize, fy as isize);
+    let w = img.width;
+    if x0 >= 0 && y0 >= 0 && x0 as usize + side < w && y0 as usize + side < img.height {
+        let (w00, w10) = ((1.0 - ax) * (1.0 - ay), ax * (1.0 - ay));
+        let (w01, w11) = ((1.0 - ax) * ay, ax * ay);
+        let d = &img.data;
+        for (v, row) in out.chunks_exact_mut(side).enumerate() {
+            let base = (y0 as usize + v) * w + x0 as usize;
+            let top = &d[base..base + side + 1];
+            let bot = &d[base + w..base + w + side + 1];
+            for (u, o) in row.iter_mut().enumerate() {
+                *o = w00 * top[u] + w10 * top[u + 1] + w01 * bot[u] + w11 * bot[u + 1];
+            }
+        }
+    } else {
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = img.sample(ox + (k % side) as f32, oy + (k / side) as f32);
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SeededLkParams {
     /// Window side, pixels (odd).
@@ -149,12 +178,12 @@ pub fn track_seeded(
         return vec![None; points.len()];
     }
     let win = p.win_size.max(3) | 1;
-    let r = (win / 2) as isize;
     let pw = win + 2;
     let mut patch = vec![0.0f32; pw * pw];
     let mut t = vec![0.0f32; win * win];
     let mut gx = vec![0.0f32; win * win];
     let mut gy = vec![0.0f32; win * win];
+    let mut cur = vec![0.0f32; win * win];
     let n = (win * win) as f32;
     let mut out = Vec::with_capacity(points.len());
     'points: for (pt, seed) in points.iter().zip(seeds) {
@@ -167,10 +196,7 @@ pub fn track_seeded(
                 guess = [seed[0] * scale, seed[1] * scale];
             }
             // Template with a one-pixel ring for the gradients.
-            for (k, v) in patch.iter_mut().enumerate() {
-                let (u, w) = ((k % pw) as isize - r - 1, (k / pw) as isize - r - 1);
-                *v = pi.sample(px + u as f32, py + w as f32);
-            }
+            sample_window(pi, px, py, pw, &mut patch);
             let (mut a, mut b, mut c) = (0.0f32, 0.0f32, 0.0f32);
             for k in 0..win * win {
                 let (u, w) = (k % win + 1, k / win + 1);
@@ -199,9 +225,9 @@ pub fn track_seeded(
                     continue 'points;
                 }
                 let (mut ex, mut ey) = (0.0f32, 0.0f32);
+                sample_window(ni, guess[0], guess[1], win, &mut cur);
                 for k in 0..win * win {
-                    let (u, w) = ((k % win) as isize - r, (k / win) as isize - r);
-                    let e = ni.sample(guess[0] + u as f32, guess[1] + w as f32) - t[k];
+                    let e = cur[k] - t[k];
                     ex += gx[k] * e;
                     ey += gy[k] * e;
                 }

@@ -115,6 +115,30 @@ fn score(seq: &Seq, comp: &mut dyn MotionCompensator) -> Result<(f64, f64, u64)>
     ))
 }
 
+/// [`score`] for a gyroflow compensator, plus the frames its gate kept on the gyro and the median
+/// over frames of the gyro-only residual at the corners (px).
+fn score_gf(seq: &Seq, comp: &mut GyroflowMotion) -> Result<(f64, u64, f64)> {
+    let mut errs = Vec::new();
+    let mut r0 = Vec::new();
+    for (k, f) in seq.frames.iter().enumerate() {
+        let w = comp.estimate(&MotionInput {
+            frame: f,
+            detections: &seq.dets[k],
+        })?;
+        if k > 0 {
+            errs.push(error(&w, &seq.truth[k], f.width as f64, f.height as f64));
+            r0.push(comp.report().gyro_residual_px);
+        }
+    }
+    r0.sort_by(f64::total_cmp);
+    let n = errs.len().max(1) as f64;
+    Ok((
+        errs.iter().sum::<f64>() / n,
+        comp.gated_frames(),
+        r0.get(r0.len() / 2).copied().unwrap_or(0.0),
+    ))
+}
+
 const METHODS: &[(&str, &str)] = &[
     ("none", "kind = \"none\""),
     ("imu paper", "kind = \"imu\"\nmodel = \"paper\""),
@@ -204,11 +228,12 @@ fn main() -> Result<()> {
 /// Gyroflow on the shaky sequences with a wrong offset in camera.toml and a wrong gyro scale.
 fn wrong_calibration(out: &Path, clean: &[Seq], pool: &rayon::ThreadPool) -> Result<()> {
     println!();
-    println!("| camera.toml offset | gyro_scale | online | error px | final offset ms | final scale x, y, z |");
-    println!("|---|---|---|---|---|---|");
+    println!("| camera.toml offset | gyro_scale | online | error px | gated frames | median gyro residual px | final offset ms | final scale x, y, z |");
+    println!("|---|---|---|---|---|---|---|---|");
     for (offset, scale) in [(0.0, 1.0), (0.04, 0.8), (-0.04, 0.8)] {
         for online in [false, true] {
             let (mut e, mut offs, mut scales) = (0.0, Vec::new(), Vec::new());
+            let (mut gated, mut med) = (Vec::new(), Vec::new());
             for base in clean {
                 let owned = if offset == 0.0 {
                     None
@@ -230,15 +255,19 @@ fn wrong_calibration(out: &Path, clean: &[Seq], pool: &rayon::ThreadPool) -> Res
                 };
                 cfg.online.enabled = online;
                 let mut comp = GyroflowMotion::new(cfg)?;
-                let (se, _, _) = pool.install(|| score(seq, &mut comp))?;
+                let (se, g, m) = pool.install(|| score_gf(seq, &mut comp))?;
                 e += se / clean.len() as f64;
+                gated.push(g.to_string());
+                med.push(format!("{m:.2}"));
                 offs.push(format!("{:.1}", comp.report().time_offset_s * 1000.0));
                 let s = comp.gyro_scale();
                 scales.push(format!("{:.3}/{:.3}/{:.3}", s[0], s[1], s[2]));
             }
             println!(
-                "| {:+.0} ms | {scale} | {online} | {e:.3} | {} | {} |",
+                "| {:+.0} ms | {scale} | {online} | {e:.3} | {} | {} | {} | {} |",
                 offset * 1000.0,
+                gated.join(", "),
+                med.join(", "),
                 offs.join(", "),
                 scales.join(", ")
             );

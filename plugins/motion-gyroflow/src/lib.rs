@@ -25,14 +25,23 @@
 //! image-only: the prediction is then the identity. A frame whose gyro cannot be integrated (a
 //! gap) is predicted by the identity, counted in [`GyroflowMotion::gyro_failures`].
 //!
+//! **Significance gate.** Even when the corners agree, the correction is applied only when it is
+//! statistically called for: the gyro-only prediction's median residual over the fit's inliers
+//! must exceed `gate_px` (well above the Lucas-Kanade noise and the parallax of a walking robot),
+//! and the correction must cut it by at least the fraction `gate_gain`. Otherwise the frame keeps
+//! the gyro warp; such frames are counted by [`GyroflowMotion::gated_frames`], not as failures.
+//! When the gyro is right, the only image motion left is translation parallax, which the
+//! rotation-only truth excludes: chasing it would add error.
+//!
 //! Optional online estimation (`[online] enabled = true`, [`online`]): the IMU-camera time offset
-//! and the per-axis gyro scale, tracked over a sliding window of frames from the image-measured
-//! rotations; the estimates are used for the next frames and reported ([`GyroflowMotion::report`]).
+//! (a 1 ms grid search over `±max_offset_s`, as `rotrack calibrate` does offline:
+//! [`rotrack_core::gyro_fit`]) and the per-axis gyro scale (least squares at that offset), over a
+//! sliding window of frames from the image-measured rotations (gated frames included); the estimates are used for the next frames and reported ([`GyroflowMotion::report`]).
 //! An offset correction that needs gyro samples the reader has not delivered yet (the reader cuts
 //! each frame's window at its configured offset) holds the newest rate for that part.
 //!
-//! Config keys (defaults; numeric ranges are checked when built, the error naming the key, the value
-//! and the range):
+//! Config keys (defaults; numeric ranges, [`GYROFLOW_RANGES`] and the `[online]` table's, are checked
+//! by `rotrack check` and when built, the error naming the key, the value and the range):
 //!
 //! | key | default | range | meaning |
 //! |---|---|---|---|
@@ -55,10 +64,13 @@
 //! | `min_inliers` | 12 | 3 to 10000 | fewer agreeing corners fall back to the gyro |
 //! | `min_inlier_ratio` | 0.4 | [0, 1] | a smaller inlier fraction falls back to the gyro |
 //! | `max_correction_px` | 40 | (0, 10000] | a larger correction (at the image corners) falls back |
+//! | `gate_px` | 1.5 | [0, 100] | the gyro-only median residual (px) the correction needs |
+//! | `gate_gain` | 0.5 | [0, 1] | the fraction of it the correction must remove |
 //! | `[online] enabled` | false | | estimate time offset and gyro scale online |
 //! | `[online] window_frames` | 90 | 20 to 1000 | frames in the estimation window |
 //! | `[online] max_offset_s` | 0.1 | (0, 1] | largest offset correction |
 //! | `[online] min_rotation_deg` | 3.0 | [0, 360] | an axis turned less over the window keeps its scale |
+//! | `[online] every_frames` | 10 | 1 to 1000 | frames between two offset searches |
 //! | `[online] estimate_offset`, `estimate_scale` | true | | which to estimate |
 
 mod config;
