@@ -255,3 +255,44 @@ fn bad_config_values_are_refused_naming_the_key() {
     let back: GyroflowConfig = rotrack_core::registry::parse_config(&d).unwrap();
     assert_eq!(back, GyroflowConfig::default());
 }
+
+#[test]
+fn the_gate_keeps_a_right_gyro_and_ignores_small_parallax() {
+    // The gyro's 3 px per frame to the left is right; the corners show 0.5 px more (parallax the
+    // rotation-only truth excludes): below `gate_px`, so the gyro warp is kept, not "corrected".
+    let rate = 0.3;
+    let mut comp = GyroflowMotion::new(GyroflowConfig::default()).unwrap();
+    let frames: Vec<Frame> = (0..3)
+        .map(|k| {
+            frame(
+                k,
+                image((-3.5 * k as f64, 0.3 * k as f64), false),
+                rate,
+                true,
+            )
+        })
+        .collect();
+    let warps = run(&mut comp, &frames, &[]);
+    let Warp::Affine(g) = gyro_only(rate) else {
+        panic!("the paper model is an affine")
+    };
+    for w in &warps[1..] {
+        assert!(err(w, &g) < 1e-9, "not the gyro warp: {w:?}");
+    }
+    let r = comp.report();
+    assert!(r.gated && r.fallback.is_none(), "{r:?}");
+    assert!(
+        r.gyro_residual_px > 0.3 && r.gyro_residual_px < 1.5,
+        "{r:?}"
+    );
+    assert_eq!((comp.gated_frames(), comp.failures()), (2, 0));
+    // With the gate open (`gate_px = 0`), the same corners are followed.
+    let cfg = GyroflowConfig {
+        gate_px: 0.0,
+        ..Default::default()
+    };
+    let mut comp = GyroflowMotion::new(cfg).unwrap();
+    let warps = run(&mut comp, &frames, &[]);
+    assert!(err(&warps[2], &Affine2::translation(-3.5, 0.3)) < 0.1);
+    assert_eq!(comp.gated_frames(), 0);
+}
