@@ -231,8 +231,8 @@ mod tests {
             .collect();
         let fit = fit_offset_scale(&image, &gi, 0.1, 0.001, 10).unwrap();
         assert!((fit.offset_s - true_off).abs() < 5e-4, "{fit:?}");
-        for i in 0..3 {
-            assert!((fit.scale[i] - s[i]).abs() < 1e-2, "{fit:?}");
+        for (got, want) in fit.scale.iter().zip(s) {
+            assert!((got - want).abs() < 1e-2, "{fit:?}");
         }
     }
 }

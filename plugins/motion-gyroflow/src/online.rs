@@ -55,7 +55,10 @@ impl OnlineEstimator {
     /// Returns whether it updated.
     pub fn update(&mut self, samples: &[ImuSample], r: &Mat3) -> bool {
         let min_frames = (self.window / 3).max(20);
-        if samples.len() < 2 || self.obs.len() < min_frames || self.pushed % self.every != 0 {
+        if samples.len() < 2
+            || self.obs.len() < min_frames
+            || !self.pushed.is_multiple_of(self.every)
+        {
             return false;
         }
         let gi = GyroIntegral::new(samples, r);
