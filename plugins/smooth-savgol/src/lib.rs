@@ -821,12 +821,15 @@ mod tests {
             ),
             (
                 "window = 101\norder = 11",
-                "`order` = 11 is out of range: must be an integer in [0, 10] and below `window` (101)",
+                "`order` = 11 is out of range: must be an integer in [0, 10]",
             ),
             (
                 "window = 5\norder = 9223372036854775807",
-                "`order` = 9223372036854775807 is out of range: must be an integer in [0, 10] \
-                 and below `window` (5)",
+                "`order` = 9223372036854775807 is out of range: must be an integer in [0, 10]",
+            ),
+            (
+                "window = 5\norder = 7",
+                "`order` = 7 is out of range: must be an integer in [0, 10] and below `window` (5)",
             ),
         ] {
             let e = build_error(fields);

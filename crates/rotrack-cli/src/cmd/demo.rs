@@ -54,6 +54,8 @@ const CONFIGS: &[(&str, &str)] = embed_configs![
     "ablation/rotrack-imu-centre.toml",
     "ablation/rotrack-imu-rotation.toml",
     "ablation/rotrack-no-rmc.toml",
+    "ablation/rotrack-gyroflow.toml",
+    "ablation/rotrack-gyroflow-online.toml",
     "ablation/botsort-true-warps.toml",
     "bytetrack.toml",
     "botsort.toml",
@@ -63,6 +65,7 @@ const CONFIGS: &[(&str, &str)] = embed_configs![
     "botsort-replay.toml",
     "rotrack.toml",
     "rotrack-rotation.toml",
+    "rotrack-gyroflow.toml",
 ];
 
 /// The variants of the comparison, in table order: the embedded files of `configs/ablation/`, so
