@@ -16,8 +16,8 @@ fuzz_target!(|data: &[u8]| {
     };
     let unit = match which / 3 % 3 {
         0 => TimeUnit::Auto,
-        1 => TimeUnit::Seconds,
-        _ => TimeUnit::Nanoseconds,
+        1 => TimeUnit::S,
+        _ => TimeUnit::Ns,
     };
     match which % 3 {
         0 => {
