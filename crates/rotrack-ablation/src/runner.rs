@@ -447,6 +447,8 @@ mod tests {
                     id: 1,
                     bbox: BBox::from_tlwh(100.0, 100.0, 50.0, 120.0),
                     score: 0.9,
+                    class_id: 0,
+                    det_index: None,
                     point: None,
                 })
                 .collect();

@@ -162,6 +162,13 @@ pub struct TrackOutput {
     pub bbox: BBox,
     /// Score of the last matched detection.
     pub score: f64,
+    /// Class of the last matched detection.
+    #[serde(default)]
+    pub class_id: u32,
+    /// Index, in this frame's detection list, of the detection the track was matched to (or
+    /// started from) on this frame; `None` when it was not matched on this frame.
+    #[serde(default)]
+    pub det_index: Option<u32>,
     /// The 3D tracking point, when the pipeline locates targets.
     pub point: Option<TargetPoint>,
 }

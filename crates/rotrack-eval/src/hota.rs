@@ -7,7 +7,7 @@
 // The per-alpha arrays are indexed in parallel; index loops read clearer than zipped iterators.
 #![allow(clippy::needless_range_loop)]
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 
 use serde::Serialize;
 
@@ -206,8 +206,9 @@ pub fn eval_hota(seq: &PreparedSequence) -> HotaCounts {
         }
     };
 
-    // Per id pair, the number of frames matched at each alpha.
-    let mut matches: HashMap<u64, [u32; NUM_ALPHAS]> = HashMap::new();
+    // Per id pair, the number of frames matched at each alpha; ordered, so that the sums below
+    // are taken in one order and a run gives the same bits every time.
+    let mut matches: BTreeMap<u64, [u32; NUM_ALPHAS]> = BTreeMap::new();
     let mut loc_sum = [0.0f64; NUM_ALPHAS];
     let mut matcher = Matcher::default();
     let mut pairs = Vec::new();

@@ -6,7 +6,7 @@
 //! the maximum-weight bipartite matching of gt ids to tracker ids on the co-occurrence counts, which
 //! is what is solved here (ids without any co-occurrence are left out of the matrix).
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 
 use serde::Serialize;
 
@@ -63,7 +63,7 @@ pub fn eval_identity(seq: &PreparedSequence) -> IdentityCounts {
         };
     }
     // Co-occurrence counts of (gt id, tracker id) with IoU >= 0.5 (TrackEval: no epsilon here).
-    let mut co: HashMap<(u32, u32), u32> = HashMap::new();
+    let mut co: BTreeMap<(u32, u32), u32> = BTreeMap::new();
     for f in &seq.frames {
         for (i, &g) in f.gt_ids.iter().enumerate() {
             for (j, &t) in f.tracker_ids.iter().enumerate() {

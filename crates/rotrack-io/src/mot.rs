@@ -681,6 +681,8 @@ mod tests {
             id: 2,
             bbox: BBox::new(0.0, 0.0, 10.0, 20.0),
             score: 0.5,
+            class_id: 0,
+            det_index: None,
             point: None,
         };
         let ok = dir.join("sub").join("seq.txt");

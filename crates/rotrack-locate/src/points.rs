@@ -73,6 +73,8 @@ mod tests {
                 id: 9,
                 bbox: BBox::new(0.0, 0.0, 1.0, 1.0),
                 score: 1.0,
+                class_id: 0,
+                det_index: None,
                 point: Some(point),
             },
             TrackOutput {
@@ -80,6 +82,8 @@ mod tests {
                 id: 10,
                 bbox: BBox::new(0.0, 0.0, 1.0, 1.0),
                 score: 1.0,
+                class_id: 0,
+                det_index: None,
                 point: None,
             },
         ];

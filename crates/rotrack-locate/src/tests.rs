@@ -132,6 +132,8 @@ fn track(frame: u32, bbox: BBox) -> TrackOutput {
         id: 7,
         bbox,
         score: 0.9,
+        class_id: 0,
+        det_index: None,
         point: None,
     }
 }

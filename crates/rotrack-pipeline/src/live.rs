@@ -155,6 +155,30 @@ impl LiveTracker {
         self.needs_color
     }
 
+    /// The camera setup frames are checked against.
+    pub fn camera(&self) -> CameraSetup {
+        self.camera
+    }
+
+    /// Replaces the camera setup before the first frame (e.g. once the first image shows the
+    /// size); refused after a frame was pushed, or for an empty size.
+    pub fn set_camera(&mut self, camera: CameraSetup) -> Result<()> {
+        if self.index > 0 {
+            return Err(Error::component(
+                "live",
+                "the camera setup cannot change after the first frame",
+            ));
+        }
+        if camera.width == 0 || camera.height == 0 {
+            return Err(Error::component(
+                "live",
+                format!("camera size {}x{} is empty", camera.width, camera.height),
+            ));
+        }
+        self.camera = camera;
+        Ok(())
+    }
+
     /// Adds one IMU sample (IMU clock), checked: finite, later than the previous one.
     pub fn push_imu(&mut self, sample: ImuSample) -> Result<()> {
         if self.camera.imu_extrinsics.is_none() {

@@ -149,6 +149,8 @@ impl FrameData {
                 id: g.id,
                 bbox: g.bbox,
                 score: 1.0,
+                class_id: 0,
+                det_index: None,
                 point: None,
             })
             .collect()
@@ -398,6 +400,26 @@ fn save_frame_images(dir: &Path, f: &FrameData, w: u32, h: u32) -> Result<()> {
         image::ExtendedColorType::L16,
     )?;
     Ok(())
+}
+
+/// A scenario from a file, or from the embedded copies by name (`walk`, `shaky`, `occlusion`,
+/// `crowd`) when no such file exists.
+pub fn load_scenario(arg: &str) -> Result<Scenario> {
+    let path = Path::new(arg);
+    if path.is_file() {
+        return Scenario::load(path);
+    }
+    if let Some(text) = embedded::get(arg) {
+        return Scenario::parse(text, Path::new(&format!("<built-in {arg}>")));
+    }
+    let names: Vec<&str> = embedded::ALL.iter().map(|(n, _)| *n).collect();
+    Err(SimError::scenario(
+        arg,
+        format!(
+            "neither a file nor a built-in scenario ({})",
+            names.join(", ")
+        ),
+    ))
 }
 
 /// Generates a whole sequence into `out` (created if needed) and returns a summary.

@@ -97,6 +97,8 @@ pub struct Track {
     pub score: f64,
     /// Class of the last matched detection.
     pub class_id: u32,
+    /// Index of the last matched detection in its frame's detection list.
+    pub det_index: u32,
     /// Last frame the track was matched (or started).
     pub frame_id: u32,
     /// Frame the track started.
@@ -270,6 +272,7 @@ impl Tracker {
             kf.update(&mut t.mean, &mut t.cov, &z);
             t.score = det.score;
             t.class_id = det.class_id;
+            t.det_index = m.detection as u32;
             t.frame_id = frame_id;
             t.confirmed = true;
             if t.state == TrackState::Tracked {
@@ -310,6 +313,7 @@ impl Tracker {
                 confirmed: frame_id == 1,
                 score: det.score,
                 class_id: det.class_id,
+                det_index: d as u32,
                 frame_id,
                 start_frame: frame_id,
                 tracklet_len: 0,
@@ -401,6 +405,8 @@ impl Tracker {
                 id: t.id,
                 bbox: kf.bbox(&t.mean),
                 score: t.score,
+                class_id: t.class_id,
+                det_index: (t.frame_id == frame_id).then_some(t.det_index),
                 point: None,
             })
             .collect()

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use rotrack_sim::{generate, Options, Scenario};
+use rotrack_sim::{generate, Options};
 
 /// Arguments of `rotrack sim`.
 #[derive(clap::Args)]
@@ -37,26 +37,9 @@ pub struct Args {
     pub compression: String,
 }
 
-/// Loads a scenario from a file, or from the embedded copies by name.
-pub fn load_scenario(arg: &str) -> anyhow::Result<Scenario> {
-    let path = PathBuf::from(arg);
-    if path.is_file() {
-        return Ok(Scenario::load(&path)?);
-    }
-    if let Some(text) = rotrack_sim::embedded::get(arg) {
-        return Scenario::parse(text, &PathBuf::from(format!("<built-in {arg}>")))
-            .map_err(Into::into);
-    }
-    let names: Vec<&str> = rotrack_sim::embedded::ALL.iter().map(|(n, _)| *n).collect();
-    anyhow::bail!(
-        "scenario `{arg}` is neither a file nor a built-in scenario ({})",
-        names.join(", ")
-    )
-}
-
 /// Generates the sequence and prints a summary.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let scenario = load_scenario(&args.scenario)?;
+    let scenario = rotrack_sim::load_scenario(&args.scenario)?;
     let opts = Options {
         frames: args.frames,
         progress: !args.quiet,
