@@ -4,6 +4,8 @@
 # - ROTRACK_SHARED: the shared test data (default: ../shared beside the checkout). Tests that need it
 #   print `SKIP: ...` when it is absent.
 # - ROTRACK_MODEL_CACHE: where models are looked up first (default: $ROTRACK_SHARED/models when present).
+# - ROTRACK_REQUIRE_PYTHON=1: the Python package tests must run (CI); otherwise a missing Python
+#   or PyPI prints `SKIP: ...` (scripts/test-python.sh).
 # - ORT_DYLIB_PATH: the ONNX Runtime library; installed from the PyPI wheel by scripts/install-ort.sh
 #   when not set (tests that need it print `SKIP: ...` when it cannot be installed).
 set -euo pipefail
@@ -27,3 +29,5 @@ echo "ORT_DYLIB_PATH=${ORT_DYLIB_PATH:-<unset>}"
 
 cargo fmt --all -- --check
 cargo test --workspace --no-fail-fast "$@"
+# The Python package (crates/rotrack-py): its wheel and pytest suite, against the CLI just built.
+ROTRACK_CLI="$root/target/debug/rotrack" scripts/test-python.sh

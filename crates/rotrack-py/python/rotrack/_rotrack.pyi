@@ -1,0 +1,98 @@
+"""Type stubs of the extension module ``rotrack._rotrack`` (re-exported by ``rotrack``)."""
+
+import os
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+class RotrackError(Exception):
+    """An error reported by the Rust library (bad config, bad frame, unreadable file); the
+    message is the library's."""
+
+class Tracker:
+    """A multi-object tracker built from a ROTrack config, fed frame by frame.
+
+    ``config`` is a config file path, TOML text, or a built-in config name (``"botsort"``,
+    ``"bytetrack"``, ``"rotrack"``; default ``"botsort"``). A ``motfile`` detector is replaced by
+    ``external``: the detections come with each :meth:`update`.
+
+    ``size`` is the camera's ``(width, height)`` (taken from the first image when not given);
+    ``intrinsics`` ``(fx, fy, cx, cy)`` are needed for 3D points and IMU motion; ``imu_to_camera``
+    (3x3 rotation, ``v_cam = R v_imu``) and ``imu_time_offset`` (seconds, IMU time minus camera
+    time) are needed for :meth:`push_imu`; ``depth_scale`` is metres per raw unit of uint16 depth.
+    """
+
+    def __init__(
+        self,
+        config: Union[str, "os.PathLike[str]", None] = None,
+        frame_rate: float = 30.0,
+        size: Optional[Tuple[int, int]] = None,
+        intrinsics: Optional[Tuple[float, float, float, float]] = None,
+        imu_to_camera: Optional[Sequence[Sequence[float]]] = None,
+        imu_time_offset: float = 0.0,
+        depth_scale: float = 0.001,
+    ) -> None: ...
+    def update(
+        self,
+        dets: Optional[npt.NDArray[Union[np.float64, np.float32]]] = None,
+        image: Optional[npt.NDArray[np.uint8]] = None,
+        depth: Optional[npt.NDArray[Union[np.uint16, np.float32, np.float64]]] = None,
+        timestamp: Optional[float] = None,
+    ) -> npt.NDArray[np.float64]:
+        """Tracks one frame.
+
+        ``dets``: ``(N, 6)`` float64/float32 ``x1, y1, x2, y2, score, class`` (or ``(N, 5)``,
+        class 0); ``None`` runs the config's own detector. ``image``: ``(H, W, 3)`` uint8 RGB.
+        ``depth``: ``(H, W)`` uint16 raw units or float metres, aligned to the image.
+        ``timestamp``: seconds, increasing (default: the previous one plus ``1 / frame_rate``).
+
+        Returns an ``(M, 8)`` float64 array, rows ``x1, y1, x2, y2, id, score, class,
+        det_index`` (the box is the track's Kalman state; ``det_index`` is the row of ``dets``
+        matched on this frame, -1 if none). The GIL is released while the frame is processed.
+        Raises ``TypeError``/``ValueError`` for bad arrays and :class:`RotrackError` for what the
+        library refuses.
+        """
+    def push_imu(
+        self, t: float, gyro: Sequence[float], accel: Optional[Sequence[float]] = None
+    ) -> None:
+        """Adds one IMU sample: time (IMU clock, increasing), gyro rad/s, accel m/s^2."""
+    def points(self) -> Dict[str, Any]:
+        """The last frame's 3D target points: ``id`` (M,) int64, ``uv`` (M, 2), ``depth`` (M,)
+        metres, ``xyz`` (M, 3) camera-frame metres, ``source`` (list of M str)."""
+    @property
+    def frame_count(self) -> int:
+        """Frames processed so far."""
+    @property
+    def needs_image(self) -> bool:
+        """Whether :meth:`update` needs ``image`` (a stage reads colour)."""
+    @property
+    def name(self) -> str:
+        """The config's name."""
+    @staticmethod
+    def builtin_configs() -> List[str]:
+        """The names of the built-in configs."""
+
+def evaluate(
+    gt_dir: Union[str, "os.PathLike[str]"],
+    results_dir: Union[str, "os.PathLike[str]"],
+    benchmark: str = "auto",
+) -> Dict[str, Any]:
+    """CLEAR, Identity and HOTA per sequence and COMBINED (the data of
+    ``rotrack eval --format json``): keys ``sequences``, ``combined``, ``skipped``.
+    ``benchmark``: ``auto``, ``mot15``, ``mot17`` or ``mot20``."""
+
+def simulate(
+    scenario: str,
+    seed: int = 1,
+    out: Union[str, "os.PathLike[str]", None] = None,
+    frames: Optional[int] = None,
+) -> Dict[str, Any]:
+    """Generates a synthetic RGB-D + IMU sequence with ground truth into ``out``
+    (``rotrack sim``); ``scenario`` is a file or ``walk``, ``shaky``, ``occlusion``, ``crowd``."""
+
+def components() -> List[Dict[str, Any]]:
+    """Every registered component (``rotrack list``): ``role``, ``kind``, ``summary``,
+    ``defaults`` (config key -> default value)."""

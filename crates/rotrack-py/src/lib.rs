@@ -1,0 +1,151 @@
+//! # rotrack-py
+//!
+//! The Python bindings of ROTrack (PyO3 + maturin): the extension module `rotrack._rotrack` of the
+//! Python package `rotrack` (`python/rotrack`). It offers the streaming tracker
+//! ([`tracker::Tracker`], on [`rotrack::LiveTracker`]) with numpy arrays in boxmot's layout, the
+//! evaluation of a results folder (`rotrack eval`), the simulator (`rotrack sim`) and the list of
+//! registered components (`rotrack list`), all through the library functions the CLI uses.
+//!
+//! Build the wheel with `maturin build -m crates/rotrack-py/Cargo.toml` (pyproject.toml turns on
+//! the `extension-module` feature); `scripts/test-python.sh` builds it into a virtual environment
+//! and runs the pytest suite in `tests/`.
+
+use std::path::PathBuf;
+
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+mod convert;
+mod tracker;
+
+pyo3::create_exception!(
+    rotrack,
+    RotrackError,
+    pyo3::exceptions::PyException,
+    "An error reported by the Rust library (bad config, bad frame, unreadable file); the message \
+     is the library's."
+);
+
+/// The message of a Rust error with its chain of causes (as the CLI prints them), each cause
+/// appended unless the message already contains it.
+pub(crate) fn message(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let s = c.to_string();
+        if !text.contains(&s) {
+            text.push_str(": ");
+            text.push_str(&s);
+        }
+        cause = c.source();
+    }
+    text
+}
+
+/// A Rust error as a `rotrack.RotrackError` with the same message.
+pub(crate) fn to_py(e: impl std::error::Error + 'static) -> PyErr {
+    RotrackError::new_err(message(&e))
+}
+
+/// `evaluate(gt_dir, results_dir, benchmark="auto") -> dict`: CLEAR, Identity and HOTA of every
+/// sequence of `gt_dir` that has a results file `<sequence>.txt` in `results_dir`, and COMBINED;
+/// the same data as `rotrack eval --format json`.
+#[pyfunction]
+#[pyo3(signature = (gt_dir, results_dir, benchmark = "auto"))]
+fn evaluate<'py>(
+    py: Python<'py>,
+    gt_dir: PathBuf,
+    results_dir: PathBuf,
+    benchmark: &str,
+) -> PyResult<Bound<'py, PyAny>> {
+    use rotrack::eval::{evaluate_folder, render, Benchmark, BenchmarkChoice, Format};
+    let choice = match benchmark {
+        "auto" => BenchmarkChoice::Auto,
+        "mot15" => BenchmarkChoice::Fixed(Benchmark::Mot15),
+        "mot17" => BenchmarkChoice::Fixed(Benchmark::Mot17),
+        "mot20" => BenchmarkChoice::Fixed(Benchmark::Mot20),
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "benchmark `{other}` is not one of auto, mot15, mot17, mot20"
+            )))
+        }
+    };
+    let report = py
+        .detach(|| evaluate_folder(&gt_dir, &results_dir, choice))
+        .map_err(to_py)?;
+    if report.sequences.is_empty() {
+        return Err(RotrackError::new_err(format!(
+            "no sequence in {} has both gt/gt.txt and a results file <sequence>.txt in {}",
+            gt_dir.display(),
+            results_dir.display()
+        )));
+    }
+    // The CLI's JSON, parsed by Python: the dict holds exactly what `rotrack eval` prints.
+    let text = render(&report, Format::Json);
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+/// `simulate(scenario, seed=1, out=..., frames=None) -> dict`: generates a synthetic RGB-D + IMU
+/// sequence with ground truth (`rotrack sim`) and returns its summary.
+#[pyfunction]
+#[pyo3(signature = (scenario, seed = 1, out = None, frames = None))]
+fn simulate<'py>(
+    py: Python<'py>,
+    scenario: &str,
+    seed: u64,
+    out: Option<PathBuf>,
+    frames: Option<u32>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let out =
+        out.ok_or_else(|| PyValueError::new_err("simulate needs `out`, the sequence folder"))?;
+    let scenario_arg = scenario.to_string();
+    let summary = py
+        .detach(|| {
+            let s = rotrack_sim::load_scenario(&scenario_arg)?;
+            let opts = rotrack_sim::Options {
+                frames,
+                progress: false,
+            };
+            rotrack_sim::generate(&s, seed, &out, &opts)
+        })
+        .map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("dir", summary.dir.display().to_string())?;
+    d.set_item("frames", summary.frames)?;
+    d.set_item("seconds", summary.seconds)?;
+    d.set_item("gt_boxes", summary.gt_boxes)?;
+    d.set_item("mean_visibility", summary.mean_visibility)?;
+    d.set_item("detections", summary.detections)?;
+    d.set_item("imu_samples", summary.imu_samples)?;
+    Ok(d)
+}
+
+/// `components() -> list[dict]`: every registered component (what `rotrack list` prints), each
+/// `{"role", "kind", "summary", "defaults"}` with the config keys and their default values.
+#[pyfunction]
+fn components<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+    let list = PyList::empty(py);
+    for f in rotrack::core::registry::factories() {
+        let d = PyDict::new(py);
+        d.set_item("role", f.role)?;
+        d.set_item("kind", f.kind)?;
+        d.set_item("summary", f.summary)?;
+        d.set_item("defaults", convert::toml_table(py, &(f.defaults)())?)?;
+        list.append(d)?;
+    }
+    Ok(list)
+}
+
+/// The extension module `rotrack._rotrack`.
+#[pymodule]
+fn _rotrack(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    rotrack::link();
+    m.add("RotrackError", m.py().get_type::<RotrackError>())?;
+    m.add_class::<tracker::Tracker>()?;
+    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(components, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
