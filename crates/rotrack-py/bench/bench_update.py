@@ -1,7 +1,8 @@
 """Frames per second of tracker update loops in Python, side by side on the same detections.
 
 Trackers: `rotrack.Tracker` (configs bytetrack and botsort, numpy rows in and out), supervision's
-`ByteTrack.update_with_detections`, roboflow `trackers`' `ByteTrackTracker` and `BoTSORTTracker`
+`ByteTrack.update_with_detections` (supervision <= 0.30; later versions moved it to `trackers`),
+roboflow `trackers`' `ByteTrackTracker` and `BoTSORTTracker`
 (CMC off: update only, as rotrack's botsort config). Each loop feeds the MOTChallenge 2015
 detections of the shared sequences (TUD-Campus, TUD-Stadtmitte, PETS09-S2L1, KITTI-17) frame by
 frame, building each library's own input object inside the timed loop (the user's Python loop
@@ -106,12 +107,14 @@ def main():
         ("trackers ByteTrackTracker", trackers_loop("bytetrack")),
         ("trackers BoTSORTTracker (no CMC)", trackers_loop("botsort")),
     ]
+    import importlib.metadata as md
+
     versions = {}
-    for mod in ["rotrack", "supervision", "trackers", "numpy"]:
+    for dist in ["rotrack", "supervision", "trackers", "numpy"]:
         try:
-            versions[mod] = __import__(mod).__version__
-        except Exception as e:  # noqa: BLE001 - report what is missing, measure the rest
-            versions[mod] = f"missing ({e})"
+            versions[dist] = md.version(dist)
+        except md.PackageNotFoundError:
+            versions[dist] = "missing"
     print(f"{n_frames} frames, {n_dets} detections; versions: {versions}")
     results = []
     for name, run in loops:
