@@ -102,6 +102,8 @@ fn run(cfg: &PipelineConfig, dir: &Path, _: &RunOptions) -> rotrack_core::Result
                 id,
                 bbox: BBox::from_tlwh(100.0, 100.0, 50.0, 120.0),
                 score: 0.9,
+                class_id: 0,
+                det_index: None,
                 point: Some(TargetPoint {
                     pixel: (125.0, 150.0),
                     depth_m: 3.0,

@@ -317,6 +317,8 @@ mod tests {
             id: 2,
             bbox: rotrack_core::BBox::new(1.0, 2.0, 4.0, 6.0),
             score: 0.5,
+            class_id: 0,
+            det_index: None,
             point: None,
         };
         w.write(&[t, t]).unwrap();

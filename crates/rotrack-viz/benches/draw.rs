@@ -41,6 +41,8 @@ fn scene() -> FrameScene {
                 id,
                 bbox,
                 score: 0.9,
+                class_id: 0,
+                det_index: None,
                 point: Some(TargetPoint {
                     pixel: bbox.center(),
                     depth_m: 3.0,

@@ -341,6 +341,8 @@ mod tests {
             id,
             bbox,
             score: 0.87,
+            class_id: 0,
+            det_index: None,
             point: Some(TargetPoint {
                 pixel: bbox.center(),
                 depth_m: 2.0,

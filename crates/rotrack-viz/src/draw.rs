@@ -244,6 +244,8 @@ pub fn read_run(results: &Path, points: Option<&Path>) -> Result<Vec<TrackOutput
             id: r.id as u64,
             bbox: r.bbox,
             score: r.conf,
+            class_id: 0,
+            det_index: None,
             point: None,
         });
     }
