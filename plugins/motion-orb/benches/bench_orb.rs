@@ -4,15 +4,23 @@
 //!
 //! Also on a synthetic 1280x720 textured pan with a known shift per frame (`HdPair`, downscale
 //! 2): each sample primes a fresh compensator with frames 0 and 1 and times frame 2.
+//! With `ROTRACK_CMC_SEQ=<dir>` it only runs the compensator over that sequence on disk (see
+//! `crates/rotrack-imgproc/bench-opencv/`) and prints CPU time and warp error per frame.
 //! Run: `cargo bench -p rotrack-motion-orb --bench bench_orb`.
 
 #[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
 mod eval;
 
-use eval::{bench_frame, bench_hd_frame, cpu_time_report, cpu_time_report_hd, HdPair};
+use eval::{
+    bench_frame, bench_hd_frame, cpu_time_report, cpu_time_report_hd, sequence_report_from_env,
+    HdPair,
+};
 use rotrack_motion_orb::{OrbCompensator, OrbConfig};
 
 fn main() {
+    if sequence_report_from_env("orb", make) {
+        return;
+    }
     cpu_time_report("orb", make);
     cpu_time_report_hd("orb", 15, make);
     divan::main();

@@ -661,3 +661,78 @@ pub fn bench_hd_frame<C: MotionCompensator>(
     })
     .bench_local_values(|mut comp| comp.estimate(&pair.input(2)).expect("estimate"));
 }
+
+/// The environment variable naming a sequence on disk for [`sequence_report_from_env`].
+pub const SEQ_ENV: &str = "ROTRACK_CMC_SEQ";
+
+/// When `$ROTRACK_CMC_SEQ` names a MOTChallenge-layout sequence (`img1/NNNNNN.png` or `.jpg`,
+/// `gmc_gt.txt`, optional `det/det.txt`; e.g. HD-PAN from
+/// `crates/rotrack-imgproc/bench-opencv/make_hd_pan.py`), runs a compensator from `make` over it
+/// on one thread, frames decoded one at a time (untimed), and prints the thread CPU time per
+/// estimated frame (fastest, median, mean) and the warp error against the truth (mean, median,
+/// max of the 5-point distance): the Rust half of the side by side with `gmc_opencv.py`.
+/// Returns whether it ran.
+pub fn sequence_report_from_env<C: MotionCompensator>(
+    name: &str,
+    make: impl FnOnce() -> C,
+) -> bool {
+    let Some(dir) = std::env::var_os(SEQ_ENV).map(PathBuf::from) else {
+        return false;
+    };
+    let truth = read_gmc(&dir.join("gmc_gt.txt")).expect("gmc_gt.txt reads");
+    let det = dir.join("det/det.txt");
+    let detections = if det.is_file() {
+        rotrack_io::mot::read_detections(&det, Some(truth.len() as u32)).expect("det.txt reads")
+    } else {
+        vec![Vec::new(); truth.len()]
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("thread pool");
+    let mut comp = make();
+    let (mut times, mut errors) = (Vec::new(), Vec::new());
+    for (k, true_warp) in truth.iter().enumerate() {
+        let png = dir.join(format!("img1/{:06}.png", k + 1));
+        let path = if png.is_file() {
+            png
+        } else {
+            dir.join(format!("img1/{:06}.jpg", k + 1))
+        };
+        let img = Arc::new(rotrack_io::images::load_color(&path).expect("frame decodes"));
+        let frame = Frame {
+            index: k as u32 + 1,
+            timestamp: k as f64 / 30.0,
+            width: img.width,
+            height: img.height,
+            color: Some(img),
+            ..Default::default()
+        };
+        let input = MotionInput {
+            frame: &frame,
+            detections: &detections[k],
+        };
+        let (warp, ns) = pool.install(|| {
+            let t0 = thread_cpu_ns().unwrap_or(0);
+            let w = comp.estimate(&input).expect("estimate");
+            (w, thread_cpu_ns().unwrap_or(0) - t0)
+        });
+        if k == 0 {
+            continue;
+        }
+        let Warp::Affine(a) = warp else {
+            panic!("{name}: expected an affine warp");
+        };
+        times.push(ns as f64 / 1e6);
+        errors.push(a.mean_corner_distance(true_warp, frame.width as f64, frame.height as f64));
+    }
+    let (mean_t, median_t, _) = summary(&times);
+    let fastest = times.iter().copied().fold(f64::INFINITY, f64::min);
+    let (mean_e, median_e, max_e) = summary(&errors);
+    eprintln!(
+        "{name} {}: {} frames, CPU ms/frame (1 thread) fastest {fastest:.2} median {median_t:.2} mean {mean_t:.2}; error px mean {mean_e:.3} median {median_e:.3} max {max_e:.3}",
+        dir.display(),
+        times.len()
+    );
+    true
+}
