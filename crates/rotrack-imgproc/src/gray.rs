@@ -43,6 +43,51 @@ pub struct GrayImage {
 // BT.601 luma weights, as OpenCV's COLOR_RGB2GRAY.
 const LUMA: [f32; 3] = [0.299, 0.587, 0.114];
 
+/// `acc[x] += l[2x] + l[2x + 1]`, with AVX2 where the CPU has it (same values on every path).
+fn add_pair_sums(acc: &mut [f32], l: &[f32]) {
+    #[inline(always)]
+    fn body(acc: &mut [f32], l: &[f32]) {
+        for (a, p) in acc.iter_mut().zip(l.chunks_exact(2)) {
+            *a += p[0] + p[1];
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        fn wide(acc: &mut [f32], l: &[f32]) {
+            body(acc, l)
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the running CPU has the feature `wide` is compiled for.
+            return unsafe { wide(acc, l) };
+        }
+    }
+    body(acc, l)
+}
+
+/// The luma of each RGB8 pixel of `rgb` into `out` (one per pixel), with AVX2 where the CPU has it
+/// (the same operations in the same order on every path, so the same values).
+fn luma_row(rgb: &[u8], out: &mut [f32]) {
+    #[inline(always)]
+    fn body(rgb: &[u8], out: &mut [f32]) {
+        for (o, p) in out.iter_mut().zip(rgb.chunks_exact(3)) {
+            *o = LUMA[0] * p[0] as f32 + LUMA[1] * p[1] as f32 + LUMA[2] * p[2] as f32;
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        fn wide(rgb: &[u8], out: &mut [f32]) {
+            body(rgb, out)
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the running CPU has the feature `wide` is compiled for.
+            return unsafe { wide(rgb, out) };
+        }
+    }
+    body(rgb, out)
+}
+
 impl GrayImage {
     /// Wraps a buffer, checking its length.
     pub fn new(width: usize, height: usize, data: Vec<f32>) -> Result<Self, ImageError> {
@@ -118,16 +163,19 @@ impl GrayImage {
         let mut data = vec![0.0f32; ow * oh];
         let norm = 1.0 / (f * f) as f32;
         let mut acc = vec![0.0f32; ow];
+        let mut lum = vec![0.0f32; ow * f];
         for (oy, out_row) in data.chunks_exact_mut(ow).enumerate() {
             acc.iter_mut().for_each(|a| *a = 0.0);
             for y in oy * f..oy * f + f {
-                let row = &color.data[y * w * 3..(y * w + ow * f) * 3];
-                for (a, block) in acc.iter_mut().zip(row.chunks_exact(3 * f)) {
-                    let mut s = 0.0;
-                    for p in block.chunks_exact(3) {
-                        s += LUMA[0] * p[0] as f32 + LUMA[1] * p[1] as f32 + LUMA[2] * p[2] as f32;
+                // The row's luma first (a loop the compiler vectorises), then the block sums, in
+                // the order of a per-pixel loop: `0 + l0 + l1 + ...`, so every value is the same.
+                luma_row(&color.data[y * w * 3..(y * w + ow * f) * 3], &mut lum);
+                if f == 2 {
+                    add_pair_sums(&mut acc, &lum);
+                } else {
+                    for (a, block) in acc.iter_mut().zip(lum.chunks_exact(f)) {
+                        *a += block.iter().fold(0.0f32, |s, v| s + v);
                     }
-                    *a += s;
                 }
             }
             for (o, a) in out_row.iter_mut().zip(&acc) {
@@ -256,5 +304,40 @@ mod tests {
         assert!((g.sample(6.9, 4.99) - (13.8 + 14.97)).abs() < 1e-4);
         assert_eq!(g.sample(-5.0, -5.0), 0.0);
         assert!((g.sample(100.0, 0.0) - 14.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn downscaled_grey_equals_the_per_pixel_block_loop_bit_for_bit() {
+        let (w, h) = (37usize, 11usize);
+        let data: Vec<u8> = (0..w * h * 3).map(|i| (i * 97 % 251) as u8).collect();
+        let c = ColorImage {
+            width: w as u32,
+            height: h as u32,
+            data,
+        };
+        for f in 1..=3 {
+            let d = GrayImage::from_color_downscaled(&c, f).unwrap();
+            let norm = 1.0 / (f * f) as f32;
+            for oy in 0..h / f {
+                for ox in 0..w / f {
+                    let mut a = 0.0f32;
+                    for y in oy * f..oy * f + f {
+                        let mut s = 0.0f32;
+                        for x in ox * f..ox * f + f {
+                            let p = &c.data[(y * w + x) * 3..(y * w + x) * 3 + 3];
+                            s += LUMA[0] * p[0] as f32
+                                + LUMA[1] * p[1] as f32
+                                + LUMA[2] * p[2] as f32;
+                        }
+                        a += s;
+                    }
+                    assert_eq!(
+                        d.get(ox, oy).to_bits(),
+                        (a * norm).to_bits(),
+                        "f {f} ({ox}, {oy})"
+                    );
+                }
+            }
+        }
     }
 }
