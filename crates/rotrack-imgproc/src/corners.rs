@@ -20,8 +20,25 @@ pub struct CornerParams {
 ///
 /// The box sums are those of [`filter::separable`] with a kernel of ones on each product image
 /// (`gx²`, `gx gy`, `gy²`), same operations in the same order, but computed in one pass over
-/// the rows with six image buffers instead of twelve.
+/// the rows with six image buffers instead of twelve. Compiled for AVX2 too, chosen at run time
+/// (the same operations in the same order, so the same values).
 pub fn min_eigenvalues(img: &GrayImage, block: usize) -> GrayImage {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        fn wide(img: &GrayImage, block: usize) -> GrayImage {
+            min_eigenvalues_body(img, block)
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the running CPU has the feature `wide` is compiled for.
+            return unsafe { wide(img, block) };
+        }
+    }
+    min_eigenvalues_body(img, block)
+}
+
+#[inline(always)]
+fn min_eigenvalues_body(img: &GrayImage, block: usize) -> GrayImage {
     let (gx, gy) = filter::sobel(img);
     let (w, h) = (img.width, img.height);
     let n = w * h;

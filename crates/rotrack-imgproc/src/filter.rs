@@ -58,7 +58,7 @@ pub fn gaussian_kernel(ksize: usize, sigma: f64) -> Vec<f32> {
 /// Fills `padded` (`row.len() + 2 * r` long) with `row` and `r` reflected pixels on each side
 /// (`BORDER_REFLECT_101`); only the border pixels are reflected one by one. A buffer of another
 /// length gets the same layout as far as it goes (zeros for an empty row).
-#[inline]
+#[inline(always)]
 pub fn pad_row_reflect101(row: &[f32], r: usize, padded: &mut [f32]) {
     let w = row.len();
     if w == 0 {
@@ -76,7 +76,7 @@ pub fn pad_row_reflect101(row: &[f32], r: usize, padded: &mut [f32]) {
 /// `out[x] = Σ_j k[j] · padded[x + j]`, summed in the order of `j` (as a sequential `sum`, so the
 /// values do not depend on how the loop is vectorised across `x`); `padded` is at least
 /// `out.len() + k.len() - 1` long.
-#[inline]
+#[inline(always)]
 pub fn convolve_row(padded: &[f32], k: &[f32], out: &mut [f32]) {
     let Some((&k0, rest)) = k.split_first() else {
         out.fill(0.0);
@@ -153,8 +153,25 @@ pub fn gaussian_blur_into(
 }
 
 /// One pyramid step down: blur with `[1 4 6 4 1] / 16` in both directions and keep every other
-/// row and column, giving `((w + 1) / 2) x ((h + 1) / 2)` as OpenCV's `pyrDown`.
+/// row and column, giving `((w + 1) / 2) x ((h + 1) / 2)` as OpenCV's `pyrDown`. Compiled for
+/// AVX2 too, chosen at run time (the same operations in the same order, so the same values).
 pub fn pyr_down(img: &GrayImage) -> GrayImage {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        fn wide(img: &GrayImage) -> GrayImage {
+            pyr_down_body(img)
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the running CPU has the feature `wide` is compiled for.
+            return unsafe { wide(img) };
+        }
+    }
+    pyr_down_body(img)
+}
+
+#[inline(always)]
+fn pyr_down_body(img: &GrayImage) -> GrayImage {
     const K: [f32; 5] = [1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0];
     let (w, h) = (img.width, img.height);
     let (ow, oh) = (w.div_ceil(2), h.div_ceil(2));
@@ -204,8 +221,41 @@ pub fn pyramid(img: &GrayImage, levels: usize, min_size: usize) -> Vec<GrayImage
 
 /// Horizontal and vertical gradients with a 3x3 derivative kernel `[-1 0 1] x [a b a]`, normalised
 /// so that a ramp of slope 1 gives 1, written row by row into `gx` and `gy`: row `y` of the image
-/// goes to `[origin + y * stride..][..width]` of each.
+/// goes to `[origin + y * stride..][..width]` of each. Compiled for AVX2 too, chosen at run time
+/// (the same operations in the same order, so the same values).
 fn gradients3_into(
+    img: &GrayImage,
+    a: f32,
+    b: f32,
+    gx: &mut [f32],
+    gy: &mut [f32],
+    stride: usize,
+    origin: usize,
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        fn wide(
+            img: &GrayImage,
+            a: f32,
+            b: f32,
+            gx: &mut [f32],
+            gy: &mut [f32],
+            stride: usize,
+            origin: usize,
+        ) {
+            gradients3_into_body(img, a, b, gx, gy, stride, origin)
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the running CPU has the feature `wide` is compiled for.
+            return unsafe { wide(img, a, b, gx, gy, stride, origin) };
+        }
+    }
+    gradients3_into_body(img, a, b, gx, gy, stride, origin)
+}
+
+#[inline(always)]
+fn gradients3_into_body(
     img: &GrayImage,
     a: f32,
     b: f32,
