@@ -45,6 +45,34 @@ fn has_arc9(bits: u32) -> bool {
     r != 0
 }
 
+/// `out[x] = 1` where at least two of the four compass pixels `c[..][x]` are brighter than
+/// `p[x] + threshold`, or at least two darker than `p[x] - threshold` (else 0), with AVX2 where the
+/// CPU has it (the same comparisons on every path).
+fn compass_row(p: &[f32], c: [&[f32]; 4], threshold: f32, out: &mut [u8]) {
+    #[inline(always)]
+    fn body(p: &[f32], c: [&[f32]; 4], t: f32, out: &mut [u8]) {
+        let [a, b, cc, dd] = c;
+        for (((((o, &p), &a), &b), &c), &d) in out.iter_mut().zip(p).zip(a).zip(b).zip(cc).zip(dd) {
+            let (hi, lo) = (p + t, p - t);
+            let nb = (a > hi) as u8 + (b > hi) as u8 + (c > hi) as u8 + (d > hi) as u8;
+            let nd = (a < lo) as u8 + (b < lo) as u8 + (c < lo) as u8 + (d < lo) as u8;
+            *o = (nb >= 2 || nd >= 2) as u8;
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        fn wide(p: &[f32], c: [&[f32]; 4], t: f32, out: &mut [u8]) {
+            body(p, c, t, out)
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the running CPU has the feature `wide` is compiled for.
+            return unsafe { wide(p, c, threshold, out) };
+        }
+    }
+    body(p, c, threshold, out)
+}
+
 /// FAST-9 corners of `img` at `threshold`, non-maximum suppressed over 3x3 neighbourhoods, at
 /// least `border` pixels from the image edge and where `mask` allows; strongest first, at most
 /// `max_corners` (ties in raster order, so the result is deterministic).
@@ -77,6 +105,7 @@ pub fn detect_into(
     score.clear();
     score.resize(w * h, 0.0);
     let d = &img.data;
+    let mut cand = vec![0u8; w - 2 * b];
     for y in b..h - b {
         // The mask row once per row: `None` allows everything, an empty row nothing (as
         // `FeatureMask::allows` outside the mask).
@@ -87,25 +116,25 @@ pub fn detect_into(
                 &[][..]
             }
         });
+        // Any 9-arc covers at least two of the four compass pixels: that test first for the whole
+        // row, in a loop the compiler vectorises.
+        let row = |dy: isize, dx: isize| {
+            let start = ((y as isize + dy) * w as isize + dx) as usize + b;
+            &d[start..start + (w - 2 * b)]
+        };
+        compass_row(
+            row(0, 0),
+            [row(-3, 0), row(0, 3), row(3, 0), row(0, -3)],
+            threshold,
+            &mut cand,
+        );
         for x in b..w - b {
-            if mask_row.is_some_and(|r| !r.get(x).copied().unwrap_or(false)) {
+            if cand[x - b] == 0 || mask_row.is_some_and(|r| !r.get(x).copied().unwrap_or(false)) {
                 continue;
             }
             let i = y * w + x;
             let p = d[i];
             let (hi, lo) = (p + threshold, p - threshold);
-            // Any 9-arc covers at least two of the four compass pixels: reject early.
-            let c = [
-                d[(i as isize + offs[0]) as usize],
-                d[(i as isize + offs[4]) as usize],
-                d[(i as isize + offs[8]) as usize],
-                d[(i as isize + offs[12]) as usize],
-            ];
-            let nb = c.iter().filter(|&&v| v > hi).count();
-            let nd = c.iter().filter(|&&v| v < lo).count();
-            if nb < 2 && nd < 2 {
-                continue;
-            }
             // Classify the circle first, branch-free (which side a pixel is on is unpredictable
             // on texture, and most pixels have no arc); the sums only for the few with an arc.
             let v: [f32; 16] = offs.map(|o| d[(i as isize + o) as usize]);
