@@ -7,7 +7,7 @@
 //! The gyro, rotated into the camera frame, integrated over `[t_{k-1} + δ, t_k + δ]`, predicts
 //! `a_k(δ)`. For each candidate clock offset `δ` (a grid, then a parabolic refinement) every axis is
 //! fitted by least squares `b = s·a + c·Δt` (scale `s`, whose sign is the axis sign, and a bias term
-//! `c` absorbing a constant gyro bias), solved with faer's QR; the offset with the smallest total
+//! `c` absorbing a constant gyro bias), solved in closed form (`rotrack_core::gyro_fit`, the search `motion-gyroflow` also runs online); the offset with the smallest total
 //! residual wins.
 //!
 //! Robot translation also moves the image; it is treated as noise, so sequences with mostly
@@ -15,8 +15,7 @@
 
 use std::path::Path;
 
-use faer::prelude::*;
-use faer::Mat;
+use rotrack_core::gyro_fit::{fit_offset_scale, GyroIntegral};
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{ImuSample, MotionCompensator, MotionInput, Warp};
 use rotrack_io::{open_sequence_with, FrameSource};
@@ -62,16 +61,7 @@ pub struct Calibration {
     pub frames: usize,
 }
 
-/// One frame's image-measured rotation and its camera time interval.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ImageRotation {
-    /// Camera time of the previous frame.
-    pub t0: f64,
-    /// Camera time of this frame.
-    pub t1: f64,
-    /// `(θx, θy, θz)` in radians, from the image.
-    pub angles: [f64; 3],
-}
+pub use rotrack_core::gyro_fit::ImageRotation;
 
 /// The image angles a warp implies (see the module docs).
 pub fn image_angles(w: &Warp, fx: f64, fy: f64, cx: f64, cy: f64) -> [f64; 3] {
@@ -79,71 +69,6 @@ pub fn image_angles(w: &Warp, fx: f64, fy: f64, cx: f64, cy: f64) -> [f64; 3] {
     let (u, v) = w.apply(cx, cy);
     let roll = a.m[1][0].atan2(a.m[0][0]);
     [((v - cy) / fy).atan(), -((u - cx) / fx).atan(), -roll]
-}
-
-/// The running integral of a piecewise-linear gyro signal, for fast interval integrals.
-struct GyroIntegral {
-    t: Vec<f64>,
-    w: Vec<[f64; 3]>,
-    cum: Vec<[f64; 3]>,
-}
-
-impl GyroIntegral {
-    fn new(samples: &[ImuSample], r: &[[f64; 3]; 3]) -> Self {
-        let t: Vec<f64> = samples.iter().map(|s| s.t).collect();
-        let w: Vec<[f64; 3]> = samples
-            .iter()
-            .map(|s| {
-                let g = s.gyro;
-                [0, 1, 2].map(|i| r[i][0] * g[0] + r[i][1] * g[1] + r[i][2] * g[2])
-            })
-            .collect();
-        let mut cum = vec![[0.0; 3]; t.len()];
-        for i in 1..t.len() {
-            let dt = t[i] - t[i - 1];
-            for k in 0..3 {
-                cum[i][k] = cum[i - 1][k] + 0.5 * (w[i][k] + w[i - 1][k]) * dt;
-            }
-        }
-        GyroIntegral { t, w, cum }
-    }
-
-    fn covers(&self, a: f64, b: f64) -> bool {
-        self.t.len() >= 2 && a >= self.t[0] && b <= self.t[self.t.len() - 1]
-    }
-
-    fn at(&self, x: f64) -> [f64; 3] {
-        let i = match self.t.partition_point(|&t| t <= x) {
-            0 => 0,
-            n => (n - 1).min(self.t.len() - 2),
-        };
-        let dt = self.t[i + 1] - self.t[i];
-        let s = x - self.t[i];
-        [0, 1, 2].map(|k| {
-            let slope = if dt > 0.0 {
-                (self.w[i + 1][k] - self.w[i][k]) / dt
-            } else {
-                0.0
-            };
-            self.cum[i][k] + self.w[i][k] * s + 0.5 * slope * s * s
-        })
-    }
-
-    fn between(&self, a: f64, b: f64) -> [f64; 3] {
-        let (fa, fb) = (self.at(a), self.at(b));
-        [fb[0] - fa[0], fb[1] - fa[1], fb[2] - fa[2]]
-    }
-}
-
-/// Least-squares fit of `b = s·a + c·dt` on one axis; returns `(s, c, residual sum of squares)`.
-fn fit_axis(a: &[f64], dt: &[f64], b: &[f64]) -> (f64, f64, f64) {
-    let n = a.len();
-    let design = Mat::<f64>::from_fn(n, 2, |i, j| if j == 0 { a[i] } else { dt[i] });
-    let rhs = Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
-    let x = design.qr().solve_lstsq(&rhs);
-    let (s, c) = (x[(0, 0)], x[(1, 0)]);
-    let rss = (0..n).map(|i| (b[i] - s * a[i] - c * dt[i]).powi(2)).sum();
-    (s, c, rss)
 }
 
 /// Fits offset, scale and signs to image rotations and gyro samples (IMU clock) with the given
@@ -160,65 +85,16 @@ pub fn fit(
         ));
     }
     let gi = GyroIntegral::new(imu, imu_to_camera);
-    let eval = |delta: f64| -> Option<(f64, [f64; 3], usize)> {
-        let rows: Vec<&ImageRotation> = image
-            .iter()
-            .filter(|r| gi.covers(r.t0 + delta, r.t1 + delta))
-            .collect();
-        if rows.len() < 10 {
-            return None;
-        }
-        let dt: Vec<f64> = rows.iter().map(|r| r.t1 - r.t0).collect();
-        let pred: Vec<[f64; 3]> = rows
-            .iter()
-            .map(|r| gi.between(r.t0 + delta, r.t1 + delta))
-            .collect();
-        let mut total = 0.0;
-        let mut scale = [0.0; 3];
-        for k in 0..3 {
-            let a: Vec<f64> = pred.iter().map(|p| p[k]).collect();
-            let b: Vec<f64> = rows.iter().map(|r| r.angles[k]).collect();
-            let (s, _, rss) = fit_axis(&a, &dt, &b);
-            scale[k] = s;
-            total += rss;
-        }
-        Some((total / rows.len() as f64, scale, rows.len()))
-    };
-    let steps = (opts.max_offset_s / opts.step_s).round() as i64;
-    let mut best: Option<(f64, f64)> = None;
-    let mut costs = Vec::new();
-    for i in -steps..=steps {
-        let d = i as f64 * opts.step_s;
-        if let Some((c, _, _)) = eval(d) {
-            costs.push((d, c));
-            if best.is_none_or(|(_, bc)| c < bc) {
-                best = Some((d, c));
-            }
-        }
-    }
-    let (d0, c0) = best.ok_or_else(|| {
+    // At least 10 frames covered by the gyro at every candidate offset.
+    let f = fit_offset_scale(image, &gi, opts.max_offset_s, opts.step_s, 10).ok_or_else(|| {
         AblationError::Calibration("no offset leaves 10 frames covered by IMU samples".into())
     })?;
-    // Parabolic refinement through the neighbours of the grid minimum.
-    let mut delta = d0;
-    if let (Some(cm), Some(cp)) = (
-        eval(d0 - opts.step_s).map(|e| e.0),
-        eval(d0 + opts.step_s).map(|e| e.0),
-    ) {
-        let denom = cm - 2.0 * c0 + cp;
-        if denom > 0.0 {
-            delta = d0 + 0.5 * opts.step_s * (cm - cp) / denom;
-        }
-    }
-    let (cost, scale, frames) = eval(delta)
-        .or_else(|| eval(d0))
-        .expect("the grid minimum evaluates");
     Ok(Calibration {
-        time_offset_s: delta,
-        gyro_scale: scale.map(f64::abs),
-        axis_signs: scale.map(|s| if s < 0.0 { -1 } else { 1 }),
-        residual_deg: cost.sqrt().to_degrees(),
-        frames,
+        time_offset_s: f.offset_s,
+        gyro_scale: f.scale.map(f64::abs),
+        axis_signs: f.scale.map(|s| if s < 0.0 { -1 } else { 1 }),
+        residual_deg: f.cost.sqrt().to_degrees(),
+        frames: f.frames,
     })
 }
 

@@ -14,7 +14,7 @@
 //!   the paper's Figs. 7 and 8), with their numbers in `report.md`.
 //! - [`calibrate`] estimates the IMU-camera time offset, gyro scale and axis signs by aligning the
 //!   rotation the gyro predicts with the rotation image-based camera motion compensation measures,
-//!   over a whole sequence (a least-squares fit with faer).
+//!   over a whole sequence (the offset search and least-squares fit of `rotrack_core::gyro_fit`).
 //!
 //! A config that fails to parse or build, or whose `name` is not a plain file name, is reported as
 //! failed (with its error) and the others go on. Every file is written atomically
