@@ -1,7 +1,8 @@
 //! The motion compensator contract, run over every registered `motion` kind:
 //! - identical frames give the identity within 1e-3 px;
 //! - a pure translation of (5, -3) px of a textured image is recovered within 0.1 px;
-//! - results are the same run to run;
+//! - results are the same run to run, and the same with the portable kernels forced
+//!   (`rotrack_imgproc::simd`, `ROTRACK_IMGPROC_PORTABLE=1`) as with the wide ones the CPU picks;
 //! - a frame without the colour image is an error (not a panic) for kinds that read images.
 //!
 //! Errors are measured with `Affine2::mean_corner_distance` on the 640x480 frame. Kinds that cannot
@@ -189,6 +190,15 @@ fn every_motion_compensator_honours_the_contract() -> Result<()> {
             moved,
             run(kind, &[&a, &b, &a])?,
             "{kind}: not deterministic run to run"
+        );
+        // The portable kernels give the same warps as the wide ones this CPU picks (AVX2,
+        // POPCNT), so both paths are tested on every machine.
+        rotrack_imgproc::simd::force_portable(true);
+        let portable = run(kind, &[&a, &b, &a]);
+        rotrack_imgproc::simd::force_portable(false);
+        assert_eq!(
+            moved, portable?,
+            "{kind}: the portable kernels give other warps than the wide ones"
         );
 
         let mut c2 =

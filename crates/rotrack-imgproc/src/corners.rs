@@ -29,7 +29,7 @@ pub fn min_eigenvalues(img: &GrayImage, block: usize) -> GrayImage {
         fn wide(img: &GrayImage, block: usize) -> GrayImage {
             min_eigenvalues_body(img, block)
         }
-        if std::is_x86_feature_detected!("avx2") {
+        if crate::simd::avx2() {
             // SAFETY: the running CPU has the feature `wide` is compiled for.
             return unsafe { wide(img, block) };
         }

@@ -162,7 +162,7 @@ pub fn pyr_down(img: &GrayImage) -> GrayImage {
         fn wide(img: &GrayImage) -> GrayImage {
             pyr_down_body(img)
         }
-        if std::is_x86_feature_detected!("avx2") {
+        if crate::simd::avx2() {
             // SAFETY: the running CPU has the feature `wide` is compiled for.
             return unsafe { wide(img) };
         }
@@ -246,7 +246,7 @@ fn gradients3_into(
         ) {
             gradients3_into_body(img, a, b, gx, gy, stride, origin)
         }
-        if std::is_x86_feature_detected!("avx2") {
+        if crate::simd::avx2() {
             // SAFETY: the running CPU has the feature `wide` is compiled for.
             return unsafe { wide(img, a, b, gx, gy, stride, origin) };
         }

@@ -57,7 +57,7 @@ fn add_pair_sums(acc: &mut [f32], l: &[f32]) {
         fn wide(acc: &mut [f32], l: &[f32]) {
             body(acc, l)
         }
-        if std::is_x86_feature_detected!("avx2") {
+        if crate::simd::avx2() {
             // SAFETY: the running CPU has the feature `wide` is compiled for.
             return unsafe { wide(acc, l) };
         }
@@ -80,7 +80,7 @@ fn luma_row(rgb: &[u8], out: &mut [f32]) {
         fn wide(rgb: &[u8], out: &mut [f32]) {
             body(rgb, out)
         }
-        if std::is_x86_feature_detected!("avx2") {
+        if crate::simd::avx2() {
             // SAFETY: the running CPU has the feature `wide` is compiled for.
             return unsafe { wide(rgb, out) };
         }

@@ -42,6 +42,7 @@ pub mod lk;
 pub mod mask;
 pub mod options;
 mod rng;
+pub mod simd;
 pub mod sparse;
 
 pub use cmc::{AlignStep, FrameView, ImageCmc, MaskSpec};

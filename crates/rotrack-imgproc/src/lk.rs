@@ -390,7 +390,7 @@ fn track_chunk(
         ) -> Vec<Option<[f32; 2]>> {
             body(prev, next, points, guesses, params, s)
         }
-        if std::is_x86_feature_detected!("avx2") {
+        if crate::simd::avx2() {
             // SAFETY: the running CPU has the feature `wide` is compiled for.
             return unsafe { wide(prev, next, points, guesses, params, s) };
         }

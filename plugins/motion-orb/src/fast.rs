@@ -65,7 +65,7 @@ fn compass_row(p: &[f32], c: [&[f32]; 4], threshold: f32, out: &mut [u8]) {
         fn wide(p: &[f32], c: [&[f32]; 4], t: f32, out: &mut [u8]) {
             body(p, c, t, out)
         }
-        if std::is_x86_feature_detected!("avx2") {
+        if rotrack_imgproc::simd::avx2() {
             // SAFETY: the running CPU has the feature `wide` is compiled for.
             return unsafe { wide(p, c, threshold, out) };
         }

@@ -228,7 +228,7 @@ impl Orb {
             ) -> (Vec<[f32; 2]>, Vec<[f32; 2]>) {
                 orb.match_body(prev, cur, size)
             }
-            if std::is_x86_feature_detected!("popcnt") {
+            if rotrack_imgproc::simd::popcnt() {
                 // SAFETY: the running CPU has the feature `with_popcnt` is compiled for.
                 return unsafe { with_popcnt(self, prev, cur, size) };
             }
