@@ -132,6 +132,11 @@ fn components<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         d.set_item("kind", f.kind)?;
         d.set_item("summary", f.summary)?;
         d.set_item("defaults", convert::toml_table(py, &(f.defaults)())?)?;
+        let ranges = PyDict::new(py);
+        for r in f.ranges {
+            ranges.set_item(r.key, r.range.describe())?;
+        }
+        d.set_item("ranges", ranges)?;
         list.append(d)?;
     }
     Ok(list)

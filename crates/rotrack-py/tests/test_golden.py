@@ -121,9 +121,22 @@ def test_components_are_rotrack_list(cli):
             role = line.strip("[]")
         elif line.startswith("  ") and not line.startswith("      "):
             kind, _, summary = line.strip().partition(" ")
-            listed.append((role, kind, summary.strip(), []))
+            listed.append((role, kind, summary.strip(), [], {}))
         elif line.startswith("      "):
-            listed[-1][3].append(line.strip().split(" = ")[0])
-    got = [(c["role"], c["kind"], c["summary"], list(c["defaults"])) for c in rotrack.components()]
+            # `key = default` or `key (optional)`, then `    # range` for a ranged key.
+            entry, _, stated = line.strip().partition("    # ")
+            if entry.endswith(" (optional)"):
+                key = entry[: -len(" (optional)")]
+            else:
+                key = entry.split(" = ")[0]
+                listed[-1][3].append(key)
+            if stated:
+                listed[-1][4][key] = stated
+    got = [
+        (c["role"], c["kind"], c["summary"], list(c["defaults"]), c["ranges"])
+        for c in rotrack.components()
+    ]
     assert got == listed
+    sof = next(c for c in rotrack.components() if c["kind"] == "sof")
+    assert sof["ranges"]["win_size"] == "an odd integer in [3, 101]"
     assert ("detector", "external") in {(c[0], c[1]) for c in got}
