@@ -67,36 +67,8 @@ pub fn read_masks_csv(path: &Path) -> Result<Vec<TrackMask>> {
 
 /// Parses the text of a masks file; `path` names it in errors (with the line).
 pub fn parse_masks_csv(text: &str, path: &Path) -> Result<Vec<TrackMask>> {
-    let mut lines = text
-        .strip_prefix('\u{feff}')
-        .unwrap_or(text)
-        .lines()
-        .enumerate();
-    match lines.next() {
-        Some((_, h)) if h.trim() == MASKS_HEADER => {}
-        _ => {
-            return Err(Error::parse(
-                path,
-                1,
-                format!("expected the header `{MASKS_HEADER}`"),
-            ))
-        }
-    }
     let mut out = Vec::new();
-    for (i, raw) in lines {
-        let line = i + 1;
-        let raw = raw.trim();
-        if raw.is_empty() {
-            continue;
-        }
-        let cols: Vec<&str> = raw.split(',').map(str::trim).collect();
-        if cols.len() != 7 {
-            return Err(Error::parse(
-                path,
-                line,
-                format!("expected 7 comma-separated fields, found {}", cols.len()),
-            ));
-        }
+    crate::points::for_each_record(text, path, MASKS_HEADER, 7, |line, cols| {
         let num = |k: usize, name: &str, max: u64| -> Result<u64> {
             cols[k]
                 .parse::<u64>()
@@ -172,7 +144,8 @@ pub fn parse_masks_csv(text: &str, path: &Path) -> Result<Vec<TrackMask>> {
             height,
             data,
         });
-    }
+        Ok(())
+    })?;
     Ok(out)
 }
 

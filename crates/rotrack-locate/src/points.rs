@@ -62,36 +62,8 @@ pub fn read_points_csv(path: &Path) -> Result<Vec<PointRow>> {
 /// required; frames must be in `1..=`[`rotrack_io::mot::MAX_SEQ_LENGTH`], numbers finite, sources
 /// known.
 pub fn parse_points_csv(text: &str, path: &Path) -> Result<Vec<PointRow>> {
-    let mut lines = text
-        .strip_prefix('\u{feff}')
-        .unwrap_or(text)
-        .lines()
-        .enumerate();
-    match lines.next() {
-        Some((_, h)) if h.trim() == POINTS_HEADER => {}
-        _ => {
-            return Err(Error::parse(
-                path,
-                1,
-                format!("expected the header `{POINTS_HEADER}`"),
-            ))
-        }
-    }
     let mut rows = Vec::new();
-    for (i, raw) in lines {
-        let line = i + 1;
-        let raw = raw.trim();
-        if raw.is_empty() {
-            continue;
-        }
-        let cols: Vec<&str> = raw.split(',').map(str::trim).collect();
-        if cols.len() != 9 {
-            return Err(Error::parse(
-                path,
-                line,
-                format!("expected 9 comma-separated fields, found {}", cols.len()),
-            ));
-        }
+    for_each_record(text, path, POINTS_HEADER, 9, |line, cols| {
         let frame: u32 = cols[0]
             .parse()
             .ok()
@@ -132,8 +104,57 @@ pub fn parse_points_csv(text: &str, path: &Path) -> Result<Vec<PointRow>> {
             },
             line,
         });
-    }
+        Ok(())
+    })?;
     Ok(rows)
+}
+
+/// The records of a CSV text written by this crate (points, masks): a leading UTF-8 byte order
+/// mark skipped, `header` required on line 1, blank lines skipped, every other line exactly
+/// `fields` comma-separated (trimmed) fields, passed to `record` with its 1-based line number.
+/// Errors name `path` and the line.
+pub(crate) fn for_each_record(
+    text: &str,
+    path: &Path,
+    header: &str,
+    fields: usize,
+    mut record: impl FnMut(usize, &[&str]) -> Result<()>,
+) -> Result<()> {
+    let mut lines = text
+        .strip_prefix('\u{feff}')
+        .unwrap_or(text)
+        .lines()
+        .enumerate();
+    match lines.next() {
+        Some((_, h)) if h.trim() == header => {}
+        _ => {
+            return Err(Error::parse(
+                path,
+                1,
+                format!("expected the header `{header}`"),
+            ))
+        }
+    }
+    for (i, raw) in lines {
+        let line = i + 1;
+        let raw = raw.trim();
+        if raw.is_empty() {
+            continue;
+        }
+        let cols: Vec<&str> = raw.split(',').map(str::trim).collect();
+        if cols.len() != fields {
+            return Err(Error::parse(
+                path,
+                line,
+                format!(
+                    "expected {fields} comma-separated fields, found {}",
+                    cols.len()
+                ),
+            ));
+        }
+        record(line, &cols)?;
+    }
+    Ok(())
 }
 
 /// One CSV row for a track that has a point, `None` otherwise.
