@@ -39,6 +39,14 @@ pub trait MotionCompensator: Send {
 
     /// How many frames fell back to the identity because estimation failed.
     fn failures(&self) -> u64;
+
+    /// How far past each frame's time (IMU clock) the compensator wants the frame's IMU samples
+    /// to reach, seconds: a compensator that may move its integration interval later (an online
+    /// time-offset estimate) asks for it, and the frame sources cut their windows that much later.
+    /// 0 (the default) keeps the windows at the frame times.
+    fn imu_lookahead_s(&self) -> f64 {
+        0.0
+    }
 }
 
 /// Smooths a stream of vector samples (e.g. the per-frame `(θz, tx, ty)` of RMC).

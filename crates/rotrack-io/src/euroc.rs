@@ -364,6 +364,7 @@ impl EurocSequence {
             let ext = ImuExtrinsics {
                 imu_to_camera: imu_to_camera(&camera.t_bs, &imu_t_bs),
                 time_offset_s: 0.0,
+                gyro_scale: [1.0; 3],
             };
             Some((ext, EurocImu::open(&imu_csv)?))
         } else {
@@ -502,6 +503,12 @@ impl EurocSequence {
 impl FrameSource for EurocSequence {
     fn info(&self) -> &SeqInfo {
         &self.info
+    }
+
+    fn set_imu_lookahead(&mut self, seconds: f64) {
+        if let Some((_, imu)) = &mut self.imu {
+            imu.stream.set_lookahead(seconds);
+        }
     }
 
     fn dir(&self) -> &Path {

@@ -17,11 +17,17 @@ pub const MAX_BUFFERED: usize = 65_536;
 /// bracketing sample on each side when there is one: the last sample at or before the previous
 /// frame's time and the first at or after this frame's. A sample exactly at a frame time belongs
 /// to both neighbouring windows.
+///
+/// With a look-ahead `L` ([`set_lookahead`](Self::set_lookahead), asked for by a motion
+/// compensator that may shift its integration interval, [`rotrack_core::MotionCompensator::imu_lookahead_s`]),
+/// every window ends at `tau + L` instead: the windows stay contiguous, each only moved later by
+/// `L`, so that a consumer holding a history of samples has those up to `L` past each frame.
 #[derive(Debug, Clone, Default)]
 pub struct ImuStream {
     /// Samples not yet fully consumed, increasing in time.
     buf: VecDeque<ImuSample>,
     prev_tau: Option<f64>,
+    lookahead: f64,
     last_t: Option<f64>,
     dropped: u64,
 }
@@ -73,6 +79,21 @@ impl ImuStream {
         Ok(())
     }
 
+    /// Makes every window reach `seconds` past its frame's time (0 by default; a negative or
+    /// non-finite value counts as 0). Set it before the first window.
+    pub fn set_lookahead(&mut self, seconds: f64) {
+        self.lookahead = if seconds.is_finite() {
+            seconds.max(0.0)
+        } else {
+            0.0
+        };
+    }
+
+    /// The look-ahead in use, seconds.
+    pub fn lookahead(&self) -> f64 {
+        self.lookahead
+    }
+
     /// The time of the newest sample.
     pub fn last_time(&self) -> Option<f64> {
         self.last_t
@@ -80,6 +101,7 @@ impl ImuStream {
 
     /// Whether a window ending at `tau` would still take more samples (none at or after `tau` yet).
     pub fn wants_more(&self, tau: f64) -> bool {
+        let tau = tau + self.lookahead;
         self.buf.back().is_none_or(|s| s.t < tau)
     }
 
@@ -89,8 +111,9 @@ impl ImuStream {
     }
 
     /// The samples of `[previous τ, tau]` with their brackets (IMU clock: a frame's camera time
-    /// plus the clock offset); the stream moves on to `tau`.
+    /// plus the clock offset; both ends moved by the look-ahead); the stream moves on to `tau`.
     pub fn window(&mut self, tau: f64) -> Vec<ImuSample> {
+        let tau = tau + self.lookahead;
         let start = match self.prev_tau {
             // The last sample at or before the previous frame's time; the first sample when none is.
             Some(p) => self.buf.iter().rposition(|s| s.t <= p).unwrap_or(0),
@@ -139,6 +162,22 @@ mod tests {
         // Live: the upper bracket has not arrived yet; the window is what there is.
         assert!(st.wants_more(0.4));
         assert_eq!(times(&st.window(0.4)), vec![20, 25, 30]);
+    }
+
+    #[test]
+    fn a_lookahead_moves_every_window_later_and_keeps_them_contiguous() {
+        let mut st = ImuStream::new();
+        st.set_lookahead(0.05);
+        for i in 0..=8 {
+            st.push(s(0.05 * i as f64)).unwrap();
+        }
+        assert!(!st.wants_more(0.1));
+        assert!(st.wants_more(0.4));
+        assert_eq!(times(&st.window(0.0)), vec![0, 5]);
+        assert_eq!(times(&st.window(0.1)), vec![5, 10, 15]);
+        assert_eq!(times(&st.window(0.2)), vec![15, 20, 25]);
+        st.set_lookahead(f64::NAN);
+        assert_eq!(st.lookahead(), 0.0);
     }
 
     #[test]

@@ -25,6 +25,14 @@ pub trait FrameSource: Send {
     fn all_imu(&mut self) -> Result<Option<Vec<rotrack_core::ImuSample>>> {
         Ok(None)
     }
+
+    /// Makes each frame's IMU window reach `seconds` past the frame's time
+    /// ([`crate::ImuStream::set_lookahead`]); a source without an IMU ignores it. Called before
+    /// the first frame, with what the motion compensator asks for
+    /// ([`rotrack_core::MotionCompensator::imu_lookahead_s`]).
+    fn set_imu_lookahead(&mut self, seconds: f64) {
+        let _ = seconds;
+    }
 }
 
 /// A plain MOTChallenge sequence folder: `seqinfo.ini` and optionally `img1/`.

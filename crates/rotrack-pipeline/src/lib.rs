@@ -288,6 +288,12 @@ impl Pipeline {
             || self.points.as_ref().is_some_and(PointStages::needs_color)
     }
 
+    /// How far past each frame's time its IMU samples should reach
+    /// ([`MotionCompensator::imu_lookahead_s`]); the runners pass it to the frame source.
+    pub fn imu_lookahead_s(&self) -> f64 {
+        self.motion.imu_lookahead_s()
+    }
+
     /// How many frames the pipeline looks ahead (the smoother's delay; 0 live).
     pub fn lookahead(&self) -> usize {
         match &self.smoother {
@@ -640,6 +646,7 @@ pub fn run_source_streaming(
         );
     }
     let want_color = pipeline.needs_color();
+    source.set_imu_lookahead(pipeline.imu_lookahead_s());
     let mut warps = Vec::new();
     let mut frame_stats = Vec::new();
     let mut masks = Vec::new();

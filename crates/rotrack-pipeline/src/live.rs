@@ -140,11 +140,15 @@ impl LiveTracker {
             ));
         }
         let pipeline = Pipeline::build(cfg, ctx, frame_rate)?;
+        // A live frame takes the samples that have arrived: with a look-ahead, those up to
+        // that far past its time when they are already there.
+        let mut imu = ImuStream::new();
+        imu.set_lookahead(pipeline.imu_lookahead_s());
         Ok(LiveTracker {
             needs_color: pipeline.needs_color(),
             pipeline,
             camera,
-            imu: ImuStream::new(),
+            imu,
             index: 0,
             last_t: None,
         })

@@ -473,6 +473,7 @@ pub fn index_recording(c: &dyn Container, o: &SourceOptions) -> Result<Recording
         imu_extrinsics = Some(ImuExtrinsics {
             imu_to_camera: rotation,
             time_offset_s: o.time_offset_s,
+            gyro_scale: [1.0; 3],
         });
     }
     Ok(RecordingIndex {
@@ -922,6 +923,10 @@ impl FrameSource for RecordingSource {
 
     fn all_imu(&mut self) -> Result<Option<Vec<ImuSample>>> {
         Ok((!self.index.imu.is_empty()).then(|| self.index.imu.clone()))
+    }
+
+    fn set_imu_lookahead(&mut self, seconds: f64) {
+        self.imu.set_lookahead(seconds);
     }
 
     fn next_frame(&mut self, load_color: bool) -> Option<Result<Frame>> {

@@ -169,6 +169,10 @@ pub struct ImuMount {
     pub rotation: [[f64; 3]; 3],
     /// The IMU time of an event that the camera stamps `t` is `t + time_offset_s` (default 0).
     pub time_offset_s: f64,
+    /// Gyro scale per camera axis, each in [0.1, 10] (default `[1, 1, 1]`; written by
+    /// `rotrack calibrate --write`): the camera-frame rate is `diag(gyro_scale) · rotation · ω`.
+    #[serde(skip_serializing_if = "is_unit_scale")]
+    pub gyro_scale: [f64; 3],
     /// Nominal sample rate in Hz (default 200), informative.
     pub rate_hz: f64,
     /// The unit of `imu.csv`'s `t` column (default [`TimeUnit::Auto`]). `time_offset_s` stays in
@@ -177,11 +181,16 @@ pub struct ImuMount {
     pub time_unit: TimeUnit,
 }
 
+fn is_unit_scale(s: &[f64; 3]) -> bool {
+    *s == [1.0; 3]
+}
+
 impl Default for ImuMount {
     fn default() -> Self {
         ImuMount {
             rotation: ImuExtrinsics::default().imu_to_camera,
             time_offset_s: 0.0,
+            gyro_scale: [1.0; 3],
             rate_hz: 200.0,
             time_unit: TimeUnit::Auto,
         }
@@ -399,6 +408,17 @@ impl CameraFile {
         if !self.imu.time_offset_s.is_finite() {
             return Err("[imu] time_offset_s must be finite".into());
         }
+        if let Some(s) = self
+            .imu
+            .gyro_scale
+            .iter()
+            .find(|s| !(0.1..=10.0).contains(*s))
+        {
+            return Err(format!(
+                "[imu] gyro_scale = {:?}: {s} is out of range, each must be in [0.1, 10]",
+                self.imu.gyro_scale
+            ));
+        }
         if !(self.imu.rate_hz.is_finite() && self.imu.rate_hz > 0.0) {
             return Err("[imu] rate_hz must be positive".into());
         }
@@ -423,11 +443,12 @@ impl CameraFile {
         }
     }
 
-    /// The IMU rotation and clock offset.
+    /// The IMU rotation, clock offset and gyro scale.
     pub fn imu_extrinsics(&self) -> ImuExtrinsics {
         ImuExtrinsics {
             imu_to_camera: self.imu.rotation,
             time_offset_s: self.imu.time_offset_s,
+            gyro_scale: self.imu.gyro_scale,
         }
     }
 }

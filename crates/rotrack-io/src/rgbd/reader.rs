@@ -285,6 +285,12 @@ impl FrameSource for RgbdSequence {
         self.inner.dir()
     }
 
+    fn set_imu_lookahead(&mut self, seconds: f64) {
+        if let Some(imu) = &mut self.imu {
+            imu.set_lookahead(seconds);
+        }
+    }
+
     fn all_imu(&mut self) -> Result<Option<Vec<rotrack_core::ImuSample>>> {
         let path = self.inner.dir().join(IMU_FILE);
         if self.imu.is_none() {

@@ -157,6 +157,11 @@ impl ImuWindows {
         self.reader.has_accel
     }
 
+    /// See [`ImuStream::set_lookahead`].
+    pub(super) fn set_lookahead(&mut self, seconds: f64) {
+        self.stream.set_lookahead(seconds);
+    }
+
     /// The samples of `[prev τ, tau]` with their brackets; advances the stream.
     pub(super) fn window(&mut self, tau: f64) -> Result<Vec<ImuSample>> {
         // Read until one sample lies at or after `tau` (the upper bracket) or the file ends.
