@@ -160,9 +160,27 @@ pub fn fit_offset_scale(
     step_s: f64,
     min_frames: usize,
 ) -> Option<OffsetScaleFit> {
-    let steps = (max_offset_s / step_s).round() as i64;
+    fit_offset_scale_in(image, gi, -max_offset_s, max_offset_s, step_s, min_frames)
+}
+
+/// [`fit_offset_scale`] over the grid points `i·step_s` in `[lo_s, hi_s]` (a search about a
+/// current estimate: an online tracker's local refinement); the parabolic refinement may step
+/// one grid point outside.
+pub fn fit_offset_scale_in(
+    image: &[ImageRotation],
+    gi: &GyroIntegral,
+    lo_s: f64,
+    hi_s: f64,
+    step_s: f64,
+    min_frames: usize,
+) -> Option<OffsetScaleFit> {
+    if !(step_s > 0.0 && lo_s.is_finite() && hi_s.is_finite() && lo_s <= hi_s) {
+        return None;
+    }
+    let first = (lo_s / step_s - 1e-9).ceil() as i64;
+    let last = (hi_s / step_s + 1e-9).floor() as i64;
     let mut best: Option<(f64, f64)> = None;
-    for i in -steps..=steps {
+    for i in first..=last {
         let d = i as f64 * step_s;
         if let Some((c, _, _)) = eval_offset(image, gi, d, min_frames) {
             if best.is_none_or(|(_, bc)| c < bc) {

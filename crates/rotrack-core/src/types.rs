@@ -72,13 +72,21 @@ pub struct ImuSample {
     pub accel: [f64; 3],
 }
 
-/// How the IMU relates to the colour camera: rotation and clock offset.
+/// How the IMU relates to the colour camera: rotation, clock offset and gyro scale.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ImuExtrinsics {
     /// Rotation taking vectors in the IMU frame to the camera frame (`v_cam = R v_imu`), row-major.
     pub imu_to_camera: [[f64; 3]; 3],
     /// Clock offset in seconds: the IMU time of an event stamped `t` by the camera is `t + offset`.
     pub time_offset_s: f64,
+    /// Gyro scale per camera axis (`ω_cam = diag(s) R ω_imu`; `rotrack calibrate`), default 1.
+    #[serde(default = "unit_scale")]
+    pub gyro_scale: [f64; 3],
+}
+
+/// `[1, 1, 1]`: a gyro without scale error.
+pub const fn unit_scale() -> [f64; 3] {
+    [1.0; 3]
 }
 
 impl Default for ImuExtrinsics {
@@ -86,6 +94,7 @@ impl Default for ImuExtrinsics {
         ImuExtrinsics {
             imu_to_camera: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
             time_offset_s: 0.0,
+            gyro_scale: unit_scale(),
         }
     }
 }

@@ -110,6 +110,7 @@ fn imu_extrinsics(
     Ok(Some(ImuExtrinsics {
         imu_to_camera: r,
         time_offset_s: offset,
+        gyro_scale: [1.0; 3],
     }))
 }
 

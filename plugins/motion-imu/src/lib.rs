@@ -45,7 +45,8 @@
 //!   `gyro_bias` is given, the bias is the mean rate of the samples up to `τ(1) + bias_still_s`,
 //!   assuming the robot stands still that long (warps are the identity until then);
 //! - `gyro_scale = [sx, sy, sz]`: the gyro scale per camera axis, each in [0.1, 10] (what `rotrack
-//!   calibrate` prints): rates are `diag(s) R (ω − b)`; unset = `[1, 1, 1]`;
+//!   calibrate` prints): rates are `diag(s) R (ω − b)`; unset = the frame's (camera.toml's
+//!   `[imu] gyro_scale`, which `rotrack calibrate --write` writes; `[1, 1, 1]` when absent);
 //! - `intrinsics = { fx, fy, cx, cy }`: overrides the frame's; unset;
 //! - `max_gap_s`: the longest tolerated time without a sample; unset = the frame interval;
 //! - `on_failure = "identity"` (| `"error"`);
@@ -96,7 +97,7 @@ pub struct ImuMotionConfig {
     pub time_offset_s: Option<f64>,
     /// Gyro bias in rad/s, IMU frame.
     pub gyro_bias: Option<[f64; 3]>,
-    /// Gyro scale per camera axis (`rotrack calibrate`'s `gyro_scale`); unset = `[1, 1, 1]`.
+    /// Gyro scale per camera axis (`rotrack calibrate`'s `gyro_scale`); unset = the frame's.
     pub gyro_scale: Option<[f64; 3]>,
     /// Seconds of still start to estimate the bias from (0 = off).
     pub bias_still_s: f64,
@@ -353,7 +354,8 @@ impl MotionCompensator for ImuMotion {
             }
         };
         let max_gap = self.config.max_gap_s.unwrap_or(tau - prev);
-        let imu_to_camera = match self.config.gyro_scale {
+        // The configured scale overrides the frame's (camera.toml's `[imu] gyro_scale`).
+        let imu_to_camera = match self.config.gyro_scale.or(ext.map(|e| e.gyro_scale)) {
             Some(s) => [0, 1, 2].map(|i| imu_to_camera[i].map(|v| v * s[i])),
             None => imu_to_camera,
         };

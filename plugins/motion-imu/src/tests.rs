@@ -76,6 +76,7 @@ fn frame(index: u32, t: f64, imu: Vec<ImuSample>, offset: f64) -> Frame {
         imu_extrinsics: Some(ImuExtrinsics {
             imu_to_camera: C,
             time_offset_s: offset,
+            gyro_scale: [1.0; 3],
         }),
         imu: Arc::from(imu),
         ..Default::default()

@@ -18,7 +18,8 @@ pub struct Args {
     /// Largest |offset| searched, seconds.
     #[arg(long, default_value_t = 0.1)]
     pub max_offset: f64,
-    /// Write the offset (and flipped axes) into the sequence's camera.toml (folders only).
+    /// Write the offset, the gyro scale (`[imu] gyro_scale`, read by the `imu` and `gyroflow`
+    /// motion kinds) and flipped axes into the sequence's camera.toml (folders only).
     #[arg(long)]
     pub write: bool,
     #[command(flatten)]
@@ -66,8 +67,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 c.time_offset_s
             );
         }
+        if let Some(s) = c.gyro_scale.iter().find(|s| !(0.1..=10.0).contains(*s)) {
+            anyhow::bail!(
+                "not writing {}: the fitted gyro scale {s:.3} is outside [0.1, 10] (is the \
+                 sequence moving enough, and is --method {} tracking its background?)",
+                path.display(),
+                args.method
+            );
+        }
         let mut cam = CameraFile::read(&path)?;
         cam.imu.time_offset_s = c.time_offset_s;
+        // Rounded as printed, so the file states what the terminal showed.
+        cam.imu.gyro_scale = c.gyro_scale.map(|s| (s * 1000.0).round() / 1000.0);
         for (row, &s) in cam.imu.rotation.iter_mut().zip(&c.axis_signs) {
             if s < 0 {
                 row.iter_mut().for_each(|v| *v = -*v);

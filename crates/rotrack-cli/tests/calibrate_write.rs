@@ -1,0 +1,101 @@
+//! `rotrack calibrate --write` on a simulated RGB-D + IMU folder: the offset and the gyro scale it
+//! prints land in `camera.toml` (`[imu] time_offset_s`, `[imu] gyro_scale`), and the folder still
+//! runs.
+
+use std::path::Path;
+use std::process::Command;
+
+fn rotrack(args: &[&str], cwd: &Path) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_rotrack"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .unwrap();
+    let (o, e) = (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    );
+    assert!(out.status.success(), "rotrack {args:?} failed:\n{o}\n{e}");
+    o
+}
+
+/// The numbers of the printed line starting with `key`.
+fn numbers(out: &str, key: &str) -> Vec<f64> {
+    let line = out
+        .lines()
+        .find(|l| l.starts_with(key))
+        .unwrap_or_else(|| panic!("no `{key}` line in:\n{out}"));
+    let value = line.split('#').next().unwrap().split('=').nth(1).unwrap();
+    value
+        .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-'))
+        .filter(|s| !s.is_empty())
+        .map(|s| s.parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn calibrate_write_puts_the_offset_and_gyro_scale_into_camera_toml() {
+    let dir = std::env::temp_dir().join(format!("rotrack-cli-calib-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    rotrack(
+        &[
+            "sim",
+            "--scenario",
+            "shaky",
+            "--frames",
+            "90",
+            "--out",
+            "S",
+            "--quiet",
+        ],
+        &dir,
+    );
+    let out = rotrack(&["calibrate", "--sequence", "S", "--write"], &dir);
+    let offset = numbers(&out, "time_offset_s")[0];
+    let scale = numbers(&out, "gyro_scale");
+    assert_eq!(scale.len(), 3, "{out}");
+    assert!(out.contains("wrote "), "{out}");
+
+    let text = std::fs::read_to_string(dir.join("S/camera.toml")).unwrap();
+    let doc: toml::Table = text.parse().unwrap();
+    let imu = doc["imu"].as_table().unwrap();
+    let written_offset = imu["time_offset_s"].as_float().unwrap();
+    assert!(
+        (written_offset - offset).abs() < 1e-4,
+        "{written_offset} vs {offset}"
+    );
+    let written: Vec<f64> = imu["gyro_scale"]
+        .as_array()
+        .unwrap_or_else(|| panic!("no [imu] gyro_scale in:\n{text}"))
+        .iter()
+        .map(|v| v.as_float().unwrap())
+        .collect();
+    for (w, p) in written.iter().zip(&scale) {
+        assert!(
+            (w - p).abs() < 1e-9,
+            "written {written:?}, printed {scale:?}"
+        );
+    }
+    // The simulated gyro has no scale error; 90 frames of a translating robot against the sof
+    // reference fit it to about 0.1 (parallax leaks into the slope).
+    for s in &written {
+        assert!((s - 1.0).abs() < 0.2, "scale {written:?}");
+    }
+    // The written file is read back and the imu kind runs on it.
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/rotrack.toml");
+    rotrack(
+        &[
+            "run",
+            "--config",
+            config.to_str().unwrap(),
+            "--sequence",
+            "S",
+            "--out",
+            "s.txt",
+        ],
+        &dir,
+    );
+    assert!(dir.join("s.txt").is_file());
+    let _ = std::fs::remove_dir_all(&dir);
+}
