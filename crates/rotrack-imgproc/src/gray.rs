@@ -204,6 +204,22 @@ impl GrayImage {
             });
         }
         let norm = 1.0 / (f * f) as f32;
+        if f == 2 {
+            // The pyramid's case: row pair sums with the wide kernel, in the order of the
+            // per-pixel loop below (`(0 + (a + b)) + (c + d)`), so the same values.
+            let mut data = vec![0.0f32; ow * oh];
+            for (oy, out) in data.chunks_exact_mut(ow).enumerate() {
+                for y in 2 * oy..2 * oy + 2 {
+                    add_pair_sums(out, &self.data[y * self.width..y * self.width + 2 * ow]);
+                }
+                out.iter_mut().for_each(|v| *v *= norm);
+            }
+            return Ok(GrayImage {
+                width: ow,
+                height: oh,
+                data,
+            });
+        }
         Ok(GrayImage::from_fn(ow, oh, |x, y| {
             let mut s = 0.0;
             for yy in y * f..y * f + f {
@@ -304,6 +320,33 @@ mod tests {
         assert!((g.sample(6.9, 4.99) - (13.8 + 14.97)).abs() < 1e-4);
         assert_eq!(g.sample(-5.0, -5.0), 0.0);
         assert!((g.sample(100.0, 0.0) - 14.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn halving_equals_the_per_pixel_block_loop_bit_for_bit_on_both_paths() {
+        let (w, h) = (41usize, 13usize);
+        let g = GrayImage::from_fn(w, h, |x, y| ((x * 31 + y * 17) % 97) as f32 * 0.37 + 0.01);
+        let was = crate::simd::portable();
+        for portable in [false, true] {
+            // Both paths give the same values, so other tests running meanwhile are unaffected.
+            crate::simd::force_portable(portable);
+            let d = g.downscale(2).unwrap();
+            crate::simd::force_portable(was);
+            assert_eq!((d.width, d.height), (w / 2, h / 2));
+            for oy in 0..h / 2 {
+                for ox in 0..w / 2 {
+                    let mut s = 0.0f32;
+                    for y in 2 * oy..2 * oy + 2 {
+                        s += g.get(2 * ox, y) + g.get(2 * ox + 1, y);
+                    }
+                    assert_eq!(
+                        d.get(ox, oy).to_bits(),
+                        (s * 0.25).to_bits(),
+                        "({ox}, {oy})"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -56,6 +56,10 @@ fn generate(out: &Path, scenario: &str, seed: u64, frames: u32) -> Result<PathBu
 
 fn load(dir: &Path, name: String) -> Result<Seq> {
     let mut src = rotrack_io::open_sequence(dir)?;
+    // What a pipeline with online offset estimation asks the source for (the default 0.1 s
+    // range plus 10 ms); the other kinds integrate over their own frame interval from their
+    // sample history, so the later-cut windows do not change them.
+    src.set_imu_lookahead(0.11);
     let mut frames = Vec::new();
     while let Some(f) = src.next_frame(true) {
         let mut f = f?;
@@ -91,8 +95,12 @@ fn error(w: &Warp, truth: &Affine2, width: f64, height: f64) -> f64 {
         / 5.0
 }
 
-/// Mean error, CPU ms per frame, failures.
-fn score(seq: &Seq, comp: &mut dyn MotionCompensator) -> Result<(f64, f64, u64)> {
+/// Mean error, CPU ms per frame, failures; `after` sees the compensator after each frame.
+fn score<C: MotionCompensator + ?Sized>(
+    seq: &Seq,
+    comp: &mut C,
+    mut after: impl FnMut(&C),
+) -> Result<(f64, f64, u64)> {
     let mut errs = Vec::new();
     let mut cpu = 0u64;
     for (k, f) in seq.frames.iter().enumerate() {
@@ -102,6 +110,7 @@ fn score(seq: &Seq, comp: &mut dyn MotionCompensator) -> Result<(f64, f64, u64)>
             detections: &seq.dets[k],
         })?;
         let t1 = eval::thread_cpu_ns().unwrap_or(0);
+        after(comp);
         if k > 0 {
             cpu += t1 - t0;
             errs.push(error(&w, &seq.truth[k], f.width as f64, f.height as f64));
@@ -115,9 +124,10 @@ fn score(seq: &Seq, comp: &mut dyn MotionCompensator) -> Result<(f64, f64, u64)>
     ))
 }
 
-/// [`score`] for a gyroflow compensator, plus the frames its gate kept on the gyro and the median
-/// over frames of the gyro-only residual at the corners (px).
-fn score_gf(seq: &Seq, comp: &mut GyroflowMotion) -> Result<(f64, u64, f64)> {
+/// [`score`] for a gyroflow compensator: the mean error, the mean error over the second half of
+/// the frames (after the online estimate has settled), the frames its gate kept on the gyro and
+/// the median over frames of the gyro-only residual at the corners (px).
+fn score_gf(seq: &Seq, comp: &mut GyroflowMotion) -> Result<(f64, f64, u64, f64)> {
     let mut errs = Vec::new();
     let mut r0 = Vec::new();
     for (k, f) in seq.frames.iter().enumerate() {
@@ -132,8 +142,10 @@ fn score_gf(seq: &Seq, comp: &mut GyroflowMotion) -> Result<(f64, u64, f64)> {
     }
     r0.sort_by(f64::total_cmp);
     let n = errs.len().max(1) as f64;
+    let late = &errs[errs.len() / 2..];
     Ok((
         errs.iter().sum::<f64>() / n,
+        late.iter().sum::<f64>() / late.len().max(1) as f64,
         comp.gated_frames(),
         r0.get(r0.len() / 2).copied().unwrap_or(0.0),
     ))
@@ -187,9 +199,9 @@ fn main() -> Result<()> {
     let only = std::env::var("GF_METHODS").ok();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     println!(
-        "| scenario | method | error px (mean over seeds) | CPU ms/frame (1 thread) | fallbacks |"
+        "| scenario | method | error px (mean over seeds) | CPU ms/frame (1 thread) | fallbacks | corrected frames |"
     );
-    println!("|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|");
     for scenario in scenarios.split(',') {
         let mut seqs = Vec::new();
         for s in 1..=seeds {
@@ -203,18 +215,49 @@ fn main() -> Result<()> {
             {
                 continue;
             }
-            let (mut e, mut ms, mut fails) = (0.0, f64::INFINITY, 0);
+            let (mut e, mut ms, mut fails, mut applied) = (0.0, f64::INFINITY, 0, 0);
             let mut per = Vec::new();
             for seq in &seqs {
-                let mut comp = build(spec)?;
-                let (se, sms, sf) = pool.install(|| score(seq, comp.as_mut()))?;
+                let (se, sms, sf) = if name.starts_with("gyroflow") {
+                    // Built directly, to count the frames whose correction was applied.
+                    let mut t: toml::Table = spec.parse()?;
+                    t.remove("kind");
+                    let mut comp = GyroflowMotion::new(t.try_into()?)?;
+                    pool.install(|| {
+                        score(seq, &mut comp, |c| {
+                            let r = c.report();
+                            let a = r.fallback.is_none() && !r.gated && r.inliers > 0;
+                            applied += a as u64;
+                            if a && std::env::var_os("GF_TRACE").is_some() {
+                                eprintln!(
+                                    "{} {name} {} tr {} inl {} g {:.2} f {:.2} res {:?}",
+                                    seq.name,
+                                    r.frame,
+                                    r.tracked,
+                                    r.inliers,
+                                    r.gyro_residual_px,
+                                    r.fit_residual_px,
+                                    r.residual.m
+                                );
+                            }
+                        })
+                    })?
+                } else {
+                    let mut comp = build(spec)?;
+                    pool.install(|| score(seq, comp.as_mut(), |_| ()))?
+                };
                 per.push(format!("{}: {se:.3}", seq.name));
                 e += se / seqs.len() as f64;
                 ms = ms.min(sms);
                 fails += sf;
             }
+            let applied = if name.starts_with("gyroflow") {
+                applied.to_string()
+            } else {
+                "-".into()
+            };
             println!(
-                "| {scenario} | {name} | {e:.3} ({}) | {ms:.3} | {fails} |",
+                "| {scenario} | {name} | {e:.3} ({}) | {ms:.3} | {fails} | {applied} |",
                 per.join(", ")
             );
         }
@@ -228,35 +271,41 @@ fn main() -> Result<()> {
 /// Gyroflow on the shaky sequences with a wrong offset in camera.toml and a wrong gyro scale.
 fn wrong_calibration(out: &Path, clean: &[Seq], pool: &rayon::ThreadPool) -> Result<()> {
     println!();
-    println!("| camera.toml offset | gyro_scale | online | error px | gated frames | median gyro residual px | final offset ms | final scale x, y, z |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("| camera.toml offset | camera.toml gyro_scale | online | error px | error px, second half | gated frames | median gyro residual px | final offset ms | final scale x, y, z |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for (offset, scale) in [(0.0, 1.0), (0.04, 0.8), (-0.04, 0.8)] {
         for online in [false, true] {
-            let (mut e, mut offs, mut scales) = (0.0, Vec::new(), Vec::new());
+            let (mut e, mut late, mut offs, mut scales) = (0.0, 0.0, Vec::new(), Vec::new());
             let (mut gated, mut med) = (Vec::new(), Vec::new());
             for base in clean {
                 let owned = if offset == 0.0 {
                     None
                 } else {
                     let src = out.join(&base.name);
-                    let dst = out.join(format!("{}-off{}", base.name, (offset * 1000.0) as i64));
+                    let dst = out.join(format!(
+                        "{}-off{}-s{}",
+                        base.name,
+                        (offset * 1000.0) as i64,
+                        (scale * 100.0) as i64
+                    ));
                     copy_dir(&src, &dst)?;
                     let path = dst.join("camera.toml");
                     let mut cam = rotrack_io::rgbd::CameraFile::read(&path)?;
                     cam.imu.time_offset_s = offset;
+                    cam.imu.gyro_scale = [scale; 3];
                     cam.write(&path)?;
                     Some(load(&dst, base.name.clone())?)
                 };
                 let seq = owned.as_ref().unwrap_or(base);
                 let mut cfg = GyroflowConfig {
                     model: rotrack_core::gyro::WarpModel::Rotation,
-                    gyro_scale: [scale; 3],
                     ..Default::default()
                 };
                 cfg.online.enabled = online;
                 let mut comp = GyroflowMotion::new(cfg)?;
-                let (se, g, m) = pool.install(|| score_gf(seq, &mut comp))?;
+                let (se, sl, g, m) = pool.install(|| score_gf(seq, &mut comp))?;
                 e += se / clean.len() as f64;
+                late += sl / clean.len() as f64;
                 gated.push(g.to_string());
                 med.push(format!("{m:.2}"));
                 offs.push(format!("{:.1}", comp.report().time_offset_s * 1000.0));
@@ -264,7 +313,7 @@ fn wrong_calibration(out: &Path, clean: &[Seq], pool: &rayon::ThreadPool) -> Res
                 scales.push(format!("{:.3}/{:.3}/{:.3}", s[0], s[1], s[2]));
             }
             println!(
-                "| {:+.0} ms | {scale} | {online} | {e:.3} | {} | {} | {} | {} |",
+                "| {:+.0} ms | {scale} | {online} | {e:.3} | {late:.3} | {} | {} | {} | {} |",
                 offset * 1000.0,
                 gated.join(", "),
                 med.join(", "),

@@ -80,8 +80,9 @@ pub struct GyroflowConfig {
     pub time_offset_s: Option<f64>,
     /// Gyro bias, rad/s, IMU frame.
     pub gyro_bias: Option<[f64; 3]>,
-    /// Gyro scale per camera axis, each in [0.1, 10].
-    pub gyro_scale: [f64; 3],
+    /// Gyro scale per camera axis, each in [0.1, 10]; unset = the frame's (camera.toml's
+    /// `[imu] gyro_scale`, 1 when absent).
+    pub gyro_scale: Option<[f64; 3]>,
     /// Overrides the frame's intrinsics.
     pub intrinsics: Option<Intrinsics>,
     /// Longest tolerated time without an IMU sample (default: the frame interval).
@@ -144,7 +145,7 @@ impl Default for GyroflowConfig {
             imu_to_camera: None,
             time_offset_s: None,
             gyro_bias: None,
-            gyro_scale: [1.0; 3],
+            gyro_scale: None,
             intrinsics: None,
             max_gap_s: None,
             downscale: 2,
@@ -161,7 +162,7 @@ impl Default for GyroflowConfig {
             min_inliers: 12,
             min_inlier_ratio: 0.4,
             max_correction_px: 40.0,
-            gate_px: 1.5,
+            gate_px: 2.0,
             gate_gain: 0.5,
             online: OnlineConfig::default(),
         }

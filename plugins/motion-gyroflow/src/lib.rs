@@ -27,7 +27,8 @@
 //!
 //! **Significance gate.** Even when the corners agree, the correction is applied only when it is
 //! statistically called for: the gyro-only prediction's median residual over the fit's inliers
-//! must exceed `gate_px` (well above the Lucas-Kanade noise and the parallax of a walking robot),
+//! must exceed `gate_px` (well above the Lucas-Kanade noise and the parallax of a walking robot:
+//! the simulated `walk` and `crowd` scenes reach medians of 1.5-1.6 px on single frames),
 //! and the correction must cut it by at least the fraction `gate_gain`. Otherwise the frame keeps
 //! the gyro warp; such frames are counted by [`GyroflowMotion::gated_frames`], not as failures.
 //! When the gyro is right, the only image motion left is translation parallax, which the
@@ -37,8 +38,10 @@
 //! (a 1 ms grid search over `±max_offset_s`, as `rotrack calibrate` does offline:
 //! [`rotrack_core::gyro_fit`]) and the per-axis gyro scale (least squares at that offset), over a
 //! sliding window of frames from the image-measured rotations (gated frames included); the estimates are used for the next frames and reported ([`GyroflowMotion::report`]).
-//! An offset correction that needs gyro samples the reader has not delivered yet (the reader cuts
-//! each frame's window at its configured offset) holds the newest rate for that part.
+//! With online offset estimation on, the compensator asks the frame source for IMU samples up to
+//! `max_offset_s + 10 ms` past each frame ([`MotionCompensator::imu_lookahead_s`]), so that a
+//! later-shifted interval is integrated from real samples; where they have not arrived (a live
+//! stream), the newest rate is held for that part.
 //!
 //! Config keys (defaults; numeric ranges, [`GYROFLOW_RANGES`] and the `[online]` table's, are checked
 //! by `rotrack check` and when built, the error naming the key, the value and the range):
@@ -48,7 +51,7 @@
 //! | `model` | `"paper"` | `paper`, `rotation` | the gyro warp model, as for `imu` |
 //! | `roll_origin`, `[axes]` | as `imu` | | the paper model's roll centre and axis mapping |
 //! | `imu_to_camera`, `time_offset_s`, `gyro_bias`, `intrinsics` | unset | | override the frame's, as for `imu` |
-//! | `gyro_scale` | `[1, 1, 1]` | each in [0.1, 10] | gyro scale per camera axis (`rotrack calibrate`) |
+//! | `gyro_scale` | unset | each in [0.1, 10] | gyro scale per camera axis; unset = the frame's (camera.toml `[imu] gyro_scale`, written by `rotrack calibrate --write`; 1 when absent) |
 //! | `max_gap_s` | frame interval | > 0 | longest tolerated time without a sample |
 //! | `downscale` | 2 | 1 to 16 | integer box downscale before tracking |
 //! | `max_corners` | 160 | 4 to 2000 | grid cells (at most one corner each) |
@@ -64,7 +67,7 @@
 //! | `min_inliers` | 12 | 3 to 10000 | fewer agreeing corners fall back to the gyro |
 //! | `min_inlier_ratio` | 0.4 | [0, 1] | a smaller inlier fraction falls back to the gyro |
 //! | `max_correction_px` | 40 | (0, 10000] | a larger correction (at the image corners) falls back |
-//! | `gate_px` | 1.5 | [0, 100] | the gyro-only median residual (px) the correction needs |
+//! | `gate_px` | 2.0 | [0, 100] | the gyro-only median residual (px) the correction needs |
 //! | `gate_gain` | 0.5 | [0, 1] | the fraction of it the correction must remove |
 //! | `[online] enabled` | false | | estimate time offset and gyro scale online |
 //! | `[online] window_frames` | 90 | 20 to 1000 | frames in the estimation window |
@@ -150,6 +153,8 @@ pub struct GyroflowMotion {
     size: Option<(usize, usize)>,
     previous: Option<Previous>,
     online: Option<online::OnlineEstimator>,
+    /// The configured gyro scale, else the frame's.
+    base_scale: [f64; 3],
     report: FrameReport,
     failures: u64,
     gated: u64,
@@ -228,12 +233,14 @@ impl GyroflowMotion {
             estimate_offset: cfg.online.estimate_offset,
             estimate_scale: cfg.online.estimate_scale,
             delta: 0.0,
-            scale: cfg.gyro_scale,
+            scale: cfg.gyro_scale.unwrap_or([1.0; 3]),
+            seeded: false,
             obs: VecDeque::new(),
             pushed: 0,
             updates: 0,
         });
         Ok(GyroflowMotion {
+            base_scale: cfg.gyro_scale.unwrap_or([1.0; 3]),
             cfg,
             corner_params: None,
             lk,
@@ -275,7 +282,8 @@ impl GyroflowMotion {
     pub fn gyro_scale(&self) -> [f64; 3] {
         self.online
             .as_ref()
-            .map_or(self.cfg.gyro_scale, |o| o.scale)
+            .filter(|o| o.seeded)
+            .map_or(self.base_scale, |o| o.scale)
     }
 
     fn delta(&self) -> f64 {
@@ -335,6 +343,16 @@ impl GyroflowMotion {
             .time_offset_s
             .or(ext.map(|e| e.time_offset_s))
             .unwrap_or(0.0);
+        self.base_scale = self
+            .cfg
+            .gyro_scale
+            .or(ext.map(|e| e.gyro_scale))
+            .unwrap_or([1.0; 3]);
+        if let Some(o) = self.online.as_mut().filter(|o| !o.seeded) {
+            // The online estimate starts from the calibrated (or configured) scale.
+            o.scale = self.base_scale;
+            o.seeded = true;
+        }
         let tau = frame.timestamp + offset;
         if !tau.is_finite() {
             return Err(Error::frame(
@@ -374,7 +392,9 @@ impl GyroflowMotion {
         }
     }
 
-    /// The residual warp that the tracked corners show on top of `pred`, or why there is none.
+    /// The residual warp that the tracked corners show on top of `pred` (the one to apply, and
+    /// the one the online estimator measures the rotation from: a similarity fit when the applied
+    /// model cannot see roll), or why there is none.
     fn refine(
         &self,
         prev: &Previous,
@@ -382,7 +402,7 @@ impl GyroflowMotion {
         pred: &Warp,
         full: (f64, f64),
         report: &mut FrameReport,
-    ) -> std::result::Result<Affine2, String> {
+    ) -> std::result::Result<(Affine2, Affine2), String> {
         report.gyro_residual_px = 0.0;
         report.fit_residual_px = 0.0;
         let f = self.cfg.downscale as f64;
@@ -464,7 +484,20 @@ impl GyroflowMotion {
                 self.cfg.max_correction_px
             ));
         }
-        Ok(fit.warp)
+        // The online scale estimate needs the roll too, which a translation-scale fit cannot see.
+        let measure = match (&self.online, self.cfg.residual) {
+            (Some(o), ResidualModel::TranslationScale) if o.estimate_scale => fit::fit_residual(
+                &pr,
+                &ob,
+                ResidualModel::Similarity,
+                [w / 2.0, h / 2.0],
+                w.max(h) / 2.0,
+                self.cfg.inlier_px,
+            )
+            .map_or(fit.warp, |s| s.warp),
+            _ => fit.warp,
+        };
+        Ok((fit.warp, measure))
     }
 }
 
@@ -520,8 +553,8 @@ impl MotionCompensator for GyroflowMotion {
             Some(prev) => {
                 let r = self.refine(&prev, &pyramid, &pred, full, &mut report);
                 match r {
-                    Ok(res) => {
-                        measured = Some(compose(&res, &pred));
+                    Ok((res, measure)) => {
+                        measured = Some(compose(&measure, &pred));
                         // The significance gate: a correction the corners do not clearly call
                         // for (parallax, LK noise) is not applied; the gyro is kept.
                         let g = report.gyro_residual_px;
@@ -610,6 +643,17 @@ impl MotionCompensator for GyroflowMotion {
 
     fn failures(&self) -> u64 {
         self.failures
+    }
+
+    /// With online offset estimation, the largest correction it may apply (plus a margin of
+    /// 10 ms), so that a later-shifted interval still has its samples; 0 otherwise.
+    fn imu_lookahead_s(&self) -> f64 {
+        let o = &self.cfg.online;
+        if o.enabled && o.estimate_offset {
+            o.max_offset_s + 0.01
+        } else {
+            0.0
+        }
     }
 }
 

@@ -3,19 +3,27 @@
 //!
 //! Each frame `k` whose corners gave a residual fit contributes its interval `[t(k-1), t(k)]`
 //! (IMU clock with the configured offset) and the rotation its *measured* warp (the gyro
-//! prediction composed with the fitted residual, whether or not the significance gate applied it)
+//! prediction composed with the fitted residual, whether or not the significance gate applied it;
+//! the residual is fitted as a similarity for this when the applied model is translation-scale,
+//! which cannot see roll)
 //! implies, `b_k` (camera axes: `θx = atan(Δv / fy)`, `θy = -atan(Δu / fx)`, `θz = -roll`,
 //! `(Δu, Δv)` the shift of the principal point). Every `every_frames` frames, the offset
-//! correction `δ` is searched on a 1 ms grid over `±max_offset_s` with a parabolic refinement,
+//! correction `δ` is searched on a 1 ms grid over `±max_offset_s` (on the first and every tenth
+//! search; within ±10 ms of the current estimate in between) with a parabolic refinement,
 //! and each axis fitted by least squares `b = s·a(δ) + c·Δt` there
 //! ([`rotrack_core::gyro_fit::fit_offset_scale`], the search of `rotrack calibrate`); each scale is
 //! taken where its axis turned enough over the window.
 
 use std::collections::VecDeque;
 
-use rotrack_core::gyro_fit::{fit_offset_scale, GyroIntegral, ImageRotation};
+use rotrack_core::gyro_fit::{fit_offset_scale_in, GyroIntegral, ImageRotation};
 use rotrack_core::rotation::Mat3;
 use rotrack_core::ImuSample;
+
+/// Half-width of the local offset search between two full ones, seconds.
+const LOCAL_S: f64 = 0.01;
+/// Every this many updates, the offset is searched over the whole range again.
+const FULL_EVERY: u64 = 10;
 
 /// The estimator's state.
 #[derive(Debug, Clone)]
@@ -30,6 +38,8 @@ pub(crate) struct OnlineEstimator {
     pub delta: f64,
     /// The gyro scale per camera axis.
     pub scale: [f64; 3],
+    /// Whether `scale` has been set from the first frame's calibration.
+    pub seeded: bool,
     pub obs: VecDeque<ImageRotation>,
     pub pushed: usize,
     pub updates: u64,
@@ -63,12 +73,19 @@ impl OnlineEstimator {
         }
         let gi = GyroIntegral::new(samples, r);
         let image = self.obs.make_contiguous();
-        let max = if self.estimate_offset {
-            self.max_offset_s
+        // The whole range on the first search and every tenth; in between, the estimate is
+        // followed within ±LOCAL_S (a drifting clock), a tenth of the cost.
+        let (lo, hi) = if !self.estimate_offset {
+            (0.0, 0.0)
+        } else if self.updates.is_multiple_of(FULL_EVERY) {
+            (-self.max_offset_s, self.max_offset_s)
         } else {
-            0.0
+            (
+                (self.delta - LOCAL_S).max(-self.max_offset_s),
+                (self.delta + LOCAL_S).min(self.max_offset_s),
+            )
         };
-        let Some(fit) = fit_offset_scale(image, &gi, max, 0.001, min_frames) else {
+        let Some(fit) = fit_offset_scale_in(image, &gi, lo, hi, 0.001, min_frames) else {
             return false;
         };
         if self.estimate_offset {

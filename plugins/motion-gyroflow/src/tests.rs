@@ -63,6 +63,7 @@ fn frame(k: u32, img: Arc<ColorImage>, rate: f64, with_imu: bool) -> Frame {
         imu_extrinsics: with_imu.then_some(ImuExtrinsics {
             imu_to_camera: IDENTITY3,
             time_offset_s: 0.0,
+            gyro_scale: [1.0; 3],
         }),
         imu: imu.into(),
         ..Default::default()
