@@ -1,6 +1,7 @@
 //! The ablation issue's checks, on sequences the simulator generates (no shared data needed):
 //! - on `shaky` (3 seeds), ROTrack's RMC is within 1 HOTA of the best image-based CMC or better,
-//!   above no compensation, and at least 100x cheaper per frame;
+//!   above no compensation, and at least 100x cheaper per frame; gyro-aided motion (`gyroflow`)
+//!   is within 10% of the true-warp HOTA gap (true warps minus none) of the best image CMC;
 //! - `calibrate` recovers a 40 ms camera-IMU offset within 5 ms, and RMC with the recovered offset
 //!   scores at least as well as with the true one minus 0.5 HOTA;
 //! - a report has its plots and CSVs, and the same command twice gives the same metrics CSV; with
@@ -74,6 +75,8 @@ fn rmc_matches_the_best_cmc_on_shaky_and_costs_far_less() {
         "botsort-sof",
         "rotrack-imu",
         "rotrack-imu-rotation",
+        "botsort-true-warps",
+        "rotrack-gyroflow",
     ];
     let plan = AblationPlan {
         configs: names
@@ -105,6 +108,20 @@ fn rmc_matches_the_best_cmc_on_shaky_and_costs_far_less() {
     assert!(
         rmc > none + 3.0 && paper > none + 3.0,
         "RMC {rmc:.2} / {paper:.2} vs none {none:.2}"
+    );
+    // Gyro-aided motion (issue 19): within 10% of the true-warp HOTA gap (true warps minus none)
+    // of what the best image CMC closes.
+    let truth = hota(&result, "botsort-true-warps");
+    let gyroflow = hota(&result, "rotrack-gyroflow");
+    let gap = truth - none;
+    eprintln!(
+        "HOTA: true warps {truth:.2}, gyroflow {gyroflow:.2}; gap closed: best CMC {:.0}%, gyroflow {:.0}%",
+        100.0 * (best_cmc - none) / gap,
+        100.0 * (gyroflow - none) / gap
+    );
+    assert!(
+        gyroflow >= best_cmc - 0.1 * gap,
+        "gyroflow {gyroflow:.2} vs best CMC {best_cmc:.2} (true warps {truth:.2}, none {none:.2})"
     );
     let rmc_ms = timing_of(&result, "rotrack-imu-rotation").motion_ms;
     for n in ["botsort-ecc", "botsort-orb", "botsort-sof"] {

@@ -24,25 +24,6 @@ fn tmp() -> PathBuf {
     d
 }
 
-/// Mean distance between `w` and the true warp on the 4 image corners and the centre.
-fn warp_error(w: &Warp, truth: &Affine2) -> f64 {
-    let pts = [
-        (0.0, 0.0),
-        (640.0, 0.0),
-        (0.0, 480.0),
-        (640.0, 480.0),
-        (320.0, 240.0),
-    ];
-    pts.iter()
-        .map(|&(x, y)| {
-            let (a, b) = w.apply(x, y);
-            let (c, d) = truth.apply(x, y);
-            (a - c).hypot(b - d)
-        })
-        .sum::<f64>()
-        / 5.0
-}
-
 /// The pipeline's warps for `rotrack-gyroflow-online` on `seq`, and their mean error over the
 /// second half of the frames.
 fn pipeline_late_error(seq: &Path, out: &Path, truth: &[Affine2]) -> f64 {
@@ -60,7 +41,7 @@ fn pipeline_late_error(seq: &Path, out: &Path, truth: &[Affine2]) -> f64 {
         .iter()
         .zip(truth)
         .skip(warps.len() / 2)
-        .map(|(w, t)| warp_error(w, t))
+        .map(|(w, t)| w.mean_corner_distance(&Warp::Affine(*t), 640.0, 480.0))
         .collect();
     late.iter().sum::<f64>() / late.len() as f64
 }

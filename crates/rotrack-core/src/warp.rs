@@ -91,15 +91,7 @@ impl Affine2 {
 
     /// The mean distance between where `self` and `other` send the 4 corners and the centre.
     pub fn mean_corner_distance(&self, other: &Affine2, width: f64, height: f64) -> f64 {
-        let pts = Self::probe_points(width, height);
-        pts.iter()
-            .map(|&(x, y)| {
-                let (a, b) = self.apply(x, y);
-                let (c, d) = other.apply(x, y);
-                ((a - c).powi(2) + (b - d).powi(2)).sqrt()
-            })
-            .sum::<f64>()
-            / pts.len() as f64
+        Warp::Affine(*self).mean_corner_distance(&Warp::Affine(*other), width, height)
     }
 
     fn probe_points(width: f64, height: f64) -> [(f64, f64); 5] {
@@ -154,6 +146,21 @@ impl Warp {
                 )
             }
         }
+    }
+
+    /// The mean distance between where `self` and `other` send the 4 corners and the centre of
+    /// a `width` × `height` image (a homography evaluated at those points): the warp error
+    /// statistic of the motion benches.
+    pub fn mean_corner_distance(&self, other: &Warp, width: f64, height: f64) -> f64 {
+        let pts = Affine2::probe_points(width, height);
+        pts.iter()
+            .map(|&(x, y)| {
+                let (a, b) = self.apply(x, y);
+                let (c, d) = other.apply(x, y);
+                ((a - c).powi(2) + (b - d).powi(2)).sqrt()
+            })
+            .sum::<f64>()
+            / pts.len() as f64
     }
 
     /// The affine map that agrees with this warp to first order at `(x, y)`: the warp itself when it

@@ -12,8 +12,11 @@
 //! at those points. Cost: the calling thread's CPU time per frame (`/proc/thread-self/schedstat`),
 //! one rayon thread, frames already decoded.
 //!
+//! `GF_METHODS` (comma-separated names from the table) runs only those; `GF_TRACE=1` prints each
+//! frame whose gyroflow correction was applied (tracked corners, inliers, residuals).
+//!
 //! A second table: the `shaky` sequences with a deliberately wrong `time_offset_s` (+-40 ms) in
-//! `camera.toml` and `gyro_scale = [0.8, 0.8, 0.8]`, gyroflow with and without online estimation,
+//! `camera.toml` and `[imu] gyro_scale = [0.8, 0.8, 0.8]` there too, gyroflow with and without online estimation,
 //! and the final online estimates (truth: offset 0, scale 1).
 
 #[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
@@ -78,21 +81,7 @@ fn load(dir: &Path, name: String) -> Result<Seq> {
 }
 
 fn error(w: &Warp, truth: &Affine2, width: f64, height: f64) -> f64 {
-    let pts = [
-        (0.0, 0.0),
-        (width, 0.0),
-        (0.0, height),
-        (width, height),
-        (width / 2.0, height / 2.0),
-    ];
-    pts.iter()
-        .map(|&(x, y)| {
-            let (a, b) = w.apply(x, y);
-            let (c, d) = truth.apply(x, y);
-            (a - c).hypot(b - d)
-        })
-        .sum::<f64>()
-        / 5.0
+    w.mean_corner_distance(&Warp::Affine(*truth), width, height)
 }
 
 /// Mean error, CPU ms per frame, failures; `after` sees the compensator after each frame.
