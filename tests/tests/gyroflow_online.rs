@@ -102,9 +102,14 @@ fn online_estimation_recovers_a_wrong_offset_and_gyro_scale() {
     eprintln!(
         "final estimates: offset {:.2} ms, scale {scale:?}; {} frames fell back to the gyro",
         offset * 1e3,
-        comp.failures()
+        comp.fallbacks()
     );
     assert!(offset.abs() < 0.005, "offset {offset} s, truth 0");
+    let summary = comp.summary().unwrap();
+    assert!(
+        summary.contains("online estimate") && summary.contains("(configured -40.0 ms)"),
+        "{summary}"
+    );
     for (i, s) in scale.iter().enumerate() {
         assert!((s - 1.0).abs() < 0.03, "gyro scale axis {i}: {s}, truth 1");
     }

@@ -503,6 +503,7 @@ mod tests {
                     ..Default::default()
                 },
                 motion_failures: 0,
+                motion_summary: None,
                 warps: vec![Warp::default(); n as usize],
                 frame_stats: (1..=n)
                     .map(|frame| FrameStats {

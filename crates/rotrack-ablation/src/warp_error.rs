@@ -82,15 +82,7 @@ fn grid(width: f64, height: f64) -> [(f64, f64); 9] {
 
 /// The error (px) of `w` against `r` on an image of `width` × `height`.
 pub fn warp_error(w: &Warp, r: &Warp, width: f64, height: f64) -> f64 {
-    let g = grid(width, height);
-    g.iter()
-        .map(|&(x, y)| {
-            let (a, b) = w.apply(x, y);
-            let (c, d) = r.apply(x, y);
-            ((a - c).powi(2) + (b - d).powi(2)).sqrt()
-        })
-        .sum::<f64>()
-        / g.len() as f64
+    w.mean_distance_at(r, &grid(width, height))
 }
 
 /// Per-frame errors of `warps` (index `i` is frame `i + 1`) against `reference`, from frame 2 on,

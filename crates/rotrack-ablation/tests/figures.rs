@@ -120,6 +120,7 @@ fn run(cfg: &PipelineConfig, dir: &Path, _: &RunOptions) -> rotrack_core::Result
         tracks,
         timings: Default::default(),
         motion_failures: 0,
+        motion_summary: None,
         warps,
         frame_stats: (1..=FRAMES)
             .map(|frame| FrameStats {

@@ -1,6 +1,6 @@
 //! `rotrack calibrate --write` on a simulated RGB-D + IMU folder: the offset and the gyro scale it
 //! prints land in `camera.toml` (`[imu] time_offset_s`, `[imu] gyro_scale`), and the folder still
-//! runs.
+//! runs with the imu and gyroflow kinds (the latter printing its summary line).
 
 use std::path::Path;
 use std::process::Command;
@@ -97,5 +97,24 @@ fn calibrate_write_puts_the_offset_and_gyro_scale_into_camera_toml() {
         &dir,
     );
     assert!(dir.join("s.txt").is_file());
+    // And the gyroflow kind, whose summary line closes the run.
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/rotrack-gyroflow.toml");
+    let out = rotrack(
+        &[
+            "run",
+            "--config",
+            config.to_str().unwrap(),
+            "--sequence",
+            "S",
+            "--out",
+            "g.txt",
+        ],
+        &dir,
+    );
+    assert!(
+        out.contains("motion: gyroflow: 89 frames:")
+            && out.contains("corrected by the image check"),
+        "{out}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

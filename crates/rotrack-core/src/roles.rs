@@ -47,6 +47,12 @@ pub trait MotionCompensator: Send {
     fn imu_lookahead_s(&self) -> f64 {
         0.0
     }
+
+    /// A line on what the compensator did over the run (printed at the end of `rotrack run`), for
+    /// kinds with more to say than [`Self::failures`]; `None` (the default) for the others.
+    fn summary(&self) -> Option<String> {
+        None
+    }
 }
 
 /// Smooths a stream of vector samples (e.g. the per-frame `(θz, tx, ty)` of RMC).

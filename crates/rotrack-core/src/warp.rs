@@ -152,7 +152,14 @@ impl Warp {
     /// a `width` × `height` image (a homography evaluated at those points): the warp error
     /// statistic of the motion benches.
     pub fn mean_corner_distance(&self, other: &Warp, width: f64, height: f64) -> f64 {
-        let pts = Affine2::probe_points(width, height);
+        self.mean_distance_at(other, &Affine2::probe_points(width, height))
+    }
+
+    /// The mean distance between where `self` and `other` send the points `pts` (0 for none).
+    pub fn mean_distance_at(&self, other: &Warp, pts: &[(f64, f64)]) -> f64 {
+        if pts.is_empty() {
+            return 0.0;
+        }
         pts.iter()
             .map(|&(x, y)| {
                 let (a, b) = self.apply(x, y);

@@ -469,6 +469,11 @@ impl Pipeline {
         self.motion.failures()
     }
 
+    /// The motion compensator's account of the run ([`MotionCompensator::summary`]).
+    pub fn motion_summary(&self) -> Option<String> {
+        self.motion.summary()
+    }
+
     /// Totals of the 3D target point stages, when they are on.
     pub fn locate_stats(&self) -> Option<LocateStats> {
         self.points.as_ref().map(PointStages::totals)
@@ -556,6 +561,8 @@ pub struct RunOutput {
     pub timings: StageTimings,
     /// Frames on which motion compensation fell back to the identity.
     pub motion_failures: u64,
+    /// The motion compensator's account of the run, when it gives one.
+    pub motion_summary: Option<String>,
     /// The warp of every frame, when asked for.
     pub warps: Vec<Warp>,
     /// Per-frame statistics, when asked for (with `keep_warps`).
@@ -683,6 +690,7 @@ pub fn run_source_streaming(
         tracks: Vec::new(),
         timings: pipeline.timings(),
         motion_failures: failures,
+        motion_summary: pipeline.motion_summary(),
         warps,
         frame_stats,
         locate: pipeline.locate_stats(),

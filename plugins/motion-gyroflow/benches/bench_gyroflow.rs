@@ -89,7 +89,7 @@ fn cpu_report(name: &str, mut comp: GyroflowMotion) {
             "{name}: {:.3} ms of one thread's CPU time per frame (shaky seed 1, 640x480, {} frames, {} fallbacks)",
             (t1 - t0) as f64 / 1e6 / n,
             s.frames.len() - 1,
-            comp.failures()
+            comp.fallbacks()
         );
     });
 }

@@ -212,7 +212,7 @@ fn main() -> Result<()> {
                     let mut t: toml::Table = spec.parse()?;
                     t.remove("kind");
                     let mut comp = GyroflowMotion::new(t.try_into()?)?;
-                    pool.install(|| {
+                    let (err, cpu, identity) = pool.install(|| {
                         score(seq, &mut comp, |c| {
                             let r = c.report();
                             let a = r.fallback.is_none() && !r.gated && r.inliers > 0;
@@ -230,7 +230,9 @@ fn main() -> Result<()> {
                                 );
                             }
                         })
-                    })?
+                    })?;
+                    // Falling back to the gyro warp counts here, beside any identity frames.
+                    (err, cpu, identity + comp.fallbacks())
                 } else {
                     let mut comp = build(spec)?;
                     pool.install(|| score(seq, comp.as_mut(), |_| ()))?

@@ -20,10 +20,12 @@
 //! When fewer than `min_inliers` corners (or a fraction below `min_inlier_ratio` of the tracked
 //! ones) agree, or the correction moves a corner of the image by more than `max_correction_px`
 //! (crowd, blur, no texture, dark), the frame **falls back to the gyro warp** (never to the
-//! identity), with a `tracing::warn!` and a count in `failures()` ([`GyroflowMotion::report`]
-//! gives the per-frame details). A sequence with no IMU at all (no samples and no extrinsics) runs
-//! image-only: the prediction is then the identity. A frame whose gyro cannot be integrated (a
-//! gap) is predicted by the identity, counted in [`GyroflowMotion::gyro_failures`].
+//! identity), with a `tracing::warn!` and a count in [`GyroflowMotion::fallbacks`]
+//! ([`GyroflowMotion::report`] gives the per-frame details, [`MotionCompensator::summary`] the
+//! totals that `rotrack run` prints). A sequence with no IMU at all (no samples and no extrinsics)
+//! runs image-only: the prediction is then the identity. A frame whose gyro cannot be integrated
+//! (a gap) is predicted by the identity, counted in [`GyroflowMotion::gyro_failures`], which is
+//! also what `failures()` (the role's count of frames left at the identity) returns.
 //!
 //! **Significance gate.** Even when the corners agree, the correction is applied only when it is
 //! statistically called for: the gyro-only prediction's median residual over the fit's inliers
@@ -156,8 +158,12 @@ pub struct GyroflowMotion {
     /// The configured gyro scale, else the frame's.
     base_scale: [f64; 3],
     report: FrameReport,
-    failures: u64,
+    fallbacks: u64,
     gated: u64,
+    /// Frames after the first (those with a previous frame to check against).
+    frames: u64,
+    /// Frames whose image correction was applied.
+    corrected: u64,
     gyro_failures: u64,
     warned_no_imu: bool,
 }
@@ -167,7 +173,7 @@ impl std::fmt::Debug for GyroflowMotion {
         f.debug_struct("GyroflowMotion")
             .field("config", &self.cfg)
             .field("report", &self.report)
-            .field("failures", &self.failures)
+            .field("fallbacks", &self.fallbacks)
             .finish()
     }
 }
@@ -250,8 +256,10 @@ impl GyroflowMotion {
             previous: None,
             online,
             report: FrameReport::default(),
-            failures: 0,
+            fallbacks: 0,
             gated: 0,
+            frames: 0,
+            corrected: 0,
             gyro_failures: 0,
             warned_no_imu: false,
         })
@@ -262,7 +270,13 @@ impl GyroflowMotion {
         &self.report
     }
 
-    /// Frames where the significance gate kept the gyro warp (not counted in `failures()`).
+    /// Frames that fell back to the gyro warp because the image check failed (too few corners
+    /// agree, too large a correction).
+    pub fn fallbacks(&self) -> u64 {
+        self.fallbacks
+    }
+
+    /// Frames where the significance gate kept the gyro warp (not counted as fallbacks).
     pub fn gated_frames(&self) -> u64 {
         self.gated
     }
@@ -551,6 +565,7 @@ impl MotionCompensator for GyroflowMotion {
         let warp = match self.previous.take() {
             None => Warp::IDENTITY,
             Some(prev) => {
+                self.frames += 1;
                 let r = self.refine(&prev, &pyramid, &pred, full, &mut report);
                 match r {
                     Ok((res, measure)) => {
@@ -563,6 +578,7 @@ impl MotionCompensator for GyroflowMotion {
                                 && report.fit_residual_px <= (1.0 - self.cfg.gate_gain) * g);
                         if significant {
                             report.residual = res;
+                            self.corrected += 1;
                             compose(&res, &pred)
                         } else {
                             report.gated = true;
@@ -571,7 +587,7 @@ impl MotionCompensator for GyroflowMotion {
                         }
                     }
                     Err(why) => {
-                        self.failures += 1;
+                        self.fallbacks += 1;
                         tracing::warn!(
                             frame = frame.index,
                             "{NAME}: {why}; using the gyro warp alone"
@@ -641,8 +657,34 @@ impl MotionCompensator for GyroflowMotion {
         true
     }
 
+    /// Frames predicted by the identity: those whose gyro could not be integrated (fallbacks to
+    /// the gyro warp are [`GyroflowMotion::fallbacks`]).
     fn failures(&self) -> u64 {
-        self.failures
+        self.gyro_failures
+    }
+
+    /// `gyroflow: N frames: C corrected, G kept the gyro (gate), F fell back to the gyro[, X
+    /// without a gyro]; [online: time offset .. ms (configured .. ms), gyro scale [..]]`.
+    fn summary(&self) -> Option<String> {
+        let mut s = format!(
+            "gyroflow: {} frames: {} corrected by the image check, {} kept the gyro warp (gate), {} fell back to the gyro",
+            self.frames, self.corrected, self.gated, self.fallbacks
+        );
+        if self.gyro_failures > 0 {
+            s += &format!(", {} without a usable gyro", self.gyro_failures);
+        }
+        if let Some(o) = self.online.as_ref().filter(|o| o.updates > 0) {
+            let t = self.report.time_offset_s;
+            s += &format!(
+                "; online estimate: time offset {:+.1} ms (configured {:+.1} ms), gyro scale [{:.3}, {:.3}, {:.3}]",
+                t * 1e3,
+                (t - o.delta) * 1e3,
+                o.scale[0],
+                o.scale[1],
+                o.scale[2]
+            );
+        }
+        Some(s)
     }
 
     /// With online offset estimation, the largest correction it may apply (plus a margin of

@@ -123,7 +123,7 @@ fn no_texture_falls_back_to_the_gyro_warp_and_counts_the_frame() {
         );
         assert!(w.m[0][2].abs() > 2.0, "not the identity: {w:?}");
     }
-    assert_eq!(comp.failures(), 2);
+    assert_eq!(comp.fallbacks(), 2);
     let r = comp.report();
     assert!(r.gyro && r.corners == 0, "{r:?}");
     assert!(
@@ -148,11 +148,11 @@ fn background_covered_by_boxes_falls_back_to_the_gyro_warp() {
     for w in &warps[1..] {
         assert!(err(w, &g) < 1e-9);
     }
-    assert_eq!(comp.failures(), 2);
+    assert_eq!(comp.fallbacks(), 2);
     // Without the boxes the same frames pass the image check.
     let mut comp = GyroflowMotion::new(GyroflowConfig::default()).unwrap();
     run(&mut comp, &frames, &[]);
-    assert_eq!(comp.failures(), 0, "{:?}", comp.report());
+    assert_eq!(comp.fallbacks(), 0, "{:?}", comp.report());
 }
 
 #[test]
@@ -192,7 +192,7 @@ fn the_image_check_corrects_a_wrong_gyro_and_recovers_translation() {
                 assert!(e < bound, "{model:?} {residual:?}: error {e} px, {w:?}");
             }
             assert!(err(&gyro_only(rate), &truth) > 1.9);
-            assert_eq!(comp.failures(), 0);
+            assert_eq!(comp.fallbacks(), 0);
             let r = comp.report();
             assert!(r.inliers >= 12 && r.fallback.is_none(), "{r:?}");
         }
@@ -286,7 +286,7 @@ fn the_gate_keeps_a_right_gyro_and_ignores_small_parallax() {
         r.gyro_residual_px > 0.3 && r.gyro_residual_px < 1.5,
         "{r:?}"
     );
-    assert_eq!((comp.gated_frames(), comp.failures()), (2, 0));
+    assert_eq!((comp.gated_frames(), comp.fallbacks()), (2, 0));
     // With the gate open (`gate_px = 0`), the same corners are followed.
     let cfg = GyroflowConfig {
         gate_px: 0.0,

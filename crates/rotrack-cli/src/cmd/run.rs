@@ -180,6 +180,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             c.model
         )?;
     }
+    if let Some(s) = &out.motion_summary {
+        outln!("  motion: {s}")?;
+    }
     if out.motion_failures > 0 {
         outln!(
             "  motion compensation fell back to identity on {} frames",
