@@ -2,7 +2,7 @@
 //! warps, in one run: none, imu (paper, rotation), gyroflow (paper, rotation; with and without
 //! online estimation), ecc, orb, sof.
 //!
-//! Run: `cargo bench -p rotrack-motion-gyroflow --bench compare` (environment: `GF_FRAMES`, default
+//! Run: `cargo bench -p rotrack-tests --bench gyroflow_compare` (environment: `GF_FRAMES`, default
 //! 150; `GF_SEEDS`, default 3; `GF_SCENARIOS`, default `walk,shaky,crowd`; `GF_OUT`, the folder
 //! for the generated sequences, default a temporary one). Each sequence is generated with
 //! `rotrack-sim` (configs/sim/<scenario>.toml, seeds 1..=GF_SEEDS), read back through
@@ -19,7 +19,7 @@
 //! `camera.toml` and `[imu] gyro_scale = [0.8, 0.8, 0.8]` there too, gyroflow with and without online estimation,
 //! and the final online estimates (truth: offset 0, scale 1).
 
-#[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
+#[path = "../../crates/rotrack-imgproc/benches/support/eval.rs"]
 mod eval;
 
 use std::path::{Path, PathBuf};
@@ -37,7 +37,7 @@ struct Seq {
 }
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
 fn generate(out: &Path, scenario: &str, seed: u64, frames: u32) -> Result<PathBuf> {
@@ -116,7 +116,14 @@ fn score<C: MotionCompensator + ?Sized>(
 /// [`score`] for a gyroflow compensator: the mean error, the mean error over the second half of
 /// the frames (after the online estimate has settled), the frames its gate kept on the gyro and
 /// the median over frames of the gyro-only residual at the corners (px).
-fn score_gf(seq: &Seq, comp: &mut GyroflowMotion) -> Result<(f64, f64, u64, f64)> {
+/// One frame of a run: frame number, time offset in use (ms), gyro scale in use, warp error (px).
+type Trace = Vec<(f64, f64, [f64; 3], f64)>;
+
+fn score_gf(
+    seq: &Seq,
+    comp: &mut GyroflowMotion,
+    trace: &mut Trace,
+) -> Result<(f64, f64, u64, f64)> {
     let mut errs = Vec::new();
     let mut r0 = Vec::new();
     for (k, f) in seq.frames.iter().enumerate() {
@@ -125,8 +132,11 @@ fn score_gf(seq: &Seq, comp: &mut GyroflowMotion) -> Result<(f64, f64, u64, f64)
             detections: &seq.dets[k],
         })?;
         if k > 0 {
-            errs.push(error(&w, &seq.truth[k], f.width as f64, f.height as f64));
+            let e = error(&w, &seq.truth[k], f.width as f64, f.height as f64);
+            errs.push(e);
             r0.push(comp.report().gyro_residual_px);
+            let r = comp.report();
+            trace.push((f.index as f64, r.time_offset_s * 1e3, r.gyro_scale, e));
         }
     }
     r0.sort_by(f64::total_cmp);
@@ -168,11 +178,7 @@ fn build(spec: &str) -> Result<Box<dyn MotionCompensator>> {
 }
 
 fn main() -> Result<()> {
-    rotrack_motion_imu::link();
-    rotrack_motion_ecc::link();
-    rotrack_motion_orb::link();
-    rotrack_motion_sof::link();
-    rotrack_motion_gyroflow::link();
+    rotrack::link();
     let frames: u32 = std::env::var("GF_FRAMES")
         .ok()
         .and_then(|v| v.parse().ok())
@@ -264,6 +270,8 @@ fn wrong_calibration(out: &Path, clean: &[Seq], pool: &rayon::ThreadPool) -> Res
     println!();
     println!("| camera.toml offset | camera.toml gyro_scale | online | error px | error px, second half | gated frames | median gyro residual px | final offset ms | final scale x, y, z |");
     println!("|---|---|---|---|---|---|---|---|---|");
+    // The first seed's per-frame traces, for the figure.
+    let mut traces: Vec<(String, Trace)> = Vec::new();
     for (offset, scale) in [(0.0, 1.0), (0.04, 0.8), (-0.04, 0.8)] {
         for online in [false, true] {
             let (mut e, mut late, mut offs, mut scales) = (0.0, 0.0, Vec::new(), Vec::new());
@@ -294,7 +302,17 @@ fn wrong_calibration(out: &Path, clean: &[Seq], pool: &rayon::ThreadPool) -> Res
                 };
                 cfg.online.enabled = online;
                 let mut comp = GyroflowMotion::new(cfg)?;
-                let (se, sl, g, m) = pool.install(|| score_gf(seq, &mut comp))?;
+                let mut trace = Trace::new();
+                let (se, sl, g, m) = pool.install(|| score_gf(seq, &mut comp, &mut trace))?;
+                if traces.len() < 6 && std::ptr::eq(base, &clean[0]) {
+                    let tag = if offset == 0.0 {
+                        "calibrated".to_string()
+                    } else {
+                        format!("{:+.0} ms, scale {scale}", offset * 1e3)
+                    };
+                    let mode = if online { "online" } else { "fixed" };
+                    traces.push((format!("{tag}, {mode}"), trace));
+                }
                 e += se / clean.len() as f64;
                 late += sl / clean.len() as f64;
                 gated.push(g.to_string());
@@ -314,6 +332,86 @@ fn wrong_calibration(out: &Path, clean: &[Seq], pool: &rayon::ThreadPool) -> Res
         }
     }
     println!();
+    let png = out.join("online_estimates.png");
+    plot_traces(&png, &clean[0].name, &traces)?;
+    println!("figure: {}", png.display());
+    Ok(())
+}
+
+/// Offset, scale and warp error over the frames of the online runs (and the error of the fixed
+/// ones), one panel each.
+fn plot_traces(png: &Path, seq: &str, traces: &[(String, Trace)]) -> Result<()> {
+    use rotrack_ablation::plots::{color, line_panels, Line, LinePanel};
+    let online: Vec<(usize, &(String, Trace))> = traces
+        .iter()
+        .enumerate()
+        .filter(|(_, (n, _))| n.ends_with("online") && !n.starts_with("calibrated"))
+        .collect();
+    let series = |t: &Trace, f: &dyn Fn(&(f64, f64, [f64; 3], f64)) -> f64| {
+        t.iter().map(|p| (p.0, f(p))).collect::<Vec<_>>()
+    };
+    let offset = LinePanel {
+        title: "time offset in use (truth 0 ms)".into(),
+        y_desc: "offset, ms".into(),
+        lines: online
+            .iter()
+            .map(|(i, (n, t))| Line::new(n.clone(), series(t, &|p| p.1), color(*i)))
+            .collect(),
+        hlines: vec![(0.0, color(7))],
+        ..Default::default()
+    };
+    // One colour per axis; the -40 ms run thick, the +40 ms one thin.
+    let axes = ["x", "y", "z"];
+    let scale = LinePanel {
+        title: "gyro scale in use per camera axis (truth 1)".into(),
+        y_desc: "scale".into(),
+        lines: online
+            .iter()
+            .enumerate()
+            .flat_map(|(run, (_, (n, t)))| {
+                let tag = n.split(',').next().unwrap_or("").to_string();
+                (0..3).map(move |a| {
+                    let mut l = Line::new(
+                        format!("{} ({tag} run)", axes[a]),
+                        series(t, &|p| p.2[a]),
+                        color(a),
+                    );
+                    l.width = if run == 0 { 1 } else { 3 };
+                    l
+                })
+            })
+            .collect(),
+        hlines: vec![(1.0, color(7))],
+        ..Default::default()
+    };
+    // The per-frame error swings with the shake; a 10-frame running mean shows the level.
+    let running = |t: &Trace| {
+        (0..t.len())
+            .map(|k| {
+                let w = &t[k.saturating_sub(9)..=k];
+                (t[k].0, w.iter().map(|p| p.3).sum::<f64>() / w.len() as f64)
+            })
+            .collect::<Vec<_>>()
+    };
+    let error = LinePanel {
+        title: "warp error against the true warps (10-frame running mean)".into(),
+        y_desc: "error, px".into(),
+        lines: traces
+            .iter()
+            .enumerate()
+            .map(|(i, (n, t))| {
+                let mut l = Line::new(n.clone(), running(t), color(i + 3));
+                l.width = if n.ends_with("online") { 3 } else { 1 };
+                l
+            })
+            .collect(),
+        ..Default::default()
+    };
+    line_panels(
+        png,
+        &format!("gyroflow online estimation from a wrong camera.toml ({seq}, rotation model)"),
+        &[offset, scale, error],
+    )?;
     Ok(())
 }
 
