@@ -82,35 +82,29 @@ fn calibrate_write_puts_the_offset_and_gyro_scale_into_camera_toml() {
     for s in &written {
         assert!((s - 1.0).abs() < 0.2, "scale {written:?}");
     }
-    // The written file is read back and the imu kind runs on it.
-    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/rotrack.toml");
-    rotrack(
-        &[
-            "run",
-            "--config",
-            config.to_str().unwrap(),
-            "--sequence",
-            "S",
-            "--out",
-            "s.txt",
-        ],
-        &dir,
-    );
-    assert!(dir.join("s.txt").is_file());
-    // And the gyroflow kind, whose summary line closes the run.
-    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/rotrack-gyroflow.toml");
-    let out = rotrack(
-        &[
-            "run",
-            "--config",
-            config.to_str().unwrap(),
-            "--sequence",
-            "S",
-            "--out",
-            "g.txt",
-        ],
-        &dir,
-    );
+    // The written file is read back and the imu and gyroflow kinds run on it; gyroflow closes
+    // the run with its summary line.
+    let run = |config: &str, out: &str| {
+        let config = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../configs")
+            .join(config);
+        let printed = rotrack(
+            &[
+                "run",
+                "--config",
+                config.to_str().unwrap(),
+                "--sequence",
+                "S",
+                "--out",
+                out,
+            ],
+            &dir,
+        );
+        assert!(dir.join(out).is_file());
+        printed
+    };
+    run("rotrack.toml", "s.txt");
+    let out = run("rotrack-gyroflow.toml", "g.txt");
     assert!(
         out.contains("motion: gyroflow: 89 frames:")
             && out.contains("corrected by the image check"),
