@@ -117,7 +117,9 @@ fn score<C: MotionCompensator + ?Sized>(
 /// the frames (after the online estimate has settled), the frames its gate kept on the gyro and
 /// the median over frames of the gyro-only residual at the corners (px).
 /// One frame of a run: frame number, time offset in use (ms), gyro scale in use, warp error (px).
-type Trace = Vec<(f64, f64, [f64; 3], f64)>;
+type TraceRow = (f64, f64, [f64; 3], f64);
+/// A run's frames.
+type Trace = Vec<TraceRow>;
 
 fn score_gf(
     seq: &Seq,
@@ -347,9 +349,8 @@ fn plot_traces(png: &Path, seq: &str, traces: &[(String, Trace)]) -> Result<()> 
         .enumerate()
         .filter(|(_, (n, _))| n.ends_with("online") && !n.starts_with("calibrated"))
         .collect();
-    let series = |t: &Trace, f: &dyn Fn(&(f64, f64, [f64; 3], f64)) -> f64| {
-        t.iter().map(|p| (p.0, f(p))).collect::<Vec<_>>()
-    };
+    let series =
+        |t: &Trace, f: &dyn Fn(&TraceRow) -> f64| t.iter().map(|p| (p.0, f(p))).collect::<Vec<_>>();
     let offset = LinePanel {
         title: "time offset in use (truth 0 ms)".into(),
         y_desc: "offset, ms".into(),
