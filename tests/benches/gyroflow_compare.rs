@@ -274,12 +274,18 @@ fn wrong_calibration(out: &Path, clean: &[Seq], pool: &rayon::ThreadPool) -> Res
     println!("|---|---|---|---|---|---|---|---|---|");
     // The first seed's per-frame traces, for the figure.
     let mut traces: Vec<(String, Trace)> = Vec::new();
-    for (offset, scale) in [(0.0, 1.0), (0.04, 0.8), (-0.04, 0.8)] {
+    for (offset, scale) in [
+        (0.0, 1.0),
+        (0.04, 0.8),
+        (-0.04, 0.8),
+        (0.0, 0.8),
+        (0.04, 1.0),
+    ] {
         for online in [false, true] {
             let (mut e, mut late, mut offs, mut scales) = (0.0, 0.0, Vec::new(), Vec::new());
             let (mut gated, mut med) = (Vec::new(), Vec::new());
             for base in clean {
-                let owned = if offset == 0.0 {
+                let owned = if offset == 0.0 && scale == 1.0 {
                     None
                 } else {
                     let src = out.join(&base.name);

@@ -45,7 +45,7 @@ struct State {
 /// A multi-object tracker built from a ROTrack config, fed frame by frame.
 ///
 /// `Tracker(config="botsort", frame_rate=30, size=None, intrinsics=None, imu_to_camera=None,
-/// imu_time_offset=0.0, depth_scale=0.001)`: `config` is a config file path, TOML text, or a
+/// imu_time_offset=0.0, depth_scale=0.001, gyro_scale=None)`: `config` is a config file path, TOML text, or a
 /// built-in config name (`botsort`, `bytetrack`, `rotrack`). A config's `motfile` detector (which
 /// reads a sequence's det.txt) is replaced by `external`: the detections come with each `update`.
 #[pyclass(module = "rotrack")]
@@ -89,10 +89,17 @@ fn load_config(config: &Bound<'_, PyAny>) -> PyResult<PipelineConfig> {
 fn imu_extrinsics(
     imu_to_camera: Option<Vec<Vec<f64>>>,
     offset: f64,
+    gyro_scale: Option<(f64, f64, f64)>,
 ) -> PyResult<Option<ImuExtrinsics>> {
     if !offset.is_finite() {
         return Err(PyValueError::new_err(format!(
             "imu_time_offset {offset} is not finite"
+        )));
+    }
+    let scale = gyro_scale.map_or([1.0; 3], |(x, y, z)| [x, y, z]);
+    if let Some(s) = scale.iter().find(|s| !(0.1..=10.0).contains(*s)) {
+        return Err(PyValueError::new_err(format!(
+            "gyro_scale {scale:?}: {s} is out of range, each must be in [0.1, 10]"
         )));
     }
     let Some(m) = imu_to_camera else {
@@ -110,7 +117,7 @@ fn imu_extrinsics(
     Ok(Some(ImuExtrinsics {
         imu_to_camera: r,
         time_offset_s: offset,
-        gyro_scale: [1.0; 3],
+        gyro_scale: scale,
     }))
 }
 
@@ -201,7 +208,8 @@ fn step(
 impl Tracker {
     #[new]
     #[pyo3(signature = (config = None, frame_rate = 30.0, size = None, intrinsics = None,
-                        imu_to_camera = None, imu_time_offset = 0.0, depth_scale = 0.001))]
+                        imu_to_camera = None, imu_time_offset = 0.0, depth_scale = 0.001,
+                        gyro_scale = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -212,6 +220,7 @@ impl Tracker {
         imu_to_camera: Option<Vec<Vec<f64>>>,
         imu_time_offset: f64,
         depth_scale: f64,
+        gyro_scale: Option<(f64, f64, f64)>,
     ) -> PyResult<Self> {
         let mut cfg = match config {
             Some(c) => load_config(c)?,
@@ -241,7 +250,7 @@ impl Tracker {
             width,
             height,
             intrinsics,
-            imu_extrinsics: imu_extrinsics(imu_to_camera, imu_time_offset)?,
+            imu_extrinsics: imu_extrinsics(imu_to_camera, imu_time_offset, gyro_scale)?,
         };
         let name = cfg.name.clone();
         let live = py

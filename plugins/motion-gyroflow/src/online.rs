@@ -12,7 +12,8 @@
 //! search; within ±10 ms of the current estimate in between) with a parabolic refinement,
 //! and each axis fitted by least squares `b = s·a(δ) + c·Δt` there
 //! ([`rotrack_core::gyro_fit::fit_offset_scale`], the search of `rotrack calibrate`); each scale is
-//! taken where its axis turned enough over the window.
+//! taken where its axis turned enough over the window. The first search waits for 20 frames with a
+//! fit (a fifth of the window when that is more).
 
 use std::collections::VecDeque;
 
@@ -64,7 +65,10 @@ impl OnlineEstimator {
     /// the gyro `samples` (increasing in time) and the unscaled IMU-to-camera rotation `r`.
     /// Returns whether it updated.
     pub fn update(&mut self, samples: &[ImuSample], r: &Mat3) -> bool {
-        let min_frames = (self.window / 3).max(20);
+        // The first search as soon as 20 frames (a fifth of a longer window) have a fit: with a
+        // wrong offset many frames fall back and give none, and 30 delayed the recovery on the
+        // simulated `shaky` by 20 frames (BENCHMARKS.md) without making it more accurate.
+        let min_frames = (self.window / 5).max(20);
         if samples.len() < 2
             || self.obs.len() < min_frames
             || !self.pushed.is_multiple_of(self.every)

@@ -297,3 +297,33 @@ fn the_gate_keeps_a_right_gyro_and_ignores_small_parallax() {
     assert!(err(&warps[2], &Affine2::translation(-3.5, 0.3)) < 0.1);
     assert_eq!(comp.gated_frames(), 0);
 }
+
+#[test]
+fn the_frames_gyro_scale_is_used_unless_configured_and_seeds_the_online_estimate() {
+    let scaled = |k: u32| {
+        let mut f = frame(k, image((-3.0 * k as f64, 0.0), false), 0.3, true);
+        if let Some(e) = f.imu_extrinsics.as_mut() {
+            e.gyro_scale = [0.9, 1.1, 1.0];
+        }
+        f
+    };
+    let frames: Vec<Frame> = (0..2).map(scaled).collect();
+    let mut online = GyroflowConfig::default();
+    online.online.enabled = true;
+    for (cfg, want) in [
+        (GyroflowConfig::default(), [0.9, 1.1, 1.0]),
+        (
+            GyroflowConfig {
+                gyro_scale: Some([1.0; 3]),
+                ..Default::default()
+            },
+            [1.0; 3],
+        ),
+        (online, [0.9, 1.1, 1.0]),
+    ] {
+        let mut comp = GyroflowMotion::new(cfg).unwrap();
+        run(&mut comp, &frames, &[]);
+        assert_eq!(comp.gyro_scale(), want);
+        assert_eq!(comp.report().gyro_scale, want);
+    }
+}

@@ -571,3 +571,40 @@ fn gyro_scale_scales_each_camera_axis_rate() {
         );
     }
 }
+
+#[test]
+fn the_frames_gyro_scale_applies_unless_the_config_sets_one() {
+    // camera.toml's `[imu] gyro_scale` reaches the kind through the frame's extrinsics; the
+    // config's key, when set, wins.
+    let (w, read) = ([0.0, 0.3, 0.0], [0.0, 0.24, 0.0]);
+    let want = one_interval(WarpModel::Rotation, w);
+    let t1 = 1.0 / FPS;
+    let samples = imu_samples(-0.02, t1 + 0.02, |_| read, BIAS);
+    let with_scale = |k: u32, t: f64, s: [f64; 3]| {
+        let mut f = frame(k, t, samples.clone(), 0.0);
+        if let Some(e) = f.imu_extrinsics.as_mut() {
+            e.gyro_scale = s;
+        }
+        f
+    };
+    for (cfg_scale, frame_scale, right) in [
+        (None, [1.0, 1.25, 1.0], true),
+        (None, [1.0; 3], false),
+        (Some([1.0; 3]), [1.0, 1.25, 1.0], false),
+        (Some([1.0, 1.25, 1.0]), [1.0; 3], true),
+    ] {
+        let mut m = ImuMotion::new(ImuMotionConfig {
+            gyro_scale: cfg_scale,
+            ..config(WarpModel::Rotation)
+        });
+        estimate(&mut m, &with_scale(1, 0.0, frame_scale));
+        let got = estimate(&mut m, &with_scale(2, t1, frame_scale));
+        let (a, b) = (got.apply(320.0, 240.0), want.apply(320.0, 240.0));
+        let d = (a.0 - b.0).hypot(a.1 - b.1);
+        assert_eq!(
+            d < 1e-6,
+            right,
+            "config {cfg_scale:?}, frame {frame_scale:?}: {d} px from the true-rate warp"
+        );
+    }
+}

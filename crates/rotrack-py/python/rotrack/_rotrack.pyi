@@ -22,7 +22,9 @@ class Tracker:
     ``size`` is the camera's ``(width, height)`` (taken from the first image when not given);
     ``intrinsics`` ``(fx, fy, cx, cy)`` are needed for 3D points and IMU motion; ``imu_to_camera``
     (3x3 rotation, ``v_cam = R v_imu``) and ``imu_time_offset`` (seconds, IMU time minus camera
-    time) are needed for :meth:`push_imu`; ``depth_scale`` is metres per raw unit of uint16 depth.
+    time) are needed for :meth:`push_imu`; ``depth_scale`` is metres per raw unit of uint16 depth;
+    ``gyro_scale`` ``(sx, sy, sz)``, each in [0.1, 10], is the gyro scale per camera axis that
+    ``rotrack calibrate`` prints (default 1), used by the ``imu`` and ``gyroflow`` motion kinds.
     """
 
     def __init__(
@@ -34,6 +36,7 @@ class Tracker:
         imu_to_camera: Optional[Sequence[Sequence[float]]] = None,
         imu_time_offset: float = 0.0,
         depth_scale: float = 0.001,
+        gyro_scale: Optional[Tuple[float, float, float]] = None,
     ) -> None: ...
     def update(
         self,
