@@ -549,33 +549,9 @@ fn so3_helpers_are_inverse_and_exact() {
 #[test]
 fn gyro_scale_scales_each_camera_axis_rate() {
     // A gyro that reads 0.8 of the true rate, corrected by `gyro_scale = 1.25`, gives the warp of
-    // the true rate; the same scale on another axis changes nothing here.
-    let w = [0.0, 0.3, 0.0];
-    let read = [0.0, 0.24, 0.0];
-    let want = one_interval(WarpModel::Rotation, w);
-    for (scale, same) in [([1.0, 1.25, 1.0], true), ([1.25, 1.0, 1.25], false)] {
-        let mut m = ImuMotion::new(ImuMotionConfig {
-            gyro_scale: Some(scale),
-            ..config(WarpModel::Rotation)
-        });
-        let t1 = 1.0 / FPS;
-        let samples = imu_samples(-0.02, t1 + 0.02, |_| read, BIAS);
-        estimate(&mut m, &frame(1, 0.0, samples.clone(), 0.0));
-        let got = estimate(&mut m, &frame(2, t1, samples, 0.0));
-        let (a, b) = (got.apply(320.0, 240.0), want.apply(320.0, 240.0));
-        let d = (a.0 - b.0).hypot(a.1 - b.1);
-        assert_eq!(
-            d < 1e-6,
-            same,
-            "scale {scale:?}: {d} px from the true-rate warp"
-        );
-    }
-}
-
-#[test]
-fn the_frames_gyro_scale_applies_unless_the_config_sets_one() {
-    // camera.toml's `[imu] gyro_scale` reaches the kind through the frame's extrinsics; the
-    // config's key, when set, wins.
+    // the true rate; the same scale on another axis changes nothing here. camera.toml's
+    // `[imu] gyro_scale` reaches the kind through the frame's extrinsics; the config's key, when
+    // set, wins.
     let (w, read) = ([0.0, 0.3, 0.0], [0.0, 0.24, 0.0]);
     let want = one_interval(WarpModel::Rotation, w);
     let t1 = 1.0 / FPS;
@@ -588,10 +564,11 @@ fn the_frames_gyro_scale_applies_unless_the_config_sets_one() {
         f
     };
     for (cfg_scale, frame_scale, right) in [
+        (Some([1.0, 1.25, 1.0]), [1.0; 3], true),
+        (Some([1.25, 1.0, 1.25]), [1.0; 3], false),
         (None, [1.0, 1.25, 1.0], true),
         (None, [1.0; 3], false),
         (Some([1.0; 3]), [1.0, 1.25, 1.0], false),
-        (Some([1.0, 1.25, 1.0]), [1.0; 3], true),
     ] {
         let mut m = ImuMotion::new(ImuMotionConfig {
             gyro_scale: cfg_scale,
