@@ -13,7 +13,9 @@
 //! and each axis fitted by least squares `b = s·a(δ) + c·Δt` there
 //! ([`rotrack_core::gyro_fit::fit_offset_scale`], the search of `rotrack calibrate`); each scale is
 //! taken where its axis turned enough over the window. The first search waits for 20 frames with a
-//! fit (a fifth of the window when that is more).
+//! fit (a fifth of the window when that is more). An offset correction of more than 5 ms restarts
+//! the window without fitting the scales: the frames before it were tracked from predictions that
+//! far off, and their measured rotations lean towards those predictions.
 
 use std::collections::VecDeque;
 
@@ -23,6 +25,8 @@ use rotrack_core::ImuSample;
 
 /// Half-width of the local offset search between two full ones, seconds.
 const LOCAL_S: f64 = 0.01;
+/// An offset correction larger than this (seconds) restarts the observation window.
+const JUMP_S: f64 = 0.005;
 /// Every this many updates, the offset is searched over the whole range again.
 const FULL_EVERY: u64 = 10;
 
@@ -92,8 +96,16 @@ impl OnlineEstimator {
         let Some(fit) = fit_offset_scale_in(image, &gi, lo, hi, 0.001, min_frames) else {
             return false;
         };
+        let jumped = (fit.offset_s - self.delta).abs() > JUMP_S;
         if self.estimate_offset {
             self.delta = fit.offset_s;
+        }
+        if jumped {
+            // The frames so far were tracked from predictions that far off: their measured
+            // rotations lean towards those predictions. Start the scale's window afresh.
+            self.obs.clear();
+            self.updates += 1;
+            return true;
         }
         if self.estimate_scale {
             for i in 0..3 {
