@@ -9,8 +9,7 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rotrack::core::{
-    ColorImage, DepthImage, Detection, ImuExtrinsics, ImuSample, Intrinsics, PointSource,
-    TrackOutput,
+    ColorImage, DepthImage, Detection, ImuExtrinsics, ImuSample, Intrinsics, TrackOutput,
 };
 use rotrack::pipeline::PipelineConfig;
 use rotrack::{CameraSetup, LiveFrame, LiveTracker};
@@ -119,18 +118,6 @@ fn imu_extrinsics(
         time_offset_s: offset,
         gyro_scale: scale,
     }))
-}
-
-/// The name of a point source, as in the CLI's points CSV.
-fn source_name(s: PointSource) -> &'static str {
-    match s {
-        PointSource::Center => "center",
-        PointSource::KeptOffset => "kept-offset",
-        PointSource::NewMask => "new-mask",
-        PointSource::Held => "held",
-        PointSource::NoDepth => "no-depth",
-        PointSource::DepthLayer => "depth-layer",
-    }
 }
 
 impl Tracker {
@@ -351,7 +338,10 @@ impl Tracker {
             .collect();
         let depth: Vec<f64> = pts.iter().map(|(_, p)| p.depth_m).collect();
         let xyz: Vec<f64> = pts.iter().flat_map(|(_, p)| p.xyz).collect();
-        let source: Vec<&str> = pts.iter().map(|(_, p)| source_name(p.source)).collect();
+        let source: Vec<&str> = pts
+            .iter()
+            .map(|(_, p)| rotrack::locate::points::source_name(p.source))
+            .collect();
         let shape = |v: Vec<f64>, c: usize| {
             Array2::from_shape_vec((m, c), v).map_err(|e| RotrackError::new_err(e.to_string()))
         };
