@@ -3,6 +3,23 @@
 //! These are deliberately simple row-major buffers (no dependency on an image crate) so that every
 //! plugin can read them; `rotrack-io` converts from and to files.
 
+/// The RGB colour (each in [0, 1]) of hue `hue6` (in sextants: [0, 6) covers the circle, red at
+/// 0), saturation `s` and value `v`, each in [0, 1]: the usual hexcone conversion.
+pub fn hsv_to_rgb(hue6: f64, s: f64, v: f64) -> [f64; 3] {
+    let c = v * s;
+    let x = c * (1.0 - ((hue6 % 2.0) - 1.0).abs());
+    let (r, g, b) = match hue6 as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    let m = v - c;
+    [r + m, g + m, b + m]
+}
+
 /// An 8-bit RGB image, row-major, 3 bytes per pixel.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ColorImage {

@@ -303,18 +303,7 @@ fn clothes(rng: &mut Rng) -> [f32; 3] {
     // Saturated but not pure colours, so people differ from the grey world and from each other.
     let hue = rng.range(0.0, 6.0);
     let (s, v) = (rng.range(0.4, 0.85), rng.range(0.35, 0.9));
-    let c = v * s;
-    let x = c * (1.0 - ((hue % 2.0) - 1.0).abs());
-    let (r, g, b) = match hue as u32 {
-        0 => (c, x, 0.0),
-        1 => (x, c, 0.0),
-        2 => (0.0, c, x),
-        3 => (0.0, x, c),
-        4 => (x, 0.0, c),
-        _ => (c, 0.0, x),
-    };
-    let m = v - c;
-    [(r + m) as f32, (g + m) as f32, (b + m) as f32]
+    rotrack_core::image::hsv_to_rgb(hue, s, v).map(|f| f as f32)
 }
 
 impl World {

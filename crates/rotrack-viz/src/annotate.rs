@@ -111,20 +111,7 @@ pub fn scenes(
 /// A distinct, saturated colour for a track id (golden-ratio steps of hue).
 pub fn id_color(id: u64) -> [u8; 3] {
     let h = (id as f64 * 0.618_033_988_749_895).fract() * 6.0;
-    let (s, v) = (0.8, 1.0);
-    let c = v * s;
-    let x = c * (1.0 - ((h % 2.0) - 1.0).abs());
-    let (r, g, b) = match h as u32 {
-        0 => (c, x, 0.0),
-        1 => (x, c, 0.0),
-        2 => (0.0, c, x),
-        3 => (0.0, x, c),
-        4 => (x, 0.0, c),
-        _ => (c, 0.0, x),
-    };
-    let m = v - c;
-    let q = |f: f64| ((f + m) * 255.0).round() as u8;
-    [q(r), q(g), q(b)]
+    rotrack_core::image::hsv_to_rgb(h, 0.8, 1.0).map(|f| (f * 255.0).round() as u8)
 }
 
 /// The marker drawn for a point source.
