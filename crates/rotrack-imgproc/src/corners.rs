@@ -23,18 +23,7 @@ pub struct CornerParams {
 /// the rows with six image buffers instead of twelve. Compiled for AVX2 too, chosen at run time
 /// (the same operations in the same order, so the same values).
 pub fn min_eigenvalues(img: &GrayImage, block: usize) -> GrayImage {
-    #[cfg(target_arch = "x86_64")]
-    {
-        #[target_feature(enable = "avx2")]
-        fn wide(img: &GrayImage, block: usize) -> GrayImage {
-            min_eigenvalues_body(img, block)
-        }
-        if crate::simd::avx2() {
-            // SAFETY: the running CPU has the feature `wide` is compiled for.
-            return unsafe { wide(img, block) };
-        }
-    }
-    min_eigenvalues_body(img, block)
+    crate::avx2_or_portable!(min_eigenvalues_body(img: &GrayImage, block: usize) -> GrayImage)
 }
 
 #[inline(always)]

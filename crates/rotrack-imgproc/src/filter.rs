@@ -156,18 +156,7 @@ pub fn gaussian_blur_into(
 /// row and column, giving `((w + 1) / 2) x ((h + 1) / 2)` as OpenCV's `pyrDown`. Compiled for
 /// AVX2 too, chosen at run time (the same operations in the same order, so the same values).
 pub fn pyr_down(img: &GrayImage) -> GrayImage {
-    #[cfg(target_arch = "x86_64")]
-    {
-        #[target_feature(enable = "avx2")]
-        fn wide(img: &GrayImage) -> GrayImage {
-            pyr_down_body(img)
-        }
-        if crate::simd::avx2() {
-            // SAFETY: the running CPU has the feature `wide` is compiled for.
-            return unsafe { wide(img) };
-        }
-    }
-    pyr_down_body(img)
+    crate::avx2_or_portable!(pyr_down_body(img: &GrayImage) -> GrayImage)
 }
 
 #[inline(always)]
@@ -232,26 +221,15 @@ fn gradients3_into(
     stride: usize,
     origin: usize,
 ) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        #[target_feature(enable = "avx2")]
-        fn wide(
-            img: &GrayImage,
-            a: f32,
-            b: f32,
-            gx: &mut [f32],
-            gy: &mut [f32],
-            stride: usize,
-            origin: usize,
-        ) {
-            gradients3_into_body(img, a, b, gx, gy, stride, origin)
-        }
-        if crate::simd::avx2() {
-            // SAFETY: the running CPU has the feature `wide` is compiled for.
-            return unsafe { wide(img, a, b, gx, gy, stride, origin) };
-        }
-    }
-    gradients3_into_body(img, a, b, gx, gy, stride, origin)
+    crate::avx2_or_portable!(gradients3_into_body(
+        img: &GrayImage,
+        a: f32,
+        b: f32,
+        gx: &mut [f32],
+        gy: &mut [f32],
+        stride: usize,
+        origin: usize,
+    ))
 }
 
 #[inline(always)]

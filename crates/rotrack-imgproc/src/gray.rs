@@ -51,18 +51,7 @@ fn add_pair_sums(acc: &mut [f32], l: &[f32]) {
             *a += p[0] + p[1];
         }
     }
-    #[cfg(target_arch = "x86_64")]
-    {
-        #[target_feature(enable = "avx2")]
-        fn wide(acc: &mut [f32], l: &[f32]) {
-            body(acc, l)
-        }
-        if crate::simd::avx2() {
-            // SAFETY: the running CPU has the feature `wide` is compiled for.
-            return unsafe { wide(acc, l) };
-        }
-    }
-    body(acc, l)
+    crate::avx2_or_portable!(body(acc: &mut [f32], l: &[f32]))
 }
 
 /// The luma of each RGB8 pixel of `rgb` into `out` (one per pixel), with AVX2 where the CPU has it
@@ -74,18 +63,7 @@ fn luma_row(rgb: &[u8], out: &mut [f32]) {
             *o = LUMA[0] * p[0] as f32 + LUMA[1] * p[1] as f32 + LUMA[2] * p[2] as f32;
         }
     }
-    #[cfg(target_arch = "x86_64")]
-    {
-        #[target_feature(enable = "avx2")]
-        fn wide(rgb: &[u8], out: &mut [f32]) {
-            body(rgb, out)
-        }
-        if crate::simd::avx2() {
-            // SAFETY: the running CPU has the feature `wide` is compiled for.
-            return unsafe { wide(rgb, out) };
-        }
-    }
-    body(rgb, out)
+    crate::avx2_or_portable!(body(rgb: &[u8], out: &mut [f32]))
 }
 
 impl GrayImage {

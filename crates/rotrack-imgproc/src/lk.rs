@@ -377,25 +377,14 @@ fn track_chunk(
         }
         out
     }
-    #[cfg(target_arch = "x86_64")]
-    {
-        #[target_feature(enable = "avx2")]
-        fn wide(
-            prev: &LkPyramid,
-            next: &LkPyramid,
-            points: &[[f32; 2]],
-            guesses: &[[f32; 2]],
-            params: &LkParams,
-            s: &mut Scratch,
-        ) -> Vec<Option<[f32; 2]>> {
-            body(prev, next, points, guesses, params, s)
-        }
-        if crate::simd::avx2() {
-            // SAFETY: the running CPU has the feature `wide` is compiled for.
-            return unsafe { wide(prev, next, points, guesses, params, s) };
-        }
-    }
-    body(prev, next, points, guesses, params, s)
+    crate::avx2_or_portable!(body(
+        prev: &LkPyramid,
+        next: &LkPyramid,
+        points: &[[f32; 2]],
+        guesses: &[[f32; 2]],
+        params: &LkParams,
+        s: &mut Scratch,
+    ) -> Vec<Option<[f32; 2]>>)
 }
 
 #[cfg(test)]

@@ -56,3 +56,26 @@ pub fn popcnt() -> bool {
         false
     }
 }
+
+/// The body of a kernel compiled twice: `avx2_or_portable!(body(a: &A, b: B) -> R)` calls the
+/// `#[inline(always)]` function `body` through a copy compiled for AVX2 when [`avx2`] allows it,
+/// else through the portable build, and returns its result. It must be the tail of the calling
+/// function (it returns from it on the AVX2 path); the arguments are the caller's, named with
+/// their types.
+#[macro_export]
+macro_rules! avx2_or_portable {
+    ($body:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)?) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            #[target_feature(enable = "avx2")]
+            fn wide($($arg: $ty),*) $(-> $ret)? {
+                $body($($arg),*)
+            }
+            if $crate::simd::avx2() {
+                // SAFETY: the running CPU has the feature `wide` is compiled for.
+                return unsafe { wide($($arg),*) };
+            }
+        }
+        $body($($arg),*)
+    }};
+}

@@ -59,18 +59,7 @@ fn compass_row(p: &[f32], c: [&[f32]; 4], threshold: f32, out: &mut [u8]) {
             *o = (nb >= 2 || nd >= 2) as u8;
         }
     }
-    #[cfg(target_arch = "x86_64")]
-    {
-        #[target_feature(enable = "avx2")]
-        fn wide(p: &[f32], c: [&[f32]; 4], t: f32, out: &mut [u8]) {
-            body(p, c, t, out)
-        }
-        if rotrack_imgproc::simd::avx2() {
-            // SAFETY: the running CPU has the feature `wide` is compiled for.
-            return unsafe { wide(p, c, threshold, out) };
-        }
-    }
-    body(p, c, threshold, out)
+    rotrack_imgproc::avx2_or_portable!(body(p: &[f32], c: [&[f32]; 4], threshold: f32, out: &mut [u8]))
 }
 
 /// FAST-9 corners of `img` at `threshold`, non-maximum suppressed over 3x3 neighbourhoods, at
