@@ -5,9 +5,23 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::options::Interval;
 use crate::rotation::{exp_so3, mat_mul, mat_vec, rotation_homography, transpose, Mat3, IDENTITY3};
 use crate::types::{ImuSample, Intrinsics};
 use crate::warp::{Affine2, Warp};
+
+/// The range of each axis of a gyro scale (`gyro_scale` of the `imu` and `gyroflow` kinds,
+/// camera.toml's `[imu] gyro_scale`, what `rotrack calibrate --write` writes): `[0.1, 10]`.
+pub const GYRO_SCALE_RANGE: Interval = Interval::closed(0.1, 10.0);
+
+/// `Ok` when every axis of `scale` lies in [`GYRO_SCALE_RANGE`], else a message naming
+/// `key[axis]`, the value and the range.
+pub fn check_gyro_scale(key: &str, scale: &[f64; 3]) -> Result<(), String> {
+    for (i, &s) in scale.iter().enumerate() {
+        GYRO_SCALE_RANGE.check(&format!("{key}[{i}]"), s)?;
+    }
+    Ok(())
+}
 
 /// Which warp the compensator produces.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]

@@ -96,11 +96,7 @@ fn imu_extrinsics(
         )));
     }
     let scale = gyro_scale.map_or([1.0; 3], |(x, y, z)| [x, y, z]);
-    if let Some(s) = scale.iter().find(|s| !(0.1..=10.0).contains(*s)) {
-        return Err(PyValueError::new_err(format!(
-            "gyro_scale {scale:?}: {s} is out of range, each must be in [0.1, 10]"
-        )));
-    }
+    rotrack::core::gyro::check_gyro_scale("gyro_scale", &scale).map_err(PyValueError::new_err)?;
     let Some(m) = imu_to_camera else {
         return Ok(None);
     };

@@ -12,7 +12,7 @@ use crate::fit::ResidualModel;
 /// The stated ranges of the top-level numeric options (the `[online]` table is checked by
 /// [`OnlineConfig::validate`]).
 pub const GYROFLOW_RANGES: &[Rule] = &[
-    Rule::reals("gyro_scale", Interval::closed(0.1, 10.0)),
+    Rule::reals("gyro_scale", rotrack_core::gyro::GYRO_SCALE_RANGE),
     Rule::real("max_gap_s", Interval::open_closed(0.0, 1e6)),
     Rule::int("downscale", 1, 16),
     Rule::int("max_corners", 4, 2000),

@@ -402,13 +402,8 @@ fn check_config(c: &ImuMotionConfig) -> std::result::Result<(), String> {
     {
         return Err("`gyro_bias` must be finite".into());
     }
-    if c.gyro_scale
-        .is_some_and(|s| !s.iter().all(|v| (0.1..=10.0).contains(v)))
-    {
-        return Err(format!(
-            "`gyro_scale` = {:?} is out of range: each must be in [0.1, 10]",
-            c.gyro_scale.unwrap_or_default()
-        ));
+    if let Some(s) = &c.gyro_scale {
+        rotrack_core::gyro::check_gyro_scale("gyro_scale", s)?;
     }
     if !(c.bias_still_s.is_finite() && c.bias_still_s >= 0.0) {
         return Err("`bias_still_s` must be >= 0".into());
@@ -457,10 +452,7 @@ pub const IMU_RANGES: &[rotrack_core::options::Rule] = &[
         "max_gap_s",
         rotrack_core::options::Interval::open_closed(0.0, 3600.0),
     ),
-    rotrack_core::options::Rule::reals(
-        "gyro_scale",
-        rotrack_core::options::Interval::closed(0.1, 10.0),
-    ),
+    rotrack_core::options::Rule::reals("gyro_scale", rotrack_core::gyro::GYRO_SCALE_RANGE),
 ];
 
 rotrack_core::register_component! {

@@ -67,10 +67,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 c.time_offset_s
             );
         }
-        if let Some(s) = c.gyro_scale.iter().find(|s| !(0.1..=10.0).contains(*s)) {
+        if let Err(why) =
+            rotrack::core::gyro::check_gyro_scale("the fitted gyro_scale", &c.gyro_scale)
+        {
             anyhow::bail!(
-                "not writing {}: the fitted gyro scale {s:.3} is outside [0.1, 10] (is the \
-                 sequence moving enough, and is --method {} tracking its background?)",
+                "not writing {}: {why} (is the sequence moving enough, and is --method {} \
+                 tracking its background?)",
                 path.display(),
                 args.method
             );

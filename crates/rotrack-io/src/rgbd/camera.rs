@@ -408,17 +408,7 @@ impl CameraFile {
         if !self.imu.time_offset_s.is_finite() {
             return Err("[imu] time_offset_s must be finite".into());
         }
-        if let Some(s) = self
-            .imu
-            .gyro_scale
-            .iter()
-            .find(|s| !(0.1..=10.0).contains(*s))
-        {
-            return Err(format!(
-                "[imu] gyro_scale = {:?}: {s} is out of range, each must be in [0.1, 10]",
-                self.imu.gyro_scale
-            ));
-        }
+        rotrack_core::gyro::check_gyro_scale("[imu] gyro_scale", &self.imu.gyro_scale)?;
         if !(self.imu.rate_hz.is_finite() && self.imu.rate_hz > 0.0) {
             return Err("[imu] rate_hz must be positive".into());
         }
@@ -489,6 +479,21 @@ mod tests {
         assert_ne!(bad_rot, good, "the rotation line should be rewritten");
         let e = CameraFile::parse(&bad_rot, p).unwrap_err().to_string();
         assert!(e.contains("rotation"), "{e}");
+        // The gyro scale: read and written back, and each axis checked against [0.1, 10].
+        let scaled = good.replace("rate_hz", "gyro_scale = [0.98, 1.02, 1.0]\nrate_hz");
+        let cam = CameraFile::parse(&scaled, p).unwrap();
+        assert_eq!(cam.imu_extrinsics().gyro_scale, [0.98, 1.02, 1.0]);
+        assert_eq!(
+            CameraFile::parse(&toml::to_string(&cam).unwrap(), p).unwrap(),
+            cam
+        );
+        let e = CameraFile::parse(&scaled.replace("1.02", "0.05"), p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("camera.toml") && e.contains("gyro_scale[1]"),
+            "{e}"
+        );
         // The documented example in docs/FORMAT.md parses.
         let doc = "[color]\nfx = 615.0\nfy = 615.0\ncx = 320.0\ncy = 240.0\nwidth = 640\nheight = 480\n\n[depth]\nscale_m = 0.001\nmin_m = 0.2\nmax_m = 10.0\n\n[imu]\nrotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\ntime_offset_s = 0.0\nrate_hz = 200.0\n";
         assert_eq!(CameraFile::parse(doc, p).unwrap(), CameraFile::default());
