@@ -59,10 +59,12 @@ fn generate(out: &Path, scenario: &str, seed: u64, frames: u32) -> Result<PathBu
 
 fn load(dir: &Path, name: String) -> Result<Seq> {
     let mut src = rotrack_io::open_sequence(dir)?;
-    // What a pipeline with online offset estimation asks the source for (the default 0.1 s
-    // range plus 10 ms); the other kinds integrate over their own frame interval from their
-    // sample history, so the later-cut windows do not change them.
-    src.set_imu_lookahead(0.11);
+    // What a pipeline with online offset estimation asks the source for; the other kinds
+    // integrate over their own frame interval from their sample history, so the later-cut
+    // windows do not change them.
+    let mut online = GyroflowConfig::default();
+    online.online.enabled = true;
+    src.set_imu_lookahead(GyroflowMotion::new(online)?.imu_lookahead_s());
     let mut frames = Vec::new();
     while let Some(f) = src.next_frame(true) {
         let mut f = f?;

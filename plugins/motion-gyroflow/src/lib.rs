@@ -160,8 +160,6 @@ pub struct GyroflowMotion {
     report: FrameReport,
     fallbacks: u64,
     gated: u64,
-    /// Frames after the first (those with a previous frame to check against).
-    frames: u64,
     /// Frames whose image correction was applied.
     corrected: u64,
     gyro_failures: u64,
@@ -239,8 +237,7 @@ impl GyroflowMotion {
             estimate_offset: cfg.online.estimate_offset,
             estimate_scale: cfg.online.estimate_scale,
             delta: 0.0,
-            scale: cfg.gyro_scale.unwrap_or([1.0; 3]),
-            seeded: false,
+            scale: None,
             obs: VecDeque::new(),
             pushed: 0,
             updates: 0,
@@ -258,7 +255,6 @@ impl GyroflowMotion {
             report: FrameReport::default(),
             fallbacks: 0,
             gated: 0,
-            frames: 0,
             corrected: 0,
             gyro_failures: 0,
             warned_no_imu: false,
@@ -296,8 +292,8 @@ impl GyroflowMotion {
     pub fn gyro_scale(&self) -> [f64; 3] {
         self.online
             .as_ref()
-            .filter(|o| o.seeded)
-            .map_or(self.base_scale, |o| o.scale)
+            .and_then(|o| o.scale)
+            .unwrap_or(self.base_scale)
     }
 
     fn delta(&self) -> f64 {
@@ -362,10 +358,9 @@ impl GyroflowMotion {
             .gyro_scale
             .or(ext.map(|e| e.gyro_scale))
             .unwrap_or([1.0; 3]);
-        if let Some(o) = self.online.as_mut().filter(|o| !o.seeded) {
+        if let Some(o) = self.online.as_mut() {
             // The online estimate starts from the calibrated (or configured) scale.
-            o.scale = self.base_scale;
-            o.seeded = true;
+            o.scale.get_or_insert(self.base_scale);
         }
         let tau = frame.timestamp + offset;
         if !tau.is_finite() {
@@ -565,7 +560,6 @@ impl MotionCompensator for GyroflowMotion {
         let warp = match self.previous.take() {
             None => Warp::IDENTITY,
             Some(prev) => {
-                self.frames += 1;
                 let r = self.refine(&prev, &pyramid, &pred, full, &mut report);
                 match r {
                     Ok((res, measure)) => {
@@ -643,7 +637,7 @@ impl MotionCompensator for GyroflowMotion {
                         "{NAME}: online estimate"
                     );
                 }
-                report.gyro_scale = est.scale;
+                report.gyro_scale = est.scale.unwrap_or(self.base_scale);
             }
         }
         if report.fallback.is_some() || self.report.frame == 0 {
@@ -666,22 +660,25 @@ impl MotionCompensator for GyroflowMotion {
     /// `gyroflow: N frames: C corrected, G kept the gyro (gate), F fell back to the gyro[, X
     /// without a gyro]; [online: time offset .. ms (configured .. ms), gyro scale [..]]`.
     fn summary(&self) -> Option<String> {
+        // Every frame after the first is corrected, gated or a fallback.
+        let frames = self.corrected + self.gated + self.fallbacks;
         let mut s = format!(
-            "gyroflow: {} frames: {} corrected by the image check, {} kept the gyro warp (gate), {} fell back to the gyro",
-            self.frames, self.corrected, self.gated, self.fallbacks
+            "gyroflow: {frames} frames: {} corrected by the image check, {} kept the gyro warp (gate), {} fell back to the gyro",
+            self.corrected, self.gated, self.fallbacks
         );
         if self.gyro_failures > 0 {
             s += &format!(", {} without a usable gyro", self.gyro_failures);
         }
         if let Some(o) = self.online.as_ref().filter(|o| o.updates > 0) {
             let t = self.report.time_offset_s;
+            let scale = self.gyro_scale();
             s += &format!(
                 "; online estimate: time offset {:+.1} ms (configured {:+.1} ms), gyro scale [{:.3}, {:.3}, {:.3}]",
                 t * 1e3,
                 (t - o.delta) * 1e3,
-                o.scale[0],
-                o.scale[1],
-                o.scale[2]
+                scale[0],
+                scale[1],
+                scale[2]
             );
         }
         Some(s)

@@ -41,10 +41,9 @@ pub(crate) struct OnlineEstimator {
     pub estimate_scale: bool,
     /// The offset correction on top of the configured offset, seconds.
     pub delta: f64,
-    /// The gyro scale per camera axis.
-    pub scale: [f64; 3],
-    /// Whether `scale` has been set from the first frame's calibration.
-    pub seeded: bool,
+    /// The gyro scale per camera axis; `None` until the first frame with an IMU gives the
+    /// calibrated (or configured) one to start from.
+    pub scale: Option<[f64; 3]>,
     pub obs: VecDeque<ImageRotation>,
     pub pushed: usize,
     pub updates: u64,
@@ -107,16 +106,22 @@ impl OnlineEstimator {
             self.updates += 1;
             return true;
         }
-        if self.estimate_scale {
-            for i in 0..3 {
-                let turned = image
-                    .iter()
-                    .filter(|o| gi.covers(o.t0 + fit.offset_s, o.t1 + fit.offset_s))
-                    .map(|o| gi.between(o.t0 + fit.offset_s, o.t1 + fit.offset_s)[i].powi(2))
-                    .sum::<f64>()
-                    .sqrt();
-                if turned >= self.min_rotation_rad && fit.scale[i].is_finite() {
-                    self.scale[i] = fit.scale[i].clamp(0.5, 2.0);
+        if let (true, Some(scale)) = (self.estimate_scale, self.scale.as_mut()) {
+            // How far each axis turned over the window (root of the summed squares), one gyro
+            // integral per frame for all three axes.
+            let mut turned = [0.0f64; 3];
+            for o in image
+                .iter()
+                .filter(|o| gi.covers(o.t0 + fit.offset_s, o.t1 + fit.offset_s))
+            {
+                let a = gi.between(o.t0 + fit.offset_s, o.t1 + fit.offset_s);
+                for (t, v) in turned.iter_mut().zip(a) {
+                    *t += v.powi(2);
+                }
+            }
+            for ((s, t), f) in scale.iter_mut().zip(turned).zip(fit.scale) {
+                if t.sqrt() >= self.min_rotation_rad && f.is_finite() {
+                    *s = f.clamp(0.5, 2.0);
                 }
             }
         }
