@@ -35,22 +35,16 @@ def test_wrong_dtype_and_type():
 
 def test_nan_and_inverted_boxes_and_bad_class():
     t = rotrack.Tracker()
-    bad = DET.copy()
-    bad[0, 2] = np.nan
-    with pytest.raises(ValueError, match="detection 0: box .* not finite"):
-        t.update(bad)
-    bad = DET.copy()
-    bad[0, 0] = 200.0
-    with pytest.raises(ValueError, match="inverted"):
-        t.update(bad)
-    bad = DET.copy()
-    bad[0, 4] = np.inf
-    with pytest.raises(ValueError, match="score inf"):
-        t.update(bad)
-    bad = DET.copy()
-    bad[0, 5] = 1.5
-    with pytest.raises(ValueError, match="class 1.5"):
-        t.update(bad)
+    for column, value, message in [
+        (2, np.nan, "detection 0: box .* not finite"),
+        (0, 200.0, "inverted"),
+        (4, np.inf, "score inf"),
+        (5, 1.5, "class 1.5"),
+    ]:
+        bad = DET.copy()
+        bad[0, column] = value
+        with pytest.raises(ValueError, match=message):
+            t.update(bad)
 
 
 def test_unknown_config_kind_has_the_library_message():
