@@ -350,7 +350,7 @@ impl SequenceInput {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
-        let info = rotrack_io::mot::SeqInfo::read(seq_dir).map_err(|e| EvalError::Sequence {
+        let info = rotrack_source::SeqInfo::read(seq_dir).map_err(|e| EvalError::Sequence {
             sequence: name.clone(),
             message: e.to_string(),
         })?;

@@ -37,9 +37,9 @@ pub fn runs_of(mask: &TrackMask) -> Vec<u32> {
     runs
 }
 
-/// Writes `masks` to `path` atomically ([`rotrack_io::write_atomic`]).
+/// Writes `masks` to `path` atomically ([`rotrack_mot::write_atomic`]).
 pub fn write_masks_csv(path: &Path, masks: &[TrackMask]) -> Result<()> {
-    rotrack_io::write_atomic(path, |w| {
+    rotrack_mot::write_atomic(path, |w| {
         writeln!(w, "{MASKS_HEADER}")?;
         for m in masks {
             let runs: Vec<String> = runs_of(m).iter().map(u32::to_string).collect();
@@ -85,7 +85,7 @@ pub fn parse_masks_csv(text: &str, path: &Path) -> Result<Vec<TrackMask>> {
                     )
                 })
         };
-        let frame = num(0, "frame", rotrack_io::mot::MAX_SEQ_LENGTH as u64)? as u32;
+        let frame = num(0, "frame", rotrack_source::MAX_SEQ_LENGTH as u64)? as u32;
         if frame == 0 {
             return Err(Error::parse(path, line, "frame must be at least 1"));
         }

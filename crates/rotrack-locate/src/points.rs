@@ -59,7 +59,7 @@ pub fn read_points_csv(path: &Path) -> Result<Vec<PointRow>> {
 }
 
 /// Parses the text of a points file; `path` names it in errors (with the line). The header is
-/// required; frames must be in `1..=`[`rotrack_io::mot::MAX_SEQ_LENGTH`], numbers finite, sources
+/// required; frames must be in `1..=`[`rotrack_source::MAX_SEQ_LENGTH`], numbers finite, sources
 /// known.
 pub fn parse_points_csv(text: &str, path: &Path) -> Result<Vec<PointRow>> {
     let mut rows = Vec::new();
@@ -67,14 +67,14 @@ pub fn parse_points_csv(text: &str, path: &Path) -> Result<Vec<PointRow>> {
         let frame: u32 = cols[0]
             .parse()
             .ok()
-            .filter(|f| (1..=rotrack_io::mot::MAX_SEQ_LENGTH).contains(f))
+            .filter(|f| (1..=rotrack_source::MAX_SEQ_LENGTH).contains(f))
             .ok_or_else(|| {
                 Error::parse(
                     path,
                     line,
                     format!(
                         "frame must be a whole number in [1, {}], found `{}`",
-                        rotrack_io::mot::MAX_SEQ_LENGTH,
+                        rotrack_source::MAX_SEQ_LENGTH,
                         cols[0]
                     ),
                 )
@@ -176,9 +176,9 @@ pub fn format_point_row(t: &TrackOutput) -> Option<String> {
 
 /// Writes the points of `tracks` (those that have one) to `path`, atomically: into
 /// `<name>.tmp-<pid>-<n>` beside it, flushed, fsynced and renamed over `path`. On error nothing is
-/// left under `path` and the temporary is removed ([`rotrack_io::write_atomic`]).
+/// left under `path` and the temporary is removed ([`rotrack_mot::write_atomic`]).
 pub fn write_points_csv(path: &Path, tracks: &[TrackOutput]) -> Result<()> {
-    rotrack_io::write_atomic(path, |w| {
+    rotrack_mot::write_atomic(path, |w| {
         writeln!(w, "{POINTS_HEADER}")?;
         for row in tracks.iter().filter_map(format_point_row) {
             writeln!(w, "{row}")?;
@@ -188,15 +188,15 @@ pub fn write_points_csv(path: &Path, tracks: &[TrackOutput]) -> Result<()> {
 }
 
 /// The points file written as frames finish (flat memory on long runs): rows go to a temporary that
-/// replaces `path` on [`PointsWriter::commit`] ([`rotrack_io::AtomicWriter`]).
+/// replaces `path` on [`PointsWriter::commit`] ([`rotrack_mot::AtomicWriter`]).
 pub struct PointsWriter {
-    file: rotrack_io::AtomicWriter,
+    file: rotrack_mot::AtomicWriter,
 }
 
 impl PointsWriter {
     /// Starts `path` with the header line.
     pub fn create(path: &Path) -> Result<Self> {
-        let mut file = rotrack_io::AtomicWriter::create(path)?;
+        let mut file = rotrack_mot::AtomicWriter::create(path)?;
         file.write_with(|w| writeln!(w, "{POINTS_HEADER}"))?;
         Ok(PointsWriter { file })
     }

@@ -5,7 +5,7 @@
 //! pillars, thin poles and crossing panels. No public data set has MOT ground truth together with
 //! IMU and depth; this one is made honestly from a scene model, so every number is known.
 //! The output is the project's RGB-D + IMU sequence format (`docs/FORMAT.md`), written with
-//! `rotrack_io::rgbd::RgbdWriter`.
+//! `rotrack_rgbd::RgbdWriter`.
 //!
 //! Same scenario, seed and frame count give the same bytes: all randomness comes from a
 //! xoshiro256++ generator in this crate, drawn per named stream and per frame, so frames can be
@@ -67,7 +67,7 @@ use std::sync::Arc;
 use rotrack_core::{
     Affine2, BBox, ColorImage, DepthImage, Detection, Frame, ImuSample, TrackOutput,
 };
-use rotrack_io::rgbd::{self, CameraFile, ColorCamera, DepthCamera, GtPoint, ImuMount, RgbdWriter};
+use rotrack_rgbd::{CameraFile, ColorCamera, DepthCamera, GtPoint, ImuMount, RgbdWriter};
 
 pub use error::{Result, SimError};
 pub use scenario::Scenario;
@@ -383,7 +383,7 @@ fn u16_bytes(v: &[u16]) -> Vec<u8> {
 fn save_frame_images(dir: &Path, f: &FrameData, w: u32, h: u32) -> Result<()> {
     let img = dir.join("img1").join(format!("{:06}.png", f.index));
     save_png(&img, &f.image.color, w, h, image::ExtendedColorType::Rgb8)?;
-    let depth = rgbd::depth_path(dir, f.index);
+    let depth = rotrack_rgbd::depth_path(dir, f.index);
     save_png(
         &depth,
         &u16_bytes(&f.image.depth),
@@ -391,7 +391,7 @@ fn save_frame_images(dir: &Path, f: &FrameData, w: u32, h: u32) -> Result<()> {
         h,
         image::ExtendedColorType::L16,
     )?;
-    let ids = rgbd::instances_path(dir, f.index);
+    let ids = rotrack_rgbd::instances_path(dir, f.index);
     save_png(
         &ids,
         &u16_bytes(&f.image.instance),

@@ -3,8 +3,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use rotrack_io::images::load_depth;
-use rotrack_io::rgbd;
+use rotrack_mot::images::load_depth;
+use rotrack_rgbd as rgbd;
 use rotrack_sim::math;
 use rotrack_sim::{embedded, generate, Options, Scenario, Simulator};
 
@@ -85,7 +85,7 @@ fn points_project_inside_their_boxes_and_depth_agrees() -> anyhow::Result<()> {
     let cam = rgbd::CameraFile::read(&dir.path().join("camera.toml"))?;
     let k = cam.intrinsics();
     let points = rgbd::read_points(&dir.path().join("gt/points.csv"))?;
-    let rows = rotrack_io::mot::read_rows(&dir.path().join("gt/gt.txt"))?;
+    let rows = rotrack_mot::rows::read_rows(&dir.path().join("gt/gt.txt"))?;
     assert!(points.len() > 45, "too few gt points: {}", points.len());
     assert_eq!(points.len(), rows.len());
     let mut checked = 0;

@@ -111,7 +111,7 @@ fn mot15_sequence(bencher: Bencher, seq: &str) {
         return;
     };
     let frames =
-        rotrack_io::read_detections(&dir.join(seq).join("det/det.txt"), None).expect("det.txt");
+        rotrack_mot::read_detections(&dir.join(seq).join("det/det.txt"), None).expect("det.txt");
     let (tc, ac) = botsort();
     bencher
         .counter(divan::counter::ItemsCount::new(frames.len()))

@@ -32,7 +32,7 @@ impl Default for MotFileConfig {
 }
 
 /// Replays the rows of a det.txt: streamed frame by frame from the file (memory flat in the
-/// sequence length; [`rotrack_io::DetectionStream`]) or from lists given in code.
+/// sequence length; [`rotrack_mot::DetectionStream`]) or from lists given in code.
 #[derive(Debug)]
 pub struct MotFileDetector {
     source: Rows,
@@ -41,7 +41,7 @@ pub struct MotFileDetector {
 #[derive(Debug)]
 enum Rows {
     Lists(Vec<Vec<Detection>>),
-    File(Box<rotrack_io::DetectionStream>),
+    File(Box<rotrack_mot::DetectionStream>),
 }
 
 impl MotFileDetector {
@@ -53,7 +53,7 @@ impl MotFileDetector {
     }
 
     /// A detector reading a det.txt as frames are asked for.
-    pub fn from_stream(stream: rotrack_io::DetectionStream) -> Self {
+    pub fn from_stream(stream: rotrack_mot::DetectionStream) -> Self {
         MotFileDetector {
             source: Rows::File(Box::new(stream)),
         }
@@ -82,7 +82,7 @@ fn build(cfg: MotFileConfig, ctx: &BuildContext) -> Result<Box<dyn Detector>> {
     let path = ctx.path(&cfg.path)?;
     let seq_length = ctx.vars.get("seq_length").and_then(|s| s.parse().ok());
     let stream =
-        rotrack_io::DetectionStream::open(&path, seq_length)?.with_min_score(cfg.min_score);
+        rotrack_mot::DetectionStream::open(&path, seq_length)?.with_min_score(cfg.min_score);
     Ok(Box::new(MotFileDetector::from_stream(stream)))
 }
 

@@ -8,11 +8,11 @@ use std::path::{Path, PathBuf};
 use anyhow::{ensure, Context, Result};
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{Detection, ImuSample, MotionCompensator, MotionInput, Smoother, Warp};
-use rotrack_io::rgbd::{read_rotations, CameraFile, ImuMount, RgbdSequence, RgbdWriter};
-use rotrack_io::FrameSource;
 use rotrack_motion_imu::{exp_so3, mat_mul, rotation_homography, transpose, Mat3};
 use rotrack_pipeline::motion::WarpSmoother;
 use rotrack_pipeline::PipelineConfig;
+use rotrack_rgbd::{read_rotations, CameraFile, ImuMount, RgbdSequence, RgbdWriter};
+use rotrack_source::FrameSource;
 
 const FPS: f64 = 30.0;
 const OFFSET: f64 = 0.03;

@@ -26,7 +26,7 @@ pub struct ReplayConfig {
 
 /// Reads a GMC file into one affine per line (the reader lives in `rotrack-io`, shared with the
 /// simulator's `gt/warps.txt`).
-pub use rotrack_io::rgbd::read_warps as read_gmc_file;
+pub use rotrack_rgbd::read_warps as read_gmc_file;
 
 /// Replays precomputed warps by frame index.
 #[derive(Debug)]

@@ -31,7 +31,7 @@ fn shared() -> Option<PathBuf> {
 }
 
 fn image(shared: &Path) -> ColorImage {
-    rotrack_io::images::load_color(&shared.join("testdata/images/astronaut.png"))
+    rotrack_mot::images::load_color(&shared.join("testdata/images/astronaut.png"))
         .expect("astronaut.png")
 }
 

@@ -57,7 +57,7 @@ fn load(
 }
 
 fn astronaut_frame(shared: &Path) -> anyhow::Result<Frame> {
-    let img = rotrack_io::images::load_color(&shared.join("testdata/images/astronaut.png"))?;
+    let img = rotrack_mot::images::load_color(&shared.join("testdata/images/astronaut.png"))?;
     Ok(Frame {
         index: 1,
         width: img.width,

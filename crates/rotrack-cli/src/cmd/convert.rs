@@ -4,7 +4,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use rotrack::io::open_sequence_with;
-use rotrack::io::recording::{write_folder, write_recording, RecordingFormat, WriteOptions};
+use rotrack::io::recording::{
+    write_folder, write_recording, RecordingFormat, WriteOptions, WriteSummary,
+};
 
 /// Arguments of `rotrack convert`.
 #[derive(clap::Args)]
@@ -56,7 +58,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             },
             &mut progress,
         ),
-        None => write_folder(src.as_mut(), &args.output, &mut progress),
+        None => write_folder(src.as_mut(), &args.output, &mut progress).map(|s| WriteSummary {
+            frames: s.frames,
+            imu_samples: s.imu_samples,
+            bytes: 0,
+        }),
     }
     .with_context(|| {
         format!(

@@ -80,13 +80,13 @@ impl WarpSequence {
         let truth = read_gmc(&dir.join("gmc_gt.txt"))?;
         let det = dir.join("det/det.txt");
         let detections = if det.is_file() {
-            rotrack_io::mot::read_detections(&det, Some(truth.len() as u32))?
+            rotrack_mot::rows::read_detections(&det, Some(truth.len() as u32))?
         } else {
             vec![Vec::new(); truth.len()]
         };
         let images = (1..=truth.len())
             .map(|i| {
-                rotrack_io::images::load_color(&dir.join(format!("img1/{i:06}.jpg"))).map(Arc::new)
+                rotrack_mot::images::load_color(&dir.join(format!("img1/{i:06}.jpg"))).map(Arc::new)
             })
             .collect::<Result<Vec<_>>>()?;
         Ok(WarpSequence {
@@ -682,7 +682,7 @@ pub fn sequence_report_from_env<C: MotionCompensator>(
     let truth = read_gmc(&dir.join("gmc_gt.txt")).expect("gmc_gt.txt reads");
     let det = dir.join("det/det.txt");
     let detections = if det.is_file() {
-        rotrack_io::mot::read_detections(&det, Some(truth.len() as u32)).expect("det.txt reads")
+        rotrack_mot::rows::read_detections(&det, Some(truth.len() as u32)).expect("det.txt reads")
     } else {
         vec![Vec::new(); truth.len()]
     };
@@ -699,7 +699,7 @@ pub fn sequence_report_from_env<C: MotionCompensator>(
         } else {
             dir.join(format!("img1/{:06}.jpg", k + 1))
         };
-        let img = Arc::new(rotrack_io::images::load_color(&path).expect("frame decodes"));
+        let img = Arc::new(rotrack_mot::images::load_color(&path).expect("frame decodes"));
         let frame = Frame {
             index: k as u32 + 1,
             timestamp: k as f64 / 30.0,

@@ -1,0 +1,443 @@
+//! MCAP files (the ROS 2 default since Iron, Foxglove's format): [`McapContainer`] reads them with
+//! the `mcap` crate over a memory map, [`McapWriter`] writes ROS 2 (CDR) topics.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use mcap::read::{Options as ReadOptions, RawMessageStream, Summary};
+use rotrack_core::{Error, Result};
+
+use crate::container::{Container, RawMessage, Serialization, TopicInfo};
+
+/// An MCAP file opened for reading.
+pub struct McapContainer {
+    path: PathBuf,
+    map: memmap2::Mmap,
+    topics: Vec<TopicInfo>,
+    /// Channel id to topic index.
+    channel_topic: HashMap<u16, usize>,
+}
+
+impl std::fmt::Debug for McapContainer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("McapContainer")
+            .field("path", &self.path)
+            .field("topics", &self.topics)
+            .finish()
+    }
+}
+
+fn mcap_err(path: &Path, what: &str, e: mcap::McapError) -> Error {
+    Error::recording(path, "", None, format!("{what}: {e}"))
+}
+
+/// The serialisation of an MCAP message encoding, when it is one this crate decodes.
+fn serialization_of(message_encoding: &str) -> Option<Serialization> {
+    match message_encoding {
+        "cdr" => Some(Serialization::Cdr),
+        "ros1" => Some(Serialization::Ros1),
+        _ => None,
+    }
+}
+
+impl McapContainer {
+    /// Opens an MCAP file: its channels and message counts come from the summary section when
+    /// the file has one, otherwise from one pass over the messages.
+    pub fn open(path: &Path) -> Result<Self> {
+        let file = File::open(path).map_err(|e| Error::io(path, e))?;
+        // SAFETY: the map is read-only and private to this reader; a file truncated by another
+        // process while mapped is outside what a recording reader can defend against.
+        let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, e))?;
+        if map.len() < 8 || &map[..8] != mcap::MAGIC {
+            return Err(Error::recording(
+                path,
+                "",
+                None,
+                "not an MCAP file (it does not start with the MCAP magic bytes)",
+            ));
+        }
+        let mut c = McapContainer {
+            path: path.to_path_buf(),
+            map,
+            topics: Vec::new(),
+            channel_topic: HashMap::new(),
+        };
+        // A summary that does not parse (a truncated file) is not fatal: the scan below reads
+        // the data section and reports where it breaks.
+        let summary = Summary::read(&c.map).ok().flatten();
+        match summary {
+            Some(s) if s.stats.is_some() => {
+                let counts = s.stats.as_ref().map(|st| &st.channel_message_counts);
+                let mut ids: Vec<_> = s.channels.keys().copied().collect();
+                ids.sort_unstable();
+                for id in ids {
+                    let ch = &s.channels[&id];
+                    let n = counts.and_then(|m| m.get(&id)).copied().unwrap_or(0);
+                    c.add_channel(id, &ch.topic, schema_name(ch), &ch.message_encoding, n);
+                }
+            }
+            _ => c.scan_channels()?,
+        }
+        Ok(c)
+    }
+
+    fn add_channel(&mut self, id: u16, topic: &str, msg_type: &str, encoding: &str, n: u64) {
+        let found = self.topics.iter().position(|t| t.name == topic);
+        let idx = match found {
+            Some(i) => {
+                self.topics[i].count += n;
+                i
+            }
+            None => {
+                self.topics.push(TopicInfo {
+                    name: topic.to_string(),
+                    msg_type: msg_type.to_string(),
+                    serialization: serialization_of(encoding),
+                    encoding: encoding.to_string(),
+                    count: n,
+                });
+                self.topics.len() - 1
+            }
+        };
+        self.channel_topic.insert(id, idx);
+    }
+
+    fn scan_channels(&mut self) -> Result<()> {
+        let (counts, channels) = scan(&self.map, &self.path)?;
+        for (id, (topic, ty, enc)) in channels {
+            let n = counts.get(&id).copied().unwrap_or(0);
+            self.add_channel(id, &topic, &ty, &enc, n);
+        }
+        Ok(())
+    }
+}
+
+type ChannelRow = (String, String, String);
+
+/// One pass over the messages: per-channel counts, and each channel's topic, schema name and
+/// message encoding.
+fn scan(map: &[u8], path: &Path) -> Result<(BTreeMap<u16, u64>, BTreeMap<u16, ChannelRow>)> {
+    let mut stream = RawMessageStream::new_with_options(
+        map,
+        ReadOptions::ValidateChunkCrcs | ReadOptions::IgnoreEndMagic,
+    )
+    .map_err(|e| mcap_err(path, "cannot read", e))?;
+    let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
+    let mut channels = BTreeMap::new();
+    while let Some(m) = stream.next() {
+        let m = m.map_err(|e| mcap_err(path, "cannot read", e))?;
+        let id = m.header.channel_id;
+        *counts.entry(id).or_default() += 1;
+        if let std::collections::btree_map::Entry::Vacant(v) = channels.entry(id) {
+            if let Some(ch) = stream.get_channel(id) {
+                v.insert((
+                    ch.topic.clone(),
+                    schema_name(&ch).to_string(),
+                    ch.message_encoding.clone(),
+                ));
+            }
+        }
+    }
+    Ok((counts, channels))
+}
+
+fn schema_name<'a>(ch: &'a mcap::Channel<'_>) -> &'a str {
+    ch.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("")
+}
+
+impl Container for McapContainer {
+    fn path(&self) -> &Path {
+        &self.path
+    }
+
+    fn format(&self) -> &'static str {
+        "MCAP"
+    }
+
+    fn topics(&self) -> &[TopicInfo] {
+        &self.topics
+    }
+
+    fn for_each(
+        &self,
+        wanted: &dyn Fn(usize) -> bool,
+        visit: &mut dyn FnMut(RawMessage<'_>) -> Result<bool>,
+    ) -> Result<()> {
+        // Read to the end magic: a recording cut short (a crash, a partial copy) yields its
+        // complete chunks and then an error naming the file, never a silent short read.
+        let stream =
+            RawMessageStream::new_with_options(&self.map, ReadOptions::ValidateChunkCrcs.into())
+                .map_err(|e| mcap_err(&self.path, "cannot read", e))?;
+        let mut next_index = vec![0u64; self.topics.len()];
+        for m in stream {
+            let m = m.map_err(|e| mcap_err(&self.path, "cannot read", e))?;
+            let Some(&topic) = self.channel_topic.get(&m.header.channel_id) else {
+                // A channel the summary did not list: a damaged or inconsistent file.
+                return Err(Error::recording(
+                    &self.path,
+                    "",
+                    None,
+                    format!(
+                        "message on channel {} that the summary does not list",
+                        m.header.channel_id
+                    ),
+                ));
+            };
+            let index = next_index[topic];
+            next_index[topic] += 1;
+            if !wanted(topic) {
+                continue;
+            }
+            let go_on = visit(RawMessage {
+                topic,
+                index,
+                log_time_ns: m.header.log_time,
+                data: &m.data,
+            })?;
+            if !go_on {
+                break;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// How an MCAP writer compresses its chunks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ChunkCompression {
+    /// Uncompressed chunks: the fastest to read (rosbag2's default).
+    None,
+    /// LZ4: about half the size of raw images, read several times faster than zstd (the default
+    /// of `rotrack convert` and `rotrack sim`).
+    #[default]
+    Lz4,
+    /// Zstandard: the smallest files, the slowest to read.
+    Zstd,
+}
+
+impl ChunkCompression {
+    fn mcap(self) -> Option<mcap::Compression> {
+        match self {
+            ChunkCompression::None => None,
+            ChunkCompression::Lz4 => Some(mcap::Compression::Lz4),
+            ChunkCompression::Zstd => Some(mcap::Compression::Zstd),
+        }
+    }
+}
+
+/// Writes an MCAP file with ROS 2 topics (CDR messages with `ros2msg` schemas), chunks (compressed
+/// or not) and a summary, as `ros2 bag record -s mcap` does. The file appears under its name only
+/// when [`finish`](Self::finish) succeeds.
+pub struct McapWriter {
+    path: PathBuf,
+    tmp: PathBuf,
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    sequence: u32,
+}
+
+impl McapWriter {
+    /// Creates the file (written to a temporary name beside it until [`finish`](Self::finish));
+    /// `compression` chooses how chunks are compressed.
+    pub fn create(path: &Path, compression: ChunkCompression) -> Result<Self> {
+        Self::create_with_profile(path, compression, "ros2")
+    }
+
+    /// Like [`create`](Self::create), with the file's `profile` (`ros2`, or `""` for a file of
+    /// JSON-encoded Foxglove messages written with [`add_channel`](Self::add_channel)).
+    pub fn create_with_profile(
+        path: &Path,
+        compression: ChunkCompression,
+        profile: &str,
+    ) -> Result<Self> {
+        let tmp = rotrack_mot::atomic::temporary_path(path);
+        let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        let opts = mcap::WriteOptions::new()
+            .profile(profile)
+            .library(concat!("rotrack-io ", env!("CARGO_PKG_VERSION")))
+            .compression(compression.mcap())
+            .chunk_size(Some(4 << 20));
+        let writer = opts
+            .create(BufWriter::new(file))
+            .map_err(|e| mcap_err(path, "cannot write", e))?;
+        Ok(McapWriter {
+            path: path.to_path_buf(),
+            tmp,
+            writer: Some(writer),
+            sequence: 0,
+        })
+    }
+
+    fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>> {
+        let path = self.path.clone();
+        self.writer
+            .as_mut()
+            .ok_or_else(|| Error::recording(path, "", None, "writer already finished"))
+    }
+
+    /// Adds a topic with its ROS 2 type name and `ros2msg` definition; returns its channel id.
+    pub fn add_topic(&mut self, topic: &str, ros2_type: &str, definition: &str) -> Result<u16> {
+        let path = self.path.clone();
+        let w = self.writer()?;
+        let schema = w
+            .add_schema(ros2_type, "ros2msg", definition.as_bytes())
+            .map_err(|e| mcap_err(&path, "cannot write", e))?;
+        w.add_channel(schema, topic, "cdr", &BTreeMap::new())
+            .map_err(|e| mcap_err(&path, "cannot write", e))
+    }
+
+    /// Adds a topic whose schema `schema_name` is `schema` in `schema_encoding` (e.g. a JSON Schema,
+    /// `jsonschema`) and whose messages are in `message_encoding` (e.g. `json`); returns its
+    /// channel id.
+    pub fn add_channel(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema_encoding: &str,
+        schema: &[u8],
+        message_encoding: &str,
+    ) -> Result<u16> {
+        let path = self.path.clone();
+        let w = self.writer()?;
+        let id = w
+            .add_schema(schema_name, schema_encoding, schema)
+            .map_err(|e| mcap_err(&path, "cannot write", e))?;
+        w.add_channel(id, topic, message_encoding, &BTreeMap::new())
+            .map_err(|e| mcap_err(&path, "cannot write", e))
+    }
+
+    /// Writes one message (CDR for [`add_topic`](Self::add_topic) channels); `log_time_ns` is the
+    /// record (receive) time.
+    pub fn write(&mut self, channel: u16, log_time_ns: u64, data: &[u8]) -> Result<()> {
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.sequence,
+            log_time: log_time_ns,
+            publish_time: log_time_ns,
+        };
+        let path = self.path.clone();
+        self.writer()?
+            .write_to_known_channel(&header, data)
+            .map_err(|e| mcap_err(&path, "cannot write", e))
+    }
+
+    /// Writes the summary, closes the file and moves it to its name.
+    pub fn finish(mut self) -> Result<()> {
+        let path = self.path.clone();
+        let mut w = self
+            .writer
+            .take()
+            .ok_or_else(|| Error::recording(&path, "", None, "writer already finished"))?;
+        w.finish().map_err(|e| mcap_err(&path, "cannot write", e))?;
+        let buf = w.into_inner();
+        let file = buf
+            .into_inner()
+            .map_err(|e| Error::io(&self.tmp, e.into_error()))?;
+        file.sync_all().map_err(|e| Error::io(&self.tmp, e))?;
+        drop(file);
+        std::fs::rename(&self.tmp, &path).map_err(|e| Error::io(&path, e))
+    }
+}
+
+impl Drop for McapWriter {
+    fn drop(&mut self) {
+        // Not finished: leave nothing behind under either name.
+        if self.writer.is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("rotrack-mcap-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn sample(path: &Path, compression: ChunkCompression) {
+        let mut w = McapWriter::create(path, compression).unwrap();
+        let a = w
+            .add_topic("/a", "std_msgs/msg/String", "string data")
+            .unwrap();
+        let b = w
+            .add_topic("/b", "std_msgs/msg/String", "string data")
+            .unwrap();
+        for i in 0..50u64 {
+            let payload: Vec<u8> = (0..200).map(|k| (k as u64 * 7 + i) as u8).collect();
+            w.write(if i % 3 == 0 { b } else { a }, 1000 + i, &payload)
+                .unwrap();
+        }
+        w.finish().unwrap();
+    }
+
+    #[test]
+    fn writes_and_reads_back_topics_counts_and_messages() {
+        let dir = scratch("roundtrip");
+        for compression in [
+            ChunkCompression::None,
+            ChunkCompression::Lz4,
+            ChunkCompression::Zstd,
+        ] {
+            let p = dir.join(format!("r{compression:?}.mcap"));
+            sample(&p, compression);
+            let c = McapContainer::open(&p).unwrap();
+            let names: Vec<_> = c
+                .topics()
+                .iter()
+                .map(|t| (t.name.as_str(), t.count))
+                .collect();
+            assert_eq!(names, vec![("/a", 33), ("/b", 17)]);
+            assert_eq!(c.topics()[0].serialization, Some(Serialization::Cdr));
+            let mut seen = Vec::new();
+            c.for_each(&|t| t == 1, &mut |m| {
+                seen.push((m.index, m.log_time_ns, m.data[0]));
+                Ok(true)
+            })
+            .unwrap();
+            assert_eq!(seen.len(), 17);
+            assert_eq!(seen[1], (1, 1003, 3));
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_flipped_byte_in_a_chunk_and_a_cut_file_are_errors_naming_the_file() {
+        let dir = scratch("crc");
+        let p = dir.join("good.mcap");
+        sample(&p, ChunkCompression::None);
+        let bytes = std::fs::read(&p).unwrap();
+        // A payload byte (message 10 of /a starts with 10... find a run of the sample bytes).
+        let needle: Vec<u8> = (0..20).map(|k| (k as u64 * 7 + 10) as u8).collect();
+        let at = bytes
+            .windows(needle.len())
+            .position(|w| w == needle.as_slice())
+            .expect("payload is stored uncompressed");
+        let mut bad = bytes.clone();
+        bad[at + 5] ^= 0x10;
+        let q = dir.join("flipped.mcap");
+        std::fs::write(&q, &bad).unwrap();
+        let e = McapContainer::open(&q)
+            .and_then(|c| c.for_each(&|_| true, &mut |_| Ok(true)))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("flipped.mcap") && e.contains("CRC"), "{e}");
+        let q = dir.join("cut.mcap");
+        std::fs::write(&q, &bytes[..bytes.len() * 2 / 3]).unwrap();
+        let e = McapContainer::open(&q)
+            .and_then(|c| c.for_each(&|_| true, &mut |_| Ok(true)))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("cut.mcap"), "{e}");
+        std::fs::write(&q, b"not an mcap at all").unwrap();
+        let e = McapContainer::open(&q).unwrap_err().to_string();
+        assert!(e.contains("cut.mcap") && e.contains("magic"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

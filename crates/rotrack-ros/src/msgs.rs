@@ -1,0 +1,27 @@
+//! The ROS messages a tracker reads, decoded from ROS 2 CDR and ROS 1 serialisation (and encoded,
+//! for writers and tests).
+//!
+//! One small reader and one writer do both serialisations. ROS 2 CDR starts with a 4-byte
+//! encapsulation header (`00 01` little endian, `00 00` big endian, then two option bytes) and
+//! aligns every primitive to its own size, counted from the end of that header; strings are a `u32`
+//! length that includes the terminating NUL, the bytes, and the NUL. ROS 1 serialisation is little
+//! endian and packed, and its strings carry no NUL. Sequences are a `u32` count and the elements,
+//! fixed-size arrays just the elements. Decoding never panics: a field that runs past the end is
+//! [`MsgError::Short`], invalid UTF-8 or an unknown encapsulation is [`MsgError::Invalid`], and
+//! sequence counts are checked against the bytes left before anything is allocated. Bytes after the
+//! last field (CDR writers often pad the message to 4 bytes) are ignored.
+
+#[macro_use]
+mod definitions;
+mod codecs;
+mod types;
+mod wire;
+
+#[cfg(test)]
+mod tests;
+
+pub use codecs::header_stamp_ns;
+pub use types::{
+    CameraInfo, CompressedImage, Float32, Header, Image, Imu, MsgError, RegionOfInterest,
+    RosMessage, TfMessage, Transform, TransformStamped,
+};

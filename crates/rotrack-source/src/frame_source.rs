@@ -1,0 +1,34 @@
+//! Frame sources: what a pipeline pulls frames from.
+
+use std::path::Path;
+
+use rotrack_core::{Frame, Result};
+
+use crate::seqinfo::SeqInfo;
+
+/// A sequence that yields frames in order.
+pub trait FrameSource: Send {
+    /// The sequence's `seqinfo.ini`.
+    fn info(&self) -> &SeqInfo;
+
+    /// The sequence folder.
+    fn dir(&self) -> &Path;
+
+    /// The next frame (1-based indices, in order), `None` after the last. `load_color` asks for the
+    /// colour image; sources without images return an error naming the missing file when asked.
+    fn next_frame(&mut self, load_color: bool) -> Option<Result<Frame>>;
+
+    /// Every IMU sample of the sequence at once (IMU clock), for tools that need the whole stream
+    /// (calibration); `None` when the source has no IMU or cannot give it up front.
+    fn all_imu(&mut self) -> Result<Option<Vec<rotrack_core::ImuSample>>> {
+        Ok(None)
+    }
+
+    /// Makes each frame's IMU window reach `seconds` past the frame's time
+    /// ([`crate::imu_stream::ImuStream::set_lookahead`]); a source without an IMU ignores it. Called before
+    /// the first frame, with what the motion compensator asks for
+    /// ([`rotrack_core::MotionCompensator::imu_lookahead_s`]).
+    fn set_imu_lookahead(&mut self, seconds: f64) {
+        let _ = seconds;
+    }
+}
