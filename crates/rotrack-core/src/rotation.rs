@@ -124,9 +124,155 @@ pub fn orthonormality_error(r: &Mat3) -> f64 {
     worst
 }
 
+/// The tolerance of [`check_rotation`] for a matrix read from a config or a file: each entry of
+/// `R·Rᵀ` may differ from the identity's by at most this much (enough for matrices written with
+/// four decimals, far too little to pass a scaled or sheared matrix).
+pub const ROTATION_TOLERANCE: f64 = 1e-3;
+
+/// Why a 3x3 matrix is not a rotation ([`check_rotation`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RotationError {
+    /// An entry is NaN or infinite.
+    #[error("entry [{row}][{col}] is not finite ({value})")]
+    NotFinite {
+        /// Row of the entry.
+        row: usize,
+        /// Column of the entry.
+        col: usize,
+        /// The entry.
+        value: f64,
+    },
+    /// Two rows (or one row with itself) break orthonormality: `row_i · row_j` is off by more than
+    /// the tolerance from 1 (same row) or 0 (different rows).
+    #[error(
+        "rows {i} and {j} are not orthonormal: their dot product is {dot}, expected {expected} \
+         within {tolerance}"
+    )]
+    NotOrthonormal {
+        /// First row.
+        i: usize,
+        /// Second row (`i <= j`).
+        j: usize,
+        /// `row_i · row_j`.
+        dot: f64,
+        /// 1 for `i == j`, else 0.
+        expected: f64,
+        /// The tolerance checked against.
+        tolerance: f64,
+    },
+    /// Orthonormal, but the determinant is −1: a reflection, not a rotation.
+    #[error("the determinant is {det}, not +1: a reflection, not a rotation")]
+    Reflection {
+        /// The determinant.
+        det: f64,
+    },
+}
+
+/// Checks that `r` is a rotation: every entry finite, orthonormal rows (each entry of `R·Rᵀ`
+/// within `tolerance` of the identity's, see [`ROTATION_TOLERANCE`]) and a positive determinant
+/// (a reflection, determinant −1, is refused). The first rule that fails is reported, naming the
+/// entry, the row pair or the determinant.
+pub fn check_rotation(r: &Mat3, tolerance: f64) -> Result<(), RotationError> {
+    for (row, values) in r.iter().enumerate() {
+        for (col, &value) in values.iter().enumerate() {
+            if !value.is_finite() {
+                return Err(RotationError::NotFinite { row, col, value });
+            }
+        }
+    }
+    for i in 0..3 {
+        for j in i..3 {
+            let dot = r[i][0] * r[j][0] + r[i][1] * r[j][1] + r[i][2] * r[j][2];
+            let expected = if i == j { 1.0 } else { 0.0 };
+            // `!(<=)` also refuses a NaN product of huge finite entries.
+            if !((dot - expected).abs() <= tolerance) {
+                return Err(RotationError::NotOrthonormal {
+                    i,
+                    j,
+                    dot,
+                    expected,
+                    tolerance,
+                });
+            }
+        }
+    }
+    let det = det3(r);
+    // Orthonormal rows leave a determinant of about ±1; its sign tells a rotation from a reflection.
+    if !(det > 0.0) {
+        return Err(RotationError::Reflection { det });
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn check_rotation_accepts_rotations_and_names_the_broken_rule() {
+        assert_eq!(check_rotation(&IDENTITY3, ROTATION_TOLERANCE), Ok(()));
+        let r = exp_so3(&[0.4, -1.2, 2.5]);
+        assert_eq!(check_rotation(&r, 1e-12), Ok(()));
+        // Written with four decimals: still a rotation at the config tolerance.
+        let rounded = r.map(|row| row.map(|v| (v * 1e4).round() / 1e4));
+        assert_eq!(check_rotation(&rounded, ROTATION_TOLERANCE), Ok(()));
+
+        let mut nan = IDENTITY3;
+        nan[1][2] = f64::NAN;
+        match check_rotation(&nan, ROTATION_TOLERANCE) {
+            Err(RotationError::NotFinite { row: 1, col: 2, .. }) => {}
+            other => panic!("{other:?}"),
+        }
+        let mut inf = IDENTITY3;
+        inf[2][0] = f64::INFINITY;
+        let e = check_rotation(&inf, ROTATION_TOLERANCE).unwrap_err();
+        assert_eq!(e.to_string(), "entry [2][0] is not finite (inf)");
+
+        let scaled = [[2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        let e = check_rotation(&scaled, ROTATION_TOLERANCE).unwrap_err();
+        assert!(
+            matches!(e, RotationError::NotOrthonormal { i: 0, j: 0, dot, expected, .. }
+                if dot == 4.0 && expected == 1.0),
+            "{e:?}"
+        );
+        assert!(
+            e.to_string()
+                .starts_with("rows 0 and 0 are not orthonormal"),
+            "{e}"
+        );
+
+        let sheared = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.1, 0.995]];
+        let e = check_rotation(&sheared, ROTATION_TOLERANCE).unwrap_err();
+        assert!(
+            matches!(e, RotationError::NotOrthonormal { i: 1, j: 2, .. }),
+            "{e:?}"
+        );
+        // Just outside / inside the tolerance.
+        let mut off = IDENTITY3;
+        off[0][0] = 1.0 + 0.6e-3; // row 0 · row 0 ≈ 1 + 1.2e-3
+        assert!(check_rotation(&off, ROTATION_TOLERANCE).is_err());
+        off[0][0] = 1.0 + 0.4e-3; // ≈ 1 + 0.8e-3
+        assert_eq!(check_rotation(&off, ROTATION_TOLERANCE), Ok(()));
+    }
+
+    #[test]
+    fn check_rotation_refuses_reflections() {
+        let flip_z = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]];
+        let e = check_rotation(&flip_z, ROTATION_TOLERANCE).unwrap_err();
+        assert_eq!(e, RotationError::Reflection { det: -1.0 });
+        assert!(e.to_string().contains("determinant is -1"), "{e}");
+        // A rotation times a reflection is still a reflection; `-I` too.
+        let r = mat_mul(&exp_so3(&[0.2, 0.3, -0.1]), &flip_z);
+        assert!(matches!(
+            check_rotation(&r, 1e-9),
+            Err(RotationError::Reflection { det }) if (det + 1.0).abs() < 1e-12
+        ));
+        let minus_i = IDENTITY3.map(|row| row.map(|v| -v));
+        assert!(matches!(
+            check_rotation(&minus_i, ROTATION_TOLERANCE),
+            Err(RotationError::Reflection { .. })
+        ));
+    }
 
     #[test]
     fn exp_and_log_are_inverse_and_rotations_are_orthonormal() {

@@ -109,6 +109,10 @@ fn imu_extrinsics(
     for (i, row) in m.iter().enumerate() {
         r[i].copy_from_slice(row);
     }
+    use rotrack::core::rotation::{check_rotation, ROTATION_TOLERANCE};
+    check_rotation(&r, ROTATION_TOLERANCE).map_err(|e| {
+        PyValueError::new_err(format!("imu_to_camera is not a rotation matrix: {e}"))
+    })?;
     Ok(Some(ImuExtrinsics {
         imu_to_camera: r,
         time_offset_s: offset,

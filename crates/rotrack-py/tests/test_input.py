@@ -99,6 +99,10 @@ def test_imu_needs_extrinsics_and_order():
         t.push_imu(1.0, [np.nan, 0.0, 0.0])
     with pytest.raises(ValueError, match="3x3"):
         rotrack.Tracker("botsort", imu_to_camera=[[1.0, 0.0], [0.0, 1.0]])
+    with pytest.raises(ValueError, match="rows 0 and 0 are not orthonormal"):
+        rotrack.Tracker("botsort", imu_to_camera=(2.0 * np.eye(3)).tolist())
+    with pytest.raises(ValueError, match="determinant is -1"):
+        rotrack.Tracker("botsort", imu_to_camera=np.diag([1.0, 1.0, -1.0]).tolist())
     with pytest.raises(ValueError, match="gyro_scale"):
         rotrack.Tracker("botsort", imu_to_camera=np.eye(3).tolist(), gyro_scale=(1.0, 1.0, 0.05))
     t = rotrack.Tracker("botsort", imu_to_camera=np.eye(3).tolist(), gyro_scale=(0.98, 1.02, 1.0))

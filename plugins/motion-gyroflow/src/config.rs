@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use rotrack_core::gyro::{AxisMap, RollOrigin, WarpModel};
 use rotrack_core::options::{check_config, int_in, Interval, Rule};
-use rotrack_core::rotation::{mat_mul, transpose, Mat3};
+use rotrack_core::rotation::{check_rotation, Mat3, ROTATION_TOLERANCE};
 use rotrack_core::Intrinsics;
 
 use crate::fit::ResidualModel;
@@ -173,14 +173,8 @@ impl GyroflowConfig {
     /// Checks every option against its range; the error names the key, the value and the range.
     pub fn validate(&self) -> std::result::Result<(), String> {
         if let Some(r) = &self.imu_to_camera {
-            let rrt = mat_mul(r, &transpose(r));
-            let off = (0..3)
-                .flat_map(|i| (0..3).map(move |j| (i, j)))
-                .map(|(i, j)| (rrt[i][j] - if i == j { 1.0 } else { 0.0 }).abs())
-                .fold(0.0, f64::max);
-            if !off.is_finite() || off > 1e-3 {
-                return Err("`imu_to_camera` is not a rotation matrix".into());
-            }
+            check_rotation(r, ROTATION_TOLERANCE)
+                .map_err(|e| format!("`imu_to_camera` is not a rotation matrix: {e}"))?;
         }
         if self.time_offset_s.is_some_and(|t| !t.is_finite()) {
             return Err("`time_offset_s` must be finite".into());

@@ -234,6 +234,15 @@ fn bad_config_values_are_refused_naming_the_key() {
         ("max_level = 9", "max_level"),
         ("[online]\nwindow_frames = 5", "online.window_frames"),
         ("[online]\nmax_offset_s = -1.0", "online.max_offset_s"),
+        (
+            "imu_to_camera = [[1.0,0.0,0.0],[0.0,1.1,0.0],[0.0,0.0,1.0]]",
+            "`imu_to_camera` is not a rotation matrix: rows 1 and 1",
+        ),
+        // A reflection (determinant -1) is orthonormal but not a rotation.
+        (
+            "imu_to_camera = [[0.0,1.0,0.0],[1.0,0.0,0.0],[0.0,0.0,1.0]]",
+            "`imu_to_camera` is not a rotation matrix: the determinant is -1",
+        ),
     ] {
         let t = rotrack_core::registry::parse_toml(&format!("kind = \"gyroflow\"\n{fields}"), "t")
             .unwrap();

@@ -57,6 +57,7 @@ use std::collections::VecDeque;
 use serde::{Deserialize, Serialize};
 
 use rotrack_core::registry::BuildContext;
+use rotrack_core::rotation::{check_rotation, ROTATION_TOLERANCE};
 use rotrack_core::{
     Error, Frame, ImuSample, Intrinsics, MotionCompensator, MotionInput, Result, Warp,
 };
@@ -385,14 +386,8 @@ impl MotionCompensator for ImuMotion {
 
 fn check_config(c: &ImuMotionConfig) -> std::result::Result<(), String> {
     if let Some(r) = &c.imu_to_camera {
-        let rrt = mat_mul(r, &transpose(r));
-        let off = (0..3)
-            .flat_map(|i| (0..3).map(move |j| (i, j)))
-            .map(|(i, j)| (rrt[i][j] - if i == j { 1.0 } else { 0.0 }).abs())
-            .fold(0.0, f64::max);
-        if !off.is_finite() || off > 1e-3 {
-            return Err("`imu_to_camera` is not a rotation matrix".into());
-        }
+        check_rotation(r, ROTATION_TOLERANCE)
+            .map_err(|e| format!("`imu_to_camera` is not a rotation matrix: {e}"))?;
     }
     if c.time_offset_s.is_some_and(|t| !t.is_finite()) {
         return Err("`time_offset_s` must be finite".into());

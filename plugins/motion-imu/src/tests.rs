@@ -516,6 +516,10 @@ fn config_defaults_round_trip_and_errors_name_fields() {
             "imu_to_camera = [[2.0,0.0,0.0],[0.0,1.0,0.0],[0.0,0.0,1.0]]",
             "imu_to_camera",
         ),
+        (
+            "imu_to_camera = [[1.0,0.0,0.0],[0.0,1.0,0.0],[0.0,0.0,-1.0]]",
+            "`imu_to_camera` is not a rotation matrix: the determinant is -1",
+        ),
         ("bias_stil_s = 1.0", "bias_stil_s"),
         ("gyro_scale = [1.0, 0.0, 1.0]", "gyro_scale"),
     ] {
