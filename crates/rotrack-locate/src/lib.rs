@@ -15,8 +15,10 @@
 //! (`rotrack-pipeline`) runs its stages in order with the occlusion detector and the segmenter
 //! between them. Modules: [`config`] (the `[locate]` keys), `state` (the per-track state machine's
 //! state), `locator` (the three stages: probe, and the glue of request and resolve), `decide` (the
-//! request stage's decisions), `resolve` (a point from a mask), `mask` (mask geometry), `pixels` (anchor and offset
-//! geometry), [`points`] (the points CSV written beside the MOT results), [`mask_file`] (the masks
+//! request stage: an untriggered reading, or the occlusion policy), `policy` (the policy's named
+//! rules: hold limit, behind, reuse, min_visible, in flight, interval and back-off), `resolve` (a
+//! point from a mask), `mask` (mask geometry), `pixels` (anchor and offset geometry), `register`
+//! (the registration), [`points`] (the points CSV written beside the MOT results), [`mask_file`] (the masks
 //! CSV written beside them when a run segmented).
 //!
 //! `[locate]` keys and defaults (see [`LocateConfig`] for each one's meaning): `anchor = [0.5, 0.5]`
@@ -40,6 +42,8 @@ mod mask;
 pub mod mask_file;
 mod pixels;
 pub mod points;
+mod policy;
+mod register;
 mod resolve;
 mod state;
 
@@ -52,66 +56,5 @@ pub use mask_file::{read_masks_csv, write_masks_csv, MASKS_HEADER};
 pub use points::{
     format_point_row, read_points_csv, write_points_csv, PointRow, PointsWriter, POINTS_HEADER,
 };
+pub use register::{link, LOCATE_RANGES};
 pub use rotrack_core::LocateStats;
-
-use rotrack_core::registry::BuildContext;
-use rotrack_core::{PointLocator, Result};
-
-fn build_anchor(config: LocateConfig, _: &BuildContext) -> Result<Box<dyn PointLocator>> {
-    Ok(Box::new(TargetLocator::new(config)?))
-}
-
-/// The stated range of every numeric option of [`LocateConfig`] (checked by `rotrack check` and
-/// before every build; printed by `rotrack list`).
-pub const LOCATE_RANGES: &[rotrack_core::options::Rule] = &[
-    rotrack_core::options::Rule::reals("anchor", rotrack_core::options::Interval::closed(0.0, 1.0)),
-    rotrack_core::options::Rule::int("window_radius", 0, 1000),
-    rotrack_core::options::Rule::int("hole_radius", 0, 1000),
-    rotrack_core::options::Rule::int("min_valid", 0, 1_000_000),
-    rotrack_core::options::Rule::real(
-        "agree_m",
-        rotrack_core::options::Interval::open_closed(0.0, 100.0),
-    ),
-    rotrack_core::options::Rule::real(
-        "noise_sigmas",
-        rotrack_core::options::Interval::closed(0.0, 100.0),
-    ),
-    rotrack_core::options::Rule::real(
-        "reference_smoothing",
-        rotrack_core::options::Interval::open_closed(0.0, 1.0),
-    ),
-    rotrack_core::options::Rule::int("retry_after", 0, 1_000_000),
-    rotrack_core::options::Rule::int("confirm_behind", 0, 1_000_000),
-    rotrack_core::options::Rule::real(
-        "hidden_drift_m",
-        rotrack_core::options::Interval::closed(0.0, 100.0),
-    ),
-    rotrack_core::options::Rule::real(
-        "max_drift_m",
-        rotrack_core::options::Interval::closed(0.0, 100.0),
-    ),
-    rotrack_core::options::Rule::int("reuse_mask_for", 0, 1_000_000),
-    rotrack_core::options::Rule::int("min_interval", 0, 1_000_000),
-    rotrack_core::options::Rule::int("max_hold", 0, 1_000_000),
-    rotrack_core::options::Rule::real(
-        "min_visible",
-        rotrack_core::options::Interval::closed_open(0.0, 1.0),
-    ),
-    rotrack_core::options::Rule::int("max_failures", 0, 1_000_000),
-    rotrack_core::options::Rule::int("mask_stride", 1, 64),
-    rotrack_core::options::Rule::int("forget_after", 0, 1_000_000),
-];
-
-rotrack_core::register_component! {
-    role: dyn PointLocator,
-    kind: "anchor",
-    summary: "the paper's 3D target point: the box anchor's depth, moved onto the unoccluded part of the target by the segmenter when the occlusion detector triggers",
-    config: LocateConfig,
-    ranges: LOCATE_RANGES,
-    validate: LocateConfig::validate,
-    build: build_anchor,
-}
-
-/// Referenced by the pipeline and the `rotrack` facade so that the linker keeps this crate's
-/// registration.
-pub fn link() {}

@@ -24,8 +24,10 @@ use rotrack_core::{
 };
 pub use rotrack_io::ImuStream;
 
-use crate::segment_worker::SegmentStats;
-use crate::{FrameStats, Pipeline, PipelineConfig, StageTimings};
+use crate::config::PipelineConfig;
+use crate::segment_stage::SegmentStats;
+use crate::stats::{FrameStats, StageTimings};
+use crate::step::Pipeline;
 
 /// The camera of a live tracker: image size, colour intrinsics (needed for 3D points and IMU
 /// motion) and how the IMU sits relative to the camera (needed to push IMU samples).

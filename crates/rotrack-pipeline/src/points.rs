@@ -1,16 +1,18 @@
-//! The 3D target-point stages of a frame: depth probe, occlusion decision, segmentation request,
-//! segmentation, point resolution (`[locate]`, `[occlusion]`, `[segmenter]`). The segmenter runs
-//! inside the step (`run = "sync"`, the default) or on its own worker thread (`run = "async"`;
-//! [`crate::segment_worker`]).
+//! The 3D target-point stages of a frame (stages 8-12 of [`crate::step::Pipeline::step`]): depth
+//! probe, occlusion decision, segmentation request, segmentation, point resolution (`[locate]`,
+//! `[occlusion]`, `[segmenter]`). The segmenter runs behind one stage interface
+//! ([`crate::segment_stage::SegmentStage`]): inside the step (`run = "sync"`, the default) or on
+//! its own worker thread (`run = "async"`; [`crate::segment_worker`]).
 
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{
-    DepthNoise, Error, Frame, LocateStats, OcclusionDetector, OcclusionVerdict, PointContext,
-    PointLocator, Prompt, Result, SegmentOutcome, SegmentRequest, Segmenter, TrackMask,
+    DepthNoise, DepthProbe, Error, Frame, LocateStats, OcclusionDetector, OcclusionVerdict,
+    PointContext, PointLocator, Result, SegmentOutcome, SegmentRequest, Segmenter, TrackMask,
     TrackOutput,
 };
 
-use crate::segment_worker::{JobTrack, Schedule, SegmentStats, SegmentWorker};
+use crate::segment_stage::{InStep, SegmentStage, SegmentStats, Segmented};
+use crate::segment_worker::{Schedule, SegmentWorker};
 
 /// The locate kind used when `[locate]` names none (or is absent while `[occlusion]` is there).
 pub const DEFAULT_LOCATE_KIND: &str = "anchor";
@@ -24,18 +26,12 @@ pub struct PointsFrame {
     pub applied: usize,
 }
 
-/// The segmenter, in the step or on its worker.
-enum SegStage {
-    Sync(Box<dyn Segmenter>),
-    Async(SegmentWorker),
-}
-
 /// The target-point stages: the locator, the occlusion detector that triggers segmentation, and
 /// the segmenter.
 pub struct PointStages {
     locator: Box<dyn PointLocator>,
     occlusion: Option<Box<dyn OcclusionDetector>>,
-    segmenter: Option<SegStage>,
+    segmenter: Option<Box<dyn SegmentStage>>,
     needs_color: bool,
     /// The masks that came back on the last [`PointStages::locate`], cropped.
     masks: Vec<TrackMask>,
@@ -128,11 +124,11 @@ impl PointStages {
             ));
         }
         let needs_color = segmenter.as_ref().is_some_and(|s| s.needs_color());
-        let segmenter = match (segmenter, schedule) {
+        let segmenter: Option<Box<dyn SegmentStage>> = match (segmenter, schedule) {
             (None, _) => None,
-            (Some(s), Schedule::Sync) => Some(SegStage::Sync(s)),
+            (Some(s), Schedule::Sync) => Some(Box::new(InStep(s))),
             (Some(s), Schedule::Async { queue, lag_frames }) => {
-                Some(SegStage::Async(SegmentWorker::start(s, queue, lag_frames)?))
+                Some(Box::new(SegmentWorker::start(s, queue, lag_frames)?))
             }
         };
         Ok(PointStages {
@@ -151,16 +147,13 @@ impl PointStages {
 
     /// Whether asynchronous results are applied a fixed number of frames after their request.
     pub fn lag_fixed(&self) -> bool {
-        matches!(&self.segmenter, Some(SegStage::Async(w)) if w.lag_frames().is_some())
+        self.segmenter.as_ref().is_some_and(|s| s.lag_fixed())
     }
 
     /// Counts of the asynchronous segmentation (`None` when the segmenter runs in the step or
     /// there is none).
     pub fn segment_stats(&self) -> Option<SegmentStats> {
-        match &self.segmenter {
-            Some(SegStage::Async(w)) => Some(w.stats()),
-            _ => None,
-        }
+        self.segmenter.as_ref().and_then(|s| s.stats())
     }
 
     /// The depth-noise model every depth comparison uses: the occlusion detector's, or the D435's
@@ -172,72 +165,91 @@ impl PointStages {
             .unwrap_or_default()
     }
 
-    /// Fills `point` of every track on `frame` (which needs a depth image and intrinsics).
+    /// Fills `point` of every track on `frame` (which needs a depth image and intrinsics): the
+    /// stage calls of [`Pipeline::step`](crate::step::Pipeline::step)'s stages 8-12, for callers
+    /// that have the tracks without a pipeline.
     pub fn locate(&mut self, frame: &Frame, tracks: &mut [TrackOutput]) -> Result<PointsFrame> {
+        let ctx = self.context(frame)?;
+        let probes = self.probe(&ctx, tracks)?;
+        let verdicts = self.judge(&probes);
+        let requests = self.request(&ctx, tracks, &verdicts)?;
+        let segmented = self.segment(frame, tracks, requests)?;
+        self.resolve(&ctx, tracks, segmented)
+    }
+
+    /// What the stages of `frame` read: its depth image and intrinsics (an error naming the frame
+    /// without them), and the depth-noise model.
+    pub fn context<'a>(&self, frame: &'a Frame) -> Result<PointContext<'a>> {
+        PointContext::of(frame, self.noise())
+    }
+
+    /// Stage 8, depth probe: the depth at each track's tracking point.
+    pub fn probe(
+        &mut self,
+        ctx: &PointContext<'_>,
+        tracks: &[TrackOutput],
+    ) -> Result<Vec<DepthProbe>> {
         self.masks.clear();
-        let ctx = PointContext::of(frame, self.noise())?;
-        // Depth probe: the depth at each track's tracking point.
-        let probes = self.locator.probe(&ctx, tracks)?;
-        // Occlusion decision: the trigger, per track.
-        let verdicts: Vec<OcclusionVerdict> = match self.occlusion.as_mut() {
+        self.locator.probe(ctx, tracks)
+    }
+
+    /// Stage 9, occlusion decision: the trigger, per probe (never triggered without `[occlusion]`).
+    pub fn judge(&mut self, probes: &[DepthProbe]) -> Vec<OcclusionVerdict> {
+        match self.occlusion.as_mut() {
             Some(o) => probes.iter().map(|p| o.check(p)).collect(),
             None => vec![OcclusionVerdict::Clear; probes.len()],
-        };
-        // Segmentation request: points that need no mask are set; the others are requested.
+        }
+    }
+
+    /// Stage 10, segmentation request: the points that need no mask are set; the others are
+    /// requested (only when there is a segmenter).
+    pub fn request(
+        &mut self,
+        ctx: &PointContext<'_>,
+        tracks: &mut [TrackOutput],
+        verdicts: &[OcclusionVerdict],
+    ) -> Result<Vec<SegmentRequest>> {
         let can_segment = self.segmenter.is_some();
-        let requests = self.locator.request(&ctx, tracks, &verdicts, can_segment)?;
+        self.locator.request(ctx, tracks, verdicts, can_segment)
+    }
+
+    /// Stage 11, segment: the requests to the segmenter, in the step or on its worker.
+    pub fn segment(
+        &mut self,
+        frame: &Frame,
+        tracks: &[TrackOutput],
+        requests: Vec<SegmentRequest>,
+    ) -> Result<Segmented> {
         match self.segmenter.as_mut() {
-            None => Ok(PointsFrame::default()),
-            Some(SegStage::Sync(_)) if requests.is_empty() => Ok(PointsFrame::default()),
-            Some(SegStage::Sync(segmenter)) => {
-                // Segmentation: one call for every request of the frame (one image embedding).
-                let prompts: Vec<Prompt> = requests.iter().map(|r| r.prompt.clone()).collect();
-                let masks = segmenter.segment(frame, &prompts)?;
-                self.masks.extend(
-                    requests
-                        .iter()
-                        .zip(&masks)
-                        .filter_map(|(r, m)| TrackMask::crop(frame.index, tracks[r.track].id, m)),
-                );
-                // Point resolution: the requested tracks' points from their masks.
-                self.locator.resolve(&ctx, tracks, &requests, &masks)?;
+            Some(s) => s.segment(frame, tracks, requests),
+            None => Ok(Segmented::Nothing),
+        }
+    }
+
+    /// Stage 12, resolve: the requested tracks' points from this frame's masks; or, with the
+    /// worker, the points of earlier frames' requests whose masks came back, and this frame's
+    /// requested tracks held (or in the box's depth layer) until theirs do.
+    pub fn resolve(
+        &mut self,
+        ctx: &PointContext<'_>,
+        tracks: &mut [TrackOutput],
+        segmented: Segmented,
+    ) -> Result<PointsFrame> {
+        self.masks = segmented.cropped(ctx.frame.index, tracks);
+        match segmented {
+            Segmented::Nothing => Ok(PointsFrame::default()),
+            Segmented::Now { requests, masks } => {
+                self.locator.resolve(ctx, tracks, &requests, &masks)?;
                 Ok(PointsFrame {
                     segmented: requests.len(),
                     applied: 0,
                 })
             }
-            Some(SegStage::Async(worker)) => {
-                // Point resolution of earlier frames' requests whose masks came back.
-                let late = worker.collect(frame.index)?;
-                self.masks
-                    .extend(late.iter().filter_map(|l| match &l.outcome {
-                        SegmentOutcome::Mask(m) => TrackMask::crop(l.frame, l.track_id, m),
-                        _ => None,
-                    }));
-                self.locator.resolve_late(&ctx, tracks, &late)?;
-                let answered = |id: u64| {
-                    late.iter()
-                        .any(|l| l.track_id == id && l.outcome != SegmentOutcome::Dropped)
-                };
-                // A track whose mask just came back is not asked again on this frame.
-                let requests: Vec<SegmentRequest> = requests
-                    .into_iter()
-                    .filter(|r| !answered(tracks[r.track].id))
-                    .collect();
-                // The others wait for theirs, held meanwhile.
-                self.locator.defer(&ctx, tracks, &requests)?;
-                let jobs = requests
-                    .iter()
-                    .map(|r| JobTrack {
-                        track_id: tracks[r.track].id,
-                        bbox: tracks[r.track].bbox,
-                        prompt: r.prompt.clone(),
-                        reading_m: r.reading_m,
-                    })
-                    .collect();
-                worker.submit(frame, jobs)?;
+            Segmented::Later { late, sent } => {
+                self.locator.resolve_late(ctx, tracks, &late)?;
+                self.locator.defer(ctx, tracks, &sent)?;
                 Ok(PointsFrame {
-                    segmented: requests.len(),
+                    segmented: sent.len(),
                     applied: late
                         .iter()
                         .filter(|l| l.outcome != SegmentOutcome::Dropped)

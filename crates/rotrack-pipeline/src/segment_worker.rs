@@ -20,8 +20,11 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 
 use rotrack_core::{
-    BBox, DepthImage, Error, Frame, LateMask, Prompt, Result, SegmentOutcome, Segmenter,
+    BBox, DepthImage, Error, Frame, LateMask, Prompt, Result, SegmentOutcome, SegmentRequest,
+    Segmenter, TrackOutput,
 };
+
+use crate::segment_stage::{SegmentStage, SegmentStats, Segmented};
 
 /// When the segmenter runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -98,39 +101,6 @@ impl Schedule {
                 "run",
                 format!("must be \"sync\" or \"async\", found \"{other}\""),
             )),
-        }
-    }
-}
-
-/// Counts of the asynchronous segmentation so far.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct SegmentStats {
-    /// Tracks sent to the worker.
-    pub requested: u64,
-    /// Masks that came back and were applied.
-    pub completed: u64,
-    /// Requests the segmenter failed on (errors and panics).
-    pub failed: u64,
-    /// Requests replaced in the queue by a newer one for the same track.
-    pub superseded: u64,
-    /// Requests dropped from a full queue.
-    pub dropped: u64,
-    /// Worker calls to the segmenter (one per job: every prompt of one frame).
-    pub calls: u64,
-    /// Sum and maximum of the frames from a request to the frame its result was applied on.
-    pub lag_frames_sum: u64,
-    /// See `lag_frames_sum`.
-    pub lag_frames_max: u32,
-}
-
-impl SegmentStats {
-    /// Mean frames from request to applied result (completed and failed requests).
-    pub fn mean_lag_frames(&self) -> f64 {
-        let n = self.completed + self.failed;
-        if n == 0 {
-            0.0
-        } else {
-            self.lag_frames_sum as f64 / n as f64
         }
     }
 }
@@ -401,6 +371,58 @@ impl SegmentWorker {
     /// Counts so far.
     pub fn stats(&self) -> SegmentStats {
         self.stats
+    }
+}
+
+/// Stage 11 on the worker: first the results that came back for earlier frames, then this frame's
+/// requests as one job, except those of tracks whose result just came back (not asked again on
+/// this frame).
+impl SegmentStage for SegmentWorker {
+    fn segment(
+        &mut self,
+        frame: &Frame,
+        tracks: &[TrackOutput],
+        requests: Vec<SegmentRequest>,
+    ) -> Result<Segmented> {
+        let late = self.collect(frame.index)?;
+        let answered = |id: u64| {
+            late.iter()
+                .any(|l| l.track_id == id && l.outcome != SegmentOutcome::Dropped)
+        };
+        let mut sent = Vec::with_capacity(requests.len());
+        let mut jobs = Vec::with_capacity(requests.len());
+        for r in requests {
+            let Some(t) = tracks.get(r.track) else {
+                return Err(Error::frame(
+                    frame.index,
+                    format!(
+                        "deferred request for track index {} of {}",
+                        r.track,
+                        tracks.len()
+                    ),
+                ));
+            };
+            if answered(t.id) {
+                continue;
+            }
+            jobs.push(JobTrack {
+                track_id: t.id,
+                bbox: t.bbox,
+                prompt: r.prompt.clone(),
+                reading_m: r.reading_m,
+            });
+            sent.push(r);
+        }
+        self.submit(frame, jobs)?;
+        Ok(Segmented::Later { late, sent })
+    }
+
+    fn stats(&self) -> Option<SegmentStats> {
+        Some(self.stats)
+    }
+
+    fn lag_fixed(&self) -> bool {
+        self.lag.is_some()
     }
 }
 

@@ -1,6 +1,6 @@
-//! The motion stages: a motion compensator's warp, then (optionally) smoothing of that warp over
-//! frames, for any compensator (`[motion.smoother]` works for `imu`, `ecc`, `orb`, `sof`,
-//! `replay`, ...).
+//! The smoothing stage (stage 3): a motion compensator's warp smoothed over frames, for any
+//! compensator (`[motion.smoother]` works for `imu`, `ecc`, `orb`, `sof`, `replay`, ...), and the
+//! look-ahead queue of the frames waiting for their smoothed warp ([`Smoothing`]).
 //!
 //! A smoother filters vectors, so each warp goes through a chart and back:
 //! - an **affine** warp `[L | t]` becomes `(φ, ln sx, ln sy, m, u, v)`: the linear part as a
@@ -17,16 +17,16 @@
 //!
 //! A centred smoother outputs the smoothed value of the sample `delay` frames back. A run over a
 //! recorded sequence compensates that: the pipeline looks `delay` frames ahead (it tracks frame `k`
-//! once the warp of frame `k + delay` is known) and, at the end, evaluates the last window for the
-//! remaining frames ([`Smoother::flush`]). Online use cannot look ahead, so a smoother with a delay is
-//! refused there with an error naming it.
+//! once the warp of frame `k + delay` is known; [`Smoothing`] keeps the frames waiting) and, at the
+//! end, evaluates the last window for the remaining frames ([`Smoother::flush`]). Online use cannot
+//! look ahead, so a smoother with a delay is refused there with an error naming it.
 
 use std::collections::VecDeque;
 
 use rotrack_core::rotation::{
     camera_matrices, det3, exp_so3, log_so3, mat_mul, orthonormality_error, rotation_homography,
 };
-use rotrack_core::{Affine2, Frame, Intrinsics, Smoother, Warp};
+use rotrack_core::{Affine2, Error, Frame, Intrinsics, Result, Smoother, Warp};
 
 /// Where a warp's chart is anchored, from the frame it was estimated on.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -228,6 +228,90 @@ impl WarpSmoother {
             self.queue.pop_front();
         }
         out
+    }
+}
+
+/// The smoothing stage of a pipeline: the optional [`WarpSmoother`] and the look-ahead queue of
+/// the frames (`T`: whatever the later stages need of them) waiting for their final warp.
+pub struct Smoothing<T> {
+    smoother: Option<WarpSmoother>,
+    /// Whether a smoother may delay (a recorded sequence, where the pipeline can look ahead).
+    lookahead: bool,
+    /// Frames pushed and not released yet, oldest first.
+    pending: VecDeque<T>,
+}
+
+impl<T> std::fmt::Debug for Smoothing<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Smoothing")
+            .field("smoother", &self.smoother)
+            .field("lookahead", &self.lookahead)
+            .field("pending", &self.pending.len())
+            .finish()
+    }
+}
+
+impl<T> Smoothing<T> {
+    /// The stage with `smoother` (none: each warp is final at once); `lookahead` when the frames
+    /// come from a recorded sequence, so that a delaying smoother's frames may wait.
+    pub fn new(smoother: Option<WarpSmoother>, lookahead: bool) -> Self {
+        Smoothing {
+            smoother,
+            lookahead,
+            pending: VecDeque::new(),
+        }
+    }
+
+    /// How many frames the stage looks ahead (the smoother's delay; 0 live or without one).
+    pub fn lookahead(&self) -> usize {
+        match &self.smoother {
+            Some(s) if self.lookahead => s.delay(),
+            _ => 0,
+        }
+    }
+
+    /// Pushes the warp estimated on `frame` (see [`WarpSmoother::push`] for `measured`) with the
+    /// frame's item, made once the smoother has taken the warp; returns the frames whose final
+    /// warp is known now, oldest first, each with that warp.
+    pub fn push(
+        &mut self,
+        warp: &Warp,
+        frame: &Frame,
+        measured: bool,
+        item: impl FnOnce() -> T,
+    ) -> Result<Vec<(T, Warp)>> {
+        let warps = match self.smoother.as_mut() {
+            Some(s) => s.push(warp, frame, measured),
+            None => vec![*warp],
+        };
+        self.pending.push_back(item());
+        self.release(warps)
+    }
+
+    /// At the end of a sequence: the frames still waiting, each with its final warp.
+    pub fn flush(&mut self) -> Result<Vec<(T, Warp)>> {
+        let warps = self
+            .smoother
+            .as_mut()
+            .map(WarpSmoother::flush)
+            .unwrap_or_default();
+        self.release(warps)
+    }
+
+    /// Pairs each final warp with the oldest waiting frame.
+    fn release(&mut self, warps: Vec<Warp>) -> Result<Vec<(T, Warp)>> {
+        warps
+            .into_iter()
+            .map(|w| {
+                let item = self.pending.pop_front().ok_or_else(|| {
+                    Error::component(
+                        "pipeline",
+                        "internal: a smoothed warp came back for no waiting frame",
+                    )
+                })?;
+                Ok((item, w))
+            })
+            .collect()
     }
 }
 
