@@ -34,12 +34,15 @@ use std::collections::VecDeque;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+pub mod check;
 mod config;
+pub mod embedded;
 pub mod live;
 pub mod motion;
 pub mod points;
 pub mod segment_worker;
 
+pub use check::{BuiltFor, CheckError, CheckReport, CheckedTable};
 pub use config::{read_config_table, PipelineConfig};
 pub use live::{CameraSetup, ImuStream, LiveFrame, LiveOutput, LiveTracker};
 pub use points::{PointStages, PointsFrame};
