@@ -47,6 +47,10 @@ pub enum EvalError {
         /// What is wrong.
         message: String,
     },
+    /// Reading a ground-truth file through `rotrack-io` (e.g. `gt/points.csv`); the message names
+    /// the file.
+    #[error(transparent)]
+    Read(#[from] rotrack_core::Error),
 }
 
 impl EvalError {

@@ -7,7 +7,8 @@
 //! - Identity ([`identity`]): IDF1, IDP, IDR and IDTP/IDFN/IDFP;
 //! - HOTA ([`hota`]): HOTA, DetA, AssA, DetRe, DetPr, AssRe, AssPr, LocA over the 19 alphas;
 //! - 3D tracking-point error ([`points`]): median, RMSE and fraction under 0.1 m, split by occluded
-//!   and visible frames, for RGB-D sequences;
+//!   and visible frames, for RGB-D sequences, with tracks paired to the simulator's ground truth by
+//!   [`gt_points`];
 //!
 //! per sequence and COMBINED (counts summed, ratios recomputed, as TrackEval). Input is checked
 //! strictly ([`input`]): frames beyond `seqLength`, negative sizes, non-numeric fields and duplicate
@@ -36,6 +37,7 @@
 pub mod clear;
 pub mod error;
 pub mod folder;
+pub mod gt_points;
 pub mod hota;
 pub mod identity;
 pub mod input;
@@ -47,6 +49,7 @@ pub mod report;
 
 pub use error::{EvalError, Result};
 pub use folder::{evaluate_folder, FolderReport, Skipped};
+pub use gt_points::{pair_points, read_gt_targets, GtTarget, GtTargets};
 pub use input::{read_rows, Benchmark, BenchmarkChoice, BoxRow, FileKind, SequenceInput};
 pub use metrics::{evaluate_sequence, Scores, SequenceCounts, SequenceEval, COMBINED};
 pub use points::{point_metrics, point_metrics_with, PointMetrics, PointRecord, PointStats};
