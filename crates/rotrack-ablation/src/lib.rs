@@ -16,20 +16,29 @@
 //!   rotation the gyro predicts with the rotation image-based camera motion compensation measures,
 //!   over a whole sequence (the offset search and least-squares fit of `rotrack_core::gyro_fit`).
 //!
+//! The report writer and its plots ([`report`], [`figures`], [`plots`]) are behind the `plots` feature
+//! (on by default); the runner is not.
+//!
 //! A config that fails to parse or build, or whose `name` is not a plain file name, is reported as
 //! failed (with its error) and the others go on. Every file is written atomically
 //! ([`rotrack_io::write_atomic`]), so none is left half-written under its final name.
 
 pub mod calibrate;
+#[cfg(feature = "plots")]
 pub mod figures;
 pub mod manifest;
+#[cfg(feature = "plots")]
 pub mod plots;
 pub mod points3d;
+#[cfg(feature = "plots")]
 pub mod report;
 pub mod runner;
 pub mod warp_error;
 
-pub use runner::{run_ablation, AblationPlan, AblationResult, JobResult, JobStatus};
+pub use runner::{
+    run_ablation, run_ablation_with, AblationPlan, AblationResult, EmbeddedConfigs, JobResult,
+    JobStatus,
+};
 
 /// Errors of the ablation runner.
 #[derive(Debug, thiserror::Error)]

@@ -31,6 +31,20 @@ pub fn config_digest(path: &Path) -> Result<String, String> {
     Ok(hex(&sha256(text.as_bytes())))
 }
 
+/// SHA-256 (hex) of an embedded config ([`crate::runner::EmbeddedConfigs`]): of its path and of
+/// every embedded file (path and text), so that a change to any file its `base` chain may name
+/// changes it.
+pub fn embedded_digest(files: &[(&str, &str)], path: &str) -> String {
+    let mut data = Vec::new();
+    for (p, text) in std::iter::once((path, "")).chain(files.iter().copied()) {
+        for part in [p, text] {
+            data.extend_from_slice(&(part.len() as u64).to_le_bytes());
+            data.extend_from_slice(part.as_bytes());
+        }
+    }
+    hex(&sha256(&data))
+}
+
 /// SHA-256 of `data` (the `sha2` crate, which the model fetcher already uses).
 pub fn sha256(data: &[u8]) -> [u8; 32] {
     use sha2::Digest;

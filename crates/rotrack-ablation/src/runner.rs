@@ -13,8 +13,8 @@ use rotrack_pipeline::{
 };
 
 use crate::manifest::{
-    check_reuse, config_digest, count_rows, manifest_path, sequence_frames, sequence_key, JobKey,
-    JobManifest, MANIFEST_VERSION,
+    check_reuse, config_digest, count_rows, embedded_digest, manifest_path, sequence_frames,
+    sequence_key, JobKey, JobManifest, MANIFEST_VERSION,
 };
 use crate::Result;
 
@@ -38,7 +38,14 @@ pub struct AblationPlan {
     /// Also write each job that runs as a Foxglove MCAP ([`viz_path`]; reused jobs are not
     /// written again).
     pub viz: bool,
+    /// Config files built into the binary ([`rotrack_pipeline::embedded::CONFIGS`]): when set,
+    /// each of `configs` is a path among them, read with [`PipelineConfig::from_embedded`] (its
+    /// `base` chain resolved among the same files), instead of a file on disk.
+    pub embedded: Option<EmbeddedConfigs>,
 }
+
+/// Config files embedded as `(path, text)` pairs, as [`PipelineConfig::from_embedded`] reads them.
+pub type EmbeddedConfigs = &'static [(&'static str, &'static str)];
 
 /// One config of the plan.
 #[derive(Debug, Clone)]
@@ -150,10 +157,14 @@ fn plain(s: &str) -> String {
     }
 }
 
-fn unique_names(paths: &[PathBuf]) -> Vec<ConfigEntry> {
+fn unique_names(paths: &[PathBuf], embedded: Option<EmbeddedConfigs>) -> Vec<ConfigEntry> {
     let mut out: Vec<ConfigEntry> = Vec::new();
     for p in paths {
-        let mut config = PipelineConfig::from_file(p).map_err(|e| e.to_string());
+        let mut config = match embedded {
+            Some(files) => PipelineConfig::from_embedded(files, &p.to_string_lossy()),
+            None => PipelineConfig::from_file(p),
+        }
+        .map_err(|e| e.to_string());
         let stem = || {
             plain(
                 &p.file_stem()
@@ -259,7 +270,11 @@ fn run_job(
             return job;
         }
     };
-    let key = match config_digest(&entry.path) {
+    let digest = match plan.embedded {
+        Some(files) => Ok(embedded_digest(files, &entry.path.to_string_lossy())),
+        None => config_digest(&entry.path),
+    };
+    let key = match digest {
         Ok(digest) => JobKey {
             config: entry.name.clone(),
             config_digest: digest,
@@ -377,7 +392,7 @@ fn write_manifest(job: &JobResult, key: JobKey, results: &Path) -> std::result::
 }
 
 /// Runs the plan: every config on every sequence, in parallel across jobs. Results files are written
-/// as jobs finish; the report is written by [`crate::report::write_report`].
+/// as jobs finish; the report is written by `report::write_report` (feature `plots`).
 pub fn run_ablation(plan: &AblationPlan) -> Result<AblationResult> {
     run_ablation_with(plan, &run_sequence)
 }
@@ -388,7 +403,7 @@ pub fn run_ablation_with(
     runner: &SequenceRunner<'_>,
 ) -> Result<AblationResult> {
     std::fs::create_dir_all(&plan.out).map_err(|e| rotrack_core::Error::io(&plan.out, e))?;
-    let configs = unique_names(&plan.configs);
+    let configs = unique_names(&plan.configs, plan.embedded);
     let pairs: Vec<(usize, &PathBuf)> = (0..configs.len())
         .flat_map(|c| plan.sequences.iter().map(move |s| (c, s)))
         .collect();
@@ -569,16 +584,19 @@ mod tests {
             assert_eq!(j.timings, job(&first, &j.config).timings);
             assert!(j.eval.as_ref().unwrap().scores.hota > 90.0);
         }
-        crate::report::write_report(&again, &plan.out).unwrap();
-        let timing = std::fs::read_to_string(plan.out.join("timing.csv")).unwrap();
-        assert!(
-            timing.contains("\na,tiny,6,") && timing.contains("\nb,tiny,6,"),
-            "{timing}"
-        );
-        let frames = std::fs::read_to_string(plan.out.join("frames.csv")).unwrap();
-        assert_eq!(frames.lines().count(), 1 + 2 * FRAMES as usize, "{frames}");
-        let md = std::fs::read_to_string(plan.out.join("report.md")).unwrap();
-        assert!(md.contains("| a | 6 |") && md.contains("| b | 6 |"), "{md}");
+        #[cfg(feature = "plots")]
+        {
+            crate::report::write_report(&again, &plan.out).unwrap();
+            let timing = std::fs::read_to_string(plan.out.join("timing.csv")).unwrap();
+            assert!(
+                timing.contains("\na,tiny,6,") && timing.contains("\nb,tiny,6,"),
+                "{timing}"
+            );
+            let frames = std::fs::read_to_string(plan.out.join("frames.csv")).unwrap();
+            assert_eq!(frames.lines().count(), 1 + 2 * FRAMES as usize, "{frames}");
+            let md = std::fs::read_to_string(plan.out.join("report.md")).unwrap();
+            assert!(md.contains("| a | 6 |") && md.contains("| b | 6 |"), "{md}");
+        }
 
         // a's results truncated (half a disk-full write), b's config edited: both run again.
         let ra = job(&first, "a").results_path.clone();
@@ -626,6 +644,46 @@ mod tests {
     }
 
     #[test]
+    fn embedded_configs_run_with_their_base_chains() {
+        const FILES: EmbeddedConfigs = &[
+            (
+                "main.toml",
+                "name = \"main\"\n[detector]\nkind = \"motfile\"\npath = \"d.txt\"\n\
+                 [associator]\nkind = \"byte\"\n",
+            ),
+            ("sub/v.toml", "base = \"../main.toml\"\nname = \"v\"\n"),
+            ("sub/bad.toml", "base = \"../gone.toml\"\n"),
+        ];
+        let dir = tmp("embedded");
+        let seq = sequence(&dir);
+        let plan = AblationPlan {
+            configs: vec!["sub/v.toml".into(), "sub/bad.toml".into()],
+            sequences: vec![seq],
+            out: dir.join("out"),
+            embedded: Some(FILES),
+            ..Default::default()
+        };
+        let calls = AtomicUsize::new(0);
+        let r = run_ablation_with(&plan, &runner(&calls)).unwrap();
+        assert_eq!(calls.load(Ordering::SeqCst), 1);
+        assert_eq!(r.configs[0].name, "v");
+        let c = r.configs[0].config.as_ref().unwrap();
+        assert_eq!(c.source, "<embedded sub/v.toml>");
+        assert_eq!(c.detector["path"].as_str(), Some("d.txt"));
+        assert_eq!(r.jobs[0].status, JobStatus::Done);
+        assert!(r.jobs[0].eval.as_ref().unwrap().scores.hota > 90.0);
+        match &r.jobs[1].status {
+            JobStatus::Failed(e) => assert!(e.contains("<embedded gone.toml>"), "{e}"),
+            other => panic!("{other:?}"),
+        }
+        assert_ne!(
+            crate::manifest::embedded_digest(FILES, "sub/v.toml"),
+            crate::manifest::embedded_digest(FILES, "main.toml")
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn config_names_that_are_not_plain_file_names_are_refused() {
         let dir = tmp("names");
         let seq = sequence(&dir);
@@ -660,6 +718,7 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
+    #[cfg(feature = "plots")]
     #[test]
     fn a_failed_report_write_leaves_no_temporary_behind() {
         let dir = tmp("report");
