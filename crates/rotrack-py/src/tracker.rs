@@ -16,12 +16,21 @@ use rotrack::{CameraSetup, LiveFrame, LiveTracker};
 
 use crate::{convert, to_py, RotrackError};
 
-/// Configs built into the package, by name.
+/// Configs built into the package, by name, as `(name, embedded file of configs/)`
+/// ([`rotrack::pipeline::embedded`]).
 const BUILTIN: [(&str, &str); 3] = [
-    ("botsort", include_str!("../../../configs/botsort.toml")),
-    ("bytetrack", include_str!("../../../configs/bytetrack.toml")),
-    ("rotrack", include_str!("../../../configs/rotrack.toml")),
+    ("botsort", "botsort.toml"),
+    ("bytetrack", "bytetrack.toml"),
+    ("rotrack", "rotrack.toml"),
 ];
+
+/// The config built in as `name` (the `<built-in NAME>` source of its errors).
+fn builtin(name: &str, file: &str) -> PyResult<PipelineConfig> {
+    let text = rotrack::pipeline::embedded::get(file).ok_or_else(|| {
+        RotrackError::new_err(format!("built-in config `{name}` ({file}) is not embedded"))
+    })?;
+    PipelineConfig::from_str(text, &format!("<built-in {name}>")).map_err(to_py)
+}
 
 /// Columns of a row of `update`'s result.
 const COLUMNS: usize = 8;
@@ -72,8 +81,8 @@ fn load_config(config: &Bound<'_, PyAny>) -> PyResult<PipelineConfig> {
     if !text.contains('\n') && path.is_file() {
         return PipelineConfig::from_file(&path).map_err(to_py);
     }
-    if let Some((name, t)) = BUILTIN.iter().find(|(n, _)| *n == text) {
-        return PipelineConfig::from_str(t, &format!("<built-in {name}>")).map_err(to_py);
+    if let Some((name, file)) = BUILTIN.iter().find(|(n, _)| *n == text) {
+        return builtin(name, file);
     }
     if text.contains('\n') || text.contains('=') {
         return PipelineConfig::from_str(&text, "<config text>").map_err(to_py);
@@ -207,11 +216,13 @@ impl Tracker {
     ) -> PyResult<Self> {
         let mut cfg = match config {
             Some(c) => load_config(c)?,
-            None => PipelineConfig::from_str(BUILTIN[0].1, "<built-in botsort>").map_err(to_py)?,
+            None => builtin(BUILTIN[0].0, BUILTIN[0].1)?,
         };
         if cfg.detector.get("kind").and_then(|k| k.as_str()) == Some("motfile") {
             cfg.detector = toml::Table::from_iter([("kind".to_string(), "external".into())]);
         }
+        // The refusals of `rotrack check`: registered kinds, valid fields, the backend rules.
+        cfg.check().map_err(to_py)?;
         if !(depth_scale.is_finite() && depth_scale > 0.0) {
             return Err(PyValueError::new_err(format!(
                 "depth_scale must be positive, got {depth_scale}"

@@ -79,6 +79,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         resume: args.resume,
         progress: true,
         viz: args.viz,
+        embedded: None,
     };
     errln!(
         "running {} configs on {} sequences",

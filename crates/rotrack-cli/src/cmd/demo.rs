@@ -2,18 +2,22 @@
 //! `shaky` scenario (a shaking robot camera among walking people and occluders), runs every tracker
 //! variant of `configs/ablation` (the same files `rotrack ablate --configs configs/ablation` runs,
 //! embedded in the binary with the configs their `base` chains name) whose components are built into
-//! this binary on the same simulated detections, scores each against the ground truth and prints a
-//! comparison table. Four frames of each variant are drawn (`rotrack_viz`: boxes, ids, scores, 3D
+//! this binary on the same simulated detections with the ablation runner
+//! ([`rotrack_ablation::run_ablation_with`]), scores each against the ground truth (3D points paired
+//! by [`rotrack_eval::pair_points`]) and prints a comparison table. Four frames of each variant are drawn (`rotrack_viz`: boxes, ids, scores, 3D
 //! points, tails) into `<out>/annotated/`, with an animation of the first variant that has 3D points.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use anyhow::Context;
 use rotrack::core::registry::kinds;
 use rotrack::core::{TrackMask, TrackOutput};
+use rotrack::pipeline::embedded::{ablation_variants, CONFIGS};
 use rotrack::pipeline::{run_sequence, PipelineConfig, RunOptions};
-use rotrack_eval::{evaluate_sequence, point_metrics, BenchmarkChoice, PointRecord, SequenceInput};
+use rotrack_ablation::{run_ablation_with, AblationPlan, JobResult, JobStatus};
+use rotrack_eval::{pair_points, point_metrics, read_gt_targets, GtTargets};
 use rotrack_sim::{embedded, generate, Options, Scenario};
 use rotrack_viz::{draw_sequence, DrawOptions, PngFrames};
 
@@ -34,47 +38,11 @@ pub struct Args {
     pub scenario: String,
 }
 
-/// `configs/<path>` of each listed path as `(path, text)`, read at build time.
-macro_rules! embed_configs {
-    ($($path:literal),* $(,)?) => {
-        &[$(($path, include_str!(concat!("../../../../configs/", $path)))),*]
-    };
-}
-
-/// The config files the demo runs, relative to `configs/`, embedded at build time so the demo needs
-/// no files on disk: the variants (the `ablation/` files, [`variants`]) and every file their `base`
-/// chains name.
-const CONFIGS: &[(&str, &str)] = embed_configs![
-    "ablation/bytetrack.toml",
-    "ablation/botsort.toml",
-    "ablation/botsort-ecc.toml",
-    "ablation/botsort-orb.toml",
-    "ablation/botsort-sof.toml",
-    "ablation/rotrack-imu.toml",
-    "ablation/rotrack-imu-centre.toml",
-    "ablation/rotrack-imu-rotation.toml",
-    "ablation/rotrack-no-rmc.toml",
-    "ablation/rotrack-gyroflow.toml",
-    "ablation/rotrack-gyroflow-online.toml",
-    "ablation/botsort-true-warps.toml",
-    "bytetrack.toml",
-    "botsort.toml",
-    "botsort-ecc.toml",
-    "botsort-orb.toml",
-    "botsort-sof.toml",
-    "botsort-replay.toml",
-    "rotrack.toml",
-    "rotrack-rotation.toml",
-    "rotrack-gyroflow.toml",
-];
-
-/// The variants of the comparison, in table order: the embedded files of `configs/ablation/`, so
-/// the demo runs exactly what `rotrack ablate --configs configs/ablation` runs.
+/// The variants of the comparison, in table order: the embedded files of `configs/ablation/`
+/// ([`rotrack::pipeline::embedded`]), so the demo runs exactly what
+/// `rotrack ablate --configs configs/ablation` runs.
 fn variants() -> impl Iterator<Item = &'static str> {
-    CONFIGS
-        .iter()
-        .map(|(path, _)| *path)
-        .filter(|path| path.starts_with("ablation/"))
+    ablation_variants()
 }
 
 /// The first component kind of `cfg` that no plugin in this binary registered, as `(role, kind)`.
@@ -141,83 +109,87 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
     let results_dir = out.join("results");
     std::fs::create_dir_all(&results_dir).with_context(|| results_dir.display().to_string())?;
-    let gt_points = read_gt_points(&seq_dir)?;
-    let mut rows = Vec::new();
-    let mut drawn: Vec<(String, Vec<TrackOutput>, Vec<TrackMask>)> = Vec::new();
+    let gt_points = read_gt_targets(&seq_dir)?;
+    // Each variant parses, and names only kinds built into this binary, or has its row now; the
+    // others go to the ablation runner together, in table order.
+    let mut rows: Vec<Option<Row>> = Vec::new();
     let mut legend = Vec::new();
+    let mut runnable = Vec::new();
     for path in variants() {
         let cfg = match PipelineConfig::from_embedded(CONFIGS, path) {
             Ok(c) => c,
             Err(e) => {
-                rows.push(Row {
+                rows.push(Some(Row {
                     name: path.into(),
                     cells: None,
                     note: format!("failed: {e}"),
-                });
+                }));
                 continue;
             }
         };
         legend.push((cfg.name.clone(), path, cfg.description.clone()));
         if let Some((role, kind)) = missing_kind(&cfg) {
-            rows.push(Row {
+            rows.push(Some(Row {
                 name: cfg.name.clone(),
                 cells: None,
                 note: format!("not built (no `{kind}` {role} kind)"),
-            });
+            }));
             continue;
         }
-        let result = (|| -> anyhow::Result<(Row, Vec<TrackOutput>, Vec<TrackMask>)> {
-            let run = run_sequence(&cfg, &seq_dir, &RunOptions::default())?;
-            let slug: String = cfg
-                .name
-                .chars()
-                .map(|c| if c.is_ascii_alphanumeric() { c } else { '-' })
-                .collect();
-            let file = results_dir.join(format!("{slug}.txt"));
-            rotrack::io::write_results(&file, &run.tracks)?;
-            let input = SequenceInput::read(&seq_dir, &file)?;
-            let eval = evaluate_sequence(&input, BenchmarkChoice::Auto)?;
-            let s = eval.scores;
-            let ms = run.timings.ms_per_frame(run.timings.motion);
-            let point = point_error(&run.tracks, &gt_points);
-            let note = if run.motion_failures > 0 {
-                format!("{} identity fallbacks", run.motion_failures)
-            } else {
-                String::new()
-            };
-            let cells = [
-                format!("{:.1}", s.hota),
-                format!("{:.1}", s.idf1),
-                format!("{:.1}", s.mota),
-                format!("{}", s.idsw),
-                format!("{ms:.2}"),
-                point.map_or("n/a".into(), |(m, _)| format!("{m:.3}")),
-                point
-                    .and_then(|(_, o)| o)
-                    .map_or("n/a".into(), |(m, n)| format!("{m:.3} ({n})")),
-            ];
-            Ok((
-                Row {
-                    name: cfg.name.clone(),
-                    cells: Some(cells),
-                    note,
-                },
-                run.tracks,
-                run.masks,
-            ))
-        })();
-        match result {
-            Ok((row, tracks, masks)) => {
-                drawn.push((cfg.name.clone(), tracks, masks));
-                rows.push(row);
-            }
-            Err(e) => rows.push(Row {
+        if let Err(e) = cfg.check() {
+            rows.push(Some(Row {
                 name: cfg.name.clone(),
                 cells: None,
-                note: format!("failed: {e:#}"),
-            }),
+                note: format!("failed: {e}"),
+            }));
+            continue;
         }
+        rows.push(None);
+        runnable.push((
+            rows.len() - 1,
+            cfg.name.clone(),
+            PathBuf::from(path),
+            cfg.source,
+        ));
     }
+    let plan = AblationPlan {
+        configs: runnable.iter().map(|(_, _, p, _)| p.clone()).collect(),
+        sequences: vec![seq_dir.clone()],
+        out: out.clone(),
+        embedded: Some(CONFIGS),
+        ..Default::default()
+    };
+    // The runner keeps no tracks; the drawing and the 3D point pairing need them (by config source,
+    // which is unique per embedded file).
+    let kept: Mutex<BTreeMap<String, (Vec<TrackOutput>, Vec<TrackMask>)>> = Mutex::default();
+    let runner = |cfg: &PipelineConfig, dir: &Path, opts: &RunOptions| {
+        let run = run_sequence(cfg, dir, opts)?;
+        if let Ok(mut k) = kept.lock() {
+            k.insert(cfg.source.clone(), (run.tracks.clone(), run.masks.clone()));
+        }
+        Ok(run)
+    };
+    let result = run_ablation_with(&plan, &runner)?;
+    let mut kept = kept
+        .into_inner()
+        .map_err(|_| anyhow::anyhow!("a variant's run panicked"))?;
+    let mut drawn: Vec<(String, Vec<TrackOutput>, Vec<TrackMask>)> = Vec::new();
+    for ((slot, name, _, source), job) in runnable.iter().zip(&result.jobs) {
+        let (tracks, masks) = kept.remove(source).unwrap_or_default();
+        let row = match variant_row(name, job, &tracks, &gt_points) {
+            Ok(row) => {
+                drawn.push((name.clone(), tracks, masks));
+                row
+            }
+            Err(e) => Row {
+                name: name.clone(),
+                cells: None,
+                note: format!("failed: {e}"),
+            },
+        };
+        rows[*slot] = Some(row);
+    }
+    let rows: Vec<Row> = rows.into_iter().flatten().collect();
 
     outln!()?;
     outln!("The configs/ablation variants on the same simulated detections:")?;
@@ -276,75 +248,51 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Per frame: each gt box with its camera-frame target point and whether that point is hidden
-/// (another surface at its pixel in `gt/instances`).
-type GtPoints = BTreeMap<u32, Vec<(rotrack::core::BBox, [f64; 3], bool)>>;
-
-/// `frame -> (gt box, camera-frame point, hidden)` from `gt/gt.txt`, `gt/points.csv` and the
-/// instance maps `gt/instances/<frame>.png` (a point counts as visible when a map is missing; an
-/// unreadable map is an error naming the file).
-fn read_gt_points(seq_dir: &Path) -> anyhow::Result<GtPoints> {
-    let points = rotrack::io::rgbd::read_points(&seq_dir.join("gt/points.csv"))?;
-    let rows = rotrack::io::mot::read_rows(&seq_dir.join("gt/gt.txt"))?;
-    let mut instances: BTreeMap<u32, Option<rotrack::core::DepthImage>> = BTreeMap::new();
-    let mut out: BTreeMap<u32, Vec<_>> = BTreeMap::new();
-    for (p, r) in points.iter().zip(&rows) {
-        let map = match instances.entry(p.frame) {
-            std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
-            std::collections::btree_map::Entry::Vacant(e) => {
-                // A missing map counts as visible; one that cannot be read is an error.
-                let path = seq_dir.join(format!("gt/instances/{:06}.png", p.frame));
-                let map = if path.is_file() {
-                    Some(rotrack::io::images::load_depth(&path, 1.0)?)
-                } else {
-                    None
-                };
-                e.insert(map)
-            }
-        };
-        let hidden = map.as_ref().is_some_and(|m| {
-            let u = p.uv.0.round().clamp(0.0, (m.width - 1) as f64) as usize;
-            let v = p.uv.1.round().clamp(0.0, (m.height - 1) as f64) as usize;
-            m.data[v * m.width as usize + u] as u64 != p.id
-        });
-        out.entry(p.frame)
-            .or_default()
-            .push((r.bbox, p.xyz, hidden));
+/// The table row of a variant from its ablation job and its tracks, or why it has none.
+fn variant_row(
+    name: &str,
+    job: &JobResult,
+    tracks: &[TrackOutput],
+    gt: &GtTargets,
+) -> Result<Row, String> {
+    if let JobStatus::Failed(e) = &job.status {
+        return Err(e.clone());
     }
-    Ok(out)
+    let s = job
+        .eval
+        .as_ref()
+        .ok_or_else(|| format!("no ground truth for {}", job.sequence))?
+        .scores;
+    let ms = job.timings.ms_per_frame(job.timings.motion);
+    let point = point_error(tracks, gt);
+    let note = if job.motion_failures > 0 {
+        format!("{} identity fallbacks", job.motion_failures)
+    } else {
+        String::new()
+    };
+    let cells = [
+        format!("{:.1}", s.hota),
+        format!("{:.1}", s.idf1),
+        format!("{:.1}", s.mota),
+        format!("{}", s.idsw),
+        format!("{ms:.2}"),
+        point.map_or("n/a".into(), |(m, _)| format!("{m:.3}")),
+        point
+            .and_then(|(_, o)| o)
+            .map_or("n/a".into(), |(m, n)| format!("{m:.3} ({n})")),
+    ];
+    Ok(Row {
+        name: name.to_string(),
+        cells: Some(cells),
+        note,
+    })
 }
 
 /// Median 3D point error of tracks that carry a point, each paired with the gt box it overlaps most
-/// (IoU >= 0.5): over all records, and over those whose true point is hidden (with their count);
-/// `None` when no track has a point.
-fn point_error(tracks: &[TrackOutput], gt: &GtPoints) -> Option<(f64, Option<(f64, usize)>)> {
-    let mut records = Vec::new();
-    for t in tracks {
-        let Some(p) = t.point else { continue };
-        let Some(rows) = gt.get(&t.frame) else {
-            continue;
-        };
-        let best = rows
-            .iter()
-            .map(|(b, xyz, hidden)| {
-                (
-                    b.iou(&t.bbox, rotrack::core::IouConvention::Continuous),
-                    xyz,
-                    *hidden,
-                )
-            })
-            .filter(|(iou, _, _)| *iou >= 0.5)
-            .max_by(|a, b| a.0.total_cmp(&b.0));
-        if let Some((_, xyz, hidden)) = best {
-            records.push(PointRecord {
-                frame: t.frame,
-                id: t.id,
-                estimate: p.xyz,
-                truth: *xyz,
-                occluded: hidden,
-            });
-        }
-    }
+/// ([`pair_points`]): over all records, and over those whose true point is hidden (with their
+/// count); `None` when no track has a point.
+fn point_error(tracks: &[TrackOutput], gt: &GtTargets) -> Option<(f64, Option<(f64, usize)>)> {
+    let records = pair_points(tracks, gt);
     if records.is_empty() {
         return None;
     }
@@ -391,103 +339,13 @@ fn annotate(
 
 #[cfg(test)]
 mod tests {
-    use std::collections::BTreeSet;
-    use std::path::{Path, PathBuf};
+    use std::path::Path;
 
+    use rotrack::pipeline::embedded::CONFIGS;
     use rotrack::pipeline::{run_sequence, PipelineConfig, RunOptions};
     use rotrack_sim::{embedded, generate, Options, Scenario};
 
-    use super::{variants, CONFIGS};
-
-    fn configs_dir() -> PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs")
-    }
-
-    /// The embedded path a `base` in the embedded file `from` refers to.
-    fn base_of(from: &str, base: &str) -> String {
-        let mut parts: Vec<&str> = from.split('/').collect();
-        parts.pop();
-        for p in base.split('/') {
-            match p {
-                "." => {}
-                ".." => {
-                    parts.pop();
-                }
-                p => parts.push(p),
-            }
-        }
-        parts.join("/")
-    }
-
-    fn text(path: &str) -> &'static str {
-        CONFIGS
-            .iter()
-            .find(|(p, _)| *p == path)
-            .unwrap_or_else(|| panic!("`{path}` is not embedded"))
-            .1
-    }
-
-    #[test]
-    fn the_variants_are_every_ablation_config() {
-        let on_disk: BTreeSet<String> = std::fs::read_dir(configs_dir().join("ablation"))
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .filter(|n| n.ends_with(".toml"))
-            .map(|n| format!("ablation/{n}"))
-            .collect();
-        let shown: BTreeSet<String> = variants().map(|p| p.to_string()).collect();
-        assert_eq!(shown.len(), variants().count(), "a variant is listed twice");
-        assert_eq!(
-            shown, on_disk,
-            "the demo shows every file of configs/ablation"
-        );
-    }
-
-    #[test]
-    fn the_embedded_list_is_the_variants_and_their_base_chains() {
-        let mut needed = BTreeSet::new();
-        for v in variants() {
-            let mut path = v.to_string();
-            while needed.insert(path.clone()) {
-                let table: toml::Table = text(&path).parse().unwrap();
-                match table.get("base").and_then(|b| b.as_str()) {
-                    Some(b) => path = base_of(&path, b),
-                    None => break,
-                }
-            }
-        }
-        let embedded: BTreeSet<String> = CONFIGS.iter().map(|(p, _)| p.to_string()).collect();
-        assert_eq!(embedded.len(), CONFIGS.len(), "a file is embedded twice");
-        assert_eq!(
-            embedded, needed,
-            "embed exactly the variants and their bases"
-        );
-        for (path, text) in CONFIGS {
-            let disk = std::fs::read_to_string(configs_dir().join(path)).unwrap();
-            assert_eq!(*text, disk, "configs/{path}");
-        }
-    }
-
-    #[test]
-    fn embedded_variants_resolve_as_their_files_do() {
-        for v in variants() {
-            let e = PipelineConfig::from_embedded(CONFIGS, v).unwrap();
-            let f = PipelineConfig::from_file(&configs_dir().join(v)).unwrap();
-            assert_eq!(e.name, f.name, "{v}");
-            assert_eq!(e.description, f.description, "{v}");
-            assert_eq!(e.detector, f.detector, "{v}");
-            assert_eq!(e.motion, f.motion, "{v}");
-            assert_eq!(e.associator, f.associator, "{v}");
-            assert_eq!(
-                format!("{:?}", e.tracker),
-                format!("{:?}", f.tracker),
-                "{v}"
-            );
-            assert_eq!(e.locate, f.locate, "{v}");
-            assert_eq!(e.occlusion, f.occlusion, "{v}");
-            assert_eq!(e.segmenter, f.segmenter, "{v}");
-        }
-    }
+    use super::variants;
 
     #[test]
     fn every_variant_builds_and_runs_on_a_short_simulated_sequence() {

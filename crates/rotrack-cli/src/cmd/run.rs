@@ -45,6 +45,8 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let mut cfg = PipelineConfig::from_file(&args.config)?;
     cfg.input = args.topics.apply(cfg.input);
+    // What `rotrack check` refuses, refused before anything is written.
+    cfg.check()?;
     let points_path = cfg.locates().then(|| {
         args.points
             .clone()

@@ -1,0 +1,78 @@
+//! `rotrack check --sequence` opens the sequence as `rotrack run` does: the simulator's RGB-D folder,
+//! its MCAP and ROS 1 bag recordings (no `seqinfo.ini` beside them) all build, with the config's
+//! `[source]` options and the topic flags; a topic the recording lacks is refused.
+
+use std::path::Path;
+use std::process::Command;
+
+fn rotrack(args: &[&str], cwd: &Path) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_rotrack"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn check_builds_for_every_source_run_accepts() {
+    let dir = std::env::temp_dir().join(format!("rotrack-cli-check-seq-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    let ok = |args: &[&str]| {
+        let (ok, out, err) = rotrack(args, &dir);
+        assert!(ok, "rotrack {args:?} failed:\n{out}\n{err}");
+        out
+    };
+    for format in ["mcap", "bag"] {
+        ok(&[
+            "sim",
+            "--scenario",
+            "walk",
+            "--frames",
+            "5",
+            "--out",
+            &format!("S-{format}"),
+            "--quiet",
+            "--format",
+            format,
+        ]);
+    }
+    assert!(!dir.join("S-mcap.mcap").with_extension("ini").exists());
+    for config in ["rotrack.toml", "botsort.toml", "rotrack-gyroflow.toml"] {
+        let config = configs.join(config);
+        let config = config.to_str().unwrap();
+        for seq in ["S-mcap", "S-mcap.mcap", "S-bag.bag"] {
+            let out = ok(&["check", config, "--sequence", seq]);
+            assert_eq!(
+                out,
+                format!("{config}: OK (built for {seq})\n"),
+                "{config} on {seq}"
+            );
+        }
+    }
+    // A topic the recording lacks: refused as `run` refuses it.
+    let config = configs.join("rotrack.toml");
+    let config = config.to_str().unwrap();
+    let (ok_check, _, err) = rotrack(
+        &[
+            "check",
+            config,
+            "--sequence",
+            "S-mcap.mcap",
+            "--color-topic",
+            "/no/such/topic",
+        ],
+        &dir,
+    );
+    assert!(!ok_check, "a missing topic passed");
+    assert!(err.contains("/no/such/topic"), "{err}");
+    // Without `--sequence`, the same config still checks.
+    assert_eq!(ok(&["check", config]), format!("{config}: OK\n"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
