@@ -37,8 +37,10 @@
 //! `run` (the batch runner), `components` (a config's component tables), `stats` (timings), `config`
 //! (the TOML). This file only declares and re-exports.
 
+pub mod check;
 mod components;
 mod config;
+pub mod embedded;
 pub mod live;
 pub mod points;
 mod run;
@@ -51,6 +53,7 @@ pub mod step;
 /// The smoothing stage under its former name.
 pub use crate::smoothing as motion;
 
+pub use check::{BuiltFor, CheckError, CheckReport, CheckedTable};
 pub use components::ComponentTable;
 pub use config::{read_config_table, PipelineConfig};
 pub use live::{CameraSetup, ImuStream, LiveFrame, LiveOutput, LiveTracker};
