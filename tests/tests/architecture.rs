@@ -151,6 +151,7 @@ fn graph(src: &Path) -> BTreeMap<PathBuf, BTreeSet<PathBuf>> {
             }
         };
         let bytes = code.as_bytes();
+        let inline_mods = inline_modules(&code);
         for (i, _) in code.match_indices("::") {
             // The path segment before this `::` and everything after it.
             let start = code[..i]
@@ -164,6 +165,14 @@ fn graph(src: &Path) -> BTreeMap<PathBuf, BTreeSet<PathBuf>> {
                 continue; // only the first `::` of a path
             }
             let rest = &code[i + 2..];
+            // Inside an inline `mod name { ... }`, `super` is this file's module and `self` the
+            // inline one (whose name no file carries).
+            let inline: Vec<String> = inline_mods
+                .iter()
+                .filter(|(_, a, b)| *a < i && i < *b)
+                .map(|(n, _, _)| n.clone())
+                .collect();
+            let me: Vec<String> = me.iter().cloned().chain(inline).collect();
             if head == "crate" {
                 add(Vec::new(), rest);
             } else if head == "super" {
@@ -188,6 +197,47 @@ fn graph(src: &Path) -> BTreeMap<PathBuf, BTreeSet<PathBuf>> {
         g.insert(f.clone(), edges);
     }
     g
+}
+
+/// The inline modules of a file's code: name, and the byte span of their braces.
+fn inline_modules(code: &str) -> Vec<(String, usize, usize)> {
+    let b = code.as_bytes();
+    let mut out = Vec::new();
+    let mut from = 0;
+    while let Some(p) = code[from..].find("mod ") {
+        let at = from + p;
+        from = at + 4;
+        if at > 0 && (b[at - 1].is_ascii_alphanumeric() || b[at - 1] == b'_') {
+            continue;
+        }
+        let rest = &code[at + 4..];
+        let name: String = rest
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect();
+        let after = rest[name.len()..].trim_start();
+        if name.is_empty() || !after.starts_with('{') {
+            continue;
+        }
+        let open = at + 4 + rest.len() - after.len();
+        let mut depth = 0usize;
+        let mut close = code.len();
+        for (k, &c) in b.iter().enumerate().skip(open) {
+            match c {
+                b'{' => depth += 1,
+                b'}' => {
+                    depth -= 1;
+                    if depth == 0 {
+                        close = k;
+                        break;
+                    }
+                }
+                _ => {}
+            }
+        }
+        out.push((name, open, close));
+    }
+    out
 }
 
 /// The strongly connected groups of two or more files (Tarjan).
@@ -274,7 +324,11 @@ fn no_file_imports_round_a_circle() {
             _ => {}
         }
     }
-    assert!(failures.is_empty(), "import circles:\n{}", failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "import circles:\n{}",
+        failures.join("\n")
+    );
 }
 
 #[test]
@@ -282,11 +336,30 @@ fn the_checker_finds_a_circle_through_a_parent_module() {
     let dir = std::env::temp_dir().join(format!("rotrack-arch-{}", std::process::id()));
     let src = dir.join("src");
     std::fs::create_dir_all(&src).unwrap();
-    std::fs::write(src.join("lib.rs"), "mod a;\npub use a::X;\npub const Y: u8 = 1;\n").unwrap();
+    std::fs::write(
+        src.join("lib.rs"),
+        "mod a;\npub use a::X;\npub const Y: u8 = 1;\n",
+    )
+    .unwrap();
     std::fs::write(src.join("a.rs"), "pub const X: u8 = crate::Y;\n").unwrap();
     let found = circles(&graph(&src));
     assert_eq!(found.len(), 1, "{found:?}");
     std::fs::write(src.join("a.rs"), "pub const X: u8 = 1;\n").unwrap();
+    assert!(circles(&graph(&src)).is_empty());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn super_inside_an_inline_module_names_its_own_file() {
+    let dir = std::env::temp_dir().join(format!("rotrack-arch-inline-{}", std::process::id()));
+    let src = dir.join("src");
+    std::fs::create_dir_all(&src).unwrap();
+    std::fs::write(src.join("lib.rs"), "mod a;\npub use a::X;\n").unwrap();
+    std::fs::write(
+        src.join("a.rs"),
+        "pub const X: u8 = 1;\nmod inner {\n    use super::X;\n}\n",
+    )
+    .unwrap();
     assert!(circles(&graph(&src)).is_empty());
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -310,5 +383,9 @@ fn no_source_file_is_over_800_lines_before_its_tests() {
             }
         }
     }
-    assert!(long.is_empty(), "files over {MAX_LINES} lines:\n{}", long.join("\n"));
+    assert!(
+        long.is_empty(),
+        "files over {MAX_LINES} lines:\n{}",
+        long.join("\n")
+    );
 }

@@ -44,6 +44,7 @@
 //! - for the whole process: the environment variable `ROTRACK_NATIVE_PORTABLE=1` ([`PORTABLE_ENV`];
 //!   `1`, `true`, `yes` or `on`), read once, at the first backend load.
 
+mod error;
 mod isa;
 mod kernels;
 mod onnx;
@@ -68,6 +69,7 @@ pub const KIND: &str = "native";
 /// The ONNX operators the engine runs.
 pub const SUPPORTED_OPERATORS: &[&str] = plan::SUPPORTED;
 
+pub use error::EngineError;
 pub use isa::PORTABLE_ENV;
 
 /// The kernel set a backend loaded with the default settings runs on this CPU: `"avx512"`,
@@ -82,22 +84,6 @@ const WARM_AHEAD: std::time::Duration = std::time::Duration::from_millis(5);
 
 /// How many plans (one per set of input shapes) a backend keeps.
 const MAX_PLANS: usize = 4;
-
-/// What can go wrong inside the engine; turned into [`InferError`] at the backend boundary.
-#[derive(Debug, thiserror::Error)]
-pub enum EngineError {
-    /// The file cannot be used as a whole (not ONNX, no graph, unsupported element type...).
-    #[error("{0}")]
-    Model(String),
-    /// One node cannot be run (unsupported operator or attribute, shapes that do not fit).
-    #[error("{node}: {message}")]
-    Node {
-        /// The node, by operator and name.
-        node: String,
-        /// What is wrong.
-        message: String,
-    },
-}
 
 /// Config of the `native` backend.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]

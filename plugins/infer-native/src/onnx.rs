@@ -11,7 +11,7 @@ use std::path::Path;
 
 use prost::Message;
 
-use crate::EngineError;
+use crate::error::EngineError;
 
 /// A constant tensor from an initializer or a `Constant` node.
 #[derive(Debug, Clone, PartialEq)]

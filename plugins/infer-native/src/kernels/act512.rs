@@ -2,7 +2,7 @@
 
 use std::arch::x86_64::*;
 
-use super::Act;
+use crate::kernels::act::Act;
 
 /// `e^x`, as [`super::exp`] (same reduction and polynomial).
 #[inline(always)]

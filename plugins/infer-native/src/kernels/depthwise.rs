@@ -1,8 +1,9 @@
 //! Depthwise convolutions: one filter per channel, on AVX-512 a register kernel with the
 //! per-window set-up shared by all planes, elsewhere a loop compiled per instruction set.
 
-use super::{act_body, Act, Window};
 use crate::isa::Isa;
+use crate::kernels::act::{act_body, Act};
+use crate::kernels::window::Window;
 
 /// What every plane of one depthwise convolution shares: the window, and on AVX-512 CPUs the
 /// per-column tap ranges and edge masks the kernel would otherwise rebuild for each channel.

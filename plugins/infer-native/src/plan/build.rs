@@ -1,53 +1,14 @@
-//! Building a plan from the model's nodes: [`OPS`] maps each operator to the function that
-//! turns one node into steps (or folds it into a constant), with the builder state they share;
+//! The builder state the operator builders share (see `dispatch` for the table of operators);
 //! fusions that look past one node (SiLU into a convolution, residual `Add`s into a 1x1
 //! convolution's store) live here too.
 
 use std::collections::HashMap;
 
-use super::{ops, Binary, Conv, ConvKind, Step, Value};
+use super::steps::{Binary, Conv, ConvKind, Step, Value};
+use crate::error::EngineError;
 use crate::isa::Isa;
 use crate::kernels::BinOp;
 use crate::onnx::{Const, Model, Node};
-use crate::EngineError;
-
-/// Turns node `idx` (`node`) into steps or a folded constant.
-type OpBuilder = fn(&mut Builder<'_>, usize, &Node) -> Result<(), EngineError>;
-
-/// The operators this engine runs, each with its builder.
-const OPS: &[(&str, OpBuilder)] = &[
-    ("Conv", ops::conv),
-    ("Relu", ops::unary),
-    ("Sigmoid", ops::unary),
-    ("Exp", ops::unary),
-    ("Add", ops::binary),
-    ("Sub", ops::binary),
-    ("Mul", ops::binary),
-    ("Div", ops::binary),
-    ("Concat", ops::concat),
-    ("Slice", ops::slice),
-    ("MaxPool", ops::maxpool),
-    ("Resize", ops::resize),
-    ("Upsample", ops::resize),
-    ("Reshape", ops::reshape),
-    ("Flatten", ops::reshape),
-    ("Transpose", ops::transpose),
-    ("Identity", ops::reshape),
-    ("Constant", ops::constant),
-];
-
-const OP_NAMES: [&str; OPS.len()] = {
-    let mut names = [""; OPS.len()];
-    let mut i = 0;
-    while i < OPS.len() {
-        names[i] = OPS[i].0;
-        i += 1;
-    }
-    names
-};
-
-/// The operators this engine runs (the names of [`OPS`]).
-pub(crate) const SUPPORTED: &[&str] = &OP_NAMES;
 
 /// The state of plan building.
 pub(super) struct Builder<'a> {
@@ -98,17 +59,6 @@ impl<'a> Builder<'a> {
             consts: Vec::new(),
             isa,
         }
-    }
-
-    /// Builds every node not folded into an earlier one, in graph order.
-    pub(super) fn nodes(&mut self) -> Result<(), EngineError> {
-        let model = self.model;
-        for (idx, node) in model.nodes.iter().enumerate() {
-            if !self.skip[idx] {
-                build_node(self, idx, node)?;
-            }
-        }
-        Ok(())
     }
 
     pub(super) fn new_slot(&mut self, shape: Vec<usize>) -> usize {
@@ -172,18 +122,6 @@ impl<'a> Builder<'a> {
         if let Some(name) = node.outputs.first() {
             self.values.insert(name.clone(), v);
         }
-    }
-}
-
-/// Builds one node with the builder of its operator.
-fn build_node(b: &mut Builder<'_>, idx: usize, node: &Node) -> Result<(), EngineError> {
-    match OPS.iter().find(|(op, _)| *op == node.op_type) {
-        Some((_, build)) => build(b, idx, node),
-        None => Err(node.bad(format!(
-            "operator `{}` is not supported by the native engine (it runs {}); use the `tract` or `ort` backend for this model",
-            node.op_type,
-            SUPPORTED.join(", ")
-        ))),
     }
 }
 

@@ -2,7 +2,7 @@
 //! over the thread team (when there is one and the step is large enough).
 
 use super::memory::Memory;
-use super::{Binary, Concat, Conv, ConvKind, Direct, Gather, Step};
+use super::steps::{Binary, Concat, Conv, ConvKind, Direct, Gather, Step};
 use crate::isa::Isa;
 use crate::kernels::{self, Window};
 use crate::pointwise::{self, SharedOut};

@@ -1,7 +1,7 @@
 //! The buffers of a plan: one range of a few shared buffers per value slot, laid out once at plan
 //! time from the steps' lifetimes.
 
-use super::{Concat, Step};
+use super::steps::{Concat, Step};
 
 /// Where each value slot lives: a range of one of a few buffers. A Concat whose inputs lie
 /// side by side in its output (every axis before the joined one has size 1) gets those inputs as

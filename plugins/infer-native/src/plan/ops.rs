@@ -5,12 +5,12 @@ use std::sync::Arc;
 
 use super::build::{f32_const, silu_after, Builder};
 use super::shape::{axis, broadcast, window};
-use super::{Binary, Concat, Conv, ConvKind, Direct, Gather, Step, Value};
+use super::steps::{Binary, Concat, Conv, ConvKind, Direct, Gather, Step, Value};
+use crate::error::EngineError;
 use crate::isa::Isa;
 use crate::kernels::{self, Act, BinOp, Window};
 use crate::onnx::{Attr, Const, Node};
 use crate::pointwise::PackedWeights;
-use crate::EngineError;
 
 /// `Constant`: a value from its `value`, `value_ints`, `value_int` or `value_float` attribute.
 pub(super) fn constant(b: &mut Builder<'_>, _: usize, node: &Node) -> Result<(), EngineError> {

@@ -1,9 +1,9 @@
 //! Shape arithmetic of plan building: window geometry (pads, strides, auto_pad, ceil_mode),
 //! broadcasting and axis normalisation, each checked against the node it comes from.
 
+use crate::error::EngineError;
 use crate::kernels::Window;
 use crate::onnx::Node;
-use crate::EngineError;
 
 /// Output size of a window along one axis, per ONNX's pads or auto_pad rules, and the leading pad.
 #[allow(clippy::too_many_arguments)]
