@@ -48,6 +48,9 @@ pub mod smoothing;
 mod stats;
 pub mod step;
 
+#[cfg(test)]
+mod locate_tests;
+
 /// The smoothing stage under its former name.
 pub use crate::smoothing as motion;
 

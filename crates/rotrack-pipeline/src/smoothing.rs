@@ -478,4 +478,33 @@ mod tests {
         assert!((u_of(&out[0]) - 5.0).abs() < 1e-9);
         assert!(s.flush().is_empty());
     }
+
+    #[test]
+    fn the_look_ahead_queue_releases_each_frame_with_its_own_warp() {
+        let f = frame(Some(K));
+        let mut s = Smoothing::new(Some(WarpSmoother::new(Box::new(Mean3::default()))), true);
+        assert_eq!(s.lookahead(), 1);
+        let got = s.push(&shift(100.0), &f, false, || 1).unwrap();
+        assert_eq!(
+            got.iter().map(|(n, w)| (*n, u_of(w))).collect::<Vec<_>>(),
+            [(1, 100.0)]
+        );
+        assert!(s.push(&shift(2.0), &f, true, || 2).unwrap().is_empty());
+        let got = s.push(&shift(4.0), &f, true, || 3).unwrap();
+        assert_eq!(got.len(), 1);
+        assert_eq!(got[0].0, 2);
+        assert!((u_of(&got[0].1) - 3.0).abs() < 1e-9);
+        let got = s.flush().unwrap();
+        // Frame 3 from the flush (the mean of 2 and 4).
+        assert_eq!(got.iter().map(|(n, _)| *n).collect::<Vec<_>>(), [3]);
+        assert!((u_of(&got[0].1) - 3.0).abs() < 1e-9);
+        // Live (no look-ahead) reports no delay; without a smoother each warp is final at once.
+        let live: Smoothing<u8> =
+            Smoothing::new(Some(WarpSmoother::new(Box::new(Mean3::default()))), false);
+        assert_eq!(live.lookahead(), 0);
+        let mut none = Smoothing::new(None, true);
+        let got = none.push(&shift(7.0), &f, true, || 'a').unwrap();
+        assert_eq!((got[0].0, u_of(&got[0].1)), ('a', 7.0));
+        assert!(none.flush().unwrap().is_empty());
+    }
 }
