@@ -60,6 +60,9 @@ fn missing_kind(cfg: &PipelineConfig) -> Option<(&'static str, String)> {
     })
 }
 
+/// A variant's tracks and masks, kept from its run for the point pairing and the drawing.
+type Kept = (Vec<TrackOutput>, Vec<TrackMask>);
+
 struct Row {
     name: String,
     cells: Option<[String; 7]>,
@@ -161,7 +164,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     // The runner keeps no tracks; the drawing and the 3D point pairing need them (by config source,
     // which is unique per embedded file).
-    let kept: Mutex<BTreeMap<String, (Vec<TrackOutput>, Vec<TrackMask>)>> = Mutex::default();
+    let kept: Mutex<BTreeMap<String, Kept>> = Mutex::default();
     let runner = |cfg: &PipelineConfig, dir: &Path, opts: &RunOptions| {
         let run = run_sequence(cfg, dir, opts)?;
         if let Ok(mut k) = kept.lock() {
