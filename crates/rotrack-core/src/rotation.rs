@@ -184,8 +184,8 @@ pub fn check_rotation(r: &Mat3, tolerance: f64) -> Result<(), RotationError> {
         for j in i..3 {
             let dot = r[i][0] * r[j][0] + r[i][1] * r[j][1] + r[i][2] * r[j][2];
             let expected = if i == j { 1.0 } else { 0.0 };
-            // `!(<=)` also refuses a NaN product of huge finite entries.
-            if !((dot - expected).abs() <= tolerance) {
+            // A NaN product (huge finite entries) is refused too.
+            if dot.is_nan() || (dot - expected).abs() > tolerance {
                 return Err(RotationError::NotOrthonormal {
                     i,
                     j,
@@ -198,7 +198,7 @@ pub fn check_rotation(r: &Mat3, tolerance: f64) -> Result<(), RotationError> {
     }
     let det = det3(r);
     // Orthonormal rows leave a determinant of about ±1; its sign tells a rotation from a reflection.
-    if !(det > 0.0) {
+    if det.is_nan() || det <= 0.0 {
         return Err(RotationError::Reflection { det });
     }
     Ok(())
