@@ -307,7 +307,10 @@ fn wrong_calibration(out: &Path, clean: &[Seq], pool: &rayon::ThreadPool) -> Res
                 };
                 let seq = owned.as_ref().unwrap_or(base);
                 let mut cfg = GyroflowConfig {
-                    model: rotrack_core::gyro::WarpModel::Rotation,
+                    gyro: rotrack_core::gyro::GyroModelConfig {
+                        model: rotrack_core::gyro::WarpModel::Rotation,
+                        ..Default::default()
+                    },
                     ..Default::default()
                 };
                 cfg.online.enabled = online;

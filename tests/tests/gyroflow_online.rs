@@ -80,7 +80,10 @@ fn online_estimation_recovers_a_wrong_offset_and_gyro_scale() {
 
     // The estimates themselves, from the compensator fed as the pipeline feeds it.
     let mut cfg = GyroflowConfig {
-        model: rotrack::core::gyro::WarpModel::Rotation,
+        gyro: rotrack::core::gyro::GyroModelConfig {
+            model: rotrack::core::gyro::WarpModel::Rotation,
+            ..Default::default()
+        },
         ..Default::default()
     };
     cfg.online.enabled = true;

@@ -6,7 +6,10 @@
 use serde::{Deserialize, Serialize};
 
 use crate::options::Interval;
-use crate::rotation::{exp_so3, mat_mul, mat_vec, rotation_homography, transpose, Mat3, IDENTITY3};
+use crate::rotation::{
+    check_rotation, exp_so3, mat_mul, mat_vec, rotation_homography, transpose, Mat3, IDENTITY3,
+    ROTATION_TOLERANCE,
+};
 use crate::types::{ImuSample, Intrinsics};
 use crate::warp::{Affine2, Warp};
 
@@ -130,6 +133,69 @@ impl Default for AxisMap {
             ty: SignedAxis::new(1.0, 0),
             roll: SignedAxis::new(-1.0, 2),
         }
+    }
+}
+
+/// The gyro-model keys shared by the compensators that read the gyroscope (`imu` and `gyroflow`):
+/// the warp model, the paper model's roll centre and axes, and the overrides of the frame's IMU
+/// extrinsics and intrinsics. Each compensator's config holds it `#[serde(flatten)]`, so the keys
+/// stay top-level in TOML (`model = "rotation"`, `[axes]`, `imu_to_camera = [...]`, ...).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct GyroModelConfig {
+    /// `paper` or `rotation`.
+    pub model: WarpModel,
+    /// Centre of the paper model's roll.
+    pub roll_origin: RollOrigin,
+    /// Axis mapping and signs of the paper model.
+    pub axes: AxisMap,
+    /// Overrides the frame's IMU-to-camera rotation (checked by [`check_rotation`]).
+    pub imu_to_camera: Option<Mat3>,
+    /// Overrides the frame's IMU clock offset (seconds; IMU time = camera time + offset).
+    pub time_offset_s: Option<f64>,
+    /// Gyro bias in rad/s, IMU frame.
+    pub gyro_bias: Option<[f64; 3]>,
+    /// Gyro scale per camera axis, each in [`GYRO_SCALE_RANGE`] (`rotrack calibrate`'s
+    /// `gyro_scale`); unset = the frame's (camera.toml's `[imu] gyro_scale`, 1 when absent).
+    pub gyro_scale: Option<[f64; 3]>,
+    /// Overrides the frame's intrinsics.
+    pub intrinsics: Option<Intrinsics>,
+    /// Longest tolerated time without an IMU sample (default: the frame interval). Its range is
+    /// each compensator's own (checked there).
+    pub max_gap_s: Option<f64>,
+}
+
+impl GyroModelConfig {
+    /// Checks the shared keys: `imu_to_camera` is a rotation, `time_offset_s` and `gyro_bias` are
+    /// finite, `gyro_scale` is in range, `intrinsics` are usable and `[axes]` uses three different
+    /// axes. The message names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        if let Some(r) = &self.imu_to_camera {
+            check_rotation(r, ROTATION_TOLERANCE)
+                .map_err(|e| format!("`imu_to_camera` is not a rotation matrix: {e}"))?;
+        }
+        if self.time_offset_s.is_some_and(|t| !t.is_finite()) {
+            return Err("`time_offset_s` must be finite".into());
+        }
+        if self
+            .gyro_bias
+            .is_some_and(|b| !b.iter().all(|v| v.is_finite()))
+        {
+            return Err("`gyro_bias` must be finite".into());
+        }
+        if let Some(s) = &self.gyro_scale {
+            check_gyro_scale("gyro_scale", s)?;
+        }
+        if let Some(k) = &self.intrinsics {
+            if !(k.fx > 0.0 && k.fy > 0.0 && k.cx.is_finite() && k.cy.is_finite()) {
+                return Err("`intrinsics` needs positive fx, fy and finite cx, cy".into());
+            }
+        }
+        let a = &self.axes;
+        if a.tx.axis == a.ty.axis || a.tx.axis == a.roll.axis || a.ty.axis == a.roll.axis {
+            return Err("`axes` tx, ty and roll must use three different axes".into());
+        }
+        Ok(())
     }
 }
 
@@ -303,5 +369,103 @@ pub fn gyro_warp(
             Warp::Affine(paper_affine(p[0], p[1], p[2], origin))
         }
         WarpModel::Rotation => Warp::Homography(rotation_homography(k, &transpose(&rot.rotation))),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A compensator config as the plugins write theirs: the shared keys flattened beside its own.
+    #[derive(Debug, Default, PartialEq, Serialize, Deserialize)]
+    #[serde(default, deny_unknown_fields)]
+    struct Outer {
+        #[serde(flatten)]
+        gyro: GyroModelConfig,
+        own: f64,
+    }
+
+    #[test]
+    fn gyro_model_keys_stay_top_level_when_flattened() {
+        let o: Outer = toml::from_str(
+            "model = \"rotation\"\nown = 2.5\ntime_offset_s = 1\ngyro_scale = [1.0, 0.9, 1.1]\n\
+             imu_to_camera = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]\n\
+             [axes]\ntx = \"+x\"\nty = \"-y\"\nroll = \"z\"\n",
+        )
+        .unwrap();
+        assert_eq!(o.own, 2.5);
+        assert_eq!(o.gyro.model, WarpModel::Rotation);
+        assert_eq!(o.gyro.time_offset_s, Some(1.0));
+        assert_eq!(o.gyro.axes.ty, SignedAxis::new(-1.0, 1));
+        assert_eq!(o.gyro.validate(), Ok(()));
+        let e = toml::from_str::<Outer>("bogus = 1")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("unknown field `bogus`"), "{e}");
+        let back: Outer = toml::from_str(&toml::to_string(&o).unwrap()).unwrap();
+        assert_eq!(back, o);
+        let d: Outer = toml::from_str("").unwrap();
+        assert_eq!(d, Outer::default());
+    }
+
+    #[test]
+    fn gyro_model_checks_name_the_key() {
+        let cases: [(&str, GyroModelConfig); 6] = [
+            (
+                "`imu_to_camera` is not a rotation matrix: the determinant is -1",
+                GyroModelConfig {
+                    imu_to_camera: Some([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]]),
+                    ..Default::default()
+                },
+            ),
+            (
+                "`time_offset_s` must be finite",
+                GyroModelConfig {
+                    time_offset_s: Some(f64::NAN),
+                    ..Default::default()
+                },
+            ),
+            (
+                "`gyro_bias` must be finite",
+                GyroModelConfig {
+                    gyro_bias: Some([0.0, f64::INFINITY, 0.0]),
+                    ..Default::default()
+                },
+            ),
+            (
+                "gyro_scale[2]",
+                GyroModelConfig {
+                    gyro_scale: Some([1.0, 1.0, 20.0]),
+                    ..Default::default()
+                },
+            ),
+            (
+                "`intrinsics` needs positive fx",
+                GyroModelConfig {
+                    intrinsics: Some(Intrinsics {
+                        fx: 0.0,
+                        fy: 1.0,
+                        cx: 0.0,
+                        cy: 0.0,
+                    }),
+                    ..Default::default()
+                },
+            ),
+            (
+                "`axes` tx, ty and roll must use three different axes",
+                GyroModelConfig {
+                    axes: AxisMap {
+                        tx: SignedAxis::new(1.0, 0),
+                        ..AxisMap::default()
+                    },
+                    ..Default::default()
+                },
+            ),
+        ];
+        for (want, c) in cases {
+            let e = c.validate().unwrap_err();
+            assert!(e.contains(want), "{want}: {e}");
+        }
+        assert_eq!(GyroModelConfig::default().validate(), Ok(()));
     }
 }

@@ -54,7 +54,10 @@ fn seq() -> &'static Seq {
 
 fn make(model: WarpModel, online: bool) -> GyroflowMotion {
     let mut cfg = GyroflowConfig {
-        model,
+        gyro: rotrack_core::gyro::GyroModelConfig {
+            model,
+            ..Default::default()
+        },
         ..Default::default()
     };
     cfg.online.enabled = online;

@@ -2,10 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use rotrack_core::gyro::{AxisMap, RollOrigin, WarpModel};
+use rotrack_core::gyro::GyroModelConfig;
 use rotrack_core::options::{check_config, int_in, Interval, Rule};
-use rotrack_core::rotation::{check_rotation, Mat3, ROTATION_TOLERANCE};
-use rotrack_core::Intrinsics;
 
 use crate::fit::ResidualModel;
 
@@ -68,25 +66,10 @@ impl Default for OnlineConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GyroflowConfig {
-    /// The gyro warp model.
-    pub model: WarpModel,
-    /// Centre of the paper model's roll.
-    pub roll_origin: RollOrigin,
-    /// Axis mapping and signs of the paper model.
-    pub axes: AxisMap,
-    /// Overrides the frame's IMU-to-camera rotation.
-    pub imu_to_camera: Option<Mat3>,
-    /// Overrides the frame's IMU clock offset, seconds.
-    pub time_offset_s: Option<f64>,
-    /// Gyro bias, rad/s, IMU frame.
-    pub gyro_bias: Option<[f64; 3]>,
-    /// Gyro scale per camera axis, each in [0.1, 10]; unset = the frame's (camera.toml's
-    /// `[imu] gyro_scale`, 1 when absent).
-    pub gyro_scale: Option<[f64; 3]>,
-    /// Overrides the frame's intrinsics.
-    pub intrinsics: Option<Intrinsics>,
-    /// Longest tolerated time without an IMU sample (default: the frame interval).
-    pub max_gap_s: Option<f64>,
+    /// The gyro-model keys shared with `imu` (`model`, `roll_origin`, `[axes]`, `imu_to_camera`,
+    /// `time_offset_s`, `gyro_bias`, `gyro_scale`, `intrinsics`, `max_gap_s`), top-level in TOML.
+    #[serde(flatten)]
+    pub gyro: GyroModelConfig,
     /// Integer downscale before tracking, 1 to 16.
     pub downscale: u32,
     /// Grid cells (at most one corner each), 4 to 2000.
@@ -139,15 +122,7 @@ impl OnlineConfig {
 impl Default for GyroflowConfig {
     fn default() -> Self {
         GyroflowConfig {
-            model: WarpModel::Paper,
-            roll_origin: RollOrigin::PrincipalPoint,
-            axes: AxisMap::default(),
-            imu_to_camera: None,
-            time_offset_s: None,
-            gyro_bias: None,
-            gyro_scale: None,
-            intrinsics: None,
-            max_gap_s: None,
+            gyro: GyroModelConfig::default(),
             downscale: 2,
             max_corners: 160,
             corner_candidates: 3,
@@ -172,28 +147,7 @@ impl Default for GyroflowConfig {
 impl GyroflowConfig {
     /// Checks every option against its range; the error names the key, the value and the range.
     pub fn validate(&self) -> std::result::Result<(), String> {
-        if let Some(r) = &self.imu_to_camera {
-            check_rotation(r, ROTATION_TOLERANCE)
-                .map_err(|e| format!("`imu_to_camera` is not a rotation matrix: {e}"))?;
-        }
-        if self.time_offset_s.is_some_and(|t| !t.is_finite()) {
-            return Err("`time_offset_s` must be finite".into());
-        }
-        if self
-            .gyro_bias
-            .is_some_and(|b| !b.iter().all(|v| v.is_finite()))
-        {
-            return Err("`gyro_bias` must be finite".into());
-        }
-        if let Some(k) = &self.intrinsics {
-            if !(k.fx > 0.0 && k.fy > 0.0 && k.cx.is_finite() && k.cy.is_finite()) {
-                return Err("`intrinsics` needs positive fx, fy and finite cx, cy".into());
-            }
-        }
-        let a = &self.axes;
-        if a.tx.axis == a.ty.axis || a.tx.axis == a.roll.axis || a.ty.axis == a.roll.axis {
-            return Err("`axes` tx, ty and roll must use three different axes".into());
-        }
+        self.gyro.validate()?;
         check_config(GYROFLOW_RANGES, self)?;
         self.online.validate()
     }

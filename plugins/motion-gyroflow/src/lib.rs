@@ -243,7 +243,7 @@ impl GyroflowMotion {
             updates: 0,
         });
         Ok(GyroflowMotion {
-            base_scale: cfg.gyro_scale.unwrap_or([1.0; 3]),
+            base_scale: cfg.gyro.gyro_scale.unwrap_or([1.0; 3]),
             cfg,
             corner_params: None,
             lk,
@@ -326,7 +326,7 @@ impl GyroflowMotion {
     fn gyro_prediction(&mut self, input: &MotionInput<'_>) -> Result<GyroOutcome> {
         let frame = input.frame;
         let ext = frame.imu_extrinsics;
-        let Some(r) = self.cfg.imu_to_camera.or(ext.map(|e| e.imu_to_camera)) else {
+        let Some(r) = self.cfg.gyro.imu_to_camera.or(ext.map(|e| e.imu_to_camera)) else {
             if !frame.imu.is_empty() {
                 return Err(Error::frame(
                     frame.index,
@@ -342,19 +342,26 @@ impl GyroflowMotion {
             }
             return Ok(Ok(None));
         };
-        let k = self.cfg.intrinsics.or(frame.intrinsics).ok_or_else(|| {
-            Error::frame(
-                frame.index,
-                format!("{NAME}: the frame has no intrinsics and none are configured"),
-            )
-        })?;
+        let k = self
+            .cfg
+            .gyro
+            .intrinsics
+            .or(frame.intrinsics)
+            .ok_or_else(|| {
+                Error::frame(
+                    frame.index,
+                    format!("{NAME}: the frame has no intrinsics and none are configured"),
+                )
+            })?;
         let offset = self
             .cfg
+            .gyro
             .time_offset_s
             .or(ext.map(|e| e.time_offset_s))
             .unwrap_or(0.0);
         self.base_scale = self
             .cfg
+            .gyro
             .gyro_scale
             .or(ext.map(|e| e.gyro_scale))
             .unwrap_or([1.0; 3]);
@@ -381,18 +388,18 @@ impl GyroflowMotion {
         }
         let scale = self.gyro_scale();
         let scaled = [0, 1, 2].map(|i| r[i].map(|v| v * scale[i]));
-        let bias = self.cfg.gyro_bias.unwrap_or([0.0; 3]);
+        let bias = self.cfg.gyro.gyro_bias.unwrap_or([0.0; 3]);
         let d = self.delta();
-        let max_gap = self.cfg.max_gap_s.unwrap_or(tau - prev) + d.abs();
+        let max_gap = self.cfg.gyro.max_gap_s.unwrap_or(tau - prev) + d.abs();
         let samples = self.history.make_contiguous();
         match integrate_gyro(samples, prev + d, tau + d, &scaled, &bias, max_gap) {
             Ok(rot) => Ok(Ok(Some((
                 gyro_warp(
                     &rot,
                     &k,
-                    self.cfg.model,
-                    &self.cfg.axes,
-                    self.cfg.roll_origin,
+                    self.cfg.gyro.model,
+                    &self.cfg.gyro.axes,
+                    self.cfg.gyro.roll_origin,
                 ),
                 prev,
                 tau,
@@ -617,10 +624,11 @@ impl MotionCompensator for GyroflowMotion {
         if let (Some((t0, t1)), Some(m), Some(k)) = (
             interval.filter(|(a, b)| b > a),
             measured,
-            self.cfg.intrinsics.or(frame.intrinsics),
+            self.cfg.gyro.intrinsics.or(frame.intrinsics),
         ) {
             let r = self
                 .cfg
+                .gyro
                 .imu_to_camera
                 .or(frame.imu_extrinsics.map(|e| e.imu_to_camera));
             if let (Some(est), Some(r)) = (self.online.as_mut(), r) {

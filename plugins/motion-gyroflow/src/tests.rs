@@ -1,7 +1,7 @@
 use std::sync::Arc;
 
 use super::*;
-use rotrack_core::gyro::{AxisMap, IntervalRotation, RollOrigin, WarpModel};
+use rotrack_core::gyro::{AxisMap, GyroModelConfig, IntervalRotation, RollOrigin, WarpModel};
 use rotrack_core::rotation::{exp_so3, IDENTITY3};
 use rotrack_core::{BBox, ColorImage, Detection, Frame, ImuExtrinsics};
 
@@ -167,7 +167,10 @@ fn the_image_check_corrects_a_wrong_gyro_and_recovers_translation() {
             ResidualModel::Affine,
         ] {
             let cfg = GyroflowConfig {
-                model,
+                gyro: GyroModelConfig {
+                    model,
+                    ..Default::default()
+                },
                 residual,
                 ..Default::default()
             };
@@ -323,7 +326,10 @@ fn the_frames_gyro_scale_is_used_unless_configured_and_seeds_the_online_estimate
         (GyroflowConfig::default(), [0.9, 1.1, 1.0]),
         (
             GyroflowConfig {
-                gyro_scale: Some([1.0; 3]),
+                gyro: GyroModelConfig {
+                    gyro_scale: Some([1.0; 3]),
+                    ..Default::default()
+                },
                 ..Default::default()
             },
             [1.0; 3],

@@ -9,7 +9,7 @@ use std::sync::Arc;
 use divan::counter::ItemsCount;
 use divan::Bencher;
 use rotrack_core::{Frame, ImuExtrinsics, ImuSample, Intrinsics, MotionCompensator, MotionInput};
-use rotrack_motion_imu::{ImuMotion, ImuMotionConfig, WarpModel};
+use rotrack_motion_imu::{GyroModelConfig, ImuMotion, ImuMotionConfig, WarpModel};
 use rotrack_pipeline::motion::WarpSmoother;
 use rotrack_smooth_savgol::{SavgolConfig, SavitzkyGolay};
 
@@ -74,7 +74,10 @@ fn run(bencher: Bencher, model: WarpModel, smooth: bool) {
         .counter(ItemsCount::new(frames.len()))
         .with_inputs(|| {
             let config = ImuMotionConfig {
-                model,
+                gyro: GyroModelConfig {
+                    model,
+                    ..Default::default()
+                },
                 ..Default::default()
             };
             (ImuMotion::new(config), smooth.then(smoother))

@@ -57,7 +57,6 @@ use std::collections::VecDeque;
 use serde::{Deserialize, Serialize};
 
 use rotrack_core::registry::BuildContext;
-use rotrack_core::rotation::{check_rotation, ROTATION_TOLERANCE};
 use rotrack_core::{
     Error, Frame, ImuSample, Intrinsics, MotionCompensator, MotionInput, Result, Warp,
 };
@@ -86,26 +85,13 @@ pub enum OnFailure {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ImuMotionConfig {
-    /// `paper` or `rotation`.
-    pub model: WarpModel,
-    /// Centre of the paper model's roll.
-    pub roll_origin: RollOrigin,
-    /// Axis mapping and signs of the paper model.
-    pub axes: AxisMap,
-    /// Overrides the frame's IMU-to-camera rotation.
-    pub imu_to_camera: Option<Mat3>,
-    /// Overrides the frame's IMU clock offset (seconds; IMU time = camera time + offset).
-    pub time_offset_s: Option<f64>,
-    /// Gyro bias in rad/s, IMU frame.
-    pub gyro_bias: Option<[f64; 3]>,
-    /// Gyro scale per camera axis (`rotrack calibrate`'s `gyro_scale`); unset = the frame's.
-    pub gyro_scale: Option<[f64; 3]>,
+    /// The gyro-model keys shared with `gyroflow` (`model`, `roll_origin`, `[axes]`,
+    /// `imu_to_camera`, `time_offset_s`, `gyro_bias`, `gyro_scale`, `intrinsics`, `max_gap_s`),
+    /// top-level in TOML.
+    #[serde(flatten)]
+    pub gyro: GyroModelConfig,
     /// Seconds of still start to estimate the bias from (0 = off).
     pub bias_still_s: f64,
-    /// Overrides the frame's intrinsics.
-    pub intrinsics: Option<Intrinsics>,
-    /// Longest tolerated time without an IMU sample (default: the frame interval).
-    pub max_gap_s: Option<f64>,
     /// `identity` (counted fallback) or `error`.
     pub on_failure: OnFailure,
 }
@@ -118,8 +104,8 @@ pub use rotrack_core::rotation::{
 };
 
 pub use rotrack_core::gyro::{
-    gyro_warp, integrate_gyro, paper_affine, AxisMap, IntegrationError, IntervalRotation,
-    RollOrigin, SignedAxis, WarpModel,
+    gyro_warp, integrate_gyro, paper_affine, AxisMap, GyroModelConfig, IntegrationError,
+    IntervalRotation, RollOrigin, SignedAxis, WarpModel,
 };
 
 // ---------------------------------------------------------------------------------------------------
@@ -170,7 +156,7 @@ enum FrameFailure {
 impl ImuMotion {
     /// A compensator with the given config.
     pub fn new(config: ImuMotionConfig) -> Self {
-        let bias = config.gyro_bias.or(if config.bias_still_s > 0.0 {
+        let bias = config.gyro.gyro_bias.or(if config.bias_still_s > 0.0 {
             None
         } else {
             Some([0.0; 3])
@@ -267,16 +253,20 @@ impl ImuMotion {
     }
 
     fn intrinsics(&self, frame: &Frame) -> Result<Intrinsics> {
-        self.config.intrinsics.or(frame.intrinsics).ok_or_else(|| {
-            Error::frame(
-                frame.index,
-                "motion imu: the frame has no intrinsics and none are configured",
-            )
-        })
+        self.config
+            .gyro
+            .intrinsics
+            .or(frame.intrinsics)
+            .ok_or_else(|| {
+                Error::frame(
+                    frame.index,
+                    "motion imu: the frame has no intrinsics and none are configured",
+                )
+            })
     }
 
     fn warp(&mut self, rot: &IntervalRotation, k: &Intrinsics) -> Warp {
-        let c = &self.config;
+        let c = &self.config.gyro;
         gyro_warp(rot, k, c.model, &c.axes, c.roll_origin)
     }
 }
@@ -285,7 +275,7 @@ impl MotionCompensator for ImuMotion {
     fn estimate(&mut self, input: &MotionInput<'_>) -> Result<Warp> {
         let frame = input.frame;
         let ext = frame.imu_extrinsics;
-        let imu_to_camera = self.config.imu_to_camera.or(ext.map(|e| e.imu_to_camera)).ok_or_else(|| {
+        let imu_to_camera = self.config.gyro.imu_to_camera.or(ext.map(|e| e.imu_to_camera)).ok_or_else(|| {
             if frame.imu.is_empty() {
                 Error::frame(
                     frame.index,
@@ -300,6 +290,7 @@ impl MotionCompensator for ImuMotion {
         })?;
         let offset = self
             .config
+            .gyro
             .time_offset_s
             .or(ext.map(|e| e.time_offset_s))
             .unwrap_or(0.0);
@@ -354,9 +345,9 @@ impl MotionCompensator for ImuMotion {
                 b
             }
         };
-        let max_gap = self.config.max_gap_s.unwrap_or(tau - prev);
+        let max_gap = self.config.gyro.max_gap_s.unwrap_or(tau - prev);
         // The configured scale overrides the frame's (camera.toml's `[imu] gyro_scale`).
-        let imu_to_camera = match self.config.gyro_scale.or(ext.map(|e| e.gyro_scale)) {
+        let imu_to_camera = match self.config.gyro.gyro_scale.or(ext.map(|e| e.gyro_scale)) {
             Some(s) => [0, 1, 2].map(|i| imu_to_camera[i].map(|v| v * s[i])),
             None => imu_to_camera,
         };
@@ -385,35 +376,15 @@ impl MotionCompensator for ImuMotion {
 }
 
 fn check_config(c: &ImuMotionConfig) -> std::result::Result<(), String> {
-    if let Some(r) = &c.imu_to_camera {
-        check_rotation(r, ROTATION_TOLERANCE)
-            .map_err(|e| format!("`imu_to_camera` is not a rotation matrix: {e}"))?;
-    }
-    if c.time_offset_s.is_some_and(|t| !t.is_finite()) {
-        return Err("`time_offset_s` must be finite".into());
-    }
-    if c.gyro_bias
-        .is_some_and(|b| !b.iter().all(|v| v.is_finite()))
-    {
-        return Err("`gyro_bias` must be finite".into());
-    }
-    if let Some(s) = &c.gyro_scale {
-        rotrack_core::gyro::check_gyro_scale("gyro_scale", s)?;
-    }
+    c.gyro.validate()?;
     if !(c.bias_still_s.is_finite() && c.bias_still_s >= 0.0) {
         return Err("`bias_still_s` must be >= 0".into());
     }
-    if c.max_gap_s.is_some_and(|g| !(g.is_finite() && g > 0.0)) {
+    if c.gyro
+        .max_gap_s
+        .is_some_and(|g| !(g.is_finite() && g > 0.0))
+    {
         return Err("`max_gap_s` must be positive".into());
-    }
-    if let Some(k) = &c.intrinsics {
-        if !(k.fx > 0.0 && k.fy > 0.0 && k.cx.is_finite() && k.cy.is_finite()) {
-            return Err("`intrinsics` needs positive fx, fy and finite cx, cy".into());
-        }
-    }
-    let a = &c.axes;
-    if a.tx.axis == a.ty.axis || a.tx.axis == a.roll.axis || a.ty.axis == a.roll.axis {
-        return Err("`axes` tx, ty and roll must use three different axes".into());
     }
     Ok(())
 }

@@ -85,8 +85,11 @@ fn frame(index: u32, t: f64, imu: Vec<ImuSample>, offset: f64) -> Frame {
 
 fn config(model: WarpModel) -> ImuMotionConfig {
     ImuMotionConfig {
-        model,
-        gyro_bias: Some(BIAS),
+        gyro: GyroModelConfig {
+            model,
+            gyro_bias: Some(BIAS),
+            ..Default::default()
+        },
         ..Default::default()
     }
 }
@@ -255,7 +258,7 @@ fn signs_follow_the_camera_convention_for_every_axis() {
 fn top_left_roll_origin_is_the_papers_affine() {
     let theta = 2f64.to_radians();
     let mut cfg = config(WarpModel::Paper);
-    cfg.roll_origin = RollOrigin::TopLeft;
+    cfg.gyro.roll_origin = RollOrigin::TopLeft;
     let mut m = ImuMotion::new(cfg);
     let samples = imu_samples(-0.02, 0.06, |_| [0.0, 0.0, theta * FPS], BIAS);
     estimate(&mut m, &frame(1, 0.0, samples.clone(), 0.0));
@@ -307,7 +310,7 @@ fn max_error(warp: &Warp, r: &Mat3) -> f64 {
 /// worst error per frame.
 fn wobble_errors(true_offset: f64, configured_offset: Option<f64>, frames: u32) -> Vec<f64> {
     let mut cfg = config(WarpModel::Rotation);
-    cfg.time_offset_s = configured_offset;
+    cfg.gyro.time_offset_s = configured_offset;
     let mut m = ImuMotion::new(cfg);
     // The rate as a function of IMU time.
     let w_imu = |t: f64| wobble(t - true_offset);
@@ -356,11 +359,14 @@ fn configured_30ms_offset_removes_the_error_it_causes() {
 #[test]
 fn bias_is_estimated_from_a_still_start() {
     let mut cfg = ImuMotionConfig {
-        model: WarpModel::Rotation,
+        gyro: GyroModelConfig {
+            model: WarpModel::Rotation,
+            ..Default::default()
+        },
         bias_still_s: 0.5,
         ..Default::default()
     };
-    cfg.gyro_bias = None;
+    cfg.gyro.gyro_bias = None;
     let mut m = ImuMotion::new(cfg);
     let start = 0.6; // camera time when the robot starts turning
     let w = |t: f64| {
@@ -574,10 +580,9 @@ fn gyro_scale_scales_each_camera_axis_rate() {
         (None, [1.0; 3], false),
         (Some([1.0; 3]), [1.0, 1.25, 1.0], false),
     ] {
-        let mut m = ImuMotion::new(ImuMotionConfig {
-            gyro_scale: cfg_scale,
-            ..config(WarpModel::Rotation)
-        });
+        let mut cfg = config(WarpModel::Rotation);
+        cfg.gyro.gyro_scale = cfg_scale;
+        let mut m = ImuMotion::new(cfg);
         estimate(&mut m, &with_scale(1, 0.0, frame_scale));
         let got = estimate(&mut m, &with_scale(2, t1, frame_scale));
         let (a, b) = (got.apply(320.0, 240.0), want.apply(320.0, 240.0));
