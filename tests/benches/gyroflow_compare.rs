@@ -19,8 +19,7 @@
 //! `camera.toml` and `[imu] gyro_scale = [0.8, 0.8, 0.8]` there too, gyroflow with and without online estimation,
 //! and the final online estimates (truth: offset 0, scale 1).
 
-#[path = "../../crates/rotrack-imgproc/benches/support/eval.rs"]
-mod eval;
+use rotrack_testkit::eval;
 
 use std::path::{Path, PathBuf};
 

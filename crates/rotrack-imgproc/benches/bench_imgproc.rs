@@ -2,8 +2,7 @@
 //! synthetic 1280x720 frame of the benchmark harness downscaled by 2 (640x360).
 //! Run: `cargo bench -p rotrack-imgproc --bench bench_imgproc`.
 
-#[path = "support/eval.rs"]
-mod eval;
+use rotrack_testkit::eval;
 
 use std::sync::Arc;
 

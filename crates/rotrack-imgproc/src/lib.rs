@@ -28,8 +28,8 @@
 //!   names the key, the value and the range).
 //!
 //! The harness that loads a sequence with true warps (`gmc_gt.txt`) and scores a motion compensator
-//! on it, for the accuracy tests and benches of the plugins, is not part of the library: it lives in
-//! `benches/support/eval.rs` and is included by those tests and benches as a module.
+//! on it, for the accuracy tests and benches of the plugins, is not part of the library: it is
+//! `rotrack_testkit::eval` of the dev-only test kit.
 //!
 //! This crate has no config keys; the plugins own theirs (and state their ranges).
 

@@ -6,8 +6,7 @@
 //! 2): each sample primes a fresh compensator with frames 0 and 1 and times frame 2.
 //! Run: `cargo bench -p rotrack-motion-ecc --bench bench_ecc`.
 
-#[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
-mod eval;
+use rotrack_testkit::eval;
 
 use eval::{bench_frame, bench_hd_frame, cpu_time_report, cpu_time_report_hd, HdPair};
 use rotrack_motion_ecc::{EccCompensator, EccConfig};

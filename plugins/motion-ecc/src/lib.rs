@@ -220,10 +220,9 @@ rotrack_core::register_component! {
 /// Referenced by the `rotrack` facade so that the linker keeps this crate's registration.
 pub fn link() {}
 
-// The plugins' test and bench harness (not part of any library).
+// The plugins' test and bench harness (the dev-only test kit).
 #[cfg(test)]
-#[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
-mod eval;
+use rotrack_testkit::eval;
 
 #[cfg(test)]
 mod tests {

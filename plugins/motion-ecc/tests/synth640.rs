@@ -1,18 +1,15 @@
 //! Accuracy on SYNTH-640 against its true warps, bound by the OpenCV-based reference of
 //! `testdata/README.md` (ECC euclidean with correct rescaling, roboflow trackers on OpenCV 5.1, downscale 2: mean 0.40 px).
 
-#[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
-mod eval;
+use rotrack_testkit::eval;
 
-use std::path::Path;
-
-use eval::{shared_or_skip, summary, WarpSequence};
+use eval::{summary, WarpSequence};
 use rotrack_motion_ecc::{EccCompensator, EccConfig};
+use rotrack_testkit::shared_or_skip;
 
 #[test]
 fn ecc_error_on_synth640_is_within_the_opencv_reference() -> anyhow::Result<()> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let Some(shared) = shared_or_skip(&root, "ecc accuracy on SYNTH-640") else {
+    let Some(shared) = shared_or_skip("ecc accuracy on SYNTH-640") else {
         return Ok(());
     };
     let seq = WarpSequence::load(&shared.join("testdata/synth/SYNTH-640"))?;

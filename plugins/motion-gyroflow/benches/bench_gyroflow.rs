@@ -4,8 +4,7 @@
 //! it prints the thread CPU time per frame over the whole sequence on one rayon thread.
 //! Run: `cargo bench -p rotrack-motion-gyroflow --bench bench_gyroflow`.
 
-#[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
-mod eval;
+use rotrack_testkit::eval;
 
 use std::path::Path;
 use std::sync::OnceLock;

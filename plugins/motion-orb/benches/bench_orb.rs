@@ -8,8 +8,7 @@
 //! `crates/rotrack-imgproc/bench-opencv/`) and prints CPU time and warp error per frame.
 //! Run: `cargo bench -p rotrack-motion-orb --bench bench_orb`.
 
-#[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
-mod eval;
+use rotrack_testkit::eval;
 
 use eval::{
     bench_frame, bench_hd_frame, cpu_time_report, cpu_time_report_hd, sequence_report_from_env,

@@ -1,17 +1,9 @@
 //! Scoring a motion compensator against true warps on an image sequence: the harness of the
 //! accuracy tests and benchmarks of the image CMC plugins (`motion-ecc`, `motion-orb`,
-//! `motion-sof`) and of this crate's benchmarks.
+//! `motion-sof`), of `motion-gyroflow` and of rotrack-imgproc's benchmarks.
 //!
-//! It is not part of the library: a test or bench includes it as a module,
-//!
-//! ```ignore
-//! #[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
-//! mod eval;
-//! ```
-//!
-//! with `rotrack-core`, `rotrack-io`, `rayon`, `divan` and `serde` among its dev-dependencies. Each
-//! user needs only some of the helpers, hence the `dead_code` allowance.
-#![allow(dead_code)]
+//! Test and benchmark code only: it lives in the dev-only test kit, which those crates take as a
+//! dev-dependency.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -20,23 +12,6 @@ use rotrack_core::{
     Affine2, BBox, ColorImage, Detection, Error, Frame, MotionCompensator, MotionInput, Result,
     Warp,
 };
-
-/// The shared data folder: `$ROTRACK_SHARED`, else `shared/` beside the checkout (`root` is the
-/// workspace root). `None`, after printing `SKIP: <what> ...` to stderr, when it is absent.
-pub fn shared_or_skip(root: &Path, what: &str) -> Option<PathBuf> {
-    let dir = std::env::var_os("ROTRACK_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root.join("../shared"));
-    if dir.join("testdata").is_dir() {
-        Some(dir)
-    } else {
-        rotrack_core::skip!(
-            "{what}: shared test data not found at {} (set ROTRACK_SHARED)",
-            dir.display()
-        );
-        None
-    }
-}
 
 /// Reads a BoT-SORT GMC file (`index h00 h01 h02 h10 h11 h12` per line), naming file and line on errors.
 pub fn read_gmc(path: &Path) -> Result<Vec<Affine2>> {
@@ -182,15 +157,10 @@ pub fn summary(values: &[f64]) -> (f64, f64, f64) {
     )
 }
 
-/// The workspace root (the benches load the shared data relative to it).
-fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
 /// The benchmark sequence SYNTH-640 (640x480), `None` after a `SKIP` line naming `what` when the
 /// shared data is absent.
 fn synth_640(what: &str) -> Option<WarpSequence> {
-    let shared = shared_or_skip(&workspace_root(), what)?;
+    let shared = crate::shared_or_skip(what)?;
     Some(WarpSequence::load(&shared.join("testdata/synth/SYNTH-640")).expect("SYNTH-640 loads"))
 }
 

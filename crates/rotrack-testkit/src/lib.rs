@@ -1,0 +1,22 @@
+//! # rotrack-testkit
+//!
+//! Helpers of ROTrack's tests and benchmarks, written once: the shared reference data
+//! ([`shared_or_skip`], with `ROTRACK_REQUIRE_SHARED=1` turning a skip into a failure), a seeded
+//! generator ([`Lcg`]), a text mutator for the parser fuzz tests ([`mutate`]), scratch folders
+//! ([`scratch`]) and the CMC evaluation harness ([`eval`]).
+//!
+//! Dev-only (`publish = false`): crates take it as a dev-dependency. It depends on `rotrack-core`,
+//! `rotrack-io` and `rotrack-imgproc`, so those crates' own unit tests cannot use it with their
+//! types (their integration tests and benches can).
+
+pub mod eval;
+mod rng;
+mod scratch;
+mod shared;
+
+pub use rng::{mutate, Lcg, MUTATION_ALPHABET};
+pub use scratch::scratch;
+pub use shared::{
+    require_shared, shared_dir, shared_files_or_skip, shared_or_skip, skip_or_fail, workspace_root,
+    REQUIRE_SHARED_ENV, SHARED_ENV,
+};
