@@ -3,6 +3,8 @@
 #
 # - ROTRACK_SHARED: the shared test data (default: ../shared beside the checkout). Tests that need it
 #   print `SKIP: ...` when it is absent.
+# - ROTRACK_REQUIRE_SHARED=1: missing shared data (the folder or a file a test needs) fails the
+#   test instead (CI).
 # - ROTRACK_MODEL_CACHE: where models are looked up first (default: $ROTRACK_SHARED/models when present).
 # - ROTRACK_REQUIRE_PYTHON=1: the Python package tests must run (CI); otherwise a missing Python
 #   or PyPI prints `SKIP: ...` (scripts/test-python.sh).

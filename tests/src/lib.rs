@@ -1,4 +1,5 @@
-//! Shared helpers for the integration tests: locating `../shared` and skipping with a visible reason.
+//! Shared helpers for the integration tests: the workspace's configs, simulated sequences and
+//! result rows (the shared data folder is `rotrack_testkit::shared_or_skip`).
 
 use std::path::{Path, PathBuf};
 
@@ -8,23 +9,6 @@ pub fn workspace_root() -> PathBuf {
         .parent()
         .expect("tests/ has a parent")
         .to_path_buf()
-}
-
-/// The shared data folder: `$ROTRACK_SHARED`, else `../shared` beside the checkout. `None` (after
-/// printing `SKIP: <what> needs ...`) when it is absent, so a test can return early visibly.
-pub fn shared_or_skip(what: &str) -> Option<PathBuf> {
-    let dir = std::env::var_os("ROTRACK_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| workspace_root().join("../shared"));
-    if dir.join("testdata").is_dir() {
-        Some(dir)
-    } else {
-        rotrack::core::skip!(
-            "{what}: shared test data not found at {} (set ROTRACK_SHARED)",
-            dir.display()
-        );
-        None
-    }
 }
 
 /// Generates `frames` frames of a simulator scenario (the text of one of `rotrack_sim::embedded`'s

@@ -5,7 +5,8 @@
 use anyhow::Result;
 use rotrack::eval::{evaluate_sequence, BenchmarkChoice, SequenceInput};
 use rotrack::pipeline::{run_sequence, PipelineConfig, RunOptions};
-use rotrack_tests::{config, shared_or_skip};
+use rotrack_testkit::shared_or_skip;
+use rotrack_tests::config;
 
 /// HOTA (0..100) and motion failures of a config on the sequence.
 fn hota(name: &str, seq: &std::path::Path, out: &std::path::Path) -> Result<(f64, u64)> {

@@ -7,7 +7,8 @@ use std::path::Path;
 
 use rotrack::io::mot::format_result;
 use rotrack::pipeline::{run_sequence, PipelineConfig, RunOptions};
-use rotrack_tests::{config, read_result_rows, shared_or_skip, ResultRow};
+use rotrack_testkit::shared_or_skip;
+use rotrack_tests::{config, read_result_rows, ResultRow};
 
 const MOT15: [&str; 4] = ["TUD-Campus", "TUD-Stadtmitte", "PETS09-S2L1", "KITTI-17"];
 const TOL: f64 = 1e-3;

@@ -15,7 +15,7 @@
 //! 0.15 m median. `examples/occlusion_eval.rs` gives the full tables (BENCHMARKS.md).
 
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use rotrack::core::{OcclusionDetector, PointSource, Segmenter};
 use rotrack::infer::BackendLoader;
@@ -266,17 +266,14 @@ fn asynchronous_segmentation_keeps_the_3d_accuracy_and_is_reproducible() -> anyh
 
 /// `../shared/models/mobilesam` when it and ONNX Runtime are there; prints `SKIP:` otherwise.
 fn mobilesam_dir() -> Option<PathBuf> {
-    let shared = std::env::var_os("ROTRACK_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared"));
+    let shared = rotrack_testkit::shared_files_or_skip(
+        "MobileSAM occlusion",
+        &[
+            "models/mobilesam/encoder.onnx",
+            "models/mobilesam/decoder.onnx",
+        ],
+    )?;
     let dir = shared.join("models/mobilesam");
-    if !(dir.join("encoder.onnx").is_file() && dir.join("decoder.onnx").is_file()) {
-        rotrack::core::skip!(
-            "MobileSAM models not found under {} (set ROTRACK_SHARED)",
-            dir.display()
-        );
-        return None;
-    }
     if std::env::var_os("ORT_DYLIB_PATH").is_none() {
         rotrack::core::skip!("ORT_DYLIB_PATH is not set (see scripts/install-ort.sh)");
         return None;

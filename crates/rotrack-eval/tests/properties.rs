@@ -1,8 +1,6 @@
 //! Property tests: perfect tracker, an id swap, empty results and empty ground truth, and random
 //! inputs that must not panic and must keep the counting identities.
 
-use std::path::Path;
-
 use rotrack_eval::{
     evaluate_sequence, read_rows, BenchmarkChoice, BoxRow, FileKind, Scores, SequenceEval,
     SequenceInput,
@@ -67,12 +65,12 @@ fn perfect_tracker_scores_100() {
 
 #[test]
 fn perfect_tracker_on_tud_ground_truth_scores_100() {
-    let gt_file = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/testdata/mot15/TUD-Stadtmitte/gt/gt.txt");
-    if !gt_file.is_file() {
-        rotrack_core::skip!("{} not found", gt_file.display());
+    const GT: &str = "testdata/mot15/TUD-Stadtmitte/gt/gt.txt";
+    let Some(shared) = rotrack_testkit::shared_files_or_skip("perfect tracker on TUD", &[GT])
+    else {
         return;
-    }
+    };
+    let gt_file = shared.join(GT);
     let gt = read_rows(&gt_file, FileKind::GroundTruth, Some(179)).unwrap();
     // Results carry no class column (this gt's column 8 holds world coordinates).
     let results: Vec<BoxRow> = gt

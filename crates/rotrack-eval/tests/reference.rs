@@ -10,16 +10,8 @@ use rotrack_eval::{
 };
 
 fn testdata() -> Option<PathBuf> {
-    let dir = std::env::var_os("ROTRACK_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"))
-        .join("testdata");
-    if dir.join("mot15").is_dir() {
-        Some(dir)
-    } else {
-        rotrack_core::skip!("{} not found (set ROTRACK_SHARED)", dir.display());
-        None
-    }
+    rotrack_testkit::shared_files_or_skip("MOT15 reference scores", &["testdata/mot15"])
+        .map(|d| d.join("testdata"))
 }
 
 const TOL: f64 = 0.001;

@@ -606,14 +606,12 @@ mod tests {
             ]
         );
         // When the shared cache is here, its files verify against the catalogue.
-        let shared = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/models");
-        let shared = std::env::var_os("ROTRACK_SHARED")
-            .map(|s| PathBuf::from(s).join("models"))
-            .unwrap_or(shared);
-        if !shared.join("yolox_nano.onnx").is_file() {
-            eprintln!("SKIP: shared models not found at {}", shared.display());
+        let Some(shared) =
+            rotrack_testkit::shared_files_or_skip("model catalogue", &["models/yolox_nano.onnx"])
+        else {
             return;
-        }
+        };
+        let shared = shared.join("models");
         for e in catalogue() {
             let p = shared.join(&e.name);
             verify(&p, &e.accepted()).unwrap();

@@ -22,7 +22,10 @@ def repo() -> pathlib.Path:
 def shared() -> pathlib.Path:
     root = pathlib.Path(os.environ.get("ROTRACK_SHARED", REPO.parent / "shared"))
     if not (root / "testdata" / "mot15").is_dir():
-        pytest.skip(f"SKIP: shared test data not found at {root} (set ROTRACK_SHARED)")
+        reason = f"shared test data not found at {root} (set ROTRACK_SHARED)"
+        if os.environ.get("ROTRACK_REQUIRE_SHARED") == "1":
+            pytest.fail(f"{reason} (ROTRACK_REQUIRE_SHARED=1: missing shared data is a failure)")
+        pytest.skip(f"SKIP: {reason}")
     return root
 
 

@@ -3,7 +3,7 @@
 //!
 //! `cargo bench -p rotrack-assoc-byte --bench bench_tracker`
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use divan::Bencher;
 use rotrack_assoc_byte::{ByteAssociator, ByteConfig};
@@ -96,18 +96,14 @@ fn update_one_frame(bencher: Bencher, n: usize) {
 }
 
 fn shared_mot15() -> Option<PathBuf> {
-    let d = std::env::var_os("ROTRACK_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"))
-        .join("testdata/mot15");
-    d.is_dir().then_some(d)
+    rotrack_testkit::shared_files_or_skip("mot15_sequence", &["testdata/mot15"])
+        .map(|d| d.join("testdata/mot15"))
 }
 
 /// A whole MOT15 sequence through the tracker (detections preloaded).
 #[divan::bench(args = ["TUD-Campus", "TUD-Stadtmitte", "PETS09-S2L1", "KITTI-17"])]
 fn mot15_sequence(bencher: Bencher, seq: &str) {
     let Some(dir) = shared_mot15() else {
-        rotrack_core::skip!("mot15_sequence: shared test data not found");
         return;
     };
     let frames =

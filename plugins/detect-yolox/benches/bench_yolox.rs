@@ -7,7 +7,7 @@
 //! Needs `../shared/models/yolox_nano.onnx` and `astronaut.png` (or `ROTRACK_SHARED`); the `ort` cases
 //! need `ORT_DYLIB_PATH`. Missing inputs skip a case with a printed reason.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::OnceLock;
 
 use divan::Bencher;
@@ -23,10 +23,7 @@ fn main() {
 }
 
 fn shared() -> Option<PathBuf> {
-    let dir = std::env::var_os("ROTRACK_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
-    dir.join("models/yolox_nano.onnx").is_file().then_some(dir)
+    rotrack_testkit::shared_files_or_skip("bench_yolox", &["models/yolox_nano.onnx"])
 }
 
 /// A 640x480 frame: the astronaut photo (cropped to 480 rows) on the left of a grey canvas.

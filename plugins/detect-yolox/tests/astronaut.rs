@@ -18,20 +18,10 @@ use rotrack_infer_tract::{TractConfig, TractLoader};
 const YOLOX_SHA256: &str = "695e750a5d5754bb5a8d5325643b59282191a7e7a564e435a415fd3c578eab14";
 
 fn shared() -> Option<PathBuf> {
-    let dir = std::env::var_os("ROTRACK_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
-    if dir.join("models/yolox_nano.onnx").is_file()
-        && dir.join("testdata/images/astronaut.png").is_file()
-    {
-        Some(dir)
-    } else {
-        eprintln!(
-            "SKIP: shared models/test images not found at {} (set ROTRACK_SHARED)",
-            dir.display()
-        );
-        None
-    }
+    rotrack_testkit::shared_files_or_skip(
+        "YOLOX on the astronaut",
+        &["models/yolox_nano.onnx", "testdata/images/astronaut.png"],
+    )
 }
 
 fn yolox_path(shared: &Path) -> PathBuf {
@@ -268,11 +258,12 @@ fn a_model_with_the_wrong_signature_is_refused() -> anyhow::Result<()> {
     let Some(shared) = shared() else {
         return Ok(());
     };
-    let decoder = shared.join("models/mobilesam/decoder.onnx");
-    if !decoder.is_file() {
-        eprintln!("SKIP: {} not found", decoder.display());
+    if rotrack_testkit::shared_files_or_skip("wrong signature", &["models/mobilesam/decoder.onnx"])
+        .is_none()
+    {
         return Ok(());
     }
+    let decoder = shared.join("models/mobilesam/decoder.onnx");
     let e = YoloxDetector::new(tract(&decoder)?, None, &[], 0.1, 0.45).unwrap_err();
     assert!(matches!(e, YoloxError::Signature(_)), "{e}");
     assert!(e.to_string().contains("image_embeddings"), "{e}");

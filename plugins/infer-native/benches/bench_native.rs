@@ -4,7 +4,7 @@
 //! `cargo bench -p rotrack-infer-native --bench bench_native` (needs `../shared/models` or
 //! `ROTRACK_SHARED`; prints a SKIP line otherwise).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use divan::Bencher;
 use rotrack_infer::{BackendLoader, Tensor};
@@ -15,17 +15,13 @@ fn main() {
 }
 
 fn model() -> Option<PathBuf> {
-    let p = std::env::var_os("ROTRACK_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"))
-        .join("models/yolox_nano.onnx");
-    p.is_file().then_some(p)
+    rotrack_testkit::shared_files_or_skip("yolox_nano_416", &["models/yolox_nano.onnx"])
+        .map(|d| d.join("models/yolox_nano.onnx"))
 }
 
 #[divan::bench(args = [1, 2], sample_count = 30, sample_size = 1)]
 fn yolox_nano_416(bencher: Bencher, threads: usize) {
     let Some(model) = model() else {
-        eprintln!("SKIP yolox_nano_416: ../shared/models/yolox_nano.onnx not found");
         return;
     };
     let mut net = NativeLoader::new(NativeConfig { threads })

@@ -17,19 +17,8 @@ use rotrack_infer_tract::{TractConfig, TractLoader};
 use tract_onnx::pb;
 
 fn models() -> Option<PathBuf> {
-    let dir = std::env::var_os("ROTRACK_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"))
-        .join("models");
-    if dir.join("yolox_nano.onnx").is_file() {
-        Some(dir)
-    } else {
-        eprintln!(
-            "SKIP: shared models not found at {} (set ROTRACK_SHARED)",
-            dir.display()
-        );
-        None
-    }
+    rotrack_testkit::shared_files_or_skip("shared-model tests", &["models/yolox_nano.onnx"])
+        .map(|d| d.join("models"))
 }
 
 fn native(threads: usize) -> NativeLoader {

@@ -1,26 +1,15 @@
 //! The tract backend on the shared models: signatures, a run, and load errors.
 //! Skipped with a printed reason when `../shared/models` is absent.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use rotrack_core::registry::BuildContext;
 use rotrack_infer::{load_backend, BackendLoader, InferError, Tensor};
 use rotrack_infer_tract::{TractConfig, TractLoader};
 
 fn models() -> Option<PathBuf> {
-    let dir = std::env::var_os("ROTRACK_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"))
-        .join("models");
-    if dir.join("yolox_nano.onnx").is_file() {
-        Some(dir)
-    } else {
-        eprintln!(
-            "SKIP: shared models not found at {} (set ROTRACK_SHARED)",
-            dir.display()
-        );
-        None
-    }
+    rotrack_testkit::shared_files_or_skip("shared-model tests", &["models/yolox_nano.onnx"])
+        .map(|d| d.join("models"))
 }
 
 fn loader() -> TractLoader {

@@ -16,18 +16,7 @@ fn main() {
 }
 
 fn shared() -> Option<PathBuf> {
-    let dir = std::env::var_os("ROTRACK_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
-    if dir.join("models/mobilesam/encoder.onnx").is_file() {
-        Some(dir)
-    } else {
-        rotrack_core::skip!(
-            "MobileSAM models not found under {} (set ROTRACK_SHARED)",
-            dir.display()
-        );
-        None
-    }
+    rotrack_testkit::shared_files_or_skip("bench_mobilesam", &["models/mobilesam/encoder.onnx"])
 }
 
 fn image(shared: &Path) -> ColorImage {

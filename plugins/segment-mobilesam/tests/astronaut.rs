@@ -22,23 +22,14 @@ const REFERENCE_AREA: f64 = 106_900.0;
 const REFERENCE_BBOX: [u32; 4] = [17, 17, 359, 512];
 
 fn shared() -> Option<PathBuf> {
-    let dir = std::env::var_os("ROTRACK_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
-    let needed = [
-        "models/mobilesam/encoder.onnx",
-        "models/mobilesam/decoder.onnx",
-        "testdata/images/astronaut.png",
-    ];
-    if needed.iter().all(|f| dir.join(f).is_file()) {
-        Some(dir)
-    } else {
-        rotrack_core::skip!(
-            "MobileSAM models or astronaut.png not found under {} (set ROTRACK_SHARED)",
-            dir.display()
-        );
-        None
-    }
+    rotrack_testkit::shared_files_or_skip(
+        "MobileSAM on the astronaut",
+        &[
+            "models/mobilesam/encoder.onnx",
+            "models/mobilesam/decoder.onnx",
+            "testdata/images/astronaut.png",
+        ],
+    )
 }
 
 fn model(shared: &Path, name: &str, sha: &str) -> PathBuf {
