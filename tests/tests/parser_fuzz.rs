@@ -8,37 +8,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
 use rotrack::pipeline::{Pipeline, PipelineConfig};
-
-/// A fixed-seed linear congruential generator.
-struct Lcg(u64);
-
-impl Lcg {
-    fn next(&mut self, n: usize) -> usize {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 33) as usize) % n.max(1)
-    }
-}
-
-const ALPHABET: &[u8] = b"0123456789.,-+e=[]{}\"'#\n _abckindstrue";
-
-/// One mutation of `text`: a replaced byte, a deleted byte or a truncation.
-fn mutate(text: &str, rng: &mut Lcg) -> String {
-    let mut b = text.as_bytes().to_vec();
-    match rng.next(3) {
-        0 => {
-            let i = rng.next(b.len());
-            b[i] = ALPHABET[rng.next(ALPHABET.len())];
-        }
-        1 => {
-            b.remove(rng.next(b.len()));
-        }
-        _ => b.truncate(rng.next(b.len())),
-    }
-    String::from_utf8_lossy(&b).into_owned()
-}
+use rotrack_testkit::{mutate, Lcg};
 
 #[test]
 fn mutated_configs_never_panic() {
@@ -116,7 +86,7 @@ fn mutated_det_files_never_panic() {
 /// Up to three mutations of `text`.
 fn mutate_some(text: &str, rng: &mut Lcg) -> String {
     let mut m = text.to_string();
-    for _ in 0..=rng.next(3) {
+    for _ in 0..=rng.below(3) {
         if !m.is_empty() {
             m = mutate(&m, rng);
         }

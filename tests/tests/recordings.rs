@@ -12,14 +12,8 @@ use rotrack::io::recording::{
 };
 use rotrack::pipeline::{run_sequence, PipelineConfig, RunOptions};
 use rotrack_ablation::calibrate::{calibrate_sequence, CalibrationOptions};
+use rotrack_testkit::scratch;
 use rotrack_tests::{config, sim_sequence};
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rotrack-recordings-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 fn write_as(seq: &Path, format: RecordingFormat, ext: &str) -> PathBuf {
     let out = seq.with_extension(ext);
@@ -58,7 +52,7 @@ fn results_text(cfg: &PipelineConfig, seq: &Path, dir: &Path, tag: &str) -> (Str
 
 #[test]
 fn folder_mcap_and_bag_give_identical_results_points_and_calibration() {
-    let dir = scratch("roundtrip");
+    let dir = scratch("recordings-roundtrip");
     let seq = sim_sequence(&dir, rotrack_sim::embedded::OCCLUSION, "SIM-01", 7, 40).unwrap();
     let mcap = write_as(&seq, RecordingFormat::Mcap, "mcap");
     let bag = write_as(&seq, RecordingFormat::Bag, "bag");
@@ -207,7 +201,7 @@ fn open_err(path: &Path, o: &SourceOptions) -> String {
 
 #[test]
 fn bad_recordings_are_errors_naming_file_topic_and_message() {
-    let dir = scratch("bad");
+    let dir = scratch("recordings-bad");
     let good = dir.join("good.mcap");
     let mut t = Tiny::new(&good);
     for k in 0..5 {

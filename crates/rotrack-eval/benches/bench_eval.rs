@@ -5,6 +5,8 @@
 
 use std::sync::LazyLock;
 
+use rotrack_testkit::Lcg;
+
 use rotrack_eval::clear::eval_clear;
 use rotrack_eval::hota::eval_hota;
 use rotrack_eval::identity::eval_identity;
@@ -28,17 +30,6 @@ fn main() {
 
 const FRAMES: u32 = 1000;
 const OBJECTS: u64 = 40;
-
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
 
 fn synthetic() -> SequenceInput {
     let mut rng = Lcg(42);
@@ -64,7 +55,7 @@ fn synthetic() -> SequenceInput {
                 } else {
                     id * 10
                 };
-                let j = |r: &mut Lcg| 6.0 * (r.next() - 0.5);
+                let j = |r: &mut Lcg| 6.0 * (r.unit() - 0.5);
                 res.push(BoxRow::new(
                     f,
                     tid,
@@ -81,7 +72,7 @@ fn synthetic() -> SequenceInput {
             res.push(BoxRow::new(
                 f,
                 900_000 + k,
-                [1900.0 * rng.next(), 1000.0 * rng.next(), 40.0, 100.0],
+                [1900.0 * rng.unit(), 1000.0 * rng.unit(), 40.0, 100.0],
             ));
         }
     }

@@ -5,6 +5,7 @@ use rotrack_eval::{
     evaluate_sequence, read_rows, BenchmarkChoice, BoxRow, FileKind, Scores, SequenceEval,
     SequenceInput,
 };
+use rotrack_testkit::Lcg;
 
 fn eval(gt: Vec<BoxRow>, results: Vec<BoxRow>, frames: u32) -> Scores {
     let input = SequenceInput::new("synthetic", frames, gt, results).expect("valid rows");
@@ -189,37 +190,25 @@ fn combined_of_one_sequence_equals_it() {
     }
 }
 
-/// A small deterministic generator, so the test needs no dependency.
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 fn random_rows(rng: &mut Lcg, frames: u32, ids: u64, p: f64) -> Vec<BoxRow> {
     let mut rows = Vec::new();
     for f in 1..=frames {
         for id in 0..ids {
-            if rng.next() < p {
+            if rng.unit() < p {
                 // Boxes cluster so that they overlap often; some have zero size.
-                let w = if rng.next() < 0.05 {
+                let w = if rng.unit() < 0.05 {
                     0.0
                 } else {
-                    5.0 + 40.0 * rng.next()
+                    5.0 + 40.0 * rng.unit()
                 };
                 rows.push(BoxRow::new(
                     f,
                     id,
                     [
-                        100.0 * rng.next(),
-                        60.0 * rng.next(),
+                        100.0 * rng.unit(),
+                        60.0 * rng.unit(),
                         w,
-                        10.0 + 50.0 * rng.next(),
+                        10.0 + 50.0 * rng.unit(),
                     ],
                 ));
             }
@@ -234,7 +223,7 @@ fn random_inputs_keep_the_counting_identities() {
     let mut all = Vec::new();
     for case in 0..40 {
         let frames = 1 + (case % 13) as u32 * 3;
-        let (p_gt, p_res) = (0.3 + 0.6 * rng.next(), 0.3 + 0.6 * rng.next());
+        let (p_gt, p_res) = (0.3 + 0.6 * rng.unit(), 0.3 + 0.6 * rng.unit());
         let gt = random_rows(&mut rng, frames, 1 + case % 9, p_gt);
         let res = random_rows(&mut rng, frames, 1 + (case * 7) % 11, p_res);
         let (g, t) = (gt.len() as u64, res.len() as u64);

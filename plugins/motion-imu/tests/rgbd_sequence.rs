@@ -13,6 +13,7 @@ use rotrack_io::FrameSource;
 use rotrack_motion_imu::{exp_so3, mat_mul, rotation_homography, transpose, Mat3};
 use rotrack_pipeline::motion::WarpSmoother;
 use rotrack_pipeline::PipelineConfig;
+use rotrack_testkit::scratch;
 
 const FPS: f64 = 30.0;
 const OFFSET: f64 = 0.03;
@@ -37,12 +38,6 @@ fn true_rotation(t0: f64, t1: f64) -> Mat3 {
         r = mat_mul(&r, &exp_so3(&w.map(|x| x * dt)));
     }
     r
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rotrack-motion-imu-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
 }
 
 /// Writes 20 frames with a 200 Hz IMU whose clock runs 30 ms ahead of the camera's.
@@ -103,7 +98,7 @@ fn max_error(warp: &Warp, truth: &Warp) -> f64 {
 #[test]
 fn rotation_model_on_a_written_sequence_matches_gt_rotation() -> Result<()> {
     rotrack_motion_imu::link();
-    let dir = scratch("rotation");
+    let dir = scratch("motion-imu-rotation");
     let camera = write_sequence(&dir)?;
     let truth = read_rotations(&dir.join("gt/rotation.csv"))?;
     let ctx = BuildContext::new("<test>");
@@ -150,7 +145,7 @@ fn paper_config_with_savgol_smoother_builds_and_runs() -> Result<()> {
     let smoother = ctx.build::<dyn Smoother>(&table("smoother")?, "motion.smoother")?;
     let mut smoother = WarpSmoother::new(smoother);
 
-    let dir = scratch("paper");
+    let dir = scratch("motion-imu-paper");
     write_sequence(&dir)?;
     let mut seq = RgbdSequence::open(&dir)?;
     let mut moved = 0;

@@ -862,18 +862,7 @@ mod tests {
         assert_eq!(s.flush().len(), 500);
     }
 
-    /// A fixed-seed linear congruential generator.
-    struct Lcg(u64);
-
-    impl Lcg {
-        fn below(&mut self, n: usize) -> usize {
-            self.0 = self
-                .0
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((self.0 >> 33) as usize) % n.max(1)
-        }
-    }
+    use rotrack_testkit::Lcg;
 
     #[test]
     fn mutated_configs_never_panic() {
