@@ -473,3 +473,194 @@ impl Tracker {
         self.view_slots().map(|s| self.track(s))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The life cycle driven through the real tracker with hand-made detections and assignments
+    //! (the associator's part is played by the test: which track id takes which detection).
+
+    use super::*;
+    use rotrack_core::{AssociationStage, Match};
+
+    const A: (f64, f64) = (100.0, 100.0);
+    const B: (f64, f64) = (400.0, 300.0);
+
+    fn det_at(at: (f64, f64), score: f64) -> Detection {
+        Detection::new(BBox::from_tlwh(at.0, at.1, 40.0, 80.0), score)
+    }
+
+    /// One frame: predict, then the assignment `pairs` (track id, detection index); every other
+    /// track is unmatched and every other detection may start a track. Returns the reported ids.
+    fn step(tr: &mut Tracker, dets: &[Detection], pairs: &[(u64, usize)]) -> Vec<u64> {
+        tr.predict();
+        let views = tr.views();
+        let mut matches = Vec::new();
+        for &(id, d) in pairs {
+            let track = views
+                .iter()
+                .position(|v| v.id == id)
+                .unwrap_or_else(|| panic!("track {id} is not offered to the associator"));
+            matches.push(Match {
+                track,
+                detection: d,
+                stage: AssociationStage::First,
+            });
+        }
+        let assignment = Assignment {
+            unmatched_tracks: (0..views.len())
+                .filter(|i| !matches.iter().any(|m| m.track == *i))
+                .collect(),
+            unmatched_detections: (0..dets.len())
+                .filter(|d| !pairs.iter().any(|p| p.1 == *d))
+                .collect(),
+            matches,
+        };
+        let frame = tr.frame_id();
+        tr.update(frame, dets, &assignment)
+            .iter()
+            .map(|o| o.id)
+            .collect()
+    }
+
+    fn state_of(tr: &Tracker, id: u64) -> Option<(TrackState, bool)> {
+        tr.tracks()
+            .find(|t| t.id == id)
+            .map(|t| (t.state, t.confirmed))
+    }
+
+    #[test]
+    fn the_lost_buffer_scales_with_the_frame_rate() {
+        let cfg = TrackerConfig::default();
+        assert_eq!(Tracker::new(cfg.clone(), 30.0).max_time_lost(), 30);
+        assert_eq!(Tracker::new(cfg.clone(), 15.0).max_time_lost(), 15);
+        assert_eq!(Tracker::new(cfg.clone(), 60.0).max_time_lost(), 60);
+        let cfg = TrackerConfig {
+            track_buffer: 20,
+            ..cfg
+        };
+        // 25 / 30 · 20 = 16.7, truncated.
+        assert_eq!(Tracker::new(cfg, 25.0).max_time_lost(), 16);
+    }
+
+    #[test]
+    fn frame_one_tracks_are_confirmed_at_once_later_ones_on_their_second_frame() {
+        let mut tr = Tracker::new(TrackerConfig::default(), 30.0);
+        // Frame 1: a confident detection starts a confirmed track, reported at once; a weak one
+        // (below new_track_thresh) starts nothing.
+        assert_eq!(step(&mut tr, &[det_at(A, 0.9), det_at(B, 0.5)], &[]), [1]);
+        assert_eq!(state_of(&tr, 1), Some((TrackState::Tracked, true)));
+        assert_eq!(tr.tracks().count(), 1);
+        // Frame 2: a new detection starts an unconfirmed track, not reported by default...
+        let dets = [det_at(A, 0.9), det_at(B, 0.9)];
+        assert_eq!(step(&mut tr, &dets, &[(1, 0)]), [1]);
+        assert_eq!(state_of(&tr, 2), Some((TrackState::Tracked, false)));
+        // ... and confirmed (reported, same id) when matched on the next frame.
+        assert_eq!(step(&mut tr, &dets, &[(1, 0), (2, 1)]), [1, 2]);
+        assert_eq!(state_of(&tr, 2), Some((TrackState::Tracked, true)));
+        let t2 = tr.tracks().find(|t| t.id == 2).unwrap();
+        assert_eq!((t2.start_frame, t2.frame_id, t2.tracklet_len), (2, 3, 1));
+    }
+
+    #[test]
+    fn unconfirmed_tracks_are_reported_only_under_the_tracked_policy_and_removed_when_missed() {
+        let cfg = TrackerConfig {
+            output: OutputPolicy::Tracked,
+            ..TrackerConfig::default()
+        };
+        let mut tr = Tracker::new(cfg, 30.0);
+        assert_eq!(step(&mut tr, &[], &[]), Vec::<u64>::new());
+        // Frame 2: unconfirmed, but the Tracked policy reports it.
+        assert_eq!(step(&mut tr, &[det_at(A, 0.9)], &[]), [1]);
+        assert_eq!(state_of(&tr, 1), Some((TrackState::Tracked, false)));
+        // Missed on its second frame: removed outright, not lost.
+        assert_eq!(step(&mut tr, &[], &[]), Vec::<u64>::new());
+        assert_eq!(state_of(&tr, 1), None);
+        assert_eq!(tr.tracks().count(), 0);
+    }
+
+    #[test]
+    fn a_missed_track_is_lost_until_the_scaled_buffer_runs_out_then_removed() {
+        // 15 fps: the 30-frame buffer becomes 15 frames.
+        let mut tr = Tracker::new(TrackerConfig::default(), 15.0);
+        assert_eq!(step(&mut tr, &[det_at(A, 0.9)], &[]), [1]);
+        for frame in 2..=16 {
+            assert_eq!(step(&mut tr, &[], &[]), Vec::<u64>::new(), "frame {frame}");
+            assert_eq!(
+                state_of(&tr, 1),
+                Some((TrackState::Lost, true)),
+                "frame {frame}"
+            );
+        }
+        // Frame 17: 17 - 1 = 16 frames since the last match > 15: removed.
+        step(&mut tr, &[], &[]);
+        assert_eq!(state_of(&tr, 1), None);
+        assert_eq!(tr.tracks().count(), 0);
+
+        // At 60 fps the same track survives those frames.
+        let mut tr = Tracker::new(TrackerConfig::default(), 60.0);
+        step(&mut tr, &[det_at(A, 0.9)], &[]);
+        for _ in 2..=61 {
+            step(&mut tr, &[], &[]);
+        }
+        assert_eq!(state_of(&tr, 1), Some((TrackState::Lost, true)));
+        step(&mut tr, &[], &[]);
+        assert_eq!(state_of(&tr, 1), None);
+    }
+
+    #[test]
+    fn a_lost_track_is_reactivated_with_its_id() {
+        let mut tr = Tracker::new(TrackerConfig::default(), 30.0);
+        step(&mut tr, &[det_at(A, 0.9)], &[]);
+        step(&mut tr, &[det_at(A, 0.9)], &[(1, 0)]);
+        for _ in 0..3 {
+            assert_eq!(step(&mut tr, &[], &[]), Vec::<u64>::new());
+        }
+        assert_eq!(state_of(&tr, 1), Some((TrackState::Lost, true)));
+        // Frame 6: re-found.
+        assert_eq!(step(&mut tr, &[det_at(A, 0.9)], &[(1, 0)]), [1]);
+        let t = tr.tracks().find(|t| t.id == 1).unwrap();
+        assert_eq!(
+            (t.state, t.confirmed, t.frame_id, t.tracklet_len),
+            (TrackState::Tracked, true, 6, 0)
+        );
+        assert_eq!(tr.tracks().count(), 1);
+        // Back in the tracked list: matched again, its tracklet grows.
+        step(&mut tr, &[det_at(A, 0.9)], &[(1, 0)]);
+        assert_eq!(tr.tracks().find(|t| t.id == 1).unwrap().tracklet_len, 1);
+    }
+
+    #[test]
+    fn of_a_tracked_and_a_lost_duplicate_the_shorter_lived_one_goes() {
+        // A new (tracked, unconfirmed) track on top of an older lost one: the new one is dropped.
+        let mut tr = Tracker::new(TrackerConfig::default(), 30.0);
+        step(&mut tr, &[det_at(A, 0.9)], &[]);
+        for _ in 2..=5 {
+            step(&mut tr, &[det_at(A, 0.9)], &[(1, 0)]);
+        }
+        // Frame 6: track 1 is missed and lost; the detection starts track 2 in the same place.
+        step(&mut tr, &[det_at(A, 0.9)], &[]);
+        assert_eq!(state_of(&tr, 1), Some((TrackState::Lost, true)));
+        assert_eq!(state_of(&tr, 2), None, "the younger duplicate was kept");
+        assert_eq!(tr.tracks().count(), 1);
+
+        // An older tracked track on top of a younger lost one: the lost one is dropped.
+        let mut tr = Tracker::new(TrackerConfig::default(), 30.0);
+        let twins = [det_at(B, 0.9), det_at(B, 0.9)];
+        assert_eq!(step(&mut tr, &twins, &[]), [1, 2]);
+        // Frame 2: 1 is matched (age 1), 2 is missed (lost, age 0) in the same place.
+        assert_eq!(step(&mut tr, &twins[..1], &[(1, 0)]), [1]);
+        assert_eq!(state_of(&tr, 1), Some((TrackState::Tracked, true)));
+        assert_eq!(
+            state_of(&tr, 2),
+            None,
+            "the younger lost duplicate was kept"
+        );
+
+        // Far apart, a tracked and a lost track are no duplicates.
+        let mut tr = Tracker::new(TrackerConfig::default(), 30.0);
+        step(&mut tr, &[det_at(A, 0.9), det_at(B, 0.9)], &[]);
+        step(&mut tr, &[det_at(A, 0.9)], &[(1, 0)]);
+        assert_eq!(state_of(&tr, 1), Some((TrackState::Tracked, true)));
+        assert_eq!(state_of(&tr, 2), Some((TrackState::Lost, true)));
+    }
+}
