@@ -26,6 +26,7 @@ impl std::error::Error for Interrupted {}
 extern "C" fn on_sigint(_: libc::c_int) {
     // Only async-signal-safe calls here: an atomic swap and `_exit`.
     if STOP.swap(true, Ordering::SeqCst) {
+        // SAFETY: `_exit` is async-signal-safe and takes any status; it does not return.
         unsafe { libc::_exit(i32::from(INTERRUPTED_STATUS)) };
     }
 }

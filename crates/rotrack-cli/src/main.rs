@@ -2,6 +2,9 @@
 //!
 //! Each subcommand lives in its own module under `cmd/` with an `Args` struct and a `run` function.
 
+#![deny(unsafe_op_in_unsafe_fn)]
+#![warn(clippy::undocumented_unsafe_blocks)]
+
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};

@@ -33,6 +33,9 @@
 //!
 //! This crate has no config keys; the plugins own theirs (and state their ranges).
 
+#![deny(unsafe_op_in_unsafe_fn)]
+#![warn(clippy::undocumented_unsafe_blocks)]
+
 pub mod cmc;
 pub mod corners;
 pub mod filter;

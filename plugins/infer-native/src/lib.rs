@@ -44,6 +44,9 @@
 //! - for the whole process: the environment variable `ROTRACK_NATIVE_PORTABLE=1` ([`PORTABLE_ENV`];
 //!   `1`, `true`, `yes` or `on`), read once, at the first backend load.
 
+#![deny(unsafe_op_in_unsafe_fn)]
+#![warn(clippy::undocumented_unsafe_blocks)]
+
 mod isa;
 mod kernels;
 mod onnx;

@@ -291,7 +291,7 @@ mod avx512 {
         bias: &[f32],
     ) {
         let m = masks(cols);
-        // SAFETY (whole body): the caller guarantees the ranges; masked lanes are not touched.
+        // SAFETY: (whole body) the caller guarantees the ranges; masked lanes are not touched.
         unsafe {
             let mut acc = [[_mm512_setzero_ps(); 4]; R];
             for ci in 0..k {
@@ -519,6 +519,7 @@ mod speed {
                         std::hint::black_box(&junk);
                     }
                     let t = std::time::Instant::now();
+                    // SAFETY: `x` holds `k x n` and `y` `cout x n` values (both with stride `n`), distinct.
                     unsafe {
                         product(
                             Isa::detect(),

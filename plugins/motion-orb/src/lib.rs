@@ -37,6 +37,9 @@
 //! value and the range. The upper bounds keep memory and time per frame bounded (a Gaussian kernel
 //! of `blur_ksize` taps, matching at most `max_keypoints` keypoints against as many).
 
+#![deny(unsafe_op_in_unsafe_fn)]
+#![warn(clippy::undocumented_unsafe_blocks)]
+
 mod brief;
 mod fast;
 

@@ -346,19 +346,23 @@ mod dw512 {
         load: impl Fn(*const f32, usize, usize) -> __m512,
     ) -> [[__m512; NV]; NR] {
         let g = &d.g;
-        let mut a = [[_mm512_setzero_ps(); NV]; NR];
-        for ky in 0..g.kh {
-            for (kx, &(_, _, start)) in d.taps.iter().enumerate() {
-                let wk = wv[ky * g.kw + kx];
-                for (ar, rr) in a.iter_mut().zip(rows) {
-                    let p = rr[ky].wrapping_offset(col0 + start);
-                    for (v, acc) in ar.iter_mut().enumerate() {
-                        *acc = _mm512_fmadd_ps(wk, load(p, kx, v), *acc);
+        // SAFETY: (whole body) AVX-512F is available, as [`plane`]'s caller guarantees; the loads
+        // go through `load`, which reads only inside the row.
+        unsafe {
+            let mut a = [[_mm512_setzero_ps(); NV]; NR];
+            for ky in 0..g.kh {
+                for (kx, &(_, _, start)) in d.taps.iter().enumerate() {
+                    let wk = wv[ky * g.kw + kx];
+                    for (ar, rr) in a.iter_mut().zip(rows) {
+                        let p = rr[ky].wrapping_offset(col0 + start);
+                        for (v, acc) in ar.iter_mut().enumerate() {
+                            *acc = _mm512_fmadd_ps(wk, load(p, kx, v), *acc);
+                        }
                     }
                 }
             }
+            a
         }
-        a
     }
 
     /// Splits each row of `inp` (`ih` rows of `iw`) into even and odd columns, `[ih][2][per]`.

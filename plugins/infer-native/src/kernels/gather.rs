@@ -134,7 +134,7 @@ mod avx512 {
         dst: *mut f32,
         dst_stride: usize,
     ) {
-        // SAFETY (whole body): in range as the caller guarantees.
+        // SAFETY: (whole body) in range as the caller guarantees.
         unsafe {
             let mut a = [_mm512_setzero_ps(); 16];
             for (j, v) in a.iter_mut().enumerate() {
