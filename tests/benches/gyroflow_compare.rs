@@ -19,8 +19,7 @@
 //! `camera.toml` and `[imu] gyro_scale = [0.8, 0.8, 0.8]` there too, gyroflow with and without online estimation,
 //! and the final online estimates (truth: offset 0, scale 1).
 
-#[path = "../../crates/rotrack-imgproc/benches/support/eval.rs"]
-mod eval;
+use rotrack_testkit::eval;
 
 use std::path::{Path, PathBuf};
 
@@ -307,7 +306,10 @@ fn wrong_calibration(out: &Path, clean: &[Seq], pool: &rayon::ThreadPool) -> Res
                 };
                 let seq = owned.as_ref().unwrap_or(base);
                 let mut cfg = GyroflowConfig {
-                    model: rotrack_core::gyro::WarpModel::Rotation,
+                    gyro: rotrack_core::gyro::GyroModelConfig {
+                        model: rotrack_core::gyro::WarpModel::Rotation,
+                        ..Default::default()
+                    },
                     ..Default::default()
                 };
                 cfg.online.enabled = online;

@@ -1,12 +1,11 @@
 //! Property tests: perfect tracker, an id swap, empty results and empty ground truth, and random
 //! inputs that must not panic and must keep the counting identities.
 
-use std::path::Path;
-
 use rotrack_eval::{
     evaluate_sequence, read_rows, BenchmarkChoice, BoxRow, FileKind, Scores, SequenceEval,
     SequenceInput,
 };
+use rotrack_testkit::Lcg;
 
 fn eval(gt: Vec<BoxRow>, results: Vec<BoxRow>, frames: u32) -> Scores {
     let input = SequenceInput::new("synthetic", frames, gt, results).expect("valid rows");
@@ -67,12 +66,12 @@ fn perfect_tracker_scores_100() {
 
 #[test]
 fn perfect_tracker_on_tud_ground_truth_scores_100() {
-    let gt_file = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/testdata/mot15/TUD-Stadtmitte/gt/gt.txt");
-    if !gt_file.is_file() {
-        rotrack_core::skip!("{} not found", gt_file.display());
+    const GT: &str = "testdata/mot15/TUD-Stadtmitte/gt/gt.txt";
+    let Some(shared) = rotrack_testkit::shared_files_or_skip("perfect tracker on TUD", &[GT])
+    else {
         return;
-    }
+    };
+    let gt_file = shared.join(GT);
     let gt = read_rows(&gt_file, FileKind::GroundTruth, Some(179)).unwrap();
     // Results carry no class column (this gt's column 8 holds world coordinates).
     let results: Vec<BoxRow> = gt
@@ -191,37 +190,25 @@ fn combined_of_one_sequence_equals_it() {
     }
 }
 
-/// A small deterministic generator, so the test needs no dependency.
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 fn random_rows(rng: &mut Lcg, frames: u32, ids: u64, p: f64) -> Vec<BoxRow> {
     let mut rows = Vec::new();
     for f in 1..=frames {
         for id in 0..ids {
-            if rng.next() < p {
+            if rng.unit() < p {
                 // Boxes cluster so that they overlap often; some have zero size.
-                let w = if rng.next() < 0.05 {
+                let w = if rng.unit() < 0.05 {
                     0.0
                 } else {
-                    5.0 + 40.0 * rng.next()
+                    5.0 + 40.0 * rng.unit()
                 };
                 rows.push(BoxRow::new(
                     f,
                     id,
                     [
-                        100.0 * rng.next(),
-                        60.0 * rng.next(),
+                        100.0 * rng.unit(),
+                        60.0 * rng.unit(),
                         w,
-                        10.0 + 50.0 * rng.next(),
+                        10.0 + 50.0 * rng.unit(),
                     ],
                 ));
             }
@@ -236,7 +223,7 @@ fn random_inputs_keep_the_counting_identities() {
     let mut all = Vec::new();
     for case in 0..40 {
         let frames = 1 + (case % 13) as u32 * 3;
-        let (p_gt, p_res) = (0.3 + 0.6 * rng.next(), 0.3 + 0.6 * rng.next());
+        let (p_gt, p_res) = (0.3 + 0.6 * rng.unit(), 0.3 + 0.6 * rng.unit());
         let gt = random_rows(&mut rng, frames, 1 + case % 9, p_gt);
         let res = random_rows(&mut rng, frames, 1 + (case * 7) % 11, p_res);
         let (g, t) = (gt.len() as u64, res.len() as u64);

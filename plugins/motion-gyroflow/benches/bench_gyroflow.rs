@@ -4,8 +4,7 @@
 //! it prints the thread CPU time per frame over the whole sequence on one rayon thread.
 //! Run: `cargo bench -p rotrack-motion-gyroflow --bench bench_gyroflow`.
 
-#[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
-mod eval;
+use rotrack_testkit::eval;
 
 use std::path::Path;
 use std::sync::OnceLock;
@@ -54,7 +53,10 @@ fn seq() -> &'static Seq {
 
 fn make(model: WarpModel, online: bool) -> GyroflowMotion {
     let mut cfg = GyroflowConfig {
-        model,
+        gyro: rotrack_core::gyro::GyroModelConfig {
+            model,
+            ..Default::default()
+        },
         ..Default::default()
     };
     cfg.online.enabled = online;

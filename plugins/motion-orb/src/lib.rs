@@ -37,6 +37,9 @@
 //! value and the range. The upper bounds keep memory and time per frame bounded (a Gaussian kernel
 //! of `blur_ksize` taps, matching at most `max_keypoints` keypoints against as many).
 
+#![deny(unsafe_op_in_unsafe_fn)]
+#![warn(clippy::undocumented_unsafe_blocks)]
+
 mod brief;
 mod fast;
 
@@ -461,10 +464,9 @@ rotrack_core::register_component! {
 /// Referenced by the `rotrack` facade so that the linker keeps this crate's registration.
 pub fn link() {}
 
-// The plugins' test and bench harness (not part of any library).
+// The plugins' test and bench harness (the dev-only test kit).
 #[cfg(test)]
-#[path = "../../../crates/rotrack-imgproc/benches/support/eval.rs"]
-mod eval;
+use rotrack_testkit::eval;
 
 #[cfg(test)]
 mod tests {
