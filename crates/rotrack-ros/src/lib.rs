@@ -17,6 +17,7 @@ mod images;
 mod index;
 mod inspect;
 mod mcap_file;
+mod mcap_guard;
 mod source;
 mod tf_tree;
 mod topics;

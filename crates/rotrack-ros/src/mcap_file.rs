@@ -6,10 +6,14 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use mcap::read::{Options as ReadOptions, RawMessageStream, Summary};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use mcap::read::Summary;
+use mcap::sans_io::LinearReaderOptions;
 use rotrack_core::{Error, Result};
 
 use crate::container::{Container, RawMessage, Serialization, TopicInfo};
+use crate::mcap_guard::{self, Framing};
 
 /// An MCAP file opened for reading.
 pub struct McapContainer {
@@ -18,6 +22,8 @@ pub struct McapContainer {
     topics: Vec<TopicInfo>,
     /// Channel id to topic index.
     channel_topic: HashMap<u16, usize>,
+    /// The record framing as [`mcap_guard::walk`] found it when the file was opened.
+    framing: Framing,
 }
 
 impl std::fmt::Debug for McapContainer {
@@ -31,6 +37,90 @@ impl std::fmt::Debug for McapContainer {
 
 fn mcap_err(path: &Path, what: &str, e: mcap::McapError) -> Error {
     Error::recording(path, "", None, format!("{what}: {e}"))
+}
+
+fn framing_err(path: &Path, e: &mcap_guard::FramingError) -> Error {
+    Error::recording(path, "", None, format!("cannot read: {e}"))
+}
+
+/// Runs `f`, a call into the `mcap` crate, turning a panic into an error naming the file.
+///
+/// The crate parses untrusted bytes, and [`mcap_guard`] checks only the framing that is known to
+/// trip it (record lengths). Whatever panic is left in its parsing must not end the process that
+/// reads a recording (`rotrack inspect`, a tracker on a robot, the Python module): it becomes an
+/// error for this file, and the reader that panicked is not used again. The panic message is
+/// still printed by the panic hook.
+fn guarded<T>(path: &Path, f: impl FnOnce() -> T) -> Result<T> {
+    catch_unwind(AssertUnwindSafe(f)).map_err(|panic| {
+        let what = panic
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| panic.downcast_ref::<String>().cloned())
+            .unwrap_or_default();
+        Error::recording(
+            path,
+            "",
+            None,
+            format!("cannot read: the MCAP reader failed on this file ({what}); corrupt?"),
+        )
+    })
+}
+
+/// The messages of an MCAP file in file order, from the crate's streaming reader: handed only the
+/// bytes before the first record whose framing breaks, with a record length limit, every call
+/// [`guarded`]; after those bytes, the framing error. Ends after the first error.
+struct Messages<'a> {
+    reader: mcap::io::MessageReader<std::io::Cursor<&'a [u8]>>,
+    path: &'a Path,
+    framing: &'a Framing,
+    done: bool,
+}
+
+impl<'a> Messages<'a> {
+    /// Reads `map` (the whole file); `to_end_magic` requires the end magic, otherwise reading
+    /// ends at the data end record.
+    fn new(map: &'a [u8], path: &'a Path, framing: &'a Framing, to_end_magic: bool) -> Self {
+        let options = LinearReaderOptions::default()
+            .with_record_length_limit(framing.record_length_limit(map.len()))
+            .with_skip_end_magic(!to_end_magic)
+            .with_validate_chunk_crcs(true);
+        let bytes = &map[..framing.readable_len(map.len())];
+        Messages {
+            reader: mcap::io::MessageReader::new_with_options(std::io::Cursor::new(bytes), options),
+            path,
+            framing,
+            done: false,
+        }
+    }
+}
+
+impl Iterator for Messages<'_> {
+    type Item = Result<mcap::Message<'static>>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done {
+            return None;
+        }
+        let next = match guarded(self.path, || self.reader.next()) {
+            Ok(Some(Ok(m))) => Some(Ok(m)),
+            // The bytes end before the record at fault: that record is the reason.
+            Ok(Some(Err(mcap::McapError::UnexpectedEof))) | Ok(None)
+                if self.framing.error.is_some() =>
+            {
+                self.framing
+                    .error
+                    .as_ref()
+                    .map(|f| Err(framing_err(self.path, f)))
+            }
+            Ok(Some(Err(e))) => Some(Err(mcap_err(self.path, "cannot read", e))),
+            Ok(None) => None,
+            Err(e) => Some(Err(e)),
+        };
+        if !matches!(next, Some(Ok(_))) {
+            self.done = true;
+        }
+        next
+    }
 }
 
 /// The serialisation of an MCAP message encoding, when it is one this crate decodes.
@@ -58,15 +148,24 @@ impl McapContainer {
                 "not an MCAP file (it does not start with the MCAP magic bytes)",
             ));
         }
+        let framing = mcap_guard::walk(&map);
         let mut c = McapContainer {
             path: path.to_path_buf(),
             map,
             topics: Vec::new(),
             channel_topic: HashMap::new(),
+            framing,
         };
         // A summary that does not parse (a truncated file) is not fatal: the scan below reads
-        // the data section and reports where it breaks.
-        let summary = Summary::read(&c.map).ok().flatten();
+        // the data section and reports where it breaks. Nor is one whose framing breaks: the
+        // crate does not read it then.
+        let summary = match mcap_guard::check_summary(&c.map) {
+            Ok(true) => guarded(path, || Summary::read(&c.map))
+                .ok()
+                .and_then(|r| r.ok())
+                .flatten(),
+            Ok(false) | Err(_) => None,
+        };
         match summary {
             Some(s) if s.stats.is_some() => {
                 let counts = s.stats.as_ref().map(|st| &st.channel_message_counts);
@@ -105,7 +204,7 @@ impl McapContainer {
     }
 
     fn scan_channels(&mut self) -> Result<()> {
-        let (counts, channels) = scan(&self.map, &self.path)?;
+        let (counts, channels) = scan(&self.map, &self.path, &self.framing)?;
         for (id, (topic, ty, enc)) in channels {
             let n = counts.get(&id).copied().unwrap_or(0);
             self.add_channel(id, &topic, &ty, &enc, n);
@@ -118,27 +217,24 @@ type ChannelRow = (String, String, String);
 
 /// One pass over the messages: per-channel counts, and each channel's topic, schema name and
 /// message encoding.
-fn scan(map: &[u8], path: &Path) -> Result<(BTreeMap<u16, u64>, BTreeMap<u16, ChannelRow>)> {
-    let mut stream = RawMessageStream::new_with_options(
-        map,
-        ReadOptions::ValidateChunkCrcs | ReadOptions::IgnoreEndMagic,
-    )
-    .map_err(|e| mcap_err(path, "cannot read", e))?;
+fn scan(
+    map: &[u8],
+    path: &Path,
+    framing: &Framing,
+) -> Result<(BTreeMap<u16, u64>, BTreeMap<u16, ChannelRow>)> {
     let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
     let mut channels = BTreeMap::new();
-    while let Some(m) = stream.next() {
-        let m = m.map_err(|e| mcap_err(path, "cannot read", e))?;
-        let id = m.header.channel_id;
-        *counts.entry(id).or_default() += 1;
-        if let std::collections::btree_map::Entry::Vacant(v) = channels.entry(id) {
-            if let Some(ch) = stream.get_channel(id) {
-                v.insert((
-                    ch.topic.clone(),
-                    schema_name(&ch).to_string(),
-                    ch.message_encoding.clone(),
-                ));
-            }
-        }
+    for m in Messages::new(map, path, framing, false) {
+        let m = m?;
+        let ch = &m.channel;
+        *counts.entry(ch.id).or_default() += 1;
+        channels.entry(ch.id).or_insert_with(|| {
+            (
+                ch.topic.clone(),
+                schema_name(ch).to_string(),
+                ch.message_encoding.clone(),
+            )
+        });
     }
     Ok((counts, channels))
 }
@@ -167,13 +263,10 @@ impl Container for McapContainer {
     ) -> Result<()> {
         // Read to the end magic: a recording cut short (a crash, a partial copy) yields its
         // complete chunks and then an error naming the file, never a silent short read.
-        let stream =
-            RawMessageStream::new_with_options(&self.map, ReadOptions::ValidateChunkCrcs.into())
-                .map_err(|e| mcap_err(&self.path, "cannot read", e))?;
         let mut next_index = vec![0u64; self.topics.len()];
-        for m in stream {
-            let m = m.map_err(|e| mcap_err(&self.path, "cannot read", e))?;
-            let Some(&topic) = self.channel_topic.get(&m.header.channel_id) else {
+        for m in Messages::new(&self.map, &self.path, &self.framing, true) {
+            let m = m?;
+            let Some(&topic) = self.channel_topic.get(&m.channel.id) else {
                 // A channel the summary did not list: a damaged or inconsistent file.
                 return Err(Error::recording(
                     &self.path,
@@ -181,7 +274,7 @@ impl Container for McapContainer {
                     None,
                     format!(
                         "message on channel {} that the summary does not list",
-                        m.header.channel_id
+                        m.channel.id
                     ),
                 ));
             };
@@ -193,7 +286,7 @@ impl Container for McapContainer {
             let go_on = visit(RawMessage {
                 topic,
                 index,
-                log_time_ns: m.header.log_time,
+                log_time_ns: m.log_time,
                 data: &m.data,
             })?;
             if !go_on {
