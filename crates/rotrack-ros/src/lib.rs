@@ -23,6 +23,8 @@ mod tf_tree;
 mod topics;
 
 #[cfg(test)]
+mod fuzz_loop;
+#[cfg(test)]
 mod test_rng;
 
 pub use bag::{BagContainer, BagWriter};

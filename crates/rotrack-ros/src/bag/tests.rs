@@ -378,3 +378,99 @@ fn mutated_bags_never_panic() {
     assert!(refused > 100, "{ok} read, {refused} refused");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The offsets of every `u32` length a bag's reader trusts: each record's header and data lengths
+/// and its header fields' lengths (top level and inside uncompressed chunks), and the `size` and
+/// `count` fields (a chunk's size, index counts).
+fn bag_length_fields(bytes: &[u8]) -> Vec<usize> {
+    let u32_at = |at: usize| u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap()) as usize;
+    let mut out = Vec::new();
+    let walk =
+        |start: usize, end: usize, out: &mut Vec<usize>, chunks: &mut Vec<(usize, usize)>| {
+            let mut pos = start;
+            while pos + 8 <= end {
+                let hl = u32_at(pos);
+                out.push(pos);
+                let mut f = pos + 4;
+                let mut op = 0;
+                while f + 4 <= pos + 4 + hl {
+                    let fl = u32_at(f);
+                    out.push(f);
+                    let field = &bytes[f + 4..f + 4 + fl];
+                    if field.starts_with(b"op=") {
+                        op = field[3];
+                    }
+                    if field.starts_with(b"size=") || field.starts_with(b"count=") {
+                        let eq = field.iter().position(|&b| b == b'=').unwrap();
+                        out.push(f + 4 + eq + 1);
+                    }
+                    f += 4 + fl;
+                }
+                let dl_at = pos + 4 + hl;
+                out.push(dl_at);
+                let dl = u32_at(dl_at);
+                if op == OP_CHUNK {
+                    chunks.push((dl_at + 4, dl_at + 4 + dl));
+                }
+                pos = dl_at + 4 + dl;
+            }
+        };
+    let mut chunks = Vec::new();
+    walk(MAGIC.len(), bytes.len(), &mut out, &mut chunks);
+    let mut inner = Vec::new();
+    for (s, e) in chunks {
+        walk(s, e, &mut out, &mut inner);
+    }
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
+#[test]
+fn every_length_field_mutated_is_ok_or_an_error_never_a_panic() {
+    use std::panic::{catch_unwind, AssertUnwindSafe};
+    let dir = tmp_dir("lengths");
+    let good = dir.join("good.bag");
+    write_bag(&good, 1, 2, Some(150));
+    let bytes = std::fs::read(&good).unwrap();
+    let fields = bag_length_fields(&bytes);
+    eprintln!("{} length fields", fields.len());
+    assert!(fields.len() > 100, "{} length fields", fields.len());
+    let bad = dir.join("m.bag");
+    let name = bad.display().to_string();
+    let size = bytes.len() as u32;
+    let (mut panicked, mut refused) = (Vec::new(), 0);
+    for &at in &fields {
+        for value in [0, 3, size + 1, u32::MAX] {
+            let mut v = bytes.clone();
+            v[at..at + 4].copy_from_slice(&value.to_le_bytes());
+            match catch_unwind(AssertUnwindSafe(|| try_bag(&bad, &v))) {
+                Ok(Some(e)) => {
+                    assert!(e.contains(&name), "{e}");
+                    refused += 1;
+                }
+                Ok(None) => {}
+                Err(_) => panicked.push(format!("field at {at} = {value}")),
+            }
+        }
+    }
+    assert!(panicked.is_empty(), "panicked: {panicked:?}");
+    assert!(refused > fields.len(), "{refused} refused");
+    // A few through the frame source.
+    for &at in fields.iter().step_by(7) {
+        let mut v = bytes.clone();
+        v[at..at + 4].copy_from_slice(&u32::MAX.to_le_bytes());
+        std::fs::write(&bad, &v).unwrap();
+        let r = catch_unwind(AssertUnwindSafe(|| {
+            crate::files::open_recording(&bad, &crate::topics::SourceOptions::default())
+                .map(|_| ())
+                .map_err(|e| e.to_string())
+        }));
+        match r {
+            Ok(Err(e)) => assert!(e.contains(&name), "{e}"),
+            Ok(Ok(())) => {}
+            Err(_) => panic!("field at {at} = u32::MAX panicked in open_recording"),
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
