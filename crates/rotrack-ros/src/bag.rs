@@ -39,6 +39,9 @@ const MAX_RECORD_HEADER: u64 = 1 << 16;
 /// The largest decompressed size believed for a compressed chunk (recorders close chunks near
 /// 768 KiB): `rosbag` allocates a chunk's stated size before decompressing it.
 const MAX_COMPRESSED_CHUNK: u64 = 1 << 30;
+/// An lz4 block turns each input byte into at most about 255 output bytes, so an lz4 chunk cannot
+/// decompress to more than this many times its data (plus a little for the frame).
+const LZ4_MAX_RATIO: u64 = 256;
 
 fn file_error(path: &Path, message: impl Into<String>) -> Error {
     Error::recording(path, "", None, message)
@@ -236,6 +239,12 @@ fn check_chunk_record(
         (Some(_), Some(size)) if size > MAX_COMPRESSED_CHUNK => Err(format!(
             "a compressed chunk claiming {size} bytes decompressed; corrupt?"
         )),
+        (Some(b"lz4"), Some(size)) if size > data_len.saturating_mul(LZ4_MAX_RATIO) + 64 => {
+            Err(format!(
+                "a compressed chunk claiming {size} bytes decompressed from {data_len}, more \
+                 than lz4 holds; corrupt?"
+            ))
+        }
         (Some(_), Some(_)) => Ok(()),
         _ => Err("its header lacks compression or size".into()),
     }
@@ -252,9 +261,10 @@ impl BagContainer {
         // panic on sizes its record readers have already checked, and its times cannot overflow;
         // what is left is `RosBag` slicing its map with the header's `index_pos` unchecked, which
         // `read_bag_header` validates first, and its allocating a compressed chunk's stated size
-        // up front, which `check_chunk_record` bounds. Not guarded: a crafted lz4 chunk may
-        // decompress to far more than its `size` field (memory use; it is then refused for the
-        // size mismatch).
+        // up front, which `check_chunk_record` bounds (1 GiB, and for lz4 the format's ratio of
+        // its data). A crafted lz4 chunk may still decompress to more than its `size` field, up
+        // to that ratio of its data (memory use bounded by the file; it is then refused for the
+        // size mismatch). Lengths, sizes and counts are mutated field by field in the tests.
         let header = read_bag_header(path)?;
         let bag =
             RosBag::new(path).map_err(|e| file_error(path, format!("not a ROS 1 bag: {e}")))?;
