@@ -17,10 +17,13 @@ mod images;
 mod index;
 mod inspect;
 mod mcap_file;
+mod mcap_guard;
 mod source;
 mod tf_tree;
 mod topics;
 
+#[cfg(test)]
+mod fuzz_loop;
 #[cfg(test)]
 mod test_rng;
 
