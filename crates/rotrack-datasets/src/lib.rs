@@ -16,8 +16,6 @@ pub mod tum;
 mod yaml;
 
 #[cfg(test)]
-mod test_rng;
-#[cfg(test)]
 mod test_support;
 
 pub use euroc::{is_euroc_folder, EurocSequence};

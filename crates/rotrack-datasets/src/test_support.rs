@@ -1,24 +1,10 @@
 //! Helpers the dataset readers' tests share.
 
-use std::path::PathBuf;
-
 use rotrack_core::Result;
 
-pub(crate) use crate::test_rng::Rng;
+pub(crate) use rotrack_testkit::Lcg as Rng;
 
-/// A fresh, empty folder under the system temp dir.
-pub(crate) fn scratch(name: &str) -> PathBuf {
-    use std::sync::atomic::{AtomicUsize, Ordering};
-    static N: AtomicUsize = AtomicUsize::new(0);
-    let d = std::env::temp_dir().join(format!(
-        "rotrack-datasets-{}-{}-{name}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+pub(crate) use rotrack_testkit::unique_scratch as scratch;
 
 pub(crate) fn err_of<T: std::fmt::Debug>(r: Result<T>) -> String {
     r.unwrap_err().to_string()

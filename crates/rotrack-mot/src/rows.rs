@@ -263,6 +263,7 @@ pub fn det_path(dir: &Path) -> PathBuf {
 mod tests {
     use super::*;
     use rotrack_source::SeqInfo;
+    use rotrack_testkit::Lcg;
 
     #[test]
     fn parses_det_rows_and_names_bad_lines() {
@@ -390,19 +391,6 @@ mod tests {
             e.contains("det/det.txt") && e.contains("seqLength 1000000000"),
             "{e}"
         );
-    }
-
-    /// A fixed-seed linear congruential generator.
-    struct Lcg(u64);
-
-    impl Lcg {
-        fn below(&mut self, n: usize) -> usize {
-            self.0 = self
-                .0
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((self.0 >> 33) as usize) % n.max(1)
-        }
     }
 
     /// `text` with one value replaced: the text after the `k`-th separator up to the next one.

@@ -1,7 +1,7 @@
 //! Test fixtures shared by the `rgbd` tests: scratch folders, a small camera, IMU samples, a written
 //! four-frame sequence, and a check that reading a sequence fails with a given message.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use rotrack_core::{Affine2, BBox, ColorImage, DepthImage, Detection, ImuExtrinsics, ImuSample};
 
@@ -11,19 +11,7 @@ use crate::truth::GtPoint;
 use crate::writer::RgbdWriter;
 use rotrack_source::FrameSource;
 
-/// A fresh, empty folder under the system temp dir (no tempfile dependency needed).
-pub(super) fn scratch(name: &str) -> PathBuf {
-    use std::sync::atomic::{AtomicUsize, Ordering};
-    static N: AtomicUsize = AtomicUsize::new(0);
-    let d = std::env::temp_dir().join(format!(
-        "rotrack-io-rgbd-{}-{}-{name}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+pub(super) use rotrack_testkit::unique_scratch as scratch;
 
 pub(super) fn small_camera() -> CameraFile {
     CameraFile {

@@ -9,7 +9,7 @@ use crate::layout::parse_list;
 use crate::streams::{parse_imu, parse_times};
 use rotrack_camera::undistort::Undistorter;
 
-use crate::test_rng::Rng;
+use rotrack_testkit::Lcg as Rng;
 
 /// Pieces that parsers care about: structure, numbers at the edges, units, placeholders.
 const TOKENS: &[&str] = &[

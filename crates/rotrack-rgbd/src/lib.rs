@@ -84,8 +84,6 @@ mod tests;
 mod fixtures;
 #[cfg(test)]
 mod fuzz;
-#[cfg(test)]
-mod test_rng;
 
 pub use camera::{
     CameraFile, ColorCamera, DepthCamera, ImageFiles, ImuMount, TimeUnit, TimesConfig,

@@ -21,8 +21,8 @@ use crate::index::index_recording;
 use crate::inspect::topic_stats;
 use crate::mcap_file::{ChunkCompression, McapWriter};
 use crate::msgs::{CameraInfo, Header, Image, Imu, RosMessage};
-use crate::test_rng::Rng;
 use crate::topics::SourceOptions;
+use rotrack_testkit::Lcg as Rng;
 
 const T0: u64 = 1_700_000_000_000_000_000;
 
@@ -141,7 +141,7 @@ fn mutate(v: &mut Vec<u8>, other: &[u8], rng: &mut Rng) {
         }
         1 => {
             if at < v.len() {
-                v[at] = rng.next() as u8;
+                v[at] = rng.next_u64() as u8;
             }
         }
         2 | 3 => {
@@ -155,7 +155,7 @@ fn mutate(v: &mut Vec<u8>, other: &[u8], rng: &mut Rng) {
                 3 => size.saturating_sub(at as u64),
                 4 if wide => u64::MAX,
                 4 => u64::from(u32::MAX),
-                _ => rng.next() >> rng.below(64),
+                _ => rng.next_u64() >> rng.below(64),
             };
             if wide && at + 8 <= v.len() {
                 v[at..at + 8].copy_from_slice(&value.to_le_bytes());
@@ -166,7 +166,7 @@ fn mutate(v: &mut Vec<u8>, other: &[u8], rng: &mut Rng) {
         4 => v.truncate(at),
         5 => {
             let k = 1 + rng.below(16);
-            let bytes: Vec<u8> = (0..k).map(|_| rng.next() as u8).collect();
+            let bytes: Vec<u8> = (0..k).map(|_| rng.next_u64() as u8).collect();
             v.splice(at..at, bytes);
         }
         6 => {

@@ -24,8 +24,6 @@ mod topics;
 
 #[cfg(test)]
 mod fuzz_loop;
-#[cfg(test)]
-mod test_rng;
 
 pub use bag::{BagContainer, BagWriter};
 pub use container::{Container, RawMessage, Serialization, TopicInfo};

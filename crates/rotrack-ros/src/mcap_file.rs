@@ -447,12 +447,7 @@ impl Drop for McapWriter {
 mod tests {
     use super::*;
 
-    fn scratch(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("rotrack-mcap-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
-    }
+    use rotrack_testkit::unique_scratch as scratch;
 
     fn sample(path: &Path, compression: ChunkCompression) {
         let mut w = McapWriter::create(path, compression).unwrap();

@@ -6,8 +6,9 @@
 //! ([`scratch`]) and the CMC evaluation harness ([`eval`]).
 //!
 //! Dev-only (`publish = false`): crates take it as a dev-dependency. It depends on `rotrack-core`,
-//! `rotrack-io` and `rotrack-imgproc`, so those crates' own unit tests cannot use it with their
-//! types (their integration tests and benches can).
+//! `rotrack-mot` and `rotrack-imgproc`: those crates' own unit tests may use its generator,
+//! mutator and scratch folders (a dev-dependency cycle that cargo allows) but not its types that
+//! name theirs (their integration tests and benches can).
 
 pub mod eval;
 mod rng;
@@ -15,7 +16,7 @@ mod scratch;
 mod shared;
 
 pub use rng::{mutate, Lcg, MUTATION_ALPHABET};
-pub use scratch::scratch;
+pub use scratch::{scratch, unique_scratch};
 pub use shared::{
     require_shared, shared_dir, shared_files_or_skip, shared_or_skip, skip_or_fail, workspace_root,
     REQUIRE_SHARED_ENV, SHARED_ENV,

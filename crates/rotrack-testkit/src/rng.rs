@@ -22,6 +22,12 @@ impl Lcg {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
 
+    /// A uniform number in `[lo, hi)`.
+    #[inline]
+    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.unit()
+    }
+
     /// A number in `0..n` (`0` when `n` is 0) from the top 31 bits.
     #[inline]
     pub fn below(&mut self, n: usize) -> usize {

@@ -16,6 +16,17 @@ pub fn scratch(name: &str) -> PathBuf {
     d
 }
 
+/// A fresh, empty folder `<temp>/rotrack-<name>-<pid>-<n>` that no other call of this process
+/// returns (`n` counts the calls), for tests that run in parallel with the same name.
+///
+/// # Panics
+/// When the folder cannot be created.
+pub fn unique_scratch(name: &str) -> PathBuf {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static N: AtomicUsize = AtomicUsize::new(0);
+    scratch(&format!("{name}-{}", N.fetch_add(1, Ordering::Relaxed)))
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
@@ -26,5 +37,13 @@ mod tests {
         assert_eq!(again, d);
         assert_eq!(std::fs::read_dir(&d).unwrap().count(), 0);
         std::fs::remove_dir_all(d).unwrap();
+        let (a, b) = (
+            super::unique_scratch("testkit-u"),
+            super::unique_scratch("testkit-u"),
+        );
+        assert_ne!(a, b);
+        assert!(a.is_dir() && b.is_dir());
+        std::fs::remove_dir_all(a).unwrap();
+        std::fs::remove_dir_all(b).unwrap();
     }
 }

@@ -1,4 +1,5 @@
 use super::*;
+use rotrack_testkit::Lcg as Rng;
 
 fn intr(fx: f64, fy: f64, cx: f64, cy: f64) -> Intrinsics {
     Intrinsics { fx, fy, cx, cy }
@@ -24,28 +25,6 @@ fn axis_angle(axis: [f64; 3], angle: f64) -> [[f64; 3]; 3] {
         [y * x * k + z * s, c + y * y * k, y * z * k - x * s],
         [z * x * k - y * s, z * y * k + x * s, c + z * z * k],
     ]
-}
-
-/// A tiny deterministic PRNG (SplitMix64).
-struct Rng(u64);
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in `[0, 1)`.
-    fn f(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.f()
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next_u64() % n
-    }
 }
 
 #[test]
@@ -558,7 +537,7 @@ fn random_inputs_give_input_values_or_zero() {
                 }
             })
             .collect();
-        let scale_m = [0.001, 0.0001, rng.range(0.0002, 0.005)][rng.below(3) as usize];
+        let scale_m = [0.001, 0.0001, rng.range(0.0002, 0.005)][rng.below(3)];
         let img = DepthImage {
             width: depth.width,
             height: depth.height,

@@ -337,7 +337,7 @@ fn mutated_bags_never_panic() {
     write_bag(&good, 3, 3, Some(150));
     let bytes = std::fs::read(&good).unwrap();
     let bad = dir.join("m.bag");
-    let mut rng = crate::test_rng::Rng(0x2545_F491_4F6C_DD1D);
+    let mut rng = rotrack_testkit::Lcg(0x2545_F491_4F6C_DD1D);
     let mut rnd = |n: usize| rng.below(n);
     let (mut ok, mut refused) = (0, 0);
     for _ in 0..300 {

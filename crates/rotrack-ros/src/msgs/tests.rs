@@ -494,7 +494,7 @@ fn definitions_and_md5_sums_look_right() {
     }
 }
 
-use crate::test_rng::Rng;
+use rotrack_testkit::Lcg as Rng;
 
 /// Applies one to three random mutations.
 fn mutate(rng: &mut Rng, v: &mut Vec<u8>) {
@@ -507,7 +507,7 @@ fn mutate(rng: &mut Rng, v: &mut Vec<u8>) {
             1 => v.truncate(rng.below(v.len() + 1)),
             2 => {
                 let i = rng.below(v.len() + 1);
-                v.insert(i, rng.next() as u8);
+                v.insert(i, rng.next_u64() as u8);
             }
             3 if v.len() >= 4 => {
                 // A length or count set to 0xFFFFFFFF (at a 4-aligned or any offset).
@@ -519,7 +519,7 @@ fn mutate(rng: &mut Rng, v: &mut Vec<u8>) {
             }
             _ if !v.is_empty() => {
                 let i = rng.below(v.len());
-                v[i] = rng.next() as u8;
+                v[i] = rng.next_u64() as u8;
             }
             _ => {}
         }
