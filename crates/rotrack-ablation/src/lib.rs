@@ -16,6 +16,9 @@
 //!   rotation the gyro predicts with the rotation image-based camera motion compensation measures,
 //!   over a whole sequence (the offset search and least-squares fit of `rotrack_core::gyro_fit`).
 //!
+//! [`lock::OutLock`] is the advisory lock on a report folder that `rotrack ablate` holds while it
+//! writes there, so that a second run on the same folder is refused.
+//!
 //! The report writer and its plots ([`report`], [`figures`], [`plots`]) are behind the `plots` feature
 //! (on by default); the runner is not.
 //!
@@ -26,6 +29,7 @@
 pub mod calibrate;
 #[cfg(feature = "plots")]
 pub mod figures;
+pub mod lock;
 pub mod manifest;
 #[cfg(feature = "plots")]
 pub mod plots;

@@ -33,6 +33,7 @@ macro_rules! out {
 }
 
 mod cmd;
+mod guard;
 mod interrupt;
 
 /// A write to stdout that failed, e.g. because the reader of a pipe has gone.
@@ -108,10 +109,11 @@ fn main() -> ExitCode {
         {
             ExitCode::from(BROKEN_PIPE_STATUS)
         }
-        // Ctrl-C: the command stopped after writing a complete prefix and said so.
+        // Ctrl-C or SIGTERM: the command stopped after writing a complete prefix and said so;
+        // the status is 128 + the signal (130, 143).
         Err(e) if e.downcast_ref::<interrupt::Interrupted>().is_some() => {
             errln!("{e}");
-            ExitCode::from(interrupt::INTERRUPTED_STATUS)
+            ExitCode::from(interrupt::status())
         }
         // As `fn main() -> anyhow::Result<()>` reports an error.
         Err(e) => {

@@ -3,7 +3,9 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use rotrack::core::fs::RolePath;
 use rotrack_ablation::figures::ReportOptions;
+use rotrack_ablation::lock::{OutLock, LOCK_FILE};
 use rotrack_ablation::report::write_report_with;
 use rotrack_ablation::{run_ablation, AblationPlan, JobStatus};
 
@@ -17,7 +19,10 @@ pub struct Args {
     /// folder that is none of these stands for every sequence in it.
     #[arg(long, num_args = 1.., required = true)]
     pub sequences: Vec<PathBuf>,
-    /// The report folder.
+    /// The report folder (created with its missing parents). While the run writes there it holds
+    /// the lock file `.rotrack-ablate.lock` in it, so a second run on the same folder is refused
+    /// (a lock left by a run that was killed is taken over, with a warning). No report file may be
+    /// an input (a config, its base chain, a sequence file).
     #[arg(long)]
     pub out: PathBuf,
     /// Override every sequence's frame rate.
@@ -36,6 +41,39 @@ pub struct Args {
     /// frames, 2D annotations, 3D points, warps; see `rotrack run --viz`).
     #[arg(long)]
     pub viz: bool,
+}
+
+/// Refuses a report whose files would replace an input: the report's fixed files and plots, and the
+/// files already in its `results/` and `viz/` (which a job rewrites), against the configs with their
+/// base chains and every sequence's files.
+fn check_outputs(configs: &[PathBuf], sequences: &[PathBuf], out: &Path) -> anyhow::Result<()> {
+    let mut inputs = Vec::new();
+    for c in configs {
+        inputs.extend(crate::guard::config_inputs(c));
+    }
+    for s in sequences {
+        inputs.extend(crate::guard::sequence_inputs(s));
+    }
+    let mut outputs: Vec<RolePath> = [
+        "report.md",
+        "metrics.csv",
+        "timing.csv",
+        "frames.csv",
+        "points.csv",
+        LOCK_FILE,
+    ]
+    .iter()
+    .map(|n| RolePath::new("--out report file", out.join(n)))
+    .collect();
+    for p in crate::guard::existing_in(out, |n| n.ends_with(".png")) {
+        outputs.push(RolePath::new("--out report plot", p));
+    }
+    for sub in ["results", "viz"] {
+        outputs.extend(rotrack::core::fs::files_under(&out.join(sub), 4, &|rel| {
+            format!("--out {sub} file {}", rel.display())
+        }));
+    }
+    crate::guard::check(&inputs, &outputs)
 }
 
 fn expand(paths: &[PathBuf], is_item: impl Fn(&Path) -> bool) -> anyhow::Result<Vec<PathBuf>> {
@@ -71,6 +109,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             || rotrack::io::is_euroc_folder(p)
             || rotrack::io::is_tum_folder(p)
     })?;
+    check_outputs(&configs, &sequences, &args.out)?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let lock = OutLock::acquire(&args.out)?;
+    if let Some(pid) = lock.took_over {
+        errln!(
+            "warning: taking over the stale lock {} of pid {pid} (no longer running)",
+            lock.path().display()
+        );
+    }
     let plan = AblationPlan {
         configs,
         sequences,
@@ -146,6 +194,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     let report = report.context("writing the report")?;
+    drop(lock);
     outln!("report: {}", report.display())?;
     anyhow::ensure!(
         failed.is_empty(),

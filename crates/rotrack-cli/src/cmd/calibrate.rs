@@ -77,6 +77,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 args.method
             );
         }
+        // camera.toml is meant to be replaced; no other input of the sequence may be it.
+        let inputs: Vec<_> = crate::guard::sequence_inputs(&args.sequence)
+            .into_iter()
+            .filter(|r| r.path != path && r.path != args.sequence)
+            .collect();
+        crate::guard::check(
+            &inputs,
+            &[rotrack::core::fs::RolePath::new("--write", &path)],
+        )?;
         let mut cam = CameraFile::read(&path)?;
         cam.imu.time_offset_s = c.time_offset_s;
         // Rounded as printed, so the file states what the terminal showed.

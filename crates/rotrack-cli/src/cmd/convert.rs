@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
+use rotrack::core::fs::RolePath;
 use rotrack::io::open_sequence_with;
 use rotrack::io::recording::{
     write_folder, write_recording, RecordingFormat, WriteOptions, WriteSummary,
@@ -13,7 +14,9 @@ use rotrack::io::recording::{
 pub struct Args {
     /// The input: a recording (`.mcap`, ROS 2 bag folder, `.bag`) or a sequence folder.
     pub input: PathBuf,
-    /// The output: `<name>.mcap`, `<name>.bag`, or a folder (the RGB-D + IMU format) that must not exist.
+    /// The output: `<name>.mcap`, `<name>.bag`, or a folder (the RGB-D + IMU format) that must not
+    /// exist (created with its missing parents; a recording's folder must exist). It may not be
+    /// the input or one of its files.
     pub output: PathBuf,
     /// Write colour as JPEG at this quality (MCAP and bag outputs) instead of raw rgb8.
     #[arg(long, value_name = "QUALITY")]
@@ -31,6 +34,17 @@ pub struct Args {
 /// Converts and prints what was written.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let opts = args.topics.apply(Default::default());
+    crate::guard::check(
+        &crate::guard::sequence_inputs(&args.input),
+        &[RolePath::new(
+            if RecordingFormat::from_path(&args.output).is_some() {
+                "the converted recording"
+            } else {
+                "the converted folder"
+            },
+            &args.output,
+        )],
+    )?;
     let mut src = open_sequence_with(&args.input, &opts)
         .with_context(|| format!("opening {}", args.input.display()))?;
     let n = src.info().seq_length as u64;

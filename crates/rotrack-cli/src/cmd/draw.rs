@@ -5,6 +5,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
+use rotrack::core::fs::RolePath;
 use rotrack::core::TrackMask;
 use rotrack_viz::{draw_sequence, DrawOptions, PngFrames, Style};
 
@@ -23,7 +24,8 @@ pub struct Args {
     /// The masks file of the run (`<out>.masks.csv`), to outline the masks where segmentation ran.
     #[arg(long)]
     pub masks: Option<PathBuf>,
-    /// Output folder for the frames (`<frame:06>.png`) and the animation.
+    /// Output folder for the frames (`<frame:06>.png`) and the animation (created when missing).
+    /// No frame or animation written may be an input (the results, points, masks, a sequence file).
     #[arg(long)]
     pub out: PathBuf,
     /// The animation's file (default: `<out>/<sequence name>.gif`).
@@ -64,6 +66,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.out.join(format!("{name}.gif"))
         }))
     };
+    // No frame or animation may replace an input: the PNG files that would be written are those
+    // `<frame:06>.png` in --out (an input is an existing file, so only existing names can clash).
+    let mut inputs = vec![RolePath::new("the results", &args.results)];
+    inputs.extend(args.points.iter().map(|p| RolePath::new("the points", p)));
+    inputs.extend(args.masks.iter().map(|p| RolePath::new("the masks", p)));
+    inputs.extend(crate::guard::sequence_inputs(&args.sequence));
+    let mut outputs: Vec<RolePath> = gif
+        .iter()
+        .map(|g| RolePath::new("the animation", g))
+        .collect();
+    if !args.no_png {
+        let only = args.frames.clone();
+        let frame_png = |name: &str| {
+            name.strip_suffix(".png")
+                .filter(|n| n.len() == 6)
+                .and_then(|n| n.parse::<u32>().ok())
+                .is_some_and(|f| only.as_ref().is_none_or(|o| o.contains(&f)))
+        };
+        for p in crate::guard::existing_in(&args.out, frame_png) {
+            outputs.push(RolePath::new("--out frame", p));
+        }
+    }
+    crate::guard::check(&inputs, &outputs)?;
     let png = match (&args.frames, args.no_png) {
         (_, true) => PngFrames::None,
         (Some(f), false) => PngFrames::Only(f.clone()),

@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
+use rotrack::core::fs::RolePath;
 use rotrack::io::ResultsWriter;
 use rotrack::locate::PointsWriter;
 use rotrack::pipeline::{run_sequence_streaming, PipelineConfig, RunOptions};
@@ -17,7 +18,8 @@ pub struct Args {
     /// (`.mcap`, ROS 2 bag folder, ROS 1 `.bag`).
     #[arg(long)]
     pub sequence: PathBuf,
-    /// Results file to write (MOTChallenge format).
+    /// Results file to write (MOTChallenge format); missing folders are created. It, the points,
+    /// masks and viz files may not be any input (the config, its base chain, a sequence file).
     #[arg(long)]
     pub out: PathBuf,
     /// Override the sequence's frame rate (the reference outputs use 30).
@@ -41,7 +43,8 @@ pub struct Args {
 
 /// Runs the config and writes the results as frames finish (memory flat in the sequence length).
 /// The results and points files appear under their names when the run ends; on Ctrl-C the run
-/// stops after the frame in progress and both hold the frames done so far.
+/// stops after the frame in progress and both hold the frames done so far; SIGTERM does the same.
+/// No output may be one of the run's inputs: that is refused before anything is written.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let mut cfg = PipelineConfig::from_file(&args.config)?;
     cfg.input = args.topics.apply(cfg.input);
@@ -52,6 +55,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .clone()
             .unwrap_or_else(|| args.out.with_extension("points.csv"))
     });
+    let masks_out = args
+        .masks
+        .clone()
+        .unwrap_or_else(|| args.out.with_extension("masks.csv"));
+    // No output may be an input (or another output): checked before anything is written.
+    let mut inputs = crate::guard::config_inputs(&args.config);
+    inputs.extend(crate::guard::sequence_inputs(&args.sequence));
+    let mut outputs = vec![RolePath::new("--out results", &args.out)];
+    if let Some(p) = points_path.as_ref().or(args.points.as_ref()) {
+        outputs.push(RolePath::new("--points", p));
+    }
+    outputs.push(RolePath::new("--masks", &masks_out));
+    if let Some(v) = &args.viz {
+        outputs.push(RolePath::new("--viz", v));
+    }
+    crate::guard::check(&inputs, &outputs)?;
     let mut results = ResultsWriter::create(&args.out)?;
     let mut points = points_path
         .as_deref()
@@ -94,11 +113,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         p.commit()?;
     }
     let interrupted = stop.load(std::sync::atomic::Ordering::SeqCst);
-    let masks_path = (!out.masks.is_empty()).then(|| {
-        args.masks
-            .clone()
-            .unwrap_or_else(|| args.out.with_extension("masks.csv"))
-    });
+    let masks_path = (!out.masks.is_empty()).then_some(masks_out);
     if let Some(p) = &masks_path {
         rotrack::locate::write_masks_csv(p, &out.masks)?;
     }

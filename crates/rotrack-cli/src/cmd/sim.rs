@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
+use rotrack::core::fs::RolePath;
 use rotrack_sim::{generate, Options};
 
 /// Arguments of `rotrack sim`.
@@ -15,7 +16,8 @@ pub struct Args {
     /// Random seed: the same scenario, seed and frame count give the same bytes.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Output sequence folder.
+    /// Output sequence folder (created with its missing parents); a scenario file may not lie in
+    /// it, nor be `<out>.mcap` / `<out>.bag`.
     #[arg(long)]
     pub out: PathBuf,
     /// Number of frames (overrides the scenario's `frames`).
@@ -39,6 +41,19 @@ pub struct Args {
 
 /// Generates the sequence and prints a summary.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    // The scenario file (when a path) may not be a file the sequence replaces.
+    let scenario_path = std::path::Path::new(&args.scenario);
+    if scenario_path.is_file() {
+        let mut outputs: Vec<RolePath> = rotrack::core::fs::files_under(&args.out, 6, &|rel| {
+            format!("--out file {}", rel.display())
+        });
+        for ext in [".mcap", ".bag"] {
+            let mut rec = args.out.clone().into_os_string();
+            rec.push(ext);
+            outputs.push(RolePath::new("the recording", PathBuf::from(rec)));
+        }
+        crate::guard::check(&[RolePath::new("the scenario", scenario_path)], &outputs)?;
+    }
     let scenario = rotrack_sim::load_scenario(&args.scenario)?;
     let opts = Options {
         frames: args.frames,
