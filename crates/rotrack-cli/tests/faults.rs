@@ -483,7 +483,7 @@ fn a_second_ablate_on_one_out_is_refused_and_a_stale_lock_is_taken_over() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{e}");
     assert!(
-        e.contains(&format!("stale lock")) && e.contains(&format!("pid {pid}")),
+        e.contains("stale lock") && e.contains(&format!("pid {pid}")),
         "{e}"
     );
     assert!(!lock.exists(), "the lock was not released");
