@@ -2,7 +2,7 @@
 //! - no import circle between the files of a crate (a file's `crate::` / `super::` / child-module
 //!   paths name the files it uses; a circle is a strongly connected group of two or more files);
 //! - no source file over 800 lines before its test module;
-//! - no source pulled into another crate by `#[path]`.
+//! - no source pulled into another crate by `#[path]` (shared test code lives in rotrack-testkit).
 //!
 //! Crates that still have a circle are listed in `CYCLES_LEFT`, so the list can only shrink: a
 //! new circle fails, and so does a listed crate that no longer has one (remove it from the list).
@@ -11,14 +11,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// Crates whose files still import each other in a circle (to be split like rotrack-io was).
-const CYCLES_LEFT: &[&str] = &[
-    "crates/rotrack-ablation",
-    "crates/rotrack-core",
-    "crates/rotrack-imgproc",
-    "crates/rotrack-pipeline",
-    "crates/rotrack-py",
-    "plugins/infer-native",
-];
+const CYCLES_LEFT: &[&str] = &[];
 
 /// The most lines a source file may have before its `#[cfg(test)]` module.
 const MAX_LINES: usize = 800;
@@ -103,12 +96,25 @@ fn resolve(src: &Path, parts: &[String]) -> Option<PathBuf> {
     best
 }
 
+/// The leading path segments of `s` (`a::b::c; ...` → `[a, b, c]`): each segment's identifier,
+/// up to the first segment that does not continue with `::`.
 fn idents(s: &str) -> Vec<String> {
-    s.split("::")
-        .map(|p| p.trim())
-        .take_while(|p| !p.is_empty() && p.chars().all(|c| c.is_alphanumeric() || c == '_'))
-        .map(str::to_string)
-        .collect()
+    let mut out = Vec::new();
+    let mut rest = s.trim_start();
+    loop {
+        let n = rest
+            .find(|c: char| !(c.is_alphanumeric() || c == '_'))
+            .unwrap_or(rest.len());
+        if n == 0 {
+            break;
+        }
+        out.push(rest[..n].to_string());
+        match rest[n..].strip_prefix("::") {
+            Some(r) => rest = r,
+            None => break,
+        }
+    }
+    out
 }
 
 /// The files each file of a crate uses.
@@ -157,7 +163,9 @@ fn graph(src: &Path) -> BTreeMap<PathBuf, BTreeSet<PathBuf>> {
             let start = code[..i]
                 .rfind(|c: char| !(c.is_alphanumeric() || c == '_' || c == ':'))
                 .map_or(0, |s| s + 1);
-            if start > 0 && bytes[start - 1] == b':' {
+            // `a::b::c` is one path (only its first `::` counts); `$crate::` in a macro body
+            // names the crate that expands it.
+            if start > 0 && matches!(bytes[start - 1], b':' | b'$') {
                 continue;
             }
             let head = &code[start..i];
@@ -165,6 +173,13 @@ fn graph(src: &Path) -> BTreeMap<PathBuf, BTreeSet<PathBuf>> {
                 continue; // only the first `::` of a path
             }
             let rest = &code[i + 2..];
+            // A macro invoked by path (`crate::register_component!`) is no module import.
+            let path_end = rest
+                .find(|c: char| !(c.is_alphanumeric() || c == '_' || c == ':'))
+                .unwrap_or(rest.len());
+            if rest[path_end..].starts_with('!') {
+                continue;
+            }
             // Inside an inline `mod name { ... }`, `super` is this file's module and `self` the
             // inline one (whose name no file carries).
             let inline: Vec<String> = inline_mods
@@ -387,5 +402,29 @@ fn no_source_file_is_over_800_lines_before_its_tests() {
         long.is_empty(),
         "files over {MAX_LINES} lines:\n{}",
         long.join("\n")
+    );
+}
+
+#[test]
+fn no_source_is_pulled_into_another_crate_by_path() {
+    let mut found = Vec::new();
+    for top in ["crates", "plugins", "tests", "examples"] {
+        let mut files = Vec::new();
+        rust_files(&root().join(top), &mut files);
+        for f in files {
+            if f.components().any(|c| c.as_os_str() == "target") {
+                continue;
+            }
+            let text = std::fs::read_to_string(&f).unwrap();
+            if code_of(&text).contains("#[path")
+                && f.file_name().is_some_and(|n| n != "architecture.rs")
+            {
+                found.push(f.display().to_string());
+            }
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "#[path] includes (use rotrack-testkit instead): {found:?}"
     );
 }

@@ -20,7 +20,7 @@ use rotrack_core::registry::BuildContext;
 use rotrack_core::{ImuSample, MotionCompensator, MotionInput, Warp};
 use rotrack_io::{open_sequence_with, FrameSource};
 
-use crate::{AblationError, Result};
+use crate::error::{AblationError, Result};
 
 /// Options of [`calibrate_sequence`].
 #[derive(Debug, Clone)]

@@ -10,10 +10,10 @@ use crate::plots::{color, line_panels, panel_grid, Line, LinePanel, GREY};
 
 /// The ground truth's colour where it is drawn over other curves.
 const BLACK_ISH: plotters::style::RGBColor = plotters::style::RGBColor(40, 40, 40);
+use crate::error::Result;
 use crate::points3d::{compare_x, x_per_id, IdSpan, Point, XComparison};
 use crate::runner::{AblationResult, JobResult};
 use crate::warp_error::{error_series, source_errors, ErrorStats, SourceError};
-use crate::Result;
 
 /// Options of the report.
 #[derive(Debug, Clone, Default)]

@@ -27,9 +27,11 @@
 //! ([`rotrack_io::write_atomic`]), so none is left half-written under its final name.
 
 pub mod calibrate;
+mod error;
 #[cfg(feature = "plots")]
 pub mod figures;
 pub mod lock;
+mod machine;
 pub mod manifest;
 #[cfg(feature = "plots")]
 pub mod plots;
@@ -39,49 +41,9 @@ pub mod report;
 pub mod runner;
 pub mod warp_error;
 
+pub use error::{AblationError, Result};
+pub use machine::machine_name;
 pub use runner::{
     run_ablation, run_ablation_with, AblationPlan, AblationResult, EmbeddedConfigs, JobResult,
     JobStatus,
 };
-
-/// Errors of the ablation runner.
-#[derive(Debug, thiserror::Error)]
-pub enum AblationError {
-    /// A pipeline or I/O error.
-    #[error(transparent)]
-    Core(#[from] rotrack_core::Error),
-    /// An evaluation error.
-    #[error(transparent)]
-    Eval(#[from] rotrack_eval::EvalError),
-    /// Writing the report.
-    #[error("{path}: {message}")]
-    Report {
-        /// The file.
-        path: String,
-        /// What went wrong.
-        message: String,
-    },
-    /// Calibration could not be done.
-    #[error("calibration: {0}")]
-    Calibration(String),
-}
-
-/// Result with [`AblationError`].
-pub type Result<T, E = AblationError> = std::result::Result<T, E>;
-
-/// The CPU model of this machine (from `/proc/cpuinfo`), for timing tables.
-pub fn machine_name() -> String {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split_once(':'))
-                .map(|(_, v)| v.trim().to_string())
-        })
-        .unwrap_or_else(|| std::env::consts::ARCH.to_string());
-    let cores = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
-    format!("{cpu}, {cores} cores")
-}

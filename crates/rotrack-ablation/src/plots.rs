@@ -12,7 +12,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use rotrack_core::Warp;
 
-use crate::{AblationError, Result};
+use crate::error::{AblationError, Result};
 
 static FONT: Once = Once::new();
 

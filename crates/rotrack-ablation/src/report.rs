@@ -5,14 +5,15 @@ use std::path::{Path, PathBuf};
 
 use rotrack_eval::Scores;
 
+use crate::error::{AblationError, Result};
 use crate::figures::{
     motion_figure, motion_plot, points_figure, points_plot, prediction_plot, rmc_x_plot,
     x_per_id_plot, MotionFigure, PointsFigure, ReportOptions,
 };
+use crate::machine::machine_name;
 use crate::plots::{metric_bars, motion_sample};
 use crate::runner::{AblationResult, JobResult, JobStatus};
 use crate::warp_error::warp_error;
-use crate::{machine_name, AblationError, Result};
 
 /// Writes a report file atomically: on error nothing is left under `path`.
 fn write(path: &Path, text: &str) -> Result<()> {

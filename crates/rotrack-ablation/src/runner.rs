@@ -12,11 +12,11 @@ use rotrack_pipeline::{
     run_sequence, sequence_name, FrameStats, PipelineConfig, RunOptions, RunOutput, StageTimings,
 };
 
+use crate::error::Result;
 use crate::manifest::{
     check_reuse, config_digest, count_rows, embedded_digest, manifest_path, sequence_frames,
     sequence_key, JobKey, JobManifest, MANIFEST_VERSION,
 };
-use crate::Result;
 
 /// What to run.
 #[derive(Debug, Clone, Default)]

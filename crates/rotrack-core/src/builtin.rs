@@ -55,7 +55,7 @@ pub struct ExternalDetections;
 
 impl Detector for ExternalDetections {
     fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>> {
-        Err(crate::Error::frame(
+        Err(crate::error::Error::frame(
             frame.index,
             "detector kind `external` takes its detections from the caller with each frame \
              (Pipeline::step_with_detections, or LiveTracker::push_frame with detections); \
@@ -105,9 +105,9 @@ crate::register_component! {
 
 #[cfg(test)]
 mod tests {
+    use crate::error::Error;
     use crate::registry::{kinds, BuildContext};
     use crate::roles::Smoother;
-    use crate::Error;
 
     #[test]
     fn builds_none_smoother_and_rejects_unknowns() {

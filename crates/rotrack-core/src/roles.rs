@@ -218,19 +218,19 @@ impl<'a> PointContext<'a> {
     /// intrinsics, or a depth image of another size.
     pub fn of(frame: &'a Frame, noise: DepthNoise) -> Result<Self> {
         let depth = frame.depth.as_deref().ok_or_else(|| {
-            crate::Error::frame(
+            crate::error::Error::frame(
                 frame.index,
                 "locating 3D target points needs a depth image; the frame has none",
             )
         })?;
         let intrinsics = frame.intrinsics.ok_or_else(|| {
-            crate::Error::frame(
+            crate::error::Error::frame(
                 frame.index,
                 "locating 3D target points needs camera intrinsics; the frame has none",
             )
         })?;
         if depth.width != frame.width || depth.height != frame.height {
-            return Err(crate::Error::frame(
+            return Err(crate::error::Error::frame(
                 frame.index,
                 format!(
                     "depth image is {}x{} but the frame is {}x{}",
@@ -305,7 +305,7 @@ pub trait PointLocator: Send {
         requests: &[SegmentRequest],
     ) -> Result<()> {
         let _ = (tracks, requests);
-        Err(crate::Error::frame(
+        Err(crate::error::Error::frame(
             ctx.frame.index,
             "this locator does not support asynchronous segmentation (use `run = \"sync\"`)",
         ))
@@ -321,7 +321,7 @@ pub trait PointLocator: Send {
         late: &[LateMask],
     ) -> Result<()> {
         let _ = (tracks, late);
-        Err(crate::Error::frame(
+        Err(crate::error::Error::frame(
             ctx.frame.index,
             "this locator does not support asynchronous segmentation (use `run = \"sync\"`)",
         ))

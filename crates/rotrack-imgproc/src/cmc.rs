@@ -10,7 +10,9 @@
 
 use rotrack_core::{Affine2, Detection, Error, MotionCompensator, MotionInput, Result, Warp};
 
-use crate::{frame_gray, rescale_warp, FeatureMask, GrayImage};
+use crate::frame::{frame_gray, rescale_warp};
+use crate::gray::GrayImage;
+use crate::mask::FeatureMask;
 
 /// Which feature mask the driver builds on the downscaled frame for [`AlignStep::prepare`].
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,7 +1,9 @@
 //! Shi-Tomasi "good features to track": corners where the smaller eigenvalue of the gradient
 //! structure tensor is large (Shi and Tomasi 1994), picked as OpenCV's `goodFeaturesToTrack` does.
 
-use crate::{filter, FeatureMask, GrayImage};
+use crate::filter;
+use crate::gray::GrayImage;
+use crate::mask::FeatureMask;
 
 /// Settings of the corner detector (BoT-SORT's `feature_params`).
 #[derive(Debug, Clone, Copy)]

@@ -3,7 +3,8 @@
 //! coarse to fine, with the previous frame's gradients fixed (inverse compositional in spirit, so the
 //! 2x2 system is built once per level).
 
-use crate::{filter, GrayImage};
+use crate::filter;
+use crate::gray::GrayImage;
 use rayon::prelude::*;
 
 /// Settings of the tracker (OpenCV's defaults).

@@ -8,7 +8,8 @@
 //! With a prediction within a few pixels, one or two levels and a handful of iterations suffice;
 //! [`track`](crate::lk::track) is the general tracker for unknown motion.
 
-use crate::{FeatureMask, GrayImage};
+use crate::gray::GrayImage;
+use crate::mask::FeatureMask;
 
 /// The settings of [`grid_corners`].
 #[derive(Debug, Clone, Copy, PartialEq)]

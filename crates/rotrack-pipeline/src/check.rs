@@ -11,7 +11,9 @@ use std::path::Path;
 use rotrack_core::registry::factories;
 use rotrack_io::FrameSource;
 
-use crate::{sequence_name, Pipeline, PipelineConfig};
+use crate::config::PipelineConfig;
+use crate::run::sequence_name;
+use crate::step::Pipeline;
 
 /// Why a config was refused. The messages are those of `rotrack check`.
 #[derive(Debug, thiserror::Error)]

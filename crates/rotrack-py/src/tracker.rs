@@ -14,7 +14,8 @@ use rotrack::core::{
 use rotrack::pipeline::PipelineConfig;
 use rotrack::{CameraSetup, LiveFrame, LiveTracker};
 
-use crate::{convert, to_py, RotrackError};
+use crate::convert;
+use crate::errors::{to_py, RotrackError};
 
 /// Configs built into the package, by name, as `(name, embedded file of configs/)`
 /// ([`rotrack::pipeline::embedded`]).
