@@ -386,6 +386,21 @@ mod tests {
     }
 
     #[test]
+    fn a_bad_flattened_key_is_named_in_the_config_error() {
+        // serde loses the key of a flattened field; the registry's parser finds it again.
+        let fields: toml::Table = toml::from_str("own = 1.0\ngyro_scale = [1.0, 2.0]\n").unwrap();
+        let e = crate::registry::parse_config::<Outer>(&fields)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`gyro_scale`") && e.contains("length"), "{e}");
+        let fields: toml::Table = toml::from_str("own = \"x\"\n").unwrap();
+        let e = crate::registry::parse_config::<Outer>(&fields)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`own`"), "{e}");
+    }
+
+    #[test]
     fn gyro_model_keys_stay_top_level_when_flattened() {
         let o: Outer = toml::from_str(
             "model = \"rotation\"\nown = 2.5\ntime_offset_s = 1\ngyro_scale = [1.0, 0.9, 1.1]\n\

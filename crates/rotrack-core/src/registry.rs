@@ -249,12 +249,33 @@ fn annotate(e: Error, at: &str, kind: &str, source: &str) -> Error {
 pub fn parse_config<C: DeserializeOwned>(fields: &toml::Table) -> Result<C> {
     toml::Value::Table(fields.clone())
         .try_into::<C>()
-        .map_err(|e| Error::Config {
-            role: String::new(),
-            kind: String::new(),
-            source_name: String::new(),
-            message: e.to_string().trim().to_string(),
+        .map_err(|e| {
+            let message = e.to_string().trim().to_string();
+            Error::Config {
+                role: String::new(),
+                kind: String::new(),
+                source_name: String::new(),
+                message: blame_key::<C>(fields, &message).unwrap_or(message),
+            }
         })
+}
+
+/// The key a config error is about, when the error does not say (serde loses the key of a
+/// `#[serde(flatten)]`ed field, e.g. the shared gyro-model keys): the one key that alone gives the
+/// same error, prefixed to it (`` `gyro_scale`: invalid length 2 ``). `None` when the message
+/// already names something or no single key reproduces it.
+fn blame_key<C: DeserializeOwned>(fields: &toml::Table, message: &str) -> Option<String> {
+    if message.contains('`') {
+        return None;
+    }
+    fields.iter().find_map(|(k, v)| {
+        let mut one = toml::Table::new();
+        one.insert(k.clone(), v.clone());
+        match toml::Value::Table(one).try_into::<C>() {
+            Err(e) if e.to_string().trim() == message => Some(format!("`{k}`: {message}")),
+            _ => None,
+        }
+    })
 }
 
 /// Checks fields against a component's ranges, as a config error the registry annotates with the
