@@ -6,12 +6,14 @@
 //! [`Segmenter`], [`PointLocator`]); the depth-noise model ([`DepthNoise`]); the [`Error`] enum; and the component [`registry`] through which plugins register a
 //! factory per `(role, kind)` with [`register_component!`] and pipelines build them from TOML tables.
 //!
-//! No I/O and no heavy dependencies live here, so a plugin crate only needs this crate to take part.
+//! No heavy dependencies live here, and the only I/O is [`fs`]: the bounded reads of input files every
+//! reader shares, so a plugin crate only needs this crate to take part.
 //! The one built-in component is the `none` smoother (and the `none` motion compensator), so that a
 //! pipeline without smoothing or motion compensation needs no plugin at all.
 
 pub mod depth;
 pub mod error;
+pub mod fs;
 pub mod geometry;
 pub mod gyro;
 pub mod gyro_fit;
