@@ -274,7 +274,11 @@ fn no_file_imports_round_a_circle() {
             _ => {}
         }
     }
-    assert!(failures.is_empty(), "import circles:\n{}", failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "import circles:\n{}",
+        failures.join("\n")
+    );
 }
 
 #[test]
@@ -282,7 +286,11 @@ fn the_checker_finds_a_circle_through_a_parent_module() {
     let dir = std::env::temp_dir().join(format!("rotrack-arch-{}", std::process::id()));
     let src = dir.join("src");
     std::fs::create_dir_all(&src).unwrap();
-    std::fs::write(src.join("lib.rs"), "mod a;\npub use a::X;\npub const Y: u8 = 1;\n").unwrap();
+    std::fs::write(
+        src.join("lib.rs"),
+        "mod a;\npub use a::X;\npub const Y: u8 = 1;\n",
+    )
+    .unwrap();
     std::fs::write(src.join("a.rs"), "pub const X: u8 = crate::Y;\n").unwrap();
     let found = circles(&graph(&src));
     assert_eq!(found.len(), 1, "{found:?}");
@@ -310,5 +318,9 @@ fn no_source_file_is_over_800_lines_before_its_tests() {
             }
         }
     }
-    assert!(long.is_empty(), "files over {MAX_LINES} lines:\n{}", long.join("\n"));
+    assert!(
+        long.is_empty(),
+        "files over {MAX_LINES} lines:\n{}",
+        long.join("\n")
+    );
 }

@@ -3,6 +3,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use rotrack_core::fs::{read_text_limited, MAX_TABLE_BYTES};
 use rotrack_core::{BBox, Detection, Error, Result, TrackOutput};
 use rotrack_source::{strip_bom, MAX_SEQ_LENGTH};
 
@@ -10,39 +11,16 @@ use rotrack_source::{strip_bom, MAX_SEQ_LENGTH};
 /// larger value is a corrupt row.
 pub const MAX_BOX_COORDINATE: f64 = 1e6;
 
-fn field<T: std::str::FromStr>(
-    path: &Path,
-    line: usize,
-    cols: &[&str],
-    i: usize,
-    what: &str,
-) -> Result<T> {
-    let raw = cols.get(i).ok_or_else(|| {
-        Error::parse(
-            path,
-            line,
-            format!("expected at least {} fields, found {}", i + 1, cols.len()),
-        )
-    })?;
-    raw.trim().parse::<T>().map_err(|_| {
-        Error::parse(
-            path,
-            line,
-            format!("field {} ({what}) is not a number: `{}`", i + 1, raw.trim()),
-        )
-    })
-}
-
 /// Reads a MOTChallenge `det.txt` (`frame,-1,left,top,width,height,score,...`) into one detection list
 /// per frame (index 0 is frame 1). Frames beyond the last row get empty lists up to `seq_length`.
 ///
-/// Errors name the file and line: too few fields, non-numeric fields, a frame below 1 or above
-/// `seq_length` (or [`MAX_SEQ_LENGTH`]), non-finite values, negative sizes, a coordinate or size
-/// beyond [`MAX_BOX_COORDINATE`] pixels. A `seq_length` above [`MAX_SEQ_LENGTH`] is an error
-/// (line 0). Scores are not bounded: real MOTChallenge detections (MOT15 ACF, MOT16/17 DPM) have
-/// scores outside [0, 1].
+/// Every row is parsed strictly ([`parse_row`], [`RowFormat::Detections`]); errors name the file
+/// and line, and a frame beyond `seq_length` is one of them. A `seq_length` above
+/// [`MAX_SEQ_LENGTH`] is an error (line 0). Scores are not bounded: real MOTChallenge detections
+/// (MOT15 ACF, MOT16/17 DPM) have scores outside [0, 1]. The file must be a regular file of at
+/// most [`MAX_TABLE_BYTES`].
 pub fn read_detections(path: &Path, seq_length: Option<u32>) -> Result<Vec<Vec<Detection>>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = read_text_limited(path, MAX_TABLE_BYTES)?;
     parse_detections(&text, path, seq_length)
 }
 
@@ -106,37 +84,94 @@ pub struct MotRow {
     pub bbox: BBox,
     /// Column 7: score (results) or the consider flag (gt).
     pub conf: f64,
-    /// Column 8 when present: the class (gt).
+    /// Column 8 when present, truncated toward zero: the class (gt).
     pub class: Option<i64>,
     /// Column 9 when present: visibility (gt).
     pub visibility: Option<f64>,
+    /// Columns 8-10 as read, when present: the class and visibility of MOT16/17/20 gt, world
+    /// coordinates or `-1` in MOT15 files.
+    pub extra: [Option<f64>; 3],
     /// The 1-based line in the file.
     pub line: usize,
 }
 
-/// Reads a results or ground-truth file (`frame,id,left,top,width,height,conf[,class,visibility,...]`).
+/// Reads a results or ground-truth file (`frame,id,left,top,width,height,conf[,class,visibility,...]`)
+/// strictly; see [`parse_row`] and [`RowFormat::Tracks`].
+/// The file must be a regular file of at most [`MAX_TABLE_BYTES`].
 pub fn read_rows(path: &Path) -> Result<Vec<MotRow>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = read_text_limited(path, MAX_TABLE_BYTES)?;
     parse_rows(&text, path, RowFormat::Tracks)
 }
 
-/// The row layout a reader expects.
-#[derive(Debug, Clone, Copy)]
-pub(crate) enum RowFormat {
-    /// `det.txt`: `frame,-1,left,top,width,height,score,...`. The id column is not read (rows get id
-    /// -1), a frame beyond `seq_length` is an error, and sizes must not be negative.
-    Detections { seq_length: Option<u32> },
-    /// Results and ground truth: `frame,id,left,top,width,height[,conf[,class[,visibility]]],...`;
-    /// a missing conf is 1.
+/// The most fields a row may have: `frame,id,left,top,width,height,conf,x/class,y/visibility,z`.
+pub const MAX_FIELDS: usize = 10;
+
+/// The largest absolute object or track id: ids are integers, read through an `f64` (`1.0` and
+/// `1` are both whole numbers), which is exact up to 2^53.
+pub const MAX_ID: f64 = 9.0e15;
+
+/// The row layout a reader expects: the rules of the strict row parser ([`parse_row`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RowFormat {
+    /// `det.txt`: `frame,id,left,top,width,height,score` and optionally `x,y,z` (MOT15/16/17 write
+    /// 10 fields, `-1,-1,-1` for the last three; some files have 7). Comma separated. The id is
+    /// a whole number `>= -1` (MOTChallenge writes `-1`); rows get id -1 whatever it is. A frame
+    /// beyond `seq_length` is an error. Scores are finite but not bounded (MOT15 ACF and MOT16/17
+    /// DPM scores lie outside [0, 1]).
+    Detections {
+        /// The sequence length, when known: frames beyond it are refused.
+        seq_length: Option<u32>,
+    },
+    /// Results and ground truth: `frame,id,left,top,width,height,conf` and optionally up to three
+    /// more (`class,visibility` in MOT16/17/20 gt, `x,y,z` or `-1` in MOT15 gt and in results):
+    /// 7 to 10 fields, comma separated or, when a line has no comma, separated by spaces or tabs
+    /// (TrackEval reads both). The id is a whole number `>= 0`.
     Tracks,
 }
 
+impl RowFormat {
+    fn names(self) -> [&'static str; MAX_FIELDS] {
+        match self {
+            RowFormat::Detections { .. } => [
+                "frame", "id", "left", "top", "width", "height", "score", "x", "y", "z",
+            ],
+            RowFormat::Tracks => [
+                "frame",
+                "id",
+                "left",
+                "top",
+                "width",
+                "height",
+                "conf",
+                "class",
+                "visibility",
+                "column 10",
+            ],
+        }
+    }
+
+    fn field_counts_ok(self, n: usize) -> bool {
+        match self {
+            RowFormat::Detections { .. } => n == 7 || n == 10,
+            RowFormat::Tracks => (7..=MAX_FIELDS).contains(&n),
+        }
+    }
+
+    fn field_counts(self) -> &'static str {
+        match self {
+            RowFormat::Detections { .. } => "7 or 10 comma-separated fields",
+            RowFormat::Tracks => "at least 7 and at most 10 fields",
+        }
+    }
+}
+
 /// Parses every non-empty line of `text` (after a UTF-8 byte order mark, if any) as a row of
-/// `format`; errors name `path` and the line.
-fn parse_rows(text: &str, path: &Path, format: RowFormat) -> Result<Vec<MotRow>> {
+/// `format` with [`parse_row`]; errors name `path` and the line. Lines of only spaces and tabs are
+/// skipped.
+pub fn parse_rows(text: &str, path: &Path, format: RowFormat) -> Result<Vec<MotRow>> {
     let mut rows = Vec::new();
     for (i, raw) in strip_bom(text).lines().enumerate() {
-        let raw = raw.trim();
+        let raw = raw.trim_ascii();
         if !raw.is_empty() {
             rows.push(parse_row(path, i + 1, raw, format)?);
         }
@@ -144,35 +179,91 @@ fn parse_rows(text: &str, path: &Path, format: RowFormat) -> Result<Vec<MotRow>>
     Ok(rows)
 }
 
-/// Parses one row: `raw` is the trimmed, non-empty text of the 1-based line `line` of `path`.
-pub(crate) fn parse_row(path: &Path, line: usize, raw: &str, format: RowFormat) -> Result<MotRow> {
-    let min_fields = match format {
-        RowFormat::Detections { .. } => 7,
-        RowFormat::Tracks => 6,
+/// A non-empty field that is not a number, with a hint when it holds a non-ASCII character (a
+/// no-break space beside a number looks like a space).
+fn not_a_number(k: usize, name: &str, raw: &str) -> String {
+    let mut msg = format!("field {} ({name}) is not a number: `{raw}`", k + 1);
+    if let Some(c) = raw.chars().find(|c| !c.is_ascii()) {
+        msg.push_str(&format!(
+            " (it holds the non-ASCII character U+{:04X})",
+            c as u32
+        ));
+    }
+    msg
+}
+
+/// Parses one row strictly: `raw` is the text of the 1-based line `line` of `path` (surrounding
+/// ASCII spaces are ignored). This is the one row parser of every reader of these files (the
+/// tracker's detections, `eval`, `draw`).
+///
+/// Refused, naming the file, the line and the field: a field count other than the format's
+/// ([`RowFormat`]), an empty field, a field that is not a decimal number (`0x10`, `AAAA`, a
+/// number with a no-break space), a non-finite number (`nan`, `inf`, or beyond the `f64` range)
+/// in any field, a frame that is not a whole number in `1..=`[`MAX_SEQ_LENGTH`], an id that is not
+/// a whole number (`>= -1` in `det.txt`, `>= 0` otherwise, at most [`MAX_ID`]), a width or height
+/// that is zero or negative, and a coordinate or size beyond [`MAX_BOX_COORDINATE`] pixels.
+pub fn parse_row(path: &Path, line: usize, raw: &str, format: RowFormat) -> Result<MotRow> {
+    let raw = raw.trim_ascii();
+    let cols: Vec<&str> = if raw.contains(',') || matches!(format, RowFormat::Detections { .. }) {
+        raw.split(',').map(str::trim_ascii).collect()
+    } else {
+        raw.split_ascii_whitespace().collect()
     };
-    let cols: Vec<&str> = raw.split(',').collect();
-    if cols.len() < min_fields {
+    if !format.field_counts_ok(cols.len()) {
         return Err(Error::parse(
             path,
             line,
-            format!(
-                "expected at least {min_fields} comma-separated fields, found {}",
-                cols.len()
-            ),
+            format!("expected {}, found {}", format.field_counts(), cols.len()),
         ));
     }
-    let frame_f: f64 = field(path, line, &cols, 0, "frame")?;
+    let names = format.names();
+    let mut vals = [0.0f64; MAX_FIELDS];
+    for (k, col) in cols.iter().enumerate() {
+        if col.is_empty() {
+            return Err(Error::parse(
+                path,
+                line,
+                format!("field {} ({}) is empty", k + 1, names[k]),
+            ));
+        }
+        let v: f64 = col
+            .parse()
+            .map_err(|_| Error::parse(path, line, not_a_number(k, names[k], col)))?;
+        if !v.is_finite() {
+            return Err(Error::parse(
+                path,
+                line,
+                format!("field {} ({}) is not finite: `{col}`", k + 1, names[k]),
+            ));
+        }
+        vals[k] = v;
+    }
+    let frame_f = vals[0];
     if frame_f.fract() != 0.0 || !(1.0..=MAX_SEQ_LENGTH as f64).contains(&frame_f) {
         return Err(Error::parse(
             path,
             line,
             format!(
                 "frame must be a whole number in [1, {MAX_SEQ_LENGTH}], found `{}`",
-                cols[0].trim()
+                cols[0]
             ),
         ));
     }
     let frame = frame_f as u32;
+    let min_id = match format {
+        RowFormat::Detections { .. } => -1.0,
+        RowFormat::Tracks => 0.0,
+    };
+    if vals[1].fract() != 0.0 || !(min_id..=MAX_ID).contains(&vals[1]) {
+        return Err(Error::parse(
+            path,
+            line,
+            format!(
+                "id must be a whole number >= {min_id} (at most {MAX_ID}), found `{}`",
+                cols[1]
+            ),
+        ));
+    }
     let id = match format {
         RowFormat::Detections { seq_length } => {
             if let Some(n) = seq_length.filter(|&n| frame > n) {
@@ -184,72 +275,44 @@ pub(crate) fn parse_row(path: &Path, line: usize, raw: &str, format: RowFormat) 
             }
             -1
         }
-        RowFormat::Tracks => field::<f64>(path, line, &cols, 1, "id")? as i64,
+        RowFormat::Tracks => vals[1] as i64,
     };
-    let left: f64 = field(path, line, &cols, 2, "left")?;
-    let top: f64 = field(path, line, &cols, 3, "top")?;
-    let width: f64 = field(path, line, &cols, 4, "width")?;
-    let height: f64 = field(path, line, &cols, 5, "height")?;
-    let (conf, class, visibility) = match format {
-        RowFormat::Detections { .. } => {
-            let score: f64 = field(path, line, &cols, 6, "score")?;
-            if ![left, top, width, height, score]
-                .iter()
-                .all(|v| v.is_finite())
-            {
-                return Err(Error::parse(path, line, "non-finite value"));
-            }
-            if width < 0.0 || height < 0.0 {
-                return Err(Error::parse(
-                    path,
-                    line,
-                    format!("negative box size {width}x{height}"),
-                ));
-            }
-            if [left, top, width, height]
-                .iter()
-                .any(|v| v.abs() > MAX_BOX_COORDINATE)
-            {
-                return Err(Error::parse(
-                    path,
-                    line,
-                    format!(
-                        "box {left},{top},{width},{height} has a coordinate or size beyond \
-                         ±{MAX_BOX_COORDINATE} pixels"
-                    ),
-                ));
-            }
-            (score, None, None)
-        }
-        RowFormat::Tracks => {
-            if ![left, top, width, height].iter().all(|v| v.is_finite()) {
-                return Err(Error::parse(path, line, "non-finite box"));
-            }
-            let conf = if cols.len() > 6 {
-                field(path, line, &cols, 6, "conf")?
-            } else {
-                1.0
-            };
-            let class = if cols.len() > 7 {
-                Some(field::<f64>(path, line, &cols, 7, "class")? as i64)
-            } else {
-                None
-            };
-            let visibility = if cols.len() > 8 {
-                Some(field(path, line, &cols, 8, "visibility")?)
-            } else {
-                None
-            };
-            (conf, class, visibility)
-        }
-    };
+    let [left, top, width, height] = [vals[2], vals[3], vals[4], vals[5]];
+    if width <= 0.0 || height <= 0.0 {
+        let what = if width < 0.0 || height < 0.0 {
+            "negative"
+        } else {
+            "zero"
+        };
+        return Err(Error::parse(
+            path,
+            line,
+            format!("{what} box size {width}x{height}: width and height must be positive"),
+        ));
+    }
+    if [left, top, width, height]
+        .iter()
+        .any(|v| v.abs() > MAX_BOX_COORDINATE)
+    {
+        return Err(Error::parse(
+            path,
+            line,
+            format!(
+                "box {left},{top},{width},{height} has a coordinate or size beyond \
+                 ±{MAX_BOX_COORDINATE} pixels"
+            ),
+        ));
+    }
+    let extra = |k: usize| (cols.len() > k).then_some(vals[k]);
+    let extra = [extra(7), extra(8), extra(9)];
     Ok(MotRow {
         frame,
         id,
         bbox: BBox::from_tlwh(left, top, width, height),
-        conf,
-        class,
-        visibility,
+        conf: vals[6],
+        class: extra[0].map(|c| c as i64),
+        visibility: extra[1],
+        extra,
         line,
     })
 }
@@ -300,7 +363,7 @@ mod tests {
     fn parses_track_rows_and_names_bad_lines() {
         let p = Path::new("gt.txt");
         let rows = parse_rows(
-            "1,2,10,20,30,40\n\n2,3,1,2,3,4,0.5,1,0.25\n",
+            "1,2,10,20,30,40,1\n\n2,3,1,2,3,4,0.5,1,0.25\n",
             p,
             RowFormat::Tracks,
         )
@@ -311,18 +374,138 @@ mod tests {
         assert_eq!((rows[1].class, rows[1].visibility), (Some(1), Some(0.25)));
         assert_eq!(rows[1].line, 3);
 
-        let e = parse_rows("1,2,10,20,30,40\n1,x,10,20,30,40\n", p, RowFormat::Tracks)
-            .unwrap_err()
-            .to_string();
+        let e = parse_rows(
+            "1,2,10,20,30,40,1\n1,x,10,20,30,40,1\n",
+            p,
+            RowFormat::Tracks,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("gt.txt:2") && e.contains("id"), "{e}");
         let e = parse_rows("1,2,10\n", p, RowFormat::Tracks)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("gt.txt:1") && e.contains("6"), "{e}");
-        let e = parse_rows("0,2,10,20,30,40\n", p, RowFormat::Tracks)
+        assert!(e.contains("gt.txt:1") && e.contains("7"), "{e}");
+        let e = parse_rows("0,2,10,20,30,40,1\n", p, RowFormat::Tracks)
             .unwrap_err()
             .to_string();
         assert!(e.contains("whole number"), "{e}");
+    }
+
+    #[test]
+    fn strict_rows_refuse_what_real_files_never_hold_naming_file_line_and_field() {
+        let det = Path::new("det/det.txt");
+        let good = "1,-1,477.417,133.575,60.972,206.672,0.985314,-1,-1,-1\n";
+        for (bad, words) in [
+            // A zero-wide box with a NaN id (the issue's reproducer).
+            ("1,NaN,10,10,0,50,0.99,-1,-1,-1", &["id"][..]),
+            ("1,-1,10,10,0,50,0.99,-1,-1,-1", &["zero", "positive"]),
+            ("1,-1,10,10,50,0,0.99", &["zero"]),
+            ("1,-1,10,10,50,-3,0.99", &["negative"]),
+            // Column 2 and columns 8-10 are parsed.
+            ("1,inf,10,20,30,40,0.9,-1,-1,-1", &["field 2 (id)"]),
+            (
+                "1,AAAA,10,20,30,40,0.9,-1,-1,-1",
+                &["field 2 (id)", "not a number"],
+            ),
+            ("1,0x10,10,20,30,40,0.9,-1,-1,-1", &["field 2 (id)"]),
+            ("1,2.5,10,20,30,40,0.9,-1,-1,-1", &["id", "whole"]),
+            ("1,-2,10,20,30,40,0.9,-1,-1,-1", &["id"]),
+            ("1,-1,10,20,30,40,0.9,NaN,-1,-1", &["field 8", "finite"]),
+            ("1,-1,10,20,30,40,0.9,-1,inf,-1", &["field 9"]),
+            (
+                "1,-1,10,20,30,40,0.9,-1,-1,AAAA",
+                &["field 10", "not a number"],
+            ),
+            ("1,-1,10,20,30,40,0.9,-1,-1,0x10", &["field 10"]),
+            // An 11-field row with an empty field: every column would shift.
+            (
+                "1,-1,,477.4,133.5,60.9,206.7,0.98,-1,-1,-1",
+                &["7 or 10", "found 11"],
+            ),
+            (
+                "1,-1,,133.5,60.9,206.7,0.98,-1,-1,-1",
+                &["field 3 (left) is empty"],
+            ),
+            ("1,-1,10,20,30,40,0.9,-1,-1,", &["field 10", "empty"]),
+            // Two fields merged by a stray character.
+            ("1,-1,10,20,30,40,0.9,-1;-1,-1", &["found 9"]),
+            (
+                "1,-1,10,20,30,40,0.9,-1,-1;-1,5",
+                &["field 9 (y)", "not a number"],
+            ),
+            ("1,-1,10,20,30,40,0.9,-1,-1 -1", &["found 9"]),
+            (
+                "1,-1,10,20,30,40 5,0.9,-1,-1,-1",
+                &["field 6 (height)", "not a number"],
+            ),
+            ("1,-1,10,20,30,40,0.9,-1,-1", &["found 9"]),
+            ("1,-1,10,20,30,40,0.9,-1", &["found 8"]),
+            // A no-break space beside a number is not a space.
+            (
+                "1,-1,10,20,30,\u{a0}40,0.9,-1,-1,-1",
+                &["field 6", "U+00A0"],
+            ),
+            (
+                "1,-1,10,20,30,40,0.9\u{a0},-1,-1,-1",
+                &["field 7", "U+00A0"],
+            ),
+        ] {
+            let e = parse_detections(&format!("{good}{bad}\n"), det, Some(5))
+                .expect_err(bad)
+                .to_string();
+            assert!(e.contains("det/det.txt:2"), "`{bad}`: {e}");
+            for w in words {
+                assert!(e.contains(w), "`{bad}`: `{w}` missing in {e}");
+            }
+        }
+        // What real files hold still reads: 10 or 7 fields, spaces beside commas, a CRLF end, any
+        // whole id (gt used as detections), scores beyond [0, 1].
+        let d = parse_detections(
+            "1,-1,10,20,30,40,0.9,-1,-1,-1\r\n1, -1, 10, 20, 30, 40, 2.5\n1,7,1,2,3,4,-3,4.5,5.5,0\n",
+            det,
+            Some(1),
+        )
+        .unwrap();
+        assert_eq!(d[0].len(), 3);
+
+        let gt = Path::new("gt/gt.txt");
+        for (bad, words) in [
+            ("1,2,10,20,30,40", &["at least 7", "found 6"][..]),
+            ("1,2,10,20,30,40,1,1,1,1,1", &["at most 10", "found 11"]),
+            ("1,-1,10,20,30,40,1,1,1", &["id"]),
+            ("1,2,10,20,0,40,1,1,1", &["zero"]),
+            ("1,2,10,20,30,-1e300,1,1,1", &["negative"]),
+            ("1,2,10,20,30,1e300,1,1,1", &["beyond"]),
+            (
+                "1,2,10,20,30,40,inf,-1,-1,-1",
+                &["field 7 (conf)", "finite"],
+            ),
+            ("1,2,10,20,30,40,1,,1", &["field 8 (class) is empty"]),
+            ("1 2 10 20 30 40", &["found 6"]),
+            ("1,2,10,20,30,40\u{a0},1", &["U+00A0"]),
+        ] {
+            let e = parse_rows(
+                &format!("1,1,1,2,3,4,1,1,1\n{bad}\n"),
+                gt,
+                RowFormat::Tracks,
+            )
+            .expect_err(bad)
+            .to_string();
+            assert!(e.contains("gt/gt.txt:2"), "`{bad}`: {e}");
+            for w in words {
+                assert!(e.contains(w), "`{bad}`: `{w}` missing in {e}");
+            }
+        }
+        let rows = parse_rows(
+            "1,1,1,2,3,4,1,1,1\n2 3 1 2 3 4 0.5\n3,4,1,2,3,4,-1,10.05,5.43,0\n",
+            gt,
+            RowFormat::Tracks,
+        )
+        .unwrap();
+        assert_eq!(rows[1].conf, 0.5);
+        assert_eq!(rows[2].extra, [Some(10.05), Some(5.43), Some(0.0)]);
+        assert_eq!(rows[2].class, Some(10));
     }
 
     const SEQINFO: &str = "[Sequence]\nname=x\nimDir=img1\nframeRate=25\nseqLength=3\n\
@@ -344,7 +527,7 @@ mod tests {
         .unwrap();
         assert_eq!(d[0].len(), 1);
         let rows = parse_rows(
-            "\u{feff}1,2,10,20,30,40\n",
+            "\u{feff}1,2,10,20,30,40,1\n",
             Path::new("gt.txt"),
             RowFormat::Tracks,
         )

@@ -13,33 +13,22 @@ use std::fs::File;
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 
+use rotrack_core::fs::{open_limited, read_text_limited, Limited};
 use rotrack_core::{Detection, Error, Result, TrackOutput};
 
 use crate::atomic::AtomicWriter;
 use crate::rows::{format_result, parse_detections, parse_row, MotRow, RowFormat};
 use rotrack_source::{strip_bom, MAX_SEQ_LENGTH};
 
-/// The largest `det.txt` read whole (when its rows are out of frame order): 2 GiB.
-pub const MAX_DETECTION_FILE_BYTES: u64 = 2 << 30;
-
-/// Opens `path` for reading, refusing what is not a regular file (a device or a pipe that never
-/// ends would be read without bound).
-fn open_regular(path: &Path) -> Result<File> {
-    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
-    if !meta.is_file() {
-        return Err(Error::io(
-            path,
-            std::io::Error::other("not a regular file (a detection file is a text file)"),
-        ));
-    }
-    File::open(path).map_err(|e| Error::io(path, e))
-}
+/// The largest `det.txt`: [`rotrack_core::fs::MAX_TABLE_BYTES`] (2 GiB), streamed or, when its
+/// rows are out of frame order, read whole.
+pub const MAX_DETECTION_FILE_BYTES: u64 = rotrack_core::fs::MAX_TABLE_BYTES;
 
 /// The rows of a `det.txt`, one line at a time, with 1-based line numbers.
 struct Rows {
     path: PathBuf,
     format: RowFormat,
-    lines: std::io::Lines<BufReader<File>>,
+    lines: std::io::Lines<BufReader<Limited<File>>>,
     line: usize,
 }
 
@@ -48,7 +37,7 @@ impl Rows {
         Ok(Rows {
             path: path.to_path_buf(),
             format: RowFormat::Detections { seq_length },
-            lines: BufReader::new(open_regular(path)?).lines(),
+            lines: BufReader::new(open_limited(path, MAX_DETECTION_FILE_BYTES)?).lines(),
             line: 0,
         })
     }
@@ -61,7 +50,7 @@ impl Rows {
             self.line += 1;
             let l = l.map_err(|e| Error::io(&self.path, e))?;
             let raw = if self.line == 1 { strip_bom(&l) } else { &l };
-            let raw = raw.trim();
+            let raw = raw.trim_ascii();
             if !raw.is_empty() {
                 return parse_row(&self.path, self.line, raw, self.format).map(Some);
             }
@@ -113,23 +102,7 @@ impl DetectionStream {
                 path = %path.display(),
                 "det.txt rows are not in frame order: reading the whole file"
             );
-            let file = open_regular(path)?;
-            let mut text = String::new();
-            std::io::Read::read_to_string(
-                &mut std::io::Read::take(file, MAX_DETECTION_FILE_BYTES + 1),
-                &mut text,
-            )
-            .map_err(|e| Error::io(path, e))?;
-            if text.len() as u64 > MAX_DETECTION_FILE_BYTES {
-                return Err(Error::parse(
-                    path,
-                    0,
-                    format!(
-                        "rows out of frame order and the file is above {MAX_DETECTION_FILE_BYTES} \
-                         bytes: sort it by frame to stream it"
-                    ),
-                ));
-            }
+            let text = read_text_limited(path, MAX_DETECTION_FILE_BYTES)?;
             Mode::Whole(parse_detections(&text, path, seq_length)?)
         };
         Ok(DetectionStream {
