@@ -60,7 +60,10 @@ impl Rows {
 
 enum Mode {
     /// Rows in frame order: read as frames are asked for.
-    Stream { rows: Rows, pending: Option<MotRow> },
+    Stream {
+        rows: Box<Rows>,
+        pending: Option<MotRow>,
+    },
     /// Rows out of order: the whole file, per frame (index 0 = frame 1).
     Whole(Vec<Vec<Detection>>),
 }
@@ -94,7 +97,7 @@ impl DetectionStream {
         }
         let mode = if sorted {
             Mode::Stream {
-                rows: Rows::open(path, seq_length)?,
+                rows: Box::new(Rows::open(path, seq_length)?),
                 pending: None,
             }
         } else {
