@@ -515,10 +515,9 @@ mod tests {
     fn a_byte_order_mark_is_skipped() {
         let s = SeqInfo::parse(&format!("\u{feff}{SEQINFO}"), Path::new("seqinfo.ini")).unwrap();
         assert_eq!(s.seq_length, 3);
-        // Without the section header the first key follows the mark directly.
+        // The section header must follow the mark directly, and is required.
         let bare = SEQINFO.replace("[Sequence]\n", "");
-        let s = SeqInfo::parse(&format!("\u{feff}{bare}"), Path::new("seqinfo.ini")).unwrap();
-        assert_eq!(s.name, "x");
+        assert!(SeqInfo::parse(&format!("\u{feff}{bare}"), Path::new("seqinfo.ini")).is_err());
         let d = parse_detections(
             "\u{feff}1,-1,10,20,30,40,0.9,-1,-1,-1\n",
             Path::new("det.txt"),
@@ -654,6 +653,28 @@ mod tests {
                 let dup = lines[rng.below(lines.len())];
                 ini = format!("{ini}{dup}\n");
             }
+            if rng.below(4) == 0 {
+                // Shifted columns, an empty field, a zero size: one line of the det.txt.
+                let mut lines: Vec<String> = txt.lines().map(str::to_string).collect();
+                let li = rng.below(lines.len());
+                let mut cols: Vec<String> = lines[li].split(',').map(str::to_string).collect();
+                match rng.below(4) {
+                    0 => {
+                        cols.remove(rng.below(cols.len()));
+                    }
+                    1 => {
+                        let at = rng.below(cols.len() + 1);
+                        cols.insert(at, String::new());
+                    }
+                    2 => cols[4 + rng.below(2)] = "0".into(),
+                    _ => {
+                        let at = rng.below(cols.len());
+                        cols[at].push('\u{a0}');
+                    }
+                }
+                lines[li] = cols.join(",");
+                txt = lines.join("\n") + "\n";
+            }
             if rng.below(8) == 0 {
                 ini = format!("\u{feff}{ini}");
                 txt = format!("\u{feff}{txt}");
@@ -663,7 +684,10 @@ mod tests {
                 assert!(info.seq_length <= MAX_SEQ_LENGTH);
                 let frames = parse_detections(&txt, Path::new("det.txt"), Some(info.seq_length))?;
                 assert!(frames.len() <= MAX_SEQ_LENGTH as usize);
-                assert!(frames.iter().flatten().all(|d| d.bbox.is_valid()));
+                assert!(frames.iter().flatten().all(|d| d.bbox.is_valid()
+                    && d.bbox.width() > 0.0
+                    && d.bbox.height() > 0.0
+                    && d.score.is_finite()));
                 Ok::<_, Error>(())
             });
             match outcome {

@@ -38,26 +38,55 @@ pub struct SeqInfo {
 }
 
 impl SeqInfo {
-    /// Reads `<dir>/seqinfo.ini`.
+    /// Reads `<dir>/seqinfo.ini`: a regular file of at most
+    /// [`MAX_DESCRIPTION_BYTES`](rotrack_core::fs::MAX_DESCRIPTION_BYTES).
     pub fn read(dir: &Path) -> Result<SeqInfo> {
         let path = dir.join("seqinfo.ini");
-        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        let text =
+            rotrack_core::fs::read_text_limited(&path, rotrack_core::fs::MAX_DESCRIPTION_BYTES)?;
         Self::parse(&text, &path)
     }
 
     /// Parses the text of a `seqinfo.ini`; `path` names it in errors (with the line). A leading
-    /// UTF-8 byte order mark is skipped; a key given twice is an error; `seqLength` may be at most
-    /// [`MAX_SEQ_LENGTH`] and `imWidth` / `imHeight` at most [`MAX_IMAGE_SIDE`].
+    /// UTF-8 byte order mark is skipped; the keys must follow a `[Sequence]` header (exactly that
+    /// line; no other section); a key given twice is an error; `seqLength` may be at most
+    /// [`MAX_SEQ_LENGTH`] (0 is an empty sequence) and `imWidth` / `imHeight` must lie in
+    /// `1..=`[`MAX_IMAGE_SIDE`].
     pub fn parse(text: &str, path: &Path) -> Result<SeqInfo> {
         let mut kv: BTreeMap<String, (usize, String)> = BTreeMap::new();
+        let mut header: Option<usize> = None;
         for (i, line) in strip_bom(text).lines().enumerate() {
             let line = line.trim();
-            if line.is_empty()
-                || line.starts_with('[')
-                || line.starts_with(';')
-                || line.starts_with('#')
-            {
+            if line.is_empty() || line.starts_with(';') || line.starts_with('#') {
                 continue;
+            }
+            if line.starts_with('[') {
+                if line != "[Sequence]" {
+                    return Err(Error::parse(
+                        path,
+                        i + 1,
+                        format!(
+                            "expected the section header `[Sequence]`, found `{}`",
+                            line.escape_debug()
+                        ),
+                    ));
+                }
+                if let Some(first) = header {
+                    return Err(Error::parse(
+                        path,
+                        i + 1,
+                        format!("a second `[Sequence]` header (the first is on line {first})"),
+                    ));
+                }
+                header = Some(i + 1);
+                continue;
+            }
+            if header.is_none() {
+                return Err(Error::parse(
+                    path,
+                    i + 1,
+                    format!("`{line}` comes before the `[Sequence]` header"),
+                ));
             }
             let Some((k, v)) = line.split_once('=') else {
                 return Err(Error::parse(
@@ -75,6 +104,9 @@ impl SeqInfo {
                 ));
             }
             kv.insert(key.to_string(), (i + 1, v.trim().to_string()));
+        }
+        if header.is_none() {
+            return Err(Error::parse(path, 0, "missing the `[Sequence]` header"));
         }
         let get = |key: &str| -> Result<&(usize, String)> {
             kv.get(key)
@@ -96,7 +128,7 @@ impl SeqInfo {
                 "`frameRate` must be positive",
             ));
         }
-        let bounded = |key: &str, max: u32| -> Result<u32> {
+        let bounded = |key: &str, min: u32, max: u32| -> Result<u32> {
             let entry = get(key)?;
             let v: u32 = num(path, key, entry)?;
             if v > max {
@@ -104,6 +136,13 @@ impl SeqInfo {
                     path,
                     entry.0,
                     format!("`{key}` = {v} is out of range: must be at most {max}"),
+                ));
+            }
+            if v < min {
+                return Err(Error::parse(
+                    path,
+                    entry.0,
+                    format!("`{key}` = {v} is out of range: must be at least {min}"),
                 ));
             }
             Ok(v)
@@ -115,9 +154,9 @@ impl SeqInfo {
                 .map(|v| v.1.clone())
                 .unwrap_or_else(|| "img1".into()),
             frame_rate,
-            seq_length: bounded("seqLength", MAX_SEQ_LENGTH)?,
-            im_width: bounded("imWidth", MAX_IMAGE_SIDE)?,
-            im_height: bounded("imHeight", MAX_IMAGE_SIDE)?,
+            seq_length: bounded("seqLength", 0, MAX_SEQ_LENGTH)?,
+            im_width: bounded("imWidth", 1, MAX_IMAGE_SIDE)?,
+            im_height: bounded("imHeight", 1, MAX_IMAGE_SIDE)?,
             im_ext: kv
                 .get("imExt")
                 .map(|v| v.1.clone())
@@ -186,5 +225,49 @@ mod tests {
                 && e.contains("line 5"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn seqinfo_needs_its_sequence_header_and_positive_sizes() {
+        let p = Path::new("s/seqinfo.ini");
+        let bare = SEQINFO.replace("[Sequence]\n", "");
+        let e = SeqInfo::parse(&bare, p).unwrap_err().to_string();
+        assert!(
+            e.contains("s/seqinfo.ini:1") && e.contains("before the `[Sequence]` header"),
+            "{e}"
+        );
+        let e = SeqInfo::parse("; only a comment\n", p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("missing the `[Sequence]` header"), "{e}");
+        for header in ["[Sequence\0]", "[sequence]", "[Sequence", "[Other]"] {
+            let text = SEQINFO.replace("[Sequence]", header);
+            let e = SeqInfo::parse(&text, p).unwrap_err().to_string();
+            assert!(
+                e.contains("s/seqinfo.ini:1") && e.contains("`[Sequence]`"),
+                "{e}"
+            );
+        }
+        let e = SeqInfo::parse(&format!("{SEQINFO}[Sequence]\n"), p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("s/seqinfo.ini:9") && e.contains("second"), "{e}");
+        for (from, to, line) in [
+            ("imHeight=480", "imHeight=0", 7),
+            ("imWidth=640", "imWidth=0", 6),
+        ] {
+            let e = SeqInfo::parse(&SEQINFO.replace(from, to), p)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains(&format!("s/seqinfo.ini:{line}")) && e.contains("at least 1"),
+                "{e}"
+            );
+        }
+        // An empty sequence is a sequence.
+        let empty = SeqInfo::parse(&SEQINFO.replace("seqLength=3", "seqLength=0"), p).unwrap();
+        assert_eq!(empty.seq_length, 0);
+        // Leading comments and blank lines before the header are fine.
+        assert!(SeqInfo::parse(&format!("; made by hand\n\n{SEQINFO}"), p).is_ok());
     }
 }
