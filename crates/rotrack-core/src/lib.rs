@@ -40,8 +40,8 @@ pub use roles::{
     TrackView,
 };
 pub use types::{
-    Detection, Frame, ImuExtrinsics, ImuSample, Intrinsics, LocateStats, PointSource, TargetPoint,
-    TrackOutput,
+    check_time_offset, Detection, Frame, ImuExtrinsics, ImuSample, Intrinsics, LocateStats,
+    PointSource, TargetPoint, TrackOutput, MAX_TIME_OFFSET_S,
 };
 pub use warp::{Affine2, Warp};
 

@@ -84,6 +84,25 @@ pub struct ImuExtrinsics {
     pub gyro_scale: [f64; 3],
 }
 
+/// The largest camera-to-IMU clock offset a config or `camera.toml` may state (`time_offset_s`),
+/// seconds: real offsets are milliseconds (a RealSense's is about 5 ms), and an offset of seconds
+/// or more moves every frame's IMU window out of the recording (each frame then warns and takes the
+/// identity warp, so the motion compensation is silently off).
+pub const MAX_TIME_OFFSET_S: f64 = 10.0;
+
+/// Checks a clock offset `value` given under `key` (e.g. `[imu] time_offset_s`): finite and within
+/// ±[`MAX_TIME_OFFSET_S`]; the error names the key and the range.
+pub fn check_time_offset(key: &str, value: f64) -> std::result::Result<(), String> {
+    if value.is_finite() && value.abs() <= MAX_TIME_OFFSET_S {
+        Ok(())
+    } else {
+        Err(format!(
+            "{key} = {value} is out of range: must be within [-{MAX_TIME_OFFSET_S}, \
+             {MAX_TIME_OFFSET_S}] seconds"
+        ))
+    }
+}
+
 /// `[1, 1, 1]`: a gyro without scale error.
 pub const fn unit_scale() -> [f64; 3] {
     [1.0; 3]

@@ -346,9 +346,12 @@ pub struct CameraFile {
 }
 
 impl CameraFile {
-    /// Reads and checks a `camera.toml`; errors name the file (and line for syntax errors).
+    /// Reads and checks a `camera.toml` (a regular file of at most
+    /// [`MAX_DESCRIPTION_BYTES`](rotrack_core::fs::MAX_DESCRIPTION_BYTES)); errors name the file
+    /// (and line for syntax errors).
     pub fn read(path: &Path) -> Result<CameraFile> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text =
+            rotrack_core::fs::read_text_limited(path, rotrack_core::fs::MAX_DESCRIPTION_BYTES)?;
         Self::parse(&text, path)
     }
 
@@ -398,9 +401,7 @@ impl CameraFile {
             rotrack_core::rotation::ROTATION_TOLERANCE,
         )
         .map_err(|e| format!("[imu] rotation: {e}"))?;
-        if !self.imu.time_offset_s.is_finite() {
-            return Err("[imu] time_offset_s must be finite".into());
-        }
+        rotrack_core::check_time_offset("[imu] time_offset_s", self.imu.time_offset_s)?;
         rotrack_core::gyro::check_gyro_scale("[imu] gyro_scale", &self.imu.gyro_scale)?;
         if !(self.imu.rate_hz.is_finite() && self.imu.rate_hz > 0.0) {
             return Err("[imu] rate_hz must be positive".into());
@@ -475,6 +476,33 @@ mod tests {
         // The documented example in docs/FORMAT.md parses.
         let doc = "[color]\nfx = 615.0\nfy = 615.0\ncx = 320.0\ncy = 240.0\nwidth = 640\nheight = 480\n\n[depth]\nscale_m = 0.001\nmin_m = 0.2\nmax_m = 10.0\n\n[imu]\nrotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\ntime_offset_s = 0.0\nrate_hz = 200.0\n";
         assert_eq!(CameraFile::parse(doc, p).unwrap(), CameraFile::default());
+    }
+
+    #[test]
+    fn time_offset_is_bounded_and_the_file_read_bounded() {
+        let p = Path::new("seq/camera.toml");
+        let doc = "[color]\nfx = 615.0\nfy = 615.0\ncx = 320.0\ncy = 240.0\nwidth = 640\nheight = 480\n\n[imu]\nrotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\ntime_offset_s = OFFSET\nrate_hz = 200.0\n";
+        for bad in ["-1e300", "10.5", "-11", "3600"] {
+            let e = CameraFile::parse(&doc.replace("OFFSET", bad), p)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("seq/camera.toml")
+                    && e.contains("[imu] time_offset_s")
+                    && e.contains("[-10, 10] seconds"),
+                "{bad}: {e}"
+            );
+        }
+        for ok in ["-10.0", "0.005", "10.0"] {
+            assert!(
+                CameraFile::parse(&doc.replace("OFFSET", ok), p).is_ok(),
+                "{ok}"
+            );
+        }
+        let e = CameraFile::read(Path::new("/dev/zero"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("not a regular file"), "{e}");
     }
 }
 

@@ -1,10 +1,10 @@
 //! The line reader shared by the `imu.csv`, `times.txt` and ground-truth readers: numeric CSV rows one
 //! line at a time, with errors naming the file and line.
 
-use std::fs::File;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 
+use rotrack_core::fs::{open_limited, MAX_TABLE_BYTES};
 use rotrack_core::{Error, Result};
 
 /// Streams numeric CSV rows of a file (or of a text, for parsing without a file), one line at a
@@ -16,8 +16,10 @@ pub(super) struct CsvLines {
 }
 
 impl CsvLines {
+    /// Opens `path`: a regular file of at most [`MAX_TABLE_BYTES`] (a device or a pipe is
+    /// refused before it is opened).
     pub(super) fn open(path: &Path) -> Result<Self> {
-        let file = File::open(path).map_err(|e| Error::io(path, e))?;
+        let file = open_limited(path, MAX_TABLE_BYTES)?;
         Ok(Self::from_reader(path, Box::new(BufReader::new(file))))
     }
 

@@ -45,7 +45,7 @@ impl ImagePaths {
     /// Reads a list file `<dir>/<list>`, which must have exactly `frames` entries.
     pub(super) fn read_list(dir: &Path, list: &str, frames: u32) -> Result<ImagePaths> {
         let path = dir.join(list);
-        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        let text = rotrack_core::fs::read_text_limited(&path, rotrack_core::fs::MAX_TABLE_BYTES)?;
         let entries = parse_list(&text, &path)?;
         if entries.len() != frames as usize {
             return Err(Error::parse(

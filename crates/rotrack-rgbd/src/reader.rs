@@ -193,8 +193,14 @@ impl RgbdSequence {
             Some(Ok(f)) => f,
             Some(Err(e)) => return Some(Err(e)),
             None => {
-                // The end: the IMU rows after the last frame's window are checked too, so that
-                // a malformed or out-of-order row anywhere in imu.csv is an error.
+                // The end: the IMU rows after the last frame's window, and the times.txt rows
+                // after the last frame, are checked too, so that a malformed or out-of-order row
+                // anywhere in imu.csv or times.txt is an error.
+                if let Some(times) = &mut self.times {
+                    if let Err(e) = times.check_rest() {
+                        return Some(Err(e));
+                    }
+                }
                 if let Some(imu) = &mut self.imu {
                     if let Err(e) = imu.check_rest() {
                         return Some(Err(e));
@@ -386,6 +392,46 @@ mod tests {
             n += 1;
         }
         assert_eq!(n, 4);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Rows of times.txt after the last frame (beyond seqLength) go through the same checks.
+    #[test]
+    fn times_rows_after_the_last_frame_are_checked() {
+        let dir = scratch("timestail");
+        write_seq(&dir);
+        let path = dir.join(TIMES_FILE);
+        let good = std::fs::read_to_string(&path).unwrap();
+        let n = good.lines().count();
+        let last: f64 = good
+            .lines()
+            .last()
+            .and_then(|l| l.split(',').nth(1))
+            .unwrap()
+            .trim()
+            .parse()
+            .unwrap();
+        for (tail, needle) in [
+            // A duplicate of the last frame, out of order, a non-number, an empty time.
+            (format!("{n},{}\n", last + 1.0), "expected frame 5"),
+            (format!("5,{}\n", last - 0.5), "does not increase"),
+            ("5,abc\n".to_string(), "not a number"),
+            ("4294967296,\n".to_string(), "times.txt"),
+            ("5\n".to_string(), "times.txt"),
+        ] {
+            std::fs::write(&path, format!("{good}{tail}")).unwrap();
+            let line = format!("times.txt:{}", n + 1);
+            expect_frame_error(&dir, false, &[line.as_str(), needle]);
+        }
+        // A good tail (more times than frames) is read without an error.
+        std::fs::write(&path, format!("{good}5,{}\n", last + 1.0)).unwrap();
+        let mut seq = super::RgbdSequence::open(&dir).unwrap();
+        let mut frames = 0;
+        while let Some(f) = rotrack_source::FrameSource::next_frame(&mut seq, false) {
+            f.unwrap();
+            frames += 1;
+        }
+        assert_eq!(frames, 4);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

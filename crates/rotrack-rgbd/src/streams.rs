@@ -188,6 +188,8 @@ pub(super) struct TimesReader {
     csv: CsvLines,
     clock: TimeColumn,
     last_t: Option<f64>,
+    /// The last frame read.
+    last_frame: u32,
 }
 
 impl TimesReader {
@@ -201,6 +203,22 @@ impl TimesReader {
             csv,
             clock: TimeColumn::new(unit),
             last_t: None,
+            last_frame: 0,
+        }
+    }
+
+    /// Reads the rows after the last frame through the same checks (frame numbers that go on
+    /// from the last frame's, increasing times, two numbers per row), so that a bad row anywhere
+    /// in `times.txt` is an error, those beyond `seqLength` included; the times are not kept.
+    pub(super) fn check_rest(&mut self) -> Result<()> {
+        loop {
+            let want = self
+                .last_frame
+                .checked_add(1)
+                .ok_or_else(|| Error::parse(&self.csv.path, self.csv.line, "too many frames"))?;
+            if self.next_row(want)?.is_none() {
+                return Ok(());
+            }
         }
     }
 
@@ -231,6 +249,7 @@ impl TimesReader {
             }
         }
         self.last_t = Some(t);
+        self.last_frame = want;
         Ok(Some((line, t)))
     }
 
