@@ -43,7 +43,7 @@ use rotrack_core::{Error, Frame, ImuExtrinsics, ImuSample, Intrinsics, Result};
 
 use rotrack_camera::distortion::Distortion;
 
-use crate::text::{check_next_row, check_relative_file, parse_ns, read_text};
+use crate::text::{check_next_row, check_relative_file, parse_ns, read_description, read_text};
 use crate::yaml::Yaml;
 use rotrack_mot::images::load_color;
 use rotrack_source::imu_stream::ImuStream;
@@ -347,7 +347,7 @@ impl EurocSequence {
             ));
         };
         let yaml_path = mav0.join("cam0/sensor.yaml");
-        let camera = parse_camera_yaml(&read_text(&yaml_path)?, &yaml_path)?;
+        let camera = parse_camera_yaml(&read_description(&yaml_path)?, &yaml_path)?;
         let csv_path = mav0.join("cam0/data.csv");
         let rows = parse_cam_csv(&read_text(&csv_path)?, &csv_path)?;
         let size = match camera.resolution {
@@ -363,7 +363,7 @@ impl EurocSequence {
         let imu_csv = mav0.join("imu0/data.csv");
         let imu = if imu_csv.is_file() {
             let imu_yaml = mav0.join("imu0/sensor.yaml");
-            let imu_t_bs = parse_t_bs_yaml(&read_text(&imu_yaml)?, &imu_yaml)?;
+            let imu_t_bs = parse_t_bs_yaml(&read_description(&imu_yaml)?, &imu_yaml)?;
             let ext = ImuExtrinsics {
                 imu_to_camera: imu_to_camera(&camera.t_bs, &imu_t_bs),
                 time_offset_s: 0.0,
@@ -552,7 +552,7 @@ impl FrameSource for EurocSequence {
 /// `imu0/data.csv` streamed into an [`ImuStream`] as far as each frame's window needs.
 struct EurocImu {
     path: PathBuf,
-    lines: std::io::Lines<BufReader<File>>,
+    lines: std::io::Lines<BufReader<rotrack_core::fs::Limited<File>>>,
     line: usize,
     last_ns: Option<u64>,
     stream: ImuStream,
@@ -561,7 +561,7 @@ struct EurocImu {
 
 impl EurocImu {
     fn open(path: &Path) -> Result<Self> {
-        let file = File::open(path).map_err(|e| Error::io(path, e))?;
+        let file = rotrack_core::fs::open_limited(path, rotrack_core::fs::MAX_TABLE_BYTES)?;
         Ok(EurocImu {
             path: path.to_path_buf(),
             lines: BufReader::new(file).lines(),

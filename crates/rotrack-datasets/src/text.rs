@@ -6,9 +6,16 @@ use std::path::{Component, Path};
 use rotrack_core::{Error, Result};
 use rotrack_source::MAX_SEQ_LENGTH;
 
-/// The whole text of a file, with the file named in the error.
+/// The whole text of a table file (a frame list, a `data.csv`): a regular file of at most
+/// [`MAX_TABLE_BYTES`](rotrack_core::fs::MAX_TABLE_BYTES), with the file named in the error.
 pub(crate) fn read_text(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| Error::io(path, e))
+    rotrack_core::fs::read_text_limited(path, rotrack_core::fs::MAX_TABLE_BYTES)
+}
+
+/// The whole text of a description file (a `sensor.yaml`): a regular file of at most
+/// [`MAX_DESCRIPTION_BYTES`](rotrack_core::fs::MAX_DESCRIPTION_BYTES).
+pub(crate) fn read_description(path: &Path) -> Result<String> {
+    rotrack_core::fs::read_text_limited(path, rotrack_core::fs::MAX_DESCRIPTION_BYTES)
 }
 
 /// A whole, non-negative number of nanoseconds (digits only).
@@ -68,4 +75,20 @@ pub(crate) fn check_relative_file(file: &str) -> std::result::Result<(), String>
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod bounded_tests {
+    use super::*;
+
+    #[test]
+    fn devices_are_refused_before_reading() {
+        for read in [read_text, read_description] {
+            let e = read(Path::new("/dev/zero")).unwrap_err().to_string();
+            assert!(
+                e.contains("/dev/zero") && e.contains("not a regular file"),
+                "{e}"
+            );
+        }
+    }
 }

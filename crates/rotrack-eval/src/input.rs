@@ -141,113 +141,70 @@ impl BenchmarkChoice {
     }
 }
 
-/// Reads and checks a ground-truth or results file; see [`parse_rows`].
+/// Reads and checks a ground-truth or results file (a regular file of at most
+/// [`MAX_TABLE_BYTES`](rotrack_core::fs::MAX_TABLE_BYTES)); see [`parse_rows`].
 pub fn read_rows(path: &Path, kind: FileKind, seq_length: Option<u32>) -> Result<Vec<BoxRow>> {
-    let text = std::fs::read_to_string(path).map_err(|e| EvalError::io(path, e))?;
+    let text = rotrack_core::fs::read_text_limited(path, rotrack_core::fs::MAX_TABLE_BYTES)
+        .map_err(into_eval)?;
     parse_rows(&text, path, kind, seq_length)
 }
 
-const FIELD_NAMES: [&str; 9] = [
-    "frame",
-    "id",
-    "left",
-    "top",
-    "width",
-    "height",
-    "conf",
-    "class",
-    "visibility",
-];
+/// A reader's error as the evaluation's: parse and I/O errors keep their variant.
+fn into_eval(e: rotrack_core::Error) -> EvalError {
+    match e {
+        rotrack_core::Error::Parse {
+            path,
+            line,
+            message,
+        } => EvalError::Parse {
+            path,
+            line,
+            message,
+        },
+        rotrack_core::Error::Io { path, source } => EvalError::Io { path, source },
+        other => EvalError::Read(other),
+    }
+}
 
 /// Parses the text of a MOTChallenge ground-truth or results file (comma separated, or whitespace
 /// separated when a line has no comma) and checks it with [`check_rows`]; `path` names it in errors.
 ///
-/// A leading UTF-8 byte order mark is skipped. Refused, with the file and line named: fewer than 6 fields, a non-numeric or non-finite field
-/// among the first 9, a frame that is not a whole number in `1..=seq_length`, an id that is not a
-/// whole number >= 0, a negative width or height, a second row with the same (frame, id), and in
-/// results a class above 1 (TrackEval evaluates pedestrians only).
+/// Each row goes through the strict row parser every reader shares
+/// ([`rotrack_mot::rows::parse_row`] with [`RowFormat::Tracks`](rotrack_mot::rows::RowFormat)): 7 to
+/// 10 fields (TrackEval reads the confidence from column 7, so a 6-field row is refused), no empty
+/// field, every field a finite decimal number (a no-break space beside a number is refused), a
+/// frame that is a whole number in `1..=seq_length`, an id that is a whole number >= 0, a positive
+/// width and height, coordinates and sizes within ±1e6 px. A leading UTF-8 byte order mark is
+/// skipped. Then [`check_rows`]: a second row with the same (frame, id), and in results a class
+/// above 1 (TrackEval evaluates pedestrians only), are refused, with the file and line named.
 pub fn parse_rows(
     text: &str,
     path: &Path,
     kind: FileKind,
     seq_length: Option<u32>,
 ) -> Result<Vec<BoxRow>> {
-    // A UTF-8 byte order mark (spreadsheet exports) is not part of the first row.
-    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let mut rows = Vec::new();
-    for (i, raw) in text.lines().enumerate() {
-        let line = i + 1;
-        let raw = raw.trim();
-        if raw.is_empty() {
-            continue;
-        }
-        let cols: Vec<&str> = if raw.contains(',') {
-            raw.split(',').map(str::trim).collect()
-        } else {
-            raw.split_whitespace().collect()
-        };
-        if cols.len() < 6 {
-            return Err(EvalError::parse(
-                path,
-                line,
-                format!("expected at least 6 fields, found {}", cols.len()),
-            ));
-        }
-        let mut vals = [f64::NAN; 9];
-        for (k, v) in vals.iter_mut().enumerate().take(cols.len().min(9)) {
-            let s = cols[k];
-            *v = s.parse::<f64>().map_err(|_| {
-                EvalError::parse(
-                    path,
-                    line,
-                    format!(
-                        "field {} ({}) is not a number: `{s}`",
-                        k + 1,
-                        FIELD_NAMES[k]
-                    ),
-                )
-            })?;
-            if !v.is_finite() {
-                return Err(EvalError::parse(
-                    path,
-                    line,
-                    format!("field {} ({}) is not finite", k + 1, FIELD_NAMES[k]),
-                ));
-            }
-        }
-        let frame = vals[0];
-        if frame.fract() != 0.0 || !(1.0..=f64::from(u32::MAX)).contains(&frame) {
-            return Err(EvalError::parse(
-                path,
-                line,
-                format!("frame must be a whole number >= 1, found `{}`", cols[0]),
-            ));
-        }
-        let id = vals[1];
-        if id.fract() != 0.0 || !(0.0..=9.0e15).contains(&id) {
-            return Err(EvalError::parse(
-                path,
-                line,
-                format!("id must be a whole number >= 0, found `{}`", cols[1]),
-            ));
-        }
-        let opt = |k: usize| (cols.len() > k).then_some(vals[k]);
-        rows.push(BoxRow {
-            frame: frame as u32,
-            id: id as u64,
-            tlwh: [vals[2], vals[3], vals[4], vals[5]],
-            conf: opt(6).unwrap_or(1.0),
-            class: opt(7),
-            visibility: opt(8),
-            line,
-        });
-    }
+    let rows = rotrack_mot::rows::parse_rows(text, path, rotrack_mot::rows::RowFormat::Tracks)
+        .map_err(into_eval)?;
+    let rows: Vec<BoxRow> = rows
+        .into_iter()
+        .map(|r| BoxRow {
+            frame: r.frame,
+            // The strict parser refuses negative ids.
+            id: r.id as u64,
+            tlwh: r.tlwh,
+            conf: r.conf,
+            class: r.extra[0],
+            visibility: r.extra[1],
+            line: r.line,
+        })
+        .collect();
     check_rows(&rows, path, kind, seq_length)?;
     Ok(rows)
 }
 
 /// Checks rows (parsed or built in memory): frames within `1..=seq_length`, finite boxes with
-/// non-negative sizes, unique (frame, id) pairs, and in results no class above 1. Errors name
+/// non-negative sizes (rows read from a file have positive sizes: [`parse_rows`]; rows built in
+/// memory may be degenerate, and count as matching nothing), unique (frame, id) pairs, and in results no class above 1. Errors name
 /// `path` and the row's line (for rows built in memory, `line` is whatever the caller set).
 pub fn check_rows(
     rows: &[BoxRow],
@@ -436,7 +393,7 @@ mod tests {
         let e = parse("1,1,1,1\n", FileKind::Results)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("at least 6"), "{e}");
+        assert!(e.contains("at least 7"), "{e}");
         let e = parse("1,1,1,1,1,1,1,3\n", FileKind::Results)
             .unwrap_err()
             .to_string();
@@ -455,6 +412,41 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("width") && e.contains("finite"), "{e}");
+    }
+
+    #[test]
+    fn rows_go_through_the_strict_row_parser() {
+        for (bad, words) in [
+            // TrackEval reads the confidence from column 7: a 6-field row is not a results row.
+            ("1,3,10,20,30,40", &["at least 7", "found 6"][..]),
+            ("1 3 10 20 30 40", &["found 6"]),
+            ("1,3,10,20,0,40,0.9,-1,-1,-1", &["zero", "width 0"]),
+            ("1,3,10,20,30,0,0.9,-1,-1,-1", &["zero"]),
+            ("1,3,10,20,30,\u{a0}40,0.9,-1,-1,-1", &["field 6", "U+00A0"]),
+            ("1,3,10,20,30,40\u{a0},0.9", &["U+00A0"]),
+            ("1,3,10,20,30,40,0.9,-1,-1,AAAA", &["field 10"]),
+            ("1,3,,10,20,30,40,0.9,-1,-1,-1", &["found 11"]),
+            ("1,3,10,20,30,40,,-1,-1,-1", &["field 7 (conf) is empty"]),
+        ] {
+            let e = parse(&format!("1,1,1,1,1,1,1\n{bad}\n"), FileKind::Results)
+                .expect_err(bad)
+                .to_string();
+            assert!(e.starts_with("r.txt:2:"), "`{bad}`: {e}");
+            for w in words {
+                assert!(e.contains(w), "`{bad}`: `{w}` missing in {e}");
+            }
+        }
+        // Boxes keep their values exactly as written.
+        let rows = parse(
+            "1,3,477.417,133.575,60.972,206.672,0.9\n",
+            FileKind::Results,
+        )
+        .unwrap();
+        assert_eq!(rows[0].tlwh, [477.417, 133.575, 60.972, 206.672]);
+        let e = read_rows(Path::new("/dev/zero"), FileKind::Results, None)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("not a regular file"), "{e}");
     }
 
     #[test]

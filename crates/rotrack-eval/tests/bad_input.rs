@@ -100,7 +100,7 @@ fn duplicate_frame_and_id() {
 #[test]
 fn too_few_fields() {
     let (e, _, res) = error_of("short", GT, "1,5,10,10\n");
-    assert_names(&e, &res, 1, &["at least 6"]);
+    assert_names(&e, &res, 1, &["at least 7"]);
 }
 
 #[test]

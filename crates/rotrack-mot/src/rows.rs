@@ -82,6 +82,8 @@ pub struct MotRow {
     pub id: i64,
     /// The box.
     pub bbox: BBox,
+    /// The box as read: `[left, top, width, height]` (exact, where `bbox` is computed from it).
+    pub tlwh: [f64; 4],
     /// Column 7: score (results) or the consider flag (gt).
     pub conf: f64,
     /// Column 8 when present, truncated toward zero: the class (gt).
@@ -287,7 +289,10 @@ pub fn parse_row(path: &Path, line: usize, raw: &str, format: RowFormat) -> Resu
         return Err(Error::parse(
             path,
             line,
-            format!("{what} box size {width}x{height}: width and height must be positive"),
+            format!(
+                "{what} box size: width {width} height {height} (width and height must be \
+                 positive)"
+            ),
         ));
     }
     if [left, top, width, height]
@@ -309,6 +314,7 @@ pub fn parse_row(path: &Path, line: usize, raw: &str, format: RowFormat) -> Resu
         frame,
         id,
         bbox: BBox::from_tlwh(left, top, width, height),
+        tlwh: [left, top, width, height],
         conf: vals[6],
         class: extra[0].map(|c| c as i64),
         visibility: extra[1],
