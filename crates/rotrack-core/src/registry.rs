@@ -281,9 +281,11 @@ where
     Box::new(component)
 }
 
-/// Reads and parses a TOML file, naming the file in errors.
+/// Reads and parses a TOML config file, naming the file in errors. The file must be a regular
+/// file of at most [`MAX_CONFIG_BYTES`](crate::fs::MAX_CONFIG_BYTES) (a device, a FIFO or a
+/// folder is refused before it is opened).
 pub fn read_toml(path: &Path) -> Result<toml::Table> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::fs::read_text_limited(path, crate::fs::MAX_CONFIG_BYTES)?;
     parse_toml(&text, &path.display().to_string())
 }
 

@@ -59,9 +59,10 @@ pub fn write_masks_csv(path: &Path, masks: &[TrackMask]) -> Result<()> {
     })
 }
 
-/// Reads a masks file; errors name the file and line.
+/// Reads a masks file (a regular file of at most
+/// [`MAX_TABLE_BYTES`](rotrack_core::fs::MAX_TABLE_BYTES)); errors name the file and line.
 pub fn read_masks_csv(path: &Path) -> Result<Vec<TrackMask>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = rotrack_core::fs::read_text_limited(path, rotrack_core::fs::MAX_TABLE_BYTES)?;
     parse_masks_csv(&text, path)
 }
 
@@ -203,5 +204,16 @@ mod tests {
         }
         let msg = parse_masks_csv("frame,id\n", p).unwrap_err().to_string();
         assert!(msg.contains("m.csv:1:"), "{msg}");
+    }
+
+    #[test]
+    fn a_device_is_refused_before_reading() {
+        let e = read_masks_csv(Path::new("/dev/zero"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("/dev/zero") && e.contains("not a regular file"),
+            "{e}"
+        );
     }
 }

@@ -52,9 +52,10 @@ pub struct PointRow {
     pub line: usize,
 }
 
-/// Reads a points file written by [`write_points_csv`]; errors name the file and line.
+/// Reads a points file written by [`write_points_csv`] (a regular file of at most
+/// [`MAX_TABLE_BYTES`](rotrack_core::fs::MAX_TABLE_BYTES)); errors name the file and line.
 pub fn read_points_csv(path: &Path) -> Result<Vec<PointRow>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = rotrack_core::fs::read_text_limited(path, rotrack_core::fs::MAX_TABLE_BYTES)?;
     parse_points_csv(&text, path)
 }
 
@@ -287,5 +288,16 @@ mod tests {
         assert_eq!(names, ["points.csv"]);
         assert!(path.is_dir());
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_device_is_refused_before_reading() {
+        let e = read_points_csv(Path::new("/dev/zero"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("/dev/zero") && e.contains("not a regular file"),
+            "{e}"
+        );
     }
 }

@@ -284,13 +284,24 @@ impl PipelineConfig {
             }
             None => TrackerConfig::default(),
         };
-        let string =
-            |t: &toml::Table, key: &str| t.get(key).and_then(|v| v.as_str()).map(str::to_string);
+        // `name` and `description` are strings: `name = [nan, nan]` is refused, not ignored.
+        let string = |key: &str| -> Result<Option<String>> {
+            match t.get(key) {
+                None => Ok(None),
+                Some(toml::Value::String(s)) => Ok(Some(s.clone())),
+                Some(other) => Err(err(
+                    key,
+                    format!("`{key}` must be a string, found {}", other.type_str()),
+                )),
+            }
+        };
+        let name = string("name")?.unwrap_or_else(|| default_name.to_string());
+        let description = string("description")?.unwrap_or_default();
         Ok(PipelineConfig {
             source: source.to_string(),
             config_dir,
-            name: string(&t, "name").unwrap_or_else(|| default_name.to_string()),
-            description: string(&t, "description").unwrap_or_default(),
+            name,
+            description,
             detector,
             motion,
             associator,
@@ -410,6 +421,63 @@ mod tests {
             e.contains("<embedded num.toml>") && e.contains("file name"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn name_and_description_must_be_strings() {
+        for (key, value) in [
+            ("name", "[nan, nan]"),
+            ("description", "nan"),
+            ("name", "3"),
+        ] {
+            let text = BASE.replace(
+                &format!(
+                    "{key} = \"{}\"",
+                    if key == "name" { "base" } else { "the base" }
+                ),
+                &format!("{key} = {value}"),
+            );
+            let e = PipelineConfig::from_str(&text, "c.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("c.toml") && e.contains(&format!("`{key}` must be a string")),
+                "{key} = {value}: {e}"
+            );
+        }
+        let c = PipelineConfig::from_str(BASE, "c.toml").unwrap();
+        assert_eq!(
+            (c.name.as_str(), c.description.as_str()),
+            ("base", "the base")
+        );
+    }
+
+    #[test]
+    fn config_files_and_their_bases_are_read_bounded() {
+        let dir =
+            std::env::temp_dir().join(format!("rotrack-config-bounded-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // A base that never ends, a config that is a device, a config over the limit.
+        let cfg = dir.join("zero.toml");
+        std::fs::write(&cfg, "base = \"/dev/zero\"\n").unwrap();
+        let e = read_config_table(&cfg).unwrap_err().to_string();
+        assert!(
+            e.contains("/dev/zero") && e.contains("not a regular file"),
+            "{e}"
+        );
+        let e = read_config_table(Path::new("/dev/zero"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("not a regular file"), "{e}");
+        let big = dir.join("big.toml");
+        let f = std::fs::File::create(&big).unwrap();
+        f.set_len(rotrack_core::fs::MAX_CONFIG_BYTES + 1).unwrap();
+        let e = read_config_table(&big).unwrap_err().to_string();
+        assert!(
+            e.contains("big.toml") && e.contains("over the limit"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -268,3 +268,30 @@ pub fn read_run(results: &Path, points: Option<&Path>) -> Result<Vec<TrackOutput
     }
     Ok(tracks)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn results_are_read_through_the_strict_row_parser() {
+        let dir = std::env::temp_dir().join(format!("rotrack-viz-read-run-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let good = "1,1,10,20,30,40,0.9,-1,-1,-1\n";
+        for (bad, word) in [
+            ("1,2,10,20,30,40", "found 6"),
+            ("1,2,10,20,30,-5,0.9,-1,-1,-1", "negative"),
+            ("1,2,10,20,30,-1e300,0.9,-1,-1,-1", "negative"),
+            ("1,2,10,20,30,1e300,0.9,-1,-1,-1", "beyond"),
+            ("1,2,10,20,30,0,0.9,-1,-1,-1", "zero"),
+            ("1,2,10,20,30,40,inf,-1,-1,-1", "not finite"),
+            ("1,2,10,20,30,40,0.9,-1,-1,AAAA", "field 10"),
+        ] {
+            let p = dir.join("run.txt");
+            std::fs::write(&p, format!("{good}{bad}\n")).unwrap();
+            let e = read_run(&p, None).unwrap_err().to_string();
+            assert!(e.contains("run.txt:2") && e.contains(word), "`{bad}`: {e}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
