@@ -104,13 +104,73 @@ fn mutated_det_files_never_panic() {
         match outcome {
             Ok(Ok(frames)) => {
                 ok += 1;
-                assert!(frames.iter().flatten().all(|d| d.bbox.is_valid()));
+                assert!(frames.iter().flatten().all(|d| d.bbox.is_valid()
+                    && d.bbox.width() > 0.0
+                    && d.bbox.height() > 0.0
+                    && d.score.is_finite()));
             }
             Ok(Err(e)) => assert!(e.to_string().contains("det.txt"), "{e}"),
             Err(_) => panic!("det.txt mutated to\n{m}\npanicked"),
         }
     }
     assert!(ok > 100, "only {ok} mutations parsed");
+}
+
+#[test]
+fn shifted_columns_empty_fields_and_zero_sizes_are_refused_in_every_row_file() {
+    // Every field of every line: deleted (the columns after it shift; det.txt), an empty field inserted
+    // before it, a stray character merging it with the next; every width and height set to 0.
+    // Each mutation of a det.txt and of a results file is refused, naming the file and the line.
+    use rotrack::io::mot::{parse_detections, parse_rows, RowFormat};
+    let det = "1,-1,10.5,20,30,60,0.9,-1,-1,-1\n2,-1,11,21,30,60,0.85,-1,-1,-1\n";
+    let res = "1,1,10.5,20,30,60,0.9,-1,-1,-1\n2,1,11,21,30,60,0.85,-1,-1,-1\n";
+    let mut refused = 0usize;
+    for (text, name) in [(det, "det.txt"), (res, "res.txt")] {
+        let path = Path::new(name);
+        let parse = |t: &str| match name {
+            "det.txt" => parse_detections(t, path, Some(3)).map(|_| ()),
+            _ => parse_rows(t, path, RowFormat::Tracks).map(|_| ()),
+        };
+        assert!(parse(text).is_ok(), "{name}");
+        let lines: Vec<&str> = text.lines().collect();
+        for (li, line) in lines.iter().enumerate() {
+            let cols: Vec<&str> = line.split(',').collect();
+            let mut variants = Vec::new();
+            for k in 0..cols.len() {
+                // A results row of 9 fields is legitimate (MOT16/17 gt), so a deleted field
+                // is only told in det.txt, which has 7 or 10.
+                if name == "det.txt" {
+                    let mut c: Vec<String> = cols.iter().map(|s| s.to_string()).collect();
+                    c.remove(k);
+                    variants.push(c.join(","));
+                }
+                let mut c: Vec<String> = cols.iter().map(|s| s.to_string()).collect();
+                c.insert(k, String::new());
+                variants.push(c.join(","));
+                if k + 1 < cols.len() {
+                    let mut c: Vec<String> = cols.iter().map(|s| s.to_string()).collect();
+                    let next = c.remove(k + 1);
+                    c[k] = format!("{}x{next}", c[k]);
+                    variants.push(c.join(","));
+                }
+            }
+            for k in [4, 5] {
+                let mut c: Vec<String> = cols.iter().map(|s| s.to_string()).collect();
+                c[k] = "0".into();
+                variants.push(c.join(","));
+            }
+            for v in variants {
+                let mut all = lines.clone();
+                all[li] = &v;
+                let t = all.join("\n");
+                let e = parse(&t).expect_err(&v).to_string();
+                let at = format!("{name}:{}", li + 1);
+                assert!(e.contains(&at), "`{v}`: {e}");
+                refused += 1;
+            }
+        }
+    }
+    assert!(refused > 100, "{refused}");
 }
 
 /// Up to three mutations of `text`.
