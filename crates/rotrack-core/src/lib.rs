@@ -6,8 +6,9 @@
 //! [`Segmenter`], [`PointLocator`]); the depth-noise model ([`DepthNoise`]); the [`Error`] enum; and the component [`registry`] through which plugins register a
 //! factory per `(role, kind)` with [`register_component!`] and pipelines build them from TOML tables.
 //!
-//! No I/O and no heavy dependencies live here (beyond [`fs`]: whether a command's output would
-//! overwrite one of its inputs, by file identity), so a plugin crate only needs this crate to take part.
+//! No heavy dependencies live here, and the only I/O is [`fs`]: the bounded reads of input files
+//! every reader shares, and the check that a command's output would not overwrite one of its inputs
+//! (by file identity), so a plugin crate only needs this crate to take part.
 //! The one built-in component is the `none` smoother (and the `none` motion compensator), so that a
 //! pipeline without smoothing or motion compensation needs no plugin at all.
 
@@ -40,8 +41,8 @@ pub use roles::{
     TrackView,
 };
 pub use types::{
-    Detection, Frame, ImuExtrinsics, ImuSample, Intrinsics, LocateStats, PointSource, TargetPoint,
-    TrackOutput,
+    check_time_offset, Detection, Frame, ImuExtrinsics, ImuSample, Intrinsics, LocateStats,
+    PointSource, TargetPoint, TrackOutput, MAX_TIME_OFFSET_S,
 };
 pub use warp::{Affine2, Warp};
 
