@@ -24,14 +24,9 @@ const H: usize = 480;
 fn canvas(cw: usize, ch: usize) -> Vec<f32> {
     let lattice = |step: usize, seed: u64| {
         let (gw, gh) = (cw / step + 2, ch / step + 2);
-        let mut s = seed;
+        let mut s = rotrack_testkit::Lcg(seed);
         let vals: Vec<f32> = (0..gw * gh)
-            .map(|_| {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                (s >> 40) as f32 / (1u64 << 24) as f32
-            })
+            .map(|_| (s.next_u64() >> 40) as f32 / (1u64 << 24) as f32)
             .collect();
         move |x: usize, y: usize| {
             let (gx, gy) = (x / step, y / step);

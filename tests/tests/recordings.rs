@@ -319,14 +319,9 @@ fn bad_recordings_are_errors_naming_file_topic_and_message() {
         let e = open_err(&cut, &SourceOptions::default());
         assert!(e.contains("cut.mcap"), "cut at {n}: {e}");
     }
-    // A tiny deterministic generator for byte mutations.
-    let mut state = 0x9E37_79B9_7F4A_7C15u64;
-    let mut next = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        state
-    };
+    // The test kit's generator for byte mutations.
+    let mut rng = rotrack_testkit::Lcg(0x9E37_79B9_7F4A_7C15);
+    let mut next = move || rng.next_u64();
     let mutated = dir.join("mutated.mcap");
     let mut refused = 0;
     for _ in 0..300 {

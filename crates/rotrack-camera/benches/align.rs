@@ -51,14 +51,11 @@ fn pose() -> Pose {
 }
 
 fn depth_frame() -> DepthImage {
-    let mut state = 0x1234_5678_u64;
+    let mut rng = rotrack_testkit::Lcg(0x1234_5678);
     let data = (0..480u32)
         .flat_map(|v| (0..640u32).map(move |u| (u, v)))
         .map(|(u, v)| {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            if (state >> 33).is_multiple_of(20) {
+            if (rng.next_u64() >> 33).is_multiple_of(20) {
                 return 0;
             }
             let (du, dv) = (u as f64 - 400.0, v as f64 - 220.0);

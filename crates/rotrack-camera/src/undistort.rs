@@ -260,15 +260,10 @@ mod tests {
         }
     }
 
-    /// A tiny deterministic generator (xorshift64*).
+    /// The test kit's deterministic generator as a closure.
     fn rng(seed: u64) -> impl FnMut() -> u64 {
-        let mut s = seed.max(1);
-        move || {
-            s ^= s >> 12;
-            s ^= s << 25;
-            s ^= s >> 27;
-            s.wrapping_mul(0x2545_f491_4f6c_dd1d)
-        }
+        let mut l = rotrack_testkit::Lcg(seed);
+        move || l.next_u64()
     }
 
     /// A checkerboard of 16-pixel squares with soft (about 7-pixel) edges, sampled at `(u, v)`.

@@ -16,41 +16,13 @@ pub(crate) fn assert_has(e: &str, needles: &[&str]) {
     }
 }
 
-/// One random mutation: byte edits, a truncation, a deleted or duplicated line, or several.
+/// The characters of the dataset texts (CSV, YAML, numbers) that the mutations insert.
+const TOKENS: &[&str] = &[
+    "0", "1", "2", "5", "9", ",", ".", "-", ":", "[", "]", "#", " ", "\n", "\t", "\r", "e", "+",
+    "x", "a", "\"", "'", "\u{ff}", "nan", "1e400", "-1",
+];
+
+/// `text` after one to four random edits with the dataset texts' characters.
 pub(crate) fn mutate(rng: &mut Rng, text: &str) -> String {
-    const BYTES: &[u8] = b"0123456789,.-:[]# \n\t\re+xa\"'\xff";
-    let mut b = text.as_bytes().to_vec();
-    for _ in 0..1 + rng.below(3) {
-        match rng.below(6) {
-            0 if !b.is_empty() => {
-                let i = rng.below(b.len());
-                b[i] = BYTES[rng.below(BYTES.len())];
-            }
-            1 => {
-                let i = rng.below(b.len() + 1);
-                b.insert(i, BYTES[rng.below(BYTES.len())]);
-            }
-            2 if !b.is_empty() => {
-                let i = rng.below(b.len());
-                b.remove(i);
-            }
-            3 => {
-                let i = rng.below(b.len() + 1);
-                b.truncate(i);
-            }
-            _ => {
-                let s = String::from_utf8_lossy(&b).into_owned();
-                let mut lines: Vec<&str> = s.split('\n').collect();
-                let i = rng.below(lines.len());
-                if rng.below(2) == 0 {
-                    lines.remove(i);
-                } else {
-                    let l = lines[i];
-                    lines.insert(i, l);
-                }
-                b = lines.join("\n").into_bytes();
-            }
-        }
-    }
-    String::from_utf8_lossy(&b).into_owned()
+    rotrack_testkit::mutate_tokens(text, rng, TOKENS)
 }

@@ -11,6 +11,11 @@ use rotrack_camera::undistort::Undistorter;
 
 use rotrack_testkit::Lcg as Rng;
 
+/// `base` after one to four random edits with the folder format's tokens.
+fn mutate(base: &str, r: &mut Rng) -> String {
+    rotrack_testkit::mutate_tokens(base, r, TOKENS)
+}
+
 /// Pieces that parsers care about: structure, numbers at the edges, units, placeholders.
 const TOKENS: &[&str] = &[
     "[",
@@ -67,45 +72,6 @@ const TOKENS: &[&str] = &[
     "t,gx,gy,gz",
     "t,gx,gy,gz,ax,ay,az",
 ];
-
-/// One to four random edits of `base`: delete a span, insert a token, replace a span with a token,
-/// or duplicate or drop a line. Edits work on characters, so the text stays UTF-8.
-fn mutate(base: &str, r: &mut Rng) -> String {
-    let mut s: Vec<char> = base.chars().collect();
-    for _ in 0..1 + r.below(4) {
-        let at = r.below(s.len() + 1);
-        let tok: Vec<char> = TOKENS[r.below(TOKENS.len())].chars().collect();
-        match r.below(5) {
-            0 if !s.is_empty() => {
-                let end = (at + 1 + r.below(6)).min(s.len());
-                s.drain(at.min(end)..end);
-            }
-            1 => {
-                s.splice(at..at, tok);
-            }
-            2 => {
-                let end = (at + 1 + r.below(4)).min(s.len());
-                s.splice(at.min(end)..end, tok);
-            }
-            _ => {
-                let text: String = s.iter().collect();
-                let mut lines: Vec<&str> = text.lines().collect();
-                if lines.is_empty() {
-                    continue;
-                }
-                let i = r.below(lines.len());
-                if r.below(2) == 0 {
-                    let l = lines[i];
-                    lines.insert(r.below(lines.len() + 1), l);
-                } else {
-                    lines.remove(i);
-                }
-                s = lines.join("\n").chars().collect();
-            }
-        }
-    }
-    s.into_iter().collect()
-}
 
 const CAMERA: &str = "[color]\nfx = 615.0\nfy = 615.0\ncx = 320.0\ncy = 240.0\nwidth = 64\nheight = 48\ndistortion_model = \"plumb_bob\"\ndistortion = [-0.28, 0.07, 0.0002, 0.00002, 0.0]\n\n[depth]\nscale_m = 0.001\nmin_m = 0.2\nmax_m = 10.0\n\n[imu]\nrotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\ntime_offset_s = 0.0\nrate_hz = 200.0\ntime_unit = \"ns\"\n\n[times]\ntime_unit = \"auto\"\n\n[images]\npattern = \"rgb/frame_{:05}.png\"\ndepth_list = \"depth.txt\"\nstart = 0\n";
 

@@ -129,72 +129,6 @@ fn seeds(dir: &Path) -> Vec<(&'static str, Vec<u8>)> {
     out
 }
 
-/// One mutation of `v` (a copy of a seed), `other` a seed to splice from.
-fn mutate(v: &mut Vec<u8>, other: &[u8], rng: &mut Rng) {
-    let n = v.len().max(1);
-    let at = rng.below(n);
-    match rng.below(9) {
-        0 => {
-            if at < v.len() {
-                v[at] ^= 1 << rng.below(8);
-            }
-        }
-        1 => {
-            if at < v.len() {
-                v[at] = rng.next_u64() as u8;
-            }
-        }
-        2 | 3 => {
-            // A length field: 4 bytes (bags) or 8 (MCAP), set to an edge value.
-            let size = v.len() as u64;
-            let wide = rng.below(2) == 0;
-            let value = match rng.below(6) {
-                0 => 0,
-                1 => rng.below(16) as u64,
-                2 => size + 1,
-                3 => size.saturating_sub(at as u64),
-                4 if wide => u64::MAX,
-                4 => u64::from(u32::MAX),
-                _ => rng.next_u64() >> rng.below(64),
-            };
-            if wide && at + 8 <= v.len() {
-                v[at..at + 8].copy_from_slice(&value.to_le_bytes());
-            } else if at + 4 <= v.len() {
-                v[at..at + 4].copy_from_slice(&(value as u32).to_le_bytes());
-            }
-        }
-        4 => v.truncate(at),
-        5 => {
-            let k = 1 + rng.below(16);
-            let bytes: Vec<u8> = (0..k).map(|_| rng.next_u64() as u8).collect();
-            v.splice(at..at, bytes);
-        }
-        6 => {
-            let end = (at + 1 + rng.below(64)).min(v.len());
-            if at < end {
-                v.drain(at..end);
-            }
-        }
-        7 => {
-            // A range of another seed (or this one) over this one.
-            let from = rng.below(other.len().max(1));
-            let k = (1 + rng.below(128)).min(other.len() - from.min(other.len()));
-            let end = (at + k).min(v.len());
-            if at < end {
-                v.splice(at..end, other[from..from + k].iter().copied());
-            }
-        }
-        _ => {
-            // Duplicate a range in place.
-            let end = (at + 1 + rng.below(256)).min(v.len());
-            if at < end {
-                let copy = v[at..end].to_vec();
-                v.splice(end..end, copy);
-            }
-        }
-    }
-}
-
 /// What `rotrack inspect` and `rotrack run` do with a recording, plus reading every message.
 fn read_recording(path: &Path) {
     if let Ok(c) = open_container(path) {
@@ -242,7 +176,7 @@ fn fuzz_recordings() {
             let mut v = seed.clone();
             let other = &seeds[rng.below(seeds.len())].1;
             for _ in 0..1 + rng.below(4) {
-                mutate(&mut v, other, &mut rng);
+                rotrack_testkit::mutate_bytes(&mut v, other, &mut rng);
             }
             let path = dir.join(format!("input.{ext}"));
             std::fs::write(&path, &v).unwrap();

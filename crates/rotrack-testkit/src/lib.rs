@@ -15,7 +15,7 @@ mod rng;
 mod scratch;
 mod shared;
 
-pub use rng::{mutate, Lcg, MUTATION_ALPHABET};
+pub use rng::{mutate, mutate_bytes, mutate_tokens, Lcg, MUTATION_ALPHABET};
 pub use scratch::{scratch, unique_scratch};
 pub use shared::{
     require_shared, shared_dir, shared_files_or_skip, shared_or_skip, skip_or_fail, workspace_root,

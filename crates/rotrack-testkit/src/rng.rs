@@ -58,6 +58,115 @@ pub fn mutate(text: &str, rng: &mut Lcg) -> String {
     String::from_utf8_lossy(&b).into_owned()
 }
 
+/// One to four random edits of `base`: delete a span, insert one of `tokens`, replace a span with
+/// one, or duplicate or drop a line (the text mutator of the file-format fuzz tests; `tokens` are the
+/// format's own words and punctuation, single characters included). Edits work on characters, so the text stays UTF-8.
+pub fn mutate_tokens(base: &str, r: &mut Lcg, tokens: &[&str]) -> String {
+    let mut s: Vec<char> = base.chars().collect();
+    for _ in 0..1 + r.below(4) {
+        let at = r.below(s.len() + 1);
+        let tok: Vec<char> = tokens[r.below(tokens.len())].chars().collect();
+        match r.below(5) {
+            0 if !s.is_empty() => {
+                let end = (at + 1 + r.below(6)).min(s.len());
+                s.drain(at.min(end)..end);
+            }
+            1 => {
+                s.splice(at..at, tok);
+            }
+            2 => {
+                let end = (at + 1 + r.below(4)).min(s.len());
+                s.splice(at.min(end)..end, tok);
+            }
+            _ => {
+                let text: String = s.iter().collect();
+                let mut lines: Vec<&str> = text.lines().collect();
+                if lines.is_empty() {
+                    continue;
+                }
+                let i = r.below(lines.len());
+                if r.below(2) == 0 {
+                    let l = lines[i];
+                    lines.insert(r.below(lines.len() + 1), l);
+                } else {
+                    lines.remove(i);
+                }
+                s = lines.join("\n").chars().collect();
+            }
+        }
+    }
+    s.into_iter().collect()
+}
+
+/// One mutation of the binary `v` (a copy of a seed), `other` a seed to splice from: a bit flip,
+/// a byte set, a 4- or 8-byte little-endian length field set to an edge value (0, small, the size
+/// + 1, the bytes left, the type's maximum), a cut, random bytes inserted, a range deleted, a range
+/// of `other` spliced in, or a range duplicated (the recording and message fuzz tests).
+pub fn mutate_bytes(v: &mut Vec<u8>, other: &[u8], rng: &mut Lcg) {
+    let n = v.len().max(1);
+    let at = rng.below(n);
+    match rng.below(9) {
+        0 => {
+            if at < v.len() {
+                v[at] ^= 1 << rng.below(8);
+            }
+        }
+        1 => {
+            if at < v.len() {
+                v[at] = rng.next_u64() as u8;
+            }
+        }
+        2 | 3 => {
+            // A length field: 4 bytes (bags) or 8 (MCAP), set to an edge value.
+            let size = v.len() as u64;
+            let wide = rng.below(2) == 0;
+            let value = match rng.below(6) {
+                0 => 0,
+                1 => rng.below(16) as u64,
+                2 => size + 1,
+                3 => size.saturating_sub(at as u64),
+                4 if wide => u64::MAX,
+                4 => u64::from(u32::MAX),
+                _ => rng.next_u64() >> rng.below(64),
+            };
+            if wide && at + 8 <= v.len() {
+                v[at..at + 8].copy_from_slice(&value.to_le_bytes());
+            } else if at + 4 <= v.len() {
+                v[at..at + 4].copy_from_slice(&(value as u32).to_le_bytes());
+            }
+        }
+        4 => v.truncate(at),
+        5 => {
+            let k = 1 + rng.below(16);
+            let bytes: Vec<u8> = (0..k).map(|_| rng.next_u64() as u8).collect();
+            v.splice(at..at, bytes);
+        }
+        6 => {
+            let end = (at + 1 + rng.below(64)).min(v.len());
+            if at < end {
+                v.drain(at..end);
+            }
+        }
+        7 => {
+            // A range of another seed (or this one) over this one.
+            let from = rng.below(other.len().max(1));
+            let k = (1 + rng.below(128)).min(other.len() - from.min(other.len()));
+            let end = (at + k).min(v.len());
+            if at < end {
+                v.splice(at..end, other[from..from + k].iter().copied());
+            }
+        }
+        _ => {
+            // Duplicate a range in place.
+            let end = (at + 1 + rng.below(256)).min(v.len());
+            if at < end {
+                let copy = v[at..end].to_vec();
+                v.splice(end..end, copy);
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

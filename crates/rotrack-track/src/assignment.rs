@@ -287,13 +287,8 @@ mod tests {
 
     #[test]
     fn limited_matching_is_optimal_on_random_problems() {
-        let mut seed = 12345u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 33) as f64) / (1u64 << 31) as f64
-        };
+        let mut rng = rotrack_testkit::Lcg(12345);
+        let mut rnd = || rng.unit();
         for _ in 0..300 {
             let rows = (rnd() * 5.0) as usize;
             let cols = (rnd() * 5.0) as usize;

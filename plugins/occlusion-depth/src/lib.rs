@@ -261,20 +261,15 @@ mod tests {
     }
 
     /// Gaussian samples from a fixed-seed generator, so the rates below are reproducible.
-    fn gaussian(state: &mut u64) -> f64 {
-        let mut uniform = || {
-            *state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((*state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-        };
-        let (a, b) = (uniform(), uniform());
+    fn gaussian(rng: &mut rotrack_testkit::Lcg) -> f64 {
+        // `unit` is in [0, 1): take 1 - u for the logarithm.
+        let (a, b) = (1.0 - rng.unit(), rng.unit());
         (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
     }
 
     fn false_trigger_rate(cfg: DepthJumpConfig, z: f64) -> f64 {
         let mut t = DepthJumpTrigger::new(cfg).unwrap();
-        let mut s = 42u64;
+        let mut s = rotrack_testkit::Lcg(42);
         let sigma = 0.004 * z * z;
         let n = 20_000;
         let mut prev = z + sigma * gaussian(&mut s);

@@ -496,33 +496,11 @@ fn definitions_and_md5_sums_look_right() {
 
 use rotrack_testkit::Lcg as Rng;
 
-/// Applies one to three random mutations.
+/// Applies one to three random mutations (splicing from the message itself).
 fn mutate(rng: &mut Rng, v: &mut Vec<u8>) {
+    let original = v.clone();
     for _ in 0..1 + rng.below(3) {
-        match rng.below(5) {
-            0 if !v.is_empty() => {
-                let i = rng.below(v.len());
-                v[i] ^= 1 << rng.below(8);
-            }
-            1 => v.truncate(rng.below(v.len() + 1)),
-            2 => {
-                let i = rng.below(v.len() + 1);
-                v.insert(i, rng.next_u64() as u8);
-            }
-            3 if v.len() >= 4 => {
-                // A length or count set to 0xFFFFFFFF (at a 4-aligned or any offset).
-                let mut i = rng.below(v.len() - 3);
-                if rng.below(2) == 0 {
-                    i &= !3;
-                }
-                v[i..i + 4].copy_from_slice(&u32::MAX.to_le_bytes());
-            }
-            _ if !v.is_empty() => {
-                let i = rng.below(v.len());
-                v[i] = rng.next_u64() as u8;
-            }
-            _ => {}
-        }
+        rotrack_testkit::mutate_bytes(v, &original, rng);
     }
 }
 
