@@ -99,8 +99,8 @@ pub fn mutate_tokens(base: &str, r: &mut Lcg, tokens: &[&str]) -> String {
 }
 
 /// One mutation of the binary `v` (a copy of a seed), `other` a seed to splice from: a bit flip,
-/// a byte set, a 4- or 8-byte little-endian length field set to an edge value (0, small, the size
-/// + 1, the bytes left, the type's maximum), a cut, random bytes inserted, a range deleted, a range
+/// a byte set, a 4- or 8-byte little-endian length field set to an edge value (0, small, one past
+/// the size, the bytes left, the type's maximum), a cut, random bytes inserted, a range deleted, a range
 /// of `other` spliced in, or a range duplicated (the recording and message fuzz tests).
 pub fn mutate_bytes(v: &mut Vec<u8>, other: &[u8], rng: &mut Lcg) {
     let n = v.len().max(1);
