@@ -8,8 +8,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rotrack-longrun-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
+    let d = rotrack_testkit::scratch(&format!("longrun-{name}"));
     std::fs::create_dir_all(d.join("det")).unwrap();
     d
 }

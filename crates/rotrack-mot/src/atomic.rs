@@ -145,10 +145,7 @@ mod tests {
     use super::*;
 
     fn tmp_dir(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("rotrack-atomic-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
+        rotrack_testkit::scratch(&format!("atomic-{name}"))
     }
 
     fn entries(dir: &Path) -> Vec<String> {

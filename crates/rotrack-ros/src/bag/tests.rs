@@ -2,10 +2,7 @@ use super::*;
 use crate::msgs::{Header, Image, Imu, RosMessage};
 
 fn tmp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rotrack-bag-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    rotrack_testkit::scratch(&format!("bag-{name}"))
 }
 
 /// `(conn, time, bytes)` of every message written, in order.

@@ -9,10 +9,7 @@ use crate::topics::SourceOptions;
 use rotrack_source::FrameSource;
 
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rotrack-guard-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    rotrack_testkit::scratch(&format!("guard-{name}"))
 }
 
 /// The bytes of a small MCAP written by [`McapWriter`]: two topics, a few messages in one chunk.
