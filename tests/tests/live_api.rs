@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use rotrack::core::{Detection, Frame, ImuSample, Mask, Prompt, Segmenter, TrackOutput};
+use rotrack::core::{Detection, Frame, ImuSample, TrackOutput};
 use rotrack::io::rgbd::{read_imu, IMU_FILE};
 use rotrack::io::{open_sequence, read_detections};
 use rotrack::pipeline::{
@@ -209,18 +209,6 @@ fn bad_live_input_is_an_error_naming_the_frame() -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A segmenter that panics on every call.
-struct Panics;
-
-impl Segmenter for Panics {
-    fn segment(&mut self, _: &Frame, _: &[Prompt]) -> rotrack::core::Result<Vec<Mask>> {
-        panic!("this segmenter always panics");
-    }
-    fn needs_color(&self) -> bool {
-        false
-    }
-}
-
 #[test]
 fn a_segmenter_that_panics_on_the_worker_leaves_the_tracker_running() -> anyhow::Result<()> {
     use rotrack::locate::{LocateConfig, TargetLocator};
@@ -231,7 +219,7 @@ fn a_segmenter_that_panics_on_the_worker_leaves_the_tracker_running() -> anyhow:
     let mut stages = PointStages::with_schedule(
         Box::new(TargetLocator::new(LocateConfig::default())?),
         Some(Box::new(DepthJumpTrigger::new(DepthJumpConfig::default())?)),
-        Some(Box::new(Panics)),
+        Some(Box::new(rotrack_testkit::segmenters::PanicSegmenter)),
         Schedule::Async {
             queue: 2,
             lag_frames: Some(1),

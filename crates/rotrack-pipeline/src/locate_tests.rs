@@ -6,13 +6,14 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use rotrack_core::{
-    BBox, DepthImage, Frame, Intrinsics, LocateStats, Mask, OcclusionDetector, PointSource, Prompt,
-    Result, Segmenter, TargetPoint, TrackOutput,
+    BBox, DepthImage, Frame, Intrinsics, LocateStats, OcclusionDetector, PointSource, Result,
+    Segmenter, TargetPoint, TrackOutput,
 };
 use rotrack_locate::{LocateConfig, TargetLocator};
 use rotrack_occlusion_depth::{DepthJumpConfig, DepthJumpTrigger};
 
 use crate::points::PointStages;
+use rotrack_testkit::segmenters::{BoxSegmenter, EmptySegmenter};
 
 /// The point stages of a test, reporting each frame's stats.
 struct Stages(PointStages);
@@ -108,40 +109,6 @@ fn track(frame: u32, bbox: BBox) -> TrackOutput {
         class_id: 0,
         det_index: None,
         point: None,
-    }
-}
-
-/// A segmenter that returns the box as the mask, counting calls and prompts.
-struct BoxSegmenter {
-    calls: Arc<AtomicUsize>,
-    prompts: Arc<AtomicUsize>,
-}
-
-impl Segmenter for BoxSegmenter {
-    fn segment(&mut self, frame: &Frame, prompts: &[Prompt]) -> Result<Vec<Mask>> {
-        self.calls.fetch_add(1, Ordering::SeqCst);
-        self.prompts.fetch_add(prompts.len(), Ordering::SeqCst);
-        Ok(prompts
-            .iter()
-            .map(|p| {
-                let b = p.bbox.unwrap_or_default();
-                let mut data = vec![0u8; (frame.width * frame.height) as usize];
-                for y in b.y1 as u32..=b.y2 as u32 {
-                    for x in b.x1 as u32..=b.x2 as u32 {
-                        data[(y * frame.width + x) as usize] = 1;
-                    }
-                }
-                Mask {
-                    width: frame.width,
-                    height: frame.height,
-                    data,
-                    score: 1.0,
-                }
-            })
-            .collect())
-    }
-    fn needs_color(&self) -> bool {
-        false
     }
 }
 
@@ -398,27 +365,6 @@ fn a_fully_hidden_target_is_held_and_not_segmented() {
     assert_eq!((st.triggers, st.segmenter_calls), (0, 0));
     assert_eq!(t[0].point.unwrap().source, PointSource::Center);
     assert!((t[0].point.unwrap().depth_m - 3.0).abs() < 0.01);
-}
-
-/// A segmenter whose masks are always empty (the target is never found).
-struct EmptySegmenter(Arc<AtomicUsize>);
-
-impl Segmenter for EmptySegmenter {
-    fn segment(&mut self, frame: &Frame, prompts: &[Prompt]) -> Result<Vec<Mask>> {
-        self.0.fetch_add(1, Ordering::SeqCst);
-        Ok(prompts
-            .iter()
-            .map(|_| Mask {
-                width: frame.width,
-                height: frame.height,
-                data: vec![0; (frame.width * frame.height) as usize],
-                score: 0.0,
-            })
-            .collect())
-    }
-    fn needs_color(&self) -> bool {
-        false
-    }
 }
 
 #[test]

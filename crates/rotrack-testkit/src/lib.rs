@@ -13,6 +13,7 @@
 pub mod eval;
 mod rng;
 mod scratch;
+pub mod segmenters;
 mod shared;
 
 pub use rng::{mutate, mutate_bytes, mutate_tokens, Lcg, MUTATION_ALPHABET};
