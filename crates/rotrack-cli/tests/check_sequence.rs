@@ -3,20 +3,9 @@
 //! `[source]` options and the topic flags; a topic the recording lacks is refused.
 
 use std::path::Path;
-use std::process::Command;
 
-fn rotrack(args: &[&str], cwd: &Path) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_rotrack"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod common;
+use common::rotrack_in as rotrack;
 
 #[test]
 fn check_builds_for_every_source_run_accepts() {

@@ -2,10 +2,12 @@
 //! paths and roles, nothing written), SIGTERM stops `rotrack run` as Ctrl-C does (exit 143), and two
 //! `rotrack ablate` runs on one `--out` do not run at once.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
+
+mod common;
+use common::{long_sequence, motfile_config};
 
 const BIN: &str = env!("CARGO_BIN_EXE_rotrack");
 
@@ -280,22 +282,12 @@ fn sim_refuses_a_scenario_inside_its_out() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-fn tiny_config(dir: &Path) -> PathBuf {
-    let c = dir.join("c.toml");
-    std::fs::write(
-        &c,
-        "[detector]\nkind = \"motfile\"\n[associator]\nkind = \"byte\"\n",
-    )
-    .unwrap();
-    c
-}
-
 #[cfg(unix)]
 #[test]
 fn ablate_refuses_a_report_file_that_is_an_input() {
     let dir = scratch("ablate-clash");
     let seq = sim(&dir, false);
-    let cfg = tiny_config(&dir);
+    let cfg = motfile_config(&dir);
     let out = dir.join("report");
     std::fs::create_dir_all(&out).unwrap();
     std::os::unix::fs::symlink(&cfg, out.join("metrics.csv")).unwrap();
@@ -311,27 +303,6 @@ fn ablate_refuses_a_report_file_that_is_an_input() {
     refused(&o, "--out report file", "the config", &cfg);
     assert!(!out.join("report.md").exists());
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-/// A MOTChallenge sequence of `frames` frames with two walking boxes (fast to track, long to run).
-fn long_sequence(dir: &Path, frames: u32) -> PathBuf {
-    let seq = dir.join("L");
-    std::fs::create_dir_all(seq.join("det")).unwrap();
-    std::fs::write(
-        seq.join("seqinfo.ini"),
-        format!(
-            "[Sequence]\nname=L\nimDir=img1\nframeRate=30\nseqLength={frames}\nimWidth=640\n\
-             imHeight=480\nimExt=.jpg\n"
-        ),
-    )
-    .unwrap();
-    let mut w = std::io::BufWriter::new(std::fs::File::create(seq.join("det/det.txt")).unwrap());
-    for f in 1..=frames {
-        let x = (f % 500) as f64;
-        writeln!(w, "{f},-1,{x},100,40,90,0.9").unwrap();
-        writeln!(w, "{f},-1,{},300,40,90,0.8", 500.0 - x).unwrap();
-    }
-    seq
 }
 
 fn wait_for(what: &str, child: &mut std::process::Child, done: impl Fn() -> bool) {
@@ -353,8 +324,9 @@ fn wait_for(what: &str, child: &mut std::process::Child, done: impl Fn() -> bool
 fn sigterm_leaves_complete_results_no_temporary_and_exit_143() {
     let dir = scratch("sigterm");
     let frames = 500_000;
-    let seq = long_sequence(&dir, frames);
-    let cfg = tiny_config(&dir);
+    let seq = dir.join("L");
+    long_sequence(&seq, frames);
+    let cfg = motfile_config(&dir);
     let res = dir.join("res");
     let out = res.join("L.txt");
     let mut child = Command::new(BIN)
@@ -416,8 +388,9 @@ fn sigterm_leaves_complete_results_no_temporary_and_exit_143() {
 #[test]
 fn a_second_ablate_on_one_out_is_refused_and_a_stale_lock_is_taken_over() {
     let dir = scratch("ablate-lock");
-    let long = long_sequence(&dir, 400_000);
-    let cfg = tiny_config(&dir);
+    let long = dir.join("L");
+    long_sequence(&long, 400_000);
+    let cfg = motfile_config(&dir);
     let out = dir.join("report");
     let lock = out.join(".rotrack-ablate.lock");
     let mut first = Command::new(BIN)

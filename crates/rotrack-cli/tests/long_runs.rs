@@ -2,43 +2,17 @@
 //! leaving complete results (a valid prefix, no torn line, no temporary) and exit status 130; ranges
 //! are checked by `rotrack check` without a sequence.
 
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+
+mod common;
+use common::{long_sequence, motfile_config};
 
 fn scratch(name: &str) -> PathBuf {
     let d = rotrack_testkit::scratch(&format!("longrun-{name}"));
     std::fs::create_dir_all(d.join("det")).unwrap();
     d
-}
-
-/// A sequence of `frames` frames with two boxes walking across each.
-fn long_sequence(dir: &Path, frames: u32) {
-    std::fs::write(
-        dir.join("seqinfo.ini"),
-        format!(
-            "[Sequence]\nname=L\nimDir=img1\nframeRate=30\nseqLength={frames}\nimWidth=640\n\
-             imHeight=480\nimExt=.jpg\n"
-        ),
-    )
-    .unwrap();
-    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("det/det.txt")).unwrap());
-    for f in 1..=frames {
-        let x = (f % 500) as f64;
-        writeln!(w, "{f},-1,{x},100,40,90,0.9").unwrap();
-        writeln!(w, "{f},-1,{},300,40,90,0.8", 500.0 - x).unwrap();
-    }
-}
-
-fn write_config(dir: &Path) -> PathBuf {
-    let p = dir.join("c.toml");
-    std::fs::write(
-        &p,
-        "[detector]\nkind = \"motfile\"\n[associator]\nkind = \"byte\"\n",
-    )
-    .unwrap();
-    p
 }
 
 #[cfg(unix)]
@@ -47,7 +21,7 @@ fn ctrl_c_leaves_a_complete_prefix_and_exit_130() {
     let dir = scratch("sigint");
     let frames = 500_000;
     long_sequence(&dir, frames);
-    let cfg = write_config(&dir);
+    let cfg = motfile_config(&dir);
     let out = dir.join("res/L.txt");
     let mut child = Command::new(env!("CARGO_BIN_EXE_rotrack"))
         .args(["run", "--config"])

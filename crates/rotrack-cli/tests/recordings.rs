@@ -2,20 +2,9 @@
 //! to the folder run), `convert` to a ROS 1 bag and back to a folder, and `calibrate` on the MCAP.
 
 use std::path::Path;
-use std::process::Command;
 
-fn rotrack(args: &[&str], cwd: &Path) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_rotrack"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod common;
+use common::rotrack_in as rotrack;
 
 #[test]
 fn sim_inspect_run_convert_and_calibrate_a_recording() {
