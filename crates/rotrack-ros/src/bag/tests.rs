@@ -307,19 +307,7 @@ fn truncated_and_corrupt_bags_are_refused_naming_the_file() {
     let one = dir.join("one.bag");
     write_bag(&one, 1, 2, None);
     let mut v = std::fs::read(&one).unwrap();
-    let at = 13 + BAG_HEADER_LEN;
-    let hl = u32::from_le_bytes(v[at..at + 4].try_into().unwrap()) as usize;
-    let mut header = Vec::new();
-    field(&mut header, "op", &[OP_CHUNK]);
-    field(&mut header, "compression", b"lz4");
-    field(&mut header, "size", &0xFFFF_FFF0u32.to_le_bytes());
-    let mut rec = (header.len() as u32).to_le_bytes().to_vec();
-    rec.extend_from_slice(&header);
-    let shift = (4 + hl) - rec.len();
-    v.splice(at..at + 4 + hl, rec);
-    let old = find(&v, b"index_pos=").unwrap() + 10;
-    let old = u64::from_le_bytes(v[old..old + 8].try_into().unwrap());
-    set_index_pos(&mut v, old - shift as u64);
+    claim_lz4_chunk(&mut v, 0xFFFF_FFF0);
     let err = try_bag(&bad, &v).unwrap();
     assert!(err.contains("compressed chunk claiming"), "{err}");
     // Not a bag at all.
@@ -472,27 +460,34 @@ fn every_length_field_mutated_is_ok_or_an_error_never_a_panic() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Rewrites the chunk header of a one-chunk bag (`v`) as an lz4 chunk claiming `size` bytes
+/// decompressed (only the index position moves); returns the chunk's data length.
+fn claim_lz4_chunk(v: &mut Vec<u8>, size: u32) -> u32 {
+    let at = 13 + BAG_HEADER_LEN;
+    let hl = u32::from_le_bytes(v[at..at + 4].try_into().unwrap()) as usize;
+    let data_len = u32::from_le_bytes(v[at + 4 + hl..at + 8 + hl].try_into().unwrap());
+    let mut header = Vec::new();
+    field(&mut header, "op", &[OP_CHUNK]);
+    field(&mut header, "compression", b"lz4");
+    field(&mut header, "size", &size.to_le_bytes());
+    let mut rec = (header.len() as u32).to_le_bytes().to_vec();
+    rec.extend_from_slice(&header);
+    let shift = (4 + hl) - rec.len();
+    v.splice(at..at + 4 + hl, rec);
+    let old = find(v, b"index_pos=").unwrap() + 10;
+    let old = u64::from_le_bytes(v[old..old + 8].try_into().unwrap());
+    set_index_pos(v, old - shift as u64);
+    data_len
+}
+
 #[test]
 fn an_lz4_chunk_claiming_more_than_lz4_can_hold_is_refused_before_allocating() {
     let dir = tmp_dir("lz4-ratio");
     let one = dir.join("one.bag");
     write_bag(&one, 1, 2, None);
     let mut v = std::fs::read(&one).unwrap();
-    let at = 13 + BAG_HEADER_LEN;
-    let hl = u32::from_le_bytes(v[at..at + 4].try_into().unwrap()) as usize;
-    let data_len = u32::from_le_bytes(v[at + 4 + hl..at + 8 + hl].try_into().unwrap());
     // 100 MB from a few hundred bytes: under the 1 GiB cap, but past lz4's ratio of 255.
-    let mut header = Vec::new();
-    field(&mut header, "op", &[OP_CHUNK]);
-    field(&mut header, "compression", b"lz4");
-    field(&mut header, "size", &100_000_000u32.to_le_bytes());
-    let mut rec = (header.len() as u32).to_le_bytes().to_vec();
-    rec.extend_from_slice(&header);
-    let shift = (4 + hl) - rec.len();
-    v.splice(at..at + 4 + hl, rec);
-    let old = find(&v, b"index_pos=").unwrap() + 10;
-    let old = u64::from_le_bytes(v[old..old + 8].try_into().unwrap());
-    set_index_pos(&mut v, old - shift as u64);
+    let data_len = claim_lz4_chunk(&mut v, 100_000_000);
     let bad = dir.join("ratio.bag");
     let err = try_bag(&bad, &v).unwrap();
     assert!(
