@@ -33,3 +33,4 @@ cargo fmt --all -- --check
 cargo test --workspace --no-fail-fast "$@"
 # The Python package (crates/rotrack-py): its wheel and pytest suite, against the CLI just built.
 ROTRACK_CLI="$root/target/debug/rotrack" scripts/test-python.sh
+ROTRACK_CLI="$root/target/debug/rotrack" scripts/test-dds.sh

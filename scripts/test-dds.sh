@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# The ROS 2 node's DDS interop tests: an independent DDS implementation (Eclipse Cyclone DDS from
+# PyPI, `cyclonedds` with its bundled C library) publishes a simulated RGB-D + IMU sequence with
+# ROS 2's wire conventions to `rotrack ros2` and checks its outputs against `rotrack run` on the
+# same sequence (crates/rotrack-ros2/tests/dds). The self-check of the message types against
+# `rotrack sim`'s MCAP needs no node; the node tests SKIP while the CLI has no `ros2` command.
+#
+# - ROTRACK_REQUIRE_PYTHON=1 (set by .ci/run): a missing Python, pip package or failed install is
+#   an error. Otherwise it prints `SKIP: <reason>` and exits 0.
+# - ROTRACK_CLI: the `rotrack` binary under test (default: target/debug/rotrack, built here).
+# - PYTHON: the interpreter (default python3; CPython >= 3.9).
+# - ROTRACK_DDS_VENV: the virtual environment (default target/dds-venv, recreated each run).
+# - CYCLONEDDS_URI: default loopback only (with every interface Cyclone gets each sample twice).
+# Extra arguments go to pytest (e.g. `-k recording`, `-x`).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$(pwd)
+
+skip() {
+  if [ "${ROTRACK_REQUIRE_PYTHON:-0}" = 1 ]; then
+    echo "error: $1 (ROTRACK_REQUIRE_PYTHON=1)" >&2
+    exit 1
+  fi
+  echo "SKIP: DDS interop tests: $1"
+  exit 0
+}
+
+python=${PYTHON:-python3}
+command -v "$python" >/dev/null || skip "no $python"
+"$python" -c 'import sys; assert sys.version_info >= (3, 9)' 2>/dev/null \
+  || skip "$python is older than 3.9"
+venv=${ROTRACK_DDS_VENV:-$root/target/dds-venv}
+rm -rf "$venv"
+"$python" -m venv "$venv" || skip "could not create a virtual environment (python3-venv missing?)"
+vpy="$venv/bin/python"
+"$vpy" -m pip install --quiet --disable-pip-version-check "cyclonedds==11.0.1" mcap pytest \
+  || skip "could not install cyclonedds 11.0.1, mcap and pytest from PyPI"
+"$vpy" -c 'import cyclonedds.domain, mcap.reader' \
+  || skip "cyclonedds does not load (its bundled C library?)"
+
+if [ -z "${ROTRACK_CLI:-}" ]; then
+  cargo build --quiet -p rotrack-cli
+  ROTRACK_CLI="$root/target/debug/rotrack"
+fi
+case "$ROTRACK_CLI" in
+  /*) ;;
+  */*) ROTRACK_CLI="$root/$ROTRACK_CLI" ;; # relative to the checkout: pytest runs in the tests' folder
+esac
+export CYCLONEDDS_URI="${CYCLONEDDS_URI:-<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces><AllowMulticast>true</AllowMulticast></General></Domain></CycloneDDS>}"
+
+cd crates/rotrack-ros2/tests/dds
+ROTRACK_CLI="$ROTRACK_CLI" timeout 600 "$vpy" -m pytest -q -rs -p no:cacheprovider "$@" .
