@@ -280,7 +280,7 @@ def plan_inputs(rec, det_rows=None, with_detections=True):
         out.append(Outgoing(stamp, m.topic, m.ros_type, data=m.data))
         if m.topic == COLOR_TOPIC and with_detections:
             color_frame += 1
-            frame_id = _frame_id_of_cdr(m.data)
+            frame_id = frame_id_of_cdr(m.data)
             out.append(
                 Outgoing(stamp, DETECTIONS_TOPIC, "vision_msgs/msg/Detection2DArray",
                          obj=detections_message(stamp, frame_id, det_rows.get(color_frame, [])))
@@ -290,7 +290,7 @@ def plan_inputs(rec, det_rows=None, with_detections=True):
     return out
 
 
-def _frame_id_of_cdr(data):
+def frame_id_of_cdr(data):
     """The header frame_id of a CDR message that starts with a std_msgs/Header."""
     n = int.from_bytes(data[12:16], "little")
     return data[16:16 + n - 1].decode()
