@@ -8,6 +8,7 @@ with timeouts and are killed at the end.
 """
 
 import math
+import time
 
 import pytest
 
@@ -20,6 +21,7 @@ pytestmark = pytest.mark.skipif(MISSING is not None, reason=f"rotrack ros2 not a
 TOL = 1e-3  # run.txt and run.points.csv carry 4 decimals
 MATCH_TIMEOUT_S = 30  # discovery: the node's subscriptions and publications
 EXIT_TIMEOUT_S = 90  # the node's exit after the last frame (--max-frames)
+SETTLE_S = 1.0  # after matching, before the first sample
 ACK_TIMEOUT_S = 0.5  # after each colour frame, wait at most this for the node's acks (pacing)
 NODE_INPUTS = (h.COLOR_TOPIC, h.DEPTH_TOPIC, h.COLOR_INFO_TOPIC, h.IMU_TOPIC, h.DETECTIONS_TOPIC)
 OUTPUTS = {
@@ -98,6 +100,9 @@ class Session:
 
         h.wait_until(lambda: unmatched() == ([], []), MATCH_TIMEOUT_S,
                      "the node's DDS endpoints to match ours", details=details)
+        # Matching is seen from our side; give the node's side a moment to discover our writers
+        # too (reliable volatile writers would resend anyway, this keeps it simple to read).
+        time.sleep(SETTLE_S)
 
     def close(self):
         for p in self.procs:
