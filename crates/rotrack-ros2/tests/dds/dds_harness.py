@@ -326,6 +326,20 @@ def reader_qos(reliable=True):
     return Qos(rel, Policy.Durability.Volatile, Policy.History.KeepAll)
 
 
+def wait_for_acks(writer, timeout_s):
+    """True when every matched reliable reader acknowledged all of `writer`'s samples within
+    `timeout_s`, False on timeout. (cyclonedds-python 11.0.1's DataWriter.wait_for_acks raises
+    AttributeError on a timeout, `Exception.DDS_RETCODE_TIMEOUT`; this reads the return code.)"""
+    from cyclonedds.core import DDSException
+
+    ret = writer._wait_for_acks(writer._ref, int(timeout_s * 1e9))
+    if ret == 0:
+        return True
+    if ret == DDSException.DDS_RETCODE_TIMEOUT:
+        return False
+    raise DDSException(ret, f"waiting for acks on {writer.topic.name}")
+
+
 class Publisher:
     """One Cyclone writer per ROS topic, on `rt/<topic>` with the topic's DDS type."""
 
@@ -352,15 +366,15 @@ class Publisher:
             w.write(o.sample())
             if o.topic == COLOR_TOPIC:
                 if ack_timeout_s:
-                    w.wait_for_acks(int(ack_timeout_s * 1e9))
+                    wait_for_acks(w, ack_timeout_s)
                 now = time.monotonic()
                 if now - last < frame_period_s:
                     time.sleep(frame_period_s - (now - last))
                 last = time.monotonic()
 
     def wait_for_acks(self, timeout_s=5.0):
-        for w in self.writers.values():
-            w.wait_for_acks(int(timeout_s * 1e9))
+        """True when all writers' samples were acknowledged within `timeout_s` (each)."""
+        return all([wait_for_acks(w, timeout_s) for w in self.writers.values()])
 
 
 class Collector:
