@@ -520,6 +520,12 @@ fn check_info_size(
 }
 
 fn intrinsics_of(c: &dyn Container, topic: usize, info: &CameraInfo) -> Result<Intrinsics> {
+    info_intrinsics(info).map_err(|m| rec_err(c, topic, Some(0), m))
+}
+
+/// The pinhole intrinsics of a `camera_info` (`K` row-major: `fx 0 cx / 0 fy cy / 0 0 1`), refused
+/// when the focal lengths are not positive and finite or the centre is not finite.
+pub fn info_intrinsics(info: &CameraInfo) -> std::result::Result<Intrinsics, String> {
     let k = &info.k;
     let i = Intrinsics {
         fx: k[0],
@@ -534,11 +540,8 @@ fn intrinsics_of(c: &dyn Container, topic: usize, info: &CameraInfo) -> Result<I
         && i.cx.is_finite()
         && i.cy.is_finite())
     {
-        return Err(rec_err(
-            c,
-            topic,
-            Some(0),
-            format!("camera_info K = {k:?} has no positive finite focal lengths"),
+        return Err(format!(
+            "camera_info K = {k:?} has no positive finite focal lengths"
         ));
     }
     Ok(i)

@@ -33,8 +33,13 @@ pub use convert::{
 };
 pub use decode::{decode_color, decode_depth};
 pub use files::{companion_dir, open_container, open_recording, recording_file};
-pub use index::{index_recording, ns_to_s, PlannedFrame, RecordingIndex};
+pub use index::{index_recording, info_intrinsics, ns_to_s, PlannedFrame, RecordingIndex};
 pub use inspect::{topic_stats, TopicStats};
 pub use mcap_file::{ChunkCompression, McapContainer, McapWriter};
 pub use source::RecordingSource;
-pub use topics::{select_topics, SourceOptions, StampSource, TopicSelection, SOURCE_KEYS};
+pub use tf_tree::TfTree;
+pub use topics::{
+    select_topics, sibling_info, SourceOptions, StampSource, TopicSelection, ACCEL_DEFAULTS,
+    ALIGNED_DEPTH_DEFAULTS, COLOR_DEFAULTS, DEPTH_DEFAULTS, GYRO_DEFAULTS, IMU_DEFAULTS,
+    SOURCE_KEYS,
+};

@@ -7,8 +7,9 @@ use rotrack_core::rotation::{mat_mul, mat_vec, transpose, Mat3};
 
 use crate::msgs::{self};
 
-/// Static transforms as a forest: each child's pose in its parent.
-pub(crate) struct TfTree {
+/// Static transforms as a forest: each child's pose in its parent (transforms with non-finite
+/// entries or a zero quaternion are ignored; a later transform of the same child replaces it).
+pub struct TfTree {
     parent: BTreeMap<String, (String, Pose)>,
 }
 
@@ -39,7 +40,8 @@ fn quat_to_rot(q: [f64; 4]) -> Mat3 {
 }
 
 impl TfTree {
-    pub(crate) fn new(tf: &[msgs::TransformStamped]) -> Self {
+    /// The forest of these transforms.
+    pub fn new(tf: &[msgs::TransformStamped]) -> Self {
         let mut parent = BTreeMap::new();
         for t in tf {
             let q = t.transform.rotation;
@@ -65,7 +67,8 @@ impl TfTree {
         TfTree { parent }
     }
 
-    pub(crate) fn frames(&self) -> String {
+    /// The edges `parent -> child`, comma separated (`none` when empty), for error messages.
+    pub fn frames(&self) -> String {
         if self.parent.is_empty() {
             return "none".into();
         }
@@ -104,7 +107,7 @@ impl TfTree {
     }
 
     /// The transform taking `from` coordinates into `to` coordinates, when both are in one tree.
-    pub(crate) fn pose(&self, from: &str, to: &str) -> Option<Pose> {
+    pub fn pose(&self, from: &str, to: &str) -> Option<Pose> {
         if strip(from).is_empty() || strip(to).is_empty() {
             return None;
         }

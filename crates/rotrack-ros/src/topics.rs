@@ -161,29 +161,34 @@ pub struct TopicSelection {
 
 /// The realsense-ros colour topics (ROS 1, ROS 2 before 4.54, newer ROS 2 with the doubled
 /// namespace, the compressed transport), then the RealSense Viewer's own layout.
-const COLOR_DEFAULTS: &[&str] = &[
+pub const COLOR_DEFAULTS: &[&str] = &[
     "/camera/color/image_raw",
     "/camera/camera/color/image_raw",
     "/camera/color/image_raw/compressed",
     "/camera/camera/color/image_raw/compressed",
     "/device_0/sensor_1/Color_0/image/data",
 ];
-const ALIGNED_DEPTH_DEFAULTS: &[&str] = &[
+/// The realsense-ros depth topics aligned to colour (`align_depth.enable:=true`).
+pub const ALIGNED_DEPTH_DEFAULTS: &[&str] = &[
     "/camera/aligned_depth_to_color/image_raw",
     "/camera/camera/aligned_depth_to_color/image_raw",
 ];
-const DEPTH_DEFAULTS: &[&str] = &[
+/// The depth topics not aligned to colour (realsense-ros, then the RealSense Viewer).
+pub const DEPTH_DEFAULTS: &[&str] = &[
     "/camera/depth/image_rect_raw",
     "/camera/camera/depth/image_rect_raw",
     "/device_0/sensor_0/Depth_0/image/data",
 ];
-const IMU_DEFAULTS: &[&str] = &["/camera/imu", "/camera/camera/imu"];
-const GYRO_DEFAULTS: &[&str] = &[
+/// One IMU topic with gyro and accelerometer (`unite_imu_method`).
+pub const IMU_DEFAULTS: &[&str] = &["/camera/imu", "/camera/camera/imu"];
+/// Separate gyro streams.
+pub const GYRO_DEFAULTS: &[&str] = &[
     "/camera/gyro/sample",
     "/camera/camera/gyro/sample",
     "/device_0/sensor_2/Gyro_0/imu/data",
 ];
-const ACCEL_DEFAULTS: &[&str] = &[
+/// Separate accelerometer streams.
+pub const ACCEL_DEFAULTS: &[&str] = &[
     "/camera/accel/sample",
     "/camera/camera/accel/sample",
     "/device_0/sensor_2/Accel_0/imu/data",
@@ -201,7 +206,8 @@ fn looks_depth(name: &str) -> bool {
 
 /// The `camera_info` topic beside an image topic: `/a/b/image_raw[/compressed]` → `/a/b/camera_info`,
 /// and the RealSense Viewer's `.../image/data` → `.../info/camera_info`.
-pub(crate) fn sibling_info(image_topic: &str) -> Vec<String> {
+/// The `camera_info` topics that belong to an image topic, most specific first.
+pub fn sibling_info(image_topic: &str) -> Vec<String> {
     let mut out = Vec::new();
     let base = image_topic
         .strip_suffix("/compressed")
