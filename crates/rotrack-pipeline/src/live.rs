@@ -89,6 +89,7 @@ pub struct LiveTracker {
     index: u32,
     last_t: Option<f64>,
     needs_color: bool,
+    imu_lookahead_s: f64,
 }
 
 impl std::fmt::Debug for LiveTracker {
@@ -145,8 +146,10 @@ impl LiveTracker {
         // A live frame takes the samples that have arrived: with a look-ahead, those up to
         // that far past its time when they are already there.
         let mut imu = ImuStream::new();
-        imu.set_lookahead(pipeline.imu_lookahead_s());
+        let imu_lookahead_s = pipeline.imu_lookahead_s();
+        imu.set_lookahead(imu_lookahead_s);
         Ok(LiveTracker {
+            imu_lookahead_s,
             needs_color: pipeline.needs_color(),
             pipeline,
             camera,
@@ -154,6 +157,17 @@ impl LiveTracker {
             index: 0,
             last_t: None,
         })
+    }
+
+    /// How far past a frame's time (IMU clock) its IMU window reaches: a frame's samples are all
+    /// there once one at or after `time + clock offset + this` has arrived.
+    pub fn imu_lookahead_s(&self) -> f64 {
+        self.imu_lookahead_s
+    }
+
+    /// Whether the config locates targets in 3D (then frames should carry aligned depth).
+    pub fn locates(&self) -> bool {
+        self.pipeline.locates()
     }
 
     /// Whether frames must carry a colour image.

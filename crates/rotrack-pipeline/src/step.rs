@@ -132,6 +132,11 @@ impl Pipeline {
             || self.points.as_ref().is_some_and(PointStages::needs_color)
     }
 
+    /// Whether the 3D target point stages are on (`[locate]`).
+    pub fn locates(&self) -> bool {
+        self.points.is_some()
+    }
+
     /// How far past each frame's time its IMU samples should reach
     /// ([`MotionCompensator::imu_lookahead_s`]); the runners pass it to the frame source.
     pub fn imu_lookahead_s(&self) -> f64 {
