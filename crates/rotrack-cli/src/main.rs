@@ -100,6 +100,10 @@ enum Command {
     Convert(cmd::convert::Args),
     /// List the known models, or fetch them (cache folders first, then upstream; sha256-checked).
     Models(cmd::models::Args),
+    /// The tracker as a ROS 2 node: subscribe to the camera and IMU, publish tracks, 3D points and
+    /// markers (`rotrack ros2 play <recording>` publishes a recording for it).
+    #[cfg(feature = "ros2")]
+    Ros2(cmd::ros2::Args),
 }
 
 fn main() -> ExitCode {
@@ -128,7 +132,16 @@ fn main() -> ExitCode {
 
 fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
-    let filter = std::env::var("RUST_LOG").unwrap_or_else(|_| cli.log.clone());
+    #[allow(unused_mut)]
+    let mut filter = std::env::var("RUST_LOG").unwrap_or_else(|_| cli.log.clone());
+    // The node reports what it subscribed to, the camera it found and its counts at info level.
+    #[cfg(feature = "ros2")]
+    if matches!(cli.command, Command::Ros2(_))
+        && std::env::var("RUST_LOG").is_err()
+        && cli.log == "warn"
+    {
+        filter = "warn,rotrack_ros2=info".into();
+    }
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::new(filter))
         .with_writer(std::io::stderr)
@@ -149,5 +162,7 @@ fn run() -> anyhow::Result<()> {
         Command::Models(a) => cmd::models::run(a),
         Command::Inspect(a) => cmd::inspect::run(a),
         Command::Convert(a) => cmd::convert::run(a),
+        #[cfg(feature = "ros2")]
+        Command::Ros2(a) => cmd::ros2::run(a),
     }
 }

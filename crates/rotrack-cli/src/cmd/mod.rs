@@ -12,6 +12,8 @@ pub mod eval;
 pub mod inspect;
 pub mod list;
 pub mod models;
+#[cfg(feature = "ros2")]
+pub mod ros2;
 pub mod run;
 pub mod sim;
 
