@@ -416,6 +416,10 @@ class Collector:
         got = 0
         for name, r in self.readers.items():
             for s in r.take(N=64):
+                # A writer that went away (the player ending) shows up as an InvalidSample that
+                # carries only its instance state: not data.
+                if type(s).__name__ == "InvalidSample":
+                    continue
                 got += 1
                 with self._lock:
                     self.samples[name].append(self.reduce[name](s))

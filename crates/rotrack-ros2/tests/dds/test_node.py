@@ -228,7 +228,7 @@ def check_markers(seq, markers, stamps):
             elif mtype == rt.MARKER_TEXT_VIEW_FACING:
                 texts.add((mid, text))
         spheres = {k[1] for k in got_spheres if k[0] == f}
-        if {t for (_, t) in texts} != {str(i) for i in spheres}:
+        if {t for (_, t) in texts} != {f"#{i}" for i in spheres}:
             problems.append(f"MarkerArray {f}: texts {sorted(texts)} vs sphere ids {sorted(spheres)}")
     problems.insert(0, h.diff_table("marker spheres vs run.points.csv", seq["points"],
                                     got_spheres, h.all_close(TOL)))
