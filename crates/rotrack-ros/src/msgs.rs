@@ -1,5 +1,11 @@
-//! The ROS messages a tracker reads, decoded from ROS 2 CDR and ROS 1 serialisation (and encoded,
-//! for writers and tests).
+//! The ROS messages a tracker reads and publishes, decoded from ROS 2 CDR and ROS 1 serialisation
+//! (and encoded, for writers, ROS 2 nodes and tests).
+//!
+//! The types: `sensor_msgs` `Image`, `CompressedImage`, `CameraInfo` and `Imu`,
+//! `geometry_msgs` `Transform` and `TransformStamped`, `tf2_msgs/TFMessage` and `std_msgs/Float32`
+//! in both serialisations; and, ROS 2 only ([`RosMessage::ROS2_ONLY`]), the `vision_msgs` 4.x
+//! detections ([`Detection2D`], [`Detection2DArray`], [`Detection3D`], [`Detection3DArray`]),
+//! byte for byte the layouts a ROS 2 node puts on DDS.
 //!
 //! One small reader and one writer do both serialisations. ROS 2 CDR starts with a 4-byte
 //! encapsulation header (`00 01` little endian, `00 00` big endian, then two option bytes) and
@@ -15,13 +21,20 @@
 mod definitions;
 mod codecs;
 mod types;
+mod vision;
 mod wire;
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod vision_tests;
 
 pub use codecs::header_stamp_ns;
 pub use types::{
     CameraInfo, CompressedImage, Float32, Header, Image, Imu, MsgError, RegionOfInterest,
     RosMessage, TfMessage, Transform, TransformStamped,
+};
+pub use vision::{
+    BoundingBox2D, BoundingBox3D, Detection2D, Detection2DArray, Detection3D, Detection3DArray,
+    ObjectHypothesisWithPose, Pose, PoseWithCovariance,
 };

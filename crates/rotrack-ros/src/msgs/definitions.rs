@@ -169,3 +169,127 @@ macro_rules! imu_fields {
         )
     };
 }
+
+// ROS 2 only (vision_msgs 4.x). Field types are written as the
+// .msg files write them: relative within their own package, `pkg/Name` across packages.
+
+macro_rules! point {
+    () => {
+        concat!(
+            sep!(),
+            "MSG: geometry_msgs/Point\n",
+            "float64 x\n",
+            "float64 y\n",
+            "float64 z\n"
+        )
+    };
+}
+
+/// ROS 2's Quaternion.msg carries default values (the identity rotation).
+macro_rules! ros2_quaternion {
+    () => {
+        concat!(
+            sep!(),
+            "MSG: geometry_msgs/Quaternion\n",
+            "float64 x 0\n",
+            "float64 y 0\n",
+            "float64 z 0\n",
+            "float64 w 1\n"
+        )
+    };
+}
+
+/// `geometry_msgs/Pose` and what it uses.
+macro_rules! pose_nested {
+    () => {
+        concat!(
+            sep!(),
+            "MSG: geometry_msgs/Pose\n",
+            "Point position\n",
+            "Quaternion orientation\n",
+            point!(),
+            ros2_quaternion!()
+        )
+    };
+}
+
+/// `vision_msgs/ObjectHypothesisWithPose` and what it uses.
+macro_rules! hypothesis_with_pose_nested {
+    () => {
+        concat!(
+            sep!(),
+            "MSG: vision_msgs/ObjectHypothesisWithPose\n",
+            "ObjectHypothesis hypothesis\n",
+            "geometry_msgs/PoseWithCovariance pose\n",
+            sep!(),
+            "MSG: vision_msgs/ObjectHypothesis\n",
+            "string class_id\n",
+            "float64 score\n",
+            sep!(),
+            "MSG: geometry_msgs/PoseWithCovariance\n",
+            "Pose pose\n",
+            "float64[36] covariance\n",
+            pose_nested!()
+        )
+    };
+}
+
+/// The fields of `vision_msgs/Detection2D`.
+macro_rules! detection2d_fields {
+    () => {
+        concat!(
+            "std_msgs/Header header\n",
+            "ObjectHypothesisWithPose[] results\n",
+            "BoundingBox2D bbox\n",
+            "string id\n"
+        )
+    };
+}
+
+/// What `vision_msgs/Detection2D` uses, but the header.
+macro_rules! detection2d_deps {
+    () => {
+        concat!(
+            hypothesis_with_pose_nested!(),
+            sep!(),
+            "MSG: vision_msgs/BoundingBox2D\n",
+            "vision_msgs/Pose2D center\n",
+            "float64 size_x\n",
+            "float64 size_y\n",
+            sep!(),
+            "MSG: vision_msgs/Pose2D\n",
+            "vision_msgs/Point2D position\n",
+            "float64 theta\n",
+            sep!(),
+            "MSG: vision_msgs/Point2D\n",
+            "float64 x\n",
+            "float64 y\n"
+        )
+    };
+}
+
+/// The fields of `vision_msgs/Detection3D`.
+macro_rules! detection3d_fields {
+    () => {
+        concat!(
+            "std_msgs/Header header\n",
+            "ObjectHypothesisWithPose[] results\n",
+            "BoundingBox3D bbox\n",
+            "string id\n"
+        )
+    };
+}
+
+/// What `vision_msgs/Detection3D` uses, but the header.
+macro_rules! detection3d_deps {
+    () => {
+        concat!(
+            hypothesis_with_pose_nested!(),
+            sep!(),
+            "MSG: vision_msgs/BoundingBox3D\n",
+            "geometry_msgs/Pose center\n",
+            "geometry_msgs/Vector3 size\n",
+            vector3!()
+        )
+    };
+}

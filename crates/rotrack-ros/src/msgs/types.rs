@@ -163,14 +163,20 @@ pub struct Float32 {
 pub trait RosMessage<'a>: Sized {
     /// The ROS 2 type name, e.g. `sensor_msgs/msg/Image`.
     const ROS2_TYPE: &'static str;
-    /// The ROS 1 type name, e.g. `sensor_msgs/Image`.
+    /// The ROS 1 type name, e.g. `sensor_msgs/Image`; empty for a [`Self::ROS2_ONLY`] type.
     const ROS1_TYPE: &'static str;
-    /// The ROS 1 MD5 sum of the definition (what bag connection headers carry).
+    /// The ROS 1 MD5 sum of the definition (what bag connection headers carry); empty for a
+    /// [`Self::ROS2_ONLY`] type.
     const ROS1_MD5: &'static str;
     /// The full message definition as ROS 2 tools write it into an MCAP schema (`ros2msg`).
     const ROS2_DEFINITION: &'static str;
-    /// The full message definition as ROS 1 bags carry it in connection headers.
+    /// The full message definition as ROS 1 bags carry it in connection headers; empty for a
+    /// [`Self::ROS2_ONLY`] type.
     const ROS1_DEFINITION: &'static str;
+    /// True for a type with no ROS 1 counterpart of the same layout (vision_msgs): its ROS 1
+    /// name, MD5 sum and definition are empty, and [`Serialization::Ros1`] only applies the ROS 1
+    /// wire rules to its ROS 2 fields (a form no ROS 1 node reads as that message).
+    const ROS2_ONLY: bool = false;
     /// Decodes one message.
     fn decode(ser: Serialization, bytes: &'a [u8]) -> Result<Self, MsgError>;
     /// Encodes one message.

@@ -152,6 +152,22 @@ impl<'a> Reader<'a> {
         Ok(n)
     }
 
+    /// A sequence of `T` whose elements take at least `min_elem` bytes each (checked with
+    /// [`Reader::count`] before the vector is allocated), each read by `elem`.
+    pub(crate) fn seq<T>(
+        &mut self,
+        field: &'static str,
+        min_elem: usize,
+        mut elem: impl FnMut(&mut Self) -> Result<T, MsgError>,
+    ) -> Result<Vec<T>, MsgError> {
+        let n = self.count(field, min_elem)?;
+        let mut out = Vec::with_capacity(n);
+        for _ in 0..n {
+            out.push(elem(self)?);
+        }
+        Ok(out)
+    }
+
     /// `uint8[]`, borrowed.
     pub(crate) fn bytes(&mut self, field: &'static str) -> Result<&'a [u8], MsgError> {
         let n = self.u32(field)? as usize;
@@ -299,6 +315,14 @@ impl Writer {
     pub(crate) fn f64s(&mut self, vs: &[f64]) {
         for &v in vs {
             self.f64(v);
+        }
+    }
+
+    /// A sequence: the `u32` count, then each element written by `elem`.
+    pub(crate) fn seq<T>(&mut self, items: &[T], mut elem: impl FnMut(&mut Self, &T)) {
+        self.u32(wire_len(items.len()));
+        for item in items {
+            elem(self, item);
         }
     }
 
