@@ -1,4 +1,4 @@
-//! Tests of the ROS 2 only types: vision_msgs detections and their definitions.
+//! Tests of the ROS 2 only types: vision_msgs detections and their definitions, and DDS names.
 
 use super::*;
 use crate::container::Serialization;
@@ -484,4 +484,51 @@ pub(super) fn assert_definition_is_complete(def: &str, top_pkg: &str) {
         }
     }
     assert_eq!(used.len(), declared.len(), "unused sections in {def}");
+}
+
+#[test]
+fn dds_names_map_both_ways() {
+    let cases = [
+        ("sensor_msgs/msg/Image", "sensor_msgs::msg::dds_::Image_"),
+        (
+            "vision_msgs/msg/Detection2DArray",
+            "vision_msgs::msg::dds_::Detection2DArray_",
+        ),
+        ("tf2_msgs/msg/TFMessage", "tf2_msgs::msg::dds_::TFMessage_"),
+        ("std_msgs/msg/Float32", "std_msgs::msg::dds_::Float32_"),
+    ];
+    for (ros, dds) in cases {
+        assert_eq!(dds_type_name(ros).as_deref(), Some(dds));
+        assert_eq!(ros2_type_of_dds(dds).as_deref(), Some(ros));
+    }
+    for bad in [
+        "sensor_msgs/Image",
+        "sensor_msgs/srv/SetCameraInfo",
+        "sensor_msgs/msg/Image/x",
+        "/msg/Image",
+        "sensor_msgs/msg/",
+        "Sensor_msgs/msg/Image",
+        "sensor__msgs/msg/Image",
+        "sensor_msgs_/msg/Image",
+        "sensor_msgs/msg/image",
+        "sensor_msgs/msg/Image_",
+        "sensor_msgs::msg::dds_::Image_",
+        "",
+    ] {
+        assert_eq!(dds_type_name(bad), None, "{bad}");
+    }
+    for bad in [
+        "sensor_msgs/msg/Image",
+        "sensor_msgs::msg::dds_::Image",
+        "sensor_msgs::msg::dds_::Image__",
+        "sensor_msgs::msg::Image_",
+        "::msg::dds_::Image_",
+        "sensor_msgs::msg::dds_::_",
+        "sensor_msgs::srv::dds_::SetCameraInfo_Request_",
+        "a::b::msg::dds_::Image_",
+        "sensor_msgs::msg::dds_::Ima::ge_",
+        "",
+    ] {
+        assert_eq!(ros2_type_of_dds(bad), None, "{bad}");
+    }
 }
