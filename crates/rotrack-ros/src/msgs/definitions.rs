@@ -170,7 +170,7 @@ macro_rules! imu_fields {
     };
 }
 
-// ROS 2 only (vision_msgs 4.x). Field types are written as the
+// ROS 2 only (vision_msgs 4.x, visualization_msgs of Humble/Jazzy). Field types are written as the
 // .msg files write them: relative within their own package, `pkg/Name` across packages.
 
 macro_rules! point {
@@ -290,6 +290,83 @@ macro_rules! detection3d_deps {
             "geometry_msgs/Pose center\n",
             "geometry_msgs/Vector3 size\n",
             vector3!()
+        )
+    };
+}
+
+/// The constants and fields of `visualization_msgs/Marker` (Jazzy; Humble lacks `ARROW_STRIP`).
+macro_rules! marker_fields {
+    () => {
+        concat!(
+            "int32 ARROW=0\n",
+            "int32 CUBE=1\n",
+            "int32 SPHERE=2\n",
+            "int32 CYLINDER=3\n",
+            "int32 LINE_STRIP=4\n",
+            "int32 LINE_LIST=5\n",
+            "int32 CUBE_LIST=6\n",
+            "int32 SPHERE_LIST=7\n",
+            "int32 POINTS=8\n",
+            "int32 TEXT_VIEW_FACING=9\n",
+            "int32 MESH_RESOURCE=10\n",
+            "int32 TRIANGLE_LIST=11\n",
+            "int32 ARROW_STRIP=12\n",
+            "int32 ADD=0\n",
+            "int32 MODIFY=0\n",
+            "int32 DELETE=2\n",
+            "int32 DELETEALL=3\n",
+            "std_msgs/Header header\n",
+            "string ns\n",
+            "int32 id\n",
+            "int32 type\n",
+            "int32 action\n",
+            "geometry_msgs/Pose pose\n",
+            "geometry_msgs/Vector3 scale\n",
+            "std_msgs/ColorRGBA color\n",
+            "builtin_interfaces/Duration lifetime\n",
+            "bool frame_locked\n",
+            "geometry_msgs/Point[] points\n",
+            "std_msgs/ColorRGBA[] colors\n",
+            "string texture_resource\n",
+            "sensor_msgs/CompressedImage texture\n",
+            "UVCoordinate[] uv_coordinates\n",
+            "string text\n",
+            "string mesh_resource\n",
+            "MeshFile mesh_file\n",
+            "bool mesh_use_embedded_materials\n"
+        )
+    };
+}
+
+/// What `visualization_msgs/Marker` uses, but the header (and its time).
+macro_rules! marker_deps {
+    () => {
+        concat!(
+            pose_nested!(),
+            vector3!(),
+            sep!(),
+            "MSG: std_msgs/ColorRGBA\n",
+            "float32 r\n",
+            "float32 g\n",
+            "float32 b\n",
+            "float32 a\n",
+            sep!(),
+            "MSG: builtin_interfaces/Duration\n",
+            "int32 sec\n",
+            "uint32 nanosec\n",
+            sep!(),
+            "MSG: sensor_msgs/CompressedImage\n",
+            "std_msgs/Header header\n",
+            "string format\n",
+            "uint8[] data\n",
+            sep!(),
+            "MSG: visualization_msgs/UVCoordinate\n",
+            "float32 u\n",
+            "float32 v\n",
+            sep!(),
+            "MSG: visualization_msgs/MeshFile\n",
+            "string filename\n",
+            "uint8[] data\n"
         )
     };
 }

@@ -173,9 +173,10 @@ pub trait RosMessage<'a>: Sized {
     /// The full message definition as ROS 1 bags carry it in connection headers; empty for a
     /// [`Self::ROS2_ONLY`] type.
     const ROS1_DEFINITION: &'static str;
-    /// True for a type with no ROS 1 counterpart of the same layout (vision_msgs): its ROS 1
-    /// name, MD5 sum and definition are empty, and [`Serialization::Ros1`] only applies the ROS 1
-    /// wire rules to its ROS 2 fields (a form no ROS 1 node reads as that message).
+    /// True for a type with no ROS 1 counterpart of the same layout (vision_msgs, the ROS 2
+    /// visualization_msgs/Marker): its ROS 1 name, MD5 sum and definition are empty, and
+    /// [`Serialization::Ros1`] only applies the ROS 1 wire rules to its ROS 2 fields (a form no
+    /// ROS 1 node reads as that message).
     const ROS2_ONLY: bool = false;
     /// Decodes one message.
     fn decode(ser: Serialization, bytes: &'a [u8]) -> Result<Self, MsgError>;

@@ -1,4 +1,5 @@
-//! Tests of the ROS 2 only types: vision_msgs detections and their definitions, and DDS names.
+//! Tests of the ROS 2 only types: vision_msgs detections, their definitions, DDS names (and the
+//! helpers `marker_tests` shares).
 
 use super::*;
 use crate::container::Serialization;
@@ -11,6 +12,11 @@ pub(super) fn u32le(v: &mut Vec<u8>, x: u32) {
 }
 pub(super) fn i32le(v: &mut Vec<u8>, x: i32) {
     v.extend_from_slice(&x.to_le_bytes());
+}
+pub(super) fn f32s(v: &mut Vec<u8>, xs: &[f32]) {
+    for &x in xs {
+        v.extend_from_slice(&x.to_le_bytes());
+    }
 }
 pub(super) fn f64s(v: &mut Vec<u8>, xs: &[f64]) {
     for &x in xs {
@@ -235,6 +241,14 @@ pub(super) fn rand_header(rng: &mut Rng, ser: Serialization) -> Header {
 
 pub(super) fn rand_f64s<const N: usize>(rng: &mut Rng) -> [f64; N] {
     std::array::from_fn(|_| rng.range(-1e4, 1e4))
+}
+
+pub(super) fn rand_f32s<const N: usize>(rng: &mut Rng) -> [f32; N] {
+    std::array::from_fn(|_| rng.range(-2.0, 2.0) as f32)
+}
+
+pub(super) fn rand_bytes(rng: &mut Rng) -> Vec<u8> {
+    (0..rng.below(12)).map(|_| rng.next_u64() as u8).collect()
 }
 
 pub(super) fn rand_pose(rng: &mut Rng) -> Pose {

@@ -132,6 +132,17 @@ impl<'a> Reader<'a> {
         Ok(out)
     }
 
+    pub(crate) fn f32_array<const N: usize>(
+        &mut self,
+        field: &'static str,
+    ) -> Result<[f32; N], MsgError> {
+        let mut out = [0.0; N];
+        for v in &mut out {
+            *v = self.f32(field)?;
+        }
+        Ok(out)
+    }
+
     /// A sequence count whose elements take at least `min_elem` bytes each, checked against the
     /// bytes left (so a corrupt count never drives an allocation).
     pub(crate) fn count(
@@ -216,6 +227,15 @@ impl<'a> Reader<'a> {
         };
         let nsec = i64::from(self.u32(field)?);
         // |sec| < 2^32 and nsec < 2^32: no overflow.
+        Ok(sec * NS_PER_S + nsec)
+    }
+
+    /// `builtin_interfaces/Duration` (i32 sec, u32 nanosec; the same two fields in ROS 1 rules) in
+    /// nanoseconds. A nanosec of 10⁹ or more (outside the definition's range) is added as it is,
+    /// as rclcpp does; |sec| ≤ 2³¹ and nanosec < 2³² cannot overflow.
+    pub(crate) fn duration(&mut self, field: &'static str) -> Result<i64, MsgError> {
+        let sec = i64::from(self.i32(field)?);
+        let nsec = i64::from(self.u32(field)?);
         Ok(sec * NS_PER_S + nsec)
     }
 
@@ -318,6 +338,12 @@ impl Writer {
         }
     }
 
+    pub(crate) fn f32s(&mut self, vs: &[f32]) {
+        for &v in vs {
+            self.f32(v);
+        }
+    }
+
     /// A sequence: the `u32` count, then each element written by `elem`.
     pub(crate) fn seq<T>(&mut self, items: &[T], mut elem: impl FnMut(&mut Self, &T)) {
         self.u32(wire_len(items.len()));
@@ -380,6 +406,27 @@ impl Writer {
                     self.u32(u32::MAX);
                     self.u32(999_999_999);
                 }
+            }
+        }
+    }
+
+    /// Writes a `builtin_interfaces/Duration` normalised to `0 <= nanosec < 10⁹` (so a negative
+    /// duration has a negative `sec`); one outside ±2³¹ s saturates to the nearest representable.
+    pub(crate) fn duration(&mut self, ns: i64) {
+        let sec = ns.div_euclid(NS_PER_S);
+        let nsec = ns.rem_euclid(NS_PER_S) as u32;
+        match i32::try_from(sec) {
+            Ok(s) => {
+                self.i32(s);
+                self.u32(nsec);
+            }
+            Err(_) if sec < 0 => {
+                self.i32(i32::MIN);
+                self.u32(0);
+            }
+            Err(_) => {
+                self.i32(i32::MAX);
+                self.u32(999_999_999);
             }
         }
     }
