@@ -103,6 +103,15 @@ struct Out {
 
 impl Out {
     fn add<'a, M: RosMessage<'a>>(&mut self, topic: &str) -> Result<usize> {
+        if M::ROS2_ONLY && matches!(self.sink, Sink::Bag(_)) {
+            return Err(Error::component(
+                "recording",
+                format!(
+                    "{} has no ROS 1 layout here; it cannot go into a ROS 1 bag",
+                    M::ROS2_TYPE
+                ),
+            ));
+        }
         let id = match &mut self.sink {
             Sink::Mcap(w) => w.add_topic(topic, M::ROS2_TYPE, M::ROS2_DEFINITION)? as u32,
             Sink::Bag(w) => w.add_topic(topic, M::ROS1_TYPE, M::ROS1_MD5, M::ROS1_DEFINITION)?,

@@ -95,6 +95,11 @@ impl Assembler {
         self.dropped
     }
 
+    /// The newest colour stamp accepted.
+    pub fn last_color_ns(&self) -> Option<i64> {
+        self.last_color_ns
+    }
+
     /// Colour frames waiting.
     pub fn pending(&self) -> usize {
         self.colors.len()

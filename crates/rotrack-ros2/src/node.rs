@@ -31,6 +31,8 @@ use crate::stats::{NodeStats, Percentiles};
 const CDR: Serialization = Serialization::Cdr;
 /// IMU samples held before the first frame (10 s at 400 Hz).
 const MAX_IMU_QUEUE: usize = 4000;
+/// A colour stamp this far before the previous one means the source restarted.
+const JUMP_BACK_NS: i64 = 1_000_000_000;
 
 /// What `rotrack ros2` was asked to do.
 #[derive(Debug, Clone)]
@@ -241,7 +243,6 @@ impl State<'_> {
             Ok(h) => h,
             Err(e) => return self.bad(topic, "decode", format!("cannot decode: {e}")),
         };
-        self.stats.frames_in += 1;
         if self.first_stamps.len() < 16 {
             self.first_stamps.push(header.stamp_ns);
         }
@@ -252,9 +253,36 @@ impl State<'_> {
             compressed,
             arrived: now,
         };
-        if let Err(e) = self.asm.push_color(msg) {
-            self.bad(topic, "stamp_backwards", e);
+        self.stats.frames_in += 1;
+        let stamp = msg.stamp_ns;
+        if let Err(e) = self.asm.push_color(msg.clone()) {
+            // A source that restarted (a replay from the start, a camera with a reset clock)
+            // jumps back by more than a second: start over, as ROS 2 nodes do on a time jump.
+            let back = self.asm.last_color_ns().map_or(0, |l| l - stamp);
+            if back > JUMP_BACK_NS {
+                tracing::warn!(
+                    "{topic}: stamps jumped back {:.1} s: the source restarted; the tracker starts over (new track ids from 1)",
+                    back as f64 / 1e9
+                );
+                self.restart();
+                self.stats.frames_in += 1;
+                let _ = self.asm.push_color(msg);
+            } else {
+                self.bad(topic, "stamp_backwards", e);
+            }
         }
+    }
+
+    /// Forgets the tracker and every held message (after a jump back in time).
+    fn restart(&mut self) {
+        self.stats.restarts += 1;
+        self.stats.dropped += self.asm.dropped();
+        self.asm = Assembler::new(self.asm.opts);
+        self.tracker = None;
+        self.t0_ns = None;
+        self.imu_queue.clear();
+        self.imu_last.clear();
+        self.first_stamps.clear();
     }
 
     fn on_depth(&mut self, topic: &str, bytes: Cdr, now: Instant) {
@@ -613,10 +641,11 @@ impl State<'_> {
     }
 
     fn finish_stats(&mut self) -> NodeStats {
-        self.stats.dropped = self.asm.dropped();
-        self.stats.latency_ms = Percentiles::of(&self.latencies);
-        self.stats.stamp_latency_ms = Percentiles::of(&self.stamp_latencies);
-        self.stats.clone()
+        let mut out = self.stats.clone();
+        out.dropped += self.asm.dropped();
+        out.latency_ms = Percentiles::of(&self.latencies);
+        out.stamp_latency_ms = Percentiles::of(&self.stamp_latencies);
+        out
     }
 }
 

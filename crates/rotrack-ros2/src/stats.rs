@@ -60,6 +60,8 @@ pub struct NodeStats {
     pub segment_done: u64,
     /// IMU samples received.
     pub imu_in: u64,
+    /// Times the source restarted (stamps jumped back more than a second) and tracking began anew.
+    pub restarts: u64,
 }
 
 impl NodeStats {
