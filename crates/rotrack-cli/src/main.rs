@@ -72,6 +72,8 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
+// Parsed once; boxing the node's flags would only obscure them.
+#[allow(clippy::large_enum_variant)]
 enum Command {
     /// List every role and its registered kinds, with their config keys and defaults.
     List(cmd::list::Args),

@@ -62,6 +62,9 @@ pub struct NodeOptions {
     pub wait: Option<Duration>,
     /// How often the counts are logged.
     pub stats_every: Duration,
+    /// Also publish `~/image_annotated` (the colour image with boxes, ids, points and tails, as
+    /// `rotrack draw` draws them).
+    pub annotated: bool,
 }
 
 impl NodeOptions {
@@ -79,6 +82,7 @@ impl NodeOptions {
             idle_exit: None,
             wait: None,
             stats_every: Duration::from_secs(10),
+            annotated: false,
         }
     }
 }
@@ -92,12 +96,66 @@ pub struct OutputTopics {
     pub points: String,
     /// `~/markers`.
     pub markers: String,
+    /// `~/image_annotated`.
+    pub annotated: String,
 }
 
 struct Outputs {
     tracks: Writer,
     points: Writer,
     markers: Writer,
+    annotated: Option<Annotator>,
+}
+
+/// Draws each tracked frame for `~/image_annotated`.
+struct Annotator {
+    writer: Writer,
+    painter: rotrack_viz::Painter,
+    tails: std::collections::HashMap<u64, VecDeque<(f64, f64)>>,
+}
+
+impl Annotator {
+    fn publish(
+        &mut self,
+        header: &Header,
+        color: &rotrack_core::ColorImage,
+        tracks: &[rotrack_core::TrackOutput],
+    ) {
+        let keep = self.painter.style().trail.max(1);
+        for t in tracks {
+            let tail = self.tails.entry(t.id).or_default();
+            tail.push_back(t.bbox.center());
+            while tail.len() > keep {
+                tail.pop_front();
+            }
+        }
+        let live: std::collections::HashSet<u64> = tracks.iter().map(|t| t.id).collect();
+        self.tails.retain(|id, _| live.contains(id));
+        let scene = rotrack_viz::FrameScene {
+            frame: tracks.first().map_or(0, |t| t.frame),
+            tracks: tracks.to_vec(),
+            masks: Vec::new(),
+            trails: self
+                .tails
+                .iter()
+                .map(|(id, t)| (*id, t.iter().copied().collect()))
+                .collect(),
+        };
+        let mut img = color.clone();
+        self.painter.paint(&mut img, &scene);
+        let msg = Image {
+            header: header.clone(),
+            height: img.height,
+            width: img.width,
+            encoding: "rgb8".into(),
+            is_bigendian: false,
+            step: img.width * 3,
+            data: &img.data,
+        };
+        if let Err(e) = self.writer.write(Cdr(msg.encode(CDR)), None) {
+            tracing::warn!("cannot publish the annotated image: {e:?}");
+        }
+    }
 }
 
 /// Why a node run ended.
@@ -164,6 +222,7 @@ pub fn output_topics(
         tracks: out("~/tracks")?,
         points: out("~/points")?,
         markers: out("~/markers")?,
+        annotated: out("~/image_annotated")?,
     })
 }
 
@@ -537,7 +596,7 @@ impl State<'_> {
         Ok(true)
     }
 
-    fn track(&mut self, f: Assembled, out: &Outputs, color_topic: &str) {
+    fn track(&mut self, f: Assembled, out: &mut Outputs, color_topic: &str) {
         let Some(cam) = &self.camera else { return };
         let want = (cam.width, cam.height);
         let color = match rotrack_ros::decode_color(CDR, f.color.compressed, &f.color.bytes.0, want)
@@ -593,9 +652,10 @@ impl State<'_> {
         } else {
             None
         };
+        let color = Arc::new(color);
         let frame = LiveFrame {
             timestamp: (f.color.stamp_ns - t0) as f64 / 1e9,
-            color: Some(Arc::new(color)),
+            color: Some(color.clone()),
             depth: depth.map(Arc::new),
         };
         let result = tracker.push_frame(frame, detections);
@@ -629,6 +689,9 @@ impl State<'_> {
             markers_message(&header, &output.tracks).encode(CDR),
             "markers",
         );
+        if let Some(a) = out.annotated.as_mut() {
+            a.publish(&header, &color, &output.tracks);
+        }
         self.stats.processed += 1;
         self.latencies
             .push(f.color.arrived.elapsed().as_secs_f64() * 1e3);
@@ -690,14 +753,26 @@ pub fn run_node(
     let domain = Domain::join(domain_from_env()?, Some((&opts.node_name, &opts.namespace)))?;
     let mut inputs = subscribe(&domain, &topic_plan, opts.no_drop)?;
     let qos = publisher_qos(100, false);
-    let out = Outputs {
+    let mut out = Outputs {
         tracks: domain.writer(
             &outputs.tracks,
             rotrack_ros::msgs::Detection2DArray::ROS2_TYPE,
             qos.clone(),
         )?,
         points: domain.writer(&outputs.points, Detection3DArray::ROS2_TYPE, qos.clone())?,
-        markers: domain.writer(&outputs.markers, MarkerArray::ROS2_TYPE, qos)?,
+        markers: domain.writer(&outputs.markers, MarkerArray::ROS2_TYPE, qos.clone())?,
+        annotated: match opts.annotated {
+            true => Some(Annotator {
+                writer: domain.writer(
+                    &outputs.annotated,
+                    Image::ROS2_TYPE,
+                    publisher_qos(5, false),
+                )?,
+                painter: rotrack_viz::Painter::new(rotrack_viz::Style::default()),
+                tails: Default::default(),
+            }),
+            false => None,
+        },
     };
     tracing::info!(
         "node {}{} on domain {}: subscribed to {}; publishing {}, {}, {}",
@@ -783,7 +858,7 @@ pub fn run_node(
         }
         let mut done = None;
         while let Some(f) = st.asm.next(Instant::now()) {
-            st.track(f, &out, &color_topic);
+            st.track(f, &mut out, &color_topic);
             if opts.max_frames.is_some_and(|m| st.stats.processed >= m) {
                 done = Some(StopReason::MaxFrames);
                 break;
@@ -808,8 +883,13 @@ pub fn run_node(
         }
     };
     // Let reliable subscribers receive the last outputs.
-    for w in [&out.tracks, &out.points, &out.markers] {
-        let _ = w.wait_for_acknowledgments(Duration::from_secs(2));
+    let linger = Duration::from_secs(if opts.no_drop { 10 } else { 2 });
+    let annotated = out.annotated.as_ref().map(|a| &a.writer);
+    for w in [&out.tracks, &out.points, &out.markers]
+        .into_iter()
+        .chain(annotated)
+    {
+        let _ = w.wait_for_acknowledgments(linger);
     }
     Ok((st.finish_stats(), reason))
 }

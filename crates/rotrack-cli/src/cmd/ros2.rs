@@ -88,6 +88,11 @@ struct NodeArgs {
     /// Log the counts every this many seconds.
     #[arg(long, value_name = "SECS", default_value_t = 10.0)]
     stats_every: f64,
+    /// Also publish `~/image_annotated` (`sensor_msgs/Image` rgb8: boxes, ids, scores, points and
+    /// tails as `rotrack draw` draws them); off by default (it costs a copy and a drawing per
+    /// frame).
+    #[arg(long)]
+    annotated: bool,
     /// Write the counts (frames in, processed, dropped, malformed by topic and kind, latency) as
     /// JSON here at exit.
     #[arg(long, value_name = "PATH")]
@@ -118,7 +123,7 @@ struct PlayArgs {
 }
 
 fn secs(flag: &str, v: f64) -> anyhow::Result<Duration> {
-    if !(v.is_finite() && v >= 0.0 && v < 1e6) {
+    if !(v.is_finite() && (0.0..1e6).contains(&v)) {
         anyhow::bail!("{flag} must be a number of seconds >= 0, got {v}");
     }
     Ok(Duration::from_secs_f64(v))
@@ -162,6 +167,7 @@ fn node(a: NodeArgs, stop: &'static std::sync::atomic::AtomicBool) -> anyhow::Re
     o.remaps = a.remaps;
     o.frame_rate = a.frame_rate;
     o.no_drop = a.no_drop;
+    o.annotated = a.annotated;
     o.max_frames = a.max_frames;
     o.idle_exit = a.idle_exit.map(|s| secs("--idle-exit", s)).transpose()?;
     o.wait = a.wait.map(|s| secs("--wait", s)).transpose()?;

@@ -408,3 +408,41 @@ def test_play_feeds_the_node(session):
         assert (frame_id, w, hgt, enc, step, n) == (
             first.header.frame_id, first.width, first.height, first.encoding, first.step,
             len(first.data)), f"image at {stamp}"
+
+
+
+def test_annotated_image(session):
+    """`--annotated`: one drawn rgb8 image per frame on ~/image_annotated, with the input's header;
+    on frames with tracks more of it is drawn over than on frames without (the legend)."""
+    s, seq = session, session.seq
+    node = s.node("--annotated")
+    s.outputs({"tracks": OUTPUTS["tracks"],
+               "annotated": ("/rotrack/image_annotated", "sensor_msgs/msg/Image",
+                             lambda m: (rt.stamp_ns(m.header.stamp), m.header.frame_id, m.width,
+                                        m.height, m.encoding, bytes(m.data[::97])))})
+    s.wait_matched(readers={"tracks": OUTPUTS["tracks"]})
+    play = s.play(seq["mcap"], "--detections", seq["det_txt"], "--detections-topic",
+                  h.DETECTIONS_TOPIC, "--rate", "2", "--wait-subscribers", "10")
+    rc_play = play.wait(EXIT_TIMEOUT_S)
+    rc = node.wait(EXIT_TIMEOUT_S)
+    samples = s.out.stop()
+    assert (rc_play, rc) == (0, 0), f"play exited {rc_play}, the node {rc}\n{s.logs()}"
+    stamps, _ = frame_headers(seq["rec"])
+    first = seq["rec"].decode(seq["rec"].of(h.COLOR_TOPIC)[0])
+
+    annotated = samples["annotated"]
+    assert [a[0] for a in annotated] == stamps, f"{len(annotated)} annotated images for {len(stamps)} frames"
+    tracked = {t.stamp: bool(t.rows) for t in samples["tracks"]}
+    colours = {rt.stamp_ns(m.header.stamp): bytes(m.data[::97])
+               for m in (seq["rec"].decode(r) for r in seq["rec"].of(h.COLOR_TOPIC))}
+    changed = {}
+    for (stamp, frame_id, w, hgt, enc, data) in annotated:
+        assert (frame_id, w, hgt, enc) == (first.header.frame_id, first.width, first.height, "rgb8")
+        changed[stamp] = sum(a != b for a, b in zip(data, colours[stamp]))
+    # The legend is drawn on every frame; boxes, labels and tails only where there are tracks.
+    legend_only = max([c for st, c in changed.items() if not tracked[st]], default=0)
+    for st, c in changed.items():
+        if tracked[st]:
+            assert c > legend_only, (
+                f"annotated image at {st}: {c} sampled pixels drawn, no more than on a frame "
+                f"without tracks ({legend_only})")
