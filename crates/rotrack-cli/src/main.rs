@@ -142,7 +142,8 @@ fn run() -> anyhow::Result<()> {
         && std::env::var("RUST_LOG").is_err()
         && cli.log == "warn"
     {
-        filter = "warn,rotrack_ros2=info".into();
+        // ros2-client warns that ROS_DISTRO is unset, which is normal without a ROS install.
+        filter = "warn,rotrack_ros2=info,ros2_client::distributions=error".into();
     }
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::new(filter))

@@ -853,7 +853,12 @@ pub fn run_node(
             take_all(input, &mut st, &mut color_topic, &mut last_frame);
         }
         let now = Instant::now();
+        let built = st.tracker.is_some();
         if !st.ensure_tracker(now)? {
+            continue;
+        }
+        if !built {
+            // Building took a while (models load): take what came meanwhile before choosing.
             continue;
         }
         let mut done = None;
