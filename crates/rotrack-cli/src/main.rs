@@ -142,8 +142,9 @@ fn run() -> anyhow::Result<()> {
         && std::env::var("RUST_LOG").is_err()
         && cli.log == "warn"
     {
-        // ros2-client warns that ROS_DISTRO is unset, which is normal without a ROS install.
-        filter = "warn,rotrack_ros2=info,ros2_client::distributions=error".into();
+        // ros2-client warns that ROS_DISTRO is unset, which is normal without a ROS install, and
+        // RustDDS logs an error when its discovery queue is full at shutdown.
+        filter = "warn,rotrack_ros2=info,ros2_client::distributions=error,rustdds::dds::pubsub=off".into();
     }
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::new(filter))

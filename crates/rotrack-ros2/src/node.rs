@@ -695,8 +695,11 @@ impl State<'_> {
         self.stats.processed += 1;
         self.latencies
             .push(f.color.arrived.elapsed().as_secs_f64() * 1e3);
-        self.stamp_latencies
-            .push((now_ns() - f.color.stamp_ns) as f64 / 1e6);
+        // Only when the stamps are this machine's clock (a live camera), not a replay's.
+        let since_stamp = (now_ns() - f.color.stamp_ns) as f64 / 1e6;
+        if (0.0..60_000.0).contains(&since_stamp) {
+            self.stamp_latencies.push(since_stamp);
+        }
         if let Some(s) = tracker.segment_stats() {
             self.stats.segment_requests = s.requested;
             self.stats.segment_done = s.completed;

@@ -52,7 +52,8 @@ pub struct NodeStats {
     pub malformed: BTreeMap<String, BTreeMap<String, u64>>,
     /// Receive of the colour image → outputs published, ms.
     pub latency_ms: Percentiles,
-    /// Image stamp → outputs published, ms (meaningful when sender and node share a clock).
+    /// Image stamp → outputs published, ms, over the frames whose stamp was within the last minute
+    /// of this machine's clock (a live camera on a synchronised clock; zeros for a replay).
     pub stamp_latency_ms: Percentiles,
     /// Segmentation requests (asynchronous segmenter).
     pub segment_requests: u64,
