@@ -144,7 +144,8 @@ fn run() -> anyhow::Result<()> {
     {
         // ros2-client warns that ROS_DISTRO is unset, which is normal without a ROS install, and
         // RustDDS logs an error when its discovery queue is full at shutdown.
-        filter = "warn,rotrack_ros2=info,ros2_client::distributions=error,rustdds::dds::pubsub=off".into();
+        filter = "warn,rotrack_ros2=info,ros2_client::distributions=error,rustdds::dds::pubsub=off"
+            .into();
     }
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::new(filter))

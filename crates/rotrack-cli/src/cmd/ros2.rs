@@ -190,6 +190,9 @@ fn node(a: NodeArgs, stop: &'static std::sync::atomic::AtomicBool) -> anyhow::Re
 }
 
 fn play(p: PlayArgs, stop: &'static std::sync::atomic::AtomicBool) -> anyhow::Result<()> {
+    if !(p.rate.is_finite() && p.rate >= 0.0) {
+        anyhow::bail!("--rate must be 0 or positive, got {}", p.rate);
+    }
     // A sequence folder (or anything else `run` reads) becomes an MCAP in a temporary folder.
     let mut _tmp = None;
     let recording = if rotrack::io::recording::recording_file(&p.input).is_some() {
