@@ -33,7 +33,8 @@ pub struct PlayOptions {
     pub detections: Option<PathBuf>,
     /// Where the detections go (default `/detections`).
     pub detections_topic: String,
-    /// Wait up to this long for every topic to have a subscriber before starting.
+    /// Wait up to this long for every topic to have a subscriber before starting (then half a
+    /// second more, for subscribers discovered at the same time).
     pub wait_subscribers: Duration,
     /// Only these topics (all when empty).
     pub topics: Vec<String>,
@@ -196,6 +197,15 @@ pub fn play(o: &PlayOptions, stop: &AtomicBool) -> Result<PlaySummary, Ros2Error
             }
         }
         if matched.iter().all(|&n| n > 0) {
+            // Every topic has a subscriber; other participants discovered at the same moment
+            // match within a few hundred milliseconds: let them, so they miss nothing either.
+            let settle = Instant::now();
+            while settle.elapsed() < Duration::from_millis(500) {
+                for w in &all {
+                    while w.try_recv_status().is_some() {}
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
             break;
         }
         std::thread::sleep(Duration::from_millis(50));
