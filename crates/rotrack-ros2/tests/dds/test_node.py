@@ -8,7 +8,9 @@ with timeouts and are killed at the end.
 """
 
 import math
+import os
 import time
+from pathlib import Path
 
 import pytest
 
@@ -446,3 +448,55 @@ def test_annotated_image(session):
             assert c > legend_only, (
                 f"annotated image at {st}: {c} sampled pixels drawn, no more than on a frame "
                 f"without tracks ({legend_only})")
+
+
+# --- 5. the node's own detector: colour decoded from DDS feeds YOLOX exactly as the file does ---
+
+
+@pytest.fixture(scope="session")
+def occ60_yolox(occ60, tmp_path_factory):
+    """occ60 with a config that runs YOLOX-Nano (the pure-Rust `native` backend, deterministic on
+    any CPU) instead of taking detections, and its offline reference."""
+    cache = os.environ.get("ROTRACK_MODEL_CACHE", "")
+    model = Path(cache) / "yolox_nano.onnx" if cache else None
+    if model is None or not model.is_file():
+        why = f"no yolox_nano.onnx in ROTRACK_MODEL_CACHE ({cache or 'unset'})"
+        if os.environ.get("ROTRACK_REQUIRE_SHARED") == "1":
+            pytest.fail(why + " (ROTRACK_REQUIRE_SHARED=1)")
+        pytest.skip(why)
+    d = tmp_path_factory.mktemp("yolox")
+    config = d / "rotrack-yolox.toml"
+    base = (h.REPO_ROOT / "configs" / "rotrack.toml").as_posix()
+    config.write_text(
+        f'base = "{base}"\nname = "rotrack-yolox"\n\n[detector]\nkind = "yolox"\n'
+        f'model = "{model.as_posix()}"\nclasses = ["person"]\nscore_thresh = 0.1\n\n'
+        '[detector.backend]\nkind = "native"\nthreads = 2\n')
+    h.run_cli(["run", "--config", config, "--sequence", occ60["mcap"], "--out", d / "run.txt"])
+    seq = dict(occ60)
+    seq.update(run=h.read_run_txt(d / "run.txt"), points=h.read_points_csv(d / "run.points.csv"),
+               config=config)
+    assert seq["run"], "YOLOX found nobody in the reference run: the comparison would be empty"
+    return seq
+
+
+def test_own_detector_tracks_equal_rotrack_run(tmp_path, occ60_yolox):
+    s = Session(tmp_path, occ60_yolox)
+    try:
+        seq = s.seq
+        node = h.Process(h.node_args(seq["config"], s.stats,
+                                     ["--no-drop", "--max-frames", seq["frames"], "--idle-exit", 30]),
+                         s.domain, s.tmp / "node.log", name="rotrack ros2")
+        s.procs.append(node)
+        s.outputs()
+        s.publisher()
+        inputs = [t for t in NODE_INPUTS if t != h.DETECTIONS_TOPIC]
+        s.wait_matched(writers=inputs, readers=OUTPUTS)
+        s.publish(h.plan_inputs(seq["rec"], with_detections=False))
+        rc = node.wait(EXIT_TIMEOUT_S)
+        samples = s.out.stop()
+        assert rc == 0, f"the node exited {rc}\n{s.logs()}"
+        stamps, frame_ids = frame_headers(seq["rec"])
+        check_all_outputs(s, samples, stamps, frame_ids)
+        check_stats(s.stats, seq["frames"], s.logs())
+    finally:
+        s.close()
