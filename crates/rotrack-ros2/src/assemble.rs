@@ -74,6 +74,9 @@ pub struct Assembler {
     imu_last_ns: Option<i64>,
     last_color_ns: Option<i64>,
     dropped: u64,
+    /// With `no_drop`: since when the oldest frame has been first in line (its wait starts
+    /// then, not when it arrived behind a slow tracker).
+    head_since: Option<(i64, Instant)>,
 }
 
 impl Assembler {
@@ -87,6 +90,7 @@ impl Assembler {
             imu_last_ns: None,
             last_color_ns: None,
             dropped: 0,
+            head_since: None,
         }
     }
 
@@ -161,8 +165,16 @@ impl Assembler {
             .map(|(i, _)| i)
     }
 
+    /// When `c`'s wait began: its arrival, or with `no_drop` the moment it became first in line.
+    fn wait_start(&self, c: &ImageMsg) -> Instant {
+        match self.head_since {
+            Some((stamp, at)) if self.opts.no_drop && stamp == c.stamp_ns => at.max(c.arrived),
+            _ => c.arrived,
+        }
+    }
+
     fn ready(&self, c: &ImageMsg, now: Instant) -> bool {
-        let waited = now.saturating_duration_since(c.arrived) >= self.opts.wait;
+        let waited = now.saturating_duration_since(self.wait_start(c)) >= self.opts.wait;
         if waited {
             return true;
         }
@@ -180,6 +192,11 @@ impl Assembler {
     /// The next frame to track at wall time `now`, if one is ready: the oldest with `no_drop`,
     /// else the newest ready one (the older ones are dropped and counted).
     pub fn next(&mut self, now: Instant) -> Option<Assembled> {
+        if let Some(front) = self.colors.front() {
+            if self.head_since.is_none_or(|(s, _)| s != front.stamp_ns) {
+                self.head_since = Some((front.stamp_ns, now));
+            }
+        }
         let pick = if self.opts.no_drop {
             self.colors
                 .front()
@@ -217,7 +234,9 @@ impl Assembler {
 
     /// When the oldest waiting frame stops waiting (for the node's poll timeout).
     pub fn deadline(&self) -> Option<Instant> {
-        self.colors.front().map(|c| c.arrived + self.opts.wait)
+        self.colors
+            .front()
+            .map(|c| self.wait_start(c) + self.opts.wait)
     }
 }
 
@@ -273,6 +292,28 @@ mod tests {
         let f = a.next(t + Duration::from_millis(600)).unwrap();
         assert!(f.depth.is_none(), "50 ms is beyond the 16 ms tolerance");
         assert!(!f.imu_complete);
+    }
+
+    #[test]
+    fn with_no_drop_a_frame_waits_from_when_it_is_first_in_line() {
+        let t = Instant::now();
+        let mut a = Assembler::new(AssembleOptions {
+            want_depth: false,
+            imu_margin_ns: None,
+            want_detections: true,
+            ..opts(true)
+        });
+        a.push_color(img(10, t)).unwrap();
+        a.push_color(img(20, t)).unwrap();
+        a.push_detections(10, vec![]);
+        // The tracker was busy for 3 s: frame 10 goes, frame 20 becomes first in line only now
+        // and still waits for its detections instead of going without them.
+        let late = t + Duration::from_secs(3);
+        assert_eq!(a.next(late).unwrap().color.stamp_ns, 10);
+        assert!(a.next(late).is_none());
+        assert!(a.next(late + Duration::from_millis(100)).is_none());
+        let f = a.next(late + Duration::from_millis(600)).unwrap();
+        assert!(f.detections.is_none(), "after its own wait it goes without");
     }
 
     #[test]
