@@ -131,6 +131,8 @@ fn the_tracker_table_is_range_checked_when_a_config_is_read() {
     for (bad, key) in [
         ("new_track_thresh = nan", "new_track_thresh"),
         ("new_track_thresh = -1.0", "new_track_thresh"),
+        // A score threshold above any confidence: the run would write no rows.
+        ("new_track_thresh = 1.7", "new_track_thresh"),
         ("duplicate_thresh = 2.0", "duplicate_thresh"),
         ("track_buffer = 100000000", "track_buffer"),
     ] {

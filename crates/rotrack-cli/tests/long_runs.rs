@@ -130,3 +130,38 @@ fn list_shows_the_range_beside_each_default() {
         "{text}"
     );
 }
+
+#[test]
+fn list_shows_the_tracker_table_and_refuses_an_unknown_role() {
+    let run = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_rotrack"))
+            .args(args)
+            .output()
+            .unwrap();
+        (
+            out.status.success(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let (ok, text, err) = run(&["list", "--role", "tracker"]);
+    assert!(ok, "{err}");
+    assert!(text.starts_with("[tracker]"), "{text}");
+    assert!(
+        text.contains("new_track_thresh = ") && text.contains("# in [0, 1]"),
+        "{text}"
+    );
+    assert!(
+        text.contains("kalman = \"xywh\"    # one of xywh | xyah"),
+        "{text}"
+    );
+    assert!(!text.contains("[motion]"), "{text}");
+    let (ok, all, _) = run(&["list"]);
+    assert!(ok && all.contains("[tracker]") && all.contains("[motion]"));
+    let (ok, _, err) = run(&["list", "--role", "foo"]);
+    assert!(!ok, "an unknown role must fail");
+    assert!(
+        err.contains("`foo` is not a role") && err.contains("motion") && err.contains("tracker"),
+        "{err}"
+    );
+}

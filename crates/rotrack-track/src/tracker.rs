@@ -47,11 +47,13 @@ pub enum RemovalPolicy {
 }
 
 /// The stated range of every numeric option of [`TrackerConfig`] (checked when a config is
-/// read). Scores are not bounded by 1 (some detectors' are not), only kept finite and sane.
+/// read). Score thresholds are in [0, 1], the range of a detector's confidence; the scores of a
+/// detections file are read as they are (some files' exceed 1), and a threshold of 1 keeps only
+/// those.
 pub const TRACKER_RANGES: &[rotrack_core::options::Rule] = &[
     rotrack_core::options::Rule::real(
         "new_track_thresh",
-        rotrack_core::options::Interval::closed(0.0, 1e6),
+        rotrack_core::options::Interval::closed(0.0, 1.0),
     ),
     rotrack_core::options::Rule::int("track_buffer", 0, 1_000_000),
     rotrack_core::options::Rule::real(

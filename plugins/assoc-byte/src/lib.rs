@@ -207,11 +207,11 @@ fn build_byte(cfg: ByteConfig, ctx: &BuildContext) -> Result<Box<dyn Associator>
 pub const BYTE_RANGES: &[rotrack_core::options::Rule] = &[
     rotrack_core::options::Rule::real(
         "high_thresh",
-        rotrack_core::options::Interval::closed(0.0, 1e6),
+        rotrack_core::options::Interval::closed(0.0, 1.0),
     ),
     rotrack_core::options::Rule::real(
         "low_thresh",
-        rotrack_core::options::Interval::closed(0.0, 1e6),
+        rotrack_core::options::Interval::closed(0.0, 1.0),
     ),
     rotrack_core::options::Rule::real(
         "match_thresh",

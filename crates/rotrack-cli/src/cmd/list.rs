@@ -11,10 +11,54 @@ pub struct Args {
     pub role: Option<String>,
 }
 
+/// The allowed strings of the `[tracker]` table's string options.
+const TRACKER_CHOICES: &[(&str, &str)] = &[
+    ("kalman", "xywh | xyah"),
+    ("output", "confirmed | tracked"),
+    ("iou", "continuous | plus-one"),
+    ("removal", "immediate | reference"),
+];
+
 /// Prints every role, its kinds, their summaries and config keys with defaults.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let factories = registry::factories();
+    if let Some(role) = &args.role {
+        let mut roles: Vec<&str> = factories.iter().map(|f| f.role).collect();
+        roles.push("tracker");
+        roles.sort_unstable();
+        roles.dedup();
+        if !roles.contains(&role.as_str()) {
+            anyhow::bail!(
+                "--role `{role}` is not a role; the roles are {}",
+                roles.join(", ")
+            );
+        }
+    }
+    if args.role.as_deref().is_none_or(|r| r == "tracker") {
+        // Not a plugin: the tracker's own table, built into every pipeline.
+        outln!("[tracker]")?;
+        outln!("  (built in)   track lifecycle and Kalman filter (the [tracker] table of every config)")?;
+        let defaults = toml::Table::try_from(rotrack::track::TrackerConfig::default())?;
+        for (k, v) in &defaults {
+            let range = rotrack::core::options::rule_for(rotrack::track::TRACKER_RANGES, k)
+                .map(|r| r.range.describe())
+                .or_else(|| {
+                    TRACKER_CHOICES
+                        .iter()
+                        .find(|(key, _)| key == k)
+                        .map(|(_, c)| format!("one of {c}"))
+                });
+            match range {
+                Some(r) => outln!("      {k} = {v}    # {r}")?,
+                None => outln!("      {k} = {v}")?,
+            }
+        }
+        if args.role.is_some() {
+            return Ok(());
+        }
+    }
     let mut last_role = "";
-    for f in registry::factories() {
+    for f in factories {
         if args.role.as_deref().is_some_and(|r| r != f.role) {
             continue;
         }
