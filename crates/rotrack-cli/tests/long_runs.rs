@@ -148,7 +148,7 @@ fn list_shows_the_tracker_table_and_refuses_an_unknown_role() {
     assert!(ok, "{err}");
     assert!(text.starts_with("[tracker]"), "{text}");
     assert!(
-        text.contains("new_track_thresh = ") && text.contains("# in [0, 1]"),
+        text.contains("new_track_thresh = 0.7    # a finite number in [0, 1]"),
         "{text}"
     );
     assert!(
