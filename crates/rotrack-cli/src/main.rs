@@ -147,9 +147,13 @@ fn run() -> anyhow::Result<()> {
         filter = "warn,rotrack_ros2=info,ros2_client::distributions=error,rustdds::dds::pubsub=off"
             .into();
     }
+    // Colours only on a terminal, and never with NO_COLOR set (https://no-color.org).
+    let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr())
+        && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::new(filter))
         .with_writer(std::io::stderr)
+        .with_ansi(ansi)
         .init();
     rotrack::link();
     match cli.command {
