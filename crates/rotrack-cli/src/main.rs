@@ -126,10 +126,33 @@ fn main() -> ExitCode {
         }
         // As `fn main() -> anyhow::Result<()>` reports an error.
         Err(e) => {
-            errln!("Error: {e:?}");
+            errln!("{}", error_report(&e));
             ExitCode::FAILURE
         }
     }
+}
+
+/// `Error: <what failed>` and its causes, one line each, leaving out a cause whose text the line
+/// above already holds (a file error reads `<path>: <io error>` and its cause is that io error).
+fn error_report(e: &anyhow::Error) -> String {
+    let mut out = format!("Error: {e}");
+    let mut causes: Vec<String> = Vec::new();
+    let mut above = e.to_string();
+    for cause in e.chain().skip(1) {
+        let text = cause.to_string();
+        if !above.contains(&text) {
+            causes.push(text.clone());
+        }
+        above = text;
+    }
+    if !causes.is_empty() {
+        out.push_str("\n\nCaused by:");
+        for c in &causes {
+            out.push_str("\n    ");
+            out.push_str(c);
+        }
+    }
+    out
 }
 
 fn run() -> anyhow::Result<()> {

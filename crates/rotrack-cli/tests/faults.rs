@@ -468,3 +468,37 @@ fn help_of_out_says_missing_folders_are_created() {
         assert!(text.contains("created"), "{cmd} --help: {text}");
     }
 }
+
+#[test]
+fn a_missing_sequence_is_named_once_as_missing() {
+    let dir = rotrack_testkit::unique_scratch("missing-seq");
+    let gone = dir.join("no-such-sequence");
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/botsort.toml");
+    let out = dir.join("out.txt");
+    let (ok, _, err) = common::rotrack_in(
+        &[
+            "run",
+            "--config",
+            config,
+            "--sequence",
+            gone.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &dir,
+    );
+    assert!(!ok);
+    assert!(
+        err.contains("no-such-sequence: no such file or folder"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("seqinfo.ini"),
+        "a missing folder is not a missing seqinfo.ini: {err}"
+    );
+    // Each cause once: a file error's text is not repeated as its own cause.
+    let (ok, _, err) = common::rotrack_in(&["check", "/no/such/config.toml"], &dir);
+    assert!(!ok);
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    assert!(!err.contains("Stack backtrace"), "{err}");
+}

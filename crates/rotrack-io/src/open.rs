@@ -40,7 +40,13 @@ pub fn open_sequence_with(path: &Path, o: &SourceOptions) -> Result<Box<dyn Fram
             format!("not a sequence folder: no {}", folder_markers()),
         ));
     }
-    // A path that does not exist: the plain reader names the file it could not read.
+    if !path.exists() {
+        return Err(Error::io(
+            path,
+            std::io::Error::new(std::io::ErrorKind::NotFound, "no such file or folder"),
+        ));
+    }
+    // Something else (a socket, a path we may not read): the plain reader names what failed.
     Ok(Box::new(rotrack_mot::MotSequence::open(path)?))
 }
 
