@@ -65,3 +65,76 @@ fn check_builds_for_every_source_run_accepts() {
     assert_eq!(ok(&["check", config]), format!("{config}: OK\n"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A recording without `det/det.txt` beside it: `inspect` says so and names the configs that fit,
+/// a config reading det.txt fails naming them, and each of them builds for it (and, where the model
+/// is in the cache, tracks it).
+#[test]
+fn a_recording_without_detections_is_pointed_at_the_detector_configs() {
+    let dir = rotrack_testkit::unique_scratch("no-det-recording");
+    let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    let (ok, _, err) = rotrack(
+        &[
+            "sim",
+            "--scenario",
+            "walk",
+            "--frames",
+            "5",
+            "--out",
+            "S",
+            "--quiet",
+            "--format",
+            "mcap",
+        ],
+        &dir,
+    );
+    assert!(ok, "{err}");
+    // The recording alone, as a robot would have it: no companion folder.
+    let lone = dir.join("lone");
+    std::fs::create_dir_all(&lone).unwrap();
+    std::fs::rename(dir.join("S.mcap"), lone.join("R.mcap")).unwrap();
+    let (ok, out, err) = rotrack(&["inspect", "R.mcap"], &lone);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("detections   none") && out.contains("configs/recording/yolox-imu.toml"),
+        "{out}"
+    );
+    let sof = configs.join("botsort-sof.toml");
+    let (ok, _, err) = rotrack(
+        &[
+            "run",
+            "--config",
+            sof.to_str().unwrap(),
+            "--sequence",
+            "R.mcap",
+            "--out",
+            "r.txt",
+        ],
+        &lone,
+    );
+    assert!(!ok);
+    assert!(
+        err.contains("det/det.txt: no detections file")
+            && err.contains("configs/recording/yolox-sof.toml"),
+        "{err}"
+    );
+    let mut n = 0;
+    for entry in std::fs::read_dir(configs.join("recording")).unwrap() {
+        let config = entry.unwrap().path();
+        let (ok, out, err) = rotrack(
+            &["check", config.to_str().unwrap(), "--sequence", "R.mcap"],
+            &lone,
+        );
+        // A build needs the model: where the cache lacks it, the error names the model.
+        if ok {
+            assert!(out.contains("OK (built for R.mcap)"), "{out}");
+        } else {
+            assert!(
+                err.contains("yolox_nano") || err.contains("mobilesam"),
+                "{config:?}: {err}"
+            );
+        }
+        n += 1;
+    }
+    assert_eq!(n, 4, "yolox-sof, yolox-imu, yolox-gyroflow, full");
+}

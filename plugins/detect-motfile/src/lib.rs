@@ -81,6 +81,19 @@ impl Detector for MotFileDetector {
 fn build(cfg: MotFileConfig, ctx: &BuildContext) -> Result<Box<dyn Detector>> {
     let path = ctx.path(&cfg.path)?;
     let seq_length = ctx.vars.get("seq_length").and_then(|s| s.parse().ok());
+    if !path.exists() {
+        // The usual case: a robot recording or a video, which has no detections file.
+        return Err(rotrack_core::Error::io(
+            &path,
+            std::io::Error::new(
+                std::io::ErrorKind::NotFound,
+                "no detections file: this config reads its detections from a file (detector \
+                 kind `motfile`); for a recording or video without one, run a config with a \
+                 detector: configs/recording/yolox-sof.toml (image CMC), yolox-imu.toml (RMC \
+                 and 3D points), yolox-gyroflow.toml or full.toml (with MobileSAM)",
+            ),
+        ));
+    }
     let stream =
         rotrack_mot::DetectionStream::open(&path, seq_length)?.with_min_score(cfg.min_score);
     Ok(Box::new(MotFileDetector::from_stream(stream)))

@@ -81,8 +81,38 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let opts = args.topics.apply(Default::default());
     outln!("Tracker input:")?;
     match index_recording(c.as_ref(), &opts) {
-        Ok(ix) => report_index(&ix)?,
+        Ok(ix) => {
+            report_index(&ix)?;
+            let ready = ix.imu_extrinsics.is_some() && ix.intrinsics.is_some();
+            report_detections(&args.path, ready, ix.depth_size.is_some())?;
+        }
         Err(e) => outln!("  cannot be tracked as it is: {e}")?,
+    }
+    Ok(())
+}
+
+/// Whether `det/det.txt` is beside the sequence (the configs reading detections from a file need
+/// it), and which shipped configs fit.
+fn report_detections(path: &std::path::Path, imu: bool, depth: bool) -> anyhow::Result<()> {
+    let det = rotrack::io::recording::companion_dir(path).join("det/det.txt");
+    if det.is_file() {
+        let rows = std::fs::read_to_string(&det)
+            .map(|t| t.lines().filter(|l| !l.trim().is_empty()).count())
+            .unwrap_or(0);
+        outln!(
+            "  detections   {} ({rows} rows): configs with detector kind `motfile` (configs/*.toml) read them",
+            det.display()
+        )?;
+    } else {
+        let fits = match (imu, depth) {
+            (true, true) => "configs/recording/yolox-imu.toml, yolox-gyroflow.toml, full.toml (or yolox-sof.toml)",
+            (true, false) => "configs/recording/yolox-sof.toml (3D points need depth)",
+            _ => "configs/recording/yolox-sof.toml",
+        };
+        outln!(
+            "  detections   none ({} not found): use a config with a detector: {fits}",
+            det.display()
+        )?;
     }
     Ok(())
 }
@@ -190,6 +220,11 @@ fn inspect_folder(args: &Args) -> anyhow::Result<()> {
             } else {
                 "no"
             },
+        )?;
+        report_detections(
+            &args.path,
+            f.imu_extrinsics.is_some() && f.intrinsics.is_some(),
+            f.depth.is_some(),
         )?;
     }
     Ok(())
