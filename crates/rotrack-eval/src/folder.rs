@@ -94,3 +94,20 @@ pub fn evaluate_folder(
         skipped,
     })
 }
+
+/// Evaluates one sequence folder (with `gt/gt.txt`) against one results file: the report of a
+/// folder of one (its COMBINED is that sequence).
+pub fn evaluate_one(
+    seq_dir: &Path,
+    results: &Path,
+    benchmark: BenchmarkChoice,
+) -> Result<FolderReport> {
+    let input = SequenceInput::read(seq_dir, results)?;
+    let sequences = vec![evaluate_sequence(&input, benchmark)?];
+    let combined = SequenceEval::combined(&sequences);
+    Ok(FolderReport {
+        sequences,
+        combined,
+        skipped: Vec::new(),
+    })
+}

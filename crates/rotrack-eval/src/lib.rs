@@ -48,7 +48,7 @@ pub mod prepare;
 pub mod report;
 
 pub use error::{EvalError, Result};
-pub use folder::{evaluate_folder, FolderReport, Skipped};
+pub use folder::{evaluate_folder, evaluate_one, FolderReport, Skipped};
 pub use gt_points::{pair_points, read_gt_targets, GtTarget, GtTargets};
 pub use input::{read_rows, Benchmark, BenchmarkChoice, BoxRow, FileKind, SequenceInput};
 pub use metrics::{evaluate_sequence, Scores, SequenceCounts, SequenceEval, COMBINED};

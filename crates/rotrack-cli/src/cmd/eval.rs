@@ -4,7 +4,10 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context};
-use rotrack::eval::{evaluate_folder, render, Benchmark, BenchmarkChoice, Format};
+use rotrack::eval::{
+    evaluate_folder, evaluate_one, pair_points, point_metrics, read_gt_targets, render, Benchmark,
+    BenchmarkChoice, Format,
+};
 
 /// Output format.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -33,12 +36,19 @@ pub enum BenchmarkArg {
 /// Arguments of `rotrack eval`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Folder of sequence folders, each with `seqinfo.ini` and `gt/gt.txt`.
+    /// Folder of sequence folders, each with `seqinfo.ini` and `gt/gt.txt`; or one sequence (a
+    /// folder with `gt/gt.txt`, or a recording whose companion folder has it) with `--results` a
+    /// file.
     #[arg(long)]
     pub gt: PathBuf,
-    /// Folder of results files named `<sequence>.txt`.
+    /// Folder of results files named `<sequence>.txt`; or one results file for one sequence.
     #[arg(long)]
     pub results: PathBuf,
+    /// Also score the 3D target points of this file (`rotrack run`'s `<out>.points.csv`) against
+    /// the sequence's `gt/points.csv` (simulated RGB-D sequences): median, RMSE and the fraction
+    /// under 0.3 m, for all, occluded and visible targets. Needs one sequence and one results file.
+    #[arg(long, value_name = "POINTS_CSV")]
+    pub points: Option<PathBuf>,
     /// Output format.
     #[arg(long, value_enum, default_value = "table")]
     pub format: OutputFormat,
@@ -56,7 +66,32 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         BenchmarkArg::Mot17 => BenchmarkChoice::Fixed(Benchmark::Mot17),
         BenchmarkArg::Mot20 => BenchmarkChoice::Fixed(Benchmark::Mot20),
     };
-    let report = evaluate_folder(&args.gt, &args.results, benchmark).with_context(|| {
+    // One sequence: a folder with gt/gt.txt (or a recording beside its companion folder).
+    let seq_dir = rotrack::io::recording::companion_dir(&args.gt);
+    let one = seq_dir.join("gt/gt.txt").is_file();
+    if one && !args.results.is_file() {
+        bail!(
+            "{} is one sequence (it has gt/gt.txt): --results must be its results file, and {} is not a file",
+            args.gt.display(),
+            args.results.display()
+        );
+    }
+    if !one && args.results.is_file() {
+        bail!(
+            "--results {} is one file: --gt must be its sequence (a folder with gt/gt.txt), and {} has no gt/gt.txt",
+            args.results.display(),
+            seq_dir.display()
+        );
+    }
+    if args.points.is_some() && !one {
+        bail!("--points scores one sequence: give --gt <sequence> and --results <file>");
+    }
+    let report = if one {
+        evaluate_one(&seq_dir, &args.results, benchmark)
+    } else {
+        evaluate_folder(&args.gt, &args.results, benchmark)
+    }
+    .with_context(|| {
         format!(
             "evaluating {} against {}",
             args.results.display(),
@@ -81,6 +116,47 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     out!("{}", render(&report, format))?;
     if matches!(format, Format::Json) {
         outln!()?;
+    }
+    if let Some(points) = &args.points {
+        let tracks = rotrack_viz::read_run(&args.results, Some(points))
+            .with_context(|| format!("reading {}", points.display()))?;
+        let gt = read_gt_targets(&seq_dir)
+            .with_context(|| format!("reading the true points of {}", seq_dir.display()))?;
+        let m = point_metrics(&pair_points(&tracks, &gt))?;
+        match format {
+            Format::Json => outln!("{}", serde_json::to_string(&m)?)?,
+            _ => {
+                outln!(
+                    "3D points of {} (each track paired with the gt box it overlaps most, IoU >= {}):",
+                    points.display(),
+                    rotrack::eval::gt_points::PAIR_IOU
+                )?;
+                outln!(
+                    "  {:<9} {:>6} {:>8} {:>10} {:>8} {:>8}",
+                    "targets",
+                    "pairs",
+                    "missing",
+                    "median m",
+                    "RMSE m",
+                    format!("<{} m", m.threshold_m)
+                )?;
+                for (name, s) in [
+                    ("all", m.all),
+                    ("occluded", m.occluded),
+                    ("visible", m.visible),
+                ] {
+                    outln!(
+                        "  {:<9} {:>6} {:>8} {:>10.3} {:>8.3} {:>8.3}",
+                        name,
+                        s.count,
+                        s.missing,
+                        s.median_m,
+                        s.rmse_m,
+                        s.frac_under
+                    )?;
+                }
+            }
+        }
     }
     Ok(())
 }

@@ -1,0 +1,119 @@
+//! `rotrack eval` on one sequence and one results file gives the row a folder evaluation gives for
+//! that sequence; `--points` scores the 3D points against the simulator's truth as the library
+//! does; mismatched arguments are errors saying what each must be.
+
+mod common;
+
+use common::rotrack_in;
+use rotrack_testkit::unique_scratch;
+
+#[test]
+fn one_sequence_one_file_equals_the_folder_row_and_points_are_scored() {
+    let dir = unique_scratch("eval-one");
+    let ok = |args: &[&str]| {
+        let (ok, out, err) = rotrack_in(args, &dir);
+        assert!(ok, "rotrack {args:?}:\n{out}\n{err}");
+        out
+    };
+    ok(&[
+        "sim",
+        "--scenario",
+        "occlusion",
+        "--seed",
+        "2",
+        "--frames",
+        "60",
+        "--out",
+        "seqs/occ",
+        "--quiet",
+    ]);
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/rotrack.toml");
+    ok(&[
+        "run",
+        "--config",
+        config,
+        "--sequence",
+        "seqs/occ",
+        "--out",
+        "res/occ.txt",
+    ]);
+    let folder = ok(&[
+        "eval",
+        "--gt",
+        "seqs",
+        "--results",
+        "res",
+        "--format",
+        "csv",
+    ]);
+    let one = ok(&[
+        "eval",
+        "--gt",
+        "seqs/occ",
+        "--results",
+        "res/occ.txt",
+        "--format",
+        "csv",
+    ]);
+    let row = |t: &str, name: &str| {
+        t.lines()
+            .find(|l| l.starts_with(&format!("{name},")))
+            .map(|l| l.split_once(',').unwrap().1.to_string())
+            .unwrap_or_else(|| panic!("no {name} row in\n{t}"))
+    };
+    assert_eq!(row(&one, "occ"), row(&folder, "occ"));
+    assert_eq!(row(&one, "COMBINED"), row(&folder, "occ"));
+
+    let out = ok(&[
+        "eval",
+        "--gt",
+        "seqs/occ",
+        "--results",
+        "res/occ.txt",
+        "--points",
+        "res/occ.points.csv",
+        "--format",
+        "json",
+    ]);
+    let points: serde_json::Value =
+        serde_json::from_str(out.lines().last().unwrap()).unwrap_or_else(|e| panic!("{e}: {out}"));
+    // The library's own figures for the same files.
+    let tracks = rotrack_viz::read_run(
+        &dir.join("res/occ.txt"),
+        Some(&dir.join("res/occ.points.csv")),
+    )
+    .unwrap();
+    let gt = rotrack_eval::read_gt_targets(&dir.join("seqs/occ")).unwrap();
+    let m = rotrack_eval::point_metrics(&rotrack_eval::pair_points(&tracks, &gt)).unwrap();
+    assert!(m.all.count > 20, "{m:?}");
+    assert_eq!(points["all"]["count"], m.all.count);
+    assert_eq!(points["occluded"]["count"], m.occluded.count);
+    assert!((points["all"]["median_m"].as_f64().unwrap() - m.all.median_m).abs() < 1e-12);
+
+    for (args, want) in [
+        (
+            &["eval", "--gt", "seqs/occ", "--results", "res"][..],
+            "--results must be its results file",
+        ),
+        (
+            &["eval", "--gt", "seqs", "--results", "res/occ.txt"][..],
+            "--gt must be its sequence",
+        ),
+        (
+            &[
+                "eval",
+                "--gt",
+                "seqs",
+                "--results",
+                "res",
+                "--points",
+                "res/occ.points.csv",
+            ][..],
+            "--points scores one sequence",
+        ),
+    ] {
+        let (ok, _, err) = rotrack_in(args, &dir);
+        assert!(!ok, "{args:?}");
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+}
