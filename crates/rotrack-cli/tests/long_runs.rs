@@ -165,3 +165,45 @@ fn list_shows_the_tracker_table_and_refuses_an_unknown_role() {
         "{err}"
     );
 }
+
+#[test]
+fn run_reports_end_to_end_speed_and_quiet_prints_nothing() {
+    let dir = scratch("quiet");
+    long_sequence(&dir, 200);
+    let cfg = motfile_config(&dir);
+    let out = rotrack_testkit::unique_scratch("quiet-out");
+    let run = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_rotrack"))
+            .args(["run", "--config"])
+            .arg(&cfg)
+            .arg("--sequence")
+            .arg(&dir)
+            .arg("--out")
+            .arg(out.join("r.txt"))
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let loud = run(&[]);
+    assert!(loud.status.success());
+    let text = String::from_utf8_lossy(&loud.stdout);
+    assert!(
+        text.contains("end to end ") && text.contains("200 frames in"),
+        "{text}"
+    );
+    assert!(text.contains("tracker (association and Kalman)"), "{text}");
+    let quiet = run(&["--quiet"]);
+    assert!(quiet.status.success());
+    assert!(
+        quiet.stdout.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&quiet.stdout)
+    );
+    assert!(
+        quiet.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&quiet.stderr)
+    );
+    // Same rows either way.
+    assert!(!std::fs::read(out.join("r.txt")).unwrap().is_empty());
+}

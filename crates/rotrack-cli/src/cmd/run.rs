@@ -37,6 +37,9 @@ pub struct Args {
     /// 3D target points in the camera frame, and each frame's warp (JSON-encoded Foxglove schemas).
     #[arg(long, value_name = "FILE.mcap")]
     pub viz: Option<PathBuf>,
+    /// Print nothing but errors (no progress, no summary).
+    #[arg(long)]
+    pub quiet: bool,
     #[command(flatten)]
     pub topics: super::TopicArgs,
 }
@@ -81,6 +84,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut kept = Vec::new();
     let keep_rows = args.viz.is_some();
     let stop = crate::interrupt::install();
+    // Frames done and their rate, on a terminal (indicatif draws nothing into a pipe or file).
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new_spinner().with_style(
+            indicatif::ProgressStyle::with_template("run {spinner} {pos} frames ({per_sec})")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+        )
+    };
+    let wall = std::time::Instant::now();
     let out = run_sequence_streaming(
         &cfg,
         &args.sequence,
@@ -90,6 +103,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         },
         Some(stop),
         &mut |rows| {
+            bar.inc(1);
             if keep_rows {
                 kept.extend_from_slice(rows);
             }
@@ -107,6 +121,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.sequence.display()
         )
     })?;
+    let wall_s = wall.elapsed().as_secs_f64();
+    bar.finish_and_clear();
     let rows = results.rows();
     results.commit()?;
     if let Some(p) = points {
@@ -136,15 +152,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let t = out.timings;
     let track_s = t.track.as_secs_f64();
-    outln!(
-        "{}: {} frames, {} track rows -> {}",
-        out.sequence,
+    if args.quiet {
+        // The summary is what --quiet leaves out; the backend choices went to the log.
+        let _ = rotrack::infer::take_choices();
+    } else {
+        outln!(
+            "{}: {} frames, {} track rows -> {}",
+            out.sequence,
+            out.frames,
+            rows,
+            args.out.display()
+        )?;
+        outln!(
+        "  end to end {:.1} frames/s ({:.1} ms/frame: reading, decoding and every stage), {} frames in {:.2} s",
+        if wall_s > 0.0 { out.frames as f64 / wall_s } else { f64::INFINITY },
+        if out.frames > 0 { wall_s * 1e3 / out.frames as f64 } else { 0.0 },
         out.frames,
-        rows,
-        args.out.display()
+        wall_s
     )?;
-    outln!(
-        "  detector {:.3} ms/frame, motion {:.3} ms/frame, tracker {:.4} ms/frame ({:.0} frames/s)",
+        outln!(
+        "  detector {:.3} ms/frame, motion {:.3} ms/frame, tracker (association and Kalman) {:.4} ms/frame ({:.0} frames/s)",
         t.ms_per_frame(t.detect),
         t.ms_per_frame(t.motion),
         t.ms_per_frame(t.track),
@@ -154,21 +181,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             f64::INFINITY
         }
     )?;
-    if let (Some(p), Some(l)) = (&points_path, &out.locate) {
-        outln!(
-            "  3D points -> {} ({} triggers, segmenter on {} of {} frames, {:.3} ms/frame)",
-            p.display(),
-            l.triggers,
-            l.segmenter_calls,
-            l.frames,
-            t.ms_per_frame(t.locate)
-        )?;
-    }
-    if let Some(p) = &masks_path {
-        outln!("  {} masks -> {}", out.masks.len(), p.display())?;
-    }
-    if let Some(s) = &out.segments {
-        outln!(
+        if let (Some(p), Some(l)) = (&points_path, &out.locate) {
+            outln!(
+                "  3D points -> {} ({} triggers, segmenter on {} of {} frames, {:.3} ms/frame)",
+                p.display(),
+                l.triggers,
+                l.segmenter_calls,
+                l.frames,
+                t.ms_per_frame(t.locate)
+            )?;
+        }
+        if let Some(p) = &masks_path {
+            outln!("  {} masks -> {}", out.masks.len(), p.display())?;
+        }
+        if let Some(s) = &out.segments {
+            outln!(
             "  segmentation on its worker: {} requested, {} completed, {} failed, {} superseded, \
              {} dropped; mask applied {:.1} frames after its trigger on average ({} at most)",
             s.requested,
@@ -179,32 +206,33 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s.mean_lag_frames(),
             s.lag_frames_max
         )?;
-    }
-    if let Some((v, counts)) = &viz {
-        let n: u64 = counts.messages.values().sum();
-        outln!(
-            "  Foxglove MCAP -> {} ({} frames, {n} messages)",
-            v.display(),
-            counts.frames
-        )?;
-    }
-    for c in rotrack::infer::take_choices() {
-        outln!(
-            "  {}: `{}` backend ({}) for {}",
-            c.at,
-            c.kind,
-            c.why,
-            c.model
-        )?;
-    }
-    if let Some(s) = &out.motion_summary {
-        outln!("  motion: {s}")?;
-    }
-    if out.motion_failures > 0 {
-        outln!(
-            "  motion compensation fell back to identity on {} frames",
-            out.motion_failures
-        )?;
+        }
+        if let Some((v, counts)) = &viz {
+            let n: u64 = counts.messages.values().sum();
+            outln!(
+                "  Foxglove MCAP -> {} ({} frames, {n} messages)",
+                v.display(),
+                counts.frames
+            )?;
+        }
+        for c in rotrack::infer::take_choices() {
+            outln!(
+                "  {}: `{}` backend ({}) for {}",
+                c.at,
+                c.kind,
+                c.why,
+                c.model
+            )?;
+        }
+        if let Some(s) = &out.motion_summary {
+            outln!("  motion: {s}")?;
+        }
+        if out.motion_failures > 0 {
+            outln!(
+                "  motion compensation fell back to identity on {} frames",
+                out.motion_failures
+            )?;
+        }
     }
     if interrupted {
         return Err(crate::interrupt::Interrupted(format!(
