@@ -502,3 +502,61 @@ fn a_missing_sequence_is_named_once_as_missing() {
     assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
     assert!(!err.contains("Stack backtrace"), "{err}");
 }
+
+#[test]
+fn draw_takes_the_side_files_refuses_frames_outside_and_can_be_quiet() {
+    let dir = scratch("draw-side");
+    let seq = sim(&dir, false);
+    let results = dir.join("r.txt");
+    let o = rotrack(&[
+        "run",
+        "--config",
+        p(&repo().join("configs/rotrack.toml")),
+        "--sequence",
+        p(&seq),
+        "--out",
+        p(&results),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(dir.join("r.points.csv").is_file());
+    let frames = dir.join("frames");
+    let draw = |extra: &[&str]| {
+        let mut args = vec![
+            "draw",
+            "--sequence",
+            p(&seq),
+            "--results",
+            p(&results),
+            "--out",
+            p(&frames),
+            "--no-gif",
+        ];
+        args.extend_from_slice(extra);
+        rotrack(&args)
+    };
+    let o = draw(&["--frames", "2"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        out.contains("3D points: ") && out.contains("r.points.csv (found beside the results)"),
+        "{out}"
+    );
+    assert!(out.contains("1 frames drawn"), "{out}");
+    // A frame the 4-frame sequence does not have: an error naming it, nothing drawn.
+    let o = draw(&["--frames", "2,400"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("--frames 400: not in") && err.contains("(frames 1 to 4)"),
+        "{err}"
+    );
+    let o = draw(&["--frames", "3", "--quiet"]);
+    assert!(o.status.success());
+    assert!(
+        o.stdout.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    assert!(frames.join("000003.png").is_file());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -207,3 +207,25 @@ fn run_reports_end_to_end_speed_and_quiet_prints_nothing() {
     // Same rows either way.
     assert!(!std::fs::read(out.join("r.txt")).unwrap().is_empty());
 }
+
+#[test]
+fn demo_quiet_prints_only_the_table() {
+    let out = rotrack_testkit::unique_scratch("demo-quiet");
+    let o = Command::new(env!("CARGO_BIN_EXE_rotrack"))
+        .args(["demo", "--frames", "30", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(text.contains("The configs/ablation variants"), "{text}");
+    assert!(
+        !text.contains("simulating") && !text.contains("annotated:"),
+        "{text}"
+    );
+    assert!(
+        o.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}

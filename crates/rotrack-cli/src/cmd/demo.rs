@@ -36,6 +36,9 @@ pub struct Args {
     /// Built-in scenario (`walk`, `shaky`, `occlusion`, `crowd`).
     #[arg(long, default_value = "shaky")]
     pub scenario: String,
+    /// Print only the comparison table (no progress, no paths).
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// The variants of the comparison, in table order: the embedded files of `configs/ablation/`
@@ -85,30 +88,35 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .clone()
         .unwrap_or_else(|| std::env::temp_dir().join("rotrack-demo"));
     let seq_dir = out.join(&scenario.name);
-    outln!(
-        "simulating `{}` ({} frames, seed {}) into {}",
-        args.scenario,
-        args.frames,
-        args.seed,
-        seq_dir.display()
-    )?;
+    let quiet = args.quiet;
+    if !quiet {
+        outln!(
+            "simulating `{}` ({} frames, seed {}) into {}",
+            args.scenario,
+            args.frames,
+            args.seed,
+            seq_dir.display()
+        )?;
+    }
     let summary = generate(
         &scenario,
         args.seed,
         &seq_dir,
         &Options {
             frames: Some(args.frames),
-            progress: true,
+            progress: !quiet,
         },
     )?;
-    outln!(
-        "  {} frames in {:.1} s, {} gt boxes (mean visibility {:.2}), {} detections",
-        summary.frames,
-        summary.seconds,
-        summary.gt_boxes,
-        summary.mean_visibility,
-        summary.detections
-    )?;
+    if !quiet {
+        outln!(
+            "  {} frames in {:.1} s, {} gt boxes (mean visibility {:.2}), {} detections",
+            summary.frames,
+            summary.seconds,
+            summary.gt_boxes,
+            summary.mean_visibility,
+            summary.detections
+        )?;
+    }
 
     let results_dir = out.join("results");
     std::fs::create_dir_all(&results_dir).with_context(|| results_dir.display().to_string())?;
@@ -241,6 +249,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let annotated = out.join("annotated");
     let (written, gif) = annotate(&seq_dir, &annotated, summary.frames, &drawn)?;
+    if quiet {
+        return Ok(());
+    }
     outln!()?;
     outln!("sequence:  {}", seq_dir.display())?;
     outln!("results:   {}", results_dir.display())?;

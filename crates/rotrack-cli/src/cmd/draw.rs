@@ -43,6 +43,9 @@ pub struct Args {
     /// Write no PNG frames (only the animation).
     #[arg(long)]
     pub no_png: bool,
+    /// Print nothing but errors.
+    #[arg(long)]
+    pub quiet: bool,
     /// Frames of trajectory tail behind each track (0: none).
     #[arg(long, default_value_t = 30)]
     pub trail: usize,
@@ -52,7 +55,38 @@ pub struct Args {
 }
 
 /// Runs the command.
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub fn run(mut args: Args) -> anyhow::Result<()> {
+    // `rotrack run` writes its side files beside the results: take them unless told otherwise.
+    for (slot, ext, what) in [
+        (&mut args.points, "points.csv", "3D points"),
+        (&mut args.masks, "masks.csv", "masks"),
+    ] {
+        let beside = args.results.with_extension(ext);
+        if slot.is_none() && beside.is_file() {
+            if !args.quiet {
+                outln!("{what}: {} (found beside the results)", beside.display())?;
+            }
+            *slot = Some(beside);
+        }
+    }
+    if let Some(frames) = &args.frames {
+        let n = rotrack::io::open_sequence(&args.sequence)
+            .with_context(|| format!("opening {}", args.sequence.display()))?
+            .info()
+            .seq_length;
+        let outside: Vec<String> = frames
+            .iter()
+            .filter(|&&f| f == 0 || f > n)
+            .map(|f| f.to_string())
+            .collect();
+        if !outside.is_empty() {
+            anyhow::bail!(
+                "--frames {}: not in {} (frames 1 to {n})",
+                outside.join(","),
+                args.sequence.display()
+            );
+        }
+    }
     let tracks = rotrack_viz::read_run(&args.results, args.points.as_deref())?;
     let masks: Vec<TrackMask> = match &args.masks {
         Some(m) => rotrack::locate::read_masks_csv(m)?,
@@ -113,6 +147,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 args.sequence.display()
             )
         })?;
+    if args.quiet {
+        return Ok(());
+    }
     outln!(
         "{} frames drawn in {:.2} s ({:.0} frames/s): {} PNG files in {}",
         s.frames,
