@@ -22,6 +22,7 @@ fn run_rows(cfg: &str, seq: &Path) -> Vec<ResultRow> {
         &RunOptions {
             frame_rate: Some(30.0),
             keep_warps: false,
+            ..Default::default()
         },
     )
     .expect("run");

@@ -311,6 +311,7 @@ fn run_job(
         let opts = RunOptions {
             frame_rate: plan.frame_rate,
             keep_warps: true,
+            ..Default::default()
         };
         // A manifest left from an earlier run must not vouch for the results written now.
         let mpath = manifest_path(&results);

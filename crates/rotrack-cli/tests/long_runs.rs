@@ -229,3 +229,88 @@ fn demo_quiet_prints_only_the_table() {
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+/// Offline, `[segmenter] run = "async"` without `lag_frames` is a batch job: every request served
+/// in the step, the same rows and points as `run = "sync"`; `--live-segmentation` keeps the worker.
+#[test]
+fn an_async_segmenter_over_a_recording_serves_every_request() {
+    let dir = rotrack_testkit::unique_scratch("batch-seg");
+    let rotrack = |args: &[&str]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_rotrack"))
+            .args(args)
+            .current_dir(&dir)
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    rotrack(&[
+        "sim",
+        "--scenario",
+        "occlusion",
+        "--seed",
+        "1",
+        "--frames",
+        "150",
+        "--out",
+        "occ",
+        "--quiet",
+    ]);
+    let base = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/rotrack.toml");
+    for (name, extra) in [
+        ("sync", "run = \"sync\""),
+        ("async", "run = \"async\"\nqueue = 1"),
+    ] {
+        std::fs::write(
+            dir.join(format!("{name}.toml")),
+            format!("base = \"{base}\"\n[segmenter]\nkind = \"depth\"\n{extra}\n"),
+        )
+        .unwrap();
+    }
+    let sync = rotrack(&[
+        "run",
+        "--config",
+        "sync.toml",
+        "--sequence",
+        "occ",
+        "--out",
+        "out/sync.txt",
+    ]);
+    let batch = rotrack(&[
+        "run",
+        "--config",
+        "async.toml",
+        "--sequence",
+        "occ",
+        "--out",
+        "out/async.txt",
+    ]);
+    assert!(!batch.contains("on its worker"), "{batch}");
+    let segmented = |t: &str| {
+        t.split("segmenter on ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|n| n.parse::<u32>().ok())
+            .unwrap_or_else(|| panic!("no segmenter count in {t}"))
+    };
+    assert!(segmented(&sync) > 0, "{sync}");
+    assert_eq!(segmented(&batch), segmented(&sync), "{batch}\n{sync}");
+    let read = |p: &str| std::fs::read(dir.join(p)).unwrap();
+    assert_eq!(read("out/async.txt"), read("out/sync.txt"));
+    assert_eq!(read("out/async.points.csv"), read("out/sync.points.csv"));
+    let live = rotrack(&[
+        "run",
+        "--config",
+        "async.toml",
+        "--sequence",
+        "occ",
+        "--out",
+        "out/live.txt",
+        "--live-segmentation",
+    ]);
+    assert!(live.contains("segmentation on its worker"), "{live}");
+}

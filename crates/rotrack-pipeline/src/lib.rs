@@ -62,8 +62,8 @@ pub use config::{read_config_table, PipelineConfig};
 pub use live::{CameraSetup, ImuStream, LiveFrame, LiveOutput, LiveTracker};
 pub use points::{PointStages, PointsFrame};
 pub use run::{
-    run_sequence, run_sequence_streaming, run_source, run_source_streaming, sequence_name,
-    RunOptions, RunOutput,
+    batch_config, run_sequence, run_sequence_streaming, run_source, run_source_streaming,
+    sequence_name, RunOptions, RunOutput,
 };
 pub use segment_stage::{SegmentStage, SegmentStats, Segmented};
 pub use segment_worker::Schedule;

@@ -17,6 +17,28 @@ pub struct RunOptions {
     pub frame_rate: Option<f64>,
     /// Keep the warp and the [`FrameStats`] of every frame in the output.
     pub keep_warps: bool,
+    /// Keep `[segmenter] run = "async"` without `lag_frames` as it is live: each mask applied when
+    /// it comes back, which depends on the machine. By default (false) a recorded sequence is a
+    /// batch job: such a segmenter runs in the step, so every request is served and the run is
+    /// reproducible (with `lag_frames` the configured lag is kept either way).
+    pub live_segmentation: bool,
+}
+
+/// The config a batch run uses: `[segmenter] run = "async"` without `lag_frames` becomes
+/// `run = "sync"` (see [`RunOptions::live_segmentation`]); anything else unchanged.
+pub fn batch_config(cfg: &PipelineConfig) -> PipelineConfig {
+    let mut cfg = cfg.clone();
+    if let Some(t) = cfg.segmenter.as_mut() {
+        let is_async = t.get("run").and_then(|v| v.as_str()) == Some("async");
+        if is_async && !t.contains_key("lag_frames") {
+            t.insert("run".into(), toml::Value::String("sync".into()));
+            t.remove("queue");
+            tracing::info!(
+                "[segmenter] run = \"async\" without lag_frames over a recorded sequence: segmenting in the step (every request served, reproducible); `rotrack run --live-segmentation` keeps the worker"
+            );
+        }
+    }
+    cfg
 }
 
 /// What a run produced.
@@ -113,6 +135,13 @@ pub fn run_source_streaming(
             format!("frame rate must be positive, got {frame_rate}"),
         ));
     }
+    let batch;
+    let cfg = if opts.live_segmentation {
+        cfg
+    } else {
+        batch = batch_config(cfg);
+        &batch
+    };
     let ctx = cfg.context(&dir, &name, Some(info.seq_length), Some(frame_rate));
     let mut pipeline = Pipeline::build_offline(cfg, &ctx, frame_rate)?;
     if pipeline

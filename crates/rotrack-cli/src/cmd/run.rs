@@ -37,6 +37,12 @@ pub struct Args {
     /// 3D target points in the camera frame, and each frame's warp (JSON-encoded Foxglove schemas).
     #[arg(long, value_name = "FILE.mcap")]
     pub viz: Option<PathBuf>,
+    /// Keep `[segmenter] run = "async"` (without `lag_frames`) as it runs live: each mask applied
+    /// when the worker returns it, which depends on this machine's speed. By default a recorded
+    /// sequence is a batch job: the segmenter runs in the step, every request is served and the
+    /// run is reproducible.
+    #[arg(long)]
+    pub live_segmentation: bool,
     /// Print nothing but errors (no progress, no summary).
     #[arg(long)]
     pub quiet: bool,
@@ -100,6 +106,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &RunOptions {
             frame_rate: args.frame_rate,
             keep_warps: args.viz.is_some(),
+            live_segmentation: args.live_segmentation,
         },
         Some(stop),
         &mut |rows| {
