@@ -70,6 +70,7 @@ fn mobilesam_segmenter(dir: &std::path::Path) -> Result<Box<dyn Segmenter>> {
         spin_wait: None,
         threads: 2,
         library: None,
+        ..Default::default()
     });
     let encoder = loader.load(&dir.join("encoder.onnx"))?;
     let decoder = loader.load(&dir.join("decoder.onnx"))?;

@@ -291,6 +291,7 @@ fn occlusion_handling_with_mobilesam_on_ort() -> anyhow::Result<()> {
             spin_wait: None,
             threads: 2,
             library: None,
+            ..Default::default()
         });
         Ok(Box::new(rotrack_segment_mobilesam::MobileSam::new(
             loader.load(&dir.join("encoder.onnx"))?,

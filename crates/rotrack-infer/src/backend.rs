@@ -28,6 +28,12 @@ pub trait InferenceBackend: Send {
     /// frame's input): a backend whose worker threads sleep between runs may wake them now, so
     /// that the wake-up overlaps the caller's work. The default does nothing.
     fn prepare(&mut self) {}
+
+    /// Where the model runs, when the backend can run it elsewhere than the CPU (an execution
+    /// provider: `CUDAExecutionProvider`, or `CPU` after a fallback); `None` for CPU-only backends.
+    fn device(&self) -> Option<String> {
+        None
+    }
 }
 
 /// What the registry builds for a `[... .backend]` table: a configured backend that loads models.
@@ -144,6 +150,10 @@ pub fn load_backend(
                         );
                         format!("fallback, after {}", failures.join("; "))
                     }
+                };
+                let why = match backend.device() {
+                    Some(d) => format!("{why}; on {d}"),
+                    None => why,
                 };
                 record(BackendChoice {
                     at: at.to_string(),

@@ -61,6 +61,7 @@ fn detector(kind: &str) -> Option<YoloxDetector> {
             spin_wait: None,
             threads,
             library: None,
+            ..Default::default()
         })
         .load(&model)
     };

@@ -47,6 +47,7 @@ fn main() -> anyhow::Result<()> {
                 spin_wait: None,
                 threads,
                 library: None,
+                ..Default::default()
             })
             .load(&model)?,
         );

@@ -49,6 +49,7 @@ fn ort_loader() -> Option<OrtLoader> {
             spin_wait: None,
             threads: 2,
             library: None,
+            ..Default::default()
         })),
         _ => {
             eprintln!("SKIP: ORT_DYLIB_PATH unset or missing (run scripts/install-ort.sh)");
@@ -341,4 +342,80 @@ fn bad_images_are_errors() -> anyhow::Result<()> {
     let one = ColorImage::zeros(1, 1);
     assert!(det.detect_image(&one)?.iter().all(|d| d.score < 0.5));
     Ok(())
+}
+
+/// `execution_provider = "cuda"` (or `tensorrt`) on a library without that provider (the CPU
+/// wheel) runs on the CPU, says so in `device()`, and detects exactly as the CPU provider does; on
+/// a GPU build it names the GPU provider and still finds the reference person.
+#[test]
+fn a_gpu_provider_falls_back_to_the_cpu_and_says_which_ran() -> anyhow::Result<()> {
+    let Some(shared) = shared() else {
+        return Ok(());
+    };
+    if ort_loader().is_none() {
+        return Ok(());
+    }
+    let img = load_image(&shared.join("testdata/images/astronaut.png"))?;
+    let model = yolox_path(&shared);
+    let cpu = OrtLoader::new(OrtConfig {
+        threads: 2,
+        ..Default::default()
+    })
+    .load(&model)?;
+    assert_eq!(
+        cpu.device(),
+        None,
+        "the CPU provider is not reported as a device"
+    );
+    let mut cpu = detector(cpu);
+    let want = cpu.raw_output(&img)?;
+    let available = rotrack_infer_ort::available_providers()?;
+    eprintln!("providers of the loaded library: {available:?}");
+    for p in [
+        rotrack_infer_ort::Provider::Cuda,
+        rotrack_infer_ort::Provider::Tensorrt,
+    ] {
+        let b = OrtLoader::new(OrtConfig {
+            threads: 2,
+            execution_provider: p,
+            ..Default::default()
+        })
+        .load(&model)?;
+        let device = b.device().expect("a GPU provider was asked for");
+        let mut det = detector(b);
+        // A provider the library lists may still fail to register (the GPU build without CUDA
+        // installed): then it falls back too.
+        if device == p.ort_name() {
+            assert!(available.iter().any(|a| a == p.ort_name()), "{available:?}");
+            check_reference(&det.detect_image(&img)?, p.ort_name());
+        } else {
+            assert_eq!(device, "CPUExecutionProvider (fallback)");
+            let diff = want
+                .max_abs_diff(&det.raw_output(&img)?)
+                .expect("same shape");
+            assert_eq!(diff, 0.0, "the fallback is the CPU provider itself");
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn provider_options_are_checked() {
+    rotrack_infer_ort::link();
+    let ctx = BuildContext::new("test.toml");
+    for (bad, key) in [
+        (
+            "kind = \"ort\"\nexecution_provider = \"gpu\"",
+            "execution_provider",
+        ),
+        ("kind = \"ort\"\ndevice_id = 100", "device_id"),
+    ] {
+        let table: toml::Table = bad.parse().unwrap();
+        let e = ctx
+            .build::<dyn BackendLoader>(&table, "detector.backend")
+            .err()
+            .unwrap_or_else(|| panic!("{bad} was accepted"))
+            .to_string();
+        assert!(e.contains(key), "{bad}: {e}");
+    }
 }

@@ -163,6 +163,7 @@ fn yolox_matches_tract_and_ort() -> anyhow::Result<()> {
                 spin_wait: None,
                 threads: 2,
                 library: None,
+                ..Default::default()
             })
             .load(&model)?;
             let reference = run_one(ort.as_mut(), &x);

@@ -13,7 +13,12 @@
 //! - `threads` — intra-op threads, default `0` (every core);
 //! - `library` — path of `libonnxruntime.so`, default: the `ORT_DYLIB_PATH` environment variable;
 //! - `spin_wait` — whether idle threads spin-wait for the next run (ONNX Runtime's default when
-//!   absent; `false` when the model shares the cores with other work).
+//!   absent; `false` when the model shares the cores with other work);
+//! - `execution_provider` — `cpu` (default), `cuda` or `tensorrt` (with `device_id`, default 0).
+//!   A GPU provider needs a GPU build of the library (the `onnxruntime-gpu` wheel's
+//!   `libonnxruntime.so`, with CUDA and cuDNN on the library path); when the loaded library has
+//!   no such provider, or registering it fails, the model runs on the CPU and a warning says why.
+//!   The backend's choice line names the provider that runs the model.
 
 use std::borrow::Cow;
 use std::path::{Path, PathBuf};
@@ -49,6 +54,108 @@ pub struct OrtConfig {
     /// other work, such as a detector beside a segmenter on its worker thread.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub spin_wait: Option<bool>,
+    /// Where ONNX Runtime runs the model.
+    pub execution_provider: Provider,
+    /// The GPU of a `cuda` or `tensorrt` provider.
+    pub device_id: u32,
+}
+
+/// The execution providers the `ort` backend can ask for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Provider {
+    /// ONNX Runtime's CPU provider.
+    #[default]
+    Cpu,
+    /// NVIDIA CUDA (`CUDAExecutionProvider`).
+    Cuda,
+    /// NVIDIA TensorRT (`TensorrtExecutionProvider`), with CUDA for what TensorRT does not run.
+    Tensorrt,
+}
+
+impl Provider {
+    /// ONNX Runtime's name of the provider.
+    pub fn ort_name(self) -> &'static str {
+        match self {
+            Provider::Cpu => "CPUExecutionProvider",
+            Provider::Cuda => "CUDAExecutionProvider",
+            Provider::Tensorrt => "TensorrtExecutionProvider",
+        }
+    }
+}
+
+/// The providers the loaded ONNX Runtime library offers (after [`environment`]).
+pub fn available_providers() -> rotrack_infer::Result<Vec<String>> {
+    let mut out = Vec::new();
+    for p in [Provider::Cpu, Provider::Cuda, Provider::Tensorrt] {
+        let ok = match p {
+            Provider::Cpu => true,
+            Provider::Cuda => <ort::ep::CUDA as ort::ep::ExecutionProvider>::is_available()
+                .map_err(|e| unavailable(e.to_string()))?,
+            Provider::Tensorrt => <ort::ep::TensorRT as ort::ep::ExecutionProvider>::is_available()
+                .map_err(|e| unavailable(e.to_string()))?,
+        };
+        if ok {
+            out.push(p.ort_name().to_string());
+        }
+    }
+    Ok(out)
+}
+
+/// Asks for `provider` on `builder`; returns the provider the session will use and, on a
+/// fallback to the CPU, why.
+fn request_provider(
+    builder: ort::session::builder::SessionBuilder,
+    provider: Provider,
+    device_id: u32,
+) -> (
+    ort::session::builder::SessionBuilder,
+    &'static str,
+    Option<String>,
+) {
+    use ort::ep::ExecutionProvider as _;
+    let available = match provider {
+        Provider::Cpu => return (builder, Provider::Cpu.ort_name(), None),
+        Provider::Cuda => ort::ep::CUDA::is_available(),
+        Provider::Tensorrt => ort::ep::TensorRT::is_available(),
+    };
+    match available {
+        Ok(true) => {}
+        Ok(false) => {
+            return (
+                builder,
+                Provider::Cpu.ort_name(),
+                Some(format!(
+                    "the loaded ONNX Runtime library has no {} (a CPU build; a GPU build comes with the onnxruntime-gpu wheel)",
+                    provider.ort_name()
+                )),
+            )
+        }
+        Err(e) => {
+            return (
+                builder,
+                Provider::Cpu.ort_name(),
+                Some(format!("cannot list the library's providers: {e}")),
+            )
+        }
+    }
+    let ep = match provider {
+        Provider::Tensorrt => ort::ep::TensorRT::default()
+            .with_device_id(device_id as i32)
+            .build()
+            .error_on_failure(),
+        _ => ort::ep::CUDA::default()
+            .with_device_id(device_id as i32)
+            .build()
+            .error_on_failure(),
+    };
+    match builder.with_execution_providers([ep]) {
+        Ok(b) => (b, provider.ort_name(), None),
+        Err(e) => {
+            let why = format!("{} did not register: {e}", provider.ort_name());
+            (e.recover(), Provider::Cpu.ort_name(), Some(why))
+        }
+    }
 }
 
 fn unavailable(message: impl Into<String>) -> InferError {
@@ -140,6 +247,16 @@ pub struct OrtBackend {
     session: Session,
     inputs: Vec<TensorInfo>,
     outputs: Vec<TensorInfo>,
+    /// The provider that runs the model, when one other than the CPU was asked for.
+    provider: Option<String>,
+}
+
+fn serde_plain(p: Provider) -> &'static str {
+    match p {
+        Provider::Cpu => "cpu",
+        Provider::Cuda => "cuda",
+        Provider::Tensorrt => "tensorrt",
+    }
 }
 
 fn info(name: &str, ty: &ValueType) -> TensorInfo {
@@ -181,6 +298,15 @@ impl OrtBackend {
                 .with_inter_op_spinning(spin)
                 .map_err(|e| invalid(&e))?;
         }
+        let (mut builder, provider, fallback) =
+            request_provider(builder, config.execution_provider, config.device_id);
+        if let Some(why) = &fallback {
+            tracing::warn!(
+                "ort: execution_provider = \"{}\" for {}: {why}; running on the CPU",
+                serde_plain(config.execution_provider),
+                path.display()
+            );
+        }
         let session = builder.commit_from_file(path).map_err(|e| invalid(&e))?;
         let inputs = session
             .inputs()
@@ -196,6 +322,11 @@ impl OrtBackend {
             session,
             inputs,
             outputs,
+            provider: match (&fallback, config.execution_provider) {
+                (None, Provider::Cpu) => None,
+                (None, _) => Some(provider.to_string()),
+                (Some(_), _) => Some(format!("{provider} (fallback)")),
+            },
         })
     }
 }
@@ -211,6 +342,10 @@ impl InferenceBackend for OrtBackend {
 
     fn outputs(&self) -> &[TensorInfo] {
         &self.outputs
+    }
+
+    fn device(&self) -> Option<String> {
+        self.provider.clone()
     }
 
     fn run(&mut self, inputs: &[(&str, &Tensor)]) -> rotrack_infer::Result<Vec<(String, Tensor)>> {
@@ -256,8 +391,10 @@ fn build_loader(
 
 /// The stated range of every numeric option of [`OrtConfig`] (checked by `rotrack check` and
 /// before every build; printed by `rotrack list`).
-pub const ORT_RANGES: &[rotrack_core::options::Rule] =
-    &[rotrack_core::options::Rule::int("threads", 0, 1024)];
+pub const ORT_RANGES: &[rotrack_core::options::Rule] = &[
+    rotrack_core::options::Rule::int("threads", 0, 1024),
+    rotrack_core::options::Rule::int("device_id", 0, 64),
+];
 
 rotrack_core::register_component! {
     role: dyn BackendLoader,

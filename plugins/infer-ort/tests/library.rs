@@ -11,6 +11,7 @@ fn a_missing_library_is_reported_as_unavailable() {
         spin_wait: None,
         threads: 1,
         library: Some(PathBuf::from("/nonexistent/libonnxruntime.so")),
+        ..Default::default()
     };
     let e = library_path(&cfg).unwrap_err();
     assert!(matches!(e, InferError::Unavailable { .. }), "{e}");
@@ -33,6 +34,7 @@ fn a_file_that_is_not_a_library_is_an_error() {
         spin_wait: None,
         threads: 1,
         library: Some(fake.path().to_path_buf()),
+        ..Default::default()
     };
     let e = OrtLoader::new(cfg).load(model.path()).err().unwrap();
     assert!(matches!(e, InferError::Unavailable { .. }), "{e}");

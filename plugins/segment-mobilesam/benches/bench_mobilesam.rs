@@ -37,6 +37,7 @@ fn ort_loader() -> Option<OrtLoader> {
             spin_wait: None,
             threads: 2,
             library: None,
+            ..Default::default()
         })),
         _ => {
             rotrack_core::skip!("ORT_DYLIB_PATH unset");

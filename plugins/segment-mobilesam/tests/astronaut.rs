@@ -150,6 +150,7 @@ fn ort_segments_the_astronaut_and_reuses_the_embedding() -> anyhow::Result<()> {
             spin_wait: None,
             threads: 2,
             library: None,
+            ..Default::default()
         }),
         "ort",
         &shared,
