@@ -138,3 +138,54 @@ fn a_recording_without_detections_is_pointed_at_the_detector_configs() {
     }
     assert_eq!(n, 4, "yolox-sof, yolox-imu, yolox-gyroflow, full");
 }
+
+/// A variant drops inherited keys with `unset`; `check --print` shows the merged config with the
+/// file of each value; an `unset` of a key the base does not set, or without a base, is an error.
+#[test]
+fn unset_drops_inherited_keys_and_print_shows_where_values_come_from() {
+    let dir = rotrack_testkit::unique_scratch("unset");
+    let full = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/rotrack-full.toml");
+    let full = full.to_str().unwrap();
+    let write = |name: &str, text: &str| std::fs::write(dir.join(name), text).unwrap();
+    write(
+        "noun.toml",
+        &format!("base = \"{full}\"\n[segmenter]\nrun = \"sync\"\n"),
+    );
+    write(
+        "sync.toml",
+        &format!("base = \"{full}\"\nunset = [\"segmenter.queue\"]\n[segmenter]\nrun = \"sync\"\n"),
+    );
+    write(
+        "typo.toml",
+        &format!("base = \"{full}\"\nunset = [\"segmenter.qeue\"]\n"),
+    );
+    write("alone.toml", "unset = [\"segmenter.queue\"]\n[detector]\nkind = \"external\"\n[associator]\nkind = \"byte\"\n");
+    let (ok, _, err) = rotrack(&["check", "noun.toml"], &dir);
+    assert!(!ok);
+    assert!(
+        err.contains("unset = [\"segmenter.queue\"]"),
+        "the error says how to drop it: {err}"
+    );
+    let (ok, out, err) = rotrack(&["check", "sync.toml", "--print"], &dir);
+    assert!(ok, "{err}");
+    assert!(out.contains("run = \"sync\"    # sync.toml"), "{out}");
+    assert!(
+        out.contains(&format!("kind = \"mobilesam\"    # {full}")),
+        "{out}"
+    );
+    assert!(
+        out.contains("kind = \"imu\"    # ") && out.contains("configs/rotrack.toml"),
+        "{out}"
+    );
+    assert!(!out.contains("queue"), "{out}");
+    assert!(out.trim_end().ends_with("sync.toml: OK"), "{out}");
+    let (ok, _, err) = rotrack(&["check", "typo.toml"], &dir);
+    assert!(!ok);
+    assert!(
+        err.contains("`segmenter.qeue` is not set by the base chain"),
+        "{err}"
+    );
+    let (ok, _, err) = rotrack(&["check", "alone.toml"], &dir);
+    assert!(!ok);
+    assert!(err.contains("this file has no `base`"), "{err}");
+}

@@ -33,7 +33,10 @@ pub enum Error {
         registered: String,
     },
     /// A component config that does not deserialize (unknown field, wrong type, bad value).
-    #[error("invalid config for {role} `{kind}` in {source_name}: {message}")]
+    #[error(
+        "invalid config for {role}{} in {source_name}: {message}",
+        if kind.is_empty() { String::new() } else { format!(" `{kind}`") }
+    )]
     Config {
         /// The TOML path of the table.
         role: String,

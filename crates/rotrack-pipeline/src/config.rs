@@ -54,7 +54,9 @@ const TOP_LEVEL_KEYS: &[&str] = &[
 /// Reads a config file with its `base` chain resolved: `base = "other.toml"` (relative to the file)
 /// loads that config first and merges this one over it, table by table (keys here replace keys
 /// there; nested tables merge, unless this file names another `kind`, which replaces the table). The
-/// `name` and `description` of a base are not inherited. A `base` cycle is an error.
+/// `name` and `description` of a base are not inherited. A `base` cycle is an error. `unset =
+/// ["segmenter.queue"]` drops keys the base chain sets (each must be set there) before this file's
+/// values are merged.
 pub fn read_config_table(path: &Path) -> Result<toml::Table> {
     read_with_base(&Disk, path, &mut Vec::new())
 }
@@ -144,6 +146,25 @@ fn read_with_base(
     path: &Path,
     chain: &mut Vec<PathBuf>,
 ) -> Result<toml::Table> {
+    read_tracked(files, path, chain, &mut None)
+}
+
+/// Where each value of a merged config came from: dotted key (`segmenter.queue`) → the file.
+pub type Provenance = std::collections::BTreeMap<String, String>;
+
+/// [`read_config_table`] with the file each value came from.
+pub fn read_config_with_provenance(path: &Path) -> Result<(toml::Table, Provenance)> {
+    let mut prov = Some(Provenance::new());
+    let table = read_tracked(&Disk, path, &mut Vec::new(), &mut prov)?;
+    Ok((table, prov.unwrap_or_default()))
+}
+
+fn read_tracked(
+    files: &dyn ConfigFiles,
+    path: &Path,
+    chain: &mut Vec<PathBuf>,
+    prov: &mut Option<Provenance>,
+) -> Result<toml::Table> {
     let (id, name) = files.identify(path)?;
     if chain.contains(&id) {
         return Err(Error::Config {
@@ -155,7 +176,38 @@ fn read_with_base(
     }
     chain.push(id);
     let mut table = files.read(path, &name)?;
+    let bad = |message: String| Error::Config {
+        role: "unset".into(),
+        kind: String::new(),
+        source_name: name.clone(),
+        message,
+    };
+    let unset: Vec<String> = match table.remove("unset") {
+        None => Vec::new(),
+        Some(toml::Value::Array(a)) => a
+            .into_iter()
+            .map(|v| match v {
+                toml::Value::String(s) => Ok(s),
+                other => Err(bad(format!(
+                    "`unset` lists dotted keys as strings (e.g. \"segmenter.queue\"), found {other}"
+                ))),
+            })
+            .collect::<Result<_>>()?,
+        Some(other) => {
+            return Err(bad(format!(
+                "`unset` must be a list of dotted keys (e.g. [\"segmenter.queue\"]), found {other}"
+            )))
+        }
+    };
     let Some(base) = table.remove("base") else {
+        if !unset.is_empty() {
+            return Err(bad(
+                "`unset` removes keys a `base` config sets; this file has no `base`".into(),
+            ));
+        }
+        if let Some(p) = prov.as_mut() {
+            record(p, "", &table, &name);
+        }
         return Ok(table);
     };
     let Some(base) = base.as_str() else {
@@ -167,11 +219,82 @@ fn read_with_base(
         });
     };
     let base_path = path.parent().unwrap_or(Path::new(".")).join(base);
-    let mut merged = read_with_base(files, &base_path, chain)?;
+    let mut merged = read_tracked(files, &base_path, chain, prov)?;
     merged.remove("name");
     merged.remove("description");
+    if let Some(p) = prov.as_mut() {
+        p.remove("name");
+        p.remove("description");
+    }
+    // Inherited keys this file drops, before its own values go in.
+    for key in &unset {
+        if !remove_dotted(&mut merged, key) {
+            return Err(bad(format!(
+                "`{key}` is not set by the base chain ({base}), so there is nothing to unset"
+            )));
+        }
+        if let Some(p) = prov.as_mut() {
+            p.retain(|k, _| k != key && !k.starts_with(&format!("{key}.")));
+        }
+    }
+    if let Some(p) = prov.as_mut() {
+        forget_replaced(p, "", &merged, &table);
+        record(p, "", &table, &name);
+    }
     merge(&mut merged, table);
     Ok(merged)
+}
+
+/// Removes `a.b.c` from `t`; whether it was there.
+fn remove_dotted(t: &mut toml::Table, key: &str) -> bool {
+    match key.split_once('.') {
+        None => t.remove(key).is_some(),
+        Some((head, rest)) => match t.get_mut(head) {
+            Some(toml::Value::Table(sub)) => remove_dotted(sub, rest),
+            _ => false,
+        },
+    }
+}
+
+/// Records every leaf of `t` (under `prefix`) as coming from `file`.
+fn record(p: &mut Provenance, prefix: &str, t: &toml::Table, file: &str) {
+    for (k, v) in t {
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            toml::Value::Table(sub) => record(p, &key, sub, file),
+            _ => {
+                p.insert(key, file.to_string());
+            }
+        }
+    }
+}
+
+/// Drops the provenance of tables that `over` replaces whole (another `kind`), as [`merge`] does.
+fn forget_replaced(p: &mut Provenance, prefix: &str, into: &toml::Table, over: &toml::Table) {
+    for (k, v) in over {
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match (into.get(k), v) {
+            (Some(toml::Value::Table(a)), toml::Value::Table(b)) => {
+                if b.contains_key("kind") && a.get("kind") != b.get("kind") {
+                    p.retain(|pk, _| !pk.starts_with(&format!("{key}.")));
+                } else {
+                    forget_replaced(p, &key, a, b);
+                }
+            }
+            (Some(toml::Value::Table(_)), _) => {
+                p.retain(|pk, _| !pk.starts_with(&format!("{key}.")))
+            }
+            _ => {}
+        }
+    }
 }
 
 pub(crate) fn merge(into: &mut toml::Table, over: toml::Table) {

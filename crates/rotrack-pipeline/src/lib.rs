@@ -58,7 +58,7 @@ pub use crate::smoothing as motion;
 
 pub use check::{BuiltFor, CheckError, CheckReport, CheckedTable};
 pub use components::ComponentTable;
-pub use config::{read_config_table, PipelineConfig};
+pub use config::{read_config_table, read_config_with_provenance, PipelineConfig, Provenance};
 pub use live::{CameraSetup, ImuStream, LiveFrame, LiveOutput, LiveTracker};
 pub use points::{PointStages, PointsFrame};
 pub use run::{

@@ -83,7 +83,12 @@ impl Schedule {
                     .iter()
                     .find_map(|(k, v)| v.is_some().then_some(*k))
                 {
-                    return Err(err(key, "only applies with `run = \"async\"`".into()));
+                    return Err(err(
+                        key,
+                        format!(
+                            "only applies with `run = \"async\"` (inherited from a base config? drop it with `unset = [\"segmenter.{key}\"]`)"
+                        ),
+                    ));
                 }
                 Ok(Schedule::Sync)
             }

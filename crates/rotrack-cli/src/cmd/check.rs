@@ -15,6 +15,10 @@ pub struct Args {
     /// recording (`.mcap`, ROS 2 bag folder, ROS 1 `.bag`).
     #[arg(long)]
     pub sequence: Option<PathBuf>,
+    /// Print the merged config (its `base` chain resolved, `unset` keys dropped), each value with
+    /// the file it came from.
+    #[arg(long)]
+    pub print: bool,
     #[command(flatten)]
     pub topics: super::TopicArgs,
 }
@@ -24,6 +28,11 @@ pub struct Args {
 /// options and the topic flags).
 pub fn run(args: Args) -> anyhow::Result<()> {
     let mut cfg = PipelineConfig::from_file(&args.config)?;
+    if args.print {
+        let (table, prov) = rotrack::pipeline::read_config_with_provenance(&args.config)?;
+        print_table(&table, "", &prov)?;
+        outln!()?;
+    }
     cfg.input = args.topics.apply(cfg.input);
     if let Some(seq) = &args.sequence {
         cfg.check_sequence(seq)?;
@@ -93,4 +102,42 @@ mod tests {
                 .unwrap_err();
         assert!(e.to_string().contains("fallback[1]"), "{e}");
     }
+}
+
+/// Prints `t` as TOML, each value followed by `# <file>` (the file of its last setting).
+fn print_table(
+    t: &toml::Table,
+    prefix: &str,
+    prov: &rotrack::pipeline::Provenance,
+) -> anyhow::Result<()> {
+    let (leaves, tables): (Vec<_>, Vec<_>) = t.iter().partition(|(_, v)| !v.is_table());
+    if !prefix.is_empty() && !leaves.is_empty() {
+        outln!("[{prefix}]")?;
+    }
+    for (k, v) in &leaves {
+        let key = if prefix.is_empty() {
+            k.to_string()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        let value = toml::Value::to_string(v);
+        match prov.get(&key) {
+            Some(file) => outln!("{k} = {value}    # {file}")?,
+            None => outln!("{k} = {value}")?,
+        }
+    }
+    for (k, v) in tables {
+        if let toml::Value::Table(sub) = v {
+            let key = if prefix.is_empty() {
+                k.to_string()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            if !leaves.is_empty() || !prefix.is_empty() {
+                outln!()?;
+            }
+            print_table(sub, &key, prov)?;
+        }
+    }
+    Ok(())
 }
