@@ -59,13 +59,14 @@ mod tests {
         rotrack::link();
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
         let mut n = 0;
-        for dir in [root.clone(), root.join("ablation")] {
+        for dir in [root.clone(), root.join("ablation"), root.join("recording")] {
             for e in std::fs::read_dir(&dir).unwrap() {
                 let path = e.unwrap().path();
                 if path.extension().is_some_and(|x| x == "toml") {
                     run(Args {
                         config: path.clone(),
                         sequence: None,
+                        print: false,
                         topics: Default::default(),
                     })
                     .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
