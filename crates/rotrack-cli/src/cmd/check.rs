@@ -48,6 +48,44 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Prints `t` as TOML, each value followed by `# <file>` (the file of its last setting).
+fn print_table(
+    t: &toml::Table,
+    prefix: &str,
+    prov: &rotrack::pipeline::Provenance,
+) -> anyhow::Result<()> {
+    let (leaves, tables): (Vec<_>, Vec<_>) = t.iter().partition(|(_, v)| !v.is_table());
+    if !prefix.is_empty() && !leaves.is_empty() {
+        outln!("[{prefix}]")?;
+    }
+    for (k, v) in &leaves {
+        let key = if prefix.is_empty() {
+            k.to_string()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        let value = toml::Value::to_string(v);
+        match prov.get(&key) {
+            Some(file) => outln!("{k} = {value}    # {file}")?,
+            None => outln!("{k} = {value}")?,
+        }
+    }
+    for (k, v) in tables {
+        if let toml::Value::Table(sub) = v {
+            let key = if prefix.is_empty() {
+                k.to_string()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            if !leaves.is_empty() || !prefix.is_empty() {
+                outln!()?;
+            }
+            print_table(sub, &key, prov)?;
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -103,42 +141,4 @@ mod tests {
                 .unwrap_err();
         assert!(e.to_string().contains("fallback[1]"), "{e}");
     }
-}
-
-/// Prints `t` as TOML, each value followed by `# <file>` (the file of its last setting).
-fn print_table(
-    t: &toml::Table,
-    prefix: &str,
-    prov: &rotrack::pipeline::Provenance,
-) -> anyhow::Result<()> {
-    let (leaves, tables): (Vec<_>, Vec<_>) = t.iter().partition(|(_, v)| !v.is_table());
-    if !prefix.is_empty() && !leaves.is_empty() {
-        outln!("[{prefix}]")?;
-    }
-    for (k, v) in &leaves {
-        let key = if prefix.is_empty() {
-            k.to_string()
-        } else {
-            format!("{prefix}.{k}")
-        };
-        let value = toml::Value::to_string(v);
-        match prov.get(&key) {
-            Some(file) => outln!("{k} = {value}    # {file}")?,
-            None => outln!("{k} = {value}")?,
-        }
-    }
-    for (k, v) in tables {
-        if let toml::Value::Table(sub) = v {
-            let key = if prefix.is_empty() {
-                k.to_string()
-            } else {
-                format!("{prefix}.{k}")
-            };
-            if !leaves.is_empty() || !prefix.is_empty() {
-                outln!()?;
-            }
-            print_table(sub, &key, prov)?;
-        }
-    }
-    Ok(())
 }
