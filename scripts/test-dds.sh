@@ -16,23 +16,11 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
 
-skip() {
-  if [ "${ROTRACK_REQUIRE_PYTHON:-0}" = 1 ]; then
-    echo "error: $1 (ROTRACK_REQUIRE_PYTHON=1)" >&2
-    exit 1
-  fi
-  echo "SKIP: DDS interop tests: $1"
-  exit 0
-}
-
-python=${PYTHON:-python3}
-command -v "$python" >/dev/null || skip "no $python"
-"$python" -c 'import sys; assert sys.version_info >= (3, 9)' 2>/dev/null \
-  || skip "$python is older than 3.9"
-venv=${ROTRACK_DDS_VENV:-$root/target/dds-venv}
-rm -rf "$venv"
-"$python" -m venv "$venv" || skip "could not create a virtual environment (python3-venv missing?)"
-vpy="$venv/bin/python"
+SKIP_WHAT="DDS interop tests"
+VENV=${ROTRACK_DDS_VENV:-$root/target/dds-venv}
+# shellcheck source=scripts/python-venv.sh
+. scripts/python-venv.sh
+venv=$VENV
 "$vpy" -m pip install --quiet --disable-pip-version-check "cyclonedds==11.0.1" mcap pytest \
   || skip "could not install cyclonedds 11.0.1, mcap and pytest from PyPI"
 "$vpy" -c 'import cyclonedds.domain, mcap.reader' \

@@ -116,9 +116,13 @@ def test_components_are_rotrack_list(cli):
     text = subprocess.run([cli, "list"], check=True, capture_output=True, text=True).stdout
     listed = []
     role = None
+    tracker = []
     for line in text.splitlines():
         if line.startswith("["):
             role = line.strip("[]")
+        elif role == "tracker":
+            # The built-in [tracker] table: not a registered component.
+            tracker.append(line.strip())
         elif line.startswith("  ") and not line.startswith("      "):
             kind, _, summary = line.strip().partition(" ")
             listed.append((role, kind, summary.strip(), [], {}))
@@ -137,6 +141,7 @@ def test_components_are_rotrack_list(cli):
         for c in rotrack.components()
     ]
     assert got == listed
+    assert "new_track_thresh = 0.7    # a finite number in [0, 1]" in tracker, tracker
     sof = next(c for c in rotrack.components() if c["kind"] == "sof")
     assert sof["ranges"]["win_size"] == "an odd integer in [3, 101]"
     assert ("detector", "external") in {(c[0], c[1]) for c in got}

@@ -205,128 +205,97 @@ fn detection_capacity(results: usize) -> usize {
     128 + 400 * results
 }
 
-impl<'a> RosMessage<'a> for Detection2D {
-    const ROS2_TYPE: &'static str = "vision_msgs/msg/Detection2D";
-    /// None: ROS 2 only.
-    const ROS1_TYPE: &'static str = "";
-    /// None: ROS 2 only.
-    const ROS1_MD5: &'static str = "";
-    const ROS2_DEFINITION: &'static str =
-        concat!(detection2d_fields!(), ros2_header!(), detection2d_deps!());
-    /// None: ROS 2 only.
-    const ROS1_DEFINITION: &'static str = "";
-    const ROS2_ONLY: bool = true;
+/// The `RosMessage` impls of a detection type and its array (vision_msgs 4.x, ROS 2 only): the
+/// two differ only in the box, which their read/write functions and definition macros carry.
+macro_rules! detection_messages {
+    ($elem:ident, $array:ident, $elem_name:literal, $array_name:literal, $read:ident, $write:ident,
+     $min:ident, $fields:ident, $deps:ident) => {
+        impl<'a> RosMessage<'a> for $elem {
+            const ROS2_TYPE: &'static str = concat!("vision_msgs/msg/", $elem_name);
+            /// None: ROS 2 only.
+            const ROS1_TYPE: &'static str = "";
+            /// None: ROS 2 only.
+            const ROS1_MD5: &'static str = "";
+            const ROS2_DEFINITION: &'static str = concat!($fields!(), ros2_header!(), $deps!());
+            /// None: ROS 2 only.
+            const ROS1_DEFINITION: &'static str = "";
+            const ROS2_ONLY: bool = true;
 
-    fn decode(ser: Serialization, bytes: &'a [u8]) -> Result<Self, MsgError> {
-        read_detection2d(&mut Reader::new(ser, bytes)?)
-    }
+            fn decode(ser: Serialization, bytes: &'a [u8]) -> Result<Self, MsgError> {
+                $read(&mut Reader::new(ser, bytes)?)
+            }
 
-    fn encode(&self, ser: Serialization) -> Vec<u8> {
-        let mut w = Writer::new(ser, detection_capacity(self.results.len()));
-        write_detection2d(&mut w, self);
-        w.buf
-    }
+            fn encode(&self, ser: Serialization) -> Vec<u8> {
+                let mut w = Writer::new(ser, detection_capacity(self.results.len()));
+                $write(&mut w, self);
+                w.buf
+            }
+        }
+
+        impl<'a> RosMessage<'a> for $array {
+            const ROS2_TYPE: &'static str = concat!("vision_msgs/msg/", $array_name);
+            /// None: ROS 2 only.
+            const ROS1_TYPE: &'static str = "";
+            /// None: ROS 2 only.
+            const ROS1_MD5: &'static str = "";
+            const ROS2_DEFINITION: &'static str = concat!(
+                "std_msgs/Header header\n",
+                $elem_name,
+                "[] detections\n",
+                ros2_header!(),
+                sep!(),
+                "MSG: vision_msgs/",
+                $elem_name,
+                "\n",
+                $fields!(),
+                $deps!()
+            );
+            /// None: ROS 2 only.
+            const ROS1_DEFINITION: &'static str = "";
+            const ROS2_ONLY: bool = true;
+
+            fn decode(ser: Serialization, bytes: &'a [u8]) -> Result<Self, MsgError> {
+                let mut r = Reader::new(ser, bytes)?;
+                Ok($array {
+                    header: r.header()?,
+                    detections: r.seq("detections", $min, $read)?,
+                })
+            }
+
+            fn encode(&self, ser: Serialization) -> Vec<u8> {
+                let cap = self
+                    .detections
+                    .iter()
+                    .map(|d| detection_capacity(d.results.len()))
+                    .sum::<usize>();
+                let mut w = Writer::new(ser, 64 + cap);
+                w.header(&self.header);
+                w.seq(&self.detections, $write);
+                w.buf
+            }
+        }
+    };
 }
 
-impl<'a> RosMessage<'a> for Detection2DArray {
-    const ROS2_TYPE: &'static str = "vision_msgs/msg/Detection2DArray";
-    /// None: ROS 2 only.
-    const ROS1_TYPE: &'static str = "";
-    /// None: ROS 2 only.
-    const ROS1_MD5: &'static str = "";
-    const ROS2_DEFINITION: &'static str = concat!(
-        "std_msgs/Header header\n",
-        "Detection2D[] detections\n",
-        ros2_header!(),
-        sep!(),
-        "MSG: vision_msgs/Detection2D\n",
-        detection2d_fields!(),
-        detection2d_deps!()
-    );
-    /// None: ROS 2 only.
-    const ROS1_DEFINITION: &'static str = "";
-    const ROS2_ONLY: bool = true;
-
-    fn decode(ser: Serialization, bytes: &'a [u8]) -> Result<Self, MsgError> {
-        let mut r = Reader::new(ser, bytes)?;
-        Ok(Detection2DArray {
-            header: r.header()?,
-            detections: r.seq("detections", MIN_DETECTION2D, read_detection2d)?,
-        })
-    }
-
-    fn encode(&self, ser: Serialization) -> Vec<u8> {
-        let cap = self
-            .detections
-            .iter()
-            .map(|d| detection_capacity(d.results.len()))
-            .sum::<usize>();
-        let mut w = Writer::new(ser, 64 + cap);
-        w.header(&self.header);
-        w.seq(&self.detections, write_detection2d);
-        w.buf
-    }
-}
-
-impl<'a> RosMessage<'a> for Detection3D {
-    const ROS2_TYPE: &'static str = "vision_msgs/msg/Detection3D";
-    /// None: ROS 2 only.
-    const ROS1_TYPE: &'static str = "";
-    /// None: ROS 2 only.
-    const ROS1_MD5: &'static str = "";
-    const ROS2_DEFINITION: &'static str =
-        concat!(detection3d_fields!(), ros2_header!(), detection3d_deps!());
-    /// None: ROS 2 only.
-    const ROS1_DEFINITION: &'static str = "";
-    const ROS2_ONLY: bool = true;
-
-    fn decode(ser: Serialization, bytes: &'a [u8]) -> Result<Self, MsgError> {
-        read_detection3d(&mut Reader::new(ser, bytes)?)
-    }
-
-    fn encode(&self, ser: Serialization) -> Vec<u8> {
-        let mut w = Writer::new(ser, detection_capacity(self.results.len()));
-        write_detection3d(&mut w, self);
-        w.buf
-    }
-}
-
-impl<'a> RosMessage<'a> for Detection3DArray {
-    const ROS2_TYPE: &'static str = "vision_msgs/msg/Detection3DArray";
-    /// None: ROS 2 only.
-    const ROS1_TYPE: &'static str = "";
-    /// None: ROS 2 only.
-    const ROS1_MD5: &'static str = "";
-    const ROS2_DEFINITION: &'static str = concat!(
-        "std_msgs/Header header\n",
-        "Detection3D[] detections\n",
-        ros2_header!(),
-        sep!(),
-        "MSG: vision_msgs/Detection3D\n",
-        detection3d_fields!(),
-        detection3d_deps!()
-    );
-    /// None: ROS 2 only.
-    const ROS1_DEFINITION: &'static str = "";
-    const ROS2_ONLY: bool = true;
-
-    fn decode(ser: Serialization, bytes: &'a [u8]) -> Result<Self, MsgError> {
-        let mut r = Reader::new(ser, bytes)?;
-        Ok(Detection3DArray {
-            header: r.header()?,
-            detections: r.seq("detections", MIN_DETECTION3D, read_detection3d)?,
-        })
-    }
-
-    fn encode(&self, ser: Serialization) -> Vec<u8> {
-        let cap = self
-            .detections
-            .iter()
-            .map(|d| detection_capacity(d.results.len()))
-            .sum::<usize>();
-        let mut w = Writer::new(ser, 64 + cap);
-        w.header(&self.header);
-        w.seq(&self.detections, write_detection3d);
-        w.buf
-    }
-}
+detection_messages!(
+    Detection2D,
+    Detection2DArray,
+    "Detection2D",
+    "Detection2DArray",
+    read_detection2d,
+    write_detection2d,
+    MIN_DETECTION2D,
+    detection2d_fields,
+    detection2d_deps
+);
+detection_messages!(
+    Detection3D,
+    Detection3DArray,
+    "Detection3D",
+    "Detection3DArray",
+    read_detection3d,
+    write_detection3d,
+    MIN_DETECTION3D,
+    detection3d_fields,
+    detection3d_deps
+);

@@ -15,7 +15,41 @@ use crate::dds::Cdr;
 use crate::inputs::Role;
 use crate::outputs::detections_of;
 
+/// The encodings the node reads for colour and for depth.
+const COLOR_ENCODINGS: &[&str] = &["rgb8", "bgr8", "rgba8", "bgra8", "mono8", "8UC1"];
+const DEPTH_ENCODINGS: &[&str] = &["16UC1", "mono16", "32FC1"];
+
 impl State<'_> {
+    /// An image's encoding is one of `encodings` and its size the camera_info's (once known);
+    /// else the malformed kind and why.
+    fn check_image(
+        &self,
+        m: &Image<'_>,
+        encodings: &[&str],
+        what: &str,
+    ) -> Result<(), (&'static str, String)> {
+        if !encodings.contains(&m.encoding.as_str()) {
+            return Err((
+                "encoding",
+                format!(
+                    "`{}` is not a {what} encoding the node reads ({})",
+                    m.encoding,
+                    encodings.join(", ")
+                ),
+            ));
+        }
+        match &self.camera {
+            Some(c) if (m.width, m.height) != (c.width, c.height) => Err((
+                "size",
+                format!(
+                    "{what} is {}x{} but the colour camera_info says {}x{} (depth must be aligned to colour)",
+                    m.width, m.height, c.width, c.height
+                ),
+            )),
+            _ => Ok(()),
+        }
+    }
+
     pub(super) fn on_message(&mut self, role: Role, topic: &str, bytes: Cdr, now: Instant) {
         match role {
             Role::Color | Role::ColorCompressed => self.on_color(role, topic, bytes, now),
@@ -43,30 +77,8 @@ impl State<'_> {
         } else {
             match Image::decode(CDR, &bytes.0) {
                 Ok(m) => {
-                    if !matches!(
-                        m.encoding.as_str(),
-                        "rgb8" | "bgr8" | "rgba8" | "bgra8" | "mono8" | "8UC1"
-                    ) {
-                        return self.bad(
-                            topic,
-                            "encoding",
-                            format!(
-                                "`{}` is not a colour encoding (rgb8, bgr8, rgba8, bgra8, mono8)",
-                                m.encoding
-                            ),
-                        );
-                    }
-                    if let Some(c) = &self.camera {
-                        if (m.width, m.height) != (c.width, c.height) {
-                            return self.bad(
-                                topic,
-                                "size",
-                                format!(
-                                    "image is {}x{} but camera_info says {}x{}",
-                                    m.width, m.height, c.width, c.height
-                                ),
-                            );
-                        }
+                    if let Err((kind, why)) = self.check_image(&m, COLOR_ENCODINGS, "image") {
+                        return self.bad(topic, kind, why);
                     }
                     Ok(m.header)
                 }
@@ -124,27 +136,8 @@ impl State<'_> {
             Ok(m) => m,
             Err(e) => return self.bad(topic, "decode", format!("cannot decode: {e}")),
         };
-        if !matches!(m.encoding.as_str(), "16UC1" | "mono16" | "32FC1") {
-            return self.bad(
-                topic,
-                "encoding",
-                format!(
-                    "`{}` is not a depth encoding (16UC1, mono16, 32FC1)",
-                    m.encoding
-                ),
-            );
-        }
-        if let Some(c) = &self.camera {
-            if (m.width, m.height) != (c.width, c.height) {
-                return self.bad(
-                    topic,
-                    "size",
-                    format!(
-                        "depth is {}x{} but the colour camera_info says {}x{} (the node needs depth aligned to colour)",
-                        m.width, m.height, c.width, c.height
-                    ),
-                );
-            }
+        if let Err((kind, why)) = self.check_image(&m, DEPTH_ENCODINGS, "depth image") {
+            return self.bad(topic, kind, why);
         }
         let msg = ImageMsg {
             stamp_ns: m.header.stamp_ns,
