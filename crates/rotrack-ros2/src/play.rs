@@ -285,8 +285,9 @@ pub fn play(o: &PlayOptions, stop: &AtomicBool) -> Result<PlaySummary, Ros2Error
     if let Some(e) = failed {
         return Err(e);
     }
+    // Reliable readers get up to 5 s to acknowledge the last samples before the writers go.
     for w in writers.iter().flatten().chain(det_writer.iter()) {
-        let _ = w.wait_for_acknowledgments(Duration::from_secs(2));
+        let _ = w.wait_for_acknowledgments(Duration::from_secs(5));
     }
     summary.seconds = start.elapsed().as_secs_f64();
     Ok(summary)
