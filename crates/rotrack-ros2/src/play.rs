@@ -33,8 +33,9 @@ pub struct PlayOptions {
     pub detections: Option<PathBuf>,
     /// Where the detections go (default `/detections`).
     pub detections_topic: String,
-    /// Wait up to this long for every topic to have a subscriber before starting (then half a
-    /// second more, for subscribers discovered at the same time).
+    /// Wait up to this long for every topic to have a subscriber before starting (then two
+    /// seconds more, for the subscribers to learn of the writers and for others discovered at the
+    /// same time).
     pub wait_subscribers: Duration,
     /// Only these topics (all when empty).
     pub topics: Vec<String>,
@@ -197,10 +198,12 @@ pub fn play(o: &PlayOptions, stop: &AtomicBool) -> Result<PlaySummary, Ros2Error
             }
         }
         if matched.iter().all(|&n| n > 0) {
-            // Every topic has a subscriber; other participants discovered at the same moment
-            // match within a few hundred milliseconds: let them, so they miss nothing either.
+            // Every topic has a subscriber. Discovery is not symmetric in time: a reader may
+            // learn of this writer a moment after this writer learnt of it (samples sent before
+            // then are lost to a volatile reader), and other participants discovered at the same
+            // moment match shortly after: give both two seconds.
             let settle = Instant::now();
-            while settle.elapsed() < Duration::from_millis(500) {
+            while settle.elapsed() < Duration::from_secs(2) {
                 for w in &all {
                     while w.try_recv_status().is_some() {}
                 }
