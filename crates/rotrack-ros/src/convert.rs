@@ -202,8 +202,14 @@ fn imu_message(s: &rotrack_core::ImuSample) -> Imu {
 }
 
 fn camera_info(t: f64, k: &Intrinsics, w: u32, h: u32) -> CameraInfo {
+    pinhole_camera_info(header(t, COLOR_FRAME), k, w, h)
+}
+
+/// The `camera_info` of an undistorted pinhole camera: `K` and `P` from the intrinsics, `R`
+/// identity, `plumb_bob` with zero coefficients.
+pub fn pinhole_camera_info(header: Header, k: &Intrinsics, w: u32, h: u32) -> CameraInfo {
     CameraInfo {
-        header: header(t, COLOR_FRAME),
+        header,
         height: h,
         width: w,
         distortion_model: "plumb_bob".into(),

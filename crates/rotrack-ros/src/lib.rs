@@ -28,8 +28,8 @@ mod fuzz_loop;
 pub use bag::{BagContainer, BagWriter};
 pub use container::{Container, RawMessage, Serialization, TopicInfo};
 pub use convert::{
-    rotation_to_quaternion, topic, write_recording, RecordingFormat, WriteOptions, WriteSummary,
-    COLOR_FRAME, IMU_FRAME, STAMP_BASE_NS,
+    pinhole_camera_info, rotation_to_quaternion, topic, write_recording, RecordingFormat,
+    WriteOptions, WriteSummary, COLOR_FRAME, IMU_FRAME, STAMP_BASE_NS,
 };
 pub use decode::{decode_color, decode_depth};
 pub use files::{companion_dir, open_container, open_recording, recording_file};

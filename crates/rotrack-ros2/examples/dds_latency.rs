@@ -246,19 +246,8 @@ fn main() -> Result<()> {
             }],
         };
         let _ = tf_w.write(Cdr(tf.encode(CDR)), None);
-        let info = CameraInfo {
-            header: header(0.0, "camera_color_optical_frame"),
-            height: h,
-            width: w,
-            distortion_model: "plumb_bob".into(),
-            d: vec![0.0; 5],
-            k: [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0],
-            r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-            p: [
-                k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
-            ],
-            ..Default::default()
-        };
+        let info =
+            rotrack_ros::pinhole_camera_info(header(0.0, "camera_color_optical_frame"), &k, w, h);
         let start = Instant::now() + Duration::from_millis(200);
         let mut next_imu = 0;
         let t_first = frames[0].t;

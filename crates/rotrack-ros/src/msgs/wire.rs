@@ -378,20 +378,8 @@ impl Writer {
         let sec = stamp_ns.div_euclid(NS_PER_S);
         let nsec = stamp_ns.rem_euclid(NS_PER_S) as u32;
         if self.cdr {
-            match i32::try_from(sec) {
-                Ok(s) => {
-                    self.i32(s);
-                    self.u32(nsec);
-                }
-                Err(_) if sec < 0 => {
-                    self.i32(i32::MIN);
-                    self.u32(0);
-                }
-                Err(_) => {
-                    self.i32(i32::MAX);
-                    self.u32(999_999_999);
-                }
-            }
+            // ROS 2 `Time` is laid out and saturates as `Duration` does.
+            self.duration(stamp_ns);
         } else {
             match u32::try_from(sec) {
                 Ok(s) => {
