@@ -133,6 +133,7 @@ fn a_recording_without_detections_is_pointed_at_the_detector_configs() {
                 err.contains("yolox_nano") || err.contains("mobilesam"),
                 "{config:?}: {err}"
             );
+            rotrack_testkit::skip_or_fail(&format!("building {config:?} needs its model: {err}"));
         }
         n += 1;
     }

@@ -224,6 +224,7 @@ fn bad_flags_and_domains_are_errors_naming_them() {
             &d,
             "--rate must be 0 or positive",
         ),
+        (&["--config", config, "--stats", config], &d, "(an input)"),
     ];
     for (args, dom, want) in cases {
         let (ok, err) = run(args, dom);

@@ -146,6 +146,13 @@ fn node(a: NodeArgs, stop: &'static std::sync::atomic::AtomicBool) -> anyhow::Re
     };
     let cfg = PipelineConfig::from_file(config)
         .with_context(|| format!("reading {}", config.display()))?;
+    // The counts file may not be the config or a file of its base chain.
+    if let Some(p) = &a.stats {
+        crate::guard::check(
+            &crate::guard::config_inputs(config),
+            &[rotrack::core::fs::RolePath::new("--stats", p)],
+        )?;
+    }
     if let Some(r) = a.frame_rate {
         if !(r.is_finite() && r > 0.0 && r <= 1000.0) {
             anyhow::bail!("--frame-rate must be in (0, 1000], got {r}");
