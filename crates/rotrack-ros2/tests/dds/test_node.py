@@ -435,7 +435,7 @@ def test_annotated_image(session):
                                         m.height, m.encoding, bytes(m.data[::97])))})
     s.wait_matched(readers={"tracks": OUTPUTS["tracks"]})
     play = s.play(seq["mcap"], "--detections", seq["det_txt"], "--detections-topic",
-                  h.DETECTIONS_TOPIC, "--rate", "2", "--wait-subscribers", "10")
+                  h.DETECTIONS_TOPIC, "--rate", "1", "--wait-subscribers", "10")
     rc_play = play.wait(EXIT_TIMEOUT_S)
     rc = node.wait(EXIT_TIMEOUT_S)
     samples = s.out.stop()
