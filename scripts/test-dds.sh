@@ -10,7 +10,8 @@
 # - ROTRACK_CLI: the `rotrack` binary under test (default: target/debug/rotrack, built here).
 # - PYTHON: the interpreter (default python3; CPython >= 3.9).
 # - ROTRACK_DDS_VENV: the virtual environment (default target/dds-venv, recreated each run).
-# - CYCLONEDDS_URI: default loopback only (with every interface Cyclone gets each sample twice).
+# - CYCLONEDDS_URI: default loopback only (with every interface Cyclone gets each sample twice),
+#   with a larger socket receive buffer.
 # Extra arguments go to pytest (e.g. `-k recording`, `-x`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -34,7 +35,11 @@ case "$ROTRACK_CLI" in
   /*) ;;
   */*) ROTRACK_CLI="$root/$ROTRACK_CLI" ;; # relative to the checkout: pytest runs in the tests' folder
 esac
-export CYCLONEDDS_URI="${CYCLONEDDS_URI:-<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces><AllowMulticast>true</AllowMulticast></General></Domain></CycloneDDS>}"
+# Images are ~1 MB samples of ~800 UDP fragments: Cyclone asks for an 8 MB socket receive buffer
+# (what ROS 2's DDS tuning advice gives for large messages; the kernel caps it at
+# net.core.rmem_max and `min="default"` keeps a smaller cap from being an error), so that a burst
+# is not dropped by the kernel while the reader is busy.
+export CYCLONEDDS_URI="${CYCLONEDDS_URI:-<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces><AllowMulticast>true</AllowMulticast></General><Internal><SocketReceiveBufferSize min=\"default\" max=\"8MB\"/></Internal></Domain></CycloneDDS>}"
 
 cd crates/rotrack-ros2/tests/dds
 ROTRACK_CLI="$ROTRACK_CLI" timeout 600 "$vpy" -m pytest -q -rs -p no:cacheprovider "$@" .

@@ -30,7 +30,20 @@ echo "ROTRACK_MODEL_CACHE=${ROTRACK_MODEL_CACHE:-<unset>}"
 echo "ORT_DYLIB_PATH=${ORT_DYLIB_PATH:-<unset>}"
 
 cargo fmt --all -- --check
-cargo test --workspace --no-fail-fast "$@"
+# The whole log is kept; when a test fails, the output of the failed tests is printed again at
+# the end, where a reader of the log's tail (a CI summary) sees it.
+mkdir -p target
+log="$root/target/test-log.txt"
+set +e
+cargo test --workspace --no-fail-fast "$@" 2>&1 | tee "$log"
+rc=${PIPESTATUS[0]}
+set -e
+if [ "$rc" -ne 0 ]; then
+  echo "=== cargo test failed (exit $rc); the failed tests' output, from $log: ==="
+  awk '/^failures:$/ {p = 1} p {print} /^test result:/ {p = 0}' "$log" | tail -n 300
+  grep -E '^error(\[|:)' "$log" | tail -n 40 || true
+  exit "$rc"
+fi
 # The Python package (crates/rotrack-py): its wheel and pytest suite, against the CLI just built.
 ROTRACK_CLI="$root/target/debug/rotrack" scripts/test-python.sh
 ROTRACK_CLI="$root/target/debug/rotrack" scripts/test-dds.sh

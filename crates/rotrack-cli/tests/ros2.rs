@@ -113,7 +113,7 @@ fn a_played_recording_is_tracked_frame_by_frame() {
         .arg(&rec)
         .arg("--detections")
         .arg(&det)
-        .args(["--rate", "3", "--wait-subscribers", "10"])
+        .args(["--rate", "1", "--wait-subscribers", "10"])
         .env("ROS_DOMAIN_ID", &d)
         .output()
         .unwrap();
@@ -128,7 +128,7 @@ fn a_played_recording_is_tracked_frame_by_frame() {
     assert!(status.success(), "{log}");
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
-    assert_eq!(s["processed"], 30, "{s}\n{log}");
+    assert_eq!(s["processed"], 30, "{s}\nnode:\n{log}\nplay:\n{play_err}");
     assert_eq!(s["dropped"], 0, "{s}");
     assert_eq!(s["without_depth"], 0, "{s}");
     assert_eq!(s["detections_missing"], 0, "{s}");

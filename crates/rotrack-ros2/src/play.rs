@@ -17,7 +17,7 @@ use rotrack_ros::msgs::{
     ObjectHypothesisWithPose, RosMessage, TfMessage,
 };
 use rotrack_ros::{Serialization, SourceOptions, TopicInfo};
-use rustdds::{DataWriterStatus, StatusEvented};
+use rustdds::{DataWriterStatus, StatusEvented, TopicDescription};
 
 use crate::dds::{domain_from_env, publisher_qos, Cdr, Domain, Writer};
 use crate::error::Ros2Error;
@@ -52,6 +52,12 @@ pub struct PlaySummary {
     pub topics: Vec<String>,
     /// Topics skipped (type not re-encodable from ROS 1, or not serialised as ROS).
     pub skipped: Vec<String>,
+    /// Topics that had no subscriber when publishing began: none subscribes to them, or
+    /// `wait_subscribers` ran out (a volatile subscriber that matches later misses what was sent
+    /// before).
+    pub unmatched: Vec<String>,
+    /// Topics whose reliable subscribers had not acknowledged every sample when play ended.
+    pub unacknowledged: Vec<String>,
     /// Wall time of the replay.
     pub seconds: f64,
 }
@@ -185,11 +191,14 @@ pub fn play(o: &PlayOptions, stop: &AtomicBool) -> Result<PlaySummary, Ros2Error
             "no topic to play (none of a ROS type that can be published)",
         ));
     }
-    // Wait for subscribers: until every writer has one, or the limit.
+    // Wait for subscribers: until every writer has one, or the limit (a topic nobody reads, such
+    // as a camera_info the node ignores, makes that the whole limit; such topics are reported).
+    // No shorter rule is safe: participants are discovered at different moments, so the matches
+    // that came so far say nothing of a subscriber still to come.
     let wait_start = Instant::now();
     let all: Vec<&Writer> = writers.iter().flatten().chain(det_writer.iter()).collect();
     let mut matched = vec![0i32; all.len()];
-    while wait_start.elapsed() < o.wait_subscribers && !stop.load(Ordering::SeqCst) {
+    let poll = |matched: &mut [i32]| {
         for (w, n) in all.iter().zip(matched.iter_mut()) {
             while let Some(s) = w.try_recv_status() {
                 if let DataWriterStatus::PublicationMatched { current, .. } = s {
@@ -197,22 +206,29 @@ pub fn play(o: &PlayOptions, stop: &AtomicBool) -> Result<PlaySummary, Ros2Error
                 }
             }
         }
+    };
+    while wait_start.elapsed() < o.wait_subscribers && !stop.load(Ordering::SeqCst) {
+        poll(&mut matched);
         if matched.iter().all(|&n| n > 0) {
-            // Every topic has a subscriber. Discovery is not symmetric in time: a reader may
-            // learn of this writer a moment after this writer learnt of it (samples sent before
-            // then are lost to a volatile reader), and other participants discovered at the same
-            // moment match shortly after: give both two seconds.
+            // Discovery is not symmetric in time: a reader may learn of this writer a moment
+            // after this writer learnt of it (samples sent before then are lost to a volatile
+            // reader), and other participants discovered at the same moment match shortly
+            // after: give both two seconds.
             let settle = Instant::now();
             while settle.elapsed() < Duration::from_secs(2) {
-                for w in &all {
-                    while w.try_recv_status().is_some() {}
-                }
+                poll(&mut matched);
                 std::thread::sleep(Duration::from_millis(50));
             }
             break;
         }
         std::thread::sleep(Duration::from_millis(50));
     }
+    summary.unmatched = all
+        .iter()
+        .zip(&matched)
+        .filter(|(_, &n)| n == 0)
+        .map(|(w, _)| w.topic().name())
+        .collect();
     drop(all);
     let start = Instant::now();
     let mut first_log: Option<u64> = None;
@@ -290,7 +306,9 @@ pub fn play(o: &PlayOptions, stop: &AtomicBool) -> Result<PlaySummary, Ros2Error
     }
     // Reliable readers get up to 5 s to acknowledge the last samples before the writers go.
     for w in writers.iter().flatten().chain(det_writer.iter()) {
-        let _ = w.wait_for_acknowledgments(Duration::from_secs(5));
+        if !matches!(w.wait_for_acknowledgments(Duration::from_secs(5)), Ok(true)) {
+            summary.unacknowledged.push(w.topic().name());
+        }
     }
     summary.seconds = start.elapsed().as_secs_f64();
     Ok(summary)

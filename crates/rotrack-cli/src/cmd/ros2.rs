@@ -114,7 +114,8 @@ struct PlayArgs {
     /// Where the detections go.
     #[arg(long, value_name = "TOPIC", default_value = "/detections")]
     detections_topic: String,
-    /// Wait up to this many seconds for every topic to have a subscriber before starting.
+    /// Wait up to this many seconds for every topic to have a subscriber before starting (topics
+    /// still without one are named).
     #[arg(long, value_name = "SECS", default_value_t = 2.0)]
     wait_subscribers: f64,
     /// Only these topics (repeatable; all when absent).
@@ -241,6 +242,19 @@ fn play(p: PlayArgs, stop: &'static std::sync::atomic::AtomicBool) -> anyhow::Re
             format!("; skipped {}", s.skipped.join(", "))
         }
     );
+    if !s.unmatched.is_empty() {
+        tracing::warn!(
+            "no subscriber on {} when publishing began (waited up to --wait-subscribers {} s; one that matched later missed the first messages)",
+            s.unmatched.join(", "),
+            p.wait_subscribers
+        );
+    }
+    if !s.unacknowledged.is_empty() {
+        tracing::warn!(
+            "reliable subscribers had not acknowledged every message within 5 s on {}",
+            s.unacknowledged.join(", ")
+        );
+    }
     if stop.load(std::sync::atomic::Ordering::SeqCst) {
         return Err(crate::interrupt::Interrupted("play stopped".into()).into());
     }

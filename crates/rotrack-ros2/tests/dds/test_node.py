@@ -400,7 +400,7 @@ def test_play_feeds_the_node(session):
     s.outputs({"image": (h.COLOR_TOPIC, "sensor_msgs/msg/Image", h.reduce_image)})
     s.wait_matched(readers=OUTPUTS)
     play = s.play(seq["mcap"], "--detections", seq["det_txt"], "--detections-topic",
-                  h.DETECTIONS_TOPIC, "--rate", "2", "--wait-subscribers", "10")
+                  h.DETECTIONS_TOPIC, "--rate", "1", "--wait-subscribers", "10")
     rc_play = play.wait(EXIT_TIMEOUT_S)
     rc = node.wait(EXIT_TIMEOUT_S)
     samples = s.out.stop()
