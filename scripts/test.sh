@@ -8,6 +8,8 @@
 # - ROTRACK_MODEL_CACHE: where models are looked up first (default: $ROTRACK_SHARED/models when present).
 # - ROTRACK_REQUIRE_PYTHON=1: the Python package tests must run (CI); otherwise a missing Python
 #   or PyPI prints `SKIP: ...` (scripts/test-python.sh).
+# - ROTRACK_PYAV_PYTHON: a Python with PyAV for the video tests (scripts/video-venv.sh when not
+#   set; under ROTRACK_REQUIRE_PYTHON=1 a failed install fails the run).
 # - ORT_DYLIB_PATH: the ONNX Runtime library; installed from the PyPI wheel by scripts/install-ort.sh
 #   when not set (tests that need it print `SKIP: ...` when it cannot be installed).
 set -euo pipefail
@@ -25,9 +27,19 @@ if [ -z "${ORT_DYLIB_PATH:-}" ] && [ -x scripts/install-ort.sh ]; then
     echo "warning: could not install ONNX Runtime; ort tests will SKIP" >&2
   fi
 fi
+# The independent H.264 codec (PyAV) of the video tests; they SKIP without it (fail in CI).
+if [ -z "${ROTRACK_PYAV_PYTHON:-}" ]; then
+  vpy=$(scripts/video-venv.sh | tail -n 1)
+  if [ -x "$vpy" ]; then
+    export ROTRACK_PYAV_PYTHON="$vpy"
+  else
+    echo "$vpy"
+  fi
+fi
 echo "ROTRACK_SHARED=$ROTRACK_SHARED"
 echo "ROTRACK_MODEL_CACHE=${ROTRACK_MODEL_CACHE:-<unset>}"
 echo "ORT_DYLIB_PATH=${ORT_DYLIB_PATH:-<unset>}"
+echo "ROTRACK_PYAV_PYTHON=${ROTRACK_PYAV_PYTHON:-<unset>}"
 
 cargo fmt --all -- --check
 # The whole log is kept; when a test fails, the output of the failed tests is printed again at

@@ -40,6 +40,12 @@ pub const FORMATS: &[Format] = &[
         },
     },
     Format {
+        name: "video",
+        marker: "",
+        probe: rotrack_video::is_video_file,
+        open: |p, _| Ok(Box::new(rotrack_video::VideoFile::open(p)?)),
+    },
+    Format {
         name: "RGB-D + IMU",
         marker: "camera.toml (RGB-D + IMU)",
         probe: rotrack_rgbd::is_rgbd_sequence,
@@ -56,6 +62,22 @@ pub const FORMATS: &[Format] = &[
         marker: "rgb.txt + depth.txt (TUM RGB-D)",
         probe: rotrack_datasets::is_tum_folder,
         open: |p, _| Ok(Box::new(rotrack_datasets::TumSequence::open(p)?)),
+    },
+    Format {
+        name: "image folder",
+        marker: "image files (.png, .jpg; --frame-rate)",
+        probe: rotrack_video::is_image_folder,
+        open: |p, o| {
+            let rate = o.frame_rate.unwrap_or_else(|| {
+                tracing::warn!(
+                    "{}: a folder of images has no times; assuming {} frames/s (--frame-rate or [source] frame_rate sets it)",
+                    p.display(),
+                    rotrack_video::DEFAULT_FRAME_RATE
+                );
+                rotrack_video::DEFAULT_FRAME_RATE
+            });
+            Ok(Box::new(rotrack_video::ImageFolder::open(p, rate)?))
+        },
     },
     Format {
         name: "MOTChallenge",

@@ -16,9 +16,12 @@ pub fn open_sequence(path: &Path) -> Result<Box<dyn FrameSource>> {
 /// Opens a sequence with the first format of [`FORMATS`] that recognises the path:
 /// - a `.mcap` or `.bag` file, or a ROS 2 bag folder: a [`rotrack_ros::RecordingSource`] with the
 ///   topic options `o` (the `[source]` table of a config);
+/// - an `.mp4` / `.m4v` / `.mov` file: an H.264 video ([`rotrack_video::VideoFile`]);
 /// - a folder with a `camera.toml`: an RGB-D + IMU sequence ([`rotrack_rgbd::RgbdSequence`]);
 /// - a EuRoC/ASL folder ([`rotrack_datasets::EurocSequence`]) or a TUM RGB-D folder
 ///   ([`rotrack_datasets::TumSequence`]);
+/// - a folder of images without a `seqinfo.ini`: [`rotrack_video::ImageFolder`] at
+///   `o.frame_rate` (30 when unset, with a warning);
 /// - a folder with a `seqinfo.ini`: a plain MOTChallenge sequence ([`rotrack_mot::MotSequence`]).
 ///
 /// Any other file is refused; any other folder is refused naming what each format needs.
@@ -30,7 +33,7 @@ pub fn open_sequence_with(path: &Path, o: &SourceOptions) -> Result<Box<dyn Fram
         return Err(Error::parse(
             path,
             0,
-            "not a sequence: expected a folder (MOTChallenge, RGB-D + IMU, EuRoC, TUM) or a .mcap / .bag recording",
+            "not a sequence: expected a folder (MOTChallenge, RGB-D + IMU, EuRoC, TUM, images), a .mcap / .bag recording or an .mp4 / .m4v / .mov video",
         ));
     }
     if path.is_dir() {
@@ -75,8 +78,8 @@ mod tests {
     fn the_folder_error_names_every_format_the_fallback_first() {
         assert_eq!(
             folder_markers(),
-            "seqinfo.ini (MOTChallenge), camera.toml (RGB-D + IMU), mav0/cam0/data.csv (EuRoC) or \
-             rgb.txt + depth.txt (TUM RGB-D)"
+            "seqinfo.ini (MOTChallenge), camera.toml (RGB-D + IMU), mav0/cam0/data.csv (EuRoC), \
+             rgb.txt + depth.txt (TUM RGB-D) or image files (.png, .jpg; --frame-rate)"
         );
     }
 

@@ -61,6 +61,9 @@ pub struct SourceOptions {
     pub depth_to_color_rotation: Option<[[f64; 3]; 3]>,
     /// ... and translation in metres.
     pub depth_to_color_translation: Option<[f64; 3]>,
+    /// Frames per second of a plain image folder, which has no times of its own (default 30;
+    /// `--frame-rate` on the command line). Other sources keep their own times.
+    pub frame_rate: Option<f64>,
 }
 
 /// The `[source]` keys, for config checks.
@@ -79,6 +82,7 @@ pub const SOURCE_KEYS: &[&str] = &[
     "imu_rotation",
     "depth_to_color_rotation",
     "depth_to_color_translation",
+    "frame_rate",
 ];
 
 impl SourceOptions {
@@ -122,6 +126,11 @@ impl SourceOptions {
         if let Some(t) = self.depth_to_color_translation {
             if !t.iter().all(|v| v.is_finite() && v.abs() < 10.0) {
                 return Err("depth_to_color_translation: needs finite metres below 10".into());
+            }
+        }
+        if let Some(r) = self.frame_rate {
+            if !(r.is_finite() && r > 0.0 && r <= 1000.0) {
+                return Err(format!("frame_rate = {r}: needs 0 < frame_rate <= 1000"));
             }
         }
         Ok(())

@@ -38,6 +38,9 @@ pub struct DrawOptions {
     pub gif_scale: u32,
     /// The animation's frame rate (`None`: the sequence's).
     pub gif_fps: Option<f64>,
+    /// Where to write every drawn frame as an H.264 MP4 at full size and the sequence's frame
+    /// rate (`None`: no video).
+    pub mp4: Option<PathBuf>,
 }
 
 impl Default for DrawOptions {
@@ -49,6 +52,7 @@ impl Default for DrawOptions {
             gif: None,
             gif_scale: 2,
             gif_fps: None,
+            mp4: None,
         }
     }
 }
@@ -62,6 +66,8 @@ pub struct DrawSummary {
     pub png: usize,
     /// Frames in the animation.
     pub gif_frames: usize,
+    /// Frames in the MP4.
+    pub mp4_frames: usize,
     /// Wall time, seconds.
     pub seconds: f64,
 }
@@ -116,10 +122,11 @@ pub fn draw_sequence(
     };
     let painter = Painter::new(opts.style.clone());
     let mut gif: Option<GifWriter> = None;
+    let mut mp4: Option<rotrack_io::Mp4Writer> = None;
     let mut summary = DrawSummary::default();
     let needed: Vec<&FrameScene> = all
         .iter()
-        .filter(|s| opts.gif.is_some() || wanted(s.frame))
+        .filter(|s| opts.gif.is_some() || opts.mp4.is_some() || wanted(s.frame))
         .collect();
     for batch in needed.chunks(BATCH) {
         // Load the batch's images: in parallel from files, in order from a recording.
@@ -166,10 +173,26 @@ pub fn draw_sequence(
                     g.push(&img)?;
                 }
             }
+            if let Some(path) = &opts.mp4 {
+                if mp4.is_none() {
+                    mp4 = Some(rotrack_io::Mp4Writer::create(
+                        path,
+                        img.width,
+                        img.height,
+                        info.frame_rate,
+                    )?);
+                }
+                if let Some(v) = mp4.as_mut() {
+                    v.write(&img)?;
+                }
+            }
         }
     }
     if let Some(g) = gif {
         summary.gif_frames = g.finish()?;
+    }
+    if let Some(v) = mp4 {
+        summary.mp4_frames = v.finish()? as usize;
     }
     summary.seconds = start.elapsed().as_secs_f64();
     Ok(summary)

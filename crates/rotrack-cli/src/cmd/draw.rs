@@ -34,6 +34,10 @@ pub struct Args {
     /// Write no animation.
     #[arg(long)]
     pub no_gif: bool,
+    /// Also write every drawn frame as an H.264 MP4 at full size and the sequence's frame rate
+    /// (plays anywhere; much smaller than the GIF).
+    #[arg(long, value_name = "FILE.mp4")]
+    pub mp4: Option<PathBuf>,
     /// Shrink the animation's frames by this factor (1: full size).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=16))]
     pub gif_scale: u32,
@@ -110,6 +114,7 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
         .iter()
         .map(|g| RolePath::new("the animation", g))
         .collect();
+    outputs.extend(args.mp4.iter().map(|m| RolePath::new("the MP4", m)));
     if !args.no_png {
         let only = args.frames.clone();
         let frame_png = |name: &str| {
@@ -137,6 +142,7 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
         png,
         gif: gif.clone(),
         gif_scale: args.gif_scale,
+        mp4: args.mp4.clone(),
         ..DrawOptions::default()
     };
     let s =
@@ -160,6 +166,9 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
     )?;
     if let Some(g) = gif {
         outln!("animation: {} ({} frames)", g.display(), s.gif_frames)?;
+    }
+    if let Some(m) = &args.mp4 {
+        outln!("video: {} ({} frames)", m.display(), s.mp4_frames)?;
     }
     Ok(())
 }

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use rotrack::io::recording::{
     index_recording, ns_to_s, open_container, recording_file, topic_stats, RecordingIndex,
 };
-use rotrack::io::{open_sequence, FrameSource};
+use rotrack::io::{open_sequence_with, FrameSource};
 
 /// Arguments of `rotrack inspect`.
 #[derive(clap::Args)]
@@ -84,7 +84,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Ok(ix) => {
             report_index(&ix)?;
             let ready = ix.imu_extrinsics.is_some() && ix.intrinsics.is_some();
-            report_detections(&args.path, ready, ix.depth_size.is_some())?;
+            report_detections(
+                &rotrack::io::recording::companion_dir(&args.path),
+                ready,
+                ix.depth_size.is_some(),
+            )?;
         }
         Err(e) => outln!("  cannot be tracked as it is: {e}")?,
     }
@@ -93,8 +97,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 /// Whether `det/det.txt` is beside the sequence (the configs reading detections from a file need
 /// it), and which shipped configs fit.
-fn report_detections(path: &std::path::Path, imu: bool, depth: bool) -> anyhow::Result<()> {
-    let det = rotrack::io::recording::companion_dir(path).join("det/det.txt");
+fn report_detections(seq_dir: &std::path::Path, imu: bool, depth: bool) -> anyhow::Result<()> {
+    let det = seq_dir.join("det/det.txt");
     if det.is_file() {
         let rows = std::fs::read_to_string(&det)
             .map(|t| t.lines().filter(|l| !l.trim().is_empty()).count())
@@ -199,10 +203,16 @@ fn report_index(ix: &RecordingIndex) -> anyhow::Result<()> {
 }
 
 fn inspect_folder(args: &Args) -> anyhow::Result<()> {
-    let mut src: Box<dyn FrameSource> = open_sequence(&args.path)?;
+    let opts = args.topics.apply(Default::default());
+    let mut src: Box<dyn FrameSource> = open_sequence_with(&args.path, &opts)?;
     let info = src.info().clone();
     outln!(
-        "Folder:    {} ({} frames, {}x{}, {:.2} frames/s)",
+        "{}    {} ({} frames, {}x{}, {:.2} frames/s)",
+        if args.path.is_file() {
+            "Video: "
+        } else {
+            "Folder:"
+        },
         args.path.display(),
         info.seq_length,
         info.im_width,
@@ -222,7 +232,7 @@ fn inspect_folder(args: &Args) -> anyhow::Result<()> {
             },
         )?;
         report_detections(
-            &args.path,
+            src.dir(),
             f.imu_extrinsics.is_some() && f.intrinsics.is_some(),
             f.depth.is_some(),
         )?;

@@ -19,7 +19,8 @@ pub mod sim;
 
 use rotrack::io::recording::SourceOptions;
 
-/// Topic choices for recordings (MCAP, ROS 1 bag), over a config's `[source]` table.
+/// Source choices over a config's `[source]` table: topics of recordings (MCAP, ROS 1 bag) and
+/// the frame rate of a plain image folder.
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct TopicArgs {
     /// The colour image topic of a recording.
@@ -37,6 +38,21 @@ pub struct TopicArgs {
     /// The accelerometer topic, when separate.
     #[arg(long, value_name = "TOPIC")]
     pub accel_topic: Option<String>,
+    /// Frames per second of a plain folder of images, which has no times of its own [default:
+    /// the config's `[source] frame_rate`, else 30]. Videos and recordings keep their own times;
+    /// for `run` it is also the rate the tracker assumes on any sequence (the reference outputs
+    /// use 30).
+    #[arg(long, value_name = "FPS", value_parser = parse_frame_rate)]
+    pub frame_rate: Option<f64>,
+}
+
+fn parse_frame_rate(s: &str) -> Result<f64, String> {
+    let r: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if r.is_finite() && r > 0.0 && r <= 1000.0 {
+        Ok(r)
+    } else {
+        Err(format!("{s}: needs 0 < frames per second <= 1000"))
+    }
 }
 
 impl TopicArgs {
@@ -52,6 +68,9 @@ impl TopicArgs {
         set(&mut o.imu, &self.imu_topic);
         set(&mut o.gyro, &self.gyro_topic);
         set(&mut o.accel, &self.accel_topic);
+        if self.frame_rate.is_some() {
+            o.frame_rate = self.frame_rate;
+        }
         o
     }
 }

@@ -14,17 +14,15 @@ pub struct Args {
     /// Tracker config (TOML).
     #[arg(long)]
     pub config: PathBuf,
-    /// Sequence: a folder (MOTChallenge, RGB-D + IMU, EuRoC, TUM RGB-D) or a recording
-    /// (`.mcap`, ROS 2 bag folder, ROS 1 `.bag`).
+    /// Sequence: a folder (MOTChallenge, RGB-D + IMU, EuRoC, TUM RGB-D, or plain images with
+    /// `--frame-rate`), a recording (`.mcap`, ROS 2 bag folder, ROS 1 `.bag`) or an H.264 video
+    /// (`.mp4`, `.m4v`, `.mov`).
     #[arg(long)]
     pub sequence: PathBuf,
     /// Results file to write (MOTChallenge format); missing folders are created. It, the points,
     /// masks and viz files may not be any input (the config, its base chain, a sequence file).
     #[arg(long)]
     pub out: PathBuf,
-    /// Override the sequence's frame rate (the reference outputs use 30).
-    #[arg(long)]
-    pub frame_rate: Option<f64>,
     /// Where to write the 3D target points (CSV) when the config locates targets
     /// (default: beside the results, `<out stem>.points.csv`).
     #[arg(long)]
@@ -104,7 +102,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &cfg,
         &args.sequence,
         &RunOptions {
-            frame_rate: args.frame_rate,
+            frame_rate: args.topics.frame_rate,
             keep_warps: args.viz.is_some(),
             live_segmentation: args.live_segmentation,
         },
