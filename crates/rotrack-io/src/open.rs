@@ -16,7 +16,7 @@ pub fn open_sequence(path: &Path) -> Result<Box<dyn FrameSource>> {
 /// Opens a sequence with the first format of [`FORMATS`] that recognises the path:
 /// - a `.mcap` or `.bag` file, or a ROS 2 bag folder: a [`rotrack_ros::RecordingSource`] with the
 ///   topic options `o` (the `[source]` table of a config);
-/// - an `.mp4` / `.m4v` / `.mov` file: an H.264 video ([`rotrack_video::VideoFile`]);
+/// - an `.mp4` / `.m4v` / `.mov` / `.mkv` file: an H.264 video ([`rotrack_video::VideoFile`]);
 /// - a folder with a `camera.toml`: an RGB-D + IMU sequence ([`rotrack_rgbd::RgbdSequence`]);
 /// - a EuRoC/ASL folder ([`rotrack_datasets::EurocSequence`]) or a TUM RGB-D folder
 ///   ([`rotrack_datasets::TumSequence`]);
@@ -33,7 +33,7 @@ pub fn open_sequence_with(path: &Path, o: &SourceOptions) -> Result<Box<dyn Fram
         return Err(Error::parse(
             path,
             0,
-            "not a sequence: expected a folder (MOTChallenge, RGB-D + IMU, EuRoC, TUM, images), a .mcap / .bag recording or an .mp4 / .m4v / .mov video",
+            "not a sequence: expected a folder (MOTChallenge, RGB-D + IMU, EuRoC, TUM, images), a .mcap / .bag recording or an .mp4 / .m4v / .mov / .mkv video",
         ));
     }
     if path.is_dir() {

@@ -385,7 +385,7 @@ fn read_track(trak: &[u8], file_len: u64, max_samples: u32) -> Result<Option<Vid
 }
 
 /// The `avcC` box (ISO/IEC 14496-15 AVCDecoderConfigurationRecord).
-fn read_avcc(b: &[u8]) -> Result<Codec, String> {
+pub(crate) fn read_avcc(b: &[u8]) -> Result<Codec, String> {
     let cut = || "the `avcC` box is cut off".to_string();
     if b.len() < 6 {
         return Err(cut());

@@ -1,5 +1,6 @@
-//! An H.264 video in an MP4 (ISO base media) file as a frame source: [`crate::demux`] reads the
-//! container, Cisco's OpenH264 (the `openh264` crate, built from source) decodes the frames.
+//! An H.264 video in an MP4 (ISO base media) or Matroska file as a frame source: [`crate::demux`]
+//! or [`crate::mkv`] indexes the container, Cisco's OpenH264 (the `openh264` crate, built from
+//! source) decodes the frames.
 
 use std::collections::VecDeque;
 use std::fs::File;
@@ -13,12 +14,14 @@ use rotrack_core::{ColorImage, Error, Frame, ImuSample, Result};
 use rotrack_source::{FrameSource, SeqInfo, MAX_IMAGE_SIDE, MAX_SEQ_LENGTH};
 
 use crate::avc::sample_to_annex_b;
-use crate::demux::{read_movie, Codec};
+use crate::demux::{read_movie, Codec, VideoTrack};
+use crate::mkv::{read_mkv, MkvTrack};
 
 /// File extensions read as MP4 video (case-insensitive).
-pub const VIDEO_EXTENSIONS: &[&str] = &["mp4", "m4v", "mov"];
+pub const VIDEO_EXTENSIONS: &[&str] = &["mp4", "m4v", "mov", "mkv"];
 
-/// Whether `path` names a video file this crate reads (by extension: `.mp4`, `.m4v`, `.mov`).
+/// Whether `path` names a video file this crate reads (by extension: `.mp4`, `.m4v`, `.mov`,
+/// `.mkv`).
 pub fn is_video_file(path: &Path) -> bool {
     path.is_file()
         && path
@@ -70,48 +73,30 @@ fn bad(path: &Path, message: impl Into<String>) -> Error {
 }
 
 impl VideoFile {
-    /// Opens a video: its first H.264 track, with the presentation time of every sample from
-    /// the container's tables. A file that is not MP4, a track of another codec (H.265 is named:
-    /// convert it with `ffmpeg -i in.mp4 -c:v libx264 out.mp4`), a fragmented file or
-    /// inconsistent tables are errors naming the file.
+    /// Opens a video (MP4 family by default, Matroska for `.mkv`): its first H.264 track, with
+    /// the presentation time of every frame from the container. A file that is not of its
+    /// container, a track of another codec (H.265 is named, with the `ffmpeg` line that
+    /// converts it), a fragmented MP4 or inconsistent tables are errors naming the file.
     pub fn open(path: &Path) -> Result<Self> {
         let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
         let size = file.metadata().map_err(|e| Error::io(path, e))?.len();
-        let movie = read_movie(&mut file, size, MAX_SEQ_LENGTH).map_err(|m| bad(path, m))?;
-        if movie.fragmented {
-            return Err(bad(
-                path,
-                "a fragmented MP4 (moof boxes) is not read; remux it with `ffmpeg -i in.mp4 -c copy -movflags +faststart out.mp4`",
-            ));
-        }
-        let n_tracks = movie.tracks.len();
-        let others: Vec<String> = movie
-            .tracks
-            .iter()
-            .filter_map(|t| match t.codec {
-                Codec::Other(k) => Some(String::from_utf8_lossy(&k).into_owned()),
-                Codec::Avc { .. } => None,
-            })
-            .collect();
-        let Some(track) = movie
-            .tracks
-            .into_iter()
-            .find(|t| matches!(t.codec, Codec::Avc { .. }))
-        else {
-            let hevc = others.iter().any(|k| k == "hvc1" || k == "hev1");
-            return Err(bad(
-                path,
-                if hevc {
-                    "the video is H.265 (HEVC), which is not decoded here, only H.264: convert it with `ffmpeg -i in.mp4 -c:v libx264 out.mp4`".to_string()
-                } else if n_tracks == 0 {
-                    "no video track".to_string()
-                } else {
-                    format!(
-                        "no H.264 video track (the video is `{}`)",
-                        others.join("`, `")
-                    )
-                },
-            ));
+        let is_mkv = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("mkv"));
+        let track = if is_mkv {
+            match read_mkv(&mut file, size, MAX_SEQ_LENGTH).map_err(|m| bad(path, m))? {
+                MkvTrack::Video(t) => t,
+                MkvTrack::Other(codec) => {
+                    return Err(bad(
+                        path,
+                        format!(
+                            "the video is `{codec}`, which is not decoded here, only H.264 (V_MPEG4/ISO/AVC): convert it with `ffmpeg -i in.mkv -c:v libx264 out.mp4`"
+                        ),
+                    ))
+                }
+            }
+        } else {
+            mp4_track(path, &mut file, size)?
         };
         let Codec::Avc {
             length_size,
@@ -256,6 +241,43 @@ impl VideoFile {
         }
         Ok(())
     }
+}
+
+/// The first H.264 track of an MP4 file.
+fn mp4_track(path: &Path, file: &mut File, size: u64) -> Result<VideoTrack> {
+    let movie = read_movie(file, size, MAX_SEQ_LENGTH).map_err(|m| bad(path, m))?;
+    if movie.fragmented {
+        return Err(bad(
+            path,
+            "a fragmented MP4 (moof boxes) is not read; remux it with `ffmpeg -i in.mp4 -c copy -movflags +faststart out.mp4`",
+        ));
+    }
+    let n_tracks = movie.tracks.len();
+    let others: Vec<String> = movie
+        .tracks
+        .iter()
+        .filter_map(|t| match t.codec {
+            Codec::Other(k) => Some(String::from_utf8_lossy(&k).into_owned()),
+            Codec::Avc { .. } => None,
+        })
+        .collect();
+    movie
+        .tracks
+        .into_iter()
+        .find(|t| matches!(t.codec, Codec::Avc { .. }))
+        .ok_or_else(|| {
+            let hevc = others.iter().any(|k| k == "hvc1" || k == "hev1");
+            bad(
+                path,
+                if hevc {
+                    "the video is H.265 (HEVC), which is not decoded here, only H.264: convert it with `ffmpeg -i in.mp4 -c:v libx264 out.mp4`".to_string()
+                } else if n_tracks == 0 {
+                    "no video track".to_string()
+                } else {
+                    format!("no H.264 video track (the video is `{}`)", others.join("`, `"))
+                },
+            )
+        })
 }
 
 /// The decoded picture as RGB, which must have the container's size.

@@ -1,5 +1,6 @@
-//! Against an independent codec: a video that FFmpeg's libx264 encoded (through PyAV; High
-//! profile with B-frames, so reordered frames and composition offsets) decodes here to the frames
+//! Against an independent codec: a video that FFmpeg's libx264 encoded into MP4 and into
+//! Matroska (through PyAV; High profile with B-frames, so reordered frames and composition
+//! offsets) decodes here to the frames
 //! FFmpeg's own decoder gives, within the colour conversion's rounding, and to the source frames
 //! within the codec's loss. Needs `ROTRACK_PYAV_PYTHON` (scripts/video-venv.sh; scripts/test.sh
 //! sets it): without it the test prints `SKIP`, and fails under `ROTRACK_REQUIRE_PYTHON=1` (CI).
@@ -64,9 +65,56 @@ fn psnr(a: &[u8], b: &[u8]) -> f64 {
 }
 
 #[test]
-fn a_libx264_video_decodes_to_ffmpegs_frames() {
+fn a_libx264_mp4_decodes_to_ffmpegs_frames() {
     let Some(py) = pyav() else { return };
-    let dir = unique_scratch("video-pyav");
+    check_container(&py, "mp4");
+}
+
+#[test]
+fn a_libx264_mkv_decodes_to_ffmpegs_frames() {
+    let Some(py) = pyav() else { return };
+    let mkv = check_container(&py, "mkv");
+    // Thousands of mutated Matroska files: frames or errors naming the file, never a panic.
+    let base = std::fs::read(&mkv).unwrap();
+    let path = mkv.with_file_name("m.mkv");
+    let mut rng = rotrack_testkit::Lcg(0x6d6b_7601);
+    let (mut opened, mut errors) = (0, 0);
+    for _ in 0..1500 {
+        let mut bytes = base.clone();
+        // Most of the file is frame data: mutate the first 2 KB (headers, track, first
+        // cluster) as often as the rest.
+        if rng.below(2) == 0 {
+            let mut head = bytes[..2048].to_vec();
+            rotrack_testkit::mutate_bytes(&mut head, &base[..2048], &mut rng);
+            bytes.splice(..2048, head);
+        } else {
+            rotrack_testkit::mutate_bytes(&mut bytes, &base, &mut rng);
+        }
+        std::fs::write(&path, &bytes).unwrap();
+        match VideoFile::open(&path) {
+            Ok(mut v) => {
+                opened += 1;
+                for _ in 0..3 {
+                    match v.next_frame(true) {
+                        Some(Ok(_)) => {}
+                        Some(Err(_)) => errors += 1,
+                        None => break,
+                    }
+                }
+            }
+            Err(e) => {
+                assert!(e.to_string().contains("m.mkv"), "{e}");
+                errors += 1;
+            }
+        }
+    }
+    eprintln!("1500 mutated Matroska files: {opened} opened, {errors} errors");
+    assert!(errors > 100);
+}
+
+/// Encodes the test frames into `clip.<ext>` with libx264 and checks the decode; returns the file.
+fn check_container(py: &Path, ext: &str) -> PathBuf {
+    let dir = unique_scratch(&format!("video-pyav-{ext}"));
     let (w, h, n) = (320u32, 240u32, 40u32);
     let src = dir.join("src");
     std::fs::create_dir_all(&src).unwrap();
@@ -77,9 +125,9 @@ fn a_libx264_video_decodes_to_ffmpegs_frames() {
             img.into_raw()
         })
         .collect();
-    let mp4 = dir.join("clip.mp4");
+    let mp4 = dir.join(format!("clip.{ext}"));
     codec(
-        &py,
+        py,
         &[
             "encode",
             src.to_str().unwrap(),
@@ -90,7 +138,7 @@ fn a_libx264_video_decodes_to_ffmpegs_frames() {
     );
     let raw = dir.join("ffmpeg.rgb");
     let said = codec(
-        &py,
+        py,
         &["decode", mp4.to_str().unwrap(), raw.to_str().unwrap()],
     );
     assert_eq!(said.trim(), format!("{n} {w} {h}"));
@@ -133,7 +181,7 @@ fn a_libx264_video_decodes_to_ffmpegs_frames() {
     }
     assert_eq!(k, n as usize);
     eprintln!(
-        "libx264 crf 18, High with B-frames, {n} frames {w}x{h}: against FFmpeg's decode worst PSNR \
+        "{ext}: libx264 crf 18, High with B-frames, {n} frames {w}x{h}: against FFmpeg's decode worst PSNR \
          {worst_ff:.1} dB (mean |difference| at most {max_mean_diff:.2} levels); against the \
          source worst PSNR {worst_src:.1} dB (FFmpeg's decode: {worst_ff_src:.1} dB)"
     );
@@ -150,4 +198,5 @@ fn a_libx264_video_decodes_to_ffmpegs_frames() {
         "{worst_src} against {worst_ff_src}"
     );
     assert!(worst_src > 25.0, "{worst_src}");
+    mp4
 }

@@ -16,7 +16,7 @@ pub struct Args {
     pub config: PathBuf,
     /// Sequence: a folder (MOTChallenge, RGB-D + IMU, EuRoC, TUM RGB-D, or plain images with
     /// `--frame-rate`), a recording (`.mcap`, ROS 2 bag folder, ROS 1 `.bag`) or an H.264 video
-    /// (`.mp4`, `.m4v`, `.mov`).
+    /// (`.mp4`, `.m4v`, `.mov`, `.mkv`).
     #[arg(long)]
     pub sequence: PathBuf,
     /// Results file to write (MOTChallenge format); missing folders are created. It, the points,
