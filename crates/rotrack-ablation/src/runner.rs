@@ -532,6 +532,8 @@ mod tests {
                 locate: None,
                 segments: None,
                 masks: Vec::new(),
+                times: Vec::new(),
+                time_origin_ns: None,
             })
         }
     }

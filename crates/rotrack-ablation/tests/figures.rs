@@ -132,6 +132,8 @@ fn run(cfg: &PipelineConfig, dir: &Path, _: &RunOptions) -> rotrack_core::Result
         locate: None,
         segments: None,
         masks: Vec::new(),
+        times: Vec::new(),
+        time_origin_ns: None,
     })
 }
 

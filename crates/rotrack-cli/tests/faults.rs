@@ -361,7 +361,13 @@ fn sigterm_leaves_complete_results_no_temporary_and_exit_143() {
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
-    assert_eq!(names, vec!["L.txt".to_string()], "a temporary was left");
+    let mut names = names;
+    names.sort();
+    assert_eq!(
+        names,
+        vec!["L.times.csv".to_string(), "L.txt".to_string()],
+        "a temporary was left"
+    );
     let text = std::fs::read_to_string(&out).unwrap();
     assert!(text.ends_with('\n'));
     let mut last = 0;

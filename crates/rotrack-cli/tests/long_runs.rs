@@ -70,7 +70,9 @@ fn ctrl_c_leaves_a_complete_prefix_and_exit_130() {
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
-    assert_eq!(names, vec!["L.txt".to_string()]);
+    let mut names = names;
+    names.sort();
+    assert_eq!(names, vec!["L.times.csv".to_string(), "L.txt".to_string()]);
     let text = std::fs::read_to_string(&out).unwrap();
     assert!(text.ends_with('\n'));
     let mut last = 0;

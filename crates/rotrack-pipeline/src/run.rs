@@ -68,6 +68,11 @@ pub struct RunOutput {
     pub segments: Option<SegmentStats>,
     /// Every segmentation mask of the run, cropped to its pixels (in the order they came back).
     pub masks: Vec<TrackMask>,
+    /// Each processed frame's time in seconds (the source's `Frame::timestamp`), in frame order.
+    pub times: Vec<f64>,
+    /// The absolute time of time 0 on the source's clock, nanoseconds, when the source rebases
+    /// its times ([`rotrack_io::FrameSource::time_origin_ns`]: a recording's header stamps).
+    pub time_origin_ns: Option<i64>,
 }
 
 /// The name of a sequence: its folder's name, or a recording file's name without the extension.
@@ -160,6 +165,7 @@ pub fn run_source_streaming(
     let mut frame_stats = Vec::new();
     let mut masks = Vec::new();
     let mut frames = 0;
+    let mut times = Vec::new();
     let mut keep = |p: &Pipeline| {
         masks.extend_from_slice(p.masks());
         if opts.keep_warps {
@@ -175,6 +181,7 @@ pub fn run_source_streaming(
             break;
         };
         let frame = frame?;
+        times.push(frame.timestamp);
         sink(&pipeline.step(&frame)?)?;
         keep(&pipeline);
         frames += 1;
@@ -198,5 +205,7 @@ pub fn run_source_streaming(
         locate: pipeline.locate_stats(),
         segments: pipeline.segment_stats(),
         masks,
+        times,
+        time_origin_ns: source.time_origin_ns(),
     })
 }

@@ -146,6 +146,10 @@ impl RecordingSource {
 }
 
 impl FrameSource for RecordingSource {
+    fn time_origin_ns(&self) -> Option<i64> {
+        Some(self.index.t0_ns)
+    }
+
     fn info(&self) -> &SeqInfo {
         &self.info
     }

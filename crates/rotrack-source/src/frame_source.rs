@@ -31,4 +31,12 @@ pub trait FrameSource: Send {
     fn set_imu_lookahead(&mut self, seconds: f64) {
         let _ = seconds;
     }
+
+    /// The absolute time of `timestamp` 0 in nanoseconds on the source's clock (a recording's
+    /// header stamps: since the epoch), for a source whose frame times are rebased to start at 0;
+    /// `None` when the frame times are the source's own (absolute, as EuRoC's and TUM's, or
+    /// without an origin, as a folder's or a video's).
+    fn time_origin_ns(&self) -> Option<i64> {
+        None
+    }
 }

@@ -11,11 +11,18 @@
 //! | [`TOPIC_SCENE`] | `foxglove.SceneUpdate` | frame |
 //! | [`TOPIC_WARP`] | `rotrack.Warp` | frame with a warp |
 //! | [`TOPIC_TF`] | `foxglove.FrameTransform` | once |
+//! | [`TOPIC_CALIBRATION`] | `foxglove.CameraCalibration` | frame with intrinsics |
+//!
+//! Times are the source's own: a recording's header stamps (nanoseconds since the epoch, so the
+//! file overlays the recording in Foxglove), a dataset's absolute times; sources without absolute
+//! times (folders, videos) start at 0.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use rotrack_core::{ColorImage, Error, PointSource, Result, TrackMask, TrackOutput, Warp};
+use rotrack_core::{
+    ColorImage, Error, Intrinsics, PointSource, Result, TrackMask, TrackOutput, Warp,
+};
 use rotrack_io::recording::{ChunkCompression, McapWriter};
 use rotrack_io::FrameSource;
 use serde_json::{json, Value};
@@ -32,13 +39,15 @@ pub const TOPIC_SCENE: &str = "/rotrack/scene";
 pub const TOPIC_WARP: &str = "/rotrack/warp";
 /// Topic of the camera's transform.
 pub const TOPIC_TF: &str = "/tf";
+/// Topic of the colour camera's calibration (for the 3D panel to place the image).
+pub const TOPIC_CALIBRATION: &str = "/camera/color/camera_info";
 /// The frame of the images and 3D points (x right, y down, z forward).
 pub const CAMERA_FRAME: &str = "camera_color_optical_frame";
 /// The parent of [`CAMERA_FRAME`] in the transform (x forward, y left, z up; REP 103).
 pub const BODY_FRAME: &str = "camera_link";
 
-/// The schema name and JSON Schema of each topic, in [`TOPICS`] order.
-fn schemas() -> [(&'static str, &'static str, Value); 5] {
+/// The schema name and JSON Schema of each topic.
+fn schemas() -> [(&'static str, &'static str, Value); 6] {
     let num = || json!({"type": "number"});
     let time = || {
         json!({"type": "object", "properties": {
@@ -110,8 +119,17 @@ fn schemas() -> [(&'static str, &'static str, Value); 5] {
         json!({"timestamp": time(), "parent_frame_id": {"type": "string"},
                "child_frame_id": {"type": "string"}, "translation": vec3(), "rotation": quat()}),
     );
+    let nums = |n: usize| json!({"type": "array", "items": num(), "minItems": n, "maxItems": n});
+    let calibration = object(
+        "foxglove.CameraCalibration",
+        json!({"timestamp": time(), "frame_id": {"type": "string"},
+               "width": {"type": "integer"}, "height": {"type": "integer"},
+               "distortion_model": {"type": "string"}, "D": array(num()),
+               "K": nums(9), "R": nums(9), "P": nums(12)}),
+    );
     [
         (TOPIC_IMAGE, "foxglove.CompressedImage", image),
+        (TOPIC_CALIBRATION, "foxglove.CameraCalibration", calibration),
         (TOPIC_ANNOTATIONS, "foxglove.ImageAnnotations", annotations),
         (TOPIC_SCENE, "foxglove.SceneUpdate", scene),
         (TOPIC_WARP, "rotrack.Warp", warp),
@@ -135,6 +153,7 @@ pub struct FoxgloveWriter {
     channels: Vec<(&'static str, u16)>,
     counts: VizCounts,
     jpeg_quality: u8,
+    origin_ns: i64,
 }
 
 impl std::fmt::Debug for FoxgloveWriter {
@@ -145,18 +164,17 @@ impl std::fmt::Debug for FoxgloveWriter {
     }
 }
 
-/// `{sec, nsec}` of a time in seconds (negative times are clamped to 0).
-fn time(t: f64) -> Value {
-    let ns = ns_of(t);
+/// `{sec, nsec}` of a time in nanoseconds.
+fn stamp_of(ns: u64) -> Value {
     json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
 }
 
-fn ns_of(t: f64) -> u64 {
-    if t.is_finite() && t > 0.0 {
-        (t * 1e9).round().min(u64::MAX as f64) as u64
-    } else {
-        0
-    }
+/// Nanoseconds of `origin_ns` plus `t` seconds, clamped to 0 (a non-finite `t` is 0 s).
+fn ns_of(t: f64, origin_ns: i64) -> u64 {
+    // In integers: an epoch origin (~1.7e18 ns) is beyond f64's exact integers.
+    let t = if t.is_finite() { t } else { 0.0 };
+    let ns = i128::from(origin_ns) + (t * 1e9).round() as i128;
+    ns.clamp(0, i128::from(u64::MAX)) as u64
 }
 
 fn rgba(c: [u8; 3], a: f64) -> Value {
@@ -221,7 +239,7 @@ fn source_label(s: PointSource) -> &'static str {
 }
 
 impl FoxgloveWriter {
-    /// Creates the file with its five topics.
+    /// Creates the file with its six topics.
     pub fn create(path: &Path, compression: ChunkCompression) -> Result<Self> {
         let mut mcap = McapWriter::create_with_profile(path, compression, "")?;
         let mut channels = Vec::new();
@@ -238,7 +256,14 @@ impl FoxgloveWriter {
             channels,
             counts: VizCounts::default(),
             jpeg_quality: 85,
+            origin_ns: 0,
         })
+    }
+
+    /// Makes frame times relative to this absolute time (nanoseconds, the source's clock):
+    /// [`rotrack_io::FrameSource::time_origin_ns`]. Without it times are written as given.
+    pub fn set_time_origin_ns(&mut self, origin_ns: Option<i64>) {
+        self.origin_ns = origin_ns.unwrap_or(0);
     }
 
     fn send(&mut self, topic: &'static str, time_s: f64, msg: &Value) -> Result<()> {
@@ -250,30 +275,44 @@ impl FoxgloveWriter {
             .ok_or_else(|| Error::component("viz", format!("internal: no channel for {topic}")))?;
         let bytes = serde_json::to_vec(msg)
             .map_err(|e| Error::component("viz", format!("encoding a {topic} message: {e}")))?;
-        self.mcap.write(channel, ns_of(time_s), &bytes)?;
+        self.mcap
+            .write(channel, ns_of(time_s, self.origin_ns), &bytes)?;
         *self.counts.messages.entry(topic.to_string()).or_default() += 1;
         Ok(())
     }
 
-    /// Writes one frame at `time_s` (seconds): its colour image when given, the annotations and
-    /// 3D points of `tracks` (this frame's), the outlines of `masks` (this frame's) and its warp.
+    /// Writes one frame at `time_s` (seconds after the time origin): its colour image when given,
+    /// with the camera calibration when `intrinsics` are known, the annotations and 3D points of
+    /// `tracks` (this frame's), the outlines of `masks` (this frame's) and its warp.
+    #[allow(clippy::too_many_arguments)]
     pub fn write_frame(
         &mut self,
         frame: u32,
         time_s: f64,
         color: Option<&ColorImage>,
+        intrinsics: Option<&Intrinsics>,
         tracks: &[&TrackOutput],
         masks: &[&TrackMask],
         warp: Option<&Warp>,
     ) -> Result<()> {
         if self.counts.frames == 0 {
             // camera_link -> optical frame: z forward becomes x forward, x right becomes -y.
-            let tf = json!({"timestamp": time(time_s), "parent_frame_id": BODY_FRAME,
+            let tf = json!({"timestamp": stamp_of(ns_of(time_s, self.origin_ns)), "parent_frame_id": BODY_FRAME,
                 "child_frame_id": CAMERA_FRAME, "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
                 "rotation": {"x": -0.5, "y": 0.5, "z": -0.5, "w": 0.5}});
             self.send(TOPIC_TF, time_s, &tf)?;
         }
-        let stamp = time(time_s);
+        let stamp = stamp_of(ns_of(time_s, self.origin_ns));
+        if let (Some(img), Some(k)) = (color, intrinsics) {
+            // The source's images are undistorted (or had no distortion): no D.
+            let msg = json!({"timestamp": stamp, "frame_id": CAMERA_FRAME,
+                "width": img.width, "height": img.height, "distortion_model": "plumb_bob",
+                "D": [0.0, 0.0, 0.0, 0.0, 0.0],
+                "K": [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0],
+                "R": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+                "P": [k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0]});
+            self.send(TOPIC_CALIBRATION, time_s, &msg)?;
+        }
         if let Some(img) = color {
             let mut jpeg = Vec::new();
             image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, self.jpeg_quality)
@@ -401,6 +440,7 @@ pub fn write_run(
         masks_by_frame.entry(m.frame).or_default().push(m);
     }
     let mut w = FoxgloveWriter::create(path, compression)?;
+    w.set_time_origin_ns(source.time_origin_ns());
     while let Some(frame) = source.next_frame(true) {
         let frame = frame?;
         let i = frame.index;
@@ -408,6 +448,7 @@ pub fn write_run(
             i,
             frame.timestamp,
             frame.color.as_deref(),
+            frame.intrinsics.as_ref(),
             by_frame.get(&i).map(Vec::as_slice).unwrap_or(&[]),
             masks_by_frame.get(&i).map(Vec::as_slice).unwrap_or(&[]),
             warps.get(i as usize - 1),
@@ -438,9 +479,17 @@ mod tests {
 
     #[test]
     fn times_split_into_seconds_and_nanoseconds() {
+        let time = |t: f64| stamp_of(ns_of(t, 0));
         assert_eq!(time(1.5), json!({"sec": 1, "nsec": 500_000_000}));
         assert_eq!(time(-3.0), json!({"sec": 0, "nsec": 0}));
         assert_eq!(time(f64::NAN), json!({"sec": 0, "nsec": 0}));
+        // A recording's origin: 1.7e9 s since the epoch plus 1.5 s, to the nanosecond.
+        let origin = 1_700_000_000_123_456_789;
+        assert_eq!(ns_of(1.5, origin), 1_700_000_001_623_456_789);
+        assert_eq!(
+            stamp_of(ns_of(0.25, origin)),
+            json!({"sec": 1_700_000_000u64, "nsec": 373_456_789})
+        );
     }
 
     #[test]

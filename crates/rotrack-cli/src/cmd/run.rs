@@ -27,6 +27,11 @@ pub struct Args {
     /// (default: beside the results, `<out stem>.points.csv`).
     #[arg(long)]
     pub points: Option<PathBuf>,
+    /// Where to write each frame's time (CSV `frame,time_s,stamp_ns`: seconds as the tracker saw
+    /// them, and the source's absolute stamp in nanoseconds where it has one, e.g. a recording's
+    /// header stamps; default: beside the results, `<out stem>.times.csv`).
+    #[arg(long)]
+    pub times: Option<PathBuf>,
     /// Where to write the segmentation masks (CSV, for `rotrack draw --masks`) when the run
     /// segmented (default: beside the results, `<out stem>.masks.csv`).
     #[arg(long)]
@@ -66,6 +71,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .masks
         .clone()
         .unwrap_or_else(|| args.out.with_extension("masks.csv"));
+    let times_out = args
+        .times
+        .clone()
+        .unwrap_or_else(|| args.out.with_extension("times.csv"));
     // No output may be an input (or another output): checked before anything is written.
     let mut inputs = crate::guard::config_inputs(&args.config);
     inputs.extend(crate::guard::sequence_inputs(&args.sequence));
@@ -74,6 +83,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outputs.push(RolePath::new("--points", p));
     }
     outputs.push(RolePath::new("--masks", &masks_out));
+    outputs.push(RolePath::new("--times", &times_out));
     if let Some(v) = &args.viz {
         outputs.push(RolePath::new("--viz", v));
     }
@@ -133,6 +143,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(p) = points {
         p.commit()?;
     }
+    write_times(&times_out, &out.times, out.time_origin_ns)?;
     let interrupted = stop.load(std::sync::atomic::Ordering::SeqCst);
     let masks_path = (!out.masks.is_empty()).then_some(masks_out);
     if let Some(p) = &masks_path {
@@ -247,5 +258,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ))
         .into());
     }
+    Ok(())
+}
+
+/// Writes `frame,time_s,stamp_ns` for each processed frame (frames are numbered from 1 in order);
+/// `stamp_ns` is empty where the source has no absolute times.
+fn write_times(
+    path: &std::path::Path,
+    times: &[f64],
+    origin_ns: Option<i64>,
+) -> anyhow::Result<()> {
+    use std::fmt::Write as _;
+    let mut text = String::from("frame,time_s,stamp_ns\n");
+    for (i, t) in times.iter().enumerate() {
+        let stamp = origin_ns
+            .map(|o| o.saturating_add((t * 1e9).round() as i64))
+            .map_or(String::new(), |s| s.to_string());
+        let _ = writeln!(text, "{},{t:.9},{stamp}", i + 1);
+    }
+    rotrack::io::write_atomic_bytes(path, text.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
