@@ -35,6 +35,8 @@ fn builtin(name: &str, file: &str) -> PyResult<PipelineConfig> {
 
 /// Columns of a row of `update`'s result.
 const COLUMNS: usize = 8;
+/// Columns added by `update(..., points=True)`: `u, v, depth, x, y, z` of the track's 3D point.
+const POINT_COLUMNS: usize = 6;
 
 /// The size a tracker assumes until an image shows the real one (boxes are not checked against
 /// it; only images are).
@@ -63,6 +65,9 @@ pub struct Tracker {
     frame_rate: f64,
     depth_scale: f64,
     name: String,
+    /// What `reset` builds again.
+    cfg: PipelineConfig,
+    camera: CameraSetup,
 }
 
 /// Reads the config argument: a path, a built-in name or TOML text.
@@ -244,6 +249,30 @@ impl Tracker {
             }
             None => None,
         };
+        // What the config needs from the camera, asked for by its keyword here rather than as a
+        // missing input on the first frame.
+        let motion = cfg
+            .motion
+            .as_ref()
+            .and_then(|m| m.get("kind"))
+            .and_then(|k| k.as_str())
+            .unwrap_or("none")
+            .to_string();
+        if matches!(motion.as_str(), "imu" | "gyroflow") && imu_to_camera.is_none() {
+            return Err(PyValueError::new_err(format!(
+                "config `{}` compensates robot motion from the gyro (motion `{motion}`): pass \
+                 imu_to_camera=<3x3 rotation, IMU axes to camera axes> (and imu_time_offset=) to \
+                 Tracker, and IMU samples with push_imu(t, gyro); or use config=\"botsort\"",
+                cfg.name
+            )));
+        }
+        if cfg.locates() && intrinsics.is_none() {
+            return Err(PyValueError::new_err(format!(
+                "config `{}` locates targets in 3D: pass intrinsics=(fx, fy, cx, cy) to Tracker \
+                 (and depth= images to update); or use a config without [locate]",
+                cfg.name
+            )));
+        }
         let (width, height) = size.unwrap_or((UNKNOWN_SIZE, UNKNOWN_SIZE));
         let camera = CameraSetup {
             width,
@@ -266,14 +295,35 @@ impl Tracker {
             frame_rate,
             depth_scale,
             name,
+            cfg,
+            camera,
         })
+    }
+
+    /// Starts over: no tracks, frame count 0, ids from 1 again, the camera as given to the
+    /// constructor (a new sequence or a camera that was moved).
+    fn reset(&self, py: Python<'_>) -> PyResult<()> {
+        let live = py
+            .detach(|| LiveTracker::new(&self.cfg, self.camera, self.frame_rate))
+            .map_err(to_py)?;
+        let mut st = self.lock()?;
+        let size_known = self.camera.width != UNKNOWN_SIZE;
+        *st = State {
+            live,
+            size_known,
+            frames: 0,
+            last_t: None,
+            last: Vec::new(),
+        };
+        Ok(())
     }
 
     /// Tracks one frame and returns an `(M, 8)` float64 array of the frame's tracks, one row
     /// `(x1, y1, x2, y2, id, score, class, det_index)` each (boxmot's layout; the box is the
     /// track's Kalman state, `det_index` the row of `dets` it was matched to on this frame, -1 if
-    /// none).
-    #[pyo3(signature = (dets = None, image = None, depth = None, timestamp = None))]
+    /// none). With `points=True` each row goes on with the track's 3D point, `(u, v, depth, x, y,
+    /// z)` (`(M, 14)`; NaN where the track has none; `points()` has the point sources).
+    #[pyo3(signature = (dets = None, image = None, depth = None, timestamp = None, points = false))]
     fn update<'py>(
         &self,
         py: Python<'py>,
@@ -281,6 +331,7 @@ impl Tracker {
         image: Option<&Bound<'py, PyAny>>,
         depth: Option<&Bound<'py, PyAny>>,
         timestamp: Option<f64>,
+        points: bool,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let dets = dets.map(convert::detections).transpose()?;
         let needs_color = self.lock()?.live.needs_color();
@@ -314,7 +365,24 @@ impl Tracker {
             step(&mut st, fps, dets, color, depth, timestamp)
         })?;
         let n = rows.len() / COLUMNS;
-        let array = Array2::from_shape_vec((n, COLUMNS), rows)
+        if !points {
+            let array = Array2::from_shape_vec((n, COLUMNS), rows)
+                .map_err(|e| RotrackError::new_err(e.to_string()))?;
+            return Ok(array.into_pyarray(py));
+        }
+        let st = self.lock()?;
+        let wide = COLUMNS + POINT_COLUMNS;
+        let mut joined = Vec::with_capacity(n * wide);
+        for (row, t) in rows.chunks_exact(COLUMNS).zip(&st.last) {
+            joined.extend_from_slice(row);
+            match t.point {
+                Some(p) => joined.extend_from_slice(&[
+                    p.pixel.0, p.pixel.1, p.depth_m, p.xyz[0], p.xyz[1], p.xyz[2],
+                ]),
+                None => joined.extend_from_slice(&[f64::NAN; POINT_COLUMNS]),
+            }
+        }
+        let array = Array2::from_shape_vec((n, wide), joined)
             .map_err(|e| RotrackError::new_err(e.to_string()))?;
         Ok(array.into_pyarray(py))
     }

@@ -218,3 +218,44 @@ def test_bad_input_in_a_subprocess_does_not_crash_the_interpreter():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "alive"
+
+
+def test_missing_camera_keywords_are_named():
+    # The built-in `rotrack` config needs the gyro and locates in 3D: the constructor names the
+    # keyword that is missing, not a sequence folder's files.
+    with pytest.raises(ValueError, match=r"imu_to_camera="):
+        rotrack.Tracker("rotrack")
+    with pytest.raises(ValueError, match=r"intrinsics=\(fx, fy, cx, cy\)"):
+        rotrack.Tracker("rotrack", imu_to_camera=np.eye(3).tolist())
+    rotrack.Tracker("rotrack", imu_to_camera=np.eye(3).tolist(),
+                    intrinsics=(300.0, 300.0, 160.0, 120.0))
+
+
+def test_reset_starts_over():
+    t = rotrack.Tracker("bytetrack")
+    first = [t.update(DET + k)[:, 4].tolist() for k in range(5)]
+    assert t.frame_count == 5
+    t.reset()
+    assert t.frame_count == 0
+    again = [t.update(DET + k)[:, 4].tolist() for k in range(5)]
+    assert again == first  # the same ids from 1 again, the same tracks
+
+
+def test_points_joined_to_the_rows():
+    fx, fy, cx, cy = 300.0, 300.0, 160.0, 120.0
+    t = rotrack.Tracker(ROTRACK_LIVE, intrinsics=(fx, fy, cx, cy),
+                        imu_to_camera=np.eye(3).tolist())
+    box = np.array([[100.0, 60.0, 160.0, 200.0, 0.95, 0.0]])
+    image, depth = scene()
+    for k in range(3):
+        t.push_imu(k / 30.0 - 0.016, [0.0, 0.0, 0.0])
+        t.push_imu(k / 30.0 + 0.016, [0.0, 0.0, 0.0])
+        rows = t.update(box, image=image, depth=depth, timestamp=k / 30.0, points=True)
+    assert rows.shape == (1, 14)
+    p = t.points()
+    np.testing.assert_array_equal(rows[0, 8:10], p["uv"][0])
+    assert rows[0, 10] == pytest.approx(1.5)
+    np.testing.assert_array_equal(rows[0, 11:14], p["xyz"][0])
+    # A config without [locate]: the point columns are NaN.
+    rows = rotrack.Tracker("bytetrack").update(DET, points=True)
+    assert rows.shape[1] == 14 and np.isnan(rows[:, 8:]).all()

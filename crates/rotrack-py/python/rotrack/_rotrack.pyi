@@ -44,6 +44,7 @@ class Tracker:
         image: Optional[npt.NDArray[np.uint8]] = None,
         depth: Optional[npt.NDArray[Union[np.uint16, np.float32, np.float64]]] = None,
         timestamp: Optional[float] = None,
+        points: bool = False,
     ) -> npt.NDArray[np.float64]:
         """Tracks one frame.
 
@@ -54,10 +55,14 @@ class Tracker:
 
         Returns an ``(M, 8)`` float64 array, rows ``x1, y1, x2, y2, id, score, class,
         det_index`` (the box is the track's Kalman state; ``det_index`` is the row of ``dets``
-        matched on this frame, -1 if none). The GIL is released while the frame is processed.
+        matched on this frame, -1 if none); with ``points=True`` ``(M, 14)``, each row followed
+        by its 3D point ``u, v, depth, x, y, z`` (NaN where none). The GIL is released while the
+        frame is processed.
         Raises ``TypeError``/``ValueError`` for bad arrays and :class:`RotrackError` for what the
         library refuses.
         """
+    def reset(self) -> None:
+        """Starts over: no tracks, frame count 0, ids from 1, the constructor's camera."""
     def push_imu(
         self, t: float, gyro: Sequence[float], accel: Optional[Sequence[float]] = None
     ) -> None:
