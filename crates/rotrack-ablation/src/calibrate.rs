@@ -59,7 +59,27 @@ pub struct Calibration {
     pub residual_deg: f64,
     /// Frame pairs used.
     pub frames: usize,
+    /// 95 % interval of `time_offset_s` (block bootstrap over frames, see [`BOOTSTRAP_RUNS`]).
+    pub offset_ci: (f64, f64),
+    /// 95 % interval of each `gyro_scale` component.
+    pub scale_ci: [(f64, f64); 3],
 }
+
+impl Calibration {
+    /// Whether the 95 % interval of axis `i`'s gyro scale contains 1 (the scale is not
+    /// distinguishable from a correct gyro's).
+    pub fn scale_is_one(&self, i: usize) -> bool {
+        let (lo, hi) = self.scale_ci[i];
+        lo <= 1.0 && 1.0 <= hi
+    }
+}
+
+/// Bootstrap resamples behind the intervals: the frames are resampled in blocks of
+/// [`BOOTSTRAP_BLOCK`] consecutive frames (image motion is correlated from frame to frame) and the
+/// fit is repeated about the estimate; the intervals are the 2.5 and 97.5 percentiles.
+pub const BOOTSTRAP_RUNS: usize = 200;
+/// Frames per bootstrap block.
+pub const BOOTSTRAP_BLOCK: usize = 10;
 
 pub use rotrack_core::gyro_fit::ImageRotation;
 
@@ -89,13 +109,71 @@ pub fn fit(
     let f = fit_offset_scale(image, &gi, opts.max_offset_s, opts.step_s, 10).ok_or_else(|| {
         AblationError::Calibration("no offset leaves 10 frames covered by IMU samples".into())
     })?;
+    let (offset_ci, scale_ci) = bootstrap(image, &gi, f.offset_s, opts);
     Ok(Calibration {
         time_offset_s: f.offset_s,
         gyro_scale: f.scale.map(f64::abs),
         axis_signs: f.scale.map(|s| if s < 0.0 { -1 } else { 1 }),
         residual_deg: f.cost.sqrt().to_degrees(),
         frames: f.frames,
+        offset_ci,
+        scale_ci,
     })
+}
+
+/// The 95 % intervals of the offset and of each scale magnitude by a moving-block bootstrap of
+/// the frames (a fixed seed: the same sequence gives the same intervals). Each resample is
+/// fitted on the grid within 20 ms of the estimate (the global search found the basin).
+fn bootstrap(
+    image: &[ImageRotation],
+    gi: &GyroIntegral,
+    offset_s: f64,
+    opts: &CalibrationOptions,
+) -> ((f64, f64), [(f64, f64); 3]) {
+    let n = image.len();
+    let mut offsets = Vec::with_capacity(BOOTSTRAP_RUNS);
+    let mut scales: [Vec<f64>; 3] = Default::default();
+    let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut next = |below: usize| {
+        // splitmix64
+        state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        ((z ^ (z >> 31)) % below as u64) as usize
+    };
+    let block = BOOTSTRAP_BLOCK.min(n.max(1));
+    let starts = n.saturating_sub(block) + 1;
+    let mut sample = Vec::with_capacity(n + block);
+    for _ in 0..BOOTSTRAP_RUNS {
+        sample.clear();
+        while sample.len() < n {
+            let s = next(starts);
+            sample.extend_from_slice(&image[s..s + block]);
+        }
+        sample.truncate(n);
+        let lo = offset_s - 0.02;
+        let hi = offset_s + 0.02;
+        let step = opts.step_s.max(1e-4);
+        if let Some(f) = rotrack_core::gyro_fit::fit_offset_scale_in(&sample, gi, lo, hi, step, 10)
+        {
+            offsets.push(f.offset_s);
+            for (v, s) in scales.iter_mut().zip(f.scale) {
+                v.push(s.abs());
+            }
+        }
+    }
+    let ci = |v: &mut Vec<f64>| -> (f64, f64) {
+        if v.is_empty() {
+            return (f64::NEG_INFINITY, f64::INFINITY);
+        }
+        v.sort_by(f64::total_cmp);
+        let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+        (at(0.025), at(0.975))
+    };
+    let offset_ci = ci(&mut offsets);
+    let [mut a, mut b, mut c] = scales;
+    (offset_ci, [ci(&mut a), ci(&mut b), ci(&mut c)])
 }
 
 /// Calibrates a sequence with an IMU (an RGB-D + IMU folder, docs/FORMAT.md, or a recording)
@@ -221,6 +299,35 @@ mod tests {
         assert_eq!(c.axis_signs, [1, -1, 1], "{c:?}");
         assert!(
             (c.gyro_scale[0] - 1.0).abs() < 0.02 && (c.gyro_scale[2] - 1.0 / 0.95).abs() < 0.02,
+            "{c:?}"
+        );
+        // Noisy image angles: the intervals hold the true values; x and y contain 1, z (5% low,
+        // so a scale of 1/0.95) does not.
+        let mut noise: u64 = 7;
+        let noisy: Vec<ImageRotation> = rows
+            .iter()
+            .map(|r| {
+                let mut a = r.angles;
+                for v in &mut a {
+                    noise = noise
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    *v += ((noise >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2e-3;
+                }
+                ImageRotation { angles: a, ..*r }
+            })
+            .collect();
+        let c = fit(&noisy, &imu, &eye, &CalibrationOptions::default()).unwrap();
+        let (lo, hi) = c.offset_ci;
+        assert!(
+            lo <= true_offset + 1e-3 && true_offset - 1e-3 <= hi,
+            "{c:?}"
+        );
+        assert!(c.scale_is_one(0) && c.scale_is_one(1), "{c:?}");
+        assert!(!c.scale_is_one(2), "{c:?}");
+        let (lo, hi) = c.scale_ci[2];
+        assert!(
+            lo <= 1.0 / 0.95 && 1.0 / 0.95 <= hi && hi - lo < 0.2,
             "{c:?}"
         );
     }

@@ -51,30 +51,52 @@ fn calibrate_write_puts_the_offset_and_gyro_scale_into_camera_toml() {
         ],
         &dir,
     );
+    // --write alone: the offset, not the scale (whose bias from translation the interval does
+    // not show).
     let out = rotrack(&["calibrate", "--sequence", "S", "--write"], &dir);
     let offset = numbers(&out, "time_offset_s")[0];
-    let scale = numbers(&out, "gyro_scale");
-    assert_eq!(scale.len(), 3, "{out}");
-    assert!(out.contains("wrote "), "{out}");
-
-    let text = std::fs::read_to_string(dir.join("S/camera.toml")).unwrap();
-    let doc: toml::Table = text.parse().unwrap();
-    let imu = doc["imu"].as_table().unwrap();
-    let written_offset = imu["time_offset_s"].as_float().unwrap();
+    assert!(out.contains("95% interval ["), "{out}");
+    assert!(out.contains("gyro_scale not written"), "{out}");
+    let read = |dir: &Path| -> (f64, Vec<f64>) {
+        let text = std::fs::read_to_string(dir.join("S/camera.toml")).unwrap();
+        let doc: toml::Table = text.parse().unwrap();
+        let imu = doc["imu"].as_table().unwrap();
+        let scale = imu
+            .get("gyro_scale")
+            .and_then(|v| v.as_array())
+            .map(|a| a.iter().map(|v| v.as_float().unwrap()).collect())
+            .unwrap_or_else(|| vec![1.0; 3]);
+        (imu["time_offset_s"].as_float().unwrap(), scale)
+    };
+    let (written_offset, written) = read(&dir);
     assert!(
         (written_offset - offset).abs() < 1e-4,
         "{written_offset} vs {offset}"
     );
-    let written: Vec<f64> = imu["gyro_scale"]
-        .as_array()
-        .unwrap_or_else(|| panic!("no [imu] gyro_scale in:\n{text}"))
-        .iter()
-        .map(|v| v.as_float().unwrap())
-        .collect();
-    for (w, p) in written.iter().zip(&scale) {
+    assert_eq!(written, vec![1.0; 3]);
+
+    // --write-scale: each axis as printed, or 1 where its interval contains 1.
+    let out = rotrack(
+        &["calibrate", "--sequence", "S", "--write", "--write-scale"],
+        &dir,
+    );
+    let scale = numbers(&out, "gyro_scale    =");
+    assert_eq!(scale.len(), 3, "{out}");
+    assert!(out.contains("wrote "), "{out}");
+    let (_, written) = read(&dir);
+    for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+        let line = out
+            .lines()
+            .find(|l| l.starts_with(&format!("gyro_scale {axis}:")))
+            .unwrap_or_else(|| panic!("no line for axis {axis}:\n{out}"));
+        let want = if line.ends_with("writing 1") {
+            1.0
+        } else {
+            scale[i]
+        };
         assert!(
-            (w - p).abs() < 1e-9,
-            "written {written:?}, printed {scale:?}"
+            (written[i] - want).abs() < 1e-9,
+            "axis {axis}: written {written:?}, printed {scale:?}\n{out}"
         );
     }
     // The simulated gyro has no scale error; 90 frames of a translating robot against the sof

@@ -19,9 +19,15 @@ pub struct Args {
     #[arg(long, default_value_t = 0.1)]
     pub max_offset: f64,
     /// Write the offset, the gyro scale (`[imu] gyro_scale`, read by the `imu` and `gyroflow`
-    /// motion kinds) and flipped axes into the sequence's camera.toml (folders only).
+    /// motion kinds) and flipped axes into the sequence's camera.toml (folders only). The gyro
+    /// scale only with `--write-scale`.
     #[arg(long)]
     pub write: bool,
+    /// With `--write`, also write the fitted gyro scale; an axis whose 95% interval contains 1 is
+    /// written as 1. Not by default: camera translation (parallax) biases the fitted slope, and
+    /// the interval, which measures frame-to-frame noise, does not show that bias.
+    #[arg(long, requires = "write")]
+    pub write_scale: bool,
     #[command(flatten)]
     pub topics: super::TopicArgs,
 }
@@ -36,14 +42,38 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let c = calibrate_sequence(&args.sequence, &opts)?;
     outln!(
-        "time_offset_s = {:.4}   # IMU time minus camera time",
-        c.time_offset_s
+        "time_offset_s = {:.4}   # IMU time minus camera time; 95% interval [{:.4}, {:.4}]",
+        c.time_offset_s,
+        c.offset_ci.0,
+        c.offset_ci.1
     )?;
     outln!(
         "gyro_scale    = [{:.3}, {:.3}, {:.3}]   # per camera axis x, y, z",
         c.gyro_scale[0],
         c.gyro_scale[1],
         c.gyro_scale[2]
+    )?;
+    let axes = ["x", "y", "z"];
+    outln!(
+        "  95% intervals: {}",
+        (0..3)
+            .map(|i| format!(
+                "{} [{:.3}, {:.3}]{}",
+                axes[i],
+                c.scale_ci[i].0,
+                c.scale_ci[i].1,
+                if c.scale_is_one(i) {
+                    " (contains 1)"
+                } else {
+                    ""
+                }
+            ))
+            .collect::<Vec<_>>()
+            .join(", ")
+    )?;
+    outln!(
+        "  (block bootstrap of the frames, {} resamples)",
+        rotrack_ablation::calibrate::BOOTSTRAP_RUNS
     )?;
     outln!(
         "axis_signs    = [{}, {}, {}]",
@@ -67,9 +97,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 c.time_offset_s
             );
         }
-        if let Err(why) =
+        let checked = if args.write_scale {
             rotrack::core::gyro::check_gyro_scale("the fitted gyro_scale", &c.gyro_scale)
-        {
+        } else {
+            Ok(())
+        };
+        if let Err(why) = checked {
             anyhow::bail!(
                 "not writing {}: {why} (is the sequence moving enough, and is --method {} \
                  tracking its background?)",
@@ -88,8 +121,37 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )?;
         let mut cam = CameraFile::read(&path)?;
         cam.imu.time_offset_s = c.time_offset_s;
-        // Rounded as printed, so the file states what the terminal showed.
-        cam.imu.gyro_scale = c.gyro_scale.map(|s| (s * 1000.0).round() / 1000.0);
+        if !args.write_scale {
+            outln!(
+                "gyro_scale not written (kept {:?}): a fitted scale carries the bias of camera \
+                 translation, which its interval does not show; --write-scale writes it",
+                cam.imu.gyro_scale
+            )?;
+        }
+        // Rounded as printed, so the file states what the terminal showed; an axis whose scale
+        // cannot be told from 1 (its interval contains 1) gets 1: a scale fitted from noise
+        // would make a correct gyro wrong.
+        for i in (0..3).filter(|_| args.write_scale) {
+            cam.imu.gyro_scale[i] = if c.scale_is_one(i) {
+                outln!(
+                    "gyro_scale {}: {:.3} is not distinguishable from 1 (95% interval [{:.3}, {:.3}]): writing 1",
+                    axes[i],
+                    c.gyro_scale[i],
+                    c.scale_ci[i].0,
+                    c.scale_ci[i].1
+                )?;
+                1.0
+            } else {
+                outln!(
+                    "gyro_scale {}: {:.3} differs from 1 beyond frame noise (95% interval [{:.3}, {:.3}]): writing it",
+                    axes[i],
+                    c.gyro_scale[i],
+                    c.scale_ci[i].0,
+                    c.scale_ci[i].1
+                )?;
+                (c.gyro_scale[i] * 1000.0).round() / 1000.0
+            };
+        }
         for (row, &s) in cam.imu.rotation.iter_mut().zip(&c.axis_signs) {
             if s < 0 {
                 row.iter_mut().for_each(|v| *v = -*v);
