@@ -179,8 +179,18 @@ fn bootstrap(
 /// Calibrates a sequence with an IMU (an RGB-D + IMU folder, docs/FORMAT.md, or a recording)
 /// with image-based CMC of kind `opts.method`.
 pub fn calibrate_sequence(path: &Path, opts: &CalibrationOptions) -> Result<Calibration> {
+    calibrate_sequence_with_progress(path, opts, &mut |_, _| {})
+}
+
+/// [`calibrate_sequence`], calling `progress(frames done, frames in the sequence)` after each
+/// frame's image motion (for a progress bar).
+pub fn calibrate_sequence_with_progress(
+    path: &Path,
+    opts: &CalibrationOptions,
+    progress: &mut dyn FnMut(u32, u32),
+) -> Result<Calibration> {
     let mut source: Box<dyn FrameSource> = open_sequence_with(path, &opts.topics)?;
-    calibrate_source(source.as_mut(), opts)
+    calibrate_source_with_progress(source.as_mut(), opts, progress)
 }
 
 /// Calibrates an opened frame source: its intrinsics and IMU rotation come from the frames, the
@@ -189,6 +199,16 @@ pub fn calibrate_source(
     source: &mut dyn FrameSource,
     opts: &CalibrationOptions,
 ) -> Result<Calibration> {
+    calibrate_source_with_progress(source, opts, &mut |_, _| {})
+}
+
+/// [`calibrate_source`] with a progress callback (see [`calibrate_sequence_with_progress`]).
+pub fn calibrate_source_with_progress(
+    source: &mut dyn FrameSource,
+    opts: &CalibrationOptions,
+    progress: &mut dyn FnMut(u32, u32),
+) -> Result<Calibration> {
+    let total = source.info().seq_length;
     let name = source.dir().display().to_string();
     let no_imu = || {
         rotrack_core::Error::component(
@@ -232,6 +252,7 @@ pub fn calibrate_source(
             });
         }
         prev_t = Some(frame.timestamp);
+        progress(frame.index, total);
     }
     if cmc.failures() > 0 {
         tracing::warn!(

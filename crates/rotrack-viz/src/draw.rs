@@ -85,6 +85,19 @@ pub fn draw_sequence(
     out: &Path,
     opts: &DrawOptions,
 ) -> Result<DrawSummary> {
+    draw_sequence_with_progress(seq, tracks, masks, out, opts, &mut |_, _| {})
+}
+
+/// [`draw_sequence`], calling `progress(done, total)` after each batch of frames (for a progress
+/// bar; `total` is the number of frames to draw).
+pub fn draw_sequence_with_progress(
+    seq: &Path,
+    tracks: &[TrackOutput],
+    masks: &[TrackMask],
+    out: &Path,
+    opts: &DrawOptions,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<DrawSummary> {
     let start = Instant::now();
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     // Folders with a seqinfo.ini and images: each frame's file is read on its own thread.
@@ -187,6 +200,7 @@ pub fn draw_sequence(
                 }
             }
         }
+        progress(summary.frames, needed.len());
     }
     if let Some(g) = gif {
         summary.gif_frames = g.finish()?;

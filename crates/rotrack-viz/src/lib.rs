@@ -20,5 +20,7 @@ pub mod foxglove;
 
 pub use anim::GifWriter;
 pub use annotate::{id_color, scenes, FrameScene, Painter, Style};
-pub use draw::{draw_sequence, read_run, DrawOptions, DrawSummary, PngFrames};
+pub use draw::{
+    draw_sequence, draw_sequence_with_progress, read_run, DrawOptions, DrawSummary, PngFrames,
+};
 pub use foxglove::{write_run, FoxgloveWriter, VizCounts};

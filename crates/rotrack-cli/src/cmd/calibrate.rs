@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use rotrack::io::rgbd::CameraFile;
-use rotrack_ablation::calibrate::{calibrate_sequence, CalibrationOptions};
+use rotrack_ablation::calibrate::{calibrate_sequence_with_progress, CalibrationOptions};
 
 /// Arguments of `rotrack calibrate`.
 #[derive(clap::Args)]
@@ -40,7 +40,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         topics: args.topics.apply(Default::default()),
         ..Default::default()
     };
-    let c = calibrate_sequence(&args.sequence, &opts)?;
+    // Frames measured, on a terminal (indicatif draws nothing into a pipe or file).
+    let bar = indicatif::ProgressBar::new(0).with_style(
+        indicatif::ProgressStyle::with_template(
+            "calibrate [{bar:30}] {pos}/{len} frames ({per_sec}, {eta} left)",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let c = calibrate_sequence_with_progress(&args.sequence, &opts, &mut |done, total| {
+        bar.set_length(u64::from(total));
+        bar.set_position(u64::from(done));
+    });
+    bar.finish_and_clear();
+    let c = c?;
     outln!(
         "time_offset_s = {:.4}   # IMU time minus camera time; 95% interval [{:.4}, {:.4}]",
         c.time_offset_s,

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use rotrack::core::fs::RolePath;
 use rotrack::core::TrackMask;
-use rotrack_viz::{draw_sequence, DrawOptions, PngFrames, Style};
+use rotrack_viz::{DrawOptions, PngFrames, Style};
 
 /// Arguments of `rotrack draw`.
 #[derive(clap::Args)]
@@ -145,14 +145,35 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
         mp4: args.mp4.clone(),
         ..DrawOptions::default()
     };
-    let s =
-        draw_sequence(&args.sequence, &tracks, &masks, &args.out, &opts).with_context(|| {
-            format!(
-                "drawing {} over {}",
-                args.results.display(),
-                args.sequence.display()
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(0).with_style(
+            indicatif::ProgressStyle::with_template(
+                "draw [{bar:30}] {pos}/{len} frames ({per_sec}, {eta} left)",
             )
-        })?;
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        )
+    };
+    let s = rotrack_viz::draw_sequence_with_progress(
+        &args.sequence,
+        &tracks,
+        &masks,
+        &args.out,
+        &opts,
+        &mut |done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        },
+    );
+    bar.finish_and_clear();
+    let s = s.with_context(|| {
+        format!(
+            "drawing {} over {}",
+            args.results.display(),
+            args.sequence.display()
+        )
+    })?;
     if args.quiet {
         return Ok(());
     }
