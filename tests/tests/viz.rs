@@ -8,7 +8,9 @@ use rotrack::core::{PointSource, TrackMask, TrackOutput};
 use rotrack::io::recording::ChunkCompression;
 use rotrack::pipeline::{run_sequence, PipelineConfig, RunOptions, RunOutput};
 use rotrack_sim::embedded;
-use rotrack_viz::foxglove::{TOPIC_ANNOTATIONS, TOPIC_IMAGE, TOPIC_SCENE, TOPIC_TF, TOPIC_WARP};
+use rotrack_viz::foxglove::{
+    TOPIC_ANNOTATIONS, TOPIC_CALIBRATION, TOPIC_IMAGE, TOPIC_SCENE, TOPIC_TF, TOPIC_WARP,
+};
 use rotrack_viz::{draw_sequence, read_run, DrawOptions, PngFrames};
 
 const FRAMES: u32 = 12;
@@ -169,6 +171,7 @@ fn the_foxglove_mcap_reads_back_with_its_schemas_and_counts() -> anyhow::Result<
         (TOPIC_SCENE, "foxglove.SceneUpdate"),
         (TOPIC_WARP, "rotrack.Warp"),
         (TOPIC_TF, "foxglove.FrameTransform"),
+        (TOPIC_CALIBRATION, "foxglove.CameraCalibration"),
     ];
     assert_eq!(schemas.len(), want.len());
     for (topic, name) in want {
@@ -226,6 +229,20 @@ fn the_foxglove_mcap_reads_back_with_its_schemas_and_counts() -> anyhow::Result<
                 }
             }
             TOPIC_WARP => assert_eq!(v["matrix"].as_array().unwrap().len(), 9),
+            TOPIC_CALIBRATION => {
+                // The simulator's camera: fx = fy = 615, principal point at the centre.
+                assert_eq!(v["frame_id"], rotrack_viz::foxglove::CAMERA_FRAME);
+                let k: Vec<f64> = v["K"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect();
+                assert_eq!(k.len(), 9);
+                assert!(k[0] > 100.0 && k[4] > 100.0 && k[8] == 1.0, "{k:?}");
+                assert_eq!(v["P"].as_array().unwrap().len(), 12);
+                assert_eq!(v["width"].as_u64().unwrap() as f64, 2.0 * k[2]);
+            }
             _ => {}
         }
     }
@@ -236,6 +253,7 @@ fn the_foxglove_mcap_reads_back_with_its_schemas_and_counts() -> anyhow::Result<
         (TOPIC_SCENE, n),
         (TOPIC_WARP, n),
         (TOPIC_TF, 1),
+        (TOPIC_CALIBRATION, n),
     ]
     .into_iter()
     .map(|(t, c)| (t.to_string(), c))
@@ -245,6 +263,6 @@ fn the_foxglove_mcap_reads_back_with_its_schemas_and_counts() -> anyhow::Result<
     // The project's own recording reader opens it too and lists the topics.
     let container = rotrack::io::recording::McapContainer::open(&path)?;
     use rotrack::io::recording::Container as _;
-    assert_eq!(container.topics().len(), 5);
+    assert_eq!(container.topics().len(), 6);
     Ok(())
 }
