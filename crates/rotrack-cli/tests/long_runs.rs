@@ -160,6 +160,22 @@ fn list_shows_the_tracker_table_and_refuses_an_unknown_role() {
     assert!(!text.contains("[motion]"), "{text}");
     let (ok, all, _) = run(&["list"]);
     assert!(ok && all.contains("[tracker]") && all.contains("[motion]"));
+    // Plugins' string options with their allowed values, keys without defaults, and the
+    // pipeline's own keys of [segmenter] and the backends.
+    for want in [
+        "execution_provider = \"cpu\"    # one of cpu | cuda | tensorrt",
+        "mode = \"causal\"    # one of causal | centered | centred",
+        "motion = \"euclidean\"    # one of translation | euclidean | affine",
+        "on_failure = \"identity\"    # one of identity | error",
+        "spin_wait (optional)",
+        "library (optional)",
+        "run = \"sync\"    # one of sync | async",
+        "queue = 2    # an integer in [1, 64]",
+        "lag_frames (optional)    # an integer in [1, 10000]",
+        "fallback (optional)",
+    ] {
+        assert!(all.contains(want), "`{want}` missing from:\n{all}");
+    }
     let (ok, _, err) = run(&["list", "--role", "foo"]);
     assert!(!ok, "an unknown role must fail");
     assert!(
