@@ -7,33 +7,14 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use common::rotrack_in;
 
-fn pyav() -> Option<PathBuf> {
-    match std::env::var_os("ROTRACK_PYAV_PYTHON") {
-        Some(p) if !p.is_empty() => Some(PathBuf::from(p)),
-        _ => {
-            let why =
-                "video tests against PyAV: ROTRACK_PYAV_PYTHON is not set (scripts/video-venv.sh)";
-            if std::env::var("ROTRACK_REQUIRE_PYTHON").as_deref() == Ok("1") {
-                panic!("{why} (ROTRACK_REQUIRE_PYTHON=1)");
-            }
-            rotrack_core::skip!("{why}");
-            None
-        }
-    }
-}
-
 fn encode(py: &Path, frames: &Path, out: &Path) {
-    let script = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../rotrack-video/tests/pyav_codec.py"
-    );
     let o = Command::new(py)
-        .arg(script)
+        .arg(rotrack_testkit::pyav_codec_script())
         .arg("encode")
         .arg(frames)
         .arg(out)
@@ -65,7 +46,9 @@ fn hota(dir: &Path, gt: &Path, results: &Path) -> f64 {
 
 #[test]
 fn a_video_tracks_as_well_as_its_png_frames() {
-    let Some(py) = pyav() else { return };
+    let Some(py) = rotrack_testkit::pyav_python() else {
+        return;
+    };
     let cache = std::env::var("ROTRACK_MODEL_CACHE").unwrap_or_default();
     if cache.is_empty() || !Path::new(&cache).join("yolox_nano.onnx").is_file() {
         rotrack_testkit::skip_or_fail(&format!(

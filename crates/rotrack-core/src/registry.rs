@@ -87,6 +87,68 @@ pub fn factories() -> Vec<&'static ComponentFactory> {
     v
 }
 
+/// The words in backticks after "expected" in a config error (serde names the allowed variants
+/// of an enum and the known fields of a table that way).
+fn expected_words(message: &str) -> Vec<String> {
+    let Some((_, tail)) = message.split_once("expected") else {
+        return Vec::new();
+    };
+    // `a`, `b` or `c`: words in backticks while what separates them is a list's punctuation.
+    let parts: Vec<&str> = tail.split('`').collect();
+    let mut words = Vec::new();
+    for (i, w) in parts.iter().enumerate().skip(1).step_by(2) {
+        words.push(w.to_string());
+        match parts.get(i + 1) {
+            Some(&", ") | Some(&" or ") | Some(&", or ") if i + 2 < parts.len() => {}
+            _ => break,
+        }
+    }
+    words
+}
+
+/// The allowed strings of the string option `key` of component `f` (whose defaults are
+/// `defaults`), as the component's own check states them when given a value it cannot accept
+/// (serde names an enum's variants); `None` for a free string (a path, a name).
+pub fn string_choices(
+    f: &ComponentFactory,
+    defaults: &toml::Table,
+    key: &str,
+) -> Option<Vec<String>> {
+    let mut t = defaults.clone();
+    t.insert(key.into(), "\u{1}not a choice".into());
+    let message = probe(f, t)?;
+    if !message.contains("unknown variant") {
+        return None;
+    }
+    Some(expected_words(&message)).filter(|w| !w.is_empty())
+}
+
+/// Every key component `f` accepts, as its own check names them for an unknown key (serde lists
+/// a table's fields); empty when the check does not say.
+pub fn accepted_keys(f: &ComponentFactory, defaults: &toml::Table) -> Vec<String> {
+    let mut t = defaults.clone();
+    t.insert("zz_not_a_key".into(), 0.into());
+    match probe(f, t) {
+        Some(m) if m.contains("unknown field `zz_not_a_key`") => expected_words(&m),
+        _ => Vec::new(),
+    }
+}
+
+/// The component's check of `t` (with its `kind`, or without where the component's table does
+/// not take it): the error message, if any.
+fn probe(f: &ComponentFactory, mut t: toml::Table) -> Option<String> {
+    let without = (f.check)(&t).err().map(|e| e.to_string());
+    t.insert("kind".into(), f.kind.into());
+    let with = (f.check)(&t).err().map(|e| e.to_string());
+    // The probe's own error is the one that names the probe: prefer the run where `kind` was
+    // not the complaint.
+    match (without, with) {
+        (Some(a), Some(b)) if a.contains("unknown field `kind`") => Some(b).or(Some(a)),
+        (Some(a), Some(b)) if b.contains("unknown field `kind`") => Some(a).or(Some(b)),
+        (a, b) => b.or(a),
+    }
+}
+
 /// The kinds registered for `role`, sorted.
 pub fn kinds(role: &str) -> Vec<&'static str> {
     factories()

@@ -145,6 +145,30 @@ pub struct Frame {
     pub imu: Arc<[ImuSample]>,
 }
 
+impl Frame {
+    /// A frame of a source with images only: no depth, intrinsics or IMU placement, and `imu` as
+    /// its (empty) IMU window. Folders of images, videos and plain MOTChallenge folders.
+    pub fn image_only(
+        index: u32,
+        timestamp: f64,
+        (width, height): (u32, u32),
+        color: Option<Arc<ColorImage>>,
+        imu: Arc<[ImuSample]>,
+    ) -> Frame {
+        Frame {
+            index,
+            timestamp,
+            width,
+            height,
+            color,
+            depth: None,
+            intrinsics: None,
+            imu_extrinsics: None,
+            imu,
+        }
+    }
+}
+
 /// Where a track's 3D tracking point came from on a frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

@@ -73,16 +73,12 @@ impl FrameSource for MotSequence {
         } else {
             None
         };
-        Some(Ok(Frame {
+        Some(Ok(Frame::image_only(
             index,
-            timestamp: (index - 1) as f64 / self.frame_rate,
-            width: self.info.im_width,
-            height: self.info.im_height,
+            (index - 1) as f64 / self.frame_rate,
+            (self.info.im_width, self.info.im_height),
             color,
-            depth: None,
-            intrinsics: None,
-            imu_extrinsics: None,
-            imu: self.imu_empty.clone(),
-        }))
+            self.imu_empty.clone(),
+        )))
     }
 }

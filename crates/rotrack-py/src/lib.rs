@@ -105,9 +105,22 @@ fn components<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         d.set_item("role", f.role)?;
         d.set_item("kind", f.kind)?;
         d.set_item("summary", f.summary)?;
-        d.set_item("defaults", convert::toml_table(py, &(f.defaults)())?)?;
+        let defaults = (f.defaults)();
+        d.set_item("defaults", convert::toml_table(py, &defaults)?)?;
+        // What `rotrack list` states after each key: its range, or a string option's choices.
         let ranges = PyDict::new(py);
-        for r in f.ranges {
+        for (k, v) in &defaults {
+            if let Some(r) = rotrack::core::options::rule_for(f.ranges, k) {
+                ranges.set_item(k, r.range.describe())?;
+            } else if let Some(c) = v
+                .is_str()
+                .then(|| rotrack::core::registry::string_choices(f, &defaults, k))
+                .flatten()
+            {
+                ranges.set_item(k, format!("one of {}", c.join(" | ")))?;
+            }
+        }
+        for r in f.ranges.iter().filter(|r| !defaults.contains_key(r.key)) {
             ranges.set_item(r.key, r.range.describe())?;
         }
         d.set_item("ranges", ranges)?;

@@ -117,13 +117,21 @@ def test_components_are_rotrack_list(cli):
     listed = []
     role = None
     tracker = []
+    common = False
     for line in text.splitlines():
         if line.startswith("["):
             role = line.strip("[]")
+            common = False
         elif role == "tracker":
             # The built-in [tracker] table: not a registered component.
             tracker.append(line.strip())
+        elif line.startswith("  ("):
+            # Keys every kind of the role takes (the pipeline's, not a component's).
+            common = True
+        elif common and line.startswith("      "):
+            continue
         elif line.startswith("  ") and not line.startswith("      "):
+            common = False
             kind, _, summary = line.strip().partition(" ")
             listed.append((role, kind, summary.strip(), [], {}))
         elif line.startswith("      "):

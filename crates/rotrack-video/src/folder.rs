@@ -201,17 +201,13 @@ impl FrameSource for ImageFolder {
         } else {
             None
         };
-        Some(Ok(Frame {
+        Some(Ok(Frame::image_only(
             index,
-            timestamp: f64::from(index - 1) / self.info.frame_rate,
-            width: self.info.im_width,
-            height: self.info.im_height,
+            f64::from(index - 1) / self.info.frame_rate,
+            (self.info.im_width, self.info.im_height),
             color,
-            depth: None,
-            intrinsics: None,
-            imu_extrinsics: None,
-            imu: self.imu_empty.clone(),
-        }))
+            self.imu_empty.clone(),
+        )))
     }
 }
 

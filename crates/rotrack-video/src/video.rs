@@ -362,17 +362,13 @@ impl FrameSource for VideoFile {
             None
         };
         self.next += 1;
-        Some(Ok(Frame {
+        Some(Ok(Frame::image_only(
             index,
-            timestamp: self.times[index as usize - 1],
-            width: self.info.im_width,
-            height: self.info.im_height,
-            color: if load_color { color } else { None },
-            depth: None,
-            intrinsics: None,
-            imu_extrinsics: None,
-            imu: self.imu_empty.clone(),
-        }))
+            self.times[index as usize - 1],
+            (self.info.im_width, self.info.im_height),
+            if load_color { color } else { None },
+            self.imu_empty.clone(),
+        )))
     }
 }
 

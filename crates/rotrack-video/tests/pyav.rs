@@ -12,24 +12,12 @@ use rotrack_source::FrameSource;
 use rotrack_testkit::unique_scratch;
 use rotrack_video::VideoFile;
 
-fn pyav() -> Option<PathBuf> {
-    match std::env::var_os("ROTRACK_PYAV_PYTHON") {
-        Some(p) if !p.is_empty() => Some(PathBuf::from(p)),
-        _ => {
-            let why =
-                "video tests against PyAV: ROTRACK_PYAV_PYTHON is not set (scripts/video-venv.sh)";
-            if std::env::var("ROTRACK_REQUIRE_PYTHON").as_deref() == Ok("1") {
-                panic!("{why} (ROTRACK_REQUIRE_PYTHON=1)");
-            }
-            rotrack_core::skip!("{why}");
-            None
-        }
-    }
-}
-
 fn codec(py: &Path, args: &[&str]) -> String {
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/pyav_codec.py");
-    let out = Command::new(py).arg(script).args(args).output().unwrap();
+    let out = Command::new(py)
+        .arg(rotrack_testkit::pyav_codec_script())
+        .args(args)
+        .output()
+        .unwrap();
     assert!(
         out.status.success(),
         "pyav_codec.py {args:?}: {}",
@@ -66,13 +54,17 @@ fn psnr(a: &[u8], b: &[u8]) -> f64 {
 
 #[test]
 fn a_libx264_mp4_decodes_to_ffmpegs_frames() {
-    let Some(py) = pyav() else { return };
+    let Some(py) = rotrack_testkit::pyav_python() else {
+        return;
+    };
     check_container(&py, "mp4");
 }
 
 #[test]
 fn a_libx264_mkv_decodes_to_ffmpegs_frames() {
-    let Some(py) = pyav() else { return };
+    let Some(py) = rotrack_testkit::pyav_python() else {
+        return;
+    };
     let mkv = check_container(&py, "mkv");
     // Thousands of mutated Matroska files: frames or errors naming the file, never a panic.
     let base = std::fs::read(&mkv).unwrap();

@@ -144,23 +144,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         // cannot be told from 1 (its interval contains 1) gets 1: a scale fitted from noise
         // would make a correct gyro wrong.
         for i in (0..3).filter(|_| args.write_scale) {
-            cam.imu.gyro_scale[i] = if c.scale_is_one(i) {
-                outln!(
-                    "gyro_scale {}: {:.3} is not distinguishable from 1 (95% interval [{:.3}, {:.3}]): writing 1",
-                    axes[i],
-                    c.gyro_scale[i],
-                    c.scale_ci[i].0,
-                    c.scale_ci[i].1
-                )?;
+            let one = c.scale_is_one(i);
+            outln!(
+                "gyro_scale {}: {:.3} {} (95% interval [{:.3}, {:.3}]): writing {}",
+                axes[i],
+                c.gyro_scale[i],
+                if one {
+                    "is not distinguishable from 1"
+                } else {
+                    "differs from 1 beyond frame noise"
+                },
+                c.scale_ci[i].0,
+                c.scale_ci[i].1,
+                if one { "1" } else { "it" }
+            )?;
+            cam.imu.gyro_scale[i] = if one {
                 1.0
             } else {
-                outln!(
-                    "gyro_scale {}: {:.3} differs from 1 beyond frame noise (95% interval [{:.3}, {:.3}]): writing it",
-                    axes[i],
-                    c.gyro_scale[i],
-                    c.scale_ci[i].0,
-                    c.scale_ci[i].1
-                )?;
                 (c.gyro_scale[i] * 1000.0).round() / 1000.0
             };
         }

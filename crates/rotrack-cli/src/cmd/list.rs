@@ -71,7 +71,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         for (k, v) in &defaults {
             let rule = registry_rule(f, k).or_else(|| {
                 v.is_str()
-                    .then(|| string_choices(f, &defaults, k))
+                    .then(|| registry::string_choices(f, &defaults, k))
                     .flatten()
                     .map(|c| format!("one of {}", c.join(" | ")))
             });
@@ -85,7 +85,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         for r in f.ranges.iter().filter(|r| !defaults.contains_key(r.key)) {
             outln!("      {} (optional)    # {}", r.key, r.range.describe())?;
         }
-        for k in all_keys(f, &defaults)
+        for k in registry::accepted_keys(f, &defaults)
             .iter()
             .filter(|k| k.as_str() != "kind" && !defaults.contains_key(k.as_str()))
             .filter(|k| f.ranges.iter().all(|r| r.key != k.as_str()))
@@ -111,66 +111,6 @@ fn last_kind_of_role(all: &[&registry::ComponentFactory], f: &registry::Componen
     all.iter()
         .rfind(|g| g.role == f.role)
         .is_some_and(|g| g.kind == f.kind)
-}
-
-/// The words in backticks after "expected" in a config error (serde names the allowed variants
-/// of an enum and the known fields of a table that way).
-fn expected_words(message: &str) -> Vec<String> {
-    let Some((_, tail)) = message.split_once("expected") else {
-        return Vec::new();
-    };
-    // `a`, `b` or `c`: words in backticks while what separates them is a list's punctuation.
-    let parts: Vec<&str> = tail.split('`').collect();
-    let mut words = Vec::new();
-    for (i, w) in parts.iter().enumerate().skip(1).step_by(2) {
-        words.push(w.to_string());
-        match parts.get(i + 1) {
-            Some(&", ") | Some(&" or ") | Some(&", or ") if i + 2 < parts.len() => {}
-            _ => break,
-        }
-    }
-    words
-}
-
-/// The allowed strings of option `key`, as the component's own check states them when given a
-/// value it cannot accept.
-fn string_choices(
-    f: &registry::ComponentFactory,
-    defaults: &toml::Table,
-    key: &str,
-) -> Option<Vec<String>> {
-    let mut t = defaults.clone();
-    t.insert(key.into(), "\u{1}not a choice".into());
-    let message = probe(f, t)?;
-    if !message.contains("unknown variant") {
-        return None;
-    }
-    Some(expected_words(&message)).filter(|w| !w.is_empty())
-}
-
-/// Every key the component accepts, as its own check names them for an unknown key.
-fn all_keys(f: &registry::ComponentFactory, defaults: &toml::Table) -> Vec<String> {
-    let mut t = defaults.clone();
-    t.insert("zz_not_a_key".into(), 0.into());
-    match probe(f, t) {
-        Some(m) if m.contains("unknown field `zz_not_a_key`") => expected_words(&m),
-        _ => Vec::new(),
-    }
-}
-
-/// The component's check of `t` (with its `kind`, or without where the component's table does
-/// not take it): the error message, if any.
-fn probe(f: &registry::ComponentFactory, mut t: toml::Table) -> Option<String> {
-    let without = (f.check)(&t).err().map(|e| e.to_string());
-    t.insert("kind".into(), f.kind.into());
-    let with = (f.check)(&t).err().map(|e| e.to_string());
-    // The probe's own error is the one that names the probe: prefer the run where `kind` was
-    // not the complaint.
-    match (without, with) {
-        (Some(a), Some(b)) if a.contains("unknown field `kind`") => Some(b).or(Some(a)),
-        (Some(a), Some(b)) if b.contains("unknown field `kind`") => Some(a).or(Some(b)),
-        (a, b) => b.or(a),
-    }
 }
 
 /// The stated range of `key` in words, when the component states one.

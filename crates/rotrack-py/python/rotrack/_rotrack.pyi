@@ -103,5 +103,5 @@ def simulate(
 
 def components() -> List[Dict[str, Any]]:
     """Every registered component (``rotrack list``): ``role``, ``kind``, ``summary``,
-    ``defaults`` (config key -> default value) and ``ranges`` (numeric config key -> its stated
-    range in words, e.g. ``"an odd integer in [3, 101]"``)."""
+    ``defaults`` (config key -> default value) and ``ranges`` (config key -> its stated range in
+    words, e.g. ``"an odd integer in [3, 101]"``, or a string option's ``"one of a | b"``)."""
