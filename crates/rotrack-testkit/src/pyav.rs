@@ -24,5 +24,5 @@ pub fn pyav_python() -> Option<PathBuf> {
 
 /// The codec script (`crates/rotrack-video/tests/pyav_codec.py`: `encode`, `decode`).
 pub fn pyav_codec_script() -> PathBuf {
-    crate::workspace_root().join("crates/rotrack-video/tests/pyav_codec.py")
+    crate::shared::workspace_root().join("crates/rotrack-video/tests/pyav_codec.py")
 }
