@@ -33,7 +33,7 @@ pub use rotrack_mot::{
     AtomicWriter, DetectionStream, MotSequence, ResultsWriter,
 };
 pub use rotrack_rgbd::{self as rgbd, CameraFile, GtPoint, RgbdSequence, RgbdWriter};
-pub use rotrack_source::{imu_stream, FrameSource, ImuStream, SeqInfo};
+pub use rotrack_source::{imu_stream, stamp_ns, FrameSource, ImuStream, SeqInfo};
 pub use rotrack_video::{self as video, ImageFolder, Mp4Writer, VideoFile};
 
 /// Lens distortion models (`rotrack_camera::distortion`).

@@ -40,3 +40,24 @@ pub trait FrameSource: Send {
         None
     }
 }
+
+/// The absolute stamp in nanoseconds of frame time `t` (seconds) of a source whose times start
+/// at `origin_ns` ([`FrameSource::time_origin_ns`]): `origin_ns + round(t * 1e9)`, in integers
+/// (an epoch in nanoseconds is beyond f64's exact range), saturating; a non-finite `t` is 0 s.
+pub fn stamp_ns(origin_ns: i64, t: f64) -> i64 {
+    let t = if t.is_finite() { t } else { 0.0 };
+    origin_ns.saturating_add((t * 1e9).round() as i64)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn stamps_are_exact_at_the_epoch() {
+        let origin = 1_700_000_000_123_456_789;
+        assert_eq!(super::stamp_ns(origin, 1.5), 1_700_000_001_623_456_789);
+        assert_eq!(super::stamp_ns(origin, 0.0), origin);
+        assert_eq!(super::stamp_ns(0, -3.0), -3_000_000_000);
+        assert_eq!(super::stamp_ns(origin, f64::NAN), origin);
+        assert_eq!(super::stamp_ns(i64::MAX - 1, 10.0), i64::MAX);
+    }
+}

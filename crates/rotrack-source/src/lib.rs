@@ -17,6 +17,6 @@ pub mod frame_source;
 pub mod imu_stream;
 pub mod seqinfo;
 
-pub use frame_source::FrameSource;
+pub use frame_source::{stamp_ns, FrameSource};
 pub use imu_stream::ImuStream;
 pub use seqinfo::{strip_bom, SeqInfo, MAX_IMAGE_SIDE, MAX_SEQ_LENGTH};

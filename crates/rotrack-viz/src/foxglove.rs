@@ -169,12 +169,9 @@ fn stamp_of(ns: u64) -> Value {
     json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
 }
 
-/// Nanoseconds of `origin_ns` plus `t` seconds, clamped to 0 (a non-finite `t` is 0 s).
+/// Nanoseconds of `origin_ns` plus `t` seconds ([`rotrack_io::stamp_ns`]), clamped to 0.
 fn ns_of(t: f64, origin_ns: i64) -> u64 {
-    // In integers: an epoch origin (~1.7e18 ns) is beyond f64's exact integers.
-    let t = if t.is_finite() { t } else { 0.0 };
-    let ns = i128::from(origin_ns) + (t * 1e9).round() as i128;
-    ns.clamp(0, i128::from(u64::MAX)) as u64
+    rotrack_io::stamp_ns(origin_ns, t).max(0) as u64
 }
 
 fn rgba(c: [u8; 3], a: f64) -> Value {

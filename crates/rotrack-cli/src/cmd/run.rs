@@ -272,7 +272,7 @@ fn write_times(
     let mut text = String::from("frame,time_s,stamp_ns\n");
     for (i, t) in times.iter().enumerate() {
         let stamp = origin_ns
-            .map(|o| o.saturating_add((t * 1e9).round() as i64))
+            .map(|o| rotrack::io::stamp_ns(o, *t))
             .map_or(String::new(), |s| s.to_string());
         let _ = writeln!(text, "{},{t:.9},{stamp}", i + 1);
     }
