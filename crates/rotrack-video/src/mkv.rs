@@ -72,18 +72,8 @@ impl Cursor<'_> {
             .ok_or("an element ID is cut off")?
             .iter()
             .fold(0u32, |v, &x| (v << 8) | u32::from(x));
-        let sb = *b.get(id_len).ok_or("an element size is cut off")?;
-        let size_len = vint_len(sb).ok_or_else(|| format!("a bad element size at byte {at}"))?;
-        let raw = b
-            .get(id_len..id_len + size_len)
-            .ok_or("an element size is cut off")?;
-        let mask = if size_len == 8 { 0 } else { 0xffu8 >> size_len };
-        let mut v = u64::from(raw[0] & mask);
-        let mut all_ones = raw[0] & mask == mask;
-        for &x in &raw[1..] {
-            v = (v << 8) | u64::from(x);
-            all_ones &= x == 0xff;
-        }
+        let (v, size_len, all_ones) = vint(&b[id_len..])
+            .ok_or_else(|| format!("a bad or cut-off element size at byte {at}"))?;
         let start = at + (id_len + size_len) as u64;
         let size = if all_ones { None } else { Some(v) };
         if let Some(s) = size {
@@ -121,6 +111,22 @@ impl Cursor<'_> {
 /// The length of an EBML variable-size integer from its first byte (1 to 8).
 fn vint_len(first: u8) -> Option<usize> {
     (first != 0).then(|| first.leading_zeros() as usize + 1)
+}
+
+/// The EBML variable-size integer at the start of `b`: its value (marker bit removed), its
+/// length in bytes and whether every value bit is set (an element size's "unknown"); `None` for
+/// a zero first byte or fewer bytes than it announces.
+fn vint(b: &[u8]) -> Option<(u64, usize, bool)> {
+    let len = vint_len(*b.first()?)?;
+    let raw = b.get(..len)?;
+    let mask = if len == 8 { 0 } else { 0xffu8 >> len };
+    let mut v = u64::from(raw[0] & mask);
+    let mut all_ones = raw[0] & mask == mask;
+    for &x in &raw[1..] {
+        v = (v << 8) | u64::from(x);
+        all_ones &= x == 0xff;
+    }
+    Some((v, len, all_ones))
 }
 
 /// One track's description.
@@ -351,14 +357,7 @@ fn read_block(c: &mut Cursor<'_>, s: u64, n: u64, cluster_ts: u64) -> Result<Blo
     let k = n.min(12) as usize;
     c.read_at(s, &mut h[..k])?;
     let h = &h[..k];
-    let tl = vint_len(*h.first().ok_or("an empty block")?)
-        .filter(|&l| l <= 8)
-        .ok_or("a bad block track number")?;
-    let raw = h.get(..tl).ok_or("a block header is cut off")?;
-    let mask = if tl == 8 { 0 } else { 0xffu8 >> tl };
-    let track = raw[1..]
-        .iter()
-        .fold(u64::from(raw[0] & mask), |v, &x| (v << 8) | u64::from(x));
+    let (track, tl, _) = vint(h).ok_or("a bad or cut-off block track number")?;
     let rel = h.get(tl..tl + 2).ok_or("a block header is cut off")?;
     let rel = i16::from_be_bytes([rel[0], rel[1]]);
     let flags = *h.get(tl + 2).ok_or("a block header is cut off")?;
