@@ -9,7 +9,7 @@ use std::collections::btree_map::Entry;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use rotrack_core::{BBox, DepthImage, IouConvention, TrackOutput};
+use rotrack_core::{BBox, DepthImage, IouConvention, PointSource, TrackOutput};
 
 use crate::error::Result;
 use crate::points::PointRecord;
@@ -68,7 +68,8 @@ pub fn read_gt_targets(seq_dir: &Path) -> Result<GtTargets> {
 
 /// One record per track row that carries a point and overlaps a gt box of its frame by at least
 /// [`PAIR_IOU`] (the box it overlaps most; continuous IoU), in track order: the track's point as
-/// the estimate, the target's as the truth, `occluded` when the true point is hidden.
+/// the estimate (missing, i.e. NaN, when the point has no depth), the target's as the truth,
+/// `occluded` when the true point is hidden, and the point's source.
 pub fn pair_points(tracks: &[TrackOutput], gt: &GtTargets) -> Vec<PointRecord> {
     let mut records = Vec::new();
     for t in tracks {
@@ -85,9 +86,15 @@ pub fn pair_points(tracks: &[TrackOutput], gt: &GtTargets) -> Vec<PointRecord> {
             records.push(PointRecord {
                 frame: t.frame,
                 id: t.id,
-                estimate: p.xyz,
+                // A point without depth has no position (the file writes zeros): missing.
+                estimate: if p.source == PointSource::NoDepth || p.depth_m <= 0.0 {
+                    [f64::NAN; 3]
+                } else {
+                    p.xyz
+                },
                 truth: g.xyz,
                 occluded: g.hidden,
+                source: Some(p.source),
             });
         }
     }
@@ -97,7 +104,7 @@ pub fn pair_points(tracks: &[TrackOutput], gt: &GtTargets) -> Vec<PointRecord> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rotrack_core::{PointSource, TargetPoint};
+    use rotrack_core::TargetPoint;
 
     fn track(frame: u32, id: u64, bbox: BBox, xyz: Option<[f64; 3]>) -> TrackOutput {
         TrackOutput {

@@ -6,8 +6,8 @@
 //! - CLEAR MOT ([`clear`]): MOTA, MOTP, MODA, FP, FN, IDSW, Frag, MT/PT/ML, recall, precision;
 //! - Identity ([`identity`]): IDF1, IDP, IDR and IDTP/IDFN/IDFP;
 //! - HOTA ([`hota`]): HOTA, DetA, AssA, DetRe, DetPr, AssRe, AssPr, LocA over the 19 alphas;
-//! - 3D tracking-point error ([`points`]): median, RMSE and fraction under 0.1 m, split by occluded
-//!   and visible frames, for RGB-D sequences, with tracks paired to the simulator's ground truth by
+//! - 3D tracking-point error ([`points`]): median, p90, RMSE, fraction under 0.1 m and over 0.5 m,
+//!   split by occluded and visible frames and by the point's source, for RGB-D sequences, with tracks paired to the simulator's ground truth by
 //!   [`gt_points`];
 //!
 //! per sequence and COMBINED (counts summed, ratios recomputed, as TrackEval). Input is checked
@@ -52,6 +52,9 @@ pub use folder::{evaluate_folder, evaluate_one, FolderReport, Skipped};
 pub use gt_points::{pair_points, read_gt_targets, GtTarget, GtTargets};
 pub use input::{read_rows, Benchmark, BenchmarkChoice, BoxRow, FileKind, SequenceInput};
 pub use metrics::{evaluate_sequence, Scores, SequenceCounts, SequenceEval, COMBINED};
-pub use points::{point_metrics, point_metrics_with, PointMetrics, PointRecord, PointStats};
+pub use points::{
+    point_metrics, point_metrics_with, PointMetrics, PointRecord, PointStats, SourceStats,
+    GROSS_ERROR_M,
+};
 pub use prepare::{prepare, PreparedSequence};
 pub use report::{render, Format};

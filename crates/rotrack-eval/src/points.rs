@@ -1,16 +1,23 @@
 //! 3D tracking-point error for RGB-D sequences: the distance between the tracked 3D point of a
-//! target and its true 3D point, summarised as median, RMSE and the fraction under a threshold
-//! (0.1 m, the paper's depth-jump scale), for all frames and split by occluded and visible frames.
+//! target and its true 3D point, summarised as median, 90th percentile, RMSE, the fraction under a
+//! threshold (0.1 m, the paper's depth-jump scale) and the fraction of gross errors (over 0.5 m),
+//! for all frames, split by occluded and visible frames, and split again by the point's source
+//! (centre, kept offset, new mask, held, predicted, ...) so that a regression in the tails shows.
 //!
 //! Records are plain `(frame, id, estimate, truth, occluded)` tuples; pairing tracks with true
 //! targets is the caller's business (e.g. through the CLEAR matches).
 
+use rotrack_core::PointSource;
 use serde::Serialize;
 
 use crate::error::{EvalError, Result};
 
 /// The default distance threshold of [`PointStats::frac_under`], in metres.
 pub const DEFAULT_THRESHOLD_M: f64 = 0.1;
+
+/// An error over this many metres is gross ([`PointStats::frac_gross`]): the point is on another
+/// surface, not on the target.
+pub const GROSS_ERROR_M: f64 = 0.5;
 
 /// One tracked target on one frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,6 +32,8 @@ pub struct PointRecord {
     pub truth: [f64; 3],
     /// Whether the target is occluded on this frame (by the ground truth).
     pub occluded: bool,
+    /// Where the tracker's point came from, when known.
+    pub source: Option<PointSource>,
 }
 
 /// Error statistics of a set of records.
@@ -36,14 +45,30 @@ pub struct PointStats {
     pub missing: usize,
     /// Median distance in metres (mean of the two middle values for an even count; 0 when empty).
     pub median_m: f64,
+    /// 90th percentile of the distance in metres (linear interpolation between the order
+    /// statistics; 0 when empty).
+    pub p90_m: f64,
     /// Root mean square distance in metres (0 when empty).
     pub rmse_m: f64,
     /// Fraction of distances strictly under the threshold (0 when empty).
     pub frac_under: f64,
+    /// Fraction of distances over [`GROSS_ERROR_M`] (0 when empty).
+    pub frac_gross: f64,
+}
+
+/// [`PointStats`] of the records of one point source on occluded or on visible frames.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SourceStats {
+    /// Whether these are the records whose true point is hidden.
+    pub occluded: bool,
+    /// The point source (`None`: records that did not say).
+    pub source: Option<PointSource>,
+    /// Their statistics.
+    pub stats: PointStats,
 }
 
 /// [`PointStats`] for all records and for the occluded and visible ones.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PointMetrics {
     /// The threshold of `frac_under`, in metres.
     pub threshold_m: f64,
@@ -53,6 +78,9 @@ pub struct PointMetrics {
     pub occluded: PointStats,
     /// Records on visible frames.
     pub visible: PointStats,
+    /// Occluded records by source, then visible ones by source, in [`PointSource::ALL`] order
+    /// (records without a source last); only the groups that have records.
+    pub by_source: Vec<SourceStats>,
 }
 
 /// Euclidean distance between the estimate and the truth of a record.
@@ -61,18 +89,29 @@ pub fn point_distance(r: &PointRecord) -> f64 {
     d.sqrt()
 }
 
-/// Median of distances (sorts in place).
-fn median(v: &mut [f64]) -> f64 {
+/// Median of sorted distances.
+fn median(v: &[f64]) -> f64 {
     if v.is_empty() {
         return 0.0;
     }
-    v.sort_by(f64::total_cmp);
     let n = v.len();
     if n % 2 == 1 {
         v[n / 2]
     } else {
         0.5 * (v[n / 2 - 1] + v[n / 2])
     }
+}
+
+/// The `q` quantile of sorted distances, interpolating linearly between order statistics (numpy's
+/// default); 0 when empty.
+fn quantile(v: &[f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let pos = q * (v.len() - 1) as f64;
+    let lo = pos.floor() as usize;
+    let hi = pos.ceil() as usize;
+    v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
 }
 
 /// Statistics of the records selected by `keep`.
@@ -96,18 +135,24 @@ fn stats(
             count,
             missing,
             median_m: 0.0,
+            p90_m: 0.0,
             rmse_m: 0.0,
             frac_under: 0.0,
+            frac_gross: 0.0,
         };
     }
+    dist.sort_by(f64::total_cmp);
     let rmse_m = (dist.iter().map(|d| d * d).sum::<f64>() / count as f64).sqrt();
-    let frac_under = dist.iter().filter(|&&d| d < threshold_m).count() as f64 / count as f64;
+    let frac =
+        |f: &dyn Fn(f64) -> bool| dist.iter().filter(|&&d| f(d)).count() as f64 / count as f64;
     PointStats {
         count,
         missing,
-        median_m: median(&mut dist),
+        median_m: median(&dist),
+        p90_m: quantile(&dist, 0.9),
         rmse_m,
-        frac_under,
+        frac_under: frac(&|d| d < threshold_m),
+        frac_gross: frac(&|d| d > GROSS_ERROR_M),
     }
 }
 
@@ -129,11 +174,27 @@ pub fn point_metrics_with(records: &[PointRecord], threshold_m: f64) -> Result<P
             message: "the true point is not finite".into(),
         });
     }
+    let sources = PointSource::ALL.into_iter().map(Some).chain([None]);
+    let by_source = [true, false]
+        .into_iter()
+        .flat_map(|occluded| sources.clone().map(move |source| (occluded, source)))
+        .filter_map(|(occluded, source)| {
+            let stats = stats(records, threshold_m, |r| {
+                r.occluded == occluded && r.source == source
+            });
+            (stats.count + stats.missing > 0).then_some(SourceStats {
+                occluded,
+                source,
+                stats,
+            })
+        })
+        .collect();
     Ok(PointMetrics {
         threshold_m,
         all: stats(records, threshold_m, |_| true),
         occluded: stats(records, threshold_m, |r| r.occluded),
         visible: stats(records, threshold_m, |r| !r.occluded),
+        by_source,
     })
 }
 
@@ -148,6 +209,11 @@ mod tests {
             estimate: [err, 0.0, 2.0],
             truth: [0.0, 0.0, 2.0],
             occluded,
+            source: Some(if occluded {
+                PointSource::Held
+            } else {
+                PointSource::Center
+            }),
         }
     }
 
@@ -170,6 +236,42 @@ mod tests {
         assert!((m.occluded.median_m - 0.175).abs() < 1e-12);
         assert_eq!(m.visible.frac_under, 1.0);
         assert!((m.visible.median_m - 0.03).abs() < 1e-12);
+        // Sorted 0.02, 0.04, 0.05, 0.3: the 0.9 quantile sits at 2.7 between 0.05 and 0.3.
+        assert!(
+            (m.all.p90_m - (0.05 + 0.7 * 0.25)).abs() < 1e-12,
+            "{}",
+            m.all.p90_m
+        );
+        assert_eq!(m.all.frac_gross, 0.0);
+    }
+
+    #[test]
+    fn splits_by_source_and_counts_gross_errors() {
+        let mut r = vec![
+            rec(1, 0.02, false),
+            rec(2, 0.9, true),
+            rec(3, 0.1, true),
+            rec(4, 2.0, false),
+        ];
+        r[3].source = Some(PointSource::KeptOffset);
+        r[2].source = None;
+        let m = point_metrics(&r).unwrap();
+        assert_eq!(m.all.frac_gross, 0.5);
+        let groups: Vec<_> = m
+            .by_source
+            .iter()
+            .map(|g| (g.occluded, g.source, g.stats.count, g.stats.median_m))
+            .collect();
+        assert_eq!(
+            groups,
+            vec![
+                (true, Some(PointSource::Held), 1, 0.9),
+                (true, None, 1, 0.1),
+                (false, Some(PointSource::Center), 1, 0.02),
+                (false, Some(PointSource::KeptOffset), 1, 2.0),
+            ]
+        );
+        assert_eq!(m.by_source[3].stats.frac_gross, 1.0);
     }
 
     #[test]

@@ -45,8 +45,10 @@ pub struct Args {
     #[arg(long)]
     pub results: PathBuf,
     /// Also score the 3D target points of this file (`rotrack run`'s `<out>.points.csv`) against
-    /// the sequence's `gt/points.csv` (simulated RGB-D sequences): median, RMSE and the fraction
-    /// under 0.3 m, for all, occluded and visible targets. Needs one sequence and one results file.
+    /// the sequence's `gt/points.csv` (simulated RGB-D sequences): median, p90, RMSE, the
+    /// fractions under 0.1 m and over 0.5 m, for all, occluded and visible targets and by the
+    /// point's source. With a folder of sequences, a folder holding `<sequence>.points.csv` files:
+    /// their records are pooled.
     #[arg(long, value_name = "POINTS_CSV")]
     pub points: Option<PathBuf>,
     /// Output format.
@@ -83,8 +85,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             seq_dir.display()
         );
     }
-    if args.points.is_some() && !one {
-        bail!("--points scores one sequence: give --gt <sequence> and --results <file>");
+    if let Some(points) = &args.points {
+        if !one && !points.is_dir() {
+            bail!(
+                "--points {}: with a folder of sequences, --points is the folder of their \
+                 <sequence>.points.csv files",
+                points.display()
+            );
+        }
     }
     let report = if one {
         evaluate_one(&seq_dir, &args.results, benchmark)
@@ -118,42 +126,88 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outln!()?;
     }
     if let Some(points) = &args.points {
-        let tracks = rotrack_viz::read_run(&args.results, Some(points))
-            .with_context(|| format!("reading {}", points.display()))?;
-        let gt = read_gt_targets(&seq_dir)
-            .with_context(|| format!("reading the true points of {}", seq_dir.display()))?;
-        let m = point_metrics(&pair_points(&tracks, &gt))?;
+        // (sequence folder, results file, points file) of each scored sequence.
+        let runs: Vec<(PathBuf, PathBuf, PathBuf)> = if one {
+            vec![(seq_dir.clone(), args.results.clone(), points.clone())]
+        } else {
+            let mut runs = Vec::new();
+            for s in &report.sequences {
+                let file = points.join(format!("{}.points.csv", s.name));
+                if file.is_file() {
+                    runs.push((
+                        args.gt.join(&s.name),
+                        args.results.join(format!("{}.txt", s.name)),
+                        file,
+                    ));
+                } else {
+                    errln!("no 3D points for {}: {} is missing", s.name, file.display());
+                }
+            }
+            if runs.is_empty() {
+                bail!("no <sequence>.points.csv in {}", points.display());
+            }
+            runs
+        };
+        let mut records = Vec::new();
+        for (seq, results, file) in &runs {
+            let tracks = rotrack_viz::read_run(results, Some(file))
+                .with_context(|| format!("reading {}", file.display()))?;
+            let gt = read_gt_targets(seq)
+                .with_context(|| format!("reading the true points of {}", seq.display()))?;
+            records.extend(pair_points(&tracks, &gt));
+        }
+        let m = point_metrics(&records)?;
         match format {
             Format::Json => outln!("{}", serde_json::to_string(&m)?)?,
             _ => {
+                let what = if one {
+                    points.display().to_string()
+                } else {
+                    format!("{} sequences, pooled", runs.len())
+                };
                 outln!(
-                    "3D points of {} (each track paired with the gt box it overlaps most, IoU >= {}):",
-                    points.display(),
+                    "3D points of {what} (each track paired with the gt box it overlaps most, IoU >= {}):",
                     rotrack::eval::gt_points::PAIR_IOU
                 )?;
                 outln!(
-                    "  {:<9} {:>6} {:>8} {:>10} {:>8} {:>8}",
+                    "  {:<22} {:>6} {:>8} {:>9} {:>8} {:>8} {:>8} {:>8}",
                     "targets",
                     "pairs",
                     "missing",
                     "median m",
+                    "p90 m",
                     "RMSE m",
-                    format!("<{} m", m.threshold_m)
+                    format!("<{} m", m.threshold_m),
+                    format!(">{} m", rotrack::eval::GROSS_ERROR_M)
                 )?;
+                let row = |name: &str, s: &rotrack::eval::PointStats| {
+                    format!(
+                        "  {:<22} {:>6} {:>8} {:>9.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3}",
+                        name,
+                        s.count,
+                        s.missing,
+                        s.median_m,
+                        s.p90_m,
+                        s.rmse_m,
+                        s.frac_under,
+                        s.frac_gross
+                    )
+                };
                 for (name, s) in [
                     ("all", m.all),
                     ("occluded", m.occluded),
                     ("visible", m.visible),
                 ] {
-                    outln!(
-                        "  {:<9} {:>6} {:>8} {:>10.3} {:>8.3} {:>8.3}",
-                        name,
-                        s.count,
-                        s.missing,
-                        s.median_m,
-                        s.rmse_m,
-                        s.frac_under
-                    )?;
+                    outln!("{}", row(name, &s))?;
+                }
+                outln!("  by point source (occluded: the true point is hidden behind another surface):")?;
+                for g in &m.by_source {
+                    let name = format!(
+                        "{} {}",
+                        if g.occluded { "occluded" } else { "visible" },
+                        g.source.map_or("(none)", |s| s.name())
+                    );
+                    outln!("{}", row(&name, &g.stats))?;
                 }
             }
         }
