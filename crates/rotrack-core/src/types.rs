@@ -188,6 +188,55 @@ pub enum PointSource {
     /// A pixel of the box at the target's depth, chosen without a mask while the target's mask is
     /// being computed (asynchronous segmentation with `[locate] interim = "depth"`).
     DepthLayer,
+    /// The target is hidden and its point is carried by a motion model: the last 3D point moved
+    /// with the box's image motion and the camera's rotation, its depth at constant velocity, an
+    /// uncertainty growing with the hidden time (`[locate] hidden = "predict"`).
+    Predicted,
+}
+
+impl PointSource {
+    /// Every source, in the order reports list them.
+    pub const ALL: [PointSource; 7] = [
+        PointSource::Center,
+        PointSource::KeptOffset,
+        PointSource::NewMask,
+        PointSource::Held,
+        PointSource::Predicted,
+        PointSource::DepthLayer,
+        PointSource::NoDepth,
+    ];
+
+    /// The name files and reports use (`center`, `kept-offset`, `new-mask`, `depth-layer`, `held`,
+    /// `predicted`, `no-depth`), the serde name.
+    pub fn name(self) -> &'static str {
+        match self {
+            PointSource::Center => "center",
+            PointSource::KeptOffset => "kept-offset",
+            PointSource::NewMask => "new-mask",
+            PointSource::DepthLayer => "depth-layer",
+            PointSource::Held => "held",
+            PointSource::Predicted => "predicted",
+            PointSource::NoDepth => "no-depth",
+        }
+    }
+
+    /// The words pictures and legends use (`centre`, `kept offset`, `new mask`, ...).
+    pub fn label(self) -> &'static str {
+        match self {
+            PointSource::Center => "centre",
+            PointSource::KeptOffset => "kept offset",
+            PointSource::NewMask => "new mask",
+            PointSource::DepthLayer => "depth layer",
+            PointSource::Held => "held",
+            PointSource::Predicted => "predicted",
+            PointSource::NoDepth => "no depth",
+        }
+    }
+
+    /// The source a [`name`](Self::name) names.
+    pub fn from_name(name: &str) -> Option<PointSource> {
+        Self::ALL.into_iter().find(|s| s.name() == name)
+    }
 }
 
 /// A track's 3D point on one frame.
@@ -247,6 +296,10 @@ pub struct LocateStats {
     pub segment_failures: usize,
     /// Points held at the hidden target's last depth.
     pub held: usize,
+    /// Points of hidden targets carried by the depth-velocity prediction (`[locate] predict`).
+    pub predicted: usize,
+    /// Trusted depths dropped because the track's box ruled them out (the size prior).
+    pub size_resets: usize,
     /// Points found again inside a remembered mask, without segmenting.
     pub reacquired: usize,
     /// Triggers not segmented because too little of the box read the target's depth.
@@ -270,6 +323,8 @@ impl LocateStats {
         self.returned_to_centre += other.returned_to_centre;
         self.segment_failures += other.segment_failures;
         self.held += other.held;
+        self.predicted += other.predicted;
+        self.size_resets += other.size_resets;
         self.reacquired += other.reacquired;
         self.hidden += other.hidden;
         self.no_depth += other.no_depth;

@@ -2,8 +2,8 @@
 //!
 //! CSV with the header `frame,id,u,v,depth_m,x,y,z,source`: the tracking pixel, its depth in metres
 //! (0 when none), camera-frame XYZ in metres (x right, y down, z forward; zeros when no depth), and
-//! where the point came from (`center`, `kept-offset`, `new-mask`, `held`, `no-depth`,
-//! `depth-layer`). [`read_points_csv`] reads it back (for `rotrack draw`).
+//! where the point came from (`center`, `kept-offset`, `new-mask`, `held`, `predicted`,
+//! `no-depth`, `depth-layer`). [`read_points_csv`] reads it back (for `rotrack draw`).
 
 use std::io::Write;
 use std::path::Path;
@@ -13,30 +13,14 @@ use rotrack_core::{Error, PointSource, Result, TargetPoint, TrackOutput};
 /// The header line of the points file.
 pub const POINTS_HEADER: &str = "frame,id,u,v,depth_m,x,y,z,source";
 
-/// The config-file name of a point source.
+/// The file name of a point source ([`PointSource::name`]).
 pub fn source_name(source: PointSource) -> &'static str {
-    match source {
-        PointSource::Center => "center",
-        PointSource::KeptOffset => "kept-offset",
-        PointSource::NewMask => "new-mask",
-        PointSource::Held => "held",
-        PointSource::NoDepth => "no-depth",
-        PointSource::DepthLayer => "depth-layer",
-    }
+    source.name()
 }
 
-/// The point source a config-file name names ([`source_name`]'s inverse).
+/// The point source a file name names ([`source_name`]'s inverse).
 pub fn source_of(name: &str) -> Option<PointSource> {
-    [
-        PointSource::Center,
-        PointSource::KeptOffset,
-        PointSource::NewMask,
-        PointSource::Held,
-        PointSource::NoDepth,
-        PointSource::DepthLayer,
-    ]
-    .into_iter()
-    .find(|s| source_name(*s) == name)
+    PointSource::from_name(name)
 }
 
 /// One row of a points file.

@@ -122,6 +122,7 @@ pub fn marker_of(source: PointSource) -> Marker {
         PointSource::NewMask => Marker::Square,
         PointSource::Held => Marker::Ring,
         PointSource::DepthLayer => Marker::HollowSquare,
+        PointSource::Predicted => Marker::HollowDiamond,
         PointSource::NoDepth => Marker::Cross,
     }
 }
@@ -150,14 +151,7 @@ fn text_on(bg: [u8; 3]) -> [u8; 3] {
 }
 
 /// The legend's entries, in order.
-const LEGEND: [(PointSource, &str); 6] = [
-    (PointSource::Center, "centre"),
-    (PointSource::KeptOffset, "kept offset"),
-    (PointSource::NewMask, "new mask"),
-    (PointSource::Held, "held"),
-    (PointSource::DepthLayer, "depth layer"),
-    (PointSource::NoDepth, "no depth"),
-];
+const LEGEND: [PointSource; 7] = PointSource::ALL;
 
 /// Draws [`FrameScene`]s in one [`Style`]; shareable between threads.
 #[derive(Debug, Clone)]
@@ -273,6 +267,7 @@ impl Painter {
         }
         let used: Vec<_> = LEGEND
             .iter()
+            .map(|s| (*s, s.label()))
             .filter(|(s, _)| {
                 matches!(
                     s,
@@ -299,7 +294,7 @@ impl Painter {
                 (x + r) as f64,
                 (y + h / 2) as f64,
                 r,
-                marker_of(*s),
+                marker_of(s),
                 [255, 255, 255],
             );
             x += 2 * r + 6;

@@ -23,6 +23,8 @@ pub enum Marker {
     Square,
     /// A hollow square.
     HollowSquare,
+    /// A hollow diamond.
+    HollowDiamond,
     /// A diagonal cross.
     Cross,
 }
@@ -136,6 +138,10 @@ impl<'a> Canvas<'a> {
                         let m = ox.abs().max(oy.abs());
                         (m < r && m >= r - 2, m <= r && m >= r - 3)
                     }
+                    Marker::HollowDiamond => {
+                        let m = ox.abs() + oy.abs();
+                        (m <= r && m >= r - 2, m <= r + 1 && m >= r - 3)
+                    }
                     Marker::Cross => {
                         let on = (ox - oy).abs() <= 1 || (ox + oy).abs() <= 1;
                         let m = ox.abs().max(oy.abs());
@@ -203,6 +209,7 @@ mod tests {
             Marker::Diamond,
             Marker::Square,
             Marker::HollowSquare,
+            Marker::HollowDiamond,
             Marker::Cross,
         ] {
             c.marker(-3.0, 9.0, 6, shape, [0, 0, 255]);

@@ -225,14 +225,7 @@ fn boundary(mask: &TrackMask, max: usize) -> Vec<(f64, f64)> {
 }
 
 fn source_label(s: PointSource) -> &'static str {
-    match s {
-        PointSource::Center => "centre",
-        PointSource::KeptOffset => "kept offset",
-        PointSource::NewMask => "new mask",
-        PointSource::Held => "held",
-        PointSource::DepthLayer => "depth layer",
-        PointSource::NoDepth => "no depth",
-    }
+    s.label()
 }
 
 impl FoxgloveWriter {
