@@ -48,6 +48,20 @@ impl DepthNoise {
         std::f64::consts::SQRT_2 * self.sigma_at_1m * z_m * z_m
     }
 
+    /// σ of the median of `n` independent readings at depth `z_m`, metres: `σ(z) √(π / 2n)`
+    /// (the median's large-sample efficiency), and `σ(z)` itself for fewer than three readings.
+    /// Independent pixel noise is the model's assumption; a camera whose noise is correlated
+    /// across a window states a larger `sigma_at_1m`.
+    #[inline]
+    pub fn median_sigma(&self, z_m: f64, n: usize) -> f64 {
+        let s = self.sigma(z_m);
+        if n < 3 {
+            s
+        } else {
+            s * (std::f64::consts::FRAC_PI_2 / n as f64).sqrt()
+        }
+    }
+
     /// Whether the model is usable (a finite, positive σ at 1 m).
     pub fn is_valid(&self) -> bool {
         self.sigma_at_1m.is_finite() && self.sigma_at_1m > 0.0
@@ -62,6 +76,18 @@ impl DepthImage {
     /// The median rather than the mean, so that a window straddling a depth edge returns one
     /// side's depth, not a value in between that belongs to neither surface.
     pub fn window_median_raw(&self, u: f64, v: f64, radius: u32, min_valid: usize) -> Option<u16> {
+        self.window_median_counted(u, v, radius, min_valid)
+            .map(|(raw, _)| raw)
+    }
+
+    /// [`Self::window_median_raw`] with the number of valid readings it is the median of.
+    pub fn window_median_counted(
+        &self,
+        u: f64,
+        v: f64,
+        radius: u32,
+        min_valid: usize,
+    ) -> Option<(u16, usize)> {
         if !(u.is_finite() && v.is_finite()) {
             return None;
         }
@@ -81,9 +107,9 @@ impl DepthImage {
         if values.len() < min_valid.max(1) {
             return None;
         }
-        let mid = values.len() / 2;
+        let (n, mid) = (values.len(), values.len() / 2);
         let (_, median, _) = values.select_nth_unstable(mid);
-        Some(*median)
+        Some((*median, n))
     }
 
     /// [`Self::window_median_raw`] in metres.
@@ -113,6 +139,11 @@ mod tests {
         assert!((n.sigma(2.0) - 0.016).abs() < 1e-15);
         assert!((n.sigmas(3.0, 4.0) - 0.192).abs() < 1e-12);
         assert!((n.difference_sigma(1.0) - 0.004 * 2f64.sqrt()).abs() < 1e-15);
+        // A 5x5 median: σ √(π/50), a quarter of one pixel's σ; one or two readings: σ itself.
+        assert!(
+            (n.median_sigma(2.0, 25) - 0.016 * (std::f64::consts::PI / 50.0).sqrt()).abs() < 1e-15
+        );
+        assert_eq!(n.median_sigma(2.0, 2), n.sigma(2.0));
         assert!(
             n.is_valid()
                 && !DepthNoise {

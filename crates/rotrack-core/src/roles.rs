@@ -146,6 +146,9 @@ pub struct DepthProbe {
     pub target_m: Option<f64>,
     /// Depth at the tracking point on this frame, metres (`None` when the camera has no depth there).
     pub current_m: Option<f64>,
+    /// How many depth readings `current_m` is the median of (1 for a single pixel; 0 when there
+    /// is none): the noise of the reading falls with it (see [`DepthNoise::median_sigma`]).
+    pub samples: usize,
 }
 /// The occlusion detector's judgement.
 #[derive(Debug, Clone, Copy, PartialEq)]

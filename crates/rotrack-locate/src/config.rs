@@ -99,6 +99,22 @@ pub struct LocateConfig {
     pub mask_stride: u32,
     /// Forget a track's state after this many frames without it.
     pub forget_after: u32,
+    /// The targets' typical physical height in metres (1.75: standing people), which gives the
+    /// depth a box of `h` pixels implies, `fy · target_height_m / h` (the size prior); 0 turns the
+    /// prior off. A depth farther than the prior's range cannot be the target's (its box would be
+    /// smaller), whatever part of it an occluder hides: a held or kept depth that far is dropped,
+    /// a mask pixel that far is not taken, and a reading that far is not trusted. A new track
+    /// whose anchor reads a depth nearer than the range starts on the box's layer within it (the
+    /// anchor is on an occluder). Boxes cut by the image's top or bottom edge give no prior.
+    pub target_height_m: f64,
+    /// The size prior's range: `[z / (1 + t), z (1 + t)]` around the depth the box implies (the
+    /// spread of people's heights, box jitter, and boxes that shrink to the visible part).
+    pub size_tolerance: f64,
+    /// While a target is hidden, carry its depth at the velocity its trusted readings had
+    /// (source `predicted`) rather than holding the last depth (source `held`): a person who walks
+    /// on behind an occluder is met where they come out. Bounded by `max_drift_m` and the size
+    /// prior's range.
+    pub predict: bool,
 }
 
 impl Default for LocateConfig {
@@ -129,6 +145,9 @@ impl Default for LocateConfig {
             scale_offset: true,
             mask_stride: 2,
             forget_after: 10,
+            target_height_m: 0.0,
+            size_tolerance: 0.35,
+            predict: false,
         }
     }
 }
@@ -149,6 +168,8 @@ impl LocateConfig {
             ("hidden_drift_m", self.hidden_drift_m),
             ("max_drift_m", self.max_drift_m),
             ("min_visible", self.min_visible),
+            ("target_height_m", self.target_height_m),
+            ("size_tolerance", self.size_tolerance),
         ] {
             if !(v.is_finite() && v >= 0.0) || (name == "agree_m" && v == 0.0) {
                 return Err(locate_config_error(format!(

@@ -45,6 +45,7 @@ pub mod points;
 mod policy;
 mod register;
 mod resolve;
+mod size;
 mod state;
 
 #[cfg(test)]

@@ -36,8 +36,15 @@ use rotrack_core::{
 };
 
 use crate::config::LocateConfig;
-use crate::pixels::{anchor_of, clamp_pixel, clip_box, held_point, make_point, offset_pixel};
+use crate::pixels::{
+    anchor_of, clamp_pixel, clip_box, hidden_target_point, make_point, offset_pixel,
+};
+use crate::size::{beyond, SizeRange};
 use crate::state::{Mode, PointState};
+
+/// How much better (in |ln(z / expected)|, about 10%) a reading must fit the box than the
+/// target's depth for the size prior to side with it.
+const SIZE_MARGIN: f64 = 0.1;
 
 /// One track's reading on this frame, kept from the probe stage to the request stage.
 #[derive(Debug, Clone, Copy)]
@@ -48,7 +55,11 @@ pub(crate) struct Reading {
     /// The tracking pixel (the anchor, or the kept offset), its depth and where it came from.
     pub(crate) pixel: (f64, f64),
     pub(crate) depth_m: Option<f64>,
+    /// How many readings `depth_m` is the median of.
+    pub(crate) samples: usize,
     pub(crate) source: PointSource,
+    /// The depths the track's box allows (the size prior), when it gives any.
+    pub(crate) size: Option<SizeRange>,
 }
 
 /// What the request stage decided for a triggered track that needs a mask.
@@ -109,43 +120,102 @@ impl TargetLocator {
             .entry(track.id)
             .or_insert_with(|| PointState::new(frame));
         state.last_seen = frame;
+        let size = SizeRange::of(cfg, &track.bbox, &ctx.intrinsics, depth.height);
+        if let Some(t) = state.expected_m().filter(|&t| beyond(size, t)) {
+            // The box is too large for a target that far: it holds a nearer target now (another
+            // person took the track over), or the kept point slid onto the background.
+            tracing::debug!(
+                frame,
+                track = track.id,
+                depth = t,
+                ?size,
+                "the box rules out the target's depth; starting over"
+            );
+            state.forget_depth();
+            self.totals.size_resets += 1;
+        }
         // The robust reading; in a hole (a stereo dropout), a wider window's reading when it
         // agrees with the target's depth.
         let reference = state.reference_m;
-        let sample = |(u, v): (f64, f64)| {
-            depth
-                .window_median_m(u, v, cfg.window_radius, cfg.min_valid)
-                .or_else(|| {
-                    let t = reference?;
-                    (cfg.hole_radius > cfg.window_radius)
-                        .then(|| depth.window_median_m(u, v, cfg.hole_radius, cfg.min_valid))
-                        .flatten()
-                        .filter(|z| (z - t).abs() <= cfg.tolerance_m(t, &noise))
-                })
+        let counted = |(u, v): (f64, f64)| {
+            let scale = depth.scale_m;
+            let at = |r| {
+                depth
+                    .window_median_counted(u, v, r, cfg.min_valid)
+                    .map(|(raw, n)| (raw as f64 * scale, n))
+            };
+            at(cfg.window_radius).or_else(|| {
+                let t = reference?;
+                (cfg.hole_radius > cfg.window_radius)
+                    .then(|| at(cfg.hole_radius))
+                    .flatten()
+                    .filter(|(z, _)| (z - t).abs() <= cfg.tolerance_m(t, &noise))
+            })
         };
         let centre = clamp_pixel(anchor_of(&track.bbox, cfg), depth);
-        let centre_m = sample(centre);
+        let (centre_m, centre_n) = counted(centre).unzip();
         let mut r = Reading {
             centre,
             centre_m,
             pixel: centre,
             depth_m: centre_m,
+            samples: centre_n.unwrap_or(0),
             source: PointSource::Center,
+            size,
         };
+        if let (Some(sz), Some(c), Some(t)) = (size, centre_m, state.expected_m()) {
+            // The size prior arbitrates between the anchor's reading and the target's depth when
+            // they disagree: a reading that fits the box clearly better, steadily for
+            // `confirm_behind` frames, is the target (it came back out, or the trusted depth was
+            // another surface's); an occluder in front fits a box no better than the target.
+            let misfit = |z: f64| (z / sz.expected_m).ln().abs();
+            let disagree = (c - t).abs() > cfg.tolerance_m(t, &noise);
+            if disagree && misfit(c) + SIZE_MARGIN < misfit(t) {
+                let steady = state.size_votes > 0
+                    && (c - state.size_vote_m).abs() <= cfg.tolerance_m(c, &noise);
+                if steady {
+                    state.size_votes += 1;
+                } else {
+                    (state.size_votes, state.size_vote_m) = (1, c);
+                }
+                // At once when the box rules the target's depth out and allows the reading.
+                let at_once = !sz.contains(t) && sz.contains(c);
+                if at_once || state.size_votes >= cfg.confirm_behind.max(1) {
+                    tracing::debug!(
+                        frame,
+                        track = track.id,
+                        reading = c,
+                        target = t,
+                        ?size,
+                        "the reading fits the box better; it is the target"
+                    );
+                    state.forget_depth();
+                    state.confirm(frame, c);
+                    self.totals.size_resets += 1;
+                }
+            } else {
+                state.size_votes = 0;
+            }
+        }
         if let Mode::Offset { dx, dy } = state.mode {
             let p = offset_pixel(&track.bbox, dx, dy, cfg, depth);
             // Back to the centre when the centre reads the target's depth again. (Not the kept
             // point's reading: when the occluder slides over the kept point too, both read the
             // occluder and would agree.)
-            let agrees = matches!((centre_m, state.reference_m), (Some(c), Some(t)) if (c - t).abs() <= cfg.tolerance_m(t, &noise));
-            if agrees {
+            let agrees = matches!((centre_m, state.expected_m()), (Some(c), Some(t)) if (c - t).abs() <= cfg.tolerance_m(t, &noise));
+            let (z, n) = counted(p).unzip();
+            // A kept point whose reading the box rules out (nearer or farther than the target
+            // can be) has left the target: back to the centre, which the trigger then judges.
+            let off_target = z.is_some_and(|z| size.is_some_and(|sz| !sz.contains(z)));
+            if agrees || off_target {
                 state.mode = Mode::Center;
                 self.totals.returned_to_centre += 1;
             } else {
-                (r.pixel, r.depth_m, r.source) = (p, sample(p), PointSource::KeptOffset);
+                (r.pixel, r.depth_m, r.samples) = (p, z, n.unwrap_or(0));
+                r.source = PointSource::KeptOffset;
             }
         }
-        (r, state.reference_m)
+        (r, state.expected_m())
     }
 }
 
@@ -167,6 +237,7 @@ impl PointLocator for TargetLocator {
                 track_id: track.id,
                 target_m,
                 current_m: reading.depth_m,
+                samples: reading.samples,
             });
             self.readings.push(reading);
         }
@@ -279,10 +350,13 @@ impl PointLocator for TargetLocator {
             let (cfg, stats, state) = self.parts(track.id, frame);
             state.in_flight = Some(frame);
             // Until the mask comes back the target is taken to be hidden, as while a retry is due.
-            track.point = Some(match (cfg.hold, state.reference_m) {
-                (true, Some(z)) => held_point(r.centre, z, k, stats),
-                _ => make_point(r.pixel, r.centre, r.depth_m, r.source, cfg, k, stats),
-            });
+            let hidden = cfg
+                .hold
+                .then(|| hidden_target_point(state, r.centre, frame, r.size, cfg, k, stats))
+                .flatten();
+            track.point = Some(hidden.unwrap_or_else(|| {
+                make_point(r.pixel, r.centre, r.depth_m, r.source, cfg, k, stats)
+            }));
         }
         Ok(())
     }

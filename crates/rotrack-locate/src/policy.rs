@@ -13,7 +13,8 @@ use rotrack_core::{
 use crate::config::{Interim, LocateConfig};
 use crate::locator::{Reading, Wanted};
 use crate::mask::{depth_fraction, reacquire, KeptMask};
-use crate::pixels::{anchor_of, clip_box, held_point, make_point};
+use crate::pixels::{anchor_of, clip_box, hidden_target_point, make_point};
+use crate::size::beyond;
 use crate::state::{Mode, PointState};
 
 /// What a rule decided for a triggered track.
@@ -51,13 +52,20 @@ impl Case<'_> {
         )
     }
 
-    /// The point of a target taken to be hidden: held at its depth (`hold`), or the raw reading.
+    /// The point of a target taken to be hidden: held at its depth or predicted (`hold`,
+    /// `predict`), or the raw reading.
     fn hidden_point(&mut self) -> TargetPoint {
-        if self.cfg.hold {
-            held_point(self.reading.centre, self.target_m, self.k, self.stats)
-        } else {
-            self.reading_point()
-        }
+        let r = self.reading;
+        let hidden = self
+            .cfg
+            .hold
+            .then(|| {
+                hidden_target_point(
+                    self.state, r.centre, self.frame, r.size, self.cfg, self.k, self.stats,
+                )
+            })
+            .flatten();
+        hidden.unwrap_or_else(|| self.reading_point())
     }
 
     /// Frames since the target's depth was last trusted.
@@ -84,7 +92,7 @@ pub(crate) fn hold_limit(c: &mut Case<'_>) -> Option<Outcome> {
     let d = c
         .reading
         .depth_m
-        .filter(|_| c.hidden_frames() > c.cfg.max_hold)?;
+        .filter(|&d| c.hidden_frames() > c.cfg.max_hold && !beyond(c.reading.size, d))?;
     tracing::debug!(
         frame = c.frame,
         track = c.track_id,
@@ -105,6 +113,11 @@ pub(crate) fn behind(c: &mut Case<'_>) -> Option<Outcome> {
     let r = c.reading;
     if let (PointSource::Center, Some(d), false) = (r.source, r.depth_m, c.cfg.segment_behind) {
         if d > c.target_m + c.tol_m {
+            if beyond(r.size, d) {
+                // Farther than the box allows: the background, not the target. Hidden.
+                c.state.behind = 0;
+                return Some(Outcome::Point(c.hidden_point()));
+            }
             let s = &mut *c.state;
             if s.behind > 0 && (d - s.behind_m).abs() <= c.cfg.tolerance_m(s.behind_m, &c.noise) {
                 s.behind += 1;
@@ -142,7 +155,8 @@ pub(crate) fn reuse(c: &mut Case<'_>) -> Option<Outcome> {
             reacquire(
                 m, c.depth, &c.bbox, anchor, c.target_m, drift, c.cfg, &c.noise,
             )
-        })?;
+        })
+        .filter(|&(_, _, z)| !beyond(c.reading.size, z))?;
     c.state.keep_offset(&c.bbox, (u, v), c.cfg);
     c.state.confirm(c.frame, z);
     c.stats.reacquired += 1;

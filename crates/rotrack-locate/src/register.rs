@@ -50,6 +50,14 @@ pub const LOCATE_RANGES: &[rotrack_core::options::Rule] = &[
     rotrack_core::options::Rule::int("max_failures", 0, 1_000_000),
     rotrack_core::options::Rule::int("mask_stride", 1, 64),
     rotrack_core::options::Rule::int("forget_after", 0, 1_000_000),
+    rotrack_core::options::Rule::real(
+        "target_height_m",
+        rotrack_core::options::Interval::closed(0.0, 100.0),
+    ),
+    rotrack_core::options::Rule::real(
+        "size_tolerance",
+        rotrack_core::options::Interval::closed(0.0, 10.0),
+    ),
 ];
 
 rotrack_core::register_component! {

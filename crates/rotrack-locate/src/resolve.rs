@@ -6,7 +6,8 @@ use rotrack_core::{LateMask, Mask, PointContext, PointSource, SegmentOutcome, Tr
 
 use crate::locator::TargetLocator;
 use crate::mask::{pick_mask_pixel, reacquire};
-use crate::pixels::{anchor_of, clamp_pixel, clip_box, held_point, make_point};
+use crate::pixels::{anchor_of, clamp_pixel, clip_box, hidden_target_point, make_point};
+use crate::size::{beyond, SizeRange};
 use crate::state::Mode;
 
 impl TargetLocator {
@@ -38,7 +39,8 @@ impl TargetLocator {
             cfg,
             &noise,
         );
-        match pick {
+        let size = SizeRange::of(cfg, &track.bbox, &ctx.intrinsics, depth.height);
+        match pick.filter(|&(_, _, z)| !beyond(size, z)) {
             Some(p) => {
                 self.parts(track.id, frame).2.mask = kept;
                 self.take_pick(ctx, track, p);
@@ -104,7 +106,8 @@ impl TargetLocator {
             ),
             _ => None,
         };
-        match pick {
+        let size = SizeRange::of(cfg, &track.bbox, &ctx.intrinsics, ctx.depth.height);
+        match pick.filter(|&(_, _, z)| !beyond(size, z)) {
             Some(p) => {
                 self.parts(track.id, frame).2.mask = kept;
                 self.take_pick(ctx, track, p);
@@ -155,7 +158,9 @@ impl TargetLocator {
         );
         let centre_m = depth.window_median_m(anchor.0, anchor.1, cfg.window_radius, cfg.min_valid);
         let at_centre = PointSource::Center;
-        if state.failures >= cfg.max_failures.max(1) || reference.is_none() {
+        let size = SizeRange::of(cfg, &track.bbox, k, depth.height);
+        let centre_ruled_out = centre_m.is_some_and(|z| beyond(size, z));
+        if (state.failures >= cfg.max_failures.max(1) && !centre_ruled_out) || reference.is_none() {
             tracing::debug!(
                 frame,
                 track = track.id,
@@ -175,10 +180,14 @@ impl TargetLocator {
                 .saturating_mul(1 << (state.failures - 1).min(4));
             state.retry_at = frame.saturating_add(wait);
             state.failed_reading_m = reading_m;
-            track.point = Some(match (cfg.hold, reference) {
-                (true, Some(z)) => held_point(anchor, z, k, stats),
-                _ => make_point(anchor, anchor, centre_m, at_centre, cfg, k, stats),
-            });
+            let hidden = cfg
+                .hold
+                .then(|| hidden_target_point(state, anchor, frame, size, cfg, k, stats))
+                .flatten();
+            track.point =
+                Some(hidden.unwrap_or_else(|| {
+                    make_point(anchor, anchor, centre_m, at_centre, cfg, k, stats)
+                }));
         }
     }
 }

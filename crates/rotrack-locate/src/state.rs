@@ -40,6 +40,16 @@ pub(crate) struct PointState {
     pub(crate) mask: Option<KeptMask>,
     /// Asynchronous segmentation: the frame of this track's request whose mask has not come back.
     pub(crate) in_flight: Option<u32>,
+    /// The target's depth velocity, metres per frame: an exponential average over consecutive
+    /// trusted readings.
+    pub(crate) velocity_m: f64,
+    /// While the target is hidden and `predict` is on, the depth it is predicted at (what the
+    /// next reading is compared with); `None` once a reading is trusted again.
+    pub(crate) predicted_m: Option<f64>,
+    /// Frames in a row whose anchor reading fitted the box better than the target's depth did,
+    /// and the first such reading (the size prior's arbitration).
+    pub(crate) size_votes: u32,
+    pub(crate) size_vote_m: f64,
 }
 
 impl PointState {
@@ -57,7 +67,64 @@ impl PointState {
             behind_m: 0.0,
             mask: None,
             in_flight: None,
+            velocity_m: 0.0,
+            predicted_m: None,
+            size_votes: 0,
+            size_vote_m: 0.0,
         }
+    }
+
+    /// The depth the target is expected at: its prediction while hidden, else its trusted depth.
+    pub(crate) fn expected_m(&self) -> Option<f64> {
+        self.predicted_m.or(self.reference_m)
+    }
+
+    /// Follows the target's depth velocity with a reading `z` trusted on the frame after the last
+    /// one (a reading after a gap, or of a different surface, says nothing about its motion),
+    /// at most `max_step` metres per frame.
+    pub(crate) fn follow_velocity(&mut self, frame: u32, z: f64, max_step: f64) {
+        match self.reference_m {
+            Some(t) if frame == self.reference_frame + 1 && self.predicted_m.is_none() => {
+                let v = (z - t).clamp(-max_step, max_step);
+                self.velocity_m = 0.8 * self.velocity_m + 0.2 * v;
+            }
+            _ => {}
+        }
+    }
+
+    /// The hidden target's depth on `frame`: the trusted depth moved at the velocity it had for
+    /// the frames since (at most `max_drift` away, inside `[near, far]` when given), or the
+    /// trusted depth itself without `predict`.
+    pub(crate) fn hidden_depth(
+        &self,
+        frame: u32,
+        cfg: &LocateConfig,
+        range: Option<(f64, f64)>,
+    ) -> Option<f64> {
+        let t = self.reference_m?;
+        if !cfg.predict {
+            return Some(t);
+        }
+        let n = frame.saturating_sub(self.reference_frame) as f64;
+        let step = (self.velocity_m * n).clamp(-cfg.max_drift_m, cfg.max_drift_m);
+        let z = t + step;
+        Some(match range {
+            Some((near, far)) if near <= far => z.clamp(near.min(t), far.max(t)),
+            _ => z,
+        })
+    }
+
+    /// Forgets the trusted depth (the track's box rules it out): the track starts over as new.
+    pub(crate) fn forget_depth(&mut self) {
+        self.reference_m = None;
+        self.predicted_m = None;
+        self.mode = Mode::Center;
+        self.mask = None;
+        self.velocity_m = 0.0;
+        self.failures = 0;
+        self.failed_reading_m = None;
+        self.behind = 0;
+        self.size_votes = 0;
     }
 
     /// Keeps the tracking point at pixel `(u, v)` of box `b` as an offset from its anchor.
@@ -79,10 +146,12 @@ impl PointState {
 
     /// Trusts `z` as the target's depth on `frame`.
     pub(crate) fn confirm(&mut self, frame: u32, z: f64) {
+        self.predicted_m = None;
         self.reference_m = Some(z);
         self.reference_frame = frame;
         self.failures = 0;
         self.failed_reading_m = None;
         self.behind = 0;
+        self.size_votes = 0;
     }
 }

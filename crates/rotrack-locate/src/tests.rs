@@ -41,7 +41,9 @@ mod rules {
             centre_m: depth_m,
             pixel: (80.0, 60.0),
             depth_m,
+            samples: 25,
             source: PointSource::Center,
+            size: None,
         }
     }
 
@@ -61,6 +63,8 @@ mod rules {
             scale_m: 0.001,
         };
         let noise = DepthNoise::default();
+        // The target's trusted depth, which `target_m` below is.
+        state.reference_m.get_or_insert(2.0);
         let mut case = Case {
             cfg: &cfg,
             stats,

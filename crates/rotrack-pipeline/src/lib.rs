@@ -51,6 +51,8 @@ mod stats;
 pub mod step;
 
 #[cfg(test)]
+mod locate_tail_tests;
+#[cfg(test)]
 mod locate_tests;
 
 /// The smoothing stage under its former name.

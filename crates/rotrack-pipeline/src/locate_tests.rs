@@ -43,6 +43,8 @@ impl Stages {
             returned_to_centre: after.returned_to_centre - before.returned_to_centre,
             segment_failures: after.segment_failures - before.segment_failures,
             held: after.held - before.held,
+            predicted: after.predicted - before.predicted,
+            size_resets: after.size_resets - before.size_resets,
             reacquired: after.reacquired - before.reacquired,
             hidden: after.hidden - before.hidden,
             no_depth: after.no_depth - before.no_depth,

@@ -19,7 +19,11 @@
 //! - `trigger_on_no_depth = true`: whether a point without depth triggers;
 //! - `noise_scaled = false`: scale the threshold with the depth noise model;
 //! - `sigma_at_1m = 0.004`: depth noise σ at 1 m, metres (σ(z) = sigma_at_1m · z²);
-//! - `noise_sigmas = 3.0`: how many σ of the frame-to-frame difference a jump must exceed.
+//! - `noise_sigmas = 3.0`: how many σ of the frame-to-frame difference a jump must exceed;
+//! - `window_noise = false`: with `noise_scaled`, take σ of the reading the locator actually
+//!   compares, the median of its window's `n` readings (σ(z) √(π / 2n), a quarter of one pixel's
+//!   σ for a full 5×5 window), rather than one pixel's σ(z). One pixel's σ makes the threshold
+//!   0.6 m at 6 m, so a person 0.5 m behind another never triggers.
 
 use rotrack_core::registry::BuildContext;
 use rotrack_core::{DepthNoise, DepthProbe, Error, OcclusionDetector, OcclusionVerdict, Result};
@@ -39,6 +43,9 @@ pub struct DepthJumpConfig {
     pub sigma_at_1m: f64,
     /// How many σ of the frame-to-frame depth difference a change must exceed when `noise_scaled`.
     pub noise_sigmas: f64,
+    /// With `noise_scaled`: the noise of a reading is that of the median of its window's readings
+    /// ([`DepthNoise::median_sigma`]), not one pixel's.
+    pub window_noise: bool,
 }
 
 impl Default for DepthJumpConfig {
@@ -49,6 +56,7 @@ impl Default for DepthJumpConfig {
             noise_scaled: false,
             sigma_at_1m: 0.004,
             noise_sigmas: 3.0,
+            window_noise: false,
         }
     }
 }
@@ -77,14 +85,26 @@ impl DepthJumpConfig {
         }
     }
 
-    /// The trigger threshold for a point whose target depth is `z_m` metres.
+    /// The trigger threshold for a point whose target depth is `z_m` metres (one pixel's
+    /// reading; see [`Self::threshold_for`]).
     pub fn threshold_m(&self, z_m: f64) -> f64 {
-        if self.noise_scaled {
-            let sigma_diff = self.noise().difference_sigma(z_m);
-            self.jump_m.max(self.noise_sigmas * sigma_diff)
-        } else {
-            self.jump_m
+        self.threshold_for(z_m, 1)
+    }
+
+    /// The trigger threshold for a reading that is the median of `samples` readings at a target
+    /// depth of `z_m` metres: the difference of two such readings, `noise_sigmas` σ of it.
+    pub fn threshold_for(&self, z_m: f64, samples: usize) -> f64 {
+        if !self.noise_scaled {
+            return self.jump_m;
         }
+        let noise = self.noise();
+        if self.window_noise {
+            // The target's own depth relief (the anchor slides over a body) plus the noise.
+            let sigma = noise.median_sigma(z_m, samples);
+            return self.jump_m + self.noise_sigmas * std::f64::consts::SQRT_2 * sigma;
+        }
+        self.jump_m
+            .max(self.noise_sigmas * std::f64::consts::SQRT_2 * noise.sigma(z_m))
     }
 }
 
@@ -133,7 +153,7 @@ impl DepthJumpTrigger {
             (None, Some(_)) => OcclusionVerdict::Clear,
             (Some(prev), Some(cur)) => {
                 let change = cur - prev;
-                if change.abs() > self.config.threshold_m(prev) {
+                if change.abs() > self.config.threshold_for(prev, probe.samples) {
                     OcclusionVerdict::DepthJump(change)
                 } else {
                     OcclusionVerdict::Clear
@@ -203,6 +223,7 @@ mod tests {
             track_id: 1,
             target_m: prev,
             current_m: cur,
+            samples: 1,
         }
     }
 

@@ -1,0 +1,285 @@
+//! The tails of the 3D point (issue: the point never lands on the wrong surface), driven through
+//! the real point stages with synthetic depth frames: a person walking behind a panel and out
+//! again, a thin pole over the anchor at range, a hidden target carried by its depth velocity, and
+//! the size prior's decisions.
+
+use std::sync::atomic::AtomicUsize;
+use std::sync::Arc;
+
+use rotrack_core::{
+    BBox, DepthImage, Frame, Intrinsics, LocateStats, OcclusionVerdict, PointSource, TargetPoint,
+    TrackOutput,
+};
+use rotrack_locate::{LocateConfig, TargetLocator};
+use rotrack_occlusion_depth::{DepthJumpConfig, DepthJumpTrigger};
+use rotrack_testkit::segmenters::BoxSegmenter;
+
+use crate::points::PointStages;
+
+const W: u32 = 320;
+const H: u32 = 240;
+const K: Intrinsics = Intrinsics {
+    fx: 200.0,
+    fy: 200.0,
+    cx: 160.0,
+    cy: 120.0,
+};
+
+/// The physical height that makes a 100-px box stand at 3 m with `fy = 200`.
+const HEIGHT_M: f64 = 1.5;
+
+/// A depth frame: a wall at `wall_m`, then each `(box, depth)` painted over it in order.
+fn layers(wall_m: f64, boxes: &[(BBox, f64)]) -> DepthImage {
+    let mut data = vec![(wall_m * 1000.0) as u16; (W * H) as usize];
+    for (b, z) in boxes {
+        for y in b.y1.max(0.0) as u32..(b.y2.max(0.0) as u32).min(H) {
+            for x in b.x1.max(0.0) as u32..(b.x2.max(0.0) as u32).min(W) {
+                data[(y * W + x) as usize] = (z * 1000.0) as u16;
+            }
+        }
+    }
+    DepthImage {
+        width: W,
+        height: H,
+        data,
+        scale_m: 0.001,
+    }
+}
+
+/// A person's box whose height is that of `HEIGHT_M` at `z_m`, centred at column `u`.
+fn person(u: f64, z_m: f64) -> BBox {
+    let h = K.fy * HEIGHT_M / z_m;
+    BBox::new(u - 0.2 * h, 120.0 - 0.5 * h, u + 0.2 * h, 120.0 + 0.5 * h)
+}
+
+/// Our defaults as configs/rotrack.toml states them, for a target `HEIGHT_M` tall.
+fn ours() -> (LocateConfig, DepthJumpConfig) {
+    (
+        LocateConfig {
+            target_height_m: HEIGHT_M,
+            size_tolerance: 0.25,
+            predict: true,
+            ..Default::default()
+        },
+        DepthJumpConfig {
+            noise_scaled: true,
+            window_noise: true,
+            ..Default::default()
+        },
+    )
+}
+
+fn stages(cfg: LocateConfig, occ: DepthJumpConfig) -> PointStages {
+    let seg = Box::new(BoxSegmenter {
+        calls: Arc::new(AtomicUsize::new(0)),
+        prompts: Arc::new(AtomicUsize::new(0)),
+    });
+    PointStages::new(
+        Box::new(TargetLocator::new(cfg).unwrap()),
+        Some(Box::new(DepthJumpTrigger::new(occ).unwrap())),
+        Some(seg),
+    )
+    .unwrap()
+}
+
+/// Locates one track (id 7) with box `bbox` on frame `f` of `depth`.
+fn locate(s: &mut PointStages, f: u32, bbox: BBox, depth: DepthImage) -> TargetPoint {
+    let frame = Frame {
+        index: f,
+        width: W,
+        height: H,
+        depth: Some(Arc::new(depth)),
+        intrinsics: Some(K),
+        ..Default::default()
+    };
+    let mut t = [TrackOutput {
+        frame: f,
+        id: 7,
+        bbox,
+        score: 0.9,
+        class_id: 0,
+        det_index: None,
+        point: None,
+    }];
+    s.locate(&frame, &mut t).unwrap();
+    t[0].point.unwrap()
+}
+
+#[test]
+fn a_person_walking_behind_a_panel_is_met_again_within_a_few_frames() {
+    // A person at 3 m walks right at 3 px per frame and 2 cm per frame towards the camera, behind
+    // a panel at 1.2 m spanning columns 150-260 (wider than the person: wholly hidden for about
+    // 20 frames, while they come 0.4 m nearer).
+    let (cfg, occ) = ours();
+    let mut s = stages(cfg, occ);
+    let panel = BBox::new(150.0, 0.0, 260.0, 240.0);
+    let mut reappeared = None;
+    let mut log = Vec::new();
+    for f in 1..=75u32 {
+        let z = 3.0 - 0.02 * f as f64;
+        let b = person(80.0 + 3.0 * f as f64, z);
+        let p = locate(&mut s, f, b, layers(6.0, &[(b, z), (panel, 1.2)]));
+        let (cx, _) = b.center();
+        let centre_visible = !(150.0..260.0).contains(&cx);
+        log.push((
+            f,
+            p.source,
+            (p.depth_m * 100.0).round() / 100.0,
+            centre_visible,
+        ));
+        // Never on the panel nor on the wall.
+        assert!(
+            (p.depth_m - z).abs() < 0.35,
+            "frame {f}: point at {:.2} m, person at {z:.2} m: {log:?}",
+            p.depth_m
+        );
+        if f > 10 && centre_visible && cx > 260.0 && reappeared.is_none() {
+            reappeared = Some(f);
+        }
+        if let Some(r) = reappeared {
+            if f >= r + 3 {
+                assert!(
+                    (p.depth_m - z).abs() < 0.05,
+                    "frame {f}, {} after the centre came out: {:.2} m vs {z:.2} m: {log:?}",
+                    f - r,
+                    p.depth_m
+                );
+            }
+        }
+    }
+    assert!(reappeared.is_some(), "{log:?}");
+    // It was hidden on the way (its point came from somewhere other than the centre).
+    assert!(log.iter().any(|l| l.1 != PointSource::Center), "{log:?}");
+}
+
+#[test]
+fn a_thin_pole_over_the_anchor_triggers_at_range() {
+    // A person at 7 m, a pole 4 px wide (about 0.1 m at 6.4 m) over the anchor 0.6 m in front
+    // from frame 4. One pixel's noise (σ = 0.2 m at 7 m) puts the threshold at 0.83 m: no
+    // trigger; the 5x5 window median's (a quarter of it) puts it at 0.31 m: a trigger.
+    let b = person(160.0, 7.0);
+    let pole = BBox::new(158.0, 0.0, 162.0, 240.0);
+    for window_noise in [false, true] {
+        let (cfg, mut occ) = ours();
+        occ.window_noise = window_noise;
+        let mut det = DepthJumpTrigger::new(occ).unwrap();
+        let mut s = stages(cfg, occ);
+        let mut triggered = false;
+        for f in 1..=6u32 {
+            let mut scene = vec![(b, 7.0)];
+            if f >= 4 {
+                scene.push((pole, 6.4));
+            }
+            let p = locate(&mut s, f, b, layers(9.0, &scene));
+            let depth = layers(9.0, &scene);
+            let (cx, cy) = b.center();
+            let (cur, n) = depth.window_median_counted(cx, cy, 2, 3).unwrap();
+            let probe = rotrack_core::DepthProbe {
+                track_id: 7,
+                target_m: Some(7.0),
+                current_m: Some(cur as f64 * 0.001),
+                samples: n,
+            };
+            use rotrack_core::OcclusionDetector;
+            triggered |= det.check(&probe) != OcclusionVerdict::Clear;
+            if f >= 4 && window_noise {
+                // The point is not reported on the pole.
+                assert!((p.depth_m - 7.0).abs() < 0.2, "frame {f}: {p:?}");
+            }
+        }
+        assert_eq!(triggered, window_noise, "window_noise = {window_noise}");
+    }
+}
+
+#[test]
+fn a_hidden_targets_point_moves_with_its_predicted_depth() {
+    // Approaching at 3 cm per frame for 20 frames, then a wall at 1 m hides the whole box for 10
+    // frames. Predicted: the depth goes on falling; held: it stays at the last one.
+    for predict in [true, false] {
+        let (mut cfg, occ) = ours();
+        cfg.predict = predict;
+        cfg.target_height_m = 0.0;
+        let mut s = stages(cfg, occ);
+        let b = person(160.0, 3.0);
+        let mut hidden = Vec::new();
+        for f in 1..=30u32 {
+            let z = 3.6 - 0.03 * f as f64;
+            let cover = BBox::new(0.0, 0.0, 320.0, 240.0);
+            let scene = if f > 20 {
+                vec![(b, z), (cover, 1.0)]
+            } else {
+                vec![(b, z)]
+            };
+            let p = locate(&mut s, f, b, layers(8.0, &scene));
+            if f > 21 {
+                hidden.push((p.source, p.depth_m, z));
+            }
+        }
+        let want = if predict {
+            PointSource::Predicted
+        } else {
+            PointSource::Held
+        };
+        assert!(hidden.iter().all(|h| h.0 == want), "{hidden:?}");
+        let (first, last) = (hidden[0].1, hidden[hidden.len() - 1].1);
+        if predict {
+            // Eight frames on, about 24 cm nearer, within 8 cm of the truth.
+            assert!(first - last > 0.15, "{hidden:?}");
+            assert!(
+                hidden.iter().all(|h| (h.1 - h.2).abs() < 0.08),
+                "{hidden:?}"
+            );
+        } else {
+            assert_eq!(first, last, "{hidden:?}");
+        }
+    }
+}
+
+#[test]
+fn a_track_first_seen_behind_an_occluder_starts_on_its_layer() {
+    // A person at 3 m (a 100-px box) first seen with a panel at 2 m over the middle of the box:
+    // the box rules 2 m out (a person that near would be 150 px tall), so the point starts on the
+    // box's pixels at a depth it allows. Without the prior the panel's depth is taken.
+    let b = person(160.0, 3.0);
+    let panel = BBox::new(140.0, 100.0, 180.0, 150.0);
+    for prior in [true, false] {
+        let (mut cfg, occ) = ours();
+        if !prior {
+            cfg.target_height_m = 0.0;
+        }
+        let mut s = stages(cfg, occ);
+        let p = locate(&mut s, 1, b, layers(6.0, &[(b, 3.0), (panel, 2.0)]));
+        if prior {
+            assert_eq!(p.source, PointSource::DepthLayer, "{p:?}");
+            assert!((p.depth_m - 3.0).abs() < 0.01, "{p:?}");
+        } else {
+            assert_eq!((p.source, p.depth_m), (PointSource::Center, 2.0));
+        }
+    }
+}
+
+#[test]
+fn a_depth_that_the_box_rules_out_is_dropped() {
+    // A track on a person at 6 m whose box becomes a nearer person's (3 m) in front of them, as
+    // when the tracker hands the track over: the box allows about 3 m, so the 6 m depth is
+    // dropped and the centre's reading taken.
+    let (cfg, occ) = ours();
+    let mut s = stages(cfg, occ);
+    let far = person(160.0, 6.0);
+    let mut stats = LocateStats::default();
+    // Frames 1-3: the far person, visible.
+    for f in 1..=3 {
+        locate(&mut s, f, far, layers(8.0, &[(far, 6.0)]));
+    }
+    // Frame 4-9: the track's box becomes a near person's (3 m) in front of the far one.
+    let near = person(160.0, 3.0);
+    let mut last = None;
+    for f in 4..=9 {
+        let p = locate(&mut s, f, near, layers(8.0, &[(far, 6.0), (near, 3.0)]));
+        last = Some(p);
+    }
+    stats.add(&s.totals());
+    let p = last.unwrap();
+    assert!((p.depth_m - 3.0).abs() < 0.05, "{p:?}");
+    assert!(stats.size_resets >= 1, "{stats:?}");
+}
