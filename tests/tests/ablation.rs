@@ -260,6 +260,15 @@ fn reports_are_reproducible_and_failed_configs_do_not_stop_the_others() {
                 .any(|l| l.starts_with("| rotrack-imu | ") && l.contains(" | rotrack-no-rmc | ")),
             "{md}"
         );
+        // The 3D point error by source (the simulated sequence has gt/points.csv): rows of the
+        // pooled error for the variants that locate targets, and per source.
+        assert!(md.contains("## 3D point error by source"), "{md}");
+        let row = md
+            .lines()
+            .find(|l| l.starts_with("| rotrack-imu | visible | center | "))
+            .unwrap_or_else(|| panic!("no visible centre row: {md}"));
+        let median: f64 = row.split('|').nth(5).unwrap().trim().parse().unwrap();
+        assert!(median > 0.0 && median < 0.3, "{row}");
         for png in ["warp_error.png", "rmc_point_x.png", "point_x_per_id.png"] {
             assert!(plan.out.join(png).is_file(), "{png} missing");
             assert!(md.contains(&format!("]({png})")), "{png} not in the report");

@@ -175,6 +175,10 @@ pub struct JobManifest {
     pub warps: Vec<WarpRecord>,
     /// 3D target points `(frame, track id, xyz)`.
     pub points: Vec<(u32, u64, [f64; 3])>,
+    /// The points paired with the sequence's true points, when it has `gt/points.csv` (absent in
+    /// manifests written before they were kept).
+    #[serde(default)]
+    pub point_records: Vec<rotrack_eval::PointRecord>,
 }
 
 /// Rows (non-empty lines) and bytes of a results file.

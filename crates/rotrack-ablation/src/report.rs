@@ -375,6 +375,7 @@ pub fn write_report_with(
     if let Some(p) = &points_fig {
         points_section(&mut md, p);
     }
+    point_error_section(&mut md, result);
     let _ = writeln!(md, "\n## Plots\n");
     for (file, caption) in &plots {
         let _ = writeln!(md, "### {caption}\n\n![{caption}]({file})\n");
@@ -383,6 +384,70 @@ pub fn write_report_with(
     let md_path = out.join("report.md");
     write(&md_path, &md)?;
     Ok(md_path)
+}
+
+/// The 3D point's error against the true points by variant, split by whether the true point was
+/// hidden and by the point's source, pooled over the variant's sequences that have true points.
+fn point_error_section(md: &mut String, result: &AblationResult) {
+    let rows: Vec<_> = result
+        .configs
+        .iter()
+        .filter_map(|c| {
+            let records: Vec<_> = result
+                .jobs
+                .iter()
+                .filter(|j| j.config == c.name)
+                .flat_map(|j| j.point_records.iter().copied())
+                .collect();
+            let m = rotrack_eval::point_metrics(&records).ok()?;
+            (m.all.count > 0).then_some((c.name.clone(), m))
+        })
+        .collect();
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        md,
+        "\n## 3D point error by source\n\nEach track's point against the true point of the gt box it \
+         overlaps most (IoU >= {}), pooled over the sequences with `gt/points.csv`; \"hidden\": \
+         the true point is behind another surface. The tails (p90, share over {} m) are what a \
+         robot following a person feels.\n",
+        rotrack_eval::gt_points::PAIR_IOU,
+        rotrack_eval::GROSS_ERROR_M
+    );
+    let _ = writeln!(
+        md,
+        "| variant | truth | source | n | median m | p90 m | > {} m |\n|---|---|---|---|---|---|---|",
+        rotrack_eval::GROSS_ERROR_M
+    );
+    for (name, m) in &rows {
+        for (truth, s) in [
+            ("all", m.all),
+            ("hidden", m.occluded),
+            ("visible", m.visible),
+        ] {
+            let _ = writeln!(
+                md,
+                "| {name} | {truth} | all | {} | {:.3} | {:.3} | {:.1}% |",
+                s.count,
+                s.median_m,
+                s.p90_m,
+                100.0 * s.frac_gross
+            );
+        }
+        for g in m.by_source.iter().filter(|g| g.stats.count > 0) {
+            let _ = writeln!(
+                md,
+                "| {name} | {} | {} | {} | {:.3} | {:.3} | {:.1}% |",
+                if g.occluded { "hidden" } else { "visible" },
+                g.source.map_or("?", |s| s.name()),
+                g.stats.count,
+                g.stats.median_m,
+                g.stats.p90_m,
+                100.0 * g.stats.frac_gross
+            );
+        }
+    }
 }
 
 /// The warp error table and plot.

@@ -97,6 +97,9 @@ pub struct JobResult {
     pub results_path: PathBuf,
     /// 3D target points `(frame, track id, xyz)`, when the config locates targets.
     pub points: Vec<(u32, u64, [f64; 3])>,
+    /// The points paired with the true ones ([`rotrack_eval::pair_points`]), when the sequence
+    /// has `gt/points.csv`: the error by point source in the report.
+    pub point_records: Vec<rotrack_eval::PointRecord>,
     /// With `resume`: why an earlier result was not reused and the job ran again.
     pub redo_reason: Option<String>,
 }
@@ -261,6 +264,7 @@ fn run_job(
         motion_failures: 0,
         results_path: results.clone(),
         points: Vec::new(),
+        point_records: Vec::new(),
         redo_reason: None,
     };
     let cfg = match &entry.config {
@@ -307,6 +311,7 @@ fn run_job(
         job.warps = m.warps.iter().map(Into::into).collect();
         job.motion_failures = m.motion_failures;
         job.points = m.points;
+        job.point_records = m.point_records;
     } else {
         let opts = RunOptions {
             frame_rate: plan.frame_rate,
@@ -346,6 +351,16 @@ fn run_job(
                     .iter()
                     .filter_map(|t| t.point.map(|p| (t.frame, t.id, p.xyz)))
                     .collect();
+                let truth = rotrack_io::recording::companion_dir(seq_dir);
+                if !job.points.is_empty() && truth.join("gt/points.csv").is_file() {
+                    match rotrack_eval::read_gt_targets(&truth) {
+                        Ok(gt) => job.point_records = rotrack_eval::pair_points(&out.tracks, &gt),
+                        Err(e) => {
+                            job.status = JobStatus::Failed(format!("reading the true points: {e}"));
+                            return job;
+                        }
+                    }
+                }
                 if let Err(e) = write_manifest(&job, key, &results) {
                     tracing::warn!(config = %entry.name, sequence = %sequence, error = %e, "writing the manifest failed");
                     job.status = JobStatus::Failed(e);
@@ -386,6 +401,7 @@ fn write_manifest(job: &JobResult, key: JobKey, results: &Path) -> std::result::
         frame_stats: job.frame_stats.clone(),
         warps: job.warps.iter().map(Into::into).collect(),
         points: job.points.clone(),
+        point_records: job.point_records.clone(),
     };
     let path = manifest_path(results);
     let text = serde_json::to_vec(&m).map_err(|e| format!("{}: {e}", path.display()))?;

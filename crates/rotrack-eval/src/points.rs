@@ -8,7 +8,7 @@
 //! targets is the caller's business (e.g. through the CLEAR matches).
 
 use rotrack_core::PointSource;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::error::{EvalError, Result};
 
@@ -20,7 +20,7 @@ pub const DEFAULT_THRESHOLD_M: f64 = 0.1;
 pub const GROSS_ERROR_M: f64 = 0.5;
 
 /// One tracked target on one frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PointRecord {
     /// 1-based frame.
     pub frame: u32,
