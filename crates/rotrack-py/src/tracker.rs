@@ -402,7 +402,7 @@ impl Tracker {
     /// The 3D target points of the last frame's tracks (configs with `[locate]`), as a dict of
     /// arrays: `id` (M,) int64, `uv` (M, 2) tracking pixel, `depth` (M,) metres (0 when none),
     /// `xyz` (M, 3) camera-frame metres, and `source` (list of M str: `center`, `kept-offset`,
-    /// `new-mask`, `held`, `no-depth`, `depth-layer`).
+    /// `new-mask`, `held`, `predicted`, `no-depth`, `depth-layer`).
     fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let st = self.lock()?;
         let pts: Vec<(u64, rotrack::core::TargetPoint)> = st
