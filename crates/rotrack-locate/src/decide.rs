@@ -89,7 +89,8 @@ impl TargetLocator {
 }
 
 /// A track without a trusted depth whose anchor reads a depth the size prior rules out (nearer:
-/// an occluder in front of the anchor; farther: the background between its legs): it starts on
+/// an occluder in front of the anchor; farther: the background between its legs), or reads
+/// another track's nearer person (`Reading::covered`): it starts on
 /// the box's pixels at a depth the box allows, the deepest inside that layer (source
 /// `depth-layer`), with that depth trusted. `None` when the prior says nothing or no such layer
 /// shows (the caller then takes the reading as a new track's).
@@ -102,14 +103,16 @@ fn start_on_layer(
     stats: &mut LocateStats,
 ) -> Option<TargetPoint> {
     let (size, z) = (r.size?, r.depth_m?);
-    if !(size.too_near(z) || size.too_far(z)) {
+    // On another track's nearer person: look behind it, as for a reading too near.
+    let near = size.too_near(z) || r.covered;
+    if !(near || size.too_far(z)) {
         return None;
     }
     let b = clip_box(&track.bbox, ctx.depth);
     let anchor = anchor_of(&track.bbox, cfg);
     // The layer searched: the depths the box allows, off the surface the anchor reads.
     let off = cfg.tolerance_m(z, &ctx.noise);
-    let (lo, hi) = if size.too_near(z) {
+    let (lo, hi) = if near {
         (size.near_m.max(z + off), size.far_m)
     } else {
         (size.near_m, size.far_m.min(z - off))

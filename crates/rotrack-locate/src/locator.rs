@@ -42,9 +42,11 @@ use crate::pixels::{
 use crate::size::{beyond, SizeRange};
 use crate::state::{Mode, PointState};
 
-/// How much better (in |ln(z / expected)|, about 10%) a reading must fit the box than the
-/// target's depth for the size prior to side with it.
-const SIZE_MARGIN: f64 = 0.1;
+/// How much better (in |ln(z / expected)|, about 5%) a reading must fit the box than the
+/// target's depth for the size prior to side with it (5%: on the simulator's `occlusion` and
+/// `crowd` scenarios 1.9% of records are over 0.5 m off, against 3.4% at 10% held for three
+/// frames; BENCHMARKS.md).
+const SIZE_MARGIN: f64 = 0.05;
 
 /// One track's reading on this frame, kept from the probe stage to the request stage.
 #[derive(Debug, Clone, Copy)]
@@ -60,6 +62,11 @@ pub(crate) struct Reading {
     pub(crate) source: PointSource,
     /// The depths the track's box allows (the size prior), when it gives any.
     pub(crate) size: Option<SizeRange>,
+    /// How many readings `centre_m` is the median of.
+    pub(crate) centre_samples: usize,
+    /// The anchor lies in another track's box that is clearly taller (a nearer person) and
+    /// reads that track's depth: it is on that person, in front of this track's target.
+    pub(crate) covered: bool,
 }
 
 /// What the request stage decided for a triggered track that needs a mask.
@@ -113,7 +120,7 @@ impl TargetLocator {
 
     /// Reads one track's point: the anchor, or the kept offset unless the anchor reads the
     /// target's depth again.
-    fn read(&mut self, ctx: &PointContext<'_>, track: &TrackOutput) -> (Reading, Option<f64>) {
+    fn read(&mut self, ctx: &PointContext<'_>, track: &TrackOutput) -> Reading {
         let (cfg, depth, noise, frame) = (&self.config, ctx.depth, ctx.noise, ctx.frame.index);
         let state = self
             .states
@@ -160,43 +167,11 @@ impl TargetLocator {
             pixel: centre,
             depth_m: centre_m,
             samples: centre_n.unwrap_or(0),
+            centre_samples: centre_n.unwrap_or(0),
             source: PointSource::Center,
             size,
+            covered: false,
         };
-        if let (Some(sz), Some(c), Some(t)) = (size, centre_m, state.expected_m()) {
-            // The size prior arbitrates between the anchor's reading and the target's depth when
-            // they disagree: a reading that fits the box clearly better, steadily for
-            // `confirm_behind` frames, is the target (it came back out, or the trusted depth was
-            // another surface's); an occluder in front fits a box no better than the target.
-            let misfit = |z: f64| (z / sz.expected_m).ln().abs();
-            let disagree = (c - t).abs() > cfg.tolerance_m(t, &noise);
-            if disagree && misfit(c) + SIZE_MARGIN < misfit(t) {
-                let steady = state.size_votes > 0
-                    && (c - state.size_vote_m).abs() <= cfg.tolerance_m(c, &noise);
-                if steady {
-                    state.size_votes += 1;
-                } else {
-                    (state.size_votes, state.size_vote_m) = (1, c);
-                }
-                // At once when the box rules the target's depth out and allows the reading.
-                let at_once = !sz.contains(t) && sz.contains(c);
-                if at_once || state.size_votes >= cfg.confirm_behind.max(1) {
-                    tracing::debug!(
-                        frame,
-                        track = track.id,
-                        reading = c,
-                        target = t,
-                        ?size,
-                        "the reading fits the box better; it is the target"
-                    );
-                    state.forget_depth();
-                    state.confirm(frame, c);
-                    self.totals.size_resets += 1;
-                }
-            } else {
-                state.size_votes = 0;
-            }
-        }
         if let Mode::Offset { dx, dy } = state.mode {
             let p = offset_pixel(&track.bbox, dx, dy, cfg, depth);
             // Back to the centre when the centre reads the target's depth again. (Not the kept
@@ -215,7 +190,75 @@ impl TargetLocator {
                 r.source = PointSource::KeptOffset;
             }
         }
-        (r, state.expected_m())
+        r
+    }
+
+    /// The size prior arbitrates between the anchor's reading and the target's depth when they
+    /// disagree: a reading that fits the box better (by [`SIZE_MARGIN`] in log depth) is the
+    /// target: it came back out, or the trusted depth was another surface's (the background, or
+    /// the person the track was on before the tracker moved its box). An occluder in front fits
+    /// the box no better than the target does, a box that shrinks to a target's visible part
+    /// favours depths farther than the occluder's, and a reading on another track's nearer person
+    /// ([`Reading::covered`]) is not taken.
+    fn arbitrate(
+        &mut self,
+        frame: u32,
+        id: u64,
+        r: &mut Reading,
+        noise: &rotrack_core::DepthNoise,
+    ) {
+        let Some(state) = self.states.get_mut(&id) else {
+            return;
+        };
+        let (cfg, Some(sz), Some(c), Some(t)) =
+            (&self.config, r.size, r.centre_m, state.expected_m())
+        else {
+            return;
+        };
+        let misfit = |z: f64| (z / sz.expected_m).ln().abs();
+        let disagree = (c - t).abs() > cfg.tolerance_m(t, noise);
+        if r.covered || !disagree || misfit(c) + SIZE_MARGIN >= misfit(t) {
+            return;
+        }
+        tracing::debug!(frame, track = id, reading = c, target = t, size = ?r.size, "the reading fits the box better; it is the target");
+        state.forget_depth();
+        state.confirm(frame, c);
+        self.totals.size_resets += 1;
+        (r.pixel, r.depth_m, r.samples) = (r.centre, r.centre_m, r.centre_samples);
+        r.source = PointSource::Center;
+    }
+}
+
+/// How much taller (a nearer person) another track's box must be for its depth at this track's
+/// anchor to count as that person's.
+const COVER_RATIO: f64 = 1.1;
+
+/// Marks the readings whose anchor lies in another track's clearly taller box and agrees with
+/// that track's own centre reading ([`Reading::covered`]).
+fn mark_covered(
+    readings: &mut [Reading],
+    tracks: &[TrackOutput],
+    cfg: &LocateConfig,
+    noise: &rotrack_core::DepthNoise,
+) {
+    for i in 0..readings.len() {
+        let (Some(z), (u, v)) = (readings[i].centre_m, readings[i].centre) else {
+            continue;
+        };
+        let h = tracks[i].bbox.height();
+        readings[i].covered = tracks
+            .iter()
+            .zip(readings.iter())
+            .enumerate()
+            .any(|(j, (t, r))| {
+                let b = &t.bbox;
+                j != i
+                    && b.height() > COVER_RATIO * h
+                    && (b.x1..=b.x2).contains(&u)
+                    && (b.y1..=b.y2).contains(&v)
+                    && r.centre_m
+                        .is_some_and(|zj| (zj - z).abs() <= cfg.tolerance_m(z, noise))
+            });
     }
 }
 
@@ -232,14 +275,24 @@ impl PointLocator for TargetLocator {
                 ));
             }
             self.totals.points += 1;
-            let (reading, target_m) = self.read(ctx, track);
+            let reading = self.read(ctx, track);
+            self.readings.push(reading);
+        }
+        if self.config.target_height_m > 0.0 {
+            mark_covered(&mut self.readings, tracks, &self.config, &ctx.noise);
+            for (i, track) in tracks.iter().enumerate() {
+                let mut r = self.readings[i];
+                self.arbitrate(ctx.frame.index, track.id, &mut r, &ctx.noise);
+                self.readings[i] = r;
+            }
+        }
+        for (track, reading) in tracks.iter().zip(&self.readings) {
             probes.push(DepthProbe {
                 track_id: track.id,
-                target_m,
+                target_m: self.states.get(&track.id).and_then(|s| s.expected_m()),
                 current_m: reading.depth_m,
                 samples: reading.samples,
             });
-            self.readings.push(reading);
         }
         Ok(probes)
     }

@@ -46,10 +46,6 @@ pub(crate) struct PointState {
     /// While the target is hidden and `predict` is on, the depth it is predicted at (what the
     /// next reading is compared with); `None` once a reading is trusted again.
     pub(crate) predicted_m: Option<f64>,
-    /// Frames in a row whose anchor reading fitted the box better than the target's depth did,
-    /// and the first such reading (the size prior's arbitration).
-    pub(crate) size_votes: u32,
-    pub(crate) size_vote_m: f64,
 }
 
 impl PointState {
@@ -69,8 +65,6 @@ impl PointState {
             in_flight: None,
             velocity_m: 0.0,
             predicted_m: None,
-            size_votes: 0,
-            size_vote_m: 0.0,
         }
     }
 
@@ -124,7 +118,6 @@ impl PointState {
         self.failures = 0;
         self.failed_reading_m = None;
         self.behind = 0;
-        self.size_votes = 0;
     }
 
     /// Keeps the tracking point at pixel `(u, v)` of box `b` as an offset from its anchor.
@@ -152,6 +145,5 @@ impl PointState {
         self.failures = 0;
         self.failed_reading_m = None;
         self.behind = 0;
-        self.size_votes = 0;
     }
 }

@@ -42,8 +42,10 @@ mod rules {
             pixel: (80.0, 60.0),
             depth_m,
             samples: 25,
+            centre_samples: 25,
             source: PointSource::Center,
             size: None,
+            covered: false,
         }
     }
 

@@ -283,3 +283,44 @@ fn a_depth_that_the_box_rules_out_is_dropped() {
     assert!((p.depth_m - 3.0).abs() < 0.05, "{p:?}");
     assert!(stats.size_resets >= 1, "{stats:?}");
 }
+
+#[test]
+fn a_new_track_whose_anchor_is_on_another_tracks_nearer_person_starts_behind_it() {
+    // A person at 4 m (a 75-px box) half behind a nearer one at 3.4 m (88 px) whose box holds the
+    // far one's anchor. 3.4 m is within the far box's size range, so only the other track says
+    // the anchor is on someone else: the far track starts on its own visible part, at 4 m.
+    let near = person(150.0, 3.4);
+    let far = person(165.0, 4.0);
+    let depth = || layers(8.0, &[(far, 4.0), (near, 3.4)]);
+    let track = |id, bbox| TrackOutput {
+        frame: 1,
+        id,
+        bbox,
+        score: 0.9,
+        class_id: 0,
+        det_index: None,
+        point: None,
+    };
+    let frame = |depth: DepthImage| Frame {
+        index: 1,
+        width: W,
+        height: H,
+        depth: Some(Arc::new(depth)),
+        intrinsics: Some(K),
+        ..Default::default()
+    };
+    let (cfg, occ) = ours();
+    let mut s = stages(cfg.clone(), occ);
+    let mut both = [track(1, near), track(2, far)];
+    s.locate(&frame(depth()), &mut both).unwrap();
+    let (pn, pf) = (both[0].point.unwrap(), both[1].point.unwrap());
+    assert_eq!((pn.source, pn.depth_m), (PointSource::Center, 3.4));
+    assert_eq!(pf.source, PointSource::DepthLayer, "{pf:?}");
+    assert!((pf.depth_m - 4.0).abs() < 0.01, "{pf:?}");
+    // Alone, nothing says the anchor is on another person: the reading is taken.
+    let mut s = stages(cfg, occ);
+    let mut alone = [track(2, far)];
+    s.locate(&frame(depth()), &mut alone).unwrap();
+    let p = alone[0].point.unwrap();
+    assert_eq!((p.source, p.depth_m), (PointSource::Center, 3.4));
+}
