@@ -101,6 +101,74 @@ fn bytetrack_reproduces_reference_on_mot15() {
     golden("bytetrack.toml", "bytetrack");
 }
 
+/// The originals' output filter on their unfiltered rows, written from their `tools/track.py`
+/// (`tlwh[2] * tlwh[3] > min_box_area and not tlwh[2] / tlwh[3] > aspect_ratio_thresh`),
+/// independently of `TrackerConfig::reports`.
+fn filtered(rows: Vec<ResultRow>, min_box_area: f64, max_ratio: f64) -> Vec<ResultRow> {
+    rows.into_iter()
+        .filter(|(_, v)| v[2] * v[3] > min_box_area && !(v[2] / v[3] > max_ratio))
+        .collect()
+}
+
+/// `configs/mot17/<name>.toml` (the output filter on) reproduces the reference rows that pass the
+/// original's filter on every MOT15 sequence: with the original's thresholds (which drop no row of
+/// these upright pedestrians), and with stricter ones that drop many, so that the test can tell
+/// the filter from none.
+fn golden_filtered(name: &str, min_box_area: f64) {
+    let Some(shared) = shared_or_skip(&format!("golden filtered {name}")) else {
+        return;
+    };
+    let td = shared.join("testdata");
+    let dir = std::env::temp_dir().join(format!(
+        "rotrack-golden-filter-{}-{name}",
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    let strict = dir.join("strict.toml");
+    let base = config(&format!("mot17/{name}.toml"));
+    std::fs::write(
+        &strict,
+        format!(
+            "base = {:?}\n[tracker]\nmin_box_area = 5000.0\nmax_aspect_ratio = 0.42\n",
+            base.display().to_string()
+        ),
+    )
+    .unwrap();
+    for (cfg, area, ratio) in [
+        (base.display().to_string(), min_box_area, 1.6),
+        (strict.display().to_string(), 5000.0, 0.42),
+    ] {
+        let mut dropped = 0;
+        for seq in MOT15 {
+            let ours = run_rows(&cfg, &td.join("mot15").join(seq));
+            let all = read_result_rows(&td.join("reference").join(name).join(format!("{seq}.txt")))
+                .unwrap();
+            let n = all.len();
+            let reference = filtered(all, area, ratio);
+            dropped += n - reference.len();
+            assert_same(ours, reference, &format!("{cfg} on {seq}"));
+        }
+        eprintln!("{cfg}: the filter dropped {dropped} reference rows");
+        if area > min_box_area {
+            assert!(
+                dropped > 1000,
+                "the strict filter dropped only {dropped} rows"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn botsort_output_filter_reproduces_the_filtered_reference() {
+    golden_filtered("botsort", 10.0);
+}
+
+#[test]
+fn bytetrack_output_filter_reproduces_the_filtered_reference() {
+    golden_filtered("bytetrack", 100.0);
+}
+
 #[test]
 fn botsort_with_replayed_true_warps_reproduces_reference_on_synth() {
     let Some(shared) = shared_or_skip("golden botsort-replay") else {

@@ -60,6 +60,14 @@ pub const TRACKER_RANGES: &[rotrack_core::options::Rule] = &[
         "duplicate_thresh",
         rotrack_core::options::Interval::closed(0.0, 1.0),
     ),
+    rotrack_core::options::Rule::real(
+        "min_box_area",
+        rotrack_core::options::Interval::closed(0.0, 1e12),
+    ),
+    rotrack_core::options::Rule::real(
+        "max_aspect_ratio",
+        rotrack_core::options::Interval::open_closed(0.0, 1e6),
+    ),
 ];
 
 /// Tracker options (the `[tracker]` table).
@@ -80,6 +88,27 @@ pub struct TrackerConfig {
     pub duplicate_thresh: f64,
     /// When removed tracks leave the lost list.
     pub removal: RemovalPolicy,
+    /// Report only tracks whose box area `w · h` (pixels²) is above this: the output filter of
+    /// BoT-SORT's and ByteTrack's MOTChallenge evaluation (`tools/track.py`, `min_box_area`: 10
+    /// in BoT-SORT, 100 in ByteTrack). Absent: no area filter (the default). The filter only
+    /// chooses what is reported; the tracks themselves go on as before.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_box_area: Option<f64>,
+    /// Report only tracks whose box width / height is at most this (1.6 in both originals'
+    /// evaluation: wider boxes are not standing people). Absent: no aspect filter (the default).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_aspect_ratio: Option<f64>,
+}
+
+impl TrackerConfig {
+    /// Whether a box passes the output filter (`min_box_area`, `max_aspect_ratio`), with the
+    /// originals' comparisons: kept when `w · h > min_box_area` and not `w / h > max_aspect_ratio`.
+    pub fn reports(&self, b: &BBox) -> bool {
+        let (w, h) = (b.width(), b.height());
+        let area_ok = self.min_box_area.is_none_or(|a| w * h > a);
+        let wide = self.max_aspect_ratio.is_some_and(|r| w / h > r);
+        area_ok && !wide
+    }
 }
 
 impl Default for TrackerConfig {
@@ -92,6 +121,8 @@ impl Default for TrackerConfig {
             iou: IouConvention::Continuous,
             duplicate_thresh: 0.15,
             removal: RemovalPolicy::Immediate,
+            min_box_area: None,
+            max_aspect_ratio: None,
         }
     }
 }
@@ -416,10 +447,12 @@ impl Tracker {
             .iter()
             .map(|&s| self.track(s))
             .filter(|t| self.cfg.output == OutputPolicy::Tracked || t.confirmed)
-            .map(|t| TrackOutput {
+            .map(|t| (t, kf.bbox(&t.mean)))
+            .filter(|(_, b)| self.cfg.reports(b))
+            .map(|(t, bbox)| TrackOutput {
                 frame,
                 id: t.id,
-                bbox: kf.bbox(&t.mean),
+                bbox,
                 score: t.score,
                 class_id: t.class_id,
                 det_index: (t.frame_id == frame_id).then_some(t.det_index),
@@ -528,6 +561,21 @@ mod tests {
         tr.tracks()
             .find(|t| t.id == id)
             .map(|t| (t.state, t.confirmed))
+    }
+
+    #[test]
+    fn the_output_filter_compares_as_the_originals_do() {
+        let none = TrackerConfig::default();
+        let f = TrackerConfig {
+            min_box_area: Some(10.0),
+            max_aspect_ratio: Some(1.6),
+            ..TrackerConfig::default()
+        };
+        let b = |w, h| BBox::from_tlwh(5.0, 5.0, w, h);
+        // Area strictly above 10; width/height at most 1.6.
+        assert!(!f.reports(&b(2.0, 5.0)) && f.reports(&b(2.0, 5.5)));
+        assert!(f.reports(&b(16.0, 10.0)) && !f.reports(&b(16.5, 10.0)));
+        assert!(none.reports(&b(2.0, 5.0)) && none.reports(&b(16.5, 10.0)));
     }
 
     #[test]
