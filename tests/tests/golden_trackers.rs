@@ -106,7 +106,10 @@ fn bytetrack_reproduces_reference_on_mot15() {
 /// independently of `TrackerConfig::reports`.
 fn filtered(rows: Vec<ResultRow>, min_box_area: f64, max_ratio: f64) -> Vec<ResultRow> {
     rows.into_iter()
-        .filter(|(_, v)| v[2] * v[3] > min_box_area && !(v[2] / v[3] > max_ratio))
+        .filter(|(_, v)| {
+            let wide = v[2] / v[3] > max_ratio;
+            v[2] * v[3] > min_box_area && !wide
+        })
         .collect()
 }
 
