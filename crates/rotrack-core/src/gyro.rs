@@ -119,7 +119,7 @@ impl<'de> Deserialize<'de> for SignedAxis {
 pub struct AxisMap {
     /// `tx = sign · fx · tan θ[axis]` (default `"-y"`: turning right about +y moves the image left).
     pub tx: SignedAxis,
-    /// `ty = sign · fy · tan θ[axis]` (default `"+x"`: pitching down about +x moves the image down).
+    /// `ty = sign · fy · tan θ[axis]` (default `"+x"`: a turn about +x tilts the optical axis up, since y points down, and moves the image down).
     pub ty: SignedAxis,
     /// Roll angle of the affine, `φ = sign · θ[axis]` (default `"-z"`: a camera roll about +z turns
     /// the image the other way in pixel coordinates).

@@ -20,7 +20,8 @@ pub(crate) enum Mode {
 #[derive(Debug, Clone)]
 pub(crate) struct PointState {
     pub(crate) mode: Mode,
-    /// The target's depth: the tracking point's depth on the last frame it was trusted.
+    /// The target's depth: an exponential average of the tracking point's trusted readings
+    /// (`reference_smoothing`; at 1, the last trusted reading), or a mask pixel's depth.
     pub(crate) reference_m: Option<f64>,
     /// The frame on which `reference_m` was last read.
     pub(crate) reference_frame: u32,

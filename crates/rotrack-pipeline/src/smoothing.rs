@@ -6,9 +6,10 @@
 //! - an **affine** warp `[L | t]` becomes `(φ, ln sx, ln sy, m, u, v)`: the linear part as a
 //!   rotation by `φ` times an upper-triangular `[[sx, m], [0, sy]]`, and the shift `(u, v)` of the
 //!   pivot (the principal point when the frame has intrinsics, else the image centre). For the
-//!   paper's RMC affine (a roll about the principal point plus a shift) these are exactly its
-//!   `(φ, tx, ty)` with unit scales and no shear, so smoothing here is smoothing the paper's
-//!   parameters. An affine that flips the image is smoothed entry by entry;
+//!   RMC affine with `roll_origin = "principal-point"` (a roll about the principal point plus a
+//!   shift) these are exactly its `(φ, tx, ty)` with unit scales and no shear, so smoothing here is
+//!   smoothing those parameters; with the paper's top-left roll origin the shift `(u, v)` also
+//!   holds the roll's displacement of the principal point. An affine that flips the image is smoothed entry by entry;
 //! - a **homography** that is a pure camera rotation for the frame's intrinsics (`K R K⁻¹`, as the
 //!   IMU's `rotation` model makes) becomes the rotation vector of `R`, smoothed on SO(3); any other
 //!   homography is smoothed entry by entry (normalised to `h22 = 1`).

@@ -14,8 +14,10 @@
 //!      `tx = ±fx·tan θ`, `ty = ±fy·tan θ` and the roll `φ = ±θ`, the axes and signs from `[axes]`
 //!      (RealSense defaults: `tx = −fx·tan θy`, `ty = +fy·tan θx`, `φ = −θz`). The roll turns about the
 //!      principal point, or about the top-left pixel as in the paper and BoT-SORT (`roll_origin`).
-//!      The pipeline's `[motion.smoother]` stage smooths `(φ, tx, ty)` as in the paper (its
-//!      affine chart about the principal point is exactly these three).
+//!      The pipeline's `[motion.smoother]` stage smooths `(φ, tx, ty)` as in the paper when the
+//!      roll turns about the principal point (its affine chart is anchored there, so it is exactly
+//!      these three); with `roll_origin = "top-left"` the chart's shift also carries the roll's
+//!      displacement of the principal point, so the smoothed quantities are not the paper's own.
 //!    - `model = "rotation"`: the exact pure-rotation homography `K·Rᵀ·K⁻¹` ([`Warp::Homography`]),
 //!      `R` the camera's rotation over the interval composed from the per-segment rotations; the
 //!      tracker applies it per track through its local affine. The pipeline's smoother, if any,

@@ -235,7 +235,8 @@ fn signs_follow_the_camera_convention_for_every_axis() {
             u < K.cx - 10.0 && (v - K.cy).abs() < 1e-6,
             "{model:?}: ({u}, {v})"
         );
-        // +θx (pitch down about the right-pointing x axis): the scene moves down.
+        // +θx (about the right-pointing x axis, which tilts the optical axis up since y points
+        // down): the scene moves down.
         let w = one_interval(model, [a, 0.0, 0.0]);
         let (u, v) = w.apply(K.cx, K.cy);
         assert!(

@@ -1,8 +1,9 @@
 //! # rotrack-occlusion-depth
 //!
 //! The occlusion trigger of ROTrack (occlusion kind `depth-jump`): a track's tracking point is
-//! judged occluded when its depth differs from the target's depth (the point's depth while it was
-//! last trusted) by more than a threshold (the paper uses 0.1 m between frames), or when the camera
+//! judged occluded when its depth differs from the target's depth (by default an exponential
+//! average of the point's trusted readings, `[locate] reference_smoothing`; the last trusted
+//! reading at 1) by more than a threshold (the paper uses 0.1 m between frames), or when the camera
 //! has no depth there. A trigger makes the target-point stage look for the target's visible part
 //! (and run the segmenter for it when needed).
 //!
