@@ -110,6 +110,12 @@ pub struct LocateConfig {
     /// The size prior's range: `[z / (1 + t), z (1 + t)]` around the depth the box implies (the
     /// spread of people's heights, box jitter, and boxes that shrink to the visible part).
     pub size_tolerance: f64,
+    /// Trust the mask (the paper's reading): the mask the box prompt gives is the target's visible,
+    /// unoccluded part, so its point is the pixel deepest inside the mask among those at the
+    /// mask's own median depth, whatever the target's last depth was. `false` (ours) takes only
+    /// mask pixels that agree with the target's last depth (within the tolerance plus the drift of
+    /// a hidden target), and holds the target when none does.
+    pub trust_mask: bool,
     /// While a target is hidden, carry its depth at the velocity its trusted readings had
     /// (source `predicted`) rather than holding the last depth (source `held`): a person who walks
     /// on behind an occluder is met where they come out. Bounded by `max_drift_m` and the size
@@ -146,7 +152,8 @@ impl Default for LocateConfig {
             mask_stride: 2,
             forget_after: 10,
             target_height_m: 0.0,
-            size_tolerance: 0.35,
+            size_tolerance: 0.25,
+            trust_mask: false,
             predict: false,
         }
     }

@@ -27,7 +27,9 @@ impl TargetLocator {
         let hidden = frame.saturating_sub(state.reference_frame) as f64;
         let drift = (cfg.hidden_drift_m * hidden).min(cfg.max_drift_m);
         let (cx, cy) = anchor_of(&track.bbox, cfg);
-        let reference = state.reference_m;
+        // `trust_mask`: the mask is the target's visible part; its own median depth, not the
+        // target's last depth, says which of its pixels are on it.
+        let reference = state.reference_m.filter(|_| !cfg.trust_mask);
         let (pick, kept) = pick_mask_pixel(
             mask,
             depth,
@@ -86,13 +88,17 @@ impl TargetLocator {
             then,
             &box_then,
             anchor_then,
-            state.reference_m,
+            state.reference_m.filter(|_| !cfg.trust_mask),
             drift,
             late.frame,
             cfg,
             &noise,
         );
-        let target_m = state.reference_m.or(pick_then.map(|p| p.2));
+        let target_m = if cfg.trust_mask {
+            pick_then.map(|p| p.2)
+        } else {
+            state.reference_m.or(pick_then.map(|p| p.2))
+        };
         let pick = match (&kept, target_m) {
             (Some(kept), Some(target_m)) => reacquire(
                 kept,

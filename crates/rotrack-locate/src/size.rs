@@ -79,6 +79,7 @@ mod tests {
     fn cfg(h: f64) -> LocateConfig {
         LocateConfig {
             target_height_m: h,
+            size_tolerance: 0.35,
             ..Default::default()
         }
     }

@@ -324,3 +324,117 @@ fn a_new_track_whose_anchor_is_on_another_tracks_nearer_person_starts_behind_it(
     let p = alone[0].point.unwrap();
     assert_eq!((p.source, p.depth_m), (PointSource::Center, 3.4));
 }
+
+/// The paper's literal `[locate]` reading (configs/rotrack-paper.toml): one pixel's depth, a
+/// segmentation on every trigger, the mask trusted, the previous frame's depth compared.
+fn literal() -> (LocateConfig, DepthJumpConfig) {
+    (
+        LocateConfig {
+            window_radius: 0,
+            hole_radius: 0,
+            min_valid: 1,
+            min_interval: 0,
+            retry_after: 0,
+            trust_mask: true,
+            reference_smoothing: 1.0,
+            segment_behind: true,
+            min_visible: 0.0,
+            reuse_mask_for: 0,
+            background_point: false,
+            ..Default::default()
+        },
+        DepthJumpConfig::default(),
+    )
+}
+
+/// Segmenter calls so far of stages built by [`stages_counting`].
+fn stages_counting(cfg: LocateConfig, occ: DepthJumpConfig) -> (PointStages, Arc<AtomicUsize>) {
+    let calls = Arc::new(AtomicUsize::new(0));
+    let seg = Box::new(BoxSegmenter {
+        calls: calls.clone(),
+        prompts: Arc::new(AtomicUsize::new(0)),
+    });
+    let s = PointStages::new(
+        Box::new(TargetLocator::new(cfg).unwrap()),
+        Some(Box::new(DepthJumpTrigger::new(occ).unwrap())),
+        Some(seg),
+    )
+    .unwrap();
+    (s, calls)
+}
+
+#[test]
+fn literal_one_pixel_depth_triggers_on_a_one_pixel_occluder() {
+    // A wire one pixel wide over the anchor pixel from frame 3: the paper reads the tracking
+    // point's own depth, so it triggers; our 5x5 median does not see it.
+    let b = person(160.0, 3.0);
+    let (cx, cy) = b.center();
+    let wire = BBox::new(cx.round(), 0.0, cx.round() + 1.0, 240.0);
+    for (name, (cfg, occ), want) in [("literal", literal(), 1), ("ours", ours(), 0)] {
+        let (mut s, _) = stages_counting(cfg, occ);
+        for f in 1..=4u32 {
+            let mut scene = vec![(b, 3.0)];
+            if f >= 3 {
+                scene.push((wire, 2.0));
+            }
+            locate(&mut s, f, b, layers(6.0, &scene));
+        }
+        let triggers = s.totals().triggers;
+        assert_eq!(
+            (triggers > 0) as usize,
+            want,
+            "{name}: {triggers} triggers, (u, v) = ({cx}, {cy})"
+        );
+    }
+}
+
+#[test]
+fn literal_a_trigger_two_frames_after_a_segmentation_segments_again() {
+    // A band over the middle of the box from frame 3 (a trigger: segmented, the point moves to
+    // the visible part); on frame 5 a wall at 1 m in front of everything (a second trigger). The
+    // paper segments on every trigger: twice. Ours waits `min_interval` (5) frames, and does not
+    // segment a box of which nothing reads the target's depth.
+    let b = person(160.0, 3.0);
+    let band = BBox::new(0.0, 100.0, 320.0, 140.0);
+    let wall = BBox::new(0.0, 0.0, 320.0, 240.0);
+    for (name, (cfg, occ), want) in [("literal", literal(), 2), ("ours", ours(), 1)] {
+        let (mut s, calls) = stages_counting(cfg, occ);
+        for f in 1..=5u32 {
+            let mut scene = vec![(b, 3.0)];
+            match f {
+                3 | 4 => scene.push((band, 2.0)),
+                5 => scene.push((wall, 1.0)),
+                _ => {}
+            }
+            locate(&mut s, f, b, layers(6.0, &scene));
+        }
+        assert_eq!(
+            calls.load(std::sync::atomic::Ordering::SeqCst),
+            want,
+            "{name}"
+        );
+    }
+}
+
+#[test]
+fn literal_trusts_the_mask_whatever_the_previous_depth() {
+    // Seen at 3 m; on frame 3 a panel covers the centre and the person is at 3.8 m behind it (they
+    // walked while the camera looked away). The mask's pixels read 3.8 m: the paper takes one of
+    // them; ours finds none agreeing with 3 m and holds the target.
+    let b = person(160.0, 3.0);
+    let panel = BBox::new(140.0, 105.0, 180.0, 135.0);
+    for (name, (mut cfg, occ), trusted) in [("literal", literal(), true), ("ours", ours(), false)] {
+        cfg.target_height_m = 0.0;
+        let (mut s, _) = stages_counting(cfg, occ);
+        locate(&mut s, 1, b, layers(8.0, &[(b, 3.0)]));
+        locate(&mut s, 2, b, layers(8.0, &[(b, 3.0)]));
+        let p = locate(&mut s, 3, b, layers(8.0, &[(b, 3.8), (panel, 1.5)]));
+        if trusted {
+            assert_eq!(p.source, PointSource::NewMask, "{name}: {p:?}");
+            assert!((p.depth_m - 3.8).abs() < 0.01, "{name}: {p:?}");
+        } else {
+            assert_ne!(p.source, PointSource::NewMask, "{name}: {p:?}");
+            assert!((p.depth_m - 3.0).abs() < 0.05, "{name}: {p:?}");
+        }
+    }
+}

@@ -53,6 +53,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 None => outln!("      {k} = {v}")?,
             }
         }
+        // Options without a default value (absent: off), e.g. the output filter.
+        for r in rotrack::track::TRACKER_RANGES
+            .iter()
+            .filter(|r| !defaults.contains_key(r.key))
+        {
+            outln!("      {} (optional)    # {}", r.key, r.range.describe())?;
+        }
         if args.role.is_some() {
             return Ok(());
         }
