@@ -149,6 +149,9 @@ pub struct DepthProbe {
     /// How many depth readings `current_m` is the median of (1 for a single pixel; 0 when there
     /// is none): the noise of the reading falls with it (see [`DepthNoise::median_sigma`]).
     pub samples: usize,
+    /// The locator does not locate this track (`[locate] targets` names others): the pipeline
+    /// does not ask the occlusion detector, and the track gets no point.
+    pub skip: bool,
 }
 /// The occlusion detector's judgement.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -15,6 +15,56 @@ pub enum Interim {
     Depth,
 }
 
+/// Which tracks get a 3D point (`[locate] targets`; the paper, §III-B1: "all targets or the one
+/// of interest").
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(try_from = "TargetsToml", into = "TargetsToml")]
+pub enum Targets {
+    /// `"all"`: every track (the default).
+    #[default]
+    All,
+    /// `"largest"`: one track, the one with the largest box when none is chosen, kept while it is
+    /// reported (a robot following one person).
+    Largest,
+    /// A list of track ids: these only.
+    Ids(Vec<u64>),
+}
+
+/// How [`Targets`] is written in a config: a name or a list of ids.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum TargetsToml {
+    /// `"all"` or `"largest"`.
+    Name(String),
+    /// Track ids.
+    Ids(Vec<u64>),
+}
+
+impl TryFrom<TargetsToml> for Targets {
+    type Error = String;
+
+    fn try_from(t: TargetsToml) -> std::result::Result<Self, String> {
+        match t {
+            TargetsToml::Name(n) if n == "all" => Ok(Targets::All),
+            TargetsToml::Name(n) if n == "largest" => Ok(Targets::Largest),
+            TargetsToml::Name(n) => Err(format!(
+                "`targets` must be \"all\", \"largest\" or a list of track ids, got {n:?}"
+            )),
+            TargetsToml::Ids(ids) => Ok(Targets::Ids(ids)),
+        }
+    }
+}
+
+impl From<Targets> for TargetsToml {
+    fn from(t: Targets) -> Self {
+        match t {
+            Targets::All => TargetsToml::Name("all".into()),
+            Targets::Largest => TargetsToml::Name("largest".into()),
+            Targets::Ids(ids) => TargetsToml::Ids(ids),
+        }
+    }
+}
+
 /// Config of the locator (`[locate]` table).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -116,6 +166,9 @@ pub struct LocateConfig {
     /// mask pixels that agree with the target's last depth (within the tolerance plus the drift of
     /// a hidden target), and holds the target when none does.
     pub trust_mask: bool,
+    /// Which tracks get a point: `"all"`, `"largest"` (one track, the largest box's, kept while
+    /// it is reported), or a list of track ids. The others are reported without a point.
+    pub targets: Targets,
     /// While a target is hidden, carry its depth at the velocity its trusted readings had
     /// (source `predicted`) rather than holding the last depth (source `held`): a person who walks
     /// on behind an occluder is met where they come out. Bounded by `max_drift_m` and the size
@@ -154,6 +207,7 @@ impl Default for LocateConfig {
             target_height_m: 0.0,
             size_tolerance: 0.25,
             trust_mask: false,
+            targets: Targets::default(),
             predict: false,
         }
     }

@@ -51,7 +51,7 @@ mod state;
 #[cfg(test)]
 mod tests;
 
-pub use config::{Interim, LocateConfig};
+pub use config::{Interim, LocateConfig, Targets};
 pub use locator::TargetLocator;
 pub use mask_file::{read_masks_csv, write_masks_csv, MASKS_HEADER};
 pub use points::{

@@ -35,7 +35,7 @@ use rotrack_core::{
     PointSource, Prompt, Result, SegmentOutcome, SegmentRequest, TrackOutput,
 };
 
-use crate::config::LocateConfig;
+use crate::config::{LocateConfig, Targets};
 use crate::pixels::{
     anchor_of, clamp_pixel, clip_box, hidden_target_point, make_point, offset_pixel,
 };
@@ -64,6 +64,8 @@ pub(crate) struct Reading {
     pub(crate) size: Option<SizeRange>,
     /// How many readings `centre_m` is the median of.
     pub(crate) centre_samples: usize,
+    /// Not located (`[locate] targets` names other tracks).
+    pub(crate) skip: bool,
     /// The anchor lies in another track's box that is clearly taller (a nearer person) and
     /// reads that track's depth: it is on that person, in front of this track's target.
     pub(crate) covered: bool,
@@ -85,6 +87,8 @@ pub struct TargetLocator {
     /// This frame's readings, one per track, from [`PointLocator::probe`].
     pub(crate) readings: Vec<Reading>,
     pub(crate) totals: LocateStats,
+    /// With `targets = "largest"`: the chosen track.
+    pub(crate) chosen: Option<u64>,
 }
 
 impl TargetLocator {
@@ -96,12 +100,34 @@ impl TargetLocator {
             states: HashMap::new(),
             readings: Vec::new(),
             totals: LocateStats::default(),
+            chosen: None,
         })
     }
 
     /// The config in use.
     pub fn config(&self) -> &LocateConfig {
         &self.config
+    }
+
+    /// Which of `tracks` get a point on this frame (`[locate] targets`).
+    fn select(&mut self, tracks: &[TrackOutput]) -> Vec<bool> {
+        match &self.config.targets {
+            Targets::All => vec![true; tracks.len()],
+            Targets::Ids(ids) => tracks.iter().map(|t| ids.contains(&t.id)).collect(),
+            Targets::Largest => {
+                let kept = self.chosen.filter(|id| tracks.iter().any(|t| t.id == *id));
+                self.chosen = kept.or_else(|| {
+                    tracks
+                        .iter()
+                        .max_by(|a, b| {
+                            let area = |t: &TrackOutput| t.bbox.width() * t.bbox.height();
+                            area(a).total_cmp(&area(b))
+                        })
+                        .map(|t| t.id)
+                });
+                tracks.iter().map(|t| Some(t.id) == self.chosen).collect()
+            }
+        }
     }
 
     /// The config, the running totals and `id`'s state (created on first sight at `frame`), to
@@ -170,6 +196,7 @@ impl TargetLocator {
             centre_samples: centre_n.unwrap_or(0),
             source: PointSource::Center,
             size,
+            skip: false,
             covered: false,
         };
         if let Mode::Offset { dx, dy } = state.mode {
@@ -245,6 +272,9 @@ fn mark_covered(
         let (Some(z), (u, v)) = (readings[i].centre_m, readings[i].centre) else {
             continue;
         };
+        if readings[i].skip {
+            continue;
+        }
         let h = tracks[i].bbox.height();
         readings[i].covered = tracks
             .iter()
@@ -267,12 +297,29 @@ impl PointLocator for TargetLocator {
         self.readings.clear();
         self.totals.frames += 1;
         let mut probes = Vec::with_capacity(tracks.len());
-        for track in tracks {
+        let selected = self.select(tracks);
+        for (i, track) in tracks.iter().enumerate() {
             if !track.bbox.is_valid() {
                 return Err(Error::frame(
                     ctx.frame.index,
                     format!("track {} has an invalid box {:?}", track.id, track.bbox),
                 ));
+            }
+            if !selected[i] {
+                let at = track.bbox.center();
+                self.readings.push(Reading {
+                    centre: at,
+                    centre_m: None,
+                    pixel: at,
+                    depth_m: None,
+                    samples: 0,
+                    centre_samples: 0,
+                    source: PointSource::NoDepth,
+                    size: None,
+                    skip: true,
+                    covered: false,
+                });
+                continue;
             }
             self.totals.points += 1;
             let reading = self.read(ctx, track);
@@ -280,7 +327,7 @@ impl PointLocator for TargetLocator {
         }
         if self.config.target_height_m > 0.0 {
             mark_covered(&mut self.readings, tracks, &self.config, &ctx.noise);
-            for (i, track) in tracks.iter().enumerate() {
+            for (i, track) in tracks.iter().enumerate().filter(|(i, _)| selected[*i]) {
                 let mut r = self.readings[i];
                 self.arbitrate(ctx.frame.index, track.id, &mut r, &ctx.noise);
                 self.readings[i] = r;
@@ -292,6 +339,7 @@ impl PointLocator for TargetLocator {
                 target_m: self.states.get(&track.id).and_then(|s| s.expected_m()),
                 current_m: reading.depth_m,
                 samples: reading.samples,
+                skip: reading.skip,
             });
         }
         Ok(probes)
@@ -318,6 +366,10 @@ impl PointLocator for TargetLocator {
         let mut requests = Vec::new();
         for (i, track) in tracks.iter_mut().enumerate() {
             let reading = self.readings[i];
+            if reading.skip {
+                track.point = None;
+                continue;
+            }
             if let Some(w) = self.decide(ctx, track, reading, verdicts[i], can_segment) {
                 let mut prompt = Prompt {
                     bbox: Some(clip_box(&track.bbox, ctx.depth)),

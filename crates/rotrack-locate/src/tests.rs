@@ -45,6 +45,7 @@ mod rules {
             centre_samples: 25,
             source: PointSource::Center,
             size: None,
+            skip: false,
             covered: false,
         }
     }

@@ -179,6 +179,7 @@ fn a_thin_pole_over_the_anchor_triggers_at_range() {
                 target_m: Some(7.0),
                 current_m: Some(cur as f64 * 0.001),
                 samples: n,
+                skip: false,
             };
             use rotrack_core::OcclusionDetector;
             triggered |= det.check(&probe) != OcclusionVerdict::Clear;
@@ -437,4 +438,59 @@ fn literal_trusts_the_mask_whatever_the_previous_depth() {
             assert!((p.depth_m - 3.0).abs() < 0.05, "{name}: {p:?}");
         }
     }
+}
+
+#[test]
+fn one_target_mode_locates_only_the_chosen_track() {
+    let a = person(100.0, 3.0);
+    let b = person(220.0, 4.0);
+    let track = |id, bbox| TrackOutput {
+        frame: 1,
+        id,
+        bbox,
+        score: 0.9,
+        class_id: 0,
+        det_index: None,
+        point: None,
+    };
+    let frame = |index, depth: DepthImage| Frame {
+        index,
+        width: W,
+        height: H,
+        depth: Some(Arc::new(depth)),
+        intrinsics: Some(K),
+        ..Default::default()
+    };
+    let points = |targets: rotrack_locate::Targets, boxes: &[(BBox, BBox)]| {
+        let (mut cfg, occ) = ours();
+        cfg.targets = targets;
+        let mut s = stages(cfg, occ);
+        let mut out = Vec::new();
+        for (f, (ba, bb)) in boxes.iter().enumerate() {
+            let mut t = [track(1, *ba), track(2, *bb)];
+            let depth = layers(8.0, &[(*ba, 3.0), (*bb, 4.0)]);
+            s.locate(&frame(f as u32 + 1, depth), &mut t).unwrap();
+            out.push((t[0].point.is_some(), t[1].point.is_some()));
+        }
+        (out, s.totals().points)
+    };
+    use rotrack_locate::Targets;
+    // The largest box (track 1, nearer) is chosen and kept even when track 2's box grows larger.
+    let grown = person(220.0, 2.0);
+    let (largest, n) = points(Targets::Largest, &[(a, b), (a, grown)]);
+    assert_eq!(largest, [(true, false), (true, false)]);
+    assert_eq!(n, 2, "only the chosen track is located");
+    let (ids, _) = points(Targets::Ids(vec![2]), &[(a, b)]);
+    assert_eq!(ids, [(false, true)]);
+    let (all, _) = points(Targets::All, &[(a, b)]);
+    assert_eq!(all, [(true, true)]);
+    // A config names the choice; a wrong one is an error naming the key.
+    let cfg: LocateConfig = toml::from_str("targets = \"largest\"").unwrap();
+    assert_eq!(cfg.targets, Targets::Largest);
+    let cfg: LocateConfig = toml::from_str("targets = [3, 7]").unwrap();
+    assert_eq!(cfg.targets, Targets::Ids(vec![3, 7]));
+    let e = toml::from_str::<LocateConfig>("targets = \"biggest\"")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("targets") && e.contains("biggest"), "{e}");
 }

@@ -196,7 +196,16 @@ impl PointStages {
     /// Stage 9, occlusion decision: the trigger, per probe (never triggered without `[occlusion]`).
     pub fn judge(&mut self, probes: &[DepthProbe]) -> Vec<OcclusionVerdict> {
         match self.occlusion.as_mut() {
-            Some(o) => probes.iter().map(|p| o.check(p)).collect(),
+            Some(o) => probes
+                .iter()
+                .map(|p| {
+                    if p.skip {
+                        OcclusionVerdict::Clear
+                    } else {
+                        o.check(p)
+                    }
+                })
+                .collect(),
             None => vec![OcclusionVerdict::Clear; probes.len()],
         }
     }

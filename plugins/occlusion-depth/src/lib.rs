@@ -225,6 +225,7 @@ mod tests {
             target_m: prev,
             current_m: cur,
             samples: 1,
+            skip: false,
         }
     }
 
