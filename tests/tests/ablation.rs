@@ -284,3 +284,57 @@ fn reports_are_reproducible_and_failed_configs_do_not_stop_the_others() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `configs/ablation/paper/`: the ablation built on the paper's own config. The no-RMC twin has
+/// the paper config's 3D point tables and no motion compensation (Fig. 7 compares only that); the
+/// BoT-SORT rows share its detector, association and tracker (with the evaluation's output filter)
+/// and differ only in the motion compensation.
+#[test]
+fn the_paper_ablation_set_differs_only_where_it_should() {
+    let read = |name: &str| rotrack::pipeline::read_config_table(&config(name)).unwrap();
+    let paper = read("ablation/paper/rotrack-paper.toml");
+    let twin = read("ablation/paper/rotrack-paper-no-rmc.toml");
+    for table in [
+        "occlusion",
+        "segmenter",
+        "locate",
+        "detector",
+        "associator",
+        "tracker",
+    ] {
+        assert_eq!(paper.get(table), twin.get(table), "[{table}]");
+    }
+    assert!(paper.contains_key("motion") && !twin.contains_key("motion"));
+    let mut motions = Vec::new();
+    for row in ["botsort", "botsort-ecc", "botsort-orb", "botsort-sof"] {
+        let t = read(&format!("ablation/paper/{row}.toml"));
+        for table in ["detector", "associator", "tracker"] {
+            assert_eq!(paper.get(table), t.get(table), "{row}: [{table}]");
+        }
+        for table in ["occlusion", "segmenter", "locate"] {
+            assert!(!t.contains_key(table), "{row} has [{table}]");
+        }
+        motions.push(t.get("motion").and_then(|m| m.get("kind")).cloned());
+        rotrack::pipeline::PipelineConfig::from_file(&config(&format!(
+            "ablation/paper/{row}.toml"
+        )))
+        .unwrap();
+    }
+    assert_eq!(
+        motions,
+        [
+            None,
+            Some("ecc".into()),
+            Some("orb".into()),
+            Some("sof".into())
+        ]
+    );
+    let filter = paper["tracker"]
+        .get("min_box_area")
+        .and_then(|v| v.as_float());
+    assert_eq!(
+        filter,
+        Some(10.0),
+        "the paper's Tables I-II use BoT-SORT's output filter"
+    );
+}

@@ -256,6 +256,7 @@ mod tests {
         for dir in [
             root.clone(),
             root.join("ablation"),
+            root.join("ablation/paper"),
             root.join("recording"),
             root.join("mot17"),
             root.join("mot20"),
