@@ -89,6 +89,24 @@ fn one_sequence_one_file_equals_the_folder_row_and_points_are_scored() {
     assert_eq!(points["all"]["count"], m.all.count);
     assert_eq!(points["occluded"]["count"], m.occluded.count);
     assert!((points["all"]["median_m"].as_f64().unwrap() - m.all.median_m).abs() < 1e-12);
+    assert!((points["all"]["p90_m"].as_f64().unwrap() - m.all.p90_m).abs() < 1e-12);
+    // A folder of sequences with --points the folder of their points files: the same records
+    // (here of the one sequence), pooled.
+    let pooled = ok(&[
+        "eval",
+        "--gt",
+        "seqs",
+        "--results",
+        "res",
+        "--points",
+        "res",
+        "--format",
+        "json",
+    ]);
+    let pooled: serde_json::Value = serde_json::from_str(pooled.lines().last().unwrap())
+        .unwrap_or_else(|e| panic!("{e}: {pooled}"));
+    assert_eq!(pooled["all"], points["all"]);
+    assert_eq!(pooled["by_source"], points["by_source"]);
 
     for (args, want) in [
         (
@@ -109,7 +127,7 @@ fn one_sequence_one_file_equals_the_folder_row_and_points_are_scored() {
                 "--points",
                 "res/occ.points.csv",
             ][..],
-            "--points scores one sequence",
+            "--points is the folder of their <sequence>.points.csv files",
         ),
     ] {
         let (ok, _, err) = rotrack_in(args, &dir);

@@ -36,11 +36,9 @@ use rotrack_core::{
 };
 
 use crate::config::{LocateConfig, Targets};
-use crate::pixels::{
-    anchor_of, clamp_pixel, clip_box, hidden_target_point, make_point, offset_pixel,
-};
+use crate::pixels::{anchor_of, clamp_pixel, clip_box, make_point, offset_pixel};
 use crate::size::{beyond, SizeRange};
-use crate::state::{Mode, PointState};
+use crate::state::{hidden_target_point, Mode, PointState};
 
 /// How much better (in |ln(z / expected)|, about 5%) a reading must fit the box than the
 /// target's depth for the size prior to side with it (5%: on the simulator's `occlusion` and

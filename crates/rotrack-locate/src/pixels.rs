@@ -4,8 +4,6 @@
 use rotrack_core::{BBox, DepthImage, Intrinsics, LocateStats, PointSource, TargetPoint};
 
 use crate::config::LocateConfig;
-use crate::size::SizeRange;
-use crate::state::PointState;
 
 /// The held point of a hidden target: its depth `z_m` along the anchor's ray.
 pub(crate) fn held_point(
@@ -21,31 +19,6 @@ pub(crate) fn held_point(
         xyz: k.deproject(anchor.0, anchor.1, z_m),
         source: PointSource::Held,
     }
-}
-
-/// The point of a hidden target, from its state: predicted (`[locate] predict`) or held along the
-/// anchor's ray; `None` when the target never had a trusted depth.
-pub(crate) fn hidden_target_point(
-    state: &mut PointState,
-    anchor: (f64, f64),
-    frame: u32,
-    size: Option<SizeRange>,
-    cfg: &LocateConfig,
-    k: &Intrinsics,
-    stats: &mut LocateStats,
-) -> Option<TargetPoint> {
-    let z = state.hidden_depth(frame, cfg, size.map(|s| (s.near_m, s.far_m)))?;
-    if !cfg.predict {
-        return Some(held_point(anchor, z, k, stats));
-    }
-    state.predicted_m = Some(z);
-    stats.predicted += 1;
-    Some(TargetPoint {
-        pixel: anchor,
-        depth_m: z,
-        xyz: k.deproject(anchor.0, anchor.1, z),
-        source: PointSource::Predicted,
-    })
 }
 
 /// The point of a track: read at `pixel`, deprojected there or along the anchor's ray.

@@ -13,9 +13,9 @@ use rotrack_core::{
 use crate::config::{Interim, LocateConfig};
 use crate::locator::{Reading, Wanted};
 use crate::mask::{depth_fraction, reacquire, KeptMask};
-use crate::pixels::{anchor_of, clip_box, hidden_target_point, make_point};
+use crate::pixels::{anchor_of, clip_box, make_point};
 use crate::size::beyond;
-use crate::state::{Mode, PointState};
+use crate::state::{hidden_target_point, Mode, PointState};
 
 /// What a rule decided for a triggered track.
 pub(crate) enum Outcome {

@@ -6,9 +6,9 @@ use rotrack_core::{LateMask, Mask, PointContext, PointSource, SegmentOutcome, Tr
 
 use crate::locator::TargetLocator;
 use crate::mask::{pick_mask_pixel, reacquire};
-use crate::pixels::{anchor_of, clamp_pixel, clip_box, hidden_target_point, make_point};
+use crate::pixels::{anchor_of, clamp_pixel, clip_box, make_point};
 use crate::size::{beyond, SizeRange};
-use crate::state::Mode;
+use crate::state::{hidden_target_point, Mode};
 
 impl TargetLocator {
     /// Picks the new point from a mask of this frame, or holds the target's depth when nothing on

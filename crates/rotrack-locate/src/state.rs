@@ -1,11 +1,12 @@
 //! The per-track state of the tracking point: its mode (the box anchor, or an offset found by
 //! segmentation), the target's depth, and the bookkeeping of holds, retries and the last mask.
 
-use rotrack_core::BBox;
+use rotrack_core::{BBox, Intrinsics, LocateStats, PointSource, TargetPoint};
 
 use crate::config::LocateConfig;
 use crate::mask::KeptMask;
-use crate::pixels::anchor_of;
+use crate::pixels::{anchor_of, held_point};
+use crate::size::SizeRange;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) enum Mode {
@@ -147,4 +148,29 @@ impl PointState {
         self.failed_reading_m = None;
         self.behind = 0;
     }
+}
+
+/// The point of a hidden target, from its state: predicted (`[locate] predict`) or held along the
+/// anchor's ray; `None` when the target never had a trusted depth.
+pub(crate) fn hidden_target_point(
+    state: &mut PointState,
+    anchor: (f64, f64),
+    frame: u32,
+    size: Option<SizeRange>,
+    cfg: &LocateConfig,
+    k: &Intrinsics,
+    stats: &mut LocateStats,
+) -> Option<TargetPoint> {
+    let z = state.hidden_depth(frame, cfg, size.map(|s| (s.near_m, s.far_m)))?;
+    if !cfg.predict {
+        return Some(held_point(anchor, z, k, stats));
+    }
+    state.predicted_m = Some(z);
+    stats.predicted += 1;
+    Some(TargetPoint {
+        pixel: anchor,
+        depth_m: z,
+        xyz: k.deproject(anchor.0, anchor.1, z),
+        source: PointSource::Predicted,
+    })
 }
