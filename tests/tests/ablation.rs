@@ -269,7 +269,12 @@ fn reports_are_reproducible_and_failed_configs_do_not_stop_the_others() {
             .unwrap_or_else(|| panic!("no visible centre row: {md}"));
         let median: f64 = row.split('|').nth(5).unwrap().trim().parse().unwrap();
         assert!(median > 0.0 && median < 0.3, "{row}");
-        for png in ["warp_error.png", "rmc_point_x.png", "point_x_per_id.png"] {
+        for png in [
+            "warp_error.png",
+            "rmc_point_x.png",
+            "point_x_per_id.png",
+            "motion_signals.png",
+        ] {
             assert!(plan.out.join(png).is_file(), "{png} missing");
             assert!(md.contains(&format!("]({png})")), "{png} not in the report");
         }

@@ -547,3 +547,84 @@ pub fn points_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<bo
     )?;
     Ok(true)
 }
+
+/// The paper's Fig. 5: each motion source's per-frame signals on `seq` (the image's roll in
+/// degrees and the shift of its centre in pixels, as [`motion_sample`](crate::plots::motion_sample)
+/// describes a warp), IMU-derived and image-based (CMC) alike, raw (light: the compensator's own
+/// warp) and as applied after the smoothing stage, for the variants whose smoother changed it.
+/// Variants with the same signals share a line. Writes nothing and returns `false` when no variant compensates motion on `seq`.
+pub fn signals_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<bool> {
+    let Some(dir) = jobs_on(result, seq).next().map(|j| j.sequence_dir.clone()) else {
+        return Ok(false);
+    };
+    let (w, h) = image_size(&dir);
+    let (cx, cy) = (w / 2.0, h / 2.0);
+    let series = |warps: &[Warp], pick: fn(&crate::plots::MotionSample) -> f64| {
+        warps
+            .iter()
+            .enumerate()
+            .map(|(i, wp)| {
+                (
+                    (i + 1) as f64,
+                    pick(&crate::plots::motion_sample(wp, cx, cy)),
+                )
+            })
+            .collect::<Vec<_>>()
+    };
+    // (names, applied warps, raw warps)
+    let mut groups: Vec<(Vec<String>, &[Warp], &[Warp])> = Vec::new();
+    for j in jobs_on(result, seq).filter(|j| j.warps.iter().any(|w| !w.is_identity())) {
+        match groups.iter_mut().find(|g| g.1 == &j.warps[..]) {
+            Some(g) => g.0.push(j.config.clone()),
+            None => groups.push((vec![j.config.clone()], &j.warps, &j.raw_warps)),
+        }
+    }
+    if groups.is_empty() {
+        return Ok(false);
+    }
+    let picks: [(&str, fn(&crate::plots::MotionSample) -> f64); 3] = [
+        ("roll (deg)", |m| m.roll_deg),
+        ("shift x (px)", |m| m.du),
+        ("shift y (px)", |m| m.dv),
+    ];
+    let panels: Vec<LinePanel> = picks
+        .iter()
+        .map(|(what, pick)| {
+            let mut lines = Vec::new();
+            for (i, (names, applied, raw)) in groups.iter().enumerate() {
+                let (a, r) = (series(applied, *pick), series(raw, *pick));
+                // Smoothed: the applied signal differs from the raw one by more than rounding
+                // (a `none` smoother's chart round trip moves the last bits).
+                let smoothed =
+                    r.len() == a.len() && a.iter().zip(&r).any(|(x, y)| (x.1 - y.1).abs() > 1e-6);
+                if smoothed {
+                    let c = color(i);
+                    let light = |v: u8| ((v as u16 + 2 * 255) / 3) as u8;
+                    let tint = plotters::style::RGBColor(light(c.0), light(c.1), light(c.2));
+                    let mut l = Line::new(format!("{} raw", names.join(", ")), r, tint);
+                    l.width = 1;
+                    lines.push(l);
+                }
+                let label = if smoothed {
+                    format!("{} smoothed", names.join(", "))
+                } else {
+                    names.join(", ")
+                };
+                lines.push(Line::new(label, a, color(i)));
+            }
+            LinePanel {
+                title: format!("{what} per frame on {seq}"),
+                y_desc: what.to_string(),
+                lines,
+                hlines: vec![(0.0, GREY)],
+                ..Default::default()
+            }
+        })
+        .collect();
+    line_panels(
+        path,
+        "Motion signals per source: raw (light) and as applied after smoothing",
+        &panels,
+    )?;
+    Ok(true)
+}

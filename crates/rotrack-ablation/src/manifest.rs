@@ -173,6 +173,9 @@ pub struct JobManifest {
     pub frame_stats: Vec<FrameStats>,
     /// Per-frame warps.
     pub warps: Vec<WarpRecord>,
+    /// Per-frame warps before smoothing (absent in manifests written before they were kept).
+    #[serde(default)]
+    pub raw_warps: Vec<WarpRecord>,
     /// 3D target points `(frame, track id, xyz)`.
     pub points: Vec<(u32, u64, [f64; 3])>,
     /// The points paired with the sequence's true points, when it has `gt/points.csv` (absent in

@@ -8,7 +8,7 @@ use rotrack_eval::Scores;
 use crate::error::{AblationError, Result};
 use crate::figures::{
     motion_figure, motion_plot, points_figure, points_plot, prediction_plot, rmc_x_plot,
-    x_per_id_plot, MotionFigure, PointsFigure, ReportOptions,
+    signals_plot, x_per_id_plot, MotionFigure, PointsFigure, ReportOptions,
 };
 use crate::machine::machine_name;
 use crate::plots::{metric_bars, motion_sample};
@@ -254,6 +254,12 @@ pub fn write_report_with(
             plots.push((
                 "points_xyz.png",
                 "3D target point of one track (x, y, z) per variant that locates targets, with the ground truth",
+            ));
+        }
+        if signals_plot(result, seq, &out.join("motion_signals.png"))? {
+            plots.push((
+                "motion_signals.png",
+                "The paper's Fig. 5: each motion source's roll and image shift per frame, IMU-derived and image-based, raw and smoothed",
             ));
         }
         if prediction_plot(result, seq, &out.join("prediction_error.png"))? {

@@ -91,6 +91,9 @@ pub struct JobResult {
     pub frame_stats: Vec<FrameStats>,
     /// The warp applied on each frame.
     pub warps: Vec<Warp>,
+    /// The motion compensator's own warp of each frame, before smoothing (empty in a manifest
+    /// written before they were kept).
+    pub raw_warps: Vec<Warp>,
     /// Frames on which motion compensation fell back to the identity.
     pub motion_failures: u64,
     /// The results file.
@@ -261,6 +264,7 @@ fn run_job(
         timings: StageTimings::default(),
         frame_stats: Vec::new(),
         warps: Vec::new(),
+        raw_warps: Vec::new(),
         motion_failures: 0,
         results_path: results.clone(),
         points: Vec::new(),
@@ -309,6 +313,7 @@ fn run_job(
         job.timings = (&m.timings).into();
         job.frame_stats = m.frame_stats.clone();
         job.warps = m.warps.iter().map(Into::into).collect();
+        job.raw_warps = m.raw_warps.iter().map(Into::into).collect();
         job.motion_failures = m.motion_failures;
         job.points = m.points;
         job.point_records = m.point_records;
@@ -345,6 +350,7 @@ fn run_job(
                 job.timings = out.timings;
                 job.frame_stats = out.frame_stats;
                 job.warps = out.warps;
+                job.raw_warps = out.raw_warps;
                 job.motion_failures = out.motion_failures;
                 job.points = out
                     .tracks
@@ -400,6 +406,7 @@ fn write_manifest(job: &JobResult, key: JobKey, results: &Path) -> std::result::
         motion_failures: job.motion_failures,
         frame_stats: job.frame_stats.clone(),
         warps: job.warps.iter().map(Into::into).collect(),
+        raw_warps: job.raw_warps.iter().map(Into::into).collect(),
         points: job.points.clone(),
         point_records: job.point_records.clone(),
     };
@@ -537,6 +544,7 @@ mod tests {
                 motion_failures: 0,
                 motion_summary: None,
                 warps: vec![Warp::default(); n as usize],
+                raw_warps: vec![Warp::default(); n as usize],
                 frame_stats: (1..=n)
                     .map(|frame| FrameStats {
                         frame,

@@ -77,7 +77,7 @@ fn config(dir: &Path, name: &str, motion: Option<&str>) -> PathBuf {
 /// as track 4 on frames 1..=25 and as track 9 from frame 26 on (an ID switch), 2-6 cm to the right.
 fn run(cfg: &PipelineConfig, dir: &Path, _: &RunOptions) -> rotrack_core::Result<RunOutput> {
     let x = |f: u32| 0.5 * (f as f64 * 0.1).sin();
-    let warps = (1..=FRAMES)
+    let warps: Vec<Warp> = (1..=FRAMES)
         .map(|f| {
             if f == 1 || cfg.name == "none" {
                 return Warp::default();
@@ -121,6 +121,7 @@ fn run(cfg: &PipelineConfig, dir: &Path, _: &RunOptions) -> rotrack_core::Result
         timings: Default::default(),
         motion_failures: 0,
         motion_summary: None,
+        raw_warps: warps.clone(),
         warps,
         frame_stats: (1..=FRAMES)
             .map(|frame| FrameStats {

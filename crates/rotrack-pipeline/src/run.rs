@@ -60,6 +60,9 @@ pub struct RunOutput {
     pub motion_summary: Option<String>,
     /// The warp of every frame, when asked for.
     pub warps: Vec<Warp>,
+    /// The motion compensator's own warp of each frame, before the smoothing stage (with
+    /// `keep_warps`; equal to `warps` without a smoother).
+    pub raw_warps: Vec<Warp>,
     /// Per-frame statistics, when asked for (with `keep_warps`).
     pub frame_stats: Vec<FrameStats>,
     /// Totals of the 3D target point stage, when it is on.
@@ -162,6 +165,7 @@ pub fn run_source_streaming(
     let want_color = pipeline.needs_color();
     source.set_imu_lookahead(pipeline.imu_lookahead_s());
     let mut warps = Vec::new();
+    let mut raw_warps = Vec::new();
     let mut frame_stats = Vec::new();
     let mut masks = Vec::new();
     let mut frames = 0;
@@ -173,6 +177,7 @@ pub fn run_source_streaming(
                 warps.push(*w);
                 frame_stats.push(*s);
             }
+            raw_warps.extend_from_slice(p.tracked_raw_warps());
         }
     };
     let stopped = || stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed));
@@ -201,6 +206,7 @@ pub fn run_source_streaming(
         motion_failures: failures,
         motion_summary: pipeline.motion_summary(),
         warps,
+        raw_warps,
         frame_stats,
         locate: pipeline.locate_stats(),
         segments: pipeline.segment_stats(),

@@ -30,6 +30,8 @@ pub struct Pipeline {
     motion_frames: u64,
     /// The frames tracked by the last [`Pipeline::step`] or [`Pipeline::finish`].
     tracked: Vec<(Warp, FrameStats)>,
+    /// The compensator's own warps of those frames, before smoothing.
+    tracked_raw: Vec<Warp>,
     /// The masks that came back during the last [`Pipeline::step`] or [`Pipeline::finish`].
     masks: Vec<TrackMask>,
     last: (Warp, FrameStats),
@@ -41,6 +43,8 @@ struct Observed {
     detections: Vec<Detection>,
     detect: Duration,
     motion: Duration,
+    /// The motion compensator's own warp, before smoothing.
+    raw: Warp,
 }
 
 impl Pipeline {
@@ -120,6 +124,7 @@ impl Pipeline {
             timings: StageTimings::default(),
             motion_frames: 0,
             tracked: Vec::new(),
+            tracked_raw: Vec::new(),
             masks: Vec::new(),
             last: (Warp::IDENTITY, FrameStats::default()),
         })
@@ -179,6 +184,7 @@ impl Pipeline {
         next: Option<(&Frame, Option<Vec<Detection>>)>,
     ) -> Result<Vec<TrackOutput>> {
         self.tracked.clear();
+        self.tracked_raw.clear();
         self.masks.clear();
         let released = match next {
             Some((frame, given)) => {
@@ -194,6 +200,7 @@ impl Pipeline {
                     detections,
                     detect: t1 - t0,
                     motion: t1.elapsed(),
+                    raw: warp,
                 };
                 self.smoothing.push(&warp, frame, measured, observed)?
             }
@@ -206,6 +213,7 @@ impl Pipeline {
                 detections: dets,
                 detect,
                 motion,
+                raw,
             } = obs;
             let t0 = Instant::now();
             // 4. predict
@@ -238,6 +246,7 @@ impl Pipeline {
             self.record(FrameTimes {
                 frame: frame.index,
                 warp,
+                raw,
                 detect,
                 motion,
                 track: t1 - t0,
@@ -283,6 +292,7 @@ impl Pipeline {
         self.timings.locate += t.locate;
         self.last = (t.warp, stats);
         self.tracked.push(self.last);
+        self.tracked_raw.push(t.raw);
     }
 
     /// The warp used on the last tracked frame.
@@ -306,6 +316,12 @@ impl Pipeline {
     /// [`finish`](Self::finish), in frame order.
     pub fn tracked_frames(&self) -> &[(Warp, FrameStats)] {
         &self.tracked
+    }
+
+    /// The motion compensator's own warp (before the smoothing stage) of each frame of
+    /// [`tracked_frames`](Self::tracked_frames), in the same order.
+    pub fn tracked_raw_warps(&self) -> &[Warp] {
+        &self.tracked_raw
     }
 
     /// Stage timings so far.
@@ -344,6 +360,7 @@ impl Pipeline {
 struct FrameTimes {
     frame: u32,
     warp: Warp,
+    raw: Warp,
     detect: Duration,
     motion: Duration,
     track: Duration,
