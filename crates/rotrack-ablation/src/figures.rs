@@ -548,6 +548,9 @@ pub fn points_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<bo
     Ok(true)
 }
 
+/// One signal of a warp's [`MotionSample`](crate::plots::MotionSample).
+type Pick = fn(&crate::plots::MotionSample) -> f64;
+
 /// The paper's Fig. 5: each motion source's per-frame signals on `seq` (the image's roll in
 /// degrees and the shift of its centre in pixels, as [`motion_sample`](crate::plots::motion_sample)
 /// describes a warp), IMU-derived and image-based (CMC) alike, raw (light: the compensator's own
@@ -559,7 +562,7 @@ pub fn signals_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<b
     };
     let (w, h) = image_size(&dir);
     let (cx, cy) = (w / 2.0, h / 2.0);
-    let series = |warps: &[Warp], pick: fn(&crate::plots::MotionSample) -> f64| {
+    let series = |warps: &[Warp], pick: Pick| {
         warps
             .iter()
             .enumerate()
@@ -582,7 +585,7 @@ pub fn signals_plot(result: &AblationResult, seq: &str, path: &Path) -> Result<b
     if groups.is_empty() {
         return Ok(false);
     }
-    let picks: [(&str, fn(&crate::plots::MotionSample) -> f64); 3] = [
+    let picks: [(&str, Pick); 3] = [
         ("roll (deg)", |m| m.roll_deg),
         ("shift x (px)", |m| m.du),
         ("shift y (px)", |m| m.dv),
