@@ -166,6 +166,11 @@ pub struct LocateConfig {
     /// mask pixels that agree with the target's last depth (within the tolerance plus the drift of
     /// a hidden target), and holds the target when none does.
     pub trust_mask: bool,
+    /// A kept point's depth is the median over the remembered mask's cells (moved with the box)
+    /// at its depth, the visible layer of the body, rather than the window median at the kept
+    /// pixel, which may be on an arm or a leg (up to 0.2 m off the torso). Needs at least 5 such
+    /// cells; else the pixel's reading.
+    pub layer_depth: bool,
     /// Which tracks get a point: `"all"`, `"largest"` (one track, the largest box's, kept while
     /// it is reported), or a list of track ids. The others are reported without a point.
     pub targets: Targets,
@@ -207,6 +212,7 @@ impl Default for LocateConfig {
             target_height_m: 0.0,
             size_tolerance: 0.25,
             trust_mask: false,
+            layer_depth: false,
             targets: Targets::default(),
             predict: false,
         }

@@ -308,3 +308,39 @@ pub(crate) fn reacquire(
     let p = pixel_of(gx, gy);
     chosen_depth(depth, p, target_m, tol, cfg).map(|z| (p.0 as f64, p.1 as f64, z))
 }
+
+/// The target's depth over its visible layer: the median raw depth of the remembered mask's cells
+/// (moved with the box) whose depth agrees with `z_m`, and how many there are; `None` with fewer
+/// than `min_cells`. A kept point on an arm or a leg reads that limb's depth; the layer's median
+/// is the body's.
+pub(crate) fn layer_depth(
+    kept: &KeptMask,
+    depth: &DepthImage,
+    bbox: &BBox,
+    z_m: f64,
+    min_cells: usize,
+    cfg: &LocateConfig,
+    noise: &DepthNoise,
+) -> Option<(f64, usize)> {
+    let (_, lo, hi) = raw_bounds(z_m, 0.0, depth, cfg, noise);
+    let width = depth.width as usize;
+    let mut values: Vec<u16> = Vec::new();
+    for gy in 0..kept.gh {
+        for gx in 0..kept.gw {
+            if !kept.cells[gy * kept.gw + gx] {
+                continue;
+            }
+            let (u, v) = kept.pixel(bbox, depth, gx, gy);
+            let raw = depth.data[v * width + u];
+            if raw != 0 && (raw as f64) >= lo && (raw as f64) <= hi {
+                values.push(raw);
+            }
+        }
+    }
+    if values.len() < min_cells.max(1) {
+        return None;
+    }
+    let n = values.len();
+    let (_, m, _) = values.select_nth_unstable(n / 2);
+    Some((*m as f64 * depth.scale_m, n))
+}

@@ -18,6 +18,38 @@ fn chamfer_distance_grows_inwards() {
     assert_eq!((d[12], d[7], d[6]), (0, 3, 4));
 }
 
+#[test]
+fn layer_depth_is_the_bodys_not_the_limbs() {
+    use crate::config::LocateConfig;
+    use crate::mask::{layer_depth, KeptMask};
+    use rotrack_core::{BBox, DepthImage, DepthNoise};
+    // A 20x40 box: the body at 3.0 m, an arm (its left quarter) at 3.15 m, and a wall at 6 m
+    // beyond the box.
+    let (w, h) = (40u32, 60u32);
+    let mut data = vec![6000u16; (w * h) as usize];
+    for y in 10..50 {
+        for x in 10..30 {
+            data[(y * w + x) as usize] = if x < 15 { 3150 } else { 3000 };
+        }
+    }
+    let depth = DepthImage {
+        width: w,
+        height: h,
+        data,
+        scale_m: 0.001,
+    };
+    let b = BBox::new(10.0, 10.0, 29.0, 49.0);
+    let cfg = LocateConfig::default();
+    let kept = KeptMask::whole_box(&b, 1, 2).unwrap();
+    let noise = DepthNoise::default();
+    // Read on the arm (3.15 m): the layer's median is the body's 3.0 m.
+    let (z, n) = layer_depth(&kept, &depth, &b, 3.15, 5, &cfg, &noise).unwrap();
+    assert_eq!(z, 3.0);
+    assert!(n > 100, "{n}");
+    // Nothing of the mask at 5 m: no layer.
+    assert!(layer_depth(&kept, &depth, &b, 5.0, 5, &cfg, &noise).is_none());
+}
+
 mod rules {
     use rotrack_core::{
         BBox, DepthImage, DepthNoise, Intrinsics, LocateStats, PointSource, TargetPoint,
