@@ -75,8 +75,11 @@ fn one_sequence_one_file_equals_the_folder_row_and_points_are_scored() {
         "--format",
         "json",
     ]);
-    let points: serde_json::Value =
-        serde_json::from_str(out.lines().last().unwrap()).unwrap_or_else(|e| panic!("{e}: {out}"));
+    // `eval --format json` prints the point metrics as its last line.
+    let last_json = |out: &str| -> serde_json::Value {
+        serde_json::from_str(out.lines().last().unwrap()).unwrap_or_else(|e| panic!("{e}: {out}"))
+    };
+    let points = last_json(&out);
     // The library's own figures for the same files.
     let tracks = rotrack_viz::read_run(
         &dir.join("res/occ.txt"),
@@ -103,8 +106,7 @@ fn one_sequence_one_file_equals_the_folder_row_and_points_are_scored() {
         "--format",
         "json",
     ]);
-    let pooled: serde_json::Value = serde_json::from_str(pooled.lines().last().unwrap())
-        .unwrap_or_else(|e| panic!("{e}: {pooled}"));
+    let pooled = last_json(&pooled);
     assert_eq!(pooled["all"], points["all"]);
     assert_eq!(pooled["by_source"], points["by_source"]);
 

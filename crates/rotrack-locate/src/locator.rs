@@ -204,7 +204,12 @@ impl TargetLocator {
             // point's reading: when the occluder slides over the kept point too, both read the
             // occluder and would agree.)
             let agrees = matches!((centre_m, state.expected_m()), (Some(c), Some(t)) if (c - t).abs() <= cfg.tolerance_m(t, &noise));
-            let (z, n) = counted(p).unzip();
+            // The kept point is read only when the centre does not settle it.
+            let (z, n) = if agrees {
+                (None, None)
+            } else {
+                counted(p).unzip()
+            };
             // A kept point whose reading the box rules out (nearer or farther than the target
             // can be) has left the target: back to the centre, which the trigger then judges.
             let off_target = z.is_some_and(|z| size.is_some_and(|sz| !sz.contains(z)));
@@ -461,10 +466,7 @@ impl PointLocator for TargetLocator {
             let (cfg, stats, state) = self.parts(track.id, frame);
             state.in_flight = Some(frame);
             // Until the mask comes back the target is taken to be hidden, as while a retry is due.
-            let hidden = cfg
-                .hold
-                .then(|| hidden_target_point(state, r.centre, frame, r.size, cfg, k, stats))
-                .flatten();
+            let hidden = hidden_target_point(state, r.centre, frame, r.size, cfg, k, stats);
             track.point = Some(hidden.unwrap_or_else(|| {
                 make_point(r.pixel, r.centre, r.depth_m, r.source, cfg, k, stats)
             }));

@@ -56,16 +56,10 @@ impl Case<'_> {
     /// `predict`), or the raw reading.
     fn hidden_point(&mut self) -> TargetPoint {
         let r = self.reading;
-        let hidden = self
-            .cfg
-            .hold
-            .then(|| {
-                hidden_target_point(
-                    self.state, r.centre, self.frame, r.size, self.cfg, self.k, self.stats,
-                )
-            })
-            .flatten();
-        hidden.unwrap_or_else(|| self.reading_point())
+        hidden_target_point(
+            self.state, r.centre, self.frame, r.size, self.cfg, self.k, self.stats,
+        )
+        .unwrap_or_else(|| self.reading_point())
     }
 
     /// Frames since the target's depth was last trusted.

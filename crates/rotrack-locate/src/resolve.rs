@@ -186,10 +186,7 @@ impl TargetLocator {
                 .saturating_mul(1 << (state.failures - 1).min(4));
             state.retry_at = frame.saturating_add(wait);
             state.failed_reading_m = reading_m;
-            let hidden = cfg
-                .hold
-                .then(|| hidden_target_point(state, anchor, frame, size, cfg, k, stats))
-                .flatten();
+            let hidden = hidden_target_point(state, anchor, frame, size, cfg, k, stats);
             track.point =
                 Some(hidden.unwrap_or_else(|| {
                     make_point(anchor, anchor, centre_m, at_centre, cfg, k, stats)

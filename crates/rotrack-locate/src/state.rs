@@ -151,7 +151,8 @@ impl PointState {
 }
 
 /// The point of a hidden target, from its state: predicted (`[locate] predict`) or held along the
-/// anchor's ray; `None` when the target never had a trusted depth.
+/// anchor's ray; `None` without `[locate] hold` (the caller reports the raw reading) or when the
+/// target never had a trusted depth.
 pub(crate) fn hidden_target_point(
     state: &mut PointState,
     anchor: (f64, f64),
@@ -161,6 +162,9 @@ pub(crate) fn hidden_target_point(
     k: &Intrinsics,
     stats: &mut LocateStats,
 ) -> Option<TargetPoint> {
+    if !cfg.hold {
+        return None;
+    }
     let z = state.hidden_depth(frame, cfg, size.map(|s| (s.near_m, s.far_m)))?;
     if !cfg.predict {
         return Some(held_point(anchor, z, k, stats));

@@ -70,38 +70,38 @@ fn ours() -> (LocateConfig, DepthJumpConfig) {
 }
 
 fn stages(cfg: LocateConfig, occ: DepthJumpConfig) -> PointStages {
-    let seg = Box::new(BoxSegmenter {
-        calls: Arc::new(AtomicUsize::new(0)),
-        prompts: Arc::new(AtomicUsize::new(0)),
-    });
-    PointStages::new(
-        Box::new(TargetLocator::new(cfg).unwrap()),
-        Some(Box::new(DepthJumpTrigger::new(occ).unwrap())),
-        Some(seg),
-    )
-    .unwrap()
+    stages_counting(cfg, occ).0
 }
 
-/// Locates one track (id 7) with box `bbox` on frame `f` of `depth`.
-fn locate(s: &mut PointStages, f: u32, bbox: BBox, depth: DepthImage) -> TargetPoint {
-    let frame = Frame {
-        index: f,
+/// Frame `index` of the scene: `depth` and the intrinsics `K`.
+fn frame(index: u32, depth: DepthImage) -> Frame {
+    Frame {
+        index,
         width: W,
         height: H,
         depth: Some(Arc::new(depth)),
         intrinsics: Some(K),
         ..Default::default()
-    };
-    let mut t = [TrackOutput {
+    }
+}
+
+/// Track `id` with box `bbox` on frame `f`, before its point is located.
+fn track(f: u32, id: u64, bbox: BBox) -> TrackOutput {
+    TrackOutput {
         frame: f,
-        id: 7,
+        id,
         bbox,
         score: 0.9,
         class_id: 0,
         det_index: None,
         point: None,
-    }];
-    s.locate(&frame, &mut t).unwrap();
+    }
+}
+
+/// Locates one track (id 7) with box `bbox` on frame `f` of `depth`.
+fn locate(s: &mut PointStages, f: u32, bbox: BBox, depth: DepthImage) -> TargetPoint {
+    let mut t = [track(f, 7, bbox)];
+    s.locate(&frame(f, depth), &mut t).unwrap();
     t[0].point.unwrap()
 }
 
@@ -293,35 +293,18 @@ fn a_new_track_whose_anchor_is_on_another_tracks_nearer_person_starts_behind_it(
     let near = person(150.0, 3.4);
     let far = person(165.0, 4.0);
     let depth = || layers(8.0, &[(far, 4.0), (near, 3.4)]);
-    let track = |id, bbox| TrackOutput {
-        frame: 1,
-        id,
-        bbox,
-        score: 0.9,
-        class_id: 0,
-        det_index: None,
-        point: None,
-    };
-    let frame = |depth: DepthImage| Frame {
-        index: 1,
-        width: W,
-        height: H,
-        depth: Some(Arc::new(depth)),
-        intrinsics: Some(K),
-        ..Default::default()
-    };
     let (cfg, occ) = ours();
     let mut s = stages(cfg.clone(), occ);
-    let mut both = [track(1, near), track(2, far)];
-    s.locate(&frame(depth()), &mut both).unwrap();
+    let mut both = [track(1, 1, near), track(1, 2, far)];
+    s.locate(&frame(1, depth()), &mut both).unwrap();
     let (pn, pf) = (both[0].point.unwrap(), both[1].point.unwrap());
     assert_eq!((pn.source, pn.depth_m), (PointSource::Center, 3.4));
     assert_eq!(pf.source, PointSource::DepthLayer, "{pf:?}");
     assert!((pf.depth_m - 4.0).abs() < 0.01, "{pf:?}");
     // Alone, nothing says the anchor is on another person: the reading is taken.
     let mut s = stages(cfg, occ);
-    let mut alone = [track(2, far)];
-    s.locate(&frame(depth()), &mut alone).unwrap();
+    let mut alone = [track(1, 2, far)];
+    s.locate(&frame(1, depth()), &mut alone).unwrap();
     let p = alone[0].point.unwrap();
     assert_eq!((p.source, p.depth_m), (PointSource::Center, 3.4));
 }
@@ -444,32 +427,16 @@ fn literal_trusts_the_mask_whatever_the_previous_depth() {
 fn one_target_mode_locates_only_the_chosen_track() {
     let a = person(100.0, 3.0);
     let b = person(220.0, 4.0);
-    let track = |id, bbox| TrackOutput {
-        frame: 1,
-        id,
-        bbox,
-        score: 0.9,
-        class_id: 0,
-        det_index: None,
-        point: None,
-    };
-    let frame = |index, depth: DepthImage| Frame {
-        index,
-        width: W,
-        height: H,
-        depth: Some(Arc::new(depth)),
-        intrinsics: Some(K),
-        ..Default::default()
-    };
     let points = |targets: rotrack_locate::Targets, boxes: &[(BBox, BBox)]| {
         let (mut cfg, occ) = ours();
         cfg.targets = targets;
         let mut s = stages(cfg, occ);
         let mut out = Vec::new();
         for (f, (ba, bb)) in boxes.iter().enumerate() {
-            let mut t = [track(1, *ba), track(2, *bb)];
+            let f = f as u32 + 1;
+            let mut t = [track(f, 1, *ba), track(f, 2, *bb)];
             let depth = layers(8.0, &[(*ba, 3.0), (*bb, 4.0)]);
-            s.locate(&frame(f as u32 + 1, depth), &mut t).unwrap();
+            s.locate(&frame(f, depth), &mut t).unwrap();
             out.push((t[0].point.is_some(), t[1].point.is_some()));
         }
         (out, s.totals().points)
