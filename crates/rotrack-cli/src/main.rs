@@ -95,6 +95,9 @@ enum Command {
     /// Estimate the IMU-camera time offset, gyro scale and axis signs of a sequence.
     #[cfg(feature = "ablation")]
     Calibrate(cmd::calibrate::Args),
+    /// Search a config's keys for the best HOTA (random or TPE, successive halving over sequences).
+    #[cfg(feature = "ablation")]
+    Tune(cmd::tune::Args),
     /// Show what a recording or sequence holds: topics, types, counts, rates, image formats, and
     /// what a tracker would read (and what is missing for RMC and 3D points).
     Inspect(cmd::inspect::Args),
@@ -189,6 +192,8 @@ fn run() -> anyhow::Result<()> {
         Command::Demo(a) => cmd::demo::run(a),
         #[cfg(feature = "ablation")]
         Command::Ablate(a) => cmd::ablate::run(a),
+        #[cfg(feature = "ablation")]
+        Command::Tune(a) => cmd::tune::run(a),
         #[cfg(feature = "ablation")]
         Command::Calibrate(a) => cmd::calibrate::run(a),
         Command::Models(a) => cmd::models::run(a),

@@ -16,6 +16,8 @@ pub mod models;
 pub mod ros2;
 pub mod run;
 pub mod sim;
+#[cfg(feature = "ablation")]
+pub mod tune;
 
 use rotrack::io::recording::SourceOptions;
 
