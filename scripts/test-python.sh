@@ -19,6 +19,17 @@ VENV=${ROTRACK_PY_VENV:-$root/target/python-venv}
 venv=$VENV
 "$vpy" -m pip install --quiet --disable-pip-version-check "maturin>=1.7,<2" numpy pytest \
   || skip "could not install maturin, numpy and pytest from PyPI"
+# Ray, for the distributed tuning and ablation tests (test_ray.py): required where Python is
+# (ROTRACK_REQUIRE_PYTHON=1 makes a failed install an error); elsewhere those tests print SKIP.
+if "$vpy" -m pip install --quiet --disable-pip-version-check "ray>=2.9"; then
+  :
+elif [ "${ROTRACK_REQUIRE_PYTHON:-0}" = 1 ]; then
+  echo "error: could not install ray from PyPI (ROTRACK_REQUIRE_PYTHON=1)" >&2
+  exit 1
+else
+  echo "SKIP: Ray tests: could not install ray from PyPI"
+fi
+export ROTRACK_REQUIRE_RAY=${ROTRACK_REQUIRE_PYTHON:-0}
 
 # The CLI the golden tests compare with: $ROTRACK_CLI (scripts/test.sh passes the binary that
 # `cargo test --workspace` built), else built here.

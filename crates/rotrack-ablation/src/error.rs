@@ -17,6 +17,9 @@ pub enum AblationError {
         /// What went wrong.
         message: String,
     },
+    /// The plan is wrong (a config index outside it).
+    #[error("ablation: {0}")]
+    Plan(String),
     /// Calibration could not be done.
     #[error("calibration: {0}")]
     Calibration(String),

@@ -44,6 +44,6 @@ pub mod warp_error;
 pub use error::{AblationError, Result};
 pub use machine::machine_name;
 pub use runner::{
-    run_ablation, run_ablation_with, AblationPlan, AblationResult, EmbeddedConfigs, JobResult,
-    JobStatus,
+    run_ablation, run_ablation_with, run_one_job, AblationPlan, AblationResult, EmbeddedConfigs,
+    JobResult, JobStatus,
 };

@@ -415,6 +415,22 @@ fn write_manifest(job: &JobResult, key: JobKey, results: &Path) -> std::result::
     rotrack_io::write_atomic_bytes(&path, &text).map_err(|e| e.to_string())
 }
 
+/// Runs one job of the plan: config `config` (an index into `plan.configs`, named as the whole
+/// plan names it) on the sequence folder `seq_dir`, writing its results file and manifest as
+/// [`run_ablation`] would. A distributed driver (the Python package's Ray ablation) runs the jobs
+/// this way on its workers, then writes the report with [`run_ablation_with`] and `resume`, which
+/// reuses every job that finished.
+pub fn run_one_job(plan: &AblationPlan, config: usize, seq_dir: &Path) -> Result<JobResult> {
+    let configs = unique_names(&plan.configs, plan.embedded);
+    let entry = configs.get(config).ok_or_else(|| {
+        crate::AblationError::Plan(format!(
+            "config index {config} is outside the plan's {} configs",
+            configs.len()
+        ))
+    })?;
+    Ok(run_job(plan, entry, seq_dir, &run_sequence))
+}
+
 /// Runs the plan: every config on every sequence, in parallel across jobs. Results files are written
 /// as jobs finish; the report is written by `report::write_report` (feature `plots`).
 pub fn run_ablation(plan: &AblationPlan) -> Result<AblationResult> {

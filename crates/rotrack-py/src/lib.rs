@@ -4,7 +4,9 @@
 //! Python package `rotrack` (`python/rotrack`). It offers the streaming tracker
 //! ([`tracker::Tracker`], on [`rotrack::LiveTracker`]) with numpy arrays in boxmot's layout, the
 //! evaluation of a results folder (`rotrack eval`), the simulator (`rotrack sim`) and the list of
-//! registered components (`rotrack list`), all through the library functions the CLI uses.
+//! registered components (`rotrack list`), all through the library functions the CLI uses; and
+//! what the distributed drivers of `rotrack.tune` and `rotrack.ablate` call ([`distributed`]:
+//! a tuning study driven from Python, one trial or one ablation job per Ray task).
 //!
 //! Build the wheel with `maturin build -m crates/rotrack-py/Cargo.toml` (pyproject.toml turns on
 //! the `extension-module` feature); `scripts/test-python.sh` builds it into a virtual environment
@@ -17,6 +19,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 mod convert;
+mod distributed;
 mod errors;
 mod tracker;
 
@@ -138,6 +141,11 @@ fn _rotrack(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(components, m)?)?;
+    m.add_class::<distributed::TuneStudy>()?;
+    m.add_function(wrap_pyfunction!(distributed::tune_trial, m)?)?;
+    m.add_function(wrap_pyfunction!(distributed::tune, m)?)?;
+    m.add_function(wrap_pyfunction!(distributed::ablation_job, m)?)?;
+    m.add_function(wrap_pyfunction!(distributed::ablation_report, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -222,9 +222,31 @@ pub fn evaluate_config(cfg: &PipelineConfig, dir: &Path) -> Result<SequenceEval,
     evaluate_sequence(&input, BenchmarkChoice::Auto).map_err(|e| e.to_string())
 }
 
+/// This machine's name, for errors from a worker (`/proc/sys/kernel/hostname`, `$HOSTNAME`).
+pub fn host_name() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| "this machine".into())
+}
+
 /// Runs a trial: rung by rung over the sequences, stopping at a rung whose threshold it misses.
+/// A sequence that this machine cannot see fails the trial with an error naming it and the
+/// machine.
 pub fn run_trial(spec: &TrialSpec) -> TrialResult {
     let start = std::time::Instant::now();
+    if let Some(missing) = spec.sequences.iter().find(|s| !Path::new(s).exists()) {
+        return TrialResult::failed(
+            spec.id,
+            format!(
+                "sequence {missing} does not exist on {} (every worker must see the sequence folders at the same paths)",
+                host_name()
+            ),
+            start.elapsed().as_secs_f64(),
+        );
+    }
     let cfg = match PipelineConfig::from_str(&spec.config, &format!("trial {}", spec.id))
         .map_err(|e| e.to_string())
         .and_then(|c| c.check().map(|_| c).map_err(|e| e.to_string()))

@@ -8,8 +8,9 @@ compensation and occlusion-resistant 3D target points, behind boxmot's ``update`
     dets = np.array([[10, 20, 60, 120, 0.9, 0]], dtype=np.float64)  # x1, y1, x2, y2, score, class
     tracks = tracker.update(dets)  # (M, 8): x1, y1, x2, y2, id, score, class, det_index
 
-Also :func:`evaluate` (``rotrack eval``), :func:`simulate` (``rotrack sim``) and
-:func:`components` (``rotrack list``).
+Also :func:`evaluate` (``rotrack eval``), :func:`simulate` (``rotrack sim``),
+:func:`components` (``rotrack list``), :mod:`rotrack.tune` (``rotrack tune``, locally or on Ray)
+and :mod:`rotrack.ablate` (``rotrack ablate`` on Ray).
 """
 
 from ._rotrack import (
@@ -21,4 +22,15 @@ from ._rotrack import (
     simulate,
 )
 
-__all__ = ["RotrackError", "Tracker", "components", "evaluate", "simulate", "__version__"]
+from . import ablate, tune
+
+__all__ = [
+    "RotrackError",
+    "Tracker",
+    "ablate",
+    "components",
+    "evaluate",
+    "simulate",
+    "tune",
+    "__version__",
+]

@@ -7,4 +7,15 @@ from ._rotrack import (
     simulate as simulate,
 )
 
-__all__ = ["RotrackError", "Tracker", "components", "evaluate", "simulate", "__version__"]
+from . import ablate as ablate, tune as tune
+
+__all__ = [
+    "RotrackError",
+    "Tracker",
+    "ablate",
+    "components",
+    "evaluate",
+    "simulate",
+    "tune",
+    "__version__",
+]

@@ -105,3 +105,71 @@ def components() -> List[Dict[str, Any]]:
     """Every registered component (``rotrack list``): ``role``, ``kind``, ``summary``,
     ``defaults`` (config key -> default value) and ``ranges`` (config key -> its stated range in
     words, e.g. ``"an odd integer in [3, 101]"``, or a string option's ``"one of a | b"``)."""
+
+class TuneStudy:
+    """The study ``rotrack tune`` runs, driven from Python (the Ray driver of
+    :func:`rotrack.tune.ray`): ``next_batch`` proposes, ``tell`` records, ``finish`` writes the
+    outputs."""
+
+    def __init__(
+        self,
+        config: Union[str, os.PathLike],
+        space: Union[str, os.PathLike],
+        sequences: Sequence[Union[str, os.PathLike]],
+        out: Union[str, os.PathLike],
+        trials: int = 20,
+        objective: str = "HOTA",
+        sampler: str = "tpe",
+        seed: int = 0,
+        batch: int = 4,
+        startup: Optional[int] = None,
+        halving: Optional[int] = None,
+        resume: bool = False,
+    ) -> None: ...
+    def next_batch(self) -> List[str]:
+        """The next batch's trial specs (JSON); empty when the study is done."""
+    def tell(self, result: str) -> None:
+        """Records a result returned by :func:`tune_trial`."""
+    @property
+    def resumed(self) -> int:
+        """Trials reused from an earlier run."""
+    def finish(self) -> Dict[str, Any]:
+        """Writes ``trials.csv``, ``best.toml``, ``report.md`` and the plots; the summary."""
+
+def tune_trial(spec: str) -> str:
+    """Runs one trial spec (JSON) here; its result as JSON (a failure is a result, not an error)."""
+
+def tune(
+    config: Union[str, os.PathLike],
+    space: Union[str, os.PathLike],
+    sequences: Sequence[Union[str, os.PathLike]],
+    out: Union[str, os.PathLike],
+    trials: int = 20,
+    objective: str = "HOTA",
+    sampler: str = "tpe",
+    seed: int = 0,
+    batch: int = 4,
+    startup: Optional[int] = None,
+    halving: Optional[int] = None,
+    resume: bool = False,
+    jobs: int = 0,
+) -> Dict[str, Any]:
+    """``rotrack tune`` on this machine; the summary."""
+
+def ablation_job(
+    configs: Sequence[Union[str, os.PathLike]],
+    index: int,
+    sequence: Union[str, os.PathLike],
+    out: Union[str, os.PathLike],
+    frame_rate: Optional[float] = None,
+) -> Dict[str, Any]:
+    """Runs one ablation job (config ``index`` on ``sequence``) into ``out/results``."""
+
+def ablation_report(
+    configs: Sequence[Union[str, os.PathLike]],
+    sequences: Sequence[Union[str, os.PathLike]],
+    out: Union[str, os.PathLike],
+    failures: Dict[str, str] = ...,
+    frame_rate: Optional[float] = None,
+) -> str:
+    """The report of an ablation whose jobs ran with :func:`ablation_job`; the path of report.md."""
