@@ -21,7 +21,7 @@ fn json_to_py<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
 }
 
 /// `TuneStudy(config, space, sequences, out, trials=20, objective="HOTA", sampler="tpe", seed=0,
-/// batch=4, startup=None, halving=None, resume=False)`: the study `rotrack tune` runs, driven from
+/// batch=4, startup=None, halving=None, resume=False, base_trial=True)`: the study `rotrack tune` runs, driven from
 /// Python. `next_batch()` gives the next batch's trial specs (JSON strings; empty when done),
 /// `tell(result)` records a result of `tune_trial`, `finish()` writes `trials.csv`, `best.toml`
 /// and `report.md` and returns the summary. The trials are those of `rotrack tune` with the same
@@ -34,7 +34,7 @@ pub struct TuneStudy {
 #[pymethods]
 impl TuneStudy {
     #[new]
-    #[pyo3(signature = (config, space, sequences, out, trials = 20, objective = "HOTA", sampler = "tpe", seed = 0, batch = 4, startup = None, halving = None, resume = false))]
+    #[pyo3(signature = (config, space, sequences, out, trials = 20, objective = "HOTA", sampler = "tpe", seed = 0, batch = 4, startup = None, halving = None, resume = false, base_trial = true))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -50,6 +50,7 @@ impl TuneStudy {
         startup: Option<usize>,
         halving: Option<usize>,
         resume: bool,
+        base_trial: bool,
     ) -> PyResult<Self> {
         let mut plan = rotrack_tune::TunePlan::new(config, space, sequences, out);
         plan.trials = trials;
@@ -60,6 +61,7 @@ impl TuneStudy {
         plan.startup = startup;
         plan.halving = halving;
         plan.resume = resume;
+        plan.base_trial = base_trial;
         std::fs::create_dir_all(&plan.out)
             .map_err(|e| RotrackError::new_err(format!("creating {}: {e}", plan.out.display())))?;
         let study = py
@@ -110,10 +112,10 @@ pub fn tune_trial(py: Python<'_>, spec: &str) -> PyResult<String> {
 }
 
 /// `tune(config, space, sequences, out, trials=20, objective="HOTA", sampler="tpe", seed=0,
-/// batch=4, startup=None, halving=None, resume=False, jobs=0) -> dict`: `rotrack tune` on this
+/// batch=4, startup=None, halving=None, resume=False, jobs=0, base_trial=True) -> dict`: `rotrack tune` on this
 /// machine.
 #[pyfunction]
-#[pyo3(signature = (config, space, sequences, out, trials = 20, objective = "HOTA", sampler = "tpe", seed = 0, batch = 4, startup = None, halving = None, resume = false, jobs = 0))]
+#[pyo3(signature = (config, space, sequences, out, trials = 20, objective = "HOTA", sampler = "tpe", seed = 0, batch = 4, startup = None, halving = None, resume = false, jobs = 0, base_trial = true))]
 #[allow(clippy::too_many_arguments)]
 pub fn tune<'py>(
     py: Python<'py>,
@@ -130,6 +132,7 @@ pub fn tune<'py>(
     halving: Option<usize>,
     resume: bool,
     jobs: usize,
+    base_trial: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
     let mut plan = rotrack_tune::TunePlan::new(config, space, sequences, out);
     plan.trials = trials;
@@ -141,6 +144,7 @@ pub fn tune<'py>(
     plan.halving = halving;
     plan.resume = resume;
     plan.jobs = jobs;
+    plan.base_trial = base_trial;
     std::fs::create_dir_all(&plan.out)
         .map_err(|e| RotrackError::new_err(format!("creating {}: {e}", plan.out.display())))?;
     let s = py.detach(|| rotrack_tune::tune(plan)).map_err(tune_err)?;

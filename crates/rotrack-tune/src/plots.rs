@@ -84,11 +84,16 @@ fn convergence(study: &Study, base: Option<f64>, path: &Path) -> Result<()> {
     let obj = study.plan.objective.name();
     let pts = points(study, |r| Some(r.result.id as f64));
     let mut best: Vec<(f64, f64)> = Vec::new();
+    // A step line: flat until a trial beats it, then up at that trial.
     for &(x, y, complete) in &pts {
-        if complete && best.last().is_none_or(|b| y > b.1) {
-            best.push((x, y));
-        } else if let Some(&(_, b)) = best.last() {
-            best.push((x, b));
+        match best.last().copied() {
+            None if complete => best.push((x, y)),
+            Some((_, b)) if complete && y > b => {
+                best.push((x, b));
+                best.push((x, y));
+            }
+            Some((_, b)) => best.push((x, b)),
+            None => {}
         }
     }
     atomic_png(path, |tmp| {
@@ -152,7 +157,9 @@ fn convergence(study: &Study, base: Option<f64>, path: &Path) -> Result<()> {
                     .filter(|p| !p.2)
                     .map(|p| Cross::new((p.0, p.1), 4, GREY.stroke_width(2))),
             )
-            .map_err(|e| err(path, e))?;
+            .map_err(|e| err(path, e))?
+            .label("pruned (its last rung)")
+            .legend(|(x, y)| Cross::new((x + 10, y), 4, GREY.stroke_width(2)));
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::LowerRight)

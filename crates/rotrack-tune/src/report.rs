@@ -193,6 +193,22 @@ fn report_md(study: &Study, base: &TrialResult, plots: &[&str]) -> String {
             None => "off".into(),
         }
     );
+    let _ = writeln!(
+        s,
+        "| trial 0 | {} |",
+        if !plan.base_trial {
+            "drawn like the others"
+        } else if study
+            .space
+            .params
+            .iter()
+            .all(|p| p.base.as_ref().is_some_and(|v| p.admits(v)))
+        {
+            "the base config's own values"
+        } else {
+            "drawn (a base value lies outside the space)"
+        }
+    );
     let count = |st: TrialStatus| study.finished().filter(|r| r.result.status == st).count();
     let _ = writeln!(
         s,

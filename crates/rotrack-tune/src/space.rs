@@ -92,9 +92,28 @@ pub struct Param {
     pub key: String,
     /// How it is drawn.
     pub dist: Dist,
+    /// Its value in the base config (or its component's default there), once
+    /// [`Space::check_against`] has looked it up; `None` when the key has no default.
+    pub base: Option<toml::Value>,
 }
 
 impl Param {
+    /// Whether `v` is a value this key's distribution can draw.
+    pub fn admits(&self, v: &toml::Value) -> bool {
+        let num = match v {
+            toml::Value::Float(f) => Some(*f),
+            toml::Value::Integer(i) => Some(*i as f64),
+            _ => None,
+        };
+        match &self.dist {
+            Dist::Uniform(lo, hi) | Dist::LogUniform(lo, hi) => {
+                num.is_some_and(|x| (*lo..=*hi).contains(&x))
+            }
+            Dist::Int(lo, hi) => v.as_integer().is_some_and(|x| (*lo..=*hi).contains(&x)),
+            Dist::Choice(c) => c.contains(v),
+        }
+    }
+
     /// The table path and the key's own name (`motion.smoother`, `window`).
     pub fn split(&self) -> (&str, &str) {
         self.key.rsplit_once('.').unwrap_or(("", &self.key))
@@ -148,14 +167,14 @@ impl Space {
     }
 
     /// Checks every key against the base config (its merged table `base_table`): see the
-    /// [module docs](self).
-    pub fn check_against(&self, base_table: &toml::Table) -> Result<()> {
+    /// [module docs](self). Records each key's value in the base config ([`Param::base`]).
+    pub fn check_against(&mut self, base_table: &toml::Table) -> Result<()> {
         let base = PipelineConfig::from_str(
             &toml::to_string(base_table).map_err(|e| space_err(&self.source, "", e))?,
             "the base config",
         )?;
         let components = base.components()?;
-        for p in &self.params {
+        for p in &mut self.params {
             let (table, name) = p.split();
             if table.is_empty() {
                 return Err(space_err(
@@ -178,6 +197,8 @@ impl Space {
                 ));
             }
             let rule = rule_for(spec.rules, name).map(|r| r.range);
+            let base_value =
+                get_key(base_table, &p.key).or_else(|| spec.defaults.get(name).cloned());
             check_dist(&p.dist, rule, spec.defaults.get(name))
                 .map_err(|m| space_err(&self.source, &p.key, m))?;
             for v in p.dist.corners() {
@@ -195,6 +216,7 @@ impl Space {
                         )
                     })?;
             }
+            p.base = base_value;
         }
         Ok(())
     }
@@ -228,7 +250,11 @@ fn collect(table: &toml::Table, prefix: &str, source: &str, out: &mut Vec<Param>
                 }
                 let (name, arg) = t.iter().next().expect("one entry");
                 let dist = parse_dist(name, arg).map_err(|m| space_err(source, &key, m))?;
-                out.push(Param { key, dist });
+                out.push(Param {
+                    key,
+                    dist,
+                    base: None,
+                });
             }
             toml::Value::Table(t) => collect(t, &key, source, out)?,
             other => {

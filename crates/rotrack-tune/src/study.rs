@@ -46,6 +46,10 @@ pub struct TunePlan {
     /// Successive halving over sequences with this reduction factor (≥ 2): a trial goes on to
     /// more sequences only when it is in the top 1/η of the earlier trials at its rung.
     pub halving: Option<usize>,
+    /// Trial 0 is the base config's own values when every one lies in the space (so the best
+    /// trial is never worse than the base on the tuning sequences); else it is drawn like the
+    /// others.
+    pub base_trial: bool,
     /// Reuse the records in `out/trials` that match this study; run the others.
     pub resume: bool,
     /// Trials run at once by [`tune`] (0: one per core).
@@ -69,6 +73,7 @@ impl TunePlan {
             batch: 4,
             startup: None,
             halving: None,
+            base_trial: true,
             resume: false,
             jobs: 0,
             progress: false,
@@ -97,6 +102,8 @@ pub struct StudyKey {
     pub startup: usize,
     /// The halving factor.
     pub halving: Option<usize>,
+    /// Whether trial 0 is the base config's values.
+    pub base_trial: bool,
 }
 
 /// One trial's file, `out/trials/<id>.json`.
@@ -188,7 +195,7 @@ impl Study {
             }
         }
         let base_table = rotrack_pipeline::read_config_table(&plan.base)?;
-        let space = Space::from_file(&plan.space)?;
+        let mut space = Space::from_file(&plan.space)?;
         space.check_against(&base_table)?;
         let base_text = toml::to_string(&base_table)
             .map_err(|e| TuneError::Study(format!("{}: {e}", plan.base.display())))?;
@@ -214,6 +221,7 @@ impl Study {
             batch: plan.batch,
             startup,
             halving: plan.halving,
+            base_trial: plan.base_trial,
         };
         let trials_dir = plan.out.join("trials");
         std::fs::create_dir_all(&trials_dir)
@@ -353,15 +361,27 @@ impl Study {
             let base = self.base_name();
             let mut specs = Vec::new();
             for id in first..end {
-                let values = propose(
-                    &self.space,
-                    self.plan.sampler,
-                    self.plan.seed,
-                    id,
-                    self.key.startup,
-                    &history,
-                )
-                .map_err(TuneError::Study)?;
+                let base_values: Option<Vec<toml::Value>> = (id == 0 && self.plan.base_trial)
+                    .then(|| {
+                        self.space
+                            .params
+                            .iter()
+                            .map(|p| p.base.clone().filter(|v| p.admits(v)))
+                            .collect()
+                    })
+                    .flatten();
+                let values = match base_values {
+                    Some(v) => v,
+                    None => propose(
+                        &self.space,
+                        self.plan.sampler,
+                        self.plan.seed,
+                        id,
+                        self.key.startup,
+                        &history,
+                    )
+                    .map_err(TuneError::Study)?,
+                };
                 let params: Vec<(String, toml::Value)> = self
                     .space
                     .params

@@ -179,6 +179,15 @@ fn a_seeded_study_is_reproducible_and_its_best_toml_scores_what_it_recorded() {
         .find(|l| l.starts_with(&format!("{id},")))
         .unwrap();
     assert_eq!(row.split(',').nth(7).unwrap(), best.to_string(), "{row}");
+    // Trial 0 is the base config's own values (the test base leaves them at their defaults),
+    // so the best is never below the base.
+    let first = csv.lines().nth(1).unwrap();
+    assert!(first.starts_with("0,0,complete,0.6,0.8,30,"), "{first}");
+    assert_eq!(
+        first.split(',').nth(6).unwrap(),
+        two.base_objective.unwrap().to_string()
+    );
+    assert!(best >= two.base_objective.unwrap());
     let md = read(&s.dir.join("b/report.md"));
     assert!(
         md.contains("| base |") && md.contains("## What each key explains"),
@@ -291,7 +300,7 @@ fn bad_spaces_and_sequences_are_errors_naming_them() {
     let s = setup("bad", 1);
     let base = rotrack_pipeline::read_config_table(&s.base).unwrap();
     let check = |text: &str| -> String {
-        match Space::parse(text, "space.toml").and_then(|sp| sp.check_against(&base)) {
+        match Space::parse(text, "space.toml").and_then(|mut sp| sp.check_against(&base)) {
             Ok(()) => panic!("accepted: {text}"),
             Err(e) => e.to_string(),
         }
@@ -322,7 +331,7 @@ fn bad_spaces_and_sequences_are_errors_naming_them() {
         );
     }
     // A dotted key written whole is the same key; an integer range on a real key is fine.
-    let ok = Space::parse(
+    let mut ok = Space::parse(
         "\"associator.match_thresh\" = { uniform = [0.6, 0.9] }\n[tracker]\nnew_track_thresh = { choice = [0.5, 0.7] }\n",
         "space.toml",
     )
@@ -368,7 +377,7 @@ fn the_space_parser_survives_mutated_input() {
             }
         }
         let text = String::from_utf8_lossy(&b);
-        if let Ok(sp) = Space::parse(&text, "fuzz.toml") {
+        if let Ok(mut sp) = Space::parse(&text, "fuzz.toml") {
             parsed += 1;
             if parsed % 8 == 0 {
                 let _ = sp.check_against(&base);

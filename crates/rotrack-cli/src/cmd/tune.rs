@@ -51,6 +51,10 @@ pub struct Args {
     /// on to more sequences only while it is in the top 1/η of the earlier trials at its rung.
     #[arg(long, value_name = "ETA")]
     pub halving: Option<usize>,
+    /// Draw trial 0 like the others, instead of running the base config's own values first
+    /// (which keeps the best trial from being worse than the base on these sequences).
+    #[arg(long)]
+    pub no_base_trial: bool,
     /// Reuse the trial records in `<out>/trials` of the same study (config, space, sequences,
     /// options) that finished; run the others.
     #[arg(long)]
@@ -99,6 +103,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     plan.startup = args.startup;
     plan.halving = args.halving;
     plan.resume = args.resume;
+    plan.base_trial = !args.no_base_trial;
     plan.progress = true;
     errln!(
         "tuning {} on {} sequences: {} trials ({} sampler, seed {})",

@@ -125,6 +125,7 @@ class TuneStudy:
         startup: Optional[int] = None,
         halving: Optional[int] = None,
         resume: bool = False,
+        base_trial: bool = True,
     ) -> None: ...
     def next_batch(self) -> List[str]:
         """The next batch's trial specs (JSON); empty when the study is done."""
@@ -153,6 +154,7 @@ def tune(
     halving: Optional[int] = None,
     resume: bool = False,
     jobs: int = 0,
+    base_trial: bool = True,
 ) -> Dict[str, Any]:
     """``rotrack tune`` on this machine; the summary."""
 

@@ -23,12 +23,14 @@ def _paths(xs: Sequence[Any]) -> list:
 
 def local(config, space, sequences, out, trials: int = 20, objective: str = "HOTA",
           sampler: str = "tpe", seed: int = 0, batch: int = 4, startup: Optional[int] = None,
-          halving: Optional[int] = None, resume: bool = False, jobs: int = 0) -> dict:
+          halving: Optional[int] = None, resume: bool = False, jobs: int = 0,
+          base_trial: bool = True) -> dict:
     """``rotrack tune`` on this machine (``jobs`` trials at once; 0: one per core); returns the
     summary (counts, the best trial, the base config's objective)."""
     return _rotrack.tune(os.fspath(config), os.fspath(space), _paths(sequences), os.fspath(out),
                          trials=trials, objective=objective, sampler=sampler, seed=seed,
-                         batch=batch, startup=startup, halving=halving, resume=resume, jobs=jobs)
+                         batch=batch, startup=startup, halving=halving, resume=resume, jobs=jobs,
+                         base_trial=base_trial)
 
 
 def _run_trial(spec: str) -> str:
@@ -50,7 +52,7 @@ def _import_ray():
 def ray(config, space, sequences, out, trials: int = 20, objective: str = "HOTA",
         sampler: str = "tpe", seed: int = 0, batch: int = 4, startup: Optional[int] = None,
         halving: Optional[int] = None, resume: bool = False, address: Optional[str] = None,
-        cpus_per_trial: float = 1.0) -> dict:
+        cpus_per_trial: float = 1.0, base_trial: bool = True) -> dict:
     """The study of :func:`local`, each trial a Ray task (``cpus_per_trial`` CPUs each).
 
     Connects to the cluster at ``address`` (``"auto"`` for a running one), or starts a local one
@@ -70,7 +72,7 @@ def ray(config, space, sequences, out, trials: int = 20, objective: str = "HOTA"
         study = _rotrack.TuneStudy(os.fspath(config), os.fspath(space), _paths(sequences),
                                    os.fspath(out), trials=trials, objective=objective,
                                    sampler=sampler, seed=seed, batch=batch, startup=startup,
-                                   halving=halving, resume=resume)
+                                   halving=halving, resume=resume, base_trial=base_trial)
         task = ray_mod.remote(num_cpus=cpus_per_trial)(_run_trial)
         while True:
             specs = study.next_batch()
