@@ -423,7 +423,7 @@ fn write_manifest(job: &JobResult, key: JobKey, results: &Path) -> std::result::
 pub fn run_one_job(plan: &AblationPlan, config: usize, seq_dir: &Path) -> Result<JobResult> {
     let configs = unique_names(&plan.configs, plan.embedded);
     let entry = configs.get(config).ok_or_else(|| {
-        crate::AblationError::Plan(format!(
+        crate::error::AblationError::Plan(format!(
             "config index {config} is outside the plan's {} configs",
             configs.len()
         ))
