@@ -13,6 +13,7 @@ use serde::Serialize;
 
 use crate::matching::Matcher;
 use crate::prepare::{PreparedSequence, EPS};
+use rayon::prelude::*;
 
 /// The number of alpha thresholds.
 pub const NUM_ALPHAS: usize = 19;
@@ -150,6 +151,103 @@ fn key(g: u32, t: u32) -> u64 {
     (u64::from(g) << 32) | u64::from(t)
 }
 
+/// Id pairs (gt, tracker) up to which the accumulators are dense matrices (as TrackEval's numpy
+/// arrays are): 4 Mi pairs, 48 MiB; larger id sets use maps.
+const DENSE_PAIRS: usize = 1 << 22;
+
+/// The per-id-pair accumulators of HOTA: the soft co-occurrence (`potential`) and the per-alpha
+/// match counts. Dense matrices for the usual id counts, maps beyond [`DENSE_PAIRS`]; both give
+/// the same sums in the same order (frame order per pair, pairs in (gt, tracker) order).
+enum Pairs {
+    Dense {
+        cols: usize,
+        potential: Vec<f64>,
+        /// Index into `counts` of each pair's match counts (`u32::MAX`: none yet).
+        slot: Vec<u32>,
+        counts: Vec<[u32; NUM_ALPHAS]>,
+    },
+    Sparse {
+        potential: HashMap<u64, f64>,
+        counts: BTreeMap<u64, [u32; NUM_ALPHAS]>,
+    },
+}
+
+impl Pairs {
+    fn new(gt_ids: usize, tracker_ids: usize) -> Pairs {
+        match gt_ids.checked_mul(tracker_ids) {
+            Some(n) if n <= DENSE_PAIRS => Pairs::Dense {
+                cols: tracker_ids,
+                potential: vec![0.0; n],
+                slot: vec![u32::MAX; n],
+                counts: Vec::new(),
+            },
+            _ => Pairs::Sparse {
+                potential: HashMap::new(),
+                counts: BTreeMap::new(),
+            },
+        }
+    }
+
+    #[inline]
+    fn add_potential(&mut self, g: u32, t: u32, v: f64) {
+        match self {
+            Pairs::Dense {
+                cols, potential, ..
+            } => potential[g as usize * *cols + t as usize] += v,
+            Pairs::Sparse { potential, .. } => *potential.entry(key(g, t)).or_insert(0.0) += v,
+        }
+    }
+
+    /// The pair's potential, `None` when it never overlapped.
+    #[inline]
+    fn potential(&self, g: u32, t: u32) -> Option<f64> {
+        match self {
+            // A pair that overlapped has a positive sum (each term is positive).
+            Pairs::Dense {
+                cols, potential, ..
+            } => Some(potential[g as usize * *cols + t as usize]).filter(|&p| p > 0.0),
+            Pairs::Sparse { potential, .. } => potential.get(&key(g, t)).copied(),
+        }
+    }
+
+    #[inline]
+    fn counts(&mut self, g: u32, t: u32) -> &mut [u32; NUM_ALPHAS] {
+        match self {
+            Pairs::Dense {
+                cols, slot, counts, ..
+            } => {
+                let i = g as usize * *cols + t as usize;
+                if slot[i] == u32::MAX {
+                    slot[i] = counts.len() as u32;
+                    counts.push([0; NUM_ALPHAS]);
+                }
+                &mut counts[slot[i] as usize]
+            }
+            Pairs::Sparse { counts, .. } => counts.entry(key(g, t)).or_insert([0; NUM_ALPHAS]),
+        }
+    }
+
+    /// Every matched pair's counts in (gt, tracker) order.
+    fn for_each_match(&self, mut f: impl FnMut(usize, usize, &[u32; NUM_ALPHAS])) {
+        match self {
+            Pairs::Dense {
+                cols, slot, counts, ..
+            } => {
+                for (i, &s) in slot.iter().enumerate() {
+                    if s != u32::MAX {
+                        f(i / cols, i % cols, &counts[s as usize]);
+                    }
+                }
+            }
+            Pairs::Sparse { counts, .. } => {
+                for (&k, c) in counts {
+                    f((k >> 32) as usize, (k & 0xffff_ffff) as usize, c);
+                }
+            }
+        }
+    }
+}
+
 /// HOTA accumulators of one prepared sequence.
 pub fn eval_hota(seq: &PreparedSequence) -> HotaCounts {
     let mut res = HotaCounts::default();
@@ -165,7 +263,7 @@ pub fn eval_hota(seq: &PreparedSequence) -> HotaCounts {
     let mut gt_count = vec![0.0f64; seq.num_gt_ids];
     let mut trk_count = vec![0.0f64; seq.num_tracker_ids];
     // Soft co-occurrence of id pairs: each frame's IoU normalised by the row and column sums.
-    let mut potential: HashMap<u64, f64> = HashMap::new();
+    let mut pairs_acc = Pairs::new(seq.num_gt_ids, seq.num_tracker_ids);
     let mut row_sum = Vec::new();
     let mut col_sum = Vec::new();
     for f in &seq.frames {
@@ -186,9 +284,7 @@ pub fn eval_hota(seq: &PreparedSequence) -> HotaCounts {
                 let s = f.sim(i, j);
                 let denom = row_sum[i] + col_sum[j] - s;
                 if s > 0.0 && denom > EPS {
-                    *potential
-                        .entry(key(f.gt_ids[i], f.tracker_ids[j]))
-                        .or_insert(0.0) += s / denom;
+                    pairs_acc.add_potential(f.gt_ids[i], f.tracker_ids[j], s / denom);
                 }
             }
         }
@@ -199,21 +295,47 @@ pub fn eval_hota(seq: &PreparedSequence) -> HotaCounts {
             trk_count[tid as usize] += 1.0;
         }
     }
-    let alignment = |g: u32, t: u32| -> f64 {
-        match potential.get(&key(g, t)) {
-            Some(&p) => p / (gt_count[g as usize] + trk_count[t as usize] - p),
-            None => 0.0,
-        }
-    };
-
-    // Per id pair, the number of frames matched at each alpha; ordered, so that the sums below
-    // are taken in one order and a run gives the same bits every time.
-    let mut matches: BTreeMap<u64, [u32; NUM_ALPHAS]> = BTreeMap::new();
+    // Per id pair (in `pairs_acc`), the number of frames matched at each alpha; visited in
+    // (gt, tracker) order below, so that the sums are taken in one order and a run gives the same
+    // bits every time.
+    // Each frame's matching on its own (in parallel: it reads only the finished potentials), then
+    // the counts in frame order, so the sums are those of one sequential pass.
+    let pairs_of: Vec<Vec<(usize, usize)>> = seq
+        .frames
+        .par_iter()
+        .map_init(
+            || (Matcher::default(), Vec::new()),
+            |(matcher, score), f| {
+                let (g, k) = (f.gt_ids.len(), f.tracker_ids.len());
+                let mut pairs = Vec::new();
+                if g == 0 || k == 0 {
+                    return pairs;
+                }
+                score.clear();
+                for (i, &gid) in f.gt_ids.iter().enumerate() {
+                    for (j, &tid) in f.tracker_ids.iter().enumerate() {
+                        let s = f.sim(i, j);
+                        let weighted = if s > 0.0 {
+                            let alignment = match pairs_acc.potential(gid, tid) {
+                                Some(p) => {
+                                    p / (gt_count[gid as usize] + trk_count[tid as usize] - p)
+                                }
+                                None => 0.0,
+                            };
+                            alignment * s
+                        } else {
+                            0.0
+                        };
+                        score.push(weighted);
+                    }
+                }
+                matcher.max_weight(score, g, k, 0.0, &mut pairs);
+                pairs
+            },
+        )
+        .collect();
     let mut loc_sum = [0.0f64; NUM_ALPHAS];
-    let mut matcher = Matcher::default();
-    let mut pairs = Vec::new();
-    let mut score = Vec::new();
-    for f in &seq.frames {
+    for (f, pairs) in seq.frames.iter().zip(&pairs_of) {
         let (g, k) = (f.gt_ids.len(), f.tracker_ids.len());
         if g == 0 || k == 0 {
             for a in 0..NUM_ALPHAS {
@@ -222,24 +344,10 @@ pub fn eval_hota(seq: &PreparedSequence) -> HotaCounts {
             }
             continue;
         }
-        score.clear();
-        for (i, &gid) in f.gt_ids.iter().enumerate() {
-            for (j, &tid) in f.tracker_ids.iter().enumerate() {
-                let s = f.sim(i, j);
-                score.push(if s > 0.0 {
-                    alignment(gid, tid) * s
-                } else {
-                    0.0
-                });
-            }
-        }
-        matcher.max_weight(&score, g, k, 0.0, &mut pairs);
         let mut num_matches = [0usize; NUM_ALPHAS];
-        for &(i, j) in &pairs {
+        for &(i, j) in pairs {
             let s = f.sim(i, j);
-            let entry = matches
-                .entry(key(f.gt_ids[i], f.tracker_ids[j]))
-                .or_insert([0; NUM_ALPHAS]);
+            let entry = pairs_acc.counts(f.gt_ids[i], f.tracker_ids[j]);
             for a in 0..NUM_ALPHAS {
                 if s >= alphas[a] - EPS {
                     num_matches[a] += 1;
@@ -258,8 +366,7 @@ pub fn eval_hota(seq: &PreparedSequence) -> HotaCounts {
     let mut ass_a = [0.0; NUM_ALPHAS];
     let mut ass_re = [0.0; NUM_ALPHAS];
     let mut ass_pr = [0.0; NUM_ALPHAS];
-    for (&k, counts) in &matches {
-        let (g, t) = ((k >> 32) as usize, (k & 0xffff_ffff) as usize);
+    pairs_acc.for_each_match(|g, t, counts| {
         for a in 0..NUM_ALPHAS {
             let m = f64::from(counts[a]);
             if m == 0.0 {
@@ -269,7 +376,7 @@ pub fn eval_hota(seq: &PreparedSequence) -> HotaCounts {
             ass_re[a] += m * m / gt_count[g].max(1.0);
             ass_pr[a] += m * m / trk_count[t].max(1.0);
         }
-    }
+    });
     for a in 0..NUM_ALPHAS {
         let w = res.tp[a].max(1.0);
         res.ass_a[a] = ass_a[a] / w;

@@ -202,6 +202,39 @@ pub fn parse_rows(
     Ok(rows)
 }
 
+/// A multiplicative hash of the (frame, id) keys of [`check_rows`] (the keys come from the
+/// user's file, but a slow bucket only slows that file's check; std's SipHash cost a tenth of a
+/// MOT17-sized evaluation).
+#[derive(Clone, Copy, Default)]
+struct BuildPairHasher;
+
+#[derive(Default)]
+struct PairHasher(u64);
+
+impl std::hash::Hasher for PairHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+    fn write_u32(&mut self, v: u32) {
+        self.write_u64(u64::from(v));
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+}
+
+impl std::hash::BuildHasher for BuildPairHasher {
+    type Hasher = PairHasher;
+    fn build_hasher(&self) -> PairHasher {
+        PairHasher::default()
+    }
+}
+
 /// Checks rows (parsed or built in memory): frames within `1..=seq_length`, finite boxes with
 /// non-negative sizes (rows read from a file have positive sizes: [`parse_rows`]; rows built in
 /// memory may be degenerate, and count as matching nothing), unique (frame, id) pairs, and in results no class above 1. Errors name
@@ -212,7 +245,8 @@ pub fn check_rows(
     kind: FileKind,
     seq_length: Option<u32>,
 ) -> Result<()> {
-    let mut seen: HashMap<(u32, u64), usize> = HashMap::with_capacity(rows.len());
+    let mut seen: HashMap<(u32, u64), usize, BuildPairHasher> =
+        HashMap::with_capacity_and_hasher(rows.len(), BuildPairHasher);
     for r in rows {
         if r.frame == 0 {
             return Err(EvalError::parse(path, r.line, "frame must be >= 1"));
@@ -312,8 +346,12 @@ impl SequenceInput {
             message: e.to_string(),
         })?;
         let gt_path = seq_dir.join("gt").join("gt.txt");
-        let gt = read_rows(&gt_path, FileKind::GroundTruth, Some(info.seq_length))?;
-        let res = read_rows(results, FileKind::Results, Some(info.seq_length))?;
+        // Both files at once; the ground truth's error first when both fail.
+        let (gt, res) = rayon::join(
+            || read_rows(&gt_path, FileKind::GroundTruth, Some(info.seq_length)),
+            || read_rows(results, FileKind::Results, Some(info.seq_length)),
+        );
+        let (gt, res) = (gt?, res?);
         Ok(SequenceInput {
             name,
             seq_length: info.seq_length,

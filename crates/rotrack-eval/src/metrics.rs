@@ -34,10 +34,15 @@ pub struct SequenceCounts {
 impl SequenceCounts {
     /// The metrics of one prepared sequence.
     pub fn of(seq: &PreparedSequence) -> SequenceCounts {
+        // HOTA is the heaviest: it runs beside CLEAR and Identity.
+        let (hota, (clear, identity)) = rayon::join(
+            || eval_hota(seq),
+            || rayon::join(|| eval_clear(seq), || eval_identity(seq)),
+        );
         SequenceCounts {
-            clear: eval_clear(seq),
-            identity: eval_identity(seq),
-            hota: eval_hota(seq),
+            clear,
+            identity,
+            hota,
             gt_dets: seq.num_gt_dets as u64,
             tracker_dets: seq.num_tracker_dets as u64,
             gt_ids: seq.num_gt_ids as u64,

@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 use crate::error::{EvalError, Result};
 use crate::input::{class_of, Benchmark, BoxRow, SequenceInput};
 use crate::matching::Matcher;
+use rayon::prelude::*;
 
 /// TrackEval's `np.finfo('float').eps`, used in its threshold comparisons.
 pub(crate) const EPS: f64 = f64::EPSILON;
@@ -56,6 +57,11 @@ pub fn box_iou(a: &[f64; 4], b: &[f64; 4]) -> f64 {
     let (bx2, by2) = (b[0] + b[2], b[1] + b[3]);
     let iw = (ax2.min(bx2) - a[0].max(b[0])).max(0.0);
     let ih = (ay2.min(by2) - a[1].max(b[1])).max(0.0);
+    // Most pairs of a frame do not overlap: 0 without the areas (the same +0.0 the division
+    // below gives, or the degenerate-box 0).
+    if iw == 0.0 || ih == 0.0 {
+        return 0.0;
+    }
     let inter = iw * ih;
     let area_a = (ax2 - a[0]) * (ay2 - a[1]);
     let area_b = (bx2 - b[0]) * (by2 - b[1]);
@@ -75,6 +81,54 @@ fn by_frame(rows: &[BoxRow], seq_length: u32) -> Vec<Vec<&BoxRow>> {
         }
     }
     frames
+}
+
+/// One frame's preprocessing: the IoU of every (gt, tracker) pair, tracker boxes matched to a
+/// distractor removed, ignored gt removed; the kept boxes and their similarities.
+fn prepare_frame<'r>(
+    gts: &[&'r BoxRow],
+    trks: &[&'r BoxRow],
+    benchmark: Benchmark,
+    matcher: &mut Matcher,
+    pairs: &mut Vec<(usize, usize)>,
+) -> (Vec<&'r BoxRow>, Vec<&'r BoxRow>, Vec<f64>) {
+    let (g, k) = (gts.len(), trks.len());
+    // The tracker boxes side by side (one cache line per two), each gt box against them.
+    let trk_boxes: Vec<[f64; 4]> = trks.iter().map(|r| r.tlwh).collect();
+    let mut raw_sim = Vec::with_capacity(g * k);
+    for gr in gts {
+        let a = gr.tlwh;
+        raw_sim.extend(trk_boxes.iter().map(|b| box_iou(&a, b)));
+    }
+    // Tracker boxes matched (IoU >= 0.5) to a distractor gt box are removed. Only a frame with a
+    // distractor can lose one, so the matching runs only there (the same boxes go either way).
+    let mut remove = vec![false; k];
+    let distractor = |r: &BoxRow| class_of(r).is_some_and(|cl| benchmark.is_distractor(cl));
+    if benchmark != Benchmark::Mot15 && g > 0 && k > 0 && gts.iter().any(|r| distractor(r)) {
+        let scores: Vec<f64> = raw_sim
+            .iter()
+            .map(|&s| if s < 0.5 - EPS { 0.0 } else { s })
+            .collect();
+        matcher.max_weight(&scores, g, k, EPS, pairs);
+        for &(r, c) in pairs.iter() {
+            if distractor(gts[r]) {
+                remove[c] = true;
+            }
+        }
+    }
+    let keep_gt: Vec<usize> = (0..g).filter(|&i| benchmark.keeps_gt(gts[i])).collect();
+    let keep_trk: Vec<usize> = (0..k).filter(|&j| !remove[j]).collect();
+    let mut sim = Vec::with_capacity(keep_gt.len() * keep_trk.len());
+    for &i in &keep_gt {
+        for &j in &keep_trk {
+            sim.push(raw_sim[i * k + j]);
+        }
+    }
+    (
+        keep_gt.iter().map(|&i| gts[i]).collect(),
+        keep_trk.iter().map(|&j| trks[j]).collect(),
+        sim,
+    )
 }
 
 /// Applies the MOTChallenge preprocessing of `benchmark` to one sequence.
@@ -102,48 +156,19 @@ pub fn prepare(input: &SequenceInput, benchmark: Benchmark) -> Result<PreparedSe
     let gt_frames = by_frame(&input.gt, input.seq_length);
     let trk_frames = by_frame(&input.results, input.seq_length);
 
-    // Relabelling maps: sorted distinct ids that survive preprocessing (np.unique order).
-    let mut matcher = Matcher::default();
-    let mut pairs = Vec::new();
-    let mut raw_sim = Vec::new();
-    let mut kept: Vec<(Vec<&BoxRow>, Vec<&BoxRow>, Vec<f64>)> = Vec::with_capacity(gt_frames.len());
-    for (gts, trks) in gt_frames.iter().zip(&trk_frames) {
-        let (g, k) = (gts.len(), trks.len());
-        raw_sim.clear();
-        for gr in gts {
-            for tr in trks {
-                raw_sim.push(box_iou(&gr.tlwh, &tr.tlwh));
-            }
-        }
-        // Tracker boxes matched (IoU >= 0.5) to a distractor gt box are removed.
-        let mut remove = vec![false; k];
-        if benchmark != Benchmark::Mot15 && g > 0 && k > 0 {
-            let scores: Vec<f64> = raw_sim
-                .iter()
-                .map(|&s| if s < 0.5 - EPS { 0.0 } else { s })
-                .collect();
-            matcher.max_weight(&scores, g, k, EPS, &mut pairs);
-            for &(r, c) in &pairs {
-                if class_of(gts[r]).is_some_and(|cl| benchmark.is_distractor(cl)) {
-                    remove[c] = true;
-                }
-            }
-        }
-        let keep_gt: Vec<usize> = (0..g).filter(|&i| benchmark.keeps_gt(gts[i])).collect();
-        let keep_trk: Vec<usize> = (0..k).filter(|&j| !remove[j]).collect();
-        let mut sim = Vec::with_capacity(keep_gt.len() * keep_trk.len());
-        for &i in &keep_gt {
-            for &j in &keep_trk {
-                sim.push(raw_sim[i * k + j]);
-            }
-        }
-        kept.push((
-            keep_gt.iter().map(|&i| gts[i]).collect(),
-            keep_trk.iter().map(|&j| trks[j]).collect(),
-            sim,
-        ));
-    }
+    // Each frame on its own (in parallel; collected in frame order, so the result does not
+    // depend on the thread count).
+    type Kept<'r> = (Vec<&'r BoxRow>, Vec<&'r BoxRow>, Vec<f64>);
+    let kept: Vec<Kept<'_>> = gt_frames
+        .par_iter()
+        .zip(&trk_frames)
+        .map_init(
+            || (Matcher::default(), Vec::new()),
+            |(matcher, pairs), (gts, trks)| prepare_frame(gts, trks, benchmark, matcher, pairs),
+        )
+        .collect();
 
+    // Relabelling maps: sorted distinct ids that survive preprocessing (np.unique order).
     let mut gt_map: BTreeMap<u64, u32> = BTreeMap::new();
     let mut trk_map: BTreeMap<u64, u32> = BTreeMap::new();
     for (gts, trks, _) in &kept {

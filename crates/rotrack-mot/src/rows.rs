@@ -181,6 +181,47 @@ pub fn parse_rows(text: &str, path: &Path, format: RowFormat) -> Result<Vec<MotR
     Ok(rows)
 }
 
+/// Powers of ten exact in `f64`.
+const POW10: [f64; 16] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+];
+
+/// The value of a plain decimal field (`-?digits(.digits)?`, at most 15 digits in all), the
+/// common case of these files, without the general parser: its digits as an exact integer divided
+/// by an exact power of ten, one correctly rounded division, so the same `f64` that `str::parse`
+/// gives. `None` for anything else (the caller parses it the general way, and refuses it there).
+#[inline]
+pub fn plain_decimal(s: &str) -> Option<f64> {
+    let b = s.as_bytes();
+    let (neg, digits) = match b.first()? {
+        b'-' => (true, &b[1..]),
+        _ => (false, b),
+    };
+    let mut m: u64 = 0;
+    let mut n = 0usize;
+    let mut frac: Option<usize> = None;
+    for (i, &c) in digits.iter().enumerate() {
+        match c {
+            b'0'..=b'9' => {
+                n += 1;
+                if n > 15 {
+                    return None;
+                }
+                m = m * 10 + u64::from(c - b'0');
+            }
+            // One point, with digits on both sides.
+            b'.' if frac.is_none() && i > 0 && i + 1 < digits.len() => frac = Some(i),
+            _ => return None,
+        }
+    }
+    if n == 0 {
+        return None;
+    }
+    let scale = frac.map_or(0, |i| digits.len() - i - 1);
+    let v = m as f64 / POW10[scale];
+    Some(if neg { -v } else { v })
+}
+
 /// A non-empty field that is not a number, with a hint when it holds a non-ASCII character (a
 /// no-break space beside a number looks like a space).
 fn not_a_number(k: usize, name: &str, raw: &str) -> String {
@@ -206,18 +247,30 @@ fn not_a_number(k: usize, name: &str, raw: &str) -> String {
 /// that is zero or negative, and a coordinate or size beyond [`MAX_BOX_COORDINATE`] pixels.
 pub fn parse_row(path: &Path, line: usize, raw: &str, format: RowFormat) -> Result<MotRow> {
     let raw = raw.trim_ascii();
-    let cols: Vec<&str> = if raw.contains(',') || matches!(format, RowFormat::Detections { .. }) {
-        raw.split(',').map(str::trim_ascii).collect()
-    } else {
-        raw.split_ascii_whitespace().collect()
-    };
-    if !format.field_counts_ok(cols.len()) {
+    // The fields in a fixed array (no allocation per row); `n` counts them all, so that a row with
+    // too many is refused with its count.
+    let mut fields: [&str; MAX_FIELDS] = [""; MAX_FIELDS];
+    let mut n = 0;
+    let split: &mut dyn Iterator<Item = &str> =
+        if raw.contains(',') || matches!(format, RowFormat::Detections { .. }) {
+            &mut raw.split(',').map(str::trim_ascii)
+        } else {
+            &mut raw.split_ascii_whitespace()
+        };
+    for f in split {
+        if n < MAX_FIELDS {
+            fields[n] = f;
+        }
+        n += 1;
+    }
+    if !format.field_counts_ok(n) {
         return Err(Error::parse(
             path,
             line,
-            format!("expected {}, found {}", format.field_counts(), cols.len()),
+            format!("expected {}, found {n}", format.field_counts()),
         ));
     }
+    let cols = &fields[..n];
     let names = format.names();
     let mut vals = [0.0f64; MAX_FIELDS];
     for (k, col) in cols.iter().enumerate() {
@@ -228,9 +281,12 @@ pub fn parse_row(path: &Path, line: usize, raw: &str, format: RowFormat) -> Resu
                 format!("field {} ({}) is empty", k + 1, names[k]),
             ));
         }
-        let v: f64 = col
-            .parse()
-            .map_err(|_| Error::parse(path, line, not_a_number(k, names[k], col)))?;
+        let v: f64 = match plain_decimal(col) {
+            Some(v) => v,
+            None => col
+                .parse()
+                .map_err(|_| Error::parse(path, line, not_a_number(k, names[k], col)))?,
+        };
         if !v.is_finite() {
             return Err(Error::parse(
                 path,
@@ -330,6 +386,56 @@ pub fn det_path(dir: &Path) -> PathBuf {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn plain_decimals_parse_to_the_bits_str_parse_gives() {
+        // Random plain decimals of every length and point position, and the forms the fast path
+        // leaves to the general parser: each gives exactly what `str::parse::<f64>` gives.
+        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        for _ in 0..200_000 {
+            let digits = 1 + (next() % 18) as usize;
+            let mut t: String = (0..digits)
+                .map(|_| char::from(b'0' + (next() % 10) as u8))
+                .collect();
+            if digits > 1 && next() % 3 > 0 {
+                t.insert(1 + (next() as usize % (digits - 1)), '.');
+            }
+            if next() % 2 == 0 {
+                t.insert(0, '-');
+            }
+            let fast = plain_decimal(&t);
+            let std: f64 = t.parse().unwrap();
+            if let Some(v) = fast {
+                assert_eq!(v.to_bits(), std.to_bits(), "{t}");
+            } else {
+                assert!(
+                    t.trim_start_matches('-')
+                        .chars()
+                        .filter(char::is_ascii_digit)
+                        .count()
+                        > 15,
+                    "{t}"
+                );
+            }
+        }
+        for odd in [
+            "", "-", ".5", "5.", "1e3", "+1", "1.2.3", "0x10", " 1", "1 ", "1_0", "-.5", "١",
+        ] {
+            assert_eq!(plain_decimal(odd), None, "{odd:?}");
+        }
+        assert_eq!(
+            plain_decimal("-0").map(f64::to_bits),
+            Some((-0.0f64).to_bits())
+        );
+        assert_eq!(plain_decimal("123456789012345"), Some(123456789012345.0));
+        assert_eq!(plain_decimal("1234567890123456"), None);
+    }
+
     use super::*;
     use rotrack_source::SeqInfo;
     use rotrack_testkit::Lcg;
