@@ -121,7 +121,7 @@ def main():
     print(f"rotrack eval: median {mo * 1000:.1f} ms (min {min(t_ours) * 1000:.1f}) over {repeats} runs"
           f"{' with RAYON_NUM_THREADS=' + threads if threads else ''}")
     print(f"TrackEval:    median {mt * 1000:.1f} ms (min {min(t_theirs) * 1000:.1f})")
-    print(f"ratio (medians): {mt / mo:.1f}x")
+    print(f"ratio (medians): {mt / mo:.1f}x; (minima): {min(t_theirs) / min(t_ours):.1f}x")
 
 
 if __name__ == "__main__":
