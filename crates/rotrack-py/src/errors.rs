@@ -23,6 +23,13 @@ pub(crate) fn message(e: &(dyn std::error::Error + 'static)) -> String {
         }
         cause = c.source();
     }
+    // A wheel without the ONNX engines has no backend kind: say how to get them.
+    if !cfg!(feature = "engines") && text.contains("unknown kind") && text.contains("backend") {
+        text.push_str(
+            " (this rotrack wheel was built without the ONNX engines; reinstall it with \
+             MATURIN_PEP517_ARGS=\"--features engines\" pip install ./crates/rotrack-py)",
+        );
+    }
     text
 }
 

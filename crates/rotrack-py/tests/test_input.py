@@ -259,3 +259,18 @@ def test_points_joined_to_the_rows():
     # A config without [locate]: the point columns are NaN.
     rows = rotrack.Tracker("bytetrack").update(DET, points=True)
     assert rows.shape[1] == 14 and np.isnan(rows[:, 8:]).all()
+
+
+def test_a_wheel_without_the_onnx_engines_says_how_to_get_them(tmp_path):
+    # The default wheel leaves the engines out; a YOLOX config then fails naming the feature
+    # (the model file is looked up first, so one must exist; its bytes are never read).
+    if any(c["role"] == "backend" for c in rotrack.components()):
+        pytest.skip("SKIP: this wheel was built with the ONNX engines (feature `engines`)")
+    model = tmp_path / "m.onnx"
+    model.write_bytes(b"not read")
+    cfg = (
+        f'name = "y"\n[detector]\nkind = "yolox"\nmodel = "{model}"\n'
+        '[associator]\nkind = "byte"\n'
+    )
+    with pytest.raises(rotrack.RotrackError, match="--features engines"):
+        rotrack.Tracker(cfg)

@@ -16,6 +16,7 @@ mod files;
 mod images;
 mod index;
 mod inspect;
+mod mcap_chunks;
 mod mcap_file;
 mod mcap_guard;
 mod source;

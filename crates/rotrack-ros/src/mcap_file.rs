@@ -13,7 +13,9 @@ use mcap::sans_io::LinearReaderOptions;
 use rotrack_core::{Error, Result};
 
 use crate::container::{Container, RawMessage, Serialization, TopicInfo};
+use crate::mcap_chunks::{decode, ChunkCache, DecodedChunk};
 use crate::mcap_guard::{self, Framing};
+use rayon::prelude::*;
 
 /// An MCAP file opened for reading.
 pub struct McapContainer {
@@ -24,6 +26,8 @@ pub struct McapContainer {
     channel_topic: HashMap<u16, usize>,
     /// The record framing as [`mcap_guard::walk`] found it when the file was opened.
     framing: Framing,
+    /// Decoded chunks of the first pass, for the next ([`mcap_chunks`](crate::mcap_chunks)).
+    cache: ChunkCache,
 }
 
 impl std::fmt::Debug for McapContainer {
@@ -155,6 +159,7 @@ impl McapContainer {
             topics: Vec::new(),
             channel_topic: HashMap::new(),
             framing,
+            cache: ChunkCache::default(),
         };
         // A summary that does not parse (a truncated file) is not fatal: the scan below reads
         // the data section and reports where it breaks. Nor is one whose framing breaks: the
@@ -201,6 +206,95 @@ impl McapContainer {
             }
         };
         self.channel_topic.insert(id, idx);
+    }
+
+    /// Whether [`Container::for_each`] takes the chunked path: compressed chunks hold every
+    /// message, the framing holds to the end and the file ends with its magic (otherwise the
+    /// crate's linear reader runs, and reports a cut or corrupt file as before).
+    fn chunked(&self) -> bool {
+        let m = &self.map;
+        self.framing.error.is_none()
+            && !self.framing.loose_messages
+            && self
+                .framing
+                .chunks
+                .iter()
+                .any(|c| !c.compression.is_empty())
+            && m.len() >= 16
+            && m[m.len() - 8..] == *mcap::MAGIC
+    }
+
+    /// The messages chunk by chunk, in file order: a few chunks decompressed at once on the
+    /// rayon pool, the first pass's chunks kept for the next ([`mcap_chunks`](crate::mcap_chunks)).
+    fn for_each_chunked(
+        &self,
+        wanted: &dyn Fn(usize) -> bool,
+        visit: &mut dyn FnMut(RawMessage<'_>) -> Result<bool>,
+    ) -> Result<()> {
+        let fill = self.cache.begin_pass();
+        let chunks = &self.framing.chunks;
+        let batch = (2 * rayon::current_num_threads()).max(2);
+        let mut next_index = vec![0u64; self.topics.len()];
+        let mut first = 0;
+        while first < chunks.len() {
+            let end = (first + batch).min(chunks.len());
+            let decoded: Vec<std::result::Result<std::sync::Arc<DecodedChunk>, String>> = (first
+                ..end)
+                .into_par_iter()
+                .map(|k| {
+                    if let Some(c) = self.cache.take(k) {
+                        return Ok(c);
+                    }
+                    let c = std::sync::Arc::new(decode(&self.map, &chunks[k])?);
+                    if fill {
+                        self.cache.keep(k, &c);
+                    }
+                    Ok(c)
+                })
+                .collect();
+            for (k, chunk) in (first..end).zip(decoded) {
+                let chunk = chunk.map_err(|e| {
+                    Error::recording(
+                        &self.path,
+                        "",
+                        None,
+                        format!(
+                            "cannot read: the chunk at byte {}: {e}; corrupt?",
+                            chunks[k].offset
+                        ),
+                    )
+                })?;
+                for m in &chunk.messages {
+                    let Some(&topic) = self.channel_topic.get(&m.channel) else {
+                        return Err(Error::recording(
+                            &self.path,
+                            "",
+                            None,
+                            format!(
+                                "message on channel {} that the summary does not list",
+                                m.channel
+                            ),
+                        ));
+                    };
+                    let index = next_index[topic];
+                    next_index[topic] += 1;
+                    if !wanted(topic) {
+                        continue;
+                    }
+                    let go_on = visit(RawMessage {
+                        topic,
+                        index,
+                        log_time_ns: m.log_time,
+                        data: &chunk.bytes[m.data.clone()],
+                    })?;
+                    if !go_on {
+                        return Ok(());
+                    }
+                }
+            }
+            first = end;
+        }
+        Ok(())
     }
 
     fn scan_channels(&mut self) -> Result<()> {
@@ -261,6 +355,9 @@ impl Container for McapContainer {
         wanted: &dyn Fn(usize) -> bool,
         visit: &mut dyn FnMut(RawMessage<'_>) -> Result<bool>,
     ) -> Result<()> {
+        if self.chunked() {
+            return self.for_each_chunked(wanted, visit);
+        }
         // Read to the end magic: a recording cut short (a crash, a partial copy) yields its
         // complete chunks and then an error naming the file, never a silent short read.
         let mut next_index = vec![0u64; self.topics.len()];
@@ -491,6 +588,84 @@ mod tests {
             .unwrap();
             assert_eq!(seen.len(), 17);
             assert_eq!(seen[1], (1, 1003, 3));
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Every message of `c` as the crate's linear reader gives it: (topic, index, log time, data).
+    fn linear(c: &McapContainer) -> Vec<(usize, u64, u64, Vec<u8>)> {
+        let mut next = vec![0u64; c.topics.len()];
+        Messages::new(&c.map, &c.path, &c.framing, true)
+            .map(|m| {
+                let m = m.unwrap();
+                let t = c.channel_topic[&m.channel.id];
+                next[t] += 1;
+                (t, next[t] - 1, m.log_time, m.data.to_vec())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn compressed_chunks_read_chunk_by_chunk_give_the_linear_readers_messages_once_decompressed() {
+        let dir = scratch("chunked");
+        for compression in [ChunkCompression::Lz4, ChunkCompression::Zstd] {
+            let p = dir.join(format!("c{compression:?}.mcap"));
+            // Several chunks: messages large enough to fill a few.
+            let mut w = McapWriter::create(&p, compression).unwrap();
+            let a = w
+                .add_topic("/a", "std_msgs/msg/String", "string data")
+                .unwrap();
+            let b = w
+                .add_topic("/b", "std_msgs/msg/String", "string data")
+                .unwrap();
+            for i in 0..24u64 {
+                let payload: Vec<u8> = (0..600_000u64)
+                    .map(|k| ((k * 31 + i * 7) % 251) as u8)
+                    .collect();
+                w.write(if i % 4 == 0 { b } else { a }, 1000 + i, &payload)
+                    .unwrap();
+            }
+            w.finish().unwrap();
+            let c = McapContainer::open(&p).unwrap();
+            assert!(
+                c.chunked() && c.framing.chunks.len() >= 3,
+                "{:?}",
+                c.framing.chunks.len()
+            );
+            let want = linear(&c);
+            for pass in 0..2 {
+                let mut got = Vec::new();
+                c.for_each(&|_| true, &mut |m| {
+                    got.push((m.topic, m.index, m.log_time_ns, m.data.to_vec()));
+                    Ok(true)
+                })
+                .unwrap();
+                assert_eq!(got, want, "{compression:?} pass {pass}");
+                // The first pass kept its chunks (chunk 0 taken out here, so the second pass
+                // decodes it again); the second pass took the others.
+                if pass == 0 {
+                    assert!(c.cache.take(0).is_some(), "chunk 0 kept by the first pass");
+                } else {
+                    assert!(
+                        c.cache.take(1).is_none(),
+                        "chunk 1 taken by the second pass"
+                    );
+                }
+            }
+            // A flipped byte inside a compressed chunk: an error naming the file and the chunk.
+            let mut bytes = std::fs::read(&p).unwrap();
+            let mid = c.framing.chunks[1].data.start + 40;
+            bytes[mid] ^= 0x5a;
+            let q = dir.join(format!("bad{compression:?}.mcap"));
+            std::fs::write(&q, &bytes).unwrap();
+            let e = McapContainer::open(&q)
+                .and_then(|c| c.for_each(&|_| true, &mut |_| Ok(true)))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains(&format!("bad{compression:?}.mcap")) && e.contains("chunk at byte"),
+                "{e}"
+            );
         }
         let _ = std::fs::remove_dir_all(&dir);
     }

@@ -42,6 +42,21 @@ impl std::fmt::Display for FramingError {
     }
 }
 
+/// A top-level chunk record as [`walk`] found it (its framing checked).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct ChunkSpan {
+    /// Byte offset of the record.
+    pub offset: u64,
+    /// The compression string (empty: uncompressed).
+    pub compression: String,
+    /// The size the header gives for the uncompressed records.
+    pub uncompressed_size: u64,
+    /// The CRC-32 the header gives for them (0: not computed).
+    pub uncompressed_crc: u32,
+    /// Where the (compressed) records lie in the file.
+    pub data: std::ops::Range<usize>,
+}
+
 /// What [`walk`] found.
 #[derive(Debug, Default)]
 pub(crate) struct Framing {
@@ -49,6 +64,10 @@ pub(crate) struct Framing {
     pub error: Option<FramingError>,
     /// The largest uncompressed size a compressed chunk claims (0 when there is none).
     pub max_uncompressed: u64,
+    /// The top-level chunks before the first framing error, in file order.
+    pub chunks: Vec<ChunkSpan>,
+    /// Whether a message record lies outside any chunk.
+    pub loose_messages: bool,
 }
 
 impl Framing {
@@ -88,7 +107,17 @@ fn u32_at(b: &[u8], at: usize) -> u32 {
 pub(crate) fn walk(map: &[u8]) -> Framing {
     let mut framing = Framing::default();
     if map.len() > 8 {
-        framing.error = walk_records(map, 8, map.len(), &mut framing.max_uncompressed).err();
+        let mut seen = Seen::default();
+        framing.error = walk_records(
+            map,
+            8,
+            map.len(),
+            &mut framing.max_uncompressed,
+            Some(&mut seen),
+        )
+        .err();
+        framing.chunks = seen.chunks;
+        framing.loose_messages = seen.loose_messages;
     }
     framing
 }
@@ -120,17 +149,27 @@ pub(crate) fn check_summary(map: &[u8]) -> Result<bool, FramingError> {
         });
     }
     let mut max_uncompressed = 0;
-    walk_records(map, start as usize, footer, &mut max_uncompressed)?;
+    walk_records(map, start as usize, footer, &mut max_uncompressed, None)?;
     Ok(true)
 }
 
+/// The chunks and loose messages of the data section, collected by [`walk_records`].
+#[derive(Default)]
+struct Seen {
+    chunks: Vec<ChunkSpan>,
+    loose_messages: bool,
+}
+
+const OP_MESSAGE: u8 = 0x05;
+
 /// Walks the records in `map[start..end]`, one level (top-level records, or the records of the
-/// summary section); chunks are checked inside.
+/// summary section); chunks are checked inside (and, with `seen`, collected).
 fn walk_records(
     map: &[u8],
     start: usize,
     end: usize,
     max_uncompressed: &mut u64,
+    mut seen: Option<&mut Seen>,
 ) -> Result<(), FramingError> {
     let mut pos = start;
     while end - pos >= RECORD_PREFIX {
@@ -149,7 +188,15 @@ fn walk_records(
         let body = pos + RECORD_PREFIX;
         let next = body + len as usize;
         if opcode == OP_CHUNK {
-            check_chunk(map, pos, &map[body..next], max_uncompressed)?;
+            let span = check_chunk(map, pos, &map[body..next], max_uncompressed)?;
+            if let Some(seen) = seen.as_deref_mut() {
+                seen.chunks.push(span);
+            }
+        }
+        if opcode == OP_MESSAGE {
+            if let Some(seen) = seen.as_deref_mut() {
+                seen.loose_messages = true;
+            }
         }
         if opcode == OP_FOOTER {
             break;
@@ -166,7 +213,7 @@ fn check_chunk(
     pos: usize,
     body: &[u8],
     max_uncompressed: &mut u64,
-) -> Result<(), FramingError> {
+) -> Result<ChunkSpan, FramingError> {
     let bad = |message: String| FramingError {
         offset: pos as u64,
         message: format!("a chunk (opcode 0x06) {message}; corrupt?"),
@@ -194,6 +241,15 @@ fn check_chunk(
         )));
     }
     let uncompressed = u64_at(body, 16);
+    let data_start = pos + RECORD_PREFIX + header_len;
+    let span = ChunkSpan {
+        offset: pos as u64,
+        compression: String::from_utf8_lossy(&body[CHUNK_HEADER_FIXED..header_len - 8])
+            .into_owned(),
+        uncompressed_size: uncompressed,
+        uncompressed_crc: u32_at(body, 24),
+        data: data_start..data_start + compressed as usize,
+    };
     if compression_len > 0 {
         if uncompressed > MAX_CHUNK_UNCOMPRESSED {
             return Err(bad(format!(
@@ -201,10 +257,9 @@ fn check_chunk(
             )));
         }
         *max_uncompressed = (*max_uncompressed).max(uncompressed);
-        return Ok(());
+        return Ok(span);
     }
     // Uncompressed: the records lie in the file; each must end inside the chunk's data.
-    let data_start = pos + RECORD_PREFIX + header_len;
     let data = &map[data_start..data_start + compressed as usize];
     let mut at = 0usize;
     while at < data.len() {
@@ -233,5 +288,5 @@ fn check_chunk(
         }
         at += RECORD_PREFIX + len as usize;
     }
-    Ok(())
+    Ok(span)
 }
