@@ -148,6 +148,12 @@ def test_components_are_rotrack_list(cli):
         (c["role"], c["kind"], c["summary"], list(c["defaults"]), c["ranges"])
         for c in rotrack.components()
     ]
+    # The default wheel is built without the ONNX engines (feature `engines`): the CLI's backends
+    # are then the only difference, and every other component is listed alike.
+    if not any(c["role"] == "backend" for c in rotrack.components()):
+        backends = [c for c in listed if c[0] == "backend"]
+        assert {c[1] for c in backends} == {"native", "ort", "tract"}, backends
+        listed = [c for c in listed if c[0] != "backend"]
     assert got == listed
     assert "new_track_thresh = 0.7    # a finite number in [0, 1]" in tracker, tracker
     sof = next(c for c in rotrack.components() if c["kind"] == "sof")
