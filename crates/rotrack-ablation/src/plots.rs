@@ -16,7 +16,9 @@ use crate::error::{AblationError, Result};
 
 static FONT: Once = Once::new();
 
-fn ensure_font() {
+/// Registers the embedded DejaVu Sans as `sans-serif` (once per process); every chart of the
+/// bitmap backend needs it.
+pub fn ensure_font() {
     FONT.call_once(|| {
         // The bitmap backend has no system fonts; register one that ships with the binary.
         let _ = plotters::style::register_font(
@@ -29,8 +31,12 @@ fn ensure_font() {
 
 /// Draws a PNG into a temporary beside `path` (`.<name>.tmp-<pid>-<n>.png`: plotters picks the
 /// format from the extension) and renames it over `path`; on error the temporary is removed, so no
-/// half-written plot is left under its final name.
-fn atomic_png(path: &Path, draw: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+/// half-written plot is left under its final name. Generic in the error so that other reports
+/// (`rotrack tune`'s) draw through it with their own.
+pub fn atomic_png<E: From<AblationError>>(
+    path: &Path,
+    draw: impl FnOnce(&Path) -> std::result::Result<(), E>,
+) -> std::result::Result<(), E> {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let stem = path
         .file_stem()
@@ -42,7 +48,7 @@ fn atomic_png(path: &Path, draw: impl FnOnce(&Path) -> Result<()>) -> Result<()>
         std::fs::File::open(&tmp)
             .and_then(|f| f.sync_all())
             .and_then(|()| std::fs::rename(&tmp, path))
-            .map_err(|e| err(path, e))
+            .map_err(|e| E::from(err(path, e)))
     });
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);

@@ -52,18 +52,18 @@ impl TuneStudy {
         resume: bool,
         base_trial: bool,
     ) -> PyResult<Self> {
-        let mut plan = rotrack_tune::TunePlan::new(config, space, sequences, out);
-        plan.trials = trials;
-        plan.objective = objective.parse().map_err(PyValueError::new_err)?;
-        plan.sampler = sampler.parse().map_err(PyValueError::new_err)?;
-        plan.seed = seed;
-        plan.batch = batch;
-        plan.startup = startup;
-        plan.halving = halving;
-        plan.resume = resume;
-        plan.base_trial = base_trial;
-        std::fs::create_dir_all(&plan.out)
-            .map_err(|e| RotrackError::new_err(format!("creating {}: {e}", plan.out.display())))?;
+        let plan = tune_plan(
+            rotrack_tune::TunePlan::new(config, space, sequences, out),
+            trials,
+            objective,
+            sampler,
+            seed,
+            batch,
+            startup,
+            halving,
+            resume,
+            base_trial,
+        )?;
         let study = py
             .detach(|| rotrack_tune::Study::open(plan))
             .map_err(tune_err)?;
@@ -101,6 +101,32 @@ impl TuneStudy {
     }
 }
 
+/// `plan` with the Python arguments of `TuneStudy` and `tune` (the study creates `out`).
+#[allow(clippy::too_many_arguments)]
+fn tune_plan(
+    mut plan: rotrack_tune::TunePlan,
+    trials: usize,
+    objective: &str,
+    sampler: &str,
+    seed: u64,
+    batch: usize,
+    startup: Option<usize>,
+    halving: Option<usize>,
+    resume: bool,
+    base_trial: bool,
+) -> PyResult<rotrack_tune::TunePlan> {
+    plan.trials = trials;
+    plan.objective = objective.parse().map_err(PyValueError::new_err)?;
+    plan.sampler = sampler.parse().map_err(PyValueError::new_err)?;
+    plan.seed = seed;
+    plan.batch = batch;
+    plan.startup = startup;
+    plan.halving = halving;
+    plan.resume = resume;
+    plan.base_trial = base_trial;
+    Ok(plan)
+}
+
 /// `tune_trial(spec) -> str`: runs one trial (a JSON spec from `TuneStudy.next_batch`) on this
 /// machine and returns its result as JSON; a failure is a result with its error, not an exception.
 #[pyfunction]
@@ -134,19 +160,19 @@ pub fn tune<'py>(
     jobs: usize,
     base_trial: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let mut plan = rotrack_tune::TunePlan::new(config, space, sequences, out);
-    plan.trials = trials;
-    plan.objective = objective.parse().map_err(PyValueError::new_err)?;
-    plan.sampler = sampler.parse().map_err(PyValueError::new_err)?;
-    plan.seed = seed;
-    plan.batch = batch;
-    plan.startup = startup;
-    plan.halving = halving;
-    plan.resume = resume;
+    let mut plan = tune_plan(
+        rotrack_tune::TunePlan::new(config, space, sequences, out),
+        trials,
+        objective,
+        sampler,
+        seed,
+        batch,
+        startup,
+        halving,
+        resume,
+        base_trial,
+    )?;
     plan.jobs = jobs;
-    plan.base_trial = base_trial;
-    std::fs::create_dir_all(&plan.out)
-        .map_err(|e| RotrackError::new_err(format!("creating {}: {e}", plan.out.display())))?;
     let s = py.detach(|| rotrack_tune::tune(plan)).map_err(tune_err)?;
     let text = serde_json::to_string(&s).map_err(|e| RotrackError::new_err(e.to_string()))?;
     json_to_py(py, &text)

@@ -224,6 +224,39 @@ impl McapContainer {
             && m[m.len() - 8..] == *mcap::MAGIC
     }
 
+    /// One message of either reading path: its topic (an error when the summary does not list
+    /// its channel: a damaged or inconsistent file) and index on the topic counted, then handed to
+    /// `visit` when the topic is `wanted`. Whether to go on.
+    fn deliver(
+        &self,
+        next_index: &mut [u64],
+        channel: u16,
+        log_time_ns: u64,
+        data: &[u8],
+        wanted: &dyn Fn(usize) -> bool,
+        visit: &mut dyn FnMut(RawMessage<'_>) -> Result<bool>,
+    ) -> Result<bool> {
+        let Some(&topic) = self.channel_topic.get(&channel) else {
+            return Err(Error::recording(
+                &self.path,
+                "",
+                None,
+                format!("message on channel {channel} that the summary does not list"),
+            ));
+        };
+        let index = next_index[topic];
+        next_index[topic] += 1;
+        if !wanted(topic) {
+            return Ok(true);
+        }
+        visit(RawMessage {
+            topic,
+            index,
+            log_time_ns,
+            data,
+        })
+    }
+
     /// The messages chunk by chunk, in file order: a few chunks decompressed at once on the
     /// rayon pool, the first pass's chunks kept for the next ([`mcap_chunks`](crate::mcap_chunks)).
     fn for_each_chunked(
@@ -265,28 +298,9 @@ impl McapContainer {
                     )
                 })?;
                 for m in &chunk.messages {
-                    let Some(&topic) = self.channel_topic.get(&m.channel) else {
-                        return Err(Error::recording(
-                            &self.path,
-                            "",
-                            None,
-                            format!(
-                                "message on channel {} that the summary does not list",
-                                m.channel
-                            ),
-                        ));
-                    };
-                    let index = next_index[topic];
-                    next_index[topic] += 1;
-                    if !wanted(topic) {
-                        continue;
-                    }
-                    let go_on = visit(RawMessage {
-                        topic,
-                        index,
-                        log_time_ns: m.log_time,
-                        data: &chunk.bytes[m.data.clone()],
-                    })?;
+                    let data = &chunk.bytes[m.data.clone()];
+                    let go_on =
+                        self.deliver(&mut next_index, m.channel, m.log_time, data, wanted, visit)?;
                     if !go_on {
                         return Ok(());
                     }
@@ -363,29 +377,14 @@ impl Container for McapContainer {
         let mut next_index = vec![0u64; self.topics.len()];
         for m in Messages::new(&self.map, &self.path, &self.framing, true) {
             let m = m?;
-            let Some(&topic) = self.channel_topic.get(&m.channel.id) else {
-                // A channel the summary did not list: a damaged or inconsistent file.
-                return Err(Error::recording(
-                    &self.path,
-                    "",
-                    None,
-                    format!(
-                        "message on channel {} that the summary does not list",
-                        m.channel.id
-                    ),
-                ));
-            };
-            let index = next_index[topic];
-            next_index[topic] += 1;
-            if !wanted(topic) {
-                continue;
-            }
-            let go_on = visit(RawMessage {
-                topic,
-                index,
-                log_time_ns: m.log_time,
-                data: &m.data,
-            })?;
+            let go_on = self.deliver(
+                &mut next_index,
+                m.channel.id,
+                m.log_time,
+                &m.data,
+                wanted,
+                visit,
+            )?;
             if !go_on {
                 break;
             }

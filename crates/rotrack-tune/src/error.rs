@@ -20,6 +20,9 @@ pub enum TuneError {
     /// result that does not belong to the study, ...).
     #[error("tune: {0}")]
     Study(String),
+    /// Writing a plot (the ablation report's PNG writer).
+    #[error(transparent)]
+    Plot(#[from] rotrack_ablation::AblationError),
     /// Writing an output file.
     #[error("{path}: {message}")]
     Write {

@@ -3,26 +3,14 @@
 //! value).
 
 use std::path::Path;
-use std::sync::Once;
 
 use plotters::prelude::*;
+use rotrack_ablation::plots::{atomic_png, ensure_font, range};
 
 use crate::error::{Result, TuneError};
 use crate::space::Dist;
-use crate::study::Study;
+use crate::study::{Study, TrialRecord};
 use crate::trial::TrialStatus;
-
-static FONT: Once = Once::new();
-
-fn ensure_font() {
-    FONT.call_once(|| {
-        let _ = plotters::style::register_font(
-            "sans-serif",
-            FontStyle::Normal,
-            dejavu::sans::regular(),
-        );
-    });
-}
 
 fn err(path: &Path, e: impl std::fmt::Display) -> TuneError {
     TuneError::Write {
@@ -31,50 +19,26 @@ fn err(path: &Path, e: impl std::fmt::Display) -> TuneError {
     }
 }
 
-/// Draws into a temporary beside `path` and renames it over `path`.
-fn atomic_png(path: &Path, draw: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let stem = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{stem}.tmp-{}.png", std::process::id()));
-    let r = draw(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| err(path, e)));
-    if r.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    r
-}
-
-fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = v
-        .filter(|x| x.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-            (a.min(x), b.max(x))
-        });
-    if !lo.is_finite() {
-        return (0.0, 1.0);
-    }
-    let pad = ((hi - lo) * 0.08).max(1e-3);
-    (lo - pad, hi + pad)
-}
-
 const BLUE_: RGBColor = RGBColor(31, 119, 180);
 const ORANGE: RGBColor = RGBColor(255, 127, 14);
 const GREY: RGBColor = RGBColor(150, 150, 150);
 
+/// What a trial plots at: its objective when complete, its last rung's when pruned, nothing when
+/// it failed.
+fn plotted(r: &TrialRecord) -> Option<f64> {
+    match r.result.status {
+        TrialStatus::Complete => r.result.objective,
+        TrialStatus::Pruned => r.result.rung_objectives.last().copied(),
+        TrialStatus::Failed => None,
+    }
+}
+
 /// The points of a plot: (trial, x, objective or the last rung's, complete?).
-fn points(
-    study: &Study,
-    x_of: impl Fn(&crate::study::TrialRecord) -> Option<f64>,
-) -> Vec<(f64, f64, bool)> {
+fn points(study: &Study, x_of: impl Fn(&TrialRecord) -> Option<f64>) -> Vec<(f64, f64, bool)> {
     study
         .finished()
         .filter_map(|r| {
-            let y = match r.result.status {
-                TrialStatus::Complete => r.result.objective,
-                TrialStatus::Pruned => r.result.rung_objectives.last().copied(),
-                TrialStatus::Failed => None,
-            }?;
+            let y = plotted(r)?;
             Some((x_of(r)?, y, r.result.status == TrialStatus::Complete))
         })
         .collect()
@@ -204,11 +168,7 @@ fn slices(study: &Study, path: &Path) -> Result<()> {
             let pts: Vec<(f64, f64, bool, f64)> = study
                 .finished()
                 .filter_map(|r| {
-                    let y = match r.result.status {
-                        TrialStatus::Complete => r.result.objective,
-                        TrialStatus::Pruned => r.result.rung_objectives.last().copied(),
-                        TrialStatus::Failed => None,
-                    }?;
+                    let y = plotted(r)?;
                     let v = &r.params[k].1;
                     let x = match (&p.dist, v) {
                         (Dist::Choice(c), v) => c.iter().position(|x| x == v)? as f64,

@@ -151,28 +151,22 @@ pub fn propose(
     }
     let mut out = Vec::with_capacity(space.params.len());
     for (k, p) in space.params.iter().enumerate() {
-        let range = axis(p)?;
-        let x = if matches!(p.dist, Dist::Choice(_)) {
-            let mut opt = builder()
-                .build(tpe::histogram_estimator(), range)
-                .map_err(|e| format!("{}: {e}", p.key))?;
-            for o in history {
-                if let Some(x) = internal(p, &o.values[k]) {
-                    opt.tell(x, o.loss).map_err(|e| format!("{}: {e}", p.key))?;
-                }
-            }
-            opt.ask(&mut rng).map_err(|e| format!("{}: {e}", p.key))?
+        // A histogram over a choice's indices, a Parzen estimator on a numeric axis.
+        let estimator = if matches!(p.dist, Dist::Choice(_)) {
+            tpe::histogram_estimator()
         } else {
-            let mut opt = builder()
-                .build(tpe::parzen_estimator(), range)
-                .map_err(|e| format!("{}: {e}", p.key))?;
-            for o in history {
-                if let Some(x) = internal(p, &o.values[k]) {
-                    opt.tell(x, o.loss).map_err(|e| format!("{}: {e}", p.key))?;
-                }
-            }
-            opt.ask(&mut rng).map_err(|e| format!("{}: {e}", p.key))?
+            tpe::parzen_estimator()
         };
+        let key_err = |e: &dyn std::fmt::Display| format!("{}: {e}", p.key);
+        let mut opt = builder()
+            .build(estimator, axis(p)?)
+            .map_err(|e| key_err(&e))?;
+        for o in history {
+            if let Some(x) = internal(p, &o.values[k]) {
+                opt.tell(x, o.loss).map_err(|e| key_err(&e))?;
+            }
+        }
+        let x = opt.ask(&mut rng).map_err(|e| key_err(&e))?;
         out.push(value(p, x));
     }
     Ok(out)

@@ -271,6 +271,15 @@ impl Study {
         toml::to_string(&t).map_err(|e| TuneError::Study(format!("config of {name}: {e}")))
     }
 
+    /// The sequence folders as a trial spec carries them.
+    fn sequence_paths(&self) -> Vec<String> {
+        self.plan
+            .sequences
+            .iter()
+            .map(|s| s.display().to_string())
+            .collect()
+    }
+
     /// The base config's name.
     pub fn base_name(&self) -> String {
         self.base_table
@@ -394,12 +403,7 @@ impl Study {
                     batch: b,
                     config: self.config_text(&format!("{base}-trial-{id}"), &params)?,
                     params,
-                    sequences: self
-                        .plan
-                        .sequences
-                        .iter()
-                        .map(|s| s.display().to_string())
-                        .collect(),
+                    sequences: self.sequence_paths(),
                     objective: self.plan.objective,
                     rungs: rungs.clone(),
                 };
@@ -506,12 +510,7 @@ impl Study {
             batch: 0,
             params: Vec::new(),
             config: self.config_text(&self.base_name(), &[])?,
-            sequences: self
-                .plan
-                .sequences
-                .iter()
-                .map(|s| s.display().to_string())
-                .collect(),
+            sequences: self.sequence_paths(),
             objective: self.plan.objective,
             rungs: vec![Rung {
                 sequences: self.plan.sequences.len(),

@@ -76,7 +76,11 @@ fn check_outputs(configs: &[PathBuf], sequences: &[PathBuf], out: &Path) -> anyh
     crate::guard::check(&inputs, &outputs)
 }
 
-fn expand(paths: &[PathBuf], is_item: impl Fn(&Path) -> bool) -> anyhow::Result<Vec<PathBuf>> {
+/// `paths` with each folder that is not itself an item replaced by the items in it (sorted).
+pub(crate) fn expand(
+    paths: &[PathBuf],
+    is_item: impl Fn(&Path) -> bool,
+) -> anyhow::Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for p in paths {
         if is_item(p) {
@@ -97,18 +101,22 @@ fn expand(paths: &[PathBuf], is_item: impl Fn(&Path) -> bool) -> anyhow::Result<
     Ok(out)
 }
 
+/// Whether `p` is a sequence `ablate` and `tune` read: a folder (MOTChallenge, RGB-D + IMU, EuRoC,
+/// TUM) or a recording.
+pub(crate) fn is_sequence(p: &Path) -> bool {
+    p.join("seqinfo.ini").is_file()
+        || rotrack::io::recording::recording_file(p).is_some()
+        || rotrack::io::is_euroc_folder(p)
+        || rotrack::io::is_tum_folder(p)
+}
+
 /// Runs the ablation and writes the report. Every failed job is printed with its error; when any job
 /// failed the command fails too (after writing what it could), naming the failed jobs.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let configs = expand(&args.configs, |p| {
         p.is_file() && p.extension().is_some_and(|e| e == "toml")
     })?;
-    let sequences = expand(&args.sequences, |p| {
-        p.join("seqinfo.ini").is_file()
-            || rotrack::io::recording::recording_file(p).is_some()
-            || rotrack::io::is_euroc_folder(p)
-            || rotrack::io::is_tum_folder(p)
-    })?;
+    let sequences = expand(&args.sequences, is_sequence)?;
     check_outputs(&configs, &sequences, &args.out)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
