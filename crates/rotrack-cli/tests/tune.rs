@@ -130,5 +130,34 @@ fn tune_is_reproducible_and_best_toml_scores_what_trials_csv_recorded() {
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     let hota = v["combined"]["scores"]["HOTA"].as_f64().unwrap();
     assert_eq!(hota, recorded, "best.toml through run + eval vs trials.csv");
+
+    // Tuning again from that best.toml into the same folder would overwrite the base config: refused
+    // before anything is written.
+    let best = dir.join("a/best.toml");
+    let again = dir.join("a");
+    let mut args = vec![
+        os("tune"),
+        os("--config"),
+        best.as_os_str(),
+        os("--space"),
+        space.as_os_str(),
+        os("--trials"),
+        os("2"),
+        os("--out"),
+        again.as_os_str(),
+        os("--sequences"),
+    ];
+    args.extend(seqs.iter().map(|s| s.as_os_str()));
+    let out = Command::new(env!("CARGO_BIN_EXE_rotrack"))
+        .args(&args)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("best.toml"), "{err}");
+    assert_eq!(std::fs::read_to_string(&best).unwrap(), best_toml);
+    assert_eq!(
+        std::fs::read_to_string(dir.join("a/trials.csv")).unwrap(),
+        csv
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use rotrack::core::fs::RolePath;
 use rotrack_tune::{Objective, SamplerKind, TunePlan};
 
 /// Arguments of `rotrack tune`.
@@ -61,33 +62,38 @@ pub struct Args {
     pub resume: bool,
 }
 
-fn expand(paths: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
-    let mut out = Vec::new();
-    for p in paths {
-        let is_seq = |q: &std::path::Path| {
-            q.join("seqinfo.ini").is_file() || rotrack::io::recording::recording_file(q).is_some()
-        };
-        if is_seq(p) {
-            out.push(p.clone());
-        } else if p.is_dir() {
-            let mut items: Vec<PathBuf> = std::fs::read_dir(p)?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|q| is_seq(q))
-                .collect();
-            items.sort();
-            anyhow::ensure!(!items.is_empty(), "{} holds no sequence", p.display());
-            out.extend(items);
-        } else {
-            anyhow::bail!("sequence {} does not exist", p.display());
-        }
+/// Refuses a study whose outputs would replace an input: its fixed files, plots and trial records
+/// against the base config with its chain, the space file and every sequence's files (tuning again
+/// from an earlier `best.toml` in the same folder is the case this catches).
+fn check_outputs(args: &Args, sequences: &[PathBuf]) -> anyhow::Result<()> {
+    let mut inputs = crate::guard::config_inputs(&args.config);
+    inputs.push(RolePath::new("--space", &args.space));
+    for s in sequences {
+        inputs.extend(crate::guard::sequence_inputs(s));
     }
-    Ok(out)
+    let mut outputs: Vec<RolePath> = [
+        "trials.csv",
+        "best.toml",
+        "report.md",
+        "convergence.png",
+        "slices.png",
+        rotrack_ablation::lock::LOCK_FILE,
+    ]
+    .iter()
+    .map(|n| RolePath::new("--out study file", args.out.join(n)))
+    .collect();
+    outputs.extend(rotrack::core::fs::files_under(
+        &args.out.join("trials"),
+        1,
+        &|rel| format!("--out trial record {}", rel.display()),
+    ));
+    crate::guard::check(&inputs, &outputs)
 }
 
 /// Runs the study and prints the best trial.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let sequences = expand(&args.sequences)?;
-    std::fs::create_dir_all(&args.out)?;
+    let sequences = crate::cmd::ablate::expand(&args.sequences, crate::cmd::ablate::is_sequence)?;
+    check_outputs(&args, &sequences)?;
     let mut plan = TunePlan::new(
         args.config.clone(),
         args.space.clone(),
