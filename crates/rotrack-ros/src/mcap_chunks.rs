@@ -158,3 +158,104 @@ impl ChunkCache {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Message records (opcode 0x05) with `n`-byte payloads, one per entry of `sizes`.
+    fn records(sizes: &[usize]) -> Vec<u8> {
+        let mut out = Vec::new();
+        for (i, &n) in sizes.iter().enumerate() {
+            out.push(OP_MESSAGE);
+            out.extend_from_slice(&((MESSAGE_FIXED + n) as u64).to_le_bytes());
+            out.extend_from_slice(&(i as u16).to_le_bytes());
+            out.extend_from_slice(&7u32.to_le_bytes());
+            out.extend_from_slice(&(1000 + i as u64).to_le_bytes());
+            out.extend_from_slice(&0u64.to_le_bytes());
+            out.extend((0..n).map(|k| (k + i) as u8));
+        }
+        out
+    }
+
+    fn span(data: std::ops::Range<usize>, compression: &str, size: usize, crc: u32) -> ChunkSpan {
+        ChunkSpan {
+            offset: 0,
+            compression: compression.into(),
+            uncompressed_size: size as u64,
+            uncompressed_crc: crc,
+            data,
+        }
+    }
+
+    #[test]
+    fn a_chunk_decodes_to_its_messages_and_checks_size_and_crc() {
+        let raw = records(&[3, 0, 40]);
+        let crc = crc32fast::hash(&raw);
+        let c = decode(&raw, &span(0..raw.len(), "", raw.len(), crc)).unwrap();
+        let got: Vec<(u16, u64, usize)> = c
+            .messages
+            .iter()
+            .map(|m| (m.channel, m.log_time, m.data.len()))
+            .collect();
+        assert_eq!(got, vec![(0, 1000, 3), (1, 1001, 0), (2, 1002, 40)]);
+        assert_eq!(&c.bytes[c.messages[2].data.clone()][..3], &[2, 3, 4]);
+        let e = decode(&raw, &span(0..raw.len(), "", raw.len(), crc ^ 1)).unwrap_err();
+        assert!(e.contains("CRC"), "{e}");
+        let e = decode(&raw, &span(0..raw.len(), "", raw.len() + 1, 0)).unwrap_err();
+        assert!(e.contains("header says"), "{e}");
+        let e = decode(&raw, &span(0..raw.len(), "brotli", raw.len(), 0)).unwrap_err();
+        assert!(e.contains("brotli"), "{e}");
+    }
+
+    #[test]
+    fn mutated_records_and_compressed_bytes_are_errors_never_a_panic() {
+        // Records without a CRC (0: not computed) reach the record walk whatever their bytes;
+        // compressed ones reach the decoders. Thousands of mutations: each an Ok or an Err.
+        let raw = records(&[5, 17, 0, 64, 9]);
+        let mut lz4 = Vec::new();
+        {
+            let mut enc = lz4::EncoderBuilder::new().build(&mut lz4).unwrap();
+            std::io::Write::write_all(&mut enc, &raw).unwrap();
+            enc.finish().1.unwrap();
+        }
+        let zstd = zstd::bulk::compress(&raw, 3).unwrap();
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut errors = 0;
+        for round in 0..6000 {
+            let (mut bytes, compression) = match round % 3 {
+                0 => (raw.clone(), ""),
+                1 => (lz4.clone(), "lz4"),
+                _ => (zstd.clone(), "zstd"),
+            };
+            for _ in 0..1 + next() % 3 {
+                let at = (next() as usize) % bytes.len();
+                match next() % 3 {
+                    // A length field (or any 8 bytes) set to an extreme.
+                    0 if at + 8 <= bytes.len() => {
+                        let v = [0u64, 8, u64::MAX, 1 << 40][(next() % 4) as usize];
+                        bytes[at..at + 8].copy_from_slice(&v.to_le_bytes());
+                    }
+                    1 => bytes.truncate(at.max(1)),
+                    _ => bytes[at] ^= 1 << (next() % 8),
+                }
+            }
+            let size = if next() % 4 == 0 {
+                (next() % 4096) as usize
+            } else {
+                raw.len()
+            };
+            match decode(&bytes, &span(0..bytes.len(), compression, size, 0)) {
+                Ok(c) => assert!(c.messages.iter().all(|m| m.data.end <= c.bytes.len())),
+                Err(_) => errors += 1,
+            }
+        }
+        assert!(errors > 1000, "{errors} of 6000 refused");
+    }
+}
