@@ -44,7 +44,7 @@ def cluster():
         yield ray
     finally:
         ray.shutdown()
-        # Bounded: starting, the tests and the shutdown of the cluster.
+        # Each wait on the cluster is bounded (timeout_s, timeout=); so is the whole module.
         assert time.monotonic() - started < 600
 
 
@@ -68,7 +68,8 @@ def test_tune_on_ray_gives_the_local_trials(cluster, sequences, cli, repo, tmp_p
     seqs = sorted(sequences.iterdir())
     _run(cli, "tune", "--config", base, "--space", space, "--trials", 8, "--seed", 7,
          "--halving", 2, "--out", tmp_path / "local", "--sequences", *seqs)
-    summary = rotrack.tune.ray(base, space, seqs, tmp_path / "ray", trials=8, seed=7, halving=2)
+    summary = rotrack.tune.ray(base, space, seqs, tmp_path / "ray", trials=8, seed=7, halving=2,
+                               timeout_s=300)
     local_csv = (tmp_path / "local" / "trials.csv").read_text()
     assert (tmp_path / "ray" / "trials.csv").read_text() == local_csv
     assert (tmp_path / "ray" / "best.toml").read_text() == (tmp_path / "local" / "best.toml").read_text()
@@ -82,7 +83,7 @@ def test_tune_on_ray_gives_the_local_trials(cluster, sequences, cli, repo, tmp_p
     specs = study.next_batch()
     specs = [s.replace(str(seqs[1]), str(missing)) for s in specs]
     task = cluster.remote(num_cpus=1)(rotrack.tune._run_trial)
-    for r in cluster.get([task.remote(s) for s in specs]):
+    for r in cluster.get([task.remote(s) for s in specs], timeout=300):
         study.tell(r)
     out = study.finish()
     assert out["failed"] == 2, out
@@ -93,7 +94,7 @@ def test_tune_on_ray_gives_the_local_trials(cluster, sequences, cli, repo, tmp_p
 def test_ablate_on_ray_gives_the_local_report(cluster, sequences, cli, repo, tmp_path):
     configs = [repo / "configs" / "botsort.toml", repo / "configs" / "bytetrack.toml"]
     _run(cli, "ablate", "--configs", *configs, "--sequences", sequences, "--out", tmp_path / "local")
-    report = rotrack.ablate.ray(configs, [sequences], tmp_path / "ray")
+    report = rotrack.ablate.ray(configs, [sequences], tmp_path / "ray", timeout_s=300)
     assert pathlib.Path(report).name == "report.md"
     local = (tmp_path / "local" / "metrics.csv").read_text()
     assert (tmp_path / "ray" / "metrics.csv").read_text() == local

@@ -49,12 +49,14 @@ def _run_job(configs: list, index: int, sequence: str, out: str, frame_rate) -> 
 
 
 def ray(configs, sequences, out, frame_rate: Optional[float] = None,
-        address: Optional[str] = None, cpus_per_job: float = 1.0) -> str:
+        address: Optional[str] = None, cpus_per_job: float = 1.0,
+        timeout_s: Optional[float] = None) -> str:
     """Runs every config (files, or folders of ``*.toml``) on every sequence (folders, or folders
     of them) as Ray tasks, then writes the report into ``out`` exactly as ``rotrack ablate`` would
     (``metrics.csv``, ``report.md``, the plots). ``out`` must be a folder every worker writes to
     and the driver reads (a shared file system; on one machine any folder). Returns the path of
-    ``report.md``. A job that fails on a worker is reported as failed with its error."""
+    ``report.md``. A job that fails on a worker is reported as failed with its error.
+    ``timeout_s`` bounds the wait for the jobs (Ray's ``GetTimeoutError`` when it passes)."""
     ray_mod = _import_ray()
     configs, sequences = _configs(configs), _sequences(sequences)
     out = os.fspath(out)
@@ -66,7 +68,8 @@ def ray(configs, sequences, out, frame_rate: Optional[float] = None,
     try:
         task = ray_mod.remote(num_cpus=cpus_per_job)(_run_job)
         jobs = [(i, s) for i in range(len(configs)) for s in sequences]
-        results = ray_mod.get([task.remote(configs, i, s, out, frame_rate) for i, s in jobs])
+        results = ray_mod.get([task.remote(configs, i, s, out, frame_rate) for i, s in jobs],
+                              timeout=timeout_s)
         failures = {
             f"{i}|{s}": r.get("error") or "failed"
             for (i, s), r in zip(jobs, results)

@@ -52,7 +52,8 @@ def _import_ray():
 def ray(config, space, sequences, out, trials: int = 20, objective: str = "HOTA",
         sampler: str = "tpe", seed: int = 0, batch: int = 4, startup: Optional[int] = None,
         halving: Optional[int] = None, resume: bool = False, address: Optional[str] = None,
-        cpus_per_trial: float = 1.0, base_trial: bool = True) -> dict:
+        cpus_per_trial: float = 1.0, base_trial: bool = True,
+        timeout_s: Optional[float] = None) -> dict:
     """The study of :func:`local`, each trial a Ray task (``cpus_per_trial`` CPUs each).
 
     Connects to the cluster at ``address`` (``"auto"`` for a running one), or starts a local one
@@ -61,7 +62,8 @@ def ray(config, space, sequences, out, trials: int = 20, objective: str = "HOTA"
     trial's spec carries its whole config, so a worker needs this package installed and the
     sequence folders at the same paths (a shared file system), nothing else. A trial whose
     sequence a worker cannot see is recorded as failed with an error naming the folder and the
-    worker; the study goes on.
+    worker; the study goes on. ``timeout_s`` bounds the wait for each batch (Ray's
+    ``GetTimeoutError`` when it passes; the records of earlier batches stay for ``resume``).
     """
     ray_mod = _import_ray()
     started = False
@@ -78,7 +80,7 @@ def ray(config, space, sequences, out, trials: int = 20, objective: str = "HOTA"
             specs = study.next_batch()
             if not specs:
                 break
-            for result in ray_mod.get([task.remote(s) for s in specs]):
+            for result in ray_mod.get([task.remote(s) for s in specs], timeout=timeout_s):
                 study.tell(result)
         summary = study.finish()
         summary["resumed"] = study.resumed
