@@ -18,6 +18,16 @@ pub use rotrack_track as track;
 /// (`examples/live-loop`).
 pub use rotrack_pipeline::{CameraSetup, ImuStream, LiveFrame, LiveOutput, LiveTracker};
 
+/// What makes the catalogue's derived models (the int8 MobileSAM encoder, see
+/// [`infer::models::fetch_with`]): the `tract` backend, which reads and writes ONNX; `None` in a
+/// build without it.
+#[cfg(feature = "tract")]
+pub const MODEL_DERIVER: Option<rotrack_infer::models::Deriver> =
+    Some(rotrack_infer_tract::quantize::derive);
+/// What makes the catalogue's derived models: nothing in a build without the `tract` backend.
+#[cfg(not(feature = "tract"))]
+pub const MODEL_DERIVER: Option<rotrack_infer::models::Deriver> = None;
+
 // Plugins: referenced so the linker keeps their registrations.
 use rotrack_assoc_byte as _;
 use rotrack_detect_motfile as _;

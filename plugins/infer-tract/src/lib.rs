@@ -9,6 +9,13 @@
 //!
 //! Config (`[detector.backend] kind = "tract"`):
 //! - `threads` — threads for matrix products, default `0` (every core); `1` runs single-threaded.
+//!
+//! [`quantize`] makes int8 variants of models (the catalogue's `mobilesam/encoder_int8.onnx`),
+//! because this crate is the one that reads ONNX files.
+
+pub mod quantize;
+#[cfg(test)]
+mod quantize_tests;
 
 use std::collections::HashMap;
 use std::panic::{catch_unwind, AssertUnwindSafe};

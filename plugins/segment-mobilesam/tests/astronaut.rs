@@ -179,3 +179,53 @@ fn a_frame_without_colour_is_an_error_naming_it() -> anyhow::Result<()> {
     assert_eq!(sam.encoder_runs(), 0);
     Ok(())
 }
+
+/// The catalogue's int8 encoder (made here from the shared f32 one by the tract crate's quantizer)
+/// on ONNX Runtime: the reference checks still hold, and the box prompt's mask has IoU >= 0.99 with
+/// the f32 encoder's (measured 0.999; BENCHMARKS.md "An int8 MobileSAM encoder").
+#[test]
+fn ort_int8_encoder_gives_the_f32_mask() -> anyhow::Result<()> {
+    let Some(shared) = shared() else {
+        return Ok(());
+    };
+    match std::env::var_os("ORT_DYLIB_PATH") {
+        Some(p) if Path::new(&p).is_file() => {}
+        _ => {
+            rotrack_core::skip!("ORT_DYLIB_PATH unset or missing (run scripts/install-ort.sh)");
+            return Ok(());
+        }
+    }
+    let dir = tempfile::tempdir()?;
+    let int8 = dir.path().join("encoder_int8.onnx");
+    rotrack_infer_tract::quantize::quantize_file(
+        &model(&shared, "encoder.onnx", ENCODER_SHA256),
+        &int8,
+    )?;
+    rotrack_infer::models::verify(&int8, &[rotrack_infer::models::INT8_ENCODER_SHA256.into()])?;
+    let loader = OrtLoader::new(OrtConfig {
+        threads: 2,
+        ..Default::default()
+    });
+    let frame = astronaut_frame(&shared)?;
+    let (enc, dec) = load(&loader, &shared)?;
+    let f32_mask = MobileSam::new(enc, dec, 0.0)?.segment(&frame, &[box_prompt()])?;
+    let enc8 = loader.load(&int8)?;
+    let dec = loader.load(&model(&shared, "decoder.onnx", DECODER_SHA256))?;
+    let int8_mask = MobileSam::new(enc8, dec, 0.0)?.segment(&frame, &[box_prompt()])?;
+    check_reference(&int8_mask[0], "ort int8");
+    let (a, b) = (&f32_mask[0].data, &int8_mask[0].data);
+    let inter = a
+        .iter()
+        .zip(b)
+        .filter(|(x, y)| **x != 0 && **y != 0)
+        .count();
+    let union = a
+        .iter()
+        .zip(b)
+        .filter(|(x, y)| **x != 0 || **y != 0)
+        .count();
+    let iou = inter as f64 / union.max(1) as f64;
+    eprintln!("int8 vs f32 mask IoU {iou:.4} ({inter} / {union})");
+    assert!(iou >= 0.99, "int8 vs f32 mask IoU {iou}");
+    Ok(())
+}

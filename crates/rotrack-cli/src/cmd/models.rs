@@ -16,7 +16,8 @@ enum Action {
     /// List the catalogue: name, size, sha256, and where each model is found (if anywhere).
     List,
     /// Make models available: a verified copy in ROTRACK_MODEL_CACHE or the model folder, else a
-    /// download from the upstream source, checked against its sha256.
+    /// download from the upstream source, checked against its sha256. A derived model
+    /// (`mobilesam/encoder_int8.onnx`) is made here from its source model, then checked the same way.
     Fetch {
         /// Model names (e.g. `yolox_nano.onnx`); every catalogue model when none is given.
         names: Vec<String>,
@@ -98,7 +99,7 @@ fn fetch(names: Vec<String>, dir: Option<PathBuf>, accept: Vec<String>) -> anyho
                     .map(|e| e.name)
                     .collect::<Vec<_>>()
                     .join(", ");
-                anyhow::bail!("unknown model `{n}`; known: {known} (or `yolox_nano`, `mobilesam`)");
+                anyhow::bail!("unknown model `{n}`; known: {known} (or `yolox_nano`, `mobilesam`, `mobilesam/encoder_int8`)");
             }
             picked.extend(matching);
         }
@@ -106,10 +107,13 @@ fn fetch(names: Vec<String>, dir: Option<PathBuf>, accept: Vec<String>) -> anyho
     };
     let mut failed = 0;
     for e in entries {
-        match models::fetch(&e, &dest, &accept) {
+        match models::fetch_with(&e, &dest, &accept, rotrack::MODEL_DERIVER) {
             Ok(Fetched::Cached(p)) => outln!("{}: verified {}", e.name, p.display())?,
             Ok(Fetched::Downloaded { path, from }) => {
                 outln!("{}: downloaded from {from} to {}", e.name, path.display())?
+            }
+            Ok(Fetched::Made { path, from }) => {
+                outln!("{}: {from}, written to {}", e.name, path.display())?
             }
             Err(err) => {
                 errln!("{}: {err}", e.name);
@@ -135,7 +139,15 @@ mod tests {
         assert_eq!(names("yolox_nano.onnx"), ["yolox_nano.onnx"]);
         assert_eq!(
             names("mobilesam"),
-            ["mobilesam/encoder.onnx", "mobilesam/decoder.onnx"]
+            [
+                "mobilesam/encoder.onnx",
+                "mobilesam/decoder.onnx",
+                "mobilesam/encoder_int8.onnx"
+            ]
+        );
+        assert_eq!(
+            names("mobilesam/encoder_int8"),
+            ["mobilesam/encoder_int8.onnx"]
         );
         assert_eq!(names("mobilesam/decoder.onnx"), ["mobilesam/decoder.onnx"]);
         assert!(names("yolo").is_empty());
