@@ -296,7 +296,8 @@ fn reports_are_reproducible_and_failed_configs_do_not_stop_the_others() {
 /// `configs/ablation/paper/`: the ablation built on the paper's own config. The no-RMC twin has
 /// the paper config's 3D point tables and no motion compensation (Fig. 7 compares only that); the
 /// BoT-SORT rows share its detector, association and tracker (with the evaluation's output filter)
-/// and differ only in the motion compensation.
+/// and differ only in the motion compensation; the background-point twin differs only in
+/// `[locate] background_point` (Figs. 9-10).
 #[test]
 fn the_paper_ablation_set_differs_only_where_it_should() {
     let read = |name: &str| rotrack::pipeline::read_config_table(&config(name)).unwrap();
@@ -313,6 +314,44 @@ fn the_paper_ablation_set_differs_only_where_it_should() {
         assert_eq!(paper.get(table), twin.get(table), "[{table}]");
     }
     assert!(paper.contains_key("motion") && !twin.contains_key("motion"));
+    // Figs. 9-10: the background-point twin differs from the paper's row in that one key alone.
+    let bp = read("ablation/paper/rotrack-paper-background-point.toml");
+    for table in [
+        "occlusion",
+        "segmenter",
+        "detector",
+        "associator",
+        "tracker",
+        "motion",
+    ] {
+        assert_eq!(paper.get(table), bp.get(table), "[{table}]");
+    }
+    let without_key = |t: &toml::Table| {
+        let mut l = t["locate"].as_table().unwrap().clone();
+        l.remove("background_point");
+        l
+    };
+    assert_eq!(without_key(&paper), without_key(&bp));
+    assert_eq!(
+        paper["locate"].get("background_point"),
+        Some(&toml::Value::Boolean(false))
+    );
+    assert_eq!(
+        bp["locate"].get("background_point"),
+        Some(&toml::Value::Boolean(true))
+    );
+    assert_eq!(
+        paper["segmenter"].get("kind").and_then(|k| k.as_str()),
+        Some("mobilesam"),
+        "the depth segmenter ignores background points"
+    );
+    let parsed = |n: &str| rotrack::pipeline::PipelineConfig::from_file(&config(n)).unwrap();
+    assert!(
+        rotrack_ablation::background_point::same_but_background_point(
+            &parsed("ablation/paper/rotrack-paper.toml"),
+            &parsed("ablation/paper/rotrack-paper-background-point.toml"),
+        )
+    );
     let mut motions = Vec::new();
     for row in ["botsort", "botsort-ecc", "botsort-orb", "botsort-sof"] {
         let t = read(&format!("ablation/paper/{row}.toml"));

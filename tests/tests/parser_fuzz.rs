@@ -188,31 +188,39 @@ fn mutated_points_files_never_panic() {
 
 #[test]
 fn mutated_masks_files_never_panic() {
-    let text = "frame,id,x,y,width,height,runs\n\
-                4,2,10,3,3,2,0 2 3 1\n\
-                9,5,100,40,4,3,1 5 2 4\n";
+    // The current layout (with the prompt's background points) and the older one without them.
+    let texts = [
+        "frame,id,x,y,width,height,runs,background\n\
+         4,2,10,3,3,2,0 2 3 1,11:4 12:3\n\
+         9,5,100,40,4,3,1 5 2 4,\n",
+        "frame,id,x,y,width,height,runs\n\
+         4,2,10,3,3,2,0 2 3 1\n\
+         9,5,100,40,4,3,1 5 2 4\n",
+    ];
     let path = Path::new("run.masks.csv");
-    assert_eq!(
-        rotrack::locate::mask_file::parse_masks_csv(text, path)
-            .unwrap()
-            .len(),
-        2
-    );
-    let mut rng = Lcg(29);
-    let mut ok = 0usize;
-    for _ in 0..4000 {
-        let m = mutate_some(text, &mut rng);
-        match catch_unwind(|| rotrack::locate::mask_file::parse_masks_csv(&m, path)) {
-            Ok(Ok(masks)) => {
-                ok += 1;
-                for k in masks {
-                    assert_eq!(k.data.len(), (k.width * k.height) as usize);
-                    assert!(k.frame >= 1 && k.width >= 1 && k.height >= 1);
+    for (k, text) in texts.iter().enumerate() {
+        let masks = rotrack::locate::mask_file::parse_masks_csv(text, path).unwrap();
+        assert_eq!(masks.len(), 2);
+        assert_eq!(masks[0].background.len(), if k == 0 { 2 } else { 0 });
+        let mut rng = Lcg(29 + k as u64);
+        let mut ok = 0usize;
+        for _ in 0..4000 {
+            let m = mutate_some(text, &mut rng);
+            match catch_unwind(|| rotrack::locate::mask_file::parse_masks_csv(&m, path)) {
+                Ok(Ok(masks)) => {
+                    ok += 1;
+                    for k in masks {
+                        assert_eq!(k.data.len(), (k.width * k.height) as usize);
+                        assert!(k.frame >= 1 && k.width >= 1 && k.height >= 1);
+                        assert!(
+                            k.background.len() <= rotrack::locate::mask_file::MAX_BACKGROUND_POINTS
+                        );
+                    }
                 }
+                Ok(Err(e)) => assert!(e.to_string().starts_with("run.masks.csv:"), "{e}"),
+                Err(_) => panic!("masks file mutated to\n{m}\npanicked"),
             }
-            Ok(Err(e)) => assert!(e.to_string().starts_with("run.masks.csv:"), "{e}"),
-            Err(_) => panic!("masks file mutated to\n{m}\npanicked"),
         }
+        assert!(ok > 100, "only {ok} mutations parsed");
     }
-    assert!(ok > 100, "only {ok} mutations parsed");
 }

@@ -39,6 +39,7 @@ fn run(dir: &Path) -> anyhow::Result<(std::path::PathBuf, RunOutput)> {
         width: 20,
         height: 30,
         data: vec![1; 600],
+        background: Vec::new(),
     });
     Ok((seq, out))
 }

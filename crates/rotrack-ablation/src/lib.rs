@@ -11,7 +11,10 @@
 //!   (per-frame stage timings, Kalman prediction error, warp error), `points.csv` (3D target
 //!   points) and PNG plots ([`figures`]): each motion source's warp error against the true warps
 //!   ([`warp_error`]), the 3D target point with and without RMC and per track id ([`points3d`],
-//!   the paper's Figs. 7 and 8), with their numbers in `report.md`.
+//!   the paper's Figs. 7 and 8), and, for two variants that differ only in `[locate]
+//!   background_point`, their masks side by side on the frames where they differ most
+//!   ([`background_point`], the paper's Figs. 9-10; each job's masks are kept in
+//!   `results/<config>/<sequence>.masks.csv`), with their numbers in `report.md`.
 //! - [`calibrate`] estimates the IMU-camera time offset, gyro scale and axis signs by aligning the
 //!   rotation the gyro predicts with the rotation image-based camera motion compensation measures,
 //!   over a whole sequence (the offset search and least-squares fit of `rotrack_core::gyro_fit`).
@@ -26,6 +29,8 @@
 //! failed (with its error) and the others go on. Every file is written atomically
 //! ([`rotrack_io::write_atomic`]), so none is left half-written under its final name.
 
+#[cfg(feature = "plots")]
+pub mod background_point;
 pub mod calibrate;
 mod error;
 #[cfg(feature = "plots")]

@@ -23,6 +23,36 @@ pub fn manifest_path(results: &Path) -> PathBuf {
     results.with_file_name(format!("{stem}.manifest.json"))
 }
 
+/// The masks file of a results file (`<sequence>.txt` -> `<sequence>.masks.csv`, the format
+/// `rotrack run` writes and `rotrack draw --masks` reads).
+pub fn masks_path(results: &Path) -> PathBuf {
+    let stem = results
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    results.with_file_name(format!("{stem}.masks.csv"))
+}
+
+/// The masks a reusable job's manifest vouches for: none when it says 0, else its masks file,
+/// which must parse and hold that many; else why not.
+pub fn read_masks(results: &Path, m: &JobManifest) -> Result<Vec<rotrack_core::TrackMask>, String> {
+    if m.masks == 0 {
+        return Ok(Vec::new());
+    }
+    let path = masks_path(results);
+    let masks = rotrack_locate::read_masks_csv(&path)
+        .map_err(|e| format!("masks file unreadable ({e})"))?;
+    if masks.len() as u64 != m.masks {
+        return Err(format!(
+            "masks file {} is incomplete ({} masks; the manifest says {})",
+            path.display(),
+            masks.len(),
+            m.masks
+        ));
+    }
+    Ok(masks)
+}
+
 /// SHA-256 (hex) of a config's merged TOML (its `base` chain resolved, serialised with `toml`), so
 /// that an edit to the config or to any file of its base chain changes it.
 pub fn config_digest(path: &Path) -> Result<String, String> {
@@ -182,6 +212,10 @@ pub struct JobManifest {
     /// manifests written before they were kept).
     #[serde(default)]
     pub point_records: Vec<rotrack_eval::PointRecord>,
+    /// Masks in the job's masks file ([`masks_path`]; 0, and no file, when the run did not
+    /// segment; absent in manifests written before the masks were kept).
+    #[serde(default)]
+    pub masks: u64,
 }
 
 /// Rows (non-empty lines) and bytes of a results file.

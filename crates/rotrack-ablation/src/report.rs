@@ -270,6 +270,30 @@ pub fn write_report_with(
         }
     }
 
+    // Figs. 9-10: the masks with and without the background point.
+    let bp_pairs = crate::background_point::background_point_pairs(result).len();
+    let bp_figs = crate::background_point::background_point_figure(result);
+    let mut bp_png: std::result::Result<Option<&str>, String> = Ok(None);
+    if let Some(f) = bp_figs.iter().find(|f| !f.picked.is_empty()) {
+        let input = result
+            .configs
+            .iter()
+            .find(|c| c.name == f.pair.with)
+            .and_then(|c| c.config.as_ref().ok())
+            .map(|c| c.input.clone())
+            .unwrap_or_default();
+        let file = "background_point.png";
+        // A sequence whose frames cannot be read again costs the figure, not the report.
+        match crate::background_point::background_point_plot(f, &input, &out.join(file)) {
+            Ok(true) => bp_png = Ok(Some(file)),
+            Ok(false) => bp_png = Err("the picked frames have no colour image".to_string()),
+            Err(e) => {
+                tracing::warn!(error = %e, "drawing background_point.png failed");
+                bp_png = Err(e.to_string());
+            }
+        }
+    }
+
     // report.md
     let mut md = String::new();
     let _ = writeln!(md, "# Ablation report\n");
@@ -382,11 +406,12 @@ pub fn write_report_with(
         points_section(&mut md, p);
     }
     point_error_section(&mut md, result);
+    crate::background_point::section(&mut md, &bp_figs, bp_pairs, bp_png);
     let _ = writeln!(md, "\n## Plots\n");
     for (file, caption) in &plots {
         let _ = writeln!(md, "### {caption}\n\n![{caption}]({file})\n");
     }
-    let _ = writeln!(md, "Files: `metrics.csv` (every metric, deterministic), `timing.csv`, `frames.csv` (per frame, with the warp error against the reference), `points.csv` (every 3D target point), `results/<variant>/<sequence>.txt`.");
+    let _ = writeln!(md, "Files: `metrics.csv` (every metric, deterministic), `timing.csv`, `frames.csv` (per frame, with the warp error against the reference), `points.csv` (every 3D target point), `results/<variant>/<sequence>.txt` (with `.masks.csv` beside it when the variant segmented).");
     let md_path = out.join("report.md");
     write(&md_path, &md)?;
     Ok(md_path)

@@ -14,8 +14,8 @@ use rotrack_pipeline::{
 
 use crate::error::Result;
 use crate::manifest::{
-    check_reuse, config_digest, count_rows, embedded_digest, manifest_path, sequence_frames,
-    sequence_key, JobKey, JobManifest, MANIFEST_VERSION,
+    check_reuse, config_digest, count_rows, embedded_digest, manifest_path, masks_path, read_masks,
+    sequence_frames, sequence_key, JobKey, JobManifest, MANIFEST_VERSION,
 };
 
 /// What to run.
@@ -105,6 +105,9 @@ pub struct JobResult {
     pub point_records: Vec<rotrack_eval::PointRecord>,
     /// With `resume`: why an earlier result was not reused and the job ran again.
     pub redo_reason: Option<String>,
+    /// The masks the segmenter returned ([`RunOutput::masks`]), kept in
+    /// `results/<config>/<sequence>.masks.csv` ([`masks_path`]) when the run segmented.
+    pub masks: Vec<rotrack_core::TrackMask>,
 }
 
 impl JobResult {
@@ -270,6 +273,7 @@ fn run_job(
         points: Vec::new(),
         point_records: Vec::new(),
         redo_reason: None,
+        masks: Vec::new(),
     };
     let cfg = match &entry.config {
         Ok(c) => c,
@@ -296,7 +300,9 @@ fn run_job(
         }
     };
     let reused = if plan.resume {
-        match check_reuse(&results, &key) {
+        match check_reuse(&results, &key)
+            .and_then(|m| read_masks(&results, &m).map(|masks| (m, masks)))
+        {
             Ok(m) => Some(m),
             Err(why) => {
                 tracing::info!(config = %entry.name, sequence = %sequence, reason = %why, "redoing job");
@@ -307,8 +313,9 @@ fn run_job(
     } else {
         None
     };
-    if let Some(m) = reused {
+    if let Some((m, masks)) = reused {
         job.status = JobStatus::Reused;
+        job.masks = masks;
         job.frames = m.frames;
         job.timings = (&m.timings).into();
         job.frame_stats = m.frame_stats.clone();
@@ -338,6 +345,11 @@ fn run_job(
                     job.status = JobStatus::Failed(e.to_string());
                     return job;
                 }
+                if let Err(e) = write_masks(&results, &out.masks) {
+                    tracing::warn!(config = %entry.name, sequence = %sequence, error = %e, "writing the masks failed");
+                    job.status = JobStatus::Failed(e.to_string());
+                    return job;
+                }
                 if plan.viz {
                     let path = viz_path(&plan.out, &entry.name, &sequence);
                     if let Err(e) = write_viz(cfg, seq_dir, &out, &path) {
@@ -352,6 +364,7 @@ fn run_job(
                 job.warps = out.warps;
                 job.raw_warps = out.raw_warps;
                 job.motion_failures = out.motion_failures;
+                job.masks = out.masks;
                 job.points = out
                     .tracks
                     .iter()
@@ -392,6 +405,21 @@ fn run_job(
     job
 }
 
+/// Writes a job's masks file beside its results ([`masks_path`]) when it segmented, and removes
+/// one left from an earlier run when it did not.
+fn write_masks(results: &Path, masks: &[rotrack_core::TrackMask]) -> rotrack_core::Result<()> {
+    let path = masks_path(results);
+    if !masks.is_empty() {
+        return rotrack_locate::write_masks_csv(&path, masks);
+    }
+    match std::fs::remove_file(&path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(rotrack_core::Error::io(&path, e))
+        }
+        _ => Ok(()),
+    }
+}
+
 /// Writes the manifest of a job that ran now, after its results file.
 fn write_manifest(job: &JobResult, key: JobKey, results: &Path) -> std::result::Result<(), String> {
     let (rows, results_bytes) =
@@ -409,6 +437,7 @@ fn write_manifest(job: &JobResult, key: JobKey, results: &Path) -> std::result::
         raw_warps: job.raw_warps.iter().map(Into::into).collect(),
         points: job.points.clone(),
         point_records: job.point_records.clone(),
+        masks: job.masks.len() as u64,
     };
     let path = manifest_path(results);
     let text = serde_json::to_vec(&m).map_err(|e| format!("{}: {e}", path.display()))?;

@@ -158,9 +158,28 @@ pub struct TrackMask {
     pub height: u32,
     /// `width * height` bytes, row-major: 1 inside, 0 outside.
     pub data: Vec<u8>,
+    /// The background points of the prompt the mask answered (e.g. `[locate] background_point`'s
+    /// occluded pixel), rounded to frame pixels; empty when the prompt had none, or when the mask
+    /// was read from a masks file written before they were kept.
+    pub background: Vec<(u32, u32)>,
 }
 
 impl TrackMask {
+    /// The mask with the prompt's background `points` (frame pixels; rounded, and those left of
+    /// or above the frame dropped) as [`TrackMask::background`].
+    pub fn with_background(mut self, points: &[(f64, f64)]) -> Self {
+        self.background = points
+            .iter()
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+            .map(|p| (p.0.round(), p.1.round()))
+            .filter(|p| {
+                p.0 >= 0.0 && p.1 >= 0.0 && p.0 <= u32::MAX as f64 && p.1 <= u32::MAX as f64
+            })
+            .map(|p| (p.0 as u32, p.1 as u32))
+            .collect();
+        self
+    }
+
     /// `mask` cropped to its bounding box, `None` when it has no pixel.
     pub fn crop(frame: u32, id: u64, mask: &Mask) -> Option<Self> {
         let [x1, y1, x2, y2] = mask.bounding_box()?;
@@ -182,6 +201,7 @@ impl TrackMask {
             width: w,
             height: h,
             data,
+            background: Vec::new(),
         })
     }
 
@@ -228,5 +248,7 @@ mod track_mask_tests {
             score: 1.0,
         };
         assert_eq!(TrackMask::crop(1, 1, &empty), None);
+        let b = c.with_background(&[(3.4, 1.6), (-2.0, 1.0), (f64::NAN, 0.0), (0.0, 0.0)]);
+        assert_eq!(b.background, [(3, 2), (0, 0)]);
     }
 }

@@ -363,6 +363,8 @@ pub struct LateMask {
     pub depth: std::sync::Arc<DepthImage>,
     /// The tracking point's reading that triggered the request, metres.
     pub reading_m: Option<f64>,
+    /// The background points of the request's prompt (kept with the mask for pictures).
+    pub background: Vec<(f64, f64)>,
     /// The mask, or why there is none.
     pub outcome: SegmentOutcome,
 }

@@ -60,12 +60,16 @@ impl Segmented {
             Segmented::Now { requests, masks } => requests
                 .iter()
                 .zip(masks)
-                .filter_map(|(r, m)| TrackMask::crop(frame, tracks.get(r.track)?.id, m))
+                .filter_map(|(r, m)| {
+                    TrackMask::crop(frame, tracks.get(r.track)?.id, m)
+                        .map(|c| c.with_background(&r.prompt.background))
+                })
                 .collect(),
             Segmented::Later { late, .. } => late
                 .iter()
                 .filter_map(|l| match &l.outcome {
-                    SegmentOutcome::Mask(m) => TrackMask::crop(l.frame, l.track_id, m),
+                    SegmentOutcome::Mask(m) => TrackMask::crop(l.frame, l.track_id, m)
+                        .map(|c| c.with_background(&l.background)),
                     _ => None,
                 })
                 .collect(),

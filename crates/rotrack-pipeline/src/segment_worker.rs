@@ -137,6 +137,7 @@ impl Job {
             bbox: t.bbox,
             depth: self.depth.clone(),
             reading_m: t.reading_m,
+            background: t.prompt.background.clone(),
             outcome,
         }
     }

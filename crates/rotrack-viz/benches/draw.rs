@@ -62,6 +62,7 @@ fn scene() -> FrameScene {
         data: (0..60 * 190)
             .map(|i| u8::from((i % 60) > 8 && (i % 60) < 52))
             .collect(),
+        background: Vec::new(),
     };
     scenes(40, &tracks, &[mask], 30).pop().unwrap()
 }

@@ -248,6 +248,7 @@ mod tests {
             width: 5,
             height: 5,
             data: vec![1; 25],
+            background: Vec::new(),
         };
         Canvas::new(&mut img).mask(&mask, [0, 200, 0], 64);
         assert_eq!(at(&img, 2, 4), [0, 200, 0]);

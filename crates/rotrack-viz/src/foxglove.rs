@@ -492,6 +492,7 @@ mod tests {
             width: 30,
             height: 30,
             data: vec![1; 900],
+            background: Vec::new(),
         };
         let all = boundary(&m, 10_000);
         assert_eq!(all.len(), 4 * 30 - 4);
