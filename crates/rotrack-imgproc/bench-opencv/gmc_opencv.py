@@ -109,16 +109,21 @@ class Sof:
 
     def __init__(self):
         self.prev = None
+        # (corners of this frame, tracked of the previous frame's) per frame, for --diag.
+        self.counts = []
 
     def apply(self, bgr, boxes):
         g = grey_small(bgr)
         pts = cv2.goodFeaturesToTrack(g, mask=None, **self.PARAMS)
         prev, self.prev = self.prev, (g, pts)
+        n = 0 if pts is None else len(pts)
         if prev is None or prev[1] is None:
+            self.counts.append((n, 0))
             return np.eye(2, 3)
         pg, pp = prev
         nxt, status, _ = cv2.calcOpticalFlowPyrLK(pg, g, pp, None)
         ok = status.ravel() == 1
+        self.counts.append((n, int(ok.sum())))
         return fit(pp[ok].reshape(-1, 2), nxt[ok].reshape(-1, 2))
 
 
@@ -158,6 +163,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seq", required=True)
     ap.add_argument("--method", choices=["orb", "sof"], required=True)
+    ap.add_argument("--diag", action="store_true",
+                    help="sof: print the corners kept and points tracked per frame")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     truth, boxes = load(args.seq)
@@ -176,6 +183,13 @@ def main():
           f"fastest {min(times):.2f} median {statistics.median(times):.2f} "
           f"mean {statistics.fmean(times):.2f}; error px mean {statistics.fmean(errors):.3f} "
           f"median {statistics.median(errors):.3f} max {max(errors):.3f}")
+    if args.diag and isinstance(gmc, Sof):
+        for k, (n, tracked) in enumerate(gmc.counts):
+            print(f"  frame {k + 1}: corners {n} tracked (of the previous frame's) {tracked}")
+        c = [n for n, _ in gmc.counts]
+        t = [m for _, m in gmc.counts[1:]]
+        print(f"  corners per frame: median {statistics.median(c)} min {min(c)} max {max(c)}; "
+              f"tracked: median {statistics.median(t)}")
     if isinstance(gmc, Orb):
         print(f"  of which the Python ratio test and spatial filter: "
               f"{gmc.python_s * 1e3 / len(times):.2f} ms/frame (mean)")

@@ -16,6 +16,17 @@ A_k * A_{k-1}^-1 (background only).
 
 Needs numpy and OpenCV (only for resize / warpAffine / PNG): `/tmp/cvenv/bin/python make_hd_pan.py
 --image ../../../../shared/testdata/images/astronaut.png --out /tmp/hd-pan --frames 300`.
+
+`--lowtex` renders HD-LOWTEX instead, a stand-in for a handheld indoor recording (low texture,
+motion blur), with the same camera path, boxes and file layout. The canvas is a room-like scene
+(`lowtex_canvas`): large flat walls and panels of a few grey levels under a smooth illumination
+gradient, soft edges, faint paint grain, and the photo only as two small, strongly blurred,
+low-contrast pictures on the wall; almost grey (a slight warm tint). Each frame averages 9
+renders over an exposure of 0.6 frame intervals centred on the frame time (motion blur along the
+true motion, shake included), then adds Gaussian sensor noise (sigma 3) and a slight defocus.
+The true warp is still A_k * A_{k-1}^-1 at the exposure centres. Deterministic (`--seed`, default
+33): `/tmp/cvenv/bin/python make_hd_pan.py --lowtex --image
+../../../../shared/testdata/images/astronaut.png --out /tmp/hd-lowtex --frames 300`.
 """
 
 import argparse
@@ -49,6 +60,60 @@ def camera(k):
     return np.array([[c, -s, W / 2 - (c * ox - s * oy)], [s, c, H / 2 - (s * ox + c * oy)]])
 
 
+def lowtex_canvas(path, rng):
+    """A 3072x2304 BGR room-like canvas: big flat regions, few soft edges, little texture."""
+    ch, cw = 2304, 3072
+    yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
+    # The camera sees canvas x 300-2650, y 300-1320. Walls: three planes split at two vertical
+    # room corners, floor below a horizon line.
+    g = np.full((ch, cw), 150.0, np.float32)
+    g[:, 1100:2050] = 138.0
+    g[:, 2050:] = 128.0
+    g[1150:, :] = 96.0
+    # Smooth illumination: a broad light fall-off from the upper left.
+    g *= 0.85 + 0.25 * np.exp(-(((xx - 700) / 1600.0) ** 2 + ((yy - 300) / 1300.0) ** 2))
+    # Panels: a door, a cupboard, a window, a table, a skirting board (a few grey levels apart).
+    for (x1, y1, x2, y2, v) in [(350, 560, 650, 1150, 118), (1150, 880, 1650, 1150, 112),
+                                (2150, 420, 2600, 800, 172), (700, 1040, 1050, 1260, 80),
+                                (0, 1125, cw, 1150, 104)]:
+        g[y1:y2, x1:x2] = v
+    # A shelf of books, switches and sockets (random widths and grey levels).
+    x = 1750
+    while x < 2250:
+        w = int(rng.integers(18, 45))
+        top = 1000 - int(rng.integers(90, 170))
+        g[top:1000, x:x + w] = float(rng.integers(95, 165))
+        x += w + int(rng.integers(0, 4))
+    g[1000:1015, 1740:2260] = 90.0
+    for _ in range(10):
+        x, y = int(rng.integers(300, 2600)), int(rng.integers(450, 1100))
+        g[y:y + 40, x:x + 28] = float(rng.integers(160, 200))
+    # Two pictures on the wall: the photo, blurred and flattened to a low contrast.
+    photo = cv2.cvtColor(cv2.imread(path, cv2.IMREAD_COLOR), cv2.COLOR_BGR2GRAY).astype(np.float32)
+    photo = cv2.GaussianBlur(photo, (0, 0), 4.0)
+    for (x, y, s) in [(1250, 330, 0.8), (700, 420, 0.4)]:
+        p = cv2.resize(photo, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+        h, w = p.shape
+        g[y:y + h, x:x + w] = 135.0 + 0.3 * (p - p.mean())
+    # Soft edges (the scene is a little out of focus), then faint paint grain.
+    g = cv2.GaussianBlur(g, (0, 0), 3.0)
+    grain = cv2.GaussianBlur(rng.normal(0.0, 1.0, (ch, cw)).astype(np.float32), (0, 0), 2.0)
+    g += 6.0 * grain
+    tint = np.array([0.96, 1.0, 1.04], np.float32)
+    return np.clip(g[:, :, None] * tint, 0, 255).astype(np.float32)
+
+
+def render_lowtex(canvas, k):
+    """Frame k of HD-LOWTEX before noise: 9 renders over a 0.6-frame exposure, averaged."""
+    acc = np.zeros((H, W, 3), np.float32)
+    taps = 9
+    for i in range(taps):
+        t = k + 0.6 * ((i + 0.5) / taps - 0.5)
+        acc += cv2.warpAffine(canvas, camera(t), (W, H), flags=cv2.INTER_LINEAR,
+                              borderMode=cv2.BORDER_REFLECT)
+    return cv2.GaussianBlur(acc / taps, (0, 0), 0.8)
+
+
 def to3(a):
     return np.vstack([a, [0.0, 0.0, 1.0]])
 
@@ -58,9 +123,17 @@ def main():
     ap.add_argument("--image", required=True)
     ap.add_argument("--out", required=True)
     ap.add_argument("--frames", type=int, default=300)
+    ap.add_argument("--lowtex", action="store_true", help="render HD-LOWTEX (see above)")
+    ap.add_argument("--seed", type=int, default=33, help="HD-LOWTEX's noise seed")
     args = ap.parse_args()
-    canvas = canvas_from(args.image)
-    rng = np.random.default_rng(17)
+    if args.lowtex:
+        rng = np.random.default_rng(args.seed)
+        canvas = lowtex_canvas(args.image, rng)
+        sigma = 3.0
+    else:
+        canvas = canvas_from(args.image)
+        rng = np.random.default_rng(17)
+        sigma = 2.0
     os.makedirs(os.path.join(args.out, "img1"), exist_ok=True)
     os.makedirs(os.path.join(args.out, "det"), exist_ok=True)
     patch_src = canvas[1500:1500 + H, 1700:1700 + W]
@@ -68,11 +141,15 @@ def main():
     prev = None
     for k in range(args.frames):
         a = camera(k)
-        frame = cv2.warpAffine(canvas, a, (W, H), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+        if args.lowtex:
+            frame = render_lowtex(canvas, k)
+        else:
+            frame = cv2.warpAffine(canvas, a, (W, H), flags=cv2.INTER_LINEAR,
+                                   borderMode=cv2.BORDER_REFLECT)
         for (x1, y1, x2, y2) in BOXES:
             frame[y1:y2, x1:x2] = patch_src[y1:y2, x1:x2]
             det.append(f"{k + 1},-1,{x1},{y1},{x2 - x1},{y2 - y1},0.9,-1,-1,-1")
-        noisy = frame.astype(np.float32) + rng.normal(0.0, 2.0, frame.shape).astype(np.float32)
+        noisy = frame.astype(np.float32) + rng.normal(0.0, sigma, frame.shape).astype(np.float32)
         frame = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
         cv2.imwrite(os.path.join(args.out, "img1", f"{k + 1:06d}.png"), frame)
         w = np.eye(3) if prev is None else to3(a) @ np.linalg.inv(to3(prev))

@@ -156,16 +156,25 @@ pub fn gaussian_blur_into(
 /// row and column, giving `((w + 1) / 2) x ((h + 1) / 2)` as OpenCV's `pyrDown`. Compiled for
 /// AVX2 too, chosen at run time (the same operations in the same order, so the same values).
 pub fn pyr_down(img: &GrayImage) -> GrayImage {
-    crate::avx2_or_portable!(pyr_down_body(img: &GrayImage) -> GrayImage)
+    let mut out = GrayImage::zeros(0, 0);
+    pyr_down_into(img, &mut Vec::new(), &mut out);
+    out
+}
+
+/// [`pyr_down`] into `out`, reusing its buffer and `tmp` (a caller keeps both from frame to
+/// frame, so that nothing is allocated once they have grown): the same values.
+pub fn pyr_down_into(img: &GrayImage, tmp: &mut Vec<f32>, out: &mut GrayImage) {
+    crate::avx2_or_portable!(pyr_down_body(img: &GrayImage, tmp: &mut Vec<f32>, out: &mut GrayImage))
 }
 
 #[inline(always)]
-fn pyr_down_body(img: &GrayImage) -> GrayImage {
+fn pyr_down_body(img: &GrayImage, tmp: &mut Vec<f32>, dst_img: &mut GrayImage) {
     const K: [f32; 5] = [1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0];
     let (w, h) = (img.width, img.height);
     let (ow, oh) = (w.div_ceil(2), h.div_ceil(2));
-    // Horizontal pass at even columns only, then vertical at even rows only.
-    let mut tmp = vec![0.0f32; ow * h];
+    // Horizontal pass at even columns only, then vertical at even rows only. `tmp` is wholly
+    // written before it is read; `out` is accumulated from zero.
+    tmp.resize(ow * h, 0.0);
     let mut padded = vec![0.0f32; w + 4];
     for y in 0..h {
         pad_row_reflect101(img.row(y), 2, &mut padded);
@@ -175,22 +184,31 @@ fn pyr_down_body(img: &GrayImage) -> GrayImage {
             *o = K[0] * (p[0] + p[4]) + K[1] * (p[1] + p[3]) + K[2] * p[2];
         }
     }
-    let mut out = vec![0.0f32; ow * oh];
+    // Every element is written by the first tap (added to an explicit 0.0, the same operation as
+    // onto a zeroed buffer), so stale values of a reused buffer do no harm.
+    let mut out = std::mem::take(&mut dst_img.data);
+    out.resize(ow * oh, 0.0);
     for oy in 0..oh {
         let dst = &mut out[oy * ow..(oy + 1) * ow];
         for (j, &k) in K.iter().enumerate() {
             let sy = reflect101(2 * oy as isize + j as isize - 2, h);
             let src = &tmp[sy * ow..(sy + 1) * ow];
-            for (d, s) in dst.iter_mut().zip(src) {
-                *d += k * s;
+            if j == 0 {
+                for (d, s) in dst.iter_mut().zip(src) {
+                    *d = 0.0 + k * s;
+                }
+            } else {
+                for (d, s) in dst.iter_mut().zip(src) {
+                    *d += k * s;
+                }
             }
         }
     }
-    GrayImage {
+    *dst_img = GrayImage {
         width: ow,
         height: oh,
         data: out,
-    }
+    };
 }
 
 /// A Gaussian pyramid: level 0 is `img`, each next level is [`pyr_down`] of the previous. Stops
@@ -242,40 +260,54 @@ fn gradients3_into_body(
     stride: usize,
     origin: usize,
 ) {
+    let w = img.width;
+    for y in 0..img.height {
+        let o = origin + y * stride;
+        gradient_row(img, y, a, b, &mut gx[o..o + w], &mut gy[o..o + w]);
+    }
+}
+
+/// Row `y` of the gradients of [`gradients3_into`] into `ox` and `oy` (`width` long each); inlined
+/// into its callers so that it is compiled for their instruction set.
+#[inline(always)]
+pub(crate) fn gradient_row(
+    img: &GrayImage,
+    y: usize,
+    a: f32,
+    b: f32,
+    ox: &mut [f32],
+    oy: &mut [f32],
+) {
     let (w, h) = (img.width, img.height);
     let norm = 1.0 / (2.0 * (2.0 * a + b));
-    for y in 0..h {
-        let up = img.row(reflect101(y as isize - 1, h));
-        let mid = img.row(y);
-        let dn = img.row(reflect101(y as isize + 1, h));
-        let o = origin + y * stride;
-        let (ox, oy) = (&mut gx[o..o + w], &mut gy[o..o + w]);
-        let at = |x: usize, xl: usize, xr: usize| {
-            let dx = a * (up[xr] - up[xl]) + b * (mid[xr] - mid[xl]) + a * (dn[xr] - dn[xl]);
-            let dy = a * (dn[xl] - up[xl]) + b * (dn[x] - up[x]) + a * (dn[xr] - up[xr]);
-            (dx * norm, dy * norm)
-        };
-        // Border columns reflect; the interior needs no index arithmetic (and vectorises).
-        for x in [0, w - 1] {
-            let (dx, dy) = at(
-                x,
-                reflect101(x as isize - 1, w),
-                reflect101(x as isize + 1, w),
-            );
-            ox[x] = dx;
-            oy[x] = dy;
-        }
-        if w < 3 {
-            continue;
-        }
-        let rows = up.windows(3).zip(mid.windows(3)).zip(dn.windows(3));
-        let outs = ox[1..w - 1].iter_mut().zip(&mut oy[1..w - 1]);
-        for (((u, m), d), (gxo, gyo)) in rows.zip(outs) {
-            let dx = a * (u[2] - u[0]) + b * (m[2] - m[0]) + a * (d[2] - d[0]);
-            let dy = a * (d[0] - u[0]) + b * (d[1] - u[1]) + a * (d[2] - u[2]);
-            *gxo = dx * norm;
-            *gyo = dy * norm;
-        }
+    let up = img.row(reflect101(y as isize - 1, h));
+    let mid = img.row(y);
+    let dn = img.row(reflect101(y as isize + 1, h));
+    let at = |x: usize, xl: usize, xr: usize| {
+        let dx = a * (up[xr] - up[xl]) + b * (mid[xr] - mid[xl]) + a * (dn[xr] - dn[xl]);
+        let dy = a * (dn[xl] - up[xl]) + b * (dn[x] - up[x]) + a * (dn[xr] - up[xr]);
+        (dx * norm, dy * norm)
+    };
+    // Border columns reflect; the interior needs no index arithmetic (and vectorises).
+    for x in [0, w - 1] {
+        let (dx, dy) = at(
+            x,
+            reflect101(x as isize - 1, w),
+            reflect101(x as isize + 1, w),
+        );
+        ox[x] = dx;
+        oy[x] = dy;
+    }
+    if w < 3 {
+        return;
+    }
+    let rows = up.windows(3).zip(mid.windows(3)).zip(dn.windows(3));
+    let outs = ox[1..w - 1].iter_mut().zip(&mut oy[1..w - 1]);
+    for (((u, m), d), (gxo, gyo)) in rows.zip(outs) {
+        let dx = a * (u[2] - u[0]) + b * (m[2] - m[0]) + a * (d[2] - d[0]);
+        let dy = a * (d[0] - u[0]) + b * (d[1] - u[1]) + a * (d[2] - u[2]);
+        *gxo = dx * norm;
+        *gyo = dy * norm;
     }
 }
 
@@ -456,5 +488,20 @@ mod tests {
         assert_eq!(sizes, vec![(33, 20), (17, 10), (9, 5)]);
         let c = GrayImage::from_fn(10, 10, |_, _| 3.0);
         assert!(pyr_down(&c).data.iter().all(|v| (v - 3.0).abs() < 1e-5));
+    }
+
+    #[test]
+    fn pyr_down_into_dirty_reused_buffers_equals_pyr_down_bit_for_bit() {
+        // Buffers left from a larger and from a smaller image, full of other values.
+        for (w, h, (dw, dh)) in [(37, 23, (40, 30)), (37, 23, (3, 2)), (5, 4, (9, 9))] {
+            let img = texture(w, h);
+            let mut out = GrayImage::from_fn(dw, dh, |x, y| 1e6 + (x * y) as f32);
+            let mut tmp = vec![f32::NAN; dw * dh * 3];
+            pyr_down_into(&img, &mut tmp, &mut out);
+            let fresh = pyr_down(&img);
+            assert_eq!((out.width, out.height), (fresh.width, fresh.height));
+            let bits = |g: &GrayImage| g.data.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&out), bits(&fresh), "{w}x{h} after {dw}x{dh}");
+        }
     }
 }

@@ -110,12 +110,38 @@ impl WarpSequence {
     }
 }
 
-/// CPU time consumed so far by the calling thread, nanoseconds (Linux `/proc/thread-self/schedstat`;
-/// `None` elsewhere). Unlike wall time it does not count time spent waiting for a core, so it stays
-/// meaningful on a loaded machine.
+/// CPU time consumed so far by the calling thread, nanoseconds (Linux `clock_gettime` with
+/// `CLOCK_THREAD_CPUTIME_ID`; `None` elsewhere). Unlike wall time it does not count time spent
+/// waiting for a core, so it stays meaningful on a loaded machine.
+///
+/// Not `/proc/thread-self/schedstat`, which this used to read: some kernels (7.x seen) do not bring
+/// a running thread's total up to date when the file is read, only at ticks and switches, so two
+/// reads a millisecond apart could differ by 0 or by several milliseconds.
 pub fn thread_cpu_ns() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    text.split_whitespace().next()?.parse().ok()
+    #[cfg(target_os = "linux")]
+    {
+        #[repr(C)]
+        struct Timespec {
+            tv_sec: std::ffi::c_long,
+            tv_nsec: std::ffi::c_long,
+        }
+        extern "C" {
+            fn clock_gettime(clock: std::ffi::c_int, ts: *mut Timespec) -> std::ffi::c_int;
+        }
+        const CLOCK_THREAD_CPUTIME_ID: std::ffi::c_int = 3;
+        let mut ts = Timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: `clock_gettime` (the C library std links) writes one `struct timespec`, which
+        // `Timespec` lays out on Linux, through a valid pointer.
+        let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+        (rc == 0).then(|| ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64)
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        None
+    }
 }
 
 impl WarpSequence {

@@ -36,8 +36,10 @@
 //! holds `(w + 2 win_size + 4) (h + 2 win_size + 4)` floats three times, and a corner costs up to
 //! `(max_level + 1) max_iters win_size²` operations.
 
-pub use rotrack_imgproc::corners::{good_features, min_eigenvalues, CornerParams};
-pub use rotrack_imgproc::lk::{track, LkParams, LkPyramid};
+pub use rotrack_imgproc::corners::{
+    good_features, good_features_with, min_eigenvalues, CornerParams, CornerScratch,
+};
+pub use rotrack_imgproc::lk::{track, track_counted, LkParams, LkPyramid, LkStats};
 
 use rotrack_core::options::check_config;
 use rotrack_core::registry::BuildContext;
@@ -47,6 +49,10 @@ use rotrack_imgproc::fit::{ransac, RansacConfig, WarpModel};
 use rotrack_imgproc::options::{Interval, Rule};
 use rotrack_imgproc::GrayImage;
 use serde::{Deserialize, Serialize};
+
+/// The environment variable that turns on a diagnostic line per frame on stderr (`1`): corners,
+/// tracked points, Lucas-Kanade steps, the wall time of each stage and the warp (off by default).
+pub const DIAG_ENV: &str = "ROTRACK_SOF_DIAG";
 
 /// The stated range of every numeric option of [`SofConfig`] (checked by `rotrack check` and at
 /// build; printed by `rotrack list`).
@@ -154,6 +160,12 @@ pub struct SparseFlow {
     ransac: RansacConfig,
     /// The pyramid of the frame before the previous one, whose buffers the next frame reuses.
     spare: Option<LkPyramid>,
+    /// The corner detector's buffers, kept from frame to frame.
+    corner_scratch: CornerScratch,
+    /// Whether [`DIAG_ENV`] asks for a line per frame.
+    diag: bool,
+    /// The current frame's corner count and pyramid and corner times, microseconds (diagnostics).
+    prepared_diag: (usize, f64, f64),
 }
 
 /// Sparse optical flow CMC: corners of the previous frame tracked into this one.
@@ -177,13 +189,15 @@ impl SparseFlow {
                 })
                 .collect()
         });
-        let tracked = track(
+        let t0 = std::time::Instant::now();
+        let (tracked, stats) = track_counted(
             &prev.pyramid,
             current,
             &prev.corners,
             guesses.as_deref(),
             &self.lk_params,
         );
+        let track_us = t0.elapsed().as_secs_f64() * 1e6;
         let (mut src, mut dst) = (Vec::new(), Vec::new());
         for (p, q) in prev.corners.iter().zip(&tracked) {
             if let Some(q) = q {
@@ -198,8 +212,21 @@ impl SparseFlow {
                 prev.corners.len()
             ));
         }
-        let fit = ransac(&src, &dst, WarpModel::PartialAffine, &self.ransac)
-            .ok_or_else(|| format!("RANSAC found no model from {} tracked corners", src.len()))?;
+        let t1 = std::time::Instant::now();
+        let fit = ransac(&src, &dst, WarpModel::PartialAffine, &self.ransac);
+        if self.diag {
+            let (n, pyr_us, corner_us) = self.prepared_diag;
+            eprintln!(
+                "sof diag: prev corners {} tracked {} lk steps {} | this frame corners {n} | us: pyramid {pyr_us:.0} corners {corner_us:.0} track {track_us:.0} ransac {:.0} | warp {:?}",
+                prev.corners.len(),
+                src.len(),
+                stats.steps,
+                t1.elapsed().as_secs_f64() * 1e6,
+                fit.as_ref().map(|f| f.warp.m)
+            );
+        }
+        let fit =
+            fit.ok_or_else(|| format!("RANSAC found no model from {} tracked corners", src.len()))?;
         if fit.num_inliers < self.cfg.min_inliers || !fit.warp.is_finite() {
             return Err(format!(
                 "only {} RANSAC inliers of {} tracked corners",
@@ -241,6 +268,9 @@ impl AlignStep for SparseFlow {
             },
             cfg,
             spare: None,
+            corner_scratch: CornerScratch::default(),
+            diag: std::env::var(DIAG_ENV).is_ok_and(|v| v == "1"),
+            prepared_diag: (0, 0.0, 0.0),
         })
     }
 
@@ -256,10 +286,20 @@ impl AlignStep for SparseFlow {
     }
 
     fn prepare(&mut self, gray: GrayImage, view: &FrameView<'_>) -> SofFrame {
-        SofFrame {
-            pyramid: LkPyramid::new_reusing(&gray, &self.lk_params, self.spare.take()),
-            corners: good_features(&gray, &self.corner_params, view.mask),
+        let t0 = std::time::Instant::now();
+        let pyramid = LkPyramid::new_reusing(&gray, &self.lk_params, self.spare.take());
+        let t1 = std::time::Instant::now();
+        let corners = good_features_with(
+            &gray,
+            &self.corner_params,
+            view.mask,
+            &mut self.corner_scratch,
+        );
+        if self.diag {
+            let us = |d: std::time::Duration| d.as_secs_f64() * 1e6;
+            self.prepared_diag = (corners.len(), us(t1 - t0), us(t1.elapsed()));
         }
+        SofFrame { pyramid, corners }
     }
 
     fn align(
