@@ -57,6 +57,9 @@ pub struct FrameScene {
     pub trails: Vec<(u64, Vec<(f64, f64)>)>,
 }
 
+/// The colour of a segmentation prompt's background point.
+pub const BACKGROUND_POINT_COLOR: [u8; 3] = [230, 30, 30];
+
 /// One scene per frame `1..=frames`, from a run's `tracks` and `masks` (rows of other frames are
 /// left out), with tails of `trail` frames.
 pub fn scenes(
@@ -184,6 +187,13 @@ impl Painter {
         for m in &scene.masks {
             c.mask(m, id_color(m.id), st.mask_fill);
         }
+        // The prompt's background points (`[locate] background_point`): a red cross (with the
+        // markers' dark rim, so that it shows on the mask's tint and on the frame).
+        for m in &scene.masks {
+            for &(x, y) in &m.background {
+                c.marker(x as f64, y as f64, 5, Marker::Cross, BACKGROUND_POINT_COLOR);
+            }
+        }
         for (id, pts) in &scene.trails {
             let n = pts.len();
             for (i, w) in pts.windows(2).enumerate() {
@@ -265,10 +275,9 @@ impl Painter {
         if !scene.tracks.iter().any(|t| t.point.is_some()) {
             return;
         }
-        let used: Vec<_> = LEGEND
+        let mut used: Vec<(Marker, [u8; 3], &str)> = LEGEND
             .iter()
-            .map(|s| (*s, s.label()))
-            .filter(|(s, _)| {
+            .filter(|s| {
                 matches!(
                     s,
                     PointSource::Center
@@ -278,25 +287,23 @@ impl Painter {
                 ) || scene
                     .tracks
                     .iter()
-                    .any(|t| t.point.is_some_and(|p| p.source == *s))
+                    .any(|t| t.point.is_some_and(|p| p.source == **s))
             })
+            .map(|s| (marker_of(*s), [255, 255, 255], s.label()))
             .collect();
+        if scene.masks.iter().any(|m| !m.background.is_empty()) {
+            used.push((Marker::Cross, BACKGROUND_POINT_COLOR, "background point"));
+        }
         let r = (h / 3).max(3);
         let total: i64 = used
             .iter()
-            .map(|(_, n)| 2 * r + 6 + self.small.width(n) as i64 + 10)
+            .map(|(_, _, n)| 2 * r + 6 + self.small.width(n) as i64 + 10)
             .sum();
         let y = c.height() as i64 - h;
         c.fill_rect(0, y, total, c.height() as i64 - 1, [0, 0, 0], 170);
         let mut x = 4i64;
-        for (s, name) in used {
-            c.marker(
-                (x + r) as f64,
-                (y + h / 2) as f64,
-                r,
-                marker_of(s),
-                [255, 255, 255],
-            );
+        for (marker, color, name) in used {
+            c.marker((x + r) as f64, (y + h / 2) as f64, r, marker, color);
             x += 2 * r + 6;
             self.small.draw(c, x, y, name, [255, 255, 255]);
             x += self.small.width(name) as i64 + 10;
@@ -424,6 +431,45 @@ mod tests {
         assert_eq!(tail[0], (72.5, 2.5));
         assert_eq!(s[3].tracks.len(), 2);
         assert!(s[10].tracks.is_empty() && s[10].trails.is_empty());
+    }
+
+    #[test]
+    fn a_masks_background_points_are_marked() {
+        let mask = TrackMask {
+            frame: 1,
+            id: 4,
+            x: 20,
+            y: 20,
+            width: 30,
+            height: 40,
+            data: vec![1; 30 * 40],
+            background: vec![(35, 30)],
+        };
+        let painter = Painter::new(Style {
+            legend: false,
+            ..Style::default()
+        });
+        let red_at = |img: &ColorImage, x: u32, y: u32| {
+            let i = ((y * img.width + x) * 3) as usize;
+            img.data[i..i + 3] == BACKGROUND_POINT_COLOR
+        };
+        let mut img = grey(80, 80);
+        let mut scene = FrameScene {
+            frame: 1,
+            masks: vec![mask.clone()],
+            ..Default::default()
+        };
+        painter.paint(&mut img, &scene);
+        assert!(red_at(&img, 35, 30), "no mark on the background point");
+        let red = (0..80 * 80)
+            .filter(|i| red_at(&img, i % 80, i / 80))
+            .count();
+        assert!((8..=60).contains(&red), "{red} red pixels");
+        // Without background points, nothing red.
+        scene.masks[0].background.clear();
+        let mut img = grey(80, 80);
+        painter.paint(&mut img, &scene);
+        assert!((0..80 * 80).all(|i| !red_at(&img, i % 80, i / 80)));
     }
 
     #[test]
