@@ -109,6 +109,7 @@ fn run(cfg: &PipelineConfig, dir: &Path, _: &RunOptions) -> rotrack_core::Result
                     depth_m: 3.0,
                     xyz: [xv, -0.2, 3.0],
                     source: PointSource::Center,
+                    sigma_m: 0.0,
                 }),
             })
         })

@@ -250,6 +250,13 @@ pub struct TargetPoint {
     pub xyz: [f64; 3],
     /// Which state produced it.
     pub source: PointSource,
+    /// The point's depth uncertainty, 1σ in metres (0 when not known, e.g. a points file written
+    /// before it was kept): for a reading, the depth noise at its depth (the occlusion detector's
+    /// σ(z)); for a `held` or `predicted` point, that σ of the last trusted depth plus a drift
+    /// that grows with the frames since it was trusted (`[locate] max_drift_m` reached at
+    /// `max_hold` frames); 0 for `no-depth`.
+    #[serde(default)]
+    pub sigma_m: f64,
 }
 
 /// One track reported on one frame.

@@ -119,6 +119,7 @@ mod tests {
                 depth_m: xyz[2],
                 xyz,
                 source: PointSource::Center,
+                sigma_m: 0.0,
             }),
         }
     }

@@ -56,6 +56,7 @@ pub use locator::TargetLocator;
 pub use mask_file::{read_masks_csv, write_masks_csv, MASKS_HEADER};
 pub use points::{
     format_point_row, read_points_csv, write_points_csv, PointRow, PointsWriter, POINTS_HEADER,
+    POINTS_HEADER_V1,
 };
 pub use register::{link, LOCATE_RANGES};
 pub use rotrack_core::LocateStats;

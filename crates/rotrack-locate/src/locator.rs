@@ -39,7 +39,7 @@ use crate::config::{LocateConfig, Targets};
 use crate::mask::layer_depth;
 use crate::pixels::{anchor_of, clamp_pixel, clip_box, make_point, offset_pixel};
 use crate::size::{beyond, SizeRange};
-use crate::state::{hidden_target_point, Mode, PointState};
+use crate::state::{hidden_target_point, point_sigma, Mode, PointState};
 
 /// How much better (in |ln(z / expected)|, about 5%) a reading must fit the box than the
 /// target's depth for the size prior to side with it (5%: on the simulator's `occlusion` and
@@ -303,6 +303,22 @@ fn mark_covered(
     }
 }
 
+impl TargetLocator {
+    /// Sets each reported point's `sigma_m` ([`point_sigma`]): after every stage that writes
+    /// points, so the last writer's source decides.
+    fn set_uncertainty(&self, ctx: &PointContext<'_>, tracks: &mut [TrackOutput]) {
+        for t in tracks.iter_mut() {
+            if let Some(p) = t.point.as_mut() {
+                let since = self
+                    .states
+                    .get(&t.id)
+                    .map(|s| ctx.frame.index.saturating_sub(s.reference_frame));
+                p.sigma_m = point_sigma(p, since, &ctx.noise, &self.config);
+            }
+        }
+    }
+}
+
 impl PointLocator for TargetLocator {
     fn probe(&mut self, ctx: &PointContext<'_>, tracks: &[TrackOutput]) -> Result<Vec<DepthProbe>> {
         self.readings.clear();
@@ -396,6 +412,7 @@ impl PointLocator for TargetLocator {
                 });
             }
         }
+        self.set_uncertainty(ctx, tracks);
         let (now, keep) = (ctx.frame.index, self.config.forget_after);
         self.states
             .retain(|_, s| now.saturating_sub(s.last_seen) <= keep);
@@ -445,6 +462,7 @@ impl PointLocator for TargetLocator {
             })?;
             self.resolve_one(ctx, track, req.reading_m, mask);
         }
+        self.set_uncertainty(ctx, tracks);
         Ok(())
     }
 
@@ -471,6 +489,7 @@ impl PointLocator for TargetLocator {
                 make_point(r.pixel, r.centre, r.depth_m, r.source, cfg, k, stats)
             }));
         }
+        self.set_uncertainty(ctx, tracks);
         Ok(())
     }
 
@@ -511,6 +530,7 @@ impl PointLocator for TargetLocator {
                 }
             }
         }
+        self.set_uncertainty(ctx, tracks);
         Ok(())
     }
 

@@ -18,6 +18,7 @@ pub(crate) fn held_point(
         depth_m: z_m,
         xyz: k.deproject(anchor.0, anchor.1, z_m),
         source: PointSource::Held,
+        sigma_m: 0.0,
     }
 }
 
@@ -42,6 +43,7 @@ pub(crate) fn make_point(
             depth_m: z,
             xyz: k.deproject(u, v, z),
             source,
+            sigma_m: 0.0,
         },
         None => {
             stats.no_depth += 1;
@@ -50,6 +52,7 @@ pub(crate) fn make_point(
                 depth_m: 0.0,
                 xyz: [0.0; 3],
                 source: PointSource::NoDepth,
+                sigma_m: 0.0,
             }
         }
     }

@@ -1,9 +1,12 @@
 //! The 3D points file written beside the MOT results.
 //!
-//! CSV with the header `frame,id,u,v,depth_m,x,y,z,source`: the tracking pixel, its depth in metres
-//! (0 when none), camera-frame XYZ in metres (x right, y down, z forward; zeros when no depth), and
-//! where the point came from (`center`, `kept-offset`, `new-mask`, `held`, `predicted`,
-//! `no-depth`, `depth-layer`). [`read_points_csv`] reads it back (for `rotrack draw`).
+//! CSV with the header `frame,id,u,v,depth_m,x,y,z,source,sigma_m`: the tracking pixel, its depth
+//! in metres (0 when none), camera-frame XYZ in metres (x right, y down, z forward; zeros when no
+//! depth), where the point came from (`center`, `kept-offset`, `new-mask`, `held`, `predicted`,
+//! `no-depth`, `depth-layer`), and its depth uncertainty, 1σ in metres (growing while the point
+//! is held or predicted; [`TargetPoint::sigma_m`]). [`read_points_csv`] reads it back (for
+//! `rotrack draw`), and also reads files written before `sigma_m` (header [`POINTS_HEADER_V1`],
+//! σ 0).
 
 use std::io::Write;
 use std::path::Path;
@@ -11,7 +14,10 @@ use std::path::Path;
 use rotrack_core::{Error, PointSource, Result, TargetPoint, TrackOutput};
 
 /// The header line of the points file.
-pub const POINTS_HEADER: &str = "frame,id,u,v,depth_m,x,y,z,source";
+pub const POINTS_HEADER: &str = "frame,id,u,v,depth_m,x,y,z,source,sigma_m";
+
+/// The header of points files written before the uncertainty column (still read; σ 0).
+pub const POINTS_HEADER_V1: &str = "frame,id,u,v,depth_m,x,y,z,source";
 
 /// The file name of a point source ([`PointSource::name`]).
 pub fn source_name(source: PointSource) -> &'static str {
@@ -48,7 +54,19 @@ pub fn read_points_csv(path: &Path) -> Result<Vec<PointRow>> {
 /// known.
 pub fn parse_points_csv(text: &str, path: &Path) -> Result<Vec<PointRow>> {
     let mut rows = Vec::new();
-    for_each_record(text, path, POINTS_HEADER, 9, |line, cols| {
+    let first = text
+        .strip_prefix('\u{feff}')
+        .unwrap_or(text)
+        .lines()
+        .next()
+        .unwrap_or_default()
+        .trim();
+    let (header, fields) = if first == POINTS_HEADER_V1 {
+        (POINTS_HEADER_V1, 9)
+    } else {
+        (POINTS_HEADER, 10)
+    };
+    for_each_record(text, path, header, fields, |line, cols| {
         let frame: u32 = cols[0]
             .parse()
             .ok()
@@ -78,6 +96,14 @@ pub fn parse_points_csv(text: &str, path: &Path) -> Result<Vec<PointRow>> {
         let source = source_of(cols[8]).ok_or_else(|| {
             Error::parse(path, line, format!("unknown point source `{}`", cols[8]))
         })?;
+        let sigma_m = match cols.get(9) {
+            None => 0.0,
+            Some(c) => c
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite() && *x >= 0.0)
+                .ok_or_else(|| Error::parse(path, line, format!("bad sigma_m `{c}`")))?,
+        };
         rows.push(PointRow {
             frame,
             id,
@@ -86,6 +112,7 @@ pub fn parse_points_csv(text: &str, path: &Path) -> Result<Vec<PointRow>> {
                 depth_m: v[2],
                 xyz: [v[3], v[4], v[5]],
                 source,
+                sigma_m,
             },
             line,
         });
@@ -146,7 +173,7 @@ pub(crate) fn for_each_record(
 pub fn format_point_row(t: &TrackOutput) -> Option<String> {
     let p = t.point?;
     Some(format!(
-        "{},{},{:.2},{:.2},{:.4},{:.4},{:.4},{:.4},{}",
+        "{},{},{:.2},{:.2},{:.4},{:.4},{:.4},{:.4},{},{:.4}",
         t.frame,
         t.id,
         p.pixel.0,
@@ -155,7 +182,8 @@ pub fn format_point_row(t: &TrackOutput) -> Option<String> {
         p.xyz[0],
         p.xyz[1],
         p.xyz[2],
-        source_name(p.source)
+        source_name(p.source),
+        p.sigma_m
     ))
 }
 
@@ -214,6 +242,7 @@ mod tests {
             depth_m: 2.0,
             xyz: [0.1, -0.2, 2.0],
             source: PointSource::KeptOffset,
+            sigma_m: 0.0,
         };
         let tracks = [
             TrackOutput {
@@ -240,7 +269,7 @@ mod tests {
         let path = dir.join("points.csv");
         write_points_csv(&path, &tracks).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
-        assert_eq!(text, "frame,id,u,v,depth_m,x,y,z,source\n3,9,10.00,20.50,2.0000,0.1000,-0.2000,2.0000,kept-offset\n");
+        assert_eq!(text, "frame,id,u,v,depth_m,x,y,z,source,sigma_m\n3,9,10.00,20.50,2.0000,0.1000,-0.2000,2.0000,kept-offset,0.0000\n");
         // The streaming writer gives the same file, and nothing before its commit.
         let streamed = dir.join("streamed.csv");
         let mut w = PointsWriter::create(&streamed).unwrap();
@@ -254,6 +283,41 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(msg.contains("/nonexistent/dir/p.csv"), "{msg}");
+    }
+
+    #[test]
+    fn sigma_round_trips_and_old_files_read_with_none() {
+        let p = Path::new("p.csv");
+        let rows = parse_points_csv(
+            "frame,id,u,v,depth_m,x,y,z,source,sigma_m\n4,2,1.00,2.00,3.0000,0.1,0.2,3.0,predicted,0.2500\n",
+            p,
+        )
+        .unwrap();
+        assert_eq!(rows[0].point.sigma_m, 0.25);
+        assert_eq!(rows[0].point.source, PointSource::Predicted);
+        let old = parse_points_csv(
+            "frame,id,u,v,depth_m,x,y,z,source\n4,2,1.00,2.00,3.0000,0.1,0.2,3.0,held\n",
+            p,
+        )
+        .unwrap();
+        assert_eq!(old[0].point.sigma_m, 0.0);
+        // A 9-field row under the new header, and a bad sigma, name the line.
+        let short = parse_points_csv(
+            "frame,id,u,v,depth_m,x,y,z,source,sigma_m\n4,2,1,2,3,0,0,3,held\n",
+            p,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(short.contains("p.csv") && short.contains("10"), "{short}");
+        for bad in ["-0.1", "nan", "x"] {
+            let text =
+                format!("frame,id,u,v,depth_m,x,y,z,source,sigma_m\n4,2,1,2,3,0,0,3,held,{bad}\n");
+            let msg = parse_points_csv(&text, p).unwrap_err().to_string();
+            assert!(
+                msg.contains("sigma_m") && msg.contains(":2"),
+                "{bad}: {msg}"
+            );
+        }
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! The per-track state of the tracking point: its mode (the box anchor, or an offset found by
 //! segmentation), the target's depth, and the bookkeeping of holds, retries and the last mask.
 
-use rotrack_core::{BBox, Intrinsics, LocateStats, PointSource, TargetPoint};
+use rotrack_core::{BBox, DepthNoise, Intrinsics, LocateStats, PointSource, TargetPoint};
 
 use crate::config::LocateConfig;
 use crate::mask::KeptMask;
@@ -176,5 +176,31 @@ pub(crate) fn hidden_target_point(
         depth_m: z,
         xyz: k.deproject(anchor.0, anchor.1, z),
         source: PointSource::Predicted,
+        sigma_m: 0.0,
     })
+}
+
+/// The 1σ depth uncertainty of a reported point ([`TargetPoint::sigma_m`]): the noise model's
+/// σ(z) at its depth; for a `held` or `predicted` point also a drift that grows linearly with the
+/// frames since the target's depth was trusted (`since_trusted`), reaching `max_drift_m` at
+/// `max_hold` frames (the longest hold and the largest drift the locator allows), added in
+/// quadrature; 0 for a point without depth.
+pub(crate) fn point_sigma(
+    p: &TargetPoint,
+    since_trusted: Option<u32>,
+    noise: &DepthNoise,
+    cfg: &LocateConfig,
+) -> f64 {
+    if p.source == PointSource::NoDepth || !(p.depth_m.is_finite() && p.depth_m > 0.0) {
+        return 0.0;
+    }
+    let reading = noise.sigma(p.depth_m);
+    match p.source {
+        PointSource::Held | PointSource::Predicted => {
+            let n = since_trusted.unwrap_or(0).min(cfg.max_hold.max(1)) as f64;
+            let drift = cfg.max_drift_m * n / cfg.max_hold.max(1) as f64;
+            reading.hypot(drift)
+        }
+        _ => reading,
+    }
 }

@@ -202,7 +202,7 @@ fn a_hidden_targets_point_moves_with_its_predicted_depth() {
         cfg.target_height_m = 0.0;
         let mut s = stages(cfg, occ);
         let b = person(160.0, 3.0);
-        let mut hidden = Vec::new();
+        let (mut hidden, mut sigmas) = (Vec::new(), Vec::new());
         for f in 1..=30u32 {
             let z = 3.6 - 0.03 * f as f64;
             let cover = BBox::new(0.0, 0.0, 320.0, 240.0);
@@ -214,8 +214,16 @@ fn a_hidden_targets_point_moves_with_its_predicted_depth() {
             let p = locate(&mut s, f, b, layers(8.0, &scene));
             if f > 21 {
                 hidden.push((p.source, p.depth_m, z));
+                sigmas.push(p.sigma_m);
+            } else if f < 20 {
+                // A reading: the noise model's σ at its depth.
+                let want = rotrack_core::DepthNoise::D435.sigma(p.depth_m);
+                assert!((p.sigma_m - want).abs() < 1e-9, "frame {f}: {p:?}");
             }
         }
+        // While hidden, the uncertainty grows every frame, well above a reading's.
+        assert!(sigmas.windows(2).all(|w| w[1] > w[0]), "{sigmas:?}");
+        assert!(sigmas[sigmas.len() - 1] > 0.2, "{sigmas:?}");
         let want = if predict {
             PointSource::Predicted
         } else {

@@ -48,6 +48,7 @@ fn scene() -> FrameScene {
                     depth_m: 3.0,
                     xyz: [0.5, -0.2, 3.0],
                     source,
+                    sigma_m: 0.0,
                 }),
             });
         }

@@ -337,6 +337,7 @@ mod tests {
                 depth_m: 2.0,
                 xyz: [0.1, -0.2, 2.0],
                 source: PointSource::Center,
+                sigma_m: 0.0,
             }),
         }
     }
