@@ -116,101 +116,94 @@ fn parse_background(col: &str, path: &Path, line: usize) -> Result<Vec<(u32, u32
 /// `path` names it in errors (with the line).
 pub fn parse_masks_csv(text: &str, path: &Path) -> Result<Vec<TrackMask>> {
     let mut out = Vec::new();
-    let first = text
-        .strip_prefix('\u{feff}')
-        .unwrap_or(text)
-        .lines()
-        .next()
-        .unwrap_or_default()
-        .trim();
-    let (header, fields) = if first == MASKS_HEADER_V1 {
-        (MASKS_HEADER_V1, 7)
-    } else {
-        (MASKS_HEADER, 8)
-    };
-    crate::points::for_each_record(text, path, header, fields, |line, cols| {
-        let num = |k: usize, name: &str, max: u64| -> Result<u64> {
-            cols[k]
-                .parse::<u64>()
-                .ok()
-                .filter(|v| *v <= max)
-                .ok_or_else(|| {
-                    Error::parse(
-                        path,
-                        line,
-                        format!(
-                            "{name} must be a whole number up to {max}, found `{}`",
-                            cols[k]
-                        ),
-                    )
-                })
-        };
-        let frame = num(0, "frame", rotrack_source::MAX_SEQ_LENGTH as u64)? as u32;
-        if frame == 0 {
-            return Err(Error::parse(path, line, "frame must be at least 1"));
-        }
-        let id = num(1, "id", u64::MAX)?;
-        let x = num(2, "x", MAX_MASK_SIDE as u64)? as u32;
-        let y = num(3, "y", MAX_MASK_SIDE as u64)? as u32;
-        let width = num(4, "width", MAX_MASK_SIDE as u64)? as u32;
-        let height = num(5, "height", MAX_MASK_SIDE as u64)? as u32;
-        if width == 0 || height == 0 {
-            return Err(Error::parse(
-                path,
-                line,
-                "an empty crop (width or height 0)",
-            ));
-        }
-        let area = width as u64 * height as u64;
-        if area > MAX_MASK_AREA {
-            return Err(Error::parse(
-                path,
-                line,
-                format!("a {width}x{height} crop is larger than {MAX_MASK_AREA} pixels"),
-            ));
-        }
-        let mut data = Vec::new();
-        let mut inside = false;
-        for tok in cols[6].split_ascii_whitespace() {
-            let n: u64 = tok
-                .parse()
-                .map_err(|_| Error::parse(path, line, format!("bad run length `{tok}`")))?;
-            if data.len() as u64 + n > area {
+    crate::points::for_each_record(
+        text,
+        path,
+        &[MASKS_HEADER, MASKS_HEADER_V1],
+        |line, cols| {
+            let num = |k: usize, name: &str, max: u64| -> Result<u64> {
+                cols[k]
+                    .parse::<u64>()
+                    .ok()
+                    .filter(|v| *v <= max)
+                    .ok_or_else(|| {
+                        Error::parse(
+                            path,
+                            line,
+                            format!(
+                                "{name} must be a whole number up to {max}, found `{}`",
+                                cols[k]
+                            ),
+                        )
+                    })
+            };
+            let frame = num(0, "frame", rotrack_source::MAX_SEQ_LENGTH as u64)? as u32;
+            if frame == 0 {
+                return Err(Error::parse(path, line, "frame must be at least 1"));
+            }
+            let id = num(1, "id", u64::MAX)?;
+            let x = num(2, "x", MAX_MASK_SIDE as u64)? as u32;
+            let y = num(3, "y", MAX_MASK_SIDE as u64)? as u32;
+            let width = num(4, "width", MAX_MASK_SIDE as u64)? as u32;
+            let height = num(5, "height", MAX_MASK_SIDE as u64)? as u32;
+            if width == 0 || height == 0 {
                 return Err(Error::parse(
                     path,
                     line,
-                    format!("the runs cover more than the crop's {width}x{height} pixels"),
+                    "an empty crop (width or height 0)",
                 ));
             }
-            data.resize(data.len() + n as usize, u8::from(inside));
-            inside = !inside;
-        }
-        if data.len() as u64 != area {
-            return Err(Error::parse(
-                path,
-                line,
-                format!(
-                    "the runs cover {} pixels, the crop has {width}x{height} = {area}",
-                    data.len()
-                ),
-            ));
-        }
-        let background = match cols.get(7) {
-            Some(col) => parse_background(col, path, line)?,
-            None => Vec::new(),
-        };
-        out.push(TrackMask {
-            frame,
-            id,
-            x,
-            y,
-            width,
-            height,
-            data,
-            background,
-        });
-        Ok(())
-    })?;
+            let area = width as u64 * height as u64;
+            if area > MAX_MASK_AREA {
+                return Err(Error::parse(
+                    path,
+                    line,
+                    format!("a {width}x{height} crop is larger than {MAX_MASK_AREA} pixels"),
+                ));
+            }
+            let mut data = Vec::new();
+            let mut inside = false;
+            for tok in cols[6].split_ascii_whitespace() {
+                let n: u64 = tok
+                    .parse()
+                    .map_err(|_| Error::parse(path, line, format!("bad run length `{tok}`")))?;
+                if data.len() as u64 + n > area {
+                    return Err(Error::parse(
+                        path,
+                        line,
+                        format!("the runs cover more than the crop's {width}x{height} pixels"),
+                    ));
+                }
+                data.resize(data.len() + n as usize, u8::from(inside));
+                inside = !inside;
+            }
+            if data.len() as u64 != area {
+                return Err(Error::parse(
+                    path,
+                    line,
+                    format!(
+                        "the runs cover {} pixels, the crop has {width}x{height} = {area}",
+                        data.len()
+                    ),
+                ));
+            }
+            let background = match cols.get(7) {
+                Some(col) => parse_background(col, path, line)?,
+                None => Vec::new(),
+            };
+            out.push(TrackMask {
+                frame,
+                id,
+                x,
+                y,
+                width,
+                height,
+                data,
+                background,
+            });
+            Ok(())
+        },
+    )?;
     Ok(out)
 }
 

@@ -54,82 +54,77 @@ pub fn read_points_csv(path: &Path) -> Result<Vec<PointRow>> {
 /// known.
 pub fn parse_points_csv(text: &str, path: &Path) -> Result<Vec<PointRow>> {
     let mut rows = Vec::new();
-    let first = text
-        .strip_prefix('\u{feff}')
-        .unwrap_or(text)
-        .lines()
-        .next()
-        .unwrap_or_default()
-        .trim();
-    let (header, fields) = if first == POINTS_HEADER_V1 {
-        (POINTS_HEADER_V1, 9)
-    } else {
-        (POINTS_HEADER, 10)
-    };
-    for_each_record(text, path, header, fields, |line, cols| {
-        let frame: u32 = cols[0]
-            .parse()
-            .ok()
-            .filter(|f| (1..=rotrack_source::MAX_SEQ_LENGTH).contains(f))
-            .ok_or_else(|| {
-                Error::parse(
-                    path,
-                    line,
-                    format!(
-                        "frame must be a whole number in [1, {}], found `{}`",
-                        rotrack_source::MAX_SEQ_LENGTH,
-                        cols[0]
-                    ),
-                )
+    for_each_record(
+        text,
+        path,
+        &[POINTS_HEADER, POINTS_HEADER_V1],
+        |line, cols| {
+            let frame: u32 = cols[0]
+                .parse()
+                .ok()
+                .filter(|f| (1..=rotrack_source::MAX_SEQ_LENGTH).contains(f))
+                .ok_or_else(|| {
+                    Error::parse(
+                        path,
+                        line,
+                        format!(
+                            "frame must be a whole number in [1, {}], found `{}`",
+                            rotrack_source::MAX_SEQ_LENGTH,
+                            cols[0]
+                        ),
+                    )
+                })?;
+            let id: u64 = cols[1]
+                .parse()
+                .map_err(|_| Error::parse(path, line, format!("bad id `{}`", cols[1])))?;
+            let mut v = [0.0f64; 6];
+            for (k, name) in ["u", "v", "depth_m", "x", "y", "z"].iter().enumerate() {
+                v[k] = cols[2 + k]
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|x| x.is_finite())
+                    .ok_or_else(|| {
+                        Error::parse(path, line, format!("bad {name} `{}`", cols[2 + k]))
+                    })?;
+            }
+            let source = source_of(cols[8]).ok_or_else(|| {
+                Error::parse(path, line, format!("unknown point source `{}`", cols[8]))
             })?;
-        let id: u64 = cols[1]
-            .parse()
-            .map_err(|_| Error::parse(path, line, format!("bad id `{}`", cols[1])))?;
-        let mut v = [0.0f64; 6];
-        for (k, name) in ["u", "v", "depth_m", "x", "y", "z"].iter().enumerate() {
-            v[k] = cols[2 + k]
-                .parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| Error::parse(path, line, format!("bad {name} `{}`", cols[2 + k])))?;
-        }
-        let source = source_of(cols[8]).ok_or_else(|| {
-            Error::parse(path, line, format!("unknown point source `{}`", cols[8]))
-        })?;
-        let sigma_m = match cols.get(9) {
-            None => 0.0,
-            Some(c) => c
-                .parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite() && *x >= 0.0)
-                .ok_or_else(|| Error::parse(path, line, format!("bad sigma_m `{c}`")))?,
-        };
-        rows.push(PointRow {
-            frame,
-            id,
-            point: TargetPoint {
-                pixel: (v[0], v[1]),
-                depth_m: v[2],
-                xyz: [v[3], v[4], v[5]],
-                source,
-                sigma_m,
-            },
-            line,
-        });
-        Ok(())
-    })?;
+            let sigma_m = match cols.get(9) {
+                None => 0.0,
+                Some(c) => c
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|x| x.is_finite() && *x >= 0.0)
+                    .ok_or_else(|| Error::parse(path, line, format!("bad sigma_m `{c}`")))?,
+            };
+            rows.push(PointRow {
+                frame,
+                id,
+                point: TargetPoint {
+                    pixel: (v[0], v[1]),
+                    depth_m: v[2],
+                    xyz: [v[3], v[4], v[5]],
+                    source,
+                    sigma_m,
+                },
+                line,
+            });
+            Ok(())
+        },
+    )?;
     Ok(rows)
 }
 
 /// The records of a CSV text written by this crate (points, masks): a leading UTF-8 byte order
-/// mark skipped, `header` required on line 1, blank lines skipped, every other line exactly
-/// `fields` comma-separated (trimmed) fields, passed to `record` with its 1-based line number.
-/// Errors name `path` and the line.
+/// mark skipped, one of `headers` required on line 1 (the current layout first, then older ones
+/// still read), blank lines skipped, every other line exactly as many comma-separated (trimmed)
+/// fields as that header has, passed to `record` with its 1-based line number. Errors name `path`
+/// and the line (a missing header names the current one).
 pub(crate) fn for_each_record(
     text: &str,
     path: &Path,
-    header: &str,
-    fields: usize,
+    headers: &[&str],
     mut record: impl FnMut(usize, &[&str]) -> Result<()>,
 ) -> Result<()> {
     let mut lines = text
@@ -137,16 +132,15 @@ pub(crate) fn for_each_record(
         .unwrap_or(text)
         .lines()
         .enumerate();
-    match lines.next() {
-        Some((_, h)) if h.trim() == header => {}
-        _ => {
-            return Err(Error::parse(
-                path,
-                1,
-                format!("expected the header `{header}`"),
-            ))
-        }
-    }
+    let first = lines.next().map(|(_, h)| h.trim());
+    let Some(header) = headers.iter().find(|h| Some(**h) == first) else {
+        return Err(Error::parse(
+            path,
+            1,
+            format!("expected the header `{}`", headers[0]),
+        ));
+    };
+    let fields = header.split(',').count();
     for (i, raw) in lines {
         let line = i + 1;
         let raw = raw.trim();
