@@ -47,7 +47,7 @@ fn the_int8_encoder_is_made_here_and_the_int8_config_builds_with_it() {
         "--quiet",
     ]);
     assert!(ok, "{err}");
-    let with_ort = std::env::var_os("ORT_DYLIB_PATH").is_some_and(|p| Path::new(&p).is_file());
+    let with_ort = rotrack_testkit::ort_library().is_some();
 
     if with_ort {
         let (ok, _, err) = run(&["check", config, "--sequence", "S"]);

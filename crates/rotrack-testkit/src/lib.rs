@@ -21,6 +21,6 @@ pub use pyav::{pyav_codec_script, pyav_python, PYAV_ENV};
 pub use rng::{mutate, mutate_bytes, mutate_tokens, Lcg, MUTATION_ALPHABET};
 pub use scratch::{scratch, unique_scratch};
 pub use shared::{
-    require_shared, shared_dir, shared_files_or_skip, shared_or_skip, skip_or_fail, workspace_root,
-    REQUIRE_SHARED_ENV, SHARED_ENV,
+    ort_library, ort_library_or_skip, require_shared, shared_dir, shared_files_or_skip,
+    shared_or_skip, skip_or_fail, workspace_root, REQUIRE_SHARED_ENV, SHARED_ENV,
 };

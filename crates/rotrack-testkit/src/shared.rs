@@ -1,4 +1,5 @@
-//! The shared reference data folder and the skip-or-fail rule for tests that need it.
+//! The shared reference data folder and the skip-or-fail rule for tests that need it, and the
+//! ONNX Runtime library check of the tests that run it.
 
 use std::path::{Path, PathBuf};
 
@@ -48,6 +49,24 @@ pub fn shared_or_skip(what: &str) -> Option<PathBuf> {
         ));
         None
     }
+}
+
+/// The ONNX Runtime library `ORT_DYLIB_PATH` names, when it is a file (`scripts/install-ort.sh`
+/// installs it; `scripts/test.sh` sets it).
+pub fn ort_library() -> Option<PathBuf> {
+    std::env::var_os("ORT_DYLIB_PATH")
+        .map(PathBuf::from)
+        .filter(|p| p.is_file())
+}
+
+/// Whether the ONNX Runtime library is there ([`ort_library`]); when not, a `SKIP: <what>: ...`
+/// line on stderr says so.
+pub fn ort_library_or_skip(what: &str) -> bool {
+    let found = ort_library().is_some();
+    if !found {
+        rotrack_core::skip!("{what}: ORT_DYLIB_PATH unset or missing (run scripts/install-ort.sh)");
+    }
+    found
 }
 
 /// The shared data folder when every one of `files` (paths relative to it) exists; otherwise

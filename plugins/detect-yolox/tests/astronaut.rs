@@ -44,18 +44,14 @@ fn native(model: &Path) -> Result<Box<dyn InferenceBackend>, InferError> {
 
 /// The ORT loader, or `None` with a SKIP line when no runtime library is configured.
 fn ort_loader() -> Option<OrtLoader> {
-    match std::env::var_os("ORT_DYLIB_PATH") {
-        Some(p) if Path::new(&p).is_file() => Some(OrtLoader::new(OrtConfig {
+    rotrack_testkit::ort_library_or_skip("YOLOX on ONNX Runtime").then(|| {
+        OrtLoader::new(OrtConfig {
             spin_wait: None,
             threads: 2,
             library: None,
             ..Default::default()
-        })),
-        _ => {
-            eprintln!("SKIP: ORT_DYLIB_PATH unset or missing (run scripts/install-ort.sh)");
-            None
-        }
-    }
+        })
+    })
 }
 
 fn detector(backend: Box<dyn InferenceBackend>) -> YoloxDetector {

@@ -6,7 +6,7 @@
 //! Tolerance: 1e-3 absolute on YOLOX's raw output (as between tract and ort), 1e-4 on the
 //! synthetic graphs, for either set. Shared-model tests print `SKIP:` when `../shared` is absent.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use prost::Message;
 use rotrack_core::registry::BuildContext;
@@ -157,22 +157,19 @@ fn yolox_matches_tract_and_ort() -> anyhow::Result<()> {
         .max_abs_diff(&outputs[2].2)
         .expect("same shape");
     eprintln!("max |fast - portable| {between:.2e} (1 thread)");
-    match std::env::var_os("ORT_DYLIB_PATH") {
-        Some(p) if Path::new(&p).is_file() => {
-            let mut ort = OrtLoader::new(OrtConfig {
-                spin_wait: None,
-                threads: 2,
-                library: None,
-                ..Default::default()
-            })
-            .load(&model)?;
-            let reference = run_one(ort.as_mut(), &x);
-            let got = run_one(native(2).load(&model)?.as_mut(), &x);
-            let diff = got.max_abs_diff(&reference).expect("same shape");
-            eprintln!("max |native - ort| {diff:.2e}");
-            assert!(diff < 1e-3, "differs from ort by {diff}");
-        }
-        _ => eprintln!("SKIP: ORT_DYLIB_PATH unset or missing (run scripts/install-ort.sh)"),
+    if rotrack_testkit::ort_library_or_skip("native against ONNX Runtime") {
+        let mut ort = OrtLoader::new(OrtConfig {
+            spin_wait: None,
+            threads: 2,
+            library: None,
+            ..Default::default()
+        })
+        .load(&model)?;
+        let reference = run_one(ort.as_mut(), &x);
+        let got = run_one(native(2).load(&model)?.as_mut(), &x);
+        let diff = got.max_abs_diff(&reference).expect("same shape");
+        eprintln!("max |native - ort| {diff:.2e}");
+        assert!(diff < 1e-3, "differs from ort by {diff}");
     }
     Ok(())
 }

@@ -138,12 +138,8 @@ fn ort_segments_the_astronaut_and_reuses_the_embedding() -> anyhow::Result<()> {
     let Some(shared) = shared() else {
         return Ok(());
     };
-    match std::env::var_os("ORT_DYLIB_PATH") {
-        Some(p) if Path::new(&p).is_file() => {}
-        _ => {
-            rotrack_core::skip!("ORT_DYLIB_PATH unset or missing (run scripts/install-ort.sh)");
-            return Ok(());
-        }
+    if !rotrack_testkit::ort_library_or_skip("MobileSAM on ONNX Runtime") {
+        return Ok(());
     }
     run_reference(
         &OrtLoader::new(OrtConfig {
@@ -188,12 +184,8 @@ fn ort_int8_encoder_gives_the_f32_mask() -> anyhow::Result<()> {
     let Some(shared) = shared() else {
         return Ok(());
     };
-    match std::env::var_os("ORT_DYLIB_PATH") {
-        Some(p) if Path::new(&p).is_file() => {}
-        _ => {
-            rotrack_core::skip!("ORT_DYLIB_PATH unset or missing (run scripts/install-ort.sh)");
-            return Ok(());
-        }
+    if !rotrack_testkit::ort_library_or_skip("MobileSAM on ONNX Runtime") {
+        return Ok(());
     }
     let dir = tempfile::tempdir()?;
     let int8 = dir.path().join("encoder_int8.onnx");
