@@ -17,13 +17,7 @@ use rotrack_sim::{generate, Options, Scenario};
 use rotrack_tests::{config, workspace_root};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "rotrack-ablation-test-{}-{name}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    rotrack_testkit::scratch(&format!("ablation-test-{name}"))
 }
 
 fn shaky(offset_s: f64) -> Scenario {

@@ -138,13 +138,7 @@ mod tests {
     use super::*;
 
     fn tmp(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!(
-            "rotrack-ablation-lock-{}-{name}",
-            std::process::id()
-        ));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
+        rotrack_testkit::scratch(&format!("ablation-lock-{name}"))
     }
 
     #[test]

@@ -523,13 +523,7 @@ mod tests {
     const FRAMES: u32 = 6;
 
     fn tmp(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!(
-            "rotrack-ablation-runner-{}-{name}",
-            std::process::id()
-        ));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
+        rotrack_testkit::scratch(&format!("ablation-runner-{name}"))
     }
 
     /// A tiny MOT sequence: `FRAMES` frames, one person standing still, with ground truth.

@@ -20,13 +20,7 @@ const W: u32 = 160;
 const H: u32 = 120;
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "rotrack-ablation-bgpoint-{}-{name}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    rotrack_testkit::scratch(&format!("ablation-bgpoint-{name}"))
 }
 
 /// A MOTChallenge folder of `FRAMES` grey PNG frames with a darker person-sized block.

@@ -15,13 +15,7 @@ use rotrack_pipeline::{sequence_name, FrameStats, PipelineConfig, RunOptions, Ru
 const FRAMES: u32 = 40;
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "rotrack-ablation-figures-{}-{name}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    rotrack_testkit::scratch(&format!("ablation-figures-{name}"))
 }
 
 /// The true shift on frame `f` (from frame `f - 1`).
