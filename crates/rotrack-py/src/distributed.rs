@@ -16,8 +16,14 @@ fn tune_err(e: rotrack_tune::TuneError) -> PyErr {
     RotrackError::new_err(e.to_string())
 }
 
-fn json_to_py<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
-    py.import("json")?.call_method1("loads", (text,))
+/// `value` as a JSON string (a serialisation failure is a `RotrackError`).
+fn to_json(value: &impl serde::Serialize) -> PyResult<String> {
+    serde_json::to_string(value).map_err(|e| RotrackError::new_err(e.to_string()))
+}
+
+/// `value` as the Python object `json.loads` makes of its JSON.
+fn to_py<'py>(py: Python<'py>, value: &impl serde::Serialize) -> PyResult<Bound<'py, PyAny>> {
+    py.import("json")?.call_method1("loads", (to_json(value)?,))
 }
 
 /// `TuneStudy(config, space, sequences, out, trials=20, objective="HOTA", sampler="tpe", seed=0,
@@ -73,10 +79,7 @@ impl TuneStudy {
     /// The next batch's trial specs as JSON strings (empty when the study is done).
     fn next_batch(&mut self) -> PyResult<Vec<String>> {
         let specs = self.study.next_batch().map_err(tune_err)?;
-        specs
-            .iter()
-            .map(|s| serde_json::to_string(s).map_err(|e| RotrackError::new_err(e.to_string())))
-            .collect()
+        specs.iter().map(to_json).collect()
     }
 
     /// Records a trial result (the JSON string `tune_trial` returned).
@@ -96,8 +99,7 @@ impl TuneStudy {
     fn finish<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let study = &self.study;
         let s = py.detach(|| study.finish()).map_err(tune_err)?;
-        let text = serde_json::to_string(&s).map_err(|e| RotrackError::new_err(e.to_string()))?;
-        json_to_py(py, &text)
+        to_py(py, &s)
     }
 }
 
@@ -134,7 +136,7 @@ pub fn tune_trial(py: Python<'_>, spec: &str) -> PyResult<String> {
     let spec: rotrack_tune::TrialSpec = serde_json::from_str(spec)
         .map_err(|e| PyValueError::new_err(format!("not a trial spec: {e}")))?;
     let result = py.detach(|| rotrack_tune::run_trial(&spec));
-    serde_json::to_string(&result).map_err(|e| RotrackError::new_err(e.to_string()))
+    to_json(&result)
 }
 
 /// `tune(config, space, sequences, out, trials=20, objective="HOTA", sampler="tpe", seed=0,
@@ -174,8 +176,7 @@ pub fn tune<'py>(
     )?;
     plan.jobs = jobs;
     let s = py.detach(|| rotrack_tune::tune(plan)).map_err(tune_err)?;
-    let text = serde_json::to_string(&s).map_err(|e| RotrackError::new_err(e.to_string()))?;
-    json_to_py(py, &text)
+    to_py(py, &s)
 }
 
 fn plan(
@@ -229,7 +230,7 @@ pub fn ablation_job<'py>(
         "status": status,
         "error": error,
     });
-    json_to_py(py, &v.to_string())
+    to_py(py, &v)
 }
 
 /// `ablation_report(configs, sequences, out, failures={}, frame_rate=None) -> str`: the report of
