@@ -545,7 +545,15 @@ mod tests {
 
     use rotrack_testkit::unique_scratch as scratch;
 
-    fn sample(path: &Path, compression: ChunkCompression) {
+    /// An MCAP at `path` with topics `/a` and `/b`: `n` messages logged at 1000 + i, message i on
+    /// `/b` when `i % every_b == 0`, with `payload(i)` as its data.
+    fn two_topics(
+        path: &Path,
+        compression: ChunkCompression,
+        n: u64,
+        every_b: u64,
+        payload: impl Fn(u64) -> Vec<u8>,
+    ) {
         let mut w = McapWriter::create(path, compression).unwrap();
         let a = w
             .add_topic("/a", "std_msgs/msg/String", "string data")
@@ -553,12 +561,17 @@ mod tests {
         let b = w
             .add_topic("/b", "std_msgs/msg/String", "string data")
             .unwrap();
-        for i in 0..50u64 {
-            let payload: Vec<u8> = (0..200).map(|k| (k as u64 * 7 + i) as u8).collect();
-            w.write(if i % 3 == 0 { b } else { a }, 1000 + i, &payload)
+        for i in 0..n {
+            w.write(if i % every_b == 0 { b } else { a }, 1000 + i, &payload(i))
                 .unwrap();
         }
         w.finish().unwrap();
+    }
+
+    fn sample(path: &Path, compression: ChunkCompression) {
+        two_topics(path, compression, 50, 3, |i| {
+            (0..200).map(|k| (k as u64 * 7 + i) as u8).collect()
+        });
     }
 
     #[test]
@@ -610,21 +623,11 @@ mod tests {
         for compression in [ChunkCompression::Lz4, ChunkCompression::Zstd] {
             let p = dir.join(format!("c{compression:?}.mcap"));
             // Several chunks: messages large enough to fill a few.
-            let mut w = McapWriter::create(&p, compression).unwrap();
-            let a = w
-                .add_topic("/a", "std_msgs/msg/String", "string data")
-                .unwrap();
-            let b = w
-                .add_topic("/b", "std_msgs/msg/String", "string data")
-                .unwrap();
-            for i in 0..24u64 {
-                let payload: Vec<u8> = (0..600_000u64)
+            two_topics(&p, compression, 24, 4, |i| {
+                (0..600_000u64)
                     .map(|k| ((k * 31 + i * 7) % 251) as u8)
-                    .collect();
-                w.write(if i % 4 == 0 { b } else { a }, 1000 + i, &payload)
-                    .unwrap();
-            }
-            w.finish().unwrap();
+                    .collect()
+            });
             let c = McapContainer::open(&p).unwrap();
             assert!(
                 c.chunked() && c.framing.chunks.len() >= 3,
