@@ -197,15 +197,20 @@ pub fn background_point_figure(result: &AblationResult) -> Vec<BackgroundPointFi
             let differing = picked.len();
             picked.sort_by(|p, q| p.iou.total_cmp(&q.iou).then(p.frame.cmp(&q.frame)));
             picked.truncate(MAX_PICKED);
+            // The boxes from the results of the variant with the point, each file read once.
+            let mut runs: BTreeMap<String, Option<Vec<rotrack_core::TrackOutput>>> =
+                BTreeMap::new();
             for p in &mut picked {
-                p.bbox = job_of(result, &pair.with, &p.sequence)
-                    .and_then(|j| rotrack_viz::read_run(&j.results_path, None).ok())
-                    .and_then(|tracks| {
-                        tracks
-                            .iter()
-                            .find(|t| t.frame == p.frame && t.id == p.id)
-                            .map(|t| t.bbox)
-                    });
+                let tracks = runs.entry(p.sequence.clone()).or_insert_with(|| {
+                    job_of(result, &pair.with, &p.sequence)
+                        .and_then(|j| rotrack_viz::read_run(&j.results_path, None).ok())
+                });
+                p.bbox = tracks.as_ref().and_then(|tracks| {
+                    tracks
+                        .iter()
+                        .find(|t| t.frame == p.frame && t.id == p.id)
+                        .map(|t| t.bbox)
+                });
             }
             Some(BackgroundPointFigure {
                 pair,
@@ -247,8 +252,8 @@ fn colour_frames(
 pub const MASK_COLOUR: [u8; 3] = [0, 200, 255];
 /// The box prompt's colour.
 pub const BOX_COLOUR: [u8; 3] = [255, 215, 0];
-/// The background points' colour.
-pub const POINT_COLOUR: [u8; 3] = [235, 30, 30];
+/// The background points' colour (the one `rotrack draw` marks them with).
+pub const POINT_COLOUR: [u8; 3] = rotrack_viz::annotate::BACKGROUND_POINT_COLOR;
 const INK: [u8; 3] = [25, 25, 25];
 /// Panel height, px (crops are scaled to it, or to the column's width when wider).
 const PANEL_H: f64 = 260.0;

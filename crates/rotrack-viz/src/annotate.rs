@@ -58,7 +58,7 @@ pub struct FrameScene {
 }
 
 /// The colour of a segmentation prompt's background point.
-pub const BACKGROUND_POINT_COLOR: [u8; 3] = [230, 30, 30];
+pub const BACKGROUND_POINT_COLOR: [u8; 3] = [235, 30, 30];
 
 /// One scene per frame `1..=frames`, from a run's `tracks` and `masks` (rows of other frames are
 /// left out), with tails of `trail` frames.
