@@ -80,16 +80,13 @@ pub fn quantize_matmul_int8(
         .enumerate()
         .map(|(i, t)| (t.name.clone(), i))
         .collect();
-    let mut uses: HashMap<&str, usize> = HashMap::new();
-    for n in &graph.node {
-        for i in &n.input {
-            *uses.entry(i.as_str()).or_default() += 1;
-        }
+    // How many readers each value has (node inputs and graph outputs), to know which f32
+    // weights no node reads any more once their MatMuls are rewritten.
+    let mut uses: HashMap<String, usize> = HashMap::new();
+    let readers = graph.node.iter().flat_map(|n| n.input.iter());
+    for name in readers.chain(graph.output.iter().map(|o| &o.name)) {
+        *uses.entry(name.clone()).or_default() += 1;
     }
-    for o in &graph.output {
-        *uses.entry(o.name.as_str()).or_default() += 1;
-    }
-    let mut uses: HashMap<String, usize> = uses.into_iter().map(|(k, v)| (k.into(), v)).collect();
     let mut taken: HashSet<String> = graph
         .node
         .iter()
