@@ -156,34 +156,42 @@ fn mutate_some(text: &str, rng: &mut Lcg) -> String {
 
 #[test]
 fn mutated_points_files_never_panic() {
-    let text = "frame,id,u,v,depth_m,x,y,z,source\n\
-                1,3,320.50,240.00,2.0000,0.0100,0.0200,2.0000,center\n\
-                2,3,321.00,241.00,2.1000,0.0110,0.0210,2.1000,kept-offset\n\
-                2,4,100.00,50.00,0.0000,0.0000,0.0000,0.0000,no-depth\n\
-                3,3,322.00,242.00,2.2000,0.0120,0.0220,2.2000,held\n";
+    // The current layout (with each point's depth uncertainty) and the older one without it.
+    let texts = [
+        "frame,id,u,v,depth_m,x,y,z,source,sigma_m\n\
+         1,3,320.50,240.00,2.0000,0.0100,0.0200,2.0000,center,0.0160\n\
+         2,3,321.00,241.00,2.1000,0.0110,0.0210,2.1000,kept-offset,0.0176\n\
+         2,4,100.00,50.00,0.0000,0.0000,0.0000,0.0000,no-depth,0.0000\n\
+         3,3,322.00,242.00,2.2000,0.0120,0.0220,2.2000,held,0.0500\n",
+        "frame,id,u,v,depth_m,x,y,z,source\n\
+         1,3,320.50,240.00,2.0000,0.0100,0.0200,2.0000,center\n\
+         2,3,321.00,241.00,2.1000,0.0110,0.0210,2.1000,kept-offset\n\
+         2,4,100.00,50.00,0.0000,0.0000,0.0000,0.0000,no-depth\n\
+         3,3,322.00,242.00,2.2000,0.0120,0.0220,2.2000,held\n",
+    ];
     let path = Path::new("run.points.csv");
-    assert_eq!(
-        rotrack::locate::points::parse_points_csv(text, path)
-            .unwrap()
-            .len(),
-        4
-    );
-    let mut rng = Lcg(23);
-    let mut ok = 0usize;
-    for _ in 0..4000 {
-        let m = mutate_some(text, &mut rng);
-        match catch_unwind(|| rotrack::locate::points::parse_points_csv(&m, path)) {
-            Ok(Ok(rows)) => {
-                ok += 1;
-                assert!(rows
-                    .iter()
-                    .all(|r| r.frame >= 1 && r.point.depth_m.is_finite()));
+    for (k, text) in texts.iter().enumerate() {
+        let rows = rotrack::locate::points::parse_points_csv(text, path).unwrap();
+        assert_eq!(rows.len(), 4);
+        assert_eq!(rows[3].point.sigma_m, if k == 0 { 0.05 } else { 0.0 });
+        let mut rng = Lcg(23 + k as u64);
+        let mut ok = 0usize;
+        for _ in 0..4000 {
+            let m = mutate_some(text, &mut rng);
+            match catch_unwind(|| rotrack::locate::points::parse_points_csv(&m, path)) {
+                Ok(Ok(rows)) => {
+                    ok += 1;
+                    assert!(rows.iter().all(|r| r.frame >= 1
+                        && r.point.depth_m.is_finite()
+                        && r.point.sigma_m.is_finite()
+                        && r.point.sigma_m >= 0.0));
+                }
+                Ok(Err(e)) => assert!(e.to_string().starts_with("run.points.csv:"), "{e}"),
+                Err(_) => panic!("points file mutated to\n{m}\npanicked"),
             }
-            Ok(Err(e)) => assert!(e.to_string().starts_with("run.points.csv:"), "{e}"),
-            Err(_) => panic!("points file mutated to\n{m}\npanicked"),
         }
+        assert!(ok > 100, "only {ok} mutations parsed (layout {k})");
     }
-    assert!(ok > 100, "only {ok} mutations parsed");
 }
 
 #[test]
