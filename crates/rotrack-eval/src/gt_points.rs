@@ -26,6 +26,8 @@ pub struct GtTarget {
     pub xyz: [f64; 3],
     /// Whether another surface is at the point's pixel in `gt/instances` (the point is hidden).
     pub hidden: bool,
+    /// The target's id (`gt/gt.txt`).
+    pub id: u64,
 }
 
 /// The ground-truth targets of a sequence, by frame.
@@ -61,6 +63,7 @@ pub fn read_gt_targets(seq_dir: &Path) -> Result<GtTargets> {
             bbox: r.bbox,
             xyz: p.xyz,
             hidden,
+            id: p.id,
         });
     }
     Ok(out)
@@ -95,6 +98,8 @@ pub fn pair_points(tracks: &[TrackOutput], gt: &GtTargets) -> Vec<PointRecord> {
                 truth: g.xyz,
                 occluded: g.hidden,
                 source: Some(p.source),
+                truth_id: g.id,
+                sigma_m: p.sigma_m,
             });
         }
     }
@@ -136,11 +141,13 @@ mod tests {
                     bbox: a,
                     xyz: [1.0, 0.0, 3.0],
                     hidden: false,
+                    id: 1,
                 },
                 GtTarget {
                     bbox: b,
                     xyz: [2.0, 0.0, 3.0],
                     hidden: true,
+                    id: 2,
                 },
             ],
         )]);

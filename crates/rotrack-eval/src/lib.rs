@@ -53,8 +53,8 @@ pub use gt_points::{pair_points, read_gt_targets, GtTarget, GtTargets};
 pub use input::{read_rows, Benchmark, BenchmarkChoice, BoxRow, FileKind, SequenceInput};
 pub use metrics::{evaluate_sequence, Scores, SequenceCounts, SequenceEval, COMBINED};
 pub use points::{
-    point_metrics, point_metrics_with, PointMetrics, PointRecord, PointStats, SourceStats,
-    GROSS_ERROR_M,
+    point_distance, point_metrics, point_metrics_with, PointMetrics, PointRecord, PointStats,
+    SourceStats, GROSS_ERROR_M,
 };
 pub use prepare::{prepare, PreparedSequence};
 pub use report::{render, Format};

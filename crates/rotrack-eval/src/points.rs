@@ -34,6 +34,11 @@ pub struct PointRecord {
     pub occluded: bool,
     /// Where the tracker's point came from, when known.
     pub source: Option<PointSource>,
+    /// The id of the true target the record was paired with (0 when unknown).
+    pub truth_id: u64,
+    /// The point's stated 1σ depth uncertainty in metres (`sigma_m` of the points file; NaN when
+    /// the file has none).
+    pub sigma_m: f64,
 }
 
 /// Error statistics of a set of records.
@@ -214,6 +219,8 @@ mod tests {
             } else {
                 PointSource::Center
             }),
+            truth_id: 1,
+            sigma_m: f64::NAN,
         }
     }
 

@@ -160,6 +160,12 @@ pub struct LocateConfig {
     /// The size prior's range: `[z / (1 + t), z (1 + t)]` around the depth the box implies (the
     /// spread of people's heights, box jitter, and boxes that shrink to the visible part).
     pub size_tolerance: f64,
+    /// The narrowest a target's visible part can be, in metres (0.15 for people: a shoulder and
+    /// an arm seen past an occluder's edge); 0 turns the bound off. With the size prior on, a
+    /// depth nearer than `fx · target_min_width_m / w` for a box `w` pixels wide is ruled out as
+    /// a depth too far is: the target would be narrower than any part of it a detector boxes (the
+    /// anchor reads a pole or a panel close to the camera).
+    pub target_min_width_m: f64,
     /// Trust the mask (the paper's reading): the mask the box prompt gives is the target's visible,
     /// unoccluded part, so its point is the pixel deepest inside the mask among those at the
     /// mask's own median depth, whatever the target's last depth was. `false` (ours) takes only
@@ -211,6 +217,7 @@ impl Default for LocateConfig {
             forget_after: 10,
             target_height_m: 0.0,
             size_tolerance: 0.25,
+            target_min_width_m: 0.0,
             trust_mask: false,
             layer_depth: false,
             targets: Targets::default(),
@@ -237,6 +244,7 @@ impl LocateConfig {
             ("min_visible", self.min_visible),
             ("target_height_m", self.target_height_m),
             ("size_tolerance", self.size_tolerance),
+            ("target_min_width_m", self.target_min_width_m),
         ] {
             if !(v.is_finite() && v >= 0.0) || (name == "agree_m" && v == 0.0) {
                 return Err(locate_config_error(format!(

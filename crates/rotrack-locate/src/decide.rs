@@ -7,11 +7,17 @@ use rotrack_core::{
 };
 
 use crate::config::LocateConfig;
+use crate::layer::BoxDepths;
 use crate::locator::{Reading, TargetLocator, Wanted};
 use crate::mask::{reacquire, KeptMask};
 use crate::pixels::{anchor_of, clip_box, make_point};
 use crate::policy::{interval, Case, Outcome, TRIGGERED};
+use crate::size::beyond;
 use crate::state::PointState;
+
+/// How many times the anchor's own layer's score another layer of a new track's box must reach
+/// to be taken for the target instead ([`start_on_layer`]).
+const BIRTH_MARGIN: f64 = 2.0;
 
 impl TargetLocator {
     /// One track's point from its reading and verdict, or what to segment for it.
@@ -33,9 +39,17 @@ impl TargetLocator {
             }
         }
         let Some(target_m) = state.expected_m().filter(|_| verdict.is_triggered()) else {
-            // No trigger (or a new track): the reading is the target's. The target's depth
-            // follows it through an exponential average, so that the noise of one reading
-            // moves it less.
+            // No trigger (or a new track): the reading is the target's, unless the box rules
+            // it out (a new track's anchor on a pole close to the camera, with no layer of the
+            // box at a depth the box allows): then the point has no depth this frame. The
+            // target's depth follows the reading through an exponential average, so that the
+            // noise of one reading moves it less.
+            if let Some(z) = r.depth_m.filter(|&z| beyond(r.size, z)) {
+                tracing::debug!(frame, track = track.id, reading = z, size = ?r.size, "the box rules the reading out; no depth");
+                stats.size_resets += 1;
+                track.point = Some(make_point(r.pixel, r.centre, None, r.source, cfg, k, stats));
+                return None;
+            }
             if let Some(z) = r.depth_m {
                 let a = cfg.reference_smoothing;
                 let z = match state.expected_m() {
@@ -88,12 +102,16 @@ impl TargetLocator {
     }
 }
 
-/// A track without a trusted depth whose anchor reads a depth the size prior rules out (nearer:
-/// an occluder in front of the anchor; farther: the background between its legs), or reads
-/// another track's nearer person (`Reading::covered`): it starts on
-/// the box's pixels at a depth the box allows, the deepest inside that layer (source
-/// `depth-layer`), with that depth trusted. `None` when the prior says nothing or no such layer
-/// shows (the caller then takes the reading as a new track's).
+/// A track without a trusted depth whose anchor does not settle it starts on the box's most
+/// likely layer ([`BoxDepths::best_in`]: a large share of the box at a depth the box allows),
+/// at the pixel deepest inside that layer (source `depth-layer`), with the layer's depth trusted.
+/// The anchor does not settle it when its reading is one the size prior rules out (nearer: an
+/// occluder in front of the anchor; farther: the background between its legs), when it reads
+/// another track's nearer person (`Reading::covered`; then only layers behind it count), or when
+/// another layer of the box scores [`BIRTH_MARGIN`] times the anchor's own layer (the anchor on an
+/// occluder the prior still allows, with the target's larger, better-fitting layer beside it).
+/// `None` when the prior says nothing or the anchor's reading stands (the caller then takes the
+/// reading as a new track's).
 fn start_on_layer(
     ctx: &PointContext<'_>,
     track: &TrackOutput,
@@ -103,25 +121,40 @@ fn start_on_layer(
     stats: &mut LocateStats,
 ) -> Option<TargetPoint> {
     let (size, z) = (r.size?, r.depth_m?);
-    // On another track's nearer person: look behind it, as for a reading too near.
-    let near = size.too_near(z) || r.covered;
-    if !(near || size.too_far(z)) {
-        return None;
-    }
     let b = clip_box(&track.bbox, ctx.depth);
     let anchor = anchor_of(&track.bbox, cfg);
-    // The layer searched: the depths the box allows, off the surface the anchor reads.
     let off = cfg.tolerance_m(z, &ctx.noise);
-    let (lo, hi) = if near {
+    let layers = BoxDepths::of(ctx.depth, &b, cfg);
+    // The layers searched: the depths the box allows, off the surface the anchor reads when
+    // that surface is ruled out or another track's.
+    let near = size.too_near(z) || r.covered;
+    let (lo, hi) = if size.too_far(z) {
+        (size.near_m, size.far_m.min(z - off))
+    } else if near {
         (size.near_m.max(z + off), size.far_m)
     } else {
-        (size.near_m, size.far_m.min(z - off))
+        (size.near_m, size.far_m)
     };
     if lo >= hi {
         return None;
     }
-    let target = 0.5 * (lo + hi);
-    let drift = (0.5 * (hi - lo) - cfg.tolerance_m(target, &ctx.noise)).max(0.0);
+    let best = layers.best_in((lo, hi), &size, cfg, &ctx.noise)?;
+    if !(near || size.too_far(z)) {
+        // The anchor's reading is one the box allows: it stands unless another layer is clearly
+        // the more likely target.
+        let own = layers
+            .layer_at(z, &size, cfg, &ctx.noise)
+            .map_or(0.0, |l| l.score);
+        if (best.depth_m - z).abs() <= off || best.score < BIRTH_MARGIN * own {
+            return None;
+        }
+    }
+    let target = best.depth_m;
+    let (lo, hi) = {
+        let t = cfg.tolerance_m(target, &ctx.noise);
+        (lo.max(target - t), hi.min(target + t))
+    };
+    let drift = 0.0;
     let (u, v, found) = KeptMask::whole_box(&b, ctx.frame.index, cfg.mask_stride)
         .and_then(|m| reacquire(&m, ctx.depth, &b, anchor, target, drift, cfg, &ctx.noise))
         .filter(|&(_, _, found)| (lo..=hi).contains(&found))?;
@@ -133,6 +166,8 @@ fn start_on_layer(
         ?size,
         "anchor off the target; starting on the box's layer"
     );
+    // The layer's median is the body's depth; the pixel's own reading may be a limb's.
+    let found = if cfg.layer_depth { target } else { found };
     state.keep_offset(&track.bbox, (u, v), cfg);
     state.confirm(ctx.frame.index, found);
     Some(make_point(

@@ -37,6 +37,7 @@
 
 pub mod config;
 mod decide;
+mod layer;
 mod locator;
 mod mask;
 pub mod mask_file;

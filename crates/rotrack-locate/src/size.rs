@@ -1,6 +1,8 @@
 //! The size prior: the depth range a track's box allows for a target of known physical height
 //! (`[locate] target_height_m`), with a pinhole camera: a target `H` metres tall at depth `z`
-//! spans `fy · H / z` pixels.
+//! spans `fy · H / z` pixels. With `[locate] target_min_width_m` the box's width bounds the depth
+//! from below as well: a target no narrower than `W` metres at depth `z` spans at least
+//! `fx · W / z` pixels.
 
 use rotrack_core::{BBox, Intrinsics};
 
@@ -17,6 +19,9 @@ pub(crate) struct SizeRange {
     /// Nearest and farthest plausible depths, metres.
     pub(crate) near_m: f64,
     pub(crate) far_m: f64,
+    /// The nearest possible depth (the box's width and the narrowest target part), metres; 0
+    /// without the width bound. Nearer is ruled out, as farther than `far_m` is.
+    pub(crate) min_m: f64,
 }
 
 impl SizeRange {
@@ -36,16 +41,31 @@ impl SizeRange {
         }
         let expected_m = k.fy * cfg.target_height_m / h;
         let f = 1.0 + cfg.size_tolerance;
+        let w = bbox.width();
+        let min_m = if cfg.target_min_width_m > 0.0 && w.is_finite() && w > 0.0 && k.fx > 0.0 {
+            // Never above the height's own nearest: the width bound only rules out what no
+            // target part could be.
+            (k.fx * cfg.target_min_width_m / w).min(expected_m / f)
+        } else {
+            0.0
+        };
         Some(SizeRange {
             expected_m,
             near_m: expected_m / f,
             far_m: expected_m * f,
+            min_m,
         })
     }
 
     /// Whether a depth lies beyond the range: the target's box would be smaller than it is.
     pub(crate) fn too_far(&self, z_m: f64) -> bool {
         z_m > self.far_m
+    }
+
+    /// Whether the box rules a depth out: too far, or so near that the target would be narrower
+    /// than `target_min_width_m`.
+    pub(crate) fn ruled_out(&self, z_m: f64) -> bool {
+        self.too_far(z_m) || z_m < self.min_m
     }
 
     /// Whether a depth lies inside the range.
@@ -60,9 +80,9 @@ impl SizeRange {
     }
 }
 
-/// Whether `z_m` is beyond the range of `size` (false without a prior).
+/// Whether the box rules `z_m` out ([`SizeRange::ruled_out`]; false without a prior).
 pub(crate) fn beyond(size: Option<SizeRange>, z_m: f64) -> bool {
-    size.is_some_and(|s| s.too_far(z_m))
+    size.is_some_and(|s| s.ruled_out(z_m))
 }
 
 #[cfg(test)]
@@ -93,6 +113,26 @@ mod tests {
         assert!((r.far_m - 6.75).abs() < 1e-12 && (r.near_m - 5.0 / 1.35).abs() < 1e-12);
         assert!(r.too_far(7.0) && !r.too_far(6.5) && r.too_near(3.5) && !r.too_near(4.0));
         assert!(beyond(Some(r), 9.0) && !beyond(None, 9.0));
+        // No width bound unless asked for.
+        assert_eq!(r.min_m, 0.0);
+        assert!(!beyond(Some(r), 0.5));
+    }
+
+    #[test]
+    fn a_narrow_box_rules_out_a_near_depth() {
+        // 20 px wide with fx = 500: a 0.15 m wide part is at least 3.75 m away.
+        let b = BBox::from_tlwh(100.0, 100.0, 20.0, 125.0);
+        let c = LocateConfig {
+            target_min_width_m: 0.15,
+            ..cfg(1.75)
+        };
+        let r = SizeRange::of(&c, &b, &K, 480).unwrap();
+        assert!((r.min_m - 3.75).abs() < 1e-12);
+        assert!(beyond(Some(r), 1.2) && !beyond(Some(r), 4.0) && !beyond(Some(r), 7.0));
+        // A wide box: the bound stays under the height's nearest depth.
+        let wide = BBox::from_tlwh(100.0, 100.0, 2.0, 125.0);
+        let r = SizeRange::of(&c, &wide, &K, 480).unwrap();
+        assert!((r.min_m - r.near_m).abs() < 1e-12);
     }
 
     #[test]

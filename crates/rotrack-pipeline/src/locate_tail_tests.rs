@@ -317,6 +317,60 @@ fn a_new_track_whose_anchor_is_on_another_tracks_nearer_person_starts_behind_it(
     assert_eq!((p.source, p.depth_m), (PointSource::Center, 3.4));
 }
 
+#[test]
+fn a_new_track_on_a_pole_close_to_the_camera_reads_no_depth() {
+    // A person at 6 m (a 50 x 20 px box) first seen with a pole at 1 m over its middle rows and
+    // the wall at 10 m around it: no pixel of the box is at a depth the box allows. A 20-px box
+    // of something 0.15 m wide is at least 1.5 m away, so the pole's 1 m is ruled out and the
+    // point has no depth; without the width bound the pole's depth is taken as the target's.
+    let b = person(160.0, 6.0);
+    let pole = BBox::new(b.x1 - 2.0, 110.0, b.x2 + 2.0, 130.0);
+    for min_width in [0.15, 0.0] {
+        let (mut cfg, occ) = ours();
+        cfg.target_min_width_m = min_width;
+        let mut s = stages(cfg, occ);
+        let p = locate(&mut s, 1, b, layers(10.0, &[(pole, 1.0)]));
+        if min_width > 0.0 {
+            assert_eq!(p.source, PointSource::NoDepth, "{p:?}");
+            // The person steps out from behind it: a first depth that is the person's.
+            let p = locate(&mut s, 2, b, layers(10.0, &[(b, 6.0)]));
+            assert_eq!((p.source, p.depth_m), (PointSource::Center, 6.0));
+        } else {
+            assert_eq!((p.source, p.depth_m), (PointSource::Center, 1.0));
+        }
+    }
+}
+
+#[test]
+fn a_new_track_behind_an_occluder_the_prior_allows_starts_on_its_own_larger_layer() {
+    // A person at 4 m (a 75-px box) first seen with a panel at 3.3 m over the middle third of the
+    // box: 3.3 m is within the box's size range (3.2-5 m), but the person's own layer is twice as
+    // large and fits the box better, so the point starts there. A panel covering most of the box
+    // leaves the reading standing.
+    let b = person(160.0, 4.0);
+    let third = BBox::new(
+        b.x1 - 1.0,
+        120.0 - 0.17 * b.height(),
+        b.x2 + 1.0,
+        120.0 + 0.17 * b.height(),
+    );
+    let most = BBox::new(
+        b.x1 - 1.0,
+        b.y1 + 0.1 * b.height(),
+        b.x2 + 1.0,
+        b.y2 - 0.1 * b.height(),
+    );
+    let (cfg, occ) = ours();
+    let mut s = stages(cfg.clone(), occ);
+    let p = locate(&mut s, 1, b, layers(9.0, &[(b, 4.0), (third, 3.3)]));
+    assert_eq!(p.source, PointSource::DepthLayer, "{p:?}");
+    assert!((p.depth_m - 4.0).abs() < 0.01, "{p:?}");
+    let mut s = stages(cfg, occ);
+    let p = locate(&mut s, 1, b, layers(9.0, &[(b, 4.0), (most, 3.3)]));
+    assert_eq!(p.source, PointSource::Center, "{p:?}");
+    assert!((p.depth_m - 3.3).abs() < 1e-9, "{p:?}");
+}
+
 /// The paper's literal `[locate]` reading (configs/rotrack-paper.toml): one pixel's depth, a
 /// segmentation on every trigger, the mask trusted, the previous frame's depth compared.
 fn literal() -> (LocateConfig, DepthJumpConfig) {

@@ -51,6 +51,11 @@ pub struct Args {
     /// their records are pooled.
     #[arg(long, value_name = "POINTS_CSV")]
     pub points: Option<PathBuf>,
+    /// With `--points`: also write every scored record to this CSV (sequence, frame, track id,
+    /// true target id, source, hidden, estimate and truth in metres, error, stated sigma), for
+    /// plotting or finding where the errors are.
+    #[arg(long, value_name = "CSV", requires = "points")]
+    pub point_records: Option<PathBuf>,
     /// Output format.
     #[arg(long, value_enum, default_value = "table")]
     pub format: OutputFormat,
@@ -149,12 +154,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             runs
         };
         let mut records = Vec::new();
+        let mut dump = String::new();
         for (seq, results, file) in &runs {
             let tracks = rotrack_viz::read_run(results, Some(file))
                 .with_context(|| format!("reading {}", file.display()))?;
             let gt = read_gt_targets(seq)
                 .with_context(|| format!("reading the true points of {}", seq.display()))?;
-            records.extend(pair_points(&tracks, &gt));
+            let paired = pair_points(&tracks, &gt);
+            if args.point_records.is_some() {
+                let name = seq.file_name().map_or_else(
+                    || seq.display().to_string(),
+                    |n| n.to_string_lossy().into_owned(),
+                );
+                write_records(&mut dump, &name, &paired);
+            }
+            records.extend(paired);
+        }
+        if let Some(path) = &args.point_records {
+            std::fs::write(path, format!("{POINT_RECORDS_HEADER}\n{dump}"))
+                .with_context(|| format!("writing {}", path.display()))?;
         }
         let m = point_metrics(&records)?;
         match format {
@@ -213,4 +231,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The header of `--point-records`.
+const POINT_RECORDS_HEADER: &str =
+    "sequence,frame,id,truth_id,source,hidden,x,y,z,true_x,true_y,true_z,error_m,sigma_m";
+
+/// Appends one CSV row per record (no header) to `out`.
+fn write_records(out: &mut String, sequence: &str, records: &[rotrack::eval::PointRecord]) {
+    use std::fmt::Write as _;
+    for r in records {
+        let e = r.estimate;
+        let t = r.truth;
+        let _ = writeln!(
+            out,
+            "{sequence},{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}",
+            r.frame,
+            r.id,
+            r.truth_id,
+            r.source.map_or("", |s| s.name()),
+            u8::from(r.occluded),
+            e[0],
+            e[1],
+            e[2],
+            t[0],
+            t[1],
+            t[2],
+            rotrack::eval::point_distance(r),
+            r.sigma_m
+        );
+    }
 }

@@ -1,0 +1,148 @@
+//! Depth layers of a box: where a new track's target most likely is when its anchor does not
+//! settle it. A layer is the set of the box's pixels (on the mask-stride grid) within the
+//! agreement tolerance of one depth; its score is its share of the box times how well that depth
+//! fits the box's size prior (a Gaussian in log depth whose 2σ is the prior's tolerance).
+
+use rotrack_core::{BBox, DepthImage, DepthNoise};
+
+use crate::config::LocateConfig;
+use crate::size::SizeRange;
+
+/// One layer of a box.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Layer {
+    /// The median depth of the layer's pixels, metres.
+    pub(crate) depth_m: f64,
+    /// Its share of the box's grid pixels, times the size prior's weight of `depth_m`.
+    pub(crate) score: f64,
+}
+
+/// The depths of a box's pixels on the mask-stride grid, in metres, sorted, and the number of
+/// grid pixels (with and without depth).
+pub(crate) struct BoxDepths {
+    values: Vec<f64>,
+    total: usize,
+}
+
+impl BoxDepths {
+    /// The depths of `bbox` (clipped to the image) on the grid of `cfg.mask_stride`.
+    pub(crate) fn of(depth: &DepthImage, bbox: &BBox, cfg: &LocateConfig) -> BoxDepths {
+        let s = cfg.mask_stride.max(1) as usize;
+        let (x0, y0) = (
+            bbox.x1.max(0.0).ceil() as usize,
+            bbox.y1.max(0.0).ceil() as usize,
+        );
+        let x1 = (bbox.x2.floor().max(0.0) as usize).min(depth.width as usize - 1);
+        let y1 = (bbox.y2.floor().max(0.0) as usize).min(depth.height as usize - 1);
+        let mut values = Vec::new();
+        let mut total = 0;
+        if x1 >= x0 && y1 >= y0 {
+            for y in (y0..=y1).step_by(s) {
+                let row = &depth.data[y * depth.width as usize..];
+                for &raw in row[x0..=x1].iter().step_by(s) {
+                    total += 1;
+                    if raw != 0 {
+                        values.push(raw as f64 * depth.scale_m);
+                    }
+                }
+            }
+        }
+        values.sort_by(f64::total_cmp);
+        BoxDepths { values, total }
+    }
+
+    /// The layer around `z_m`: its median depth and score. `None` when no pixel is within the
+    /// tolerance of `z_m`.
+    pub(crate) fn layer_at(
+        &self,
+        z_m: f64,
+        size: &SizeRange,
+        cfg: &LocateConfig,
+        noise: &DepthNoise,
+    ) -> Option<Layer> {
+        let tol = cfg.tolerance_m(z_m, noise);
+        let a = self.values.partition_point(|&v| v < z_m - tol);
+        let b = self.values.partition_point(|&v| v <= z_m + tol);
+        if b <= a {
+            return None;
+        }
+        let depth_m = self.values[a + (b - a) / 2];
+        let share = (b - a) as f64 / self.total.max(1) as f64;
+        Some(Layer {
+            depth_m,
+            score: share * prior_weight(depth_m, size, cfg),
+        })
+    }
+
+    /// The best-scoring layer whose depth lies in `[lo_m, hi_m]` (candidates: every few of the
+    /// sorted depths there). `None` when no pixel lies in the range.
+    pub(crate) fn best_in(
+        &self,
+        (lo_m, hi_m): (f64, f64),
+        size: &SizeRange,
+        cfg: &LocateConfig,
+        noise: &DepthNoise,
+    ) -> Option<Layer> {
+        let a = self.values.partition_point(|&v| v < lo_m);
+        let b = self.values.partition_point(|&v| v <= hi_m);
+        let step = ((b.saturating_sub(a)) / 64).max(1);
+        (a..b)
+            .step_by(step)
+            .filter_map(|i| self.layer_at(self.values[i], size, cfg, noise))
+            .filter(|l| (lo_m..=hi_m).contains(&l.depth_m))
+            .max_by(|x, y| x.score.total_cmp(&y.score))
+    }
+}
+
+/// How well a depth fits the box's size prior: 1 at the depth the box implies, e^-2 at the edge
+/// of the prior's range.
+fn prior_weight(z_m: f64, size: &SizeRange, cfg: &LocateConfig) -> f64 {
+    let sigma = 0.5 * (1.0 + cfg.size_tolerance).ln().max(1e-6);
+    let d = (z_m / size.expected_m).ln() / sigma;
+    (-0.5 * d * d).exp()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rotrack_core::Intrinsics;
+
+    fn noise() -> DepthNoise {
+        DepthNoise::default()
+    }
+
+    #[test]
+    fn the_layer_that_fits_the_box_wins_over_a_larger_one_that_does_not() {
+        // A 40 x 100 box: the left 60% at 3.0 m (an occluder), the right 40% at 5.0 m.
+        let (w, h) = (40u32, 100u32);
+        let data: Vec<u16> = (0..w * h)
+            .map(|i| if i % w < 24 { 3000 } else { 5000 })
+            .collect();
+        let depth = DepthImage {
+            width: w,
+            height: h,
+            data,
+            scale_m: 0.001,
+        };
+        let cfg = LocateConfig {
+            target_height_m: 1.75,
+            mask_stride: 1,
+            ..Default::default()
+        };
+        let k = Intrinsics {
+            fx: 285.0,
+            fy: 285.0,
+            cx: 20.0,
+            cy: 50.0,
+        };
+        // 1.75 m spans 100 px at 4.99 m.
+        let b = BBox::from_tlwh(0.0, 0.0, 39.0, 99.0);
+        let size = SizeRange::of(&cfg, &BBox::from_tlwh(0.0, 10.0, 39.0, 100.0), &k, 480).unwrap();
+        let d = BoxDepths::of(&depth, &b, &cfg);
+        let best = d.best_in((0.5, 9.0), &size, &cfg, &noise()).unwrap();
+        assert!((best.depth_m - 5.0).abs() < 1e-9, "{best:?}");
+        let occluder = d.layer_at(3.0, &size, &cfg, &noise()).unwrap();
+        assert!(occluder.score < 0.1 * best.score, "{occluder:?} {best:?}");
+        assert!(d.layer_at(7.0, &size, &cfg, &noise()).is_none());
+    }
+}
