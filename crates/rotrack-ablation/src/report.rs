@@ -442,13 +442,14 @@ fn point_error_section(md: &mut String, result: &AblationResult) {
         "\n## 3D point error by source\n\nEach track's point against the true point of the gt box it \
          overlaps most (IoU >= {}), pooled over the sequences with `gt/points.csv`; \"hidden\": \
          the true point is behind another surface. The tails (p90, share over {} m) are what a \
-         robot following a person feels.\n",
+         robot following a person feels; \"dz within 2σ\" is the share of depth errors within \
+         twice the point's stated `sigma_m` (about 95% when it is calibrated).\n",
         rotrack_eval::gt_points::PAIR_IOU,
         rotrack_eval::GROSS_ERROR_M
     );
     let _ = writeln!(
         md,
-        "| variant | truth | source | n | median m | p90 m | > {} m |\n|---|---|---|---|---|---|---|",
+        "| variant | truth | source | n | median m | p90 m | > {} m | dz within 2σ |\n|---|---|---|---|---|---|---|---|",
         rotrack_eval::GROSS_ERROR_M
     );
     for (name, m) in &rows {
@@ -459,26 +460,33 @@ fn point_error_section(md: &mut String, result: &AblationResult) {
         ] {
             let _ = writeln!(
                 md,
-                "| {name} | {truth} | all | {} | {:.3} | {:.3} | {:.1}% |",
+                "| {name} | {truth} | all | {} | {:.3} | {:.3} | {:.1}% | {} |",
                 s.count,
                 s.median_m,
                 s.p90_m,
-                100.0 * s.frac_gross
+                100.0 * s.frac_gross,
+                coverage(s.within_2sigma)
             );
         }
         for g in m.by_source.iter().filter(|g| g.stats.count > 0) {
             let _ = writeln!(
                 md,
-                "| {name} | {} | {} | {} | {:.3} | {:.3} | {:.1}% |",
+                "| {name} | {} | {} | {} | {:.3} | {:.3} | {:.1}% | {} |",
                 if g.occluded { "hidden" } else { "visible" },
                 g.source.map_or("?", |s| s.name()),
                 g.stats.count,
                 g.stats.median_m,
                 g.stats.p90_m,
-                100.0 * g.stats.frac_gross
+                100.0 * g.stats.frac_gross,
+                coverage(g.stats.within_2sigma)
             );
         }
     }
+}
+
+/// A share of depth errors within 2σ as a percentage, or `-` when no point stated a sigma.
+fn coverage(c: Option<f64>) -> String {
+    c.map_or_else(|| "-".to_string(), |c| format!("{:.0}%", 100.0 * c))
 }
 
 /// The warp error table and plot.

@@ -36,8 +36,8 @@ pub struct PointRecord {
     pub source: Option<PointSource>,
     /// The id of the true target the record was paired with (0 when unknown).
     pub truth_id: u64,
-    /// The point's stated 1σ depth uncertainty in metres (`sigma_m` of the points file; NaN when
-    /// the file has none).
+    /// The point's stated 1σ depth uncertainty in metres (`sigma_m` of the points file; 0 or NaN
+    /// when the file has none).
     pub sigma_m: f64,
 }
 
@@ -59,6 +59,11 @@ pub struct PointStats {
     pub frac_under: f64,
     /// Fraction of distances over [`GROSS_ERROR_M`] (0 when empty).
     pub frac_gross: f64,
+    /// How well the stated uncertainty covers the error: the fraction of the records with a
+    /// stated (positive) `sigma_m` whose depth error (estimate z less true z) is within 2σ; `None`
+    /// when no record states one (files written before `sigma_m` read as 0). About 0.95 for a calibrated Gaussian σ; far less says the points are
+    /// more certain than they are.
+    pub within_2sigma: Option<f64>,
 }
 
 /// [`PointStats`] of the records of one point source on occluded or on visible frames.
@@ -127,13 +132,19 @@ fn stats(
 ) -> PointStats {
     let mut dist = Vec::new();
     let mut missing = 0;
+    let (mut stated, mut covered) = (0usize, 0usize);
     for r in records.iter().filter(|r| keep(r)) {
         if r.estimate.iter().all(|v| v.is_finite()) {
             dist.push(point_distance(r));
+            if r.sigma_m.is_finite() && r.sigma_m > 0.0 {
+                stated += 1;
+                covered += usize::from((r.estimate[2] - r.truth[2]).abs() <= 2.0 * r.sigma_m);
+            }
         } else {
             missing += 1;
         }
     }
+    let within_2sigma = (stated > 0).then(|| covered as f64 / stated as f64);
     let count = dist.len();
     if count == 0 {
         return PointStats {
@@ -144,6 +155,7 @@ fn stats(
             rmse_m: 0.0,
             frac_under: 0.0,
             frac_gross: 0.0,
+            within_2sigma,
         };
     }
     dist.sort_by(f64::total_cmp);
@@ -158,6 +170,7 @@ fn stats(
         rmse_m,
         frac_under: frac(&|d| d < threshold_m),
         frac_gross: frac(&|d| d > GROSS_ERROR_M),
+        within_2sigma,
     }
 }
 
@@ -296,5 +309,25 @@ mod tests {
         let empty = point_metrics(&[]).unwrap();
         assert_eq!(empty.all.count, 0);
         assert!(!empty.all.rmse_m.is_nan());
+    }
+
+    #[test]
+    fn the_stated_sigma_is_scored_on_the_depth_error() {
+        // Depth errors 0.1, 0.3 and 0.05 m with σ 0.1 m: 2σ covers the first and the last; a
+        // record without σ is not counted.
+        let mut r = vec![
+            rec(1, 0.0, false),
+            rec(2, 0.0, false),
+            rec(3, 0.0, false),
+            rec(4, 0.0, false),
+        ];
+        for (x, dz) in r.iter_mut().zip([0.1, 0.3, -0.05]) {
+            x.estimate[2] += dz;
+            x.sigma_m = 0.1;
+        }
+        let m = point_metrics(&r).unwrap();
+        assert!((m.all.within_2sigma.unwrap() - 2.0 / 3.0).abs() < 1e-12);
+        assert_eq!(m.occluded.within_2sigma, None);
+        assert_eq!(point_metrics(&r[3..]).unwrap().all.within_2sigma, None);
     }
 }

@@ -12,7 +12,7 @@ use rotrack_core::{
 
 use crate::config::{Interim, LocateConfig};
 use crate::locator::{Reading, Wanted};
-use crate::mask::{depth_fraction, reacquire, KeptMask};
+use crate::mask::{depth_fraction, layer_depth, reacquire, KeptMask};
 use crate::pixels::{anchor_of, clip_box, make_point};
 use crate::size::beyond;
 use crate::state::{hidden_target_point, Mode, PointState};
@@ -151,6 +151,15 @@ pub(crate) fn reuse(c: &mut Case<'_>) -> Option<Outcome> {
             )
         })
         .filter(|&(_, _, z)| !beyond(c.reading.size, z))?;
+    // `layer_depth`: the body's depth over the remembered mask's layer at the found pixel's, not
+    // the one pixel's (which may be a limb, or the floor between the legs within the tolerance).
+    let z = c
+        .state
+        .mask
+        .as_ref()
+        .filter(|_| c.cfg.layer_depth)
+        .and_then(|m| layer_depth(m, c.depth, &c.bbox, z, 5, c.cfg, &c.noise))
+        .map_or(z, |(zl, _)| zl);
     c.state.keep_offset(&c.bbox, (u, v), c.cfg);
     c.state.confirm(c.frame, z);
     c.stats.reacquired += 1;

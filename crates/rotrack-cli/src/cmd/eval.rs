@@ -46,8 +46,9 @@ pub struct Args {
     pub results: PathBuf,
     /// Also score the 3D target points of this file (`rotrack run`'s `<out>.points.csv`) against
     /// the sequence's `gt/points.csv` (simulated RGB-D sequences): median, p90, RMSE, the
-    /// fractions under 0.1 m and over 0.5 m, for all, occluded and visible targets and by the
-    /// point's source. With a folder of sequences, a folder holding `<sequence>.points.csv` files:
+    /// fractions under 0.1 m and over 0.5 m, and the fraction of depth errors within twice the
+    /// point's stated sigma (`dz<=2sd`; `-` for files without `sigma_m`), for all, occluded and
+    /// visible targets and by the point's source. With a folder of sequences, a folder holding `<sequence>.points.csv` files:
     /// their records are pooled.
     #[arg(long, value_name = "POINTS_CSV")]
     pub points: Option<PathBuf>,
@@ -188,7 +189,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     rotrack::eval::gt_points::PAIR_IOU
                 )?;
                 outln!(
-                    "  {:<22} {:>6} {:>8} {:>9} {:>8} {:>8} {:>8} {:>8}",
+                    "  {:<22} {:>6} {:>8} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8}",
                     "targets",
                     "pairs",
                     "missing",
@@ -196,11 +197,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     "p90 m",
                     "RMSE m",
                     format!("<{} m", m.threshold_m),
-                    format!(">{} m", rotrack::eval::GROSS_ERROR_M)
+                    format!(">{} m", rotrack::eval::GROSS_ERROR_M),
+                    "dz<=2sd"
                 )?;
                 let row = |name: &str, s: &rotrack::eval::PointStats| {
                     format!(
-                        "  {:<22} {:>6} {:>8} {:>9.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3}",
+                        "  {:<22} {:>6} {:>8} {:>9.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8}",
                         name,
                         s.count,
                         s.missing,
@@ -208,7 +210,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                         s.p90_m,
                         s.rmse_m,
                         s.frac_under,
-                        s.frac_gross
+                        s.frac_gross,
+                        s.within_2sigma
+                            .map_or("-".to_string(), |c| format!("{c:.3}"))
                     )
                 };
                 for (name, s) in [
