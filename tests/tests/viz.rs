@@ -224,9 +224,18 @@ fn the_foxglove_mcap_reads_back_with_its_schemas_and_counts() -> anyhow::Result<
                     .count();
                 let entities = v["entities"].as_array().unwrap();
                 assert_eq!(entities.len(), located, "frame {frame}");
-                for e in entities {
+                let points = per_frame(frame)
+                    .filter_map(|t| t.point.filter(|p| p.source != PointSource::NoDepth));
+                for (e, p) in entities.iter().zip(points) {
                     assert_eq!(e["frame_id"], rotrack_viz::foxglove::CAMERA_FRAME);
                     assert!(e["spheres"][0]["pose"]["position"]["z"].as_f64().unwrap() > 0.0);
+                    // The point's stated depth sigma rides along as metadata.
+                    assert_eq!(e["metadata"][1]["key"], "sigma_m");
+                    let sigma: f64 = e["metadata"][1]["value"].as_str().unwrap().parse()?;
+                    assert!(
+                        sigma > 0.0 && (sigma - p.sigma_m).abs() < 1e-3,
+                        "{sigma} {p:?}"
+                    );
                 }
             }
             TOPIC_WARP => assert_eq!(v["matrix"].as_array().unwrap().len(), 9),

@@ -153,9 +153,12 @@ pub struct LocateConfig {
     /// depth a box of `h` pixels implies, `fy · target_height_m / h` (the size prior); 0 turns the
     /// prior off. A depth farther than the prior's range cannot be the target's (its box would be
     /// smaller), whatever part of it an occluder hides: a held or kept depth that far is dropped,
-    /// a mask pixel that far is not taken, and a reading that far is not trusted. A new track
-    /// whose anchor reads a depth nearer than the range starts on the box's layer within it (the
-    /// anchor is on an occluder). Boxes cut by the image's top or bottom edge give no prior.
+    /// a mask pixel that far is not taken, and a reading that far is not trusted (the point has
+    /// no depth on that frame). A new track starts on the box's most likely depth layer within
+    /// the range (its share of the box times its fit to the prior) when its anchor reads a depth
+    /// outside the range or another track's nearer person, or when that layer scores twice the
+    /// anchor's own (the anchor on an occluder). Boxes cut by the image's top or bottom edge give
+    /// no prior.
     pub target_height_m: f64,
     /// The size prior's range: `[z / (1 + t), z (1 + t)]` around the depth the box implies (the
     /// spread of people's heights, box jitter, and boxes that shrink to the visible part).

@@ -33,7 +33,10 @@
 //! last mask first), `min_visible = 0.05` (no segmentation when less of the box reads the target's
 //! depth), `min_interval = 5`, `retry_after = 15` (doubling after each failure), `max_hold = 30`,
 //! `max_failures = 3`, `background_point = true`, `scale_offset = true`, `mask_stride = 2`,
-//! `forget_after = 10`.
+//! `forget_after = 10`; the size prior `target_height_m = 0` (off; 1.75 for people),
+//! `size_tolerance = 0.25` and `target_min_width_m = 0` (off; 0.15 for people), with which a new
+//! track starts on its box's most likely depth layer (module `layer`) when the anchor does not
+//! settle it.
 
 pub mod config;
 mod decide;

@@ -401,8 +401,10 @@ impl Tracker {
 
     /// The 3D target points of the last frame's tracks (configs with `[locate]`), as a dict of
     /// arrays: `id` (M,) int64, `uv` (M, 2) tracking pixel, `depth` (M,) metres (0 when none),
-    /// `xyz` (M, 3) camera-frame metres, and `source` (list of M str: `center`, `kept-offset`,
-    /// `new-mask`, `held`, `predicted`, `no-depth`, `depth-layer`).
+    /// `xyz` (M, 3) camera-frame metres, `sigma` (M,) the 1σ depth uncertainty in metres (the
+    /// depth noise at a reading; growing with the hidden time for a held or predicted point; 0
+    /// without depth), and `source` (list of M str: `center`, `kept-offset`, `new-mask`, `held`,
+    /// `predicted`, `no-depth`, `depth-layer`).
     fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let st = self.lock()?;
         let pts: Vec<(u64, rotrack::core::TargetPoint)> = st
@@ -418,6 +420,7 @@ impl Tracker {
             .collect();
         let depth: Vec<f64> = pts.iter().map(|(_, p)| p.depth_m).collect();
         let xyz: Vec<f64> = pts.iter().flat_map(|(_, p)| p.xyz).collect();
+        let sigma: Vec<f64> = pts.iter().map(|(_, p)| p.sigma_m).collect();
         let source: Vec<&str> = pts
             .iter()
             .map(|(_, p)| rotrack::locate::points::source_name(p.source))
@@ -430,6 +433,7 @@ impl Tracker {
         d.set_item("uv", shape(uv, 2)?.into_pyarray(py))?;
         d.set_item("depth", PyArray1::from_vec(py, depth))?;
         d.set_item("xyz", shape(xyz, 3)?.into_pyarray(py))?;
+        d.set_item("sigma", PyArray1::from_vec(py, sigma))?;
         d.set_item("source", source)?;
         Ok(d)
     }

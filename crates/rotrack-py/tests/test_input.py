@@ -147,7 +147,7 @@ def test_points_from_depth_and_imu():
                         imu_to_camera=np.eye(3).tolist())
     assert t.name == "live-3d"
     box = np.array([[100.0, 60.0, 160.0, 200.0, 0.95, 0.0]])
-    sources = []
+    sources, sigmas = [], []
     for k in range(12):
         ts = k / 30.0
         for j in range(10):  # 300 Hz gyro, no rotation
@@ -158,7 +158,9 @@ def test_points_from_depth_and_imu():
         p = t.points()
         assert len(tracks) == 1 and list(p["id"]) == [int(tracks[0, 4])]
         assert p["uv"].shape == (1, 2) and p["xyz"].shape == (1, 3)
+        assert p["sigma"].shape == (1,) and p["sigma"].dtype == np.float64
         sources.append(p["source"][0])
+        sigmas.append(p["sigma"][0])
         if k < 8:
             # Unoccluded: the box centre at the box's depth, deprojected with the intrinsics.
             u, v = p["uv"][0]
@@ -171,6 +173,11 @@ def test_points_from_depth_and_imu():
     assert any(s != "center" for s in sources[8:]), sources
     p = t.points()
     assert p["depth"][0] == pytest.approx(1.5, abs=0.05)
+    # The stated depth uncertainty: the depth noise at 1.5 m (millimetres to a centimetre or
+    # two) on a reading, never less on a held or predicted point than on the readings before.
+    assert all(0.0 < s < 0.05 for s in sigmas[:8]), sigmas
+    assert all(s >= min(sigmas[:8]) for s, src in zip(sigmas, sources)
+               if src in ("held", "predicted")), list(zip(sources, sigmas))
 
 
 def test_float_depth_in_metres_and_depth_size():

@@ -13,8 +13,39 @@ pub const MARKER_LIFETIME_NS: i64 = 500_000_000;
 /// Sphere diameter, metres.
 pub const SPHERE_M: f64 = 0.15;
 
+/// The lateral 1σ of a point, as an angle about the camera (radians): a few pixels of box jitter
+/// at a focal length of several hundred pixels. The depth's σ is the point's own `sigma_m`.
+pub const LATERAL_SIGMA_RAD: f64 = 0.005;
+
+/// The variance stated for the rotations, which a point does not have (rad²: unknown).
+pub const UNKNOWN_ROTATION_VARIANCE: f64 = 1e6;
+
+/// The 6x6 row-major covariance of a point at `xyz` with depth σ `sigma_m`: `σ²` along the camera
+/// ray through the point, `(|xyz| · LATERAL_SIGMA_RAD)²` across it, and
+/// [`UNKNOWN_ROTATION_VARIANCE`] on the rotations. All zeros for a point without a position.
+pub fn point_covariance(xyz: [f64; 3], sigma_m: f64) -> [f64; 36] {
+    let mut c = [0.0; 36];
+    let r = (xyz[0] * xyz[0] + xyz[1] * xyz[1] + xyz[2] * xyz[2]).sqrt();
+    if !(r.is_finite() && r > 0.0 && sigma_m.is_finite() && sigma_m >= 0.0) {
+        return c;
+    }
+    let d = [xyz[0] / r, xyz[1] / r, xyz[2] / r];
+    let along = sigma_m * sigma_m;
+    let across = (r * LATERAL_SIGMA_RAD).powi(2);
+    for i in 0..3 {
+        for j in 0..3 {
+            let eye = if i == j { 1.0 } else { 0.0 };
+            c[i * 6 + j] = along * d[i] * d[j] + across * (eye - d[i] * d[j]);
+        }
+        c[(i + 3) * 6 + i + 3] = UNKNOWN_ROTATION_VARIANCE;
+    }
+    c
+}
+
 fn hypothesis(t: &TrackOutput) -> ObjectHypothesisWithPose {
-    let position = t.point.map_or([f64::NAN; 3], |p| p.xyz);
+    let (position, covariance) = t.point.map_or(([f64::NAN; 3], [0.0; 36]), |p| {
+        (p.xyz, point_covariance(p.xyz, p.sigma_m))
+    });
     ObjectHypothesisWithPose {
         class_id: t.class_id.to_string(),
         score: t.score,
@@ -23,13 +54,14 @@ fn hypothesis(t: &TrackOutput) -> ObjectHypothesisWithPose {
                 position,
                 orientation: [0.0, 0.0, 0.0, 1.0],
             },
-            ..Default::default()
+            covariance,
         },
     }
 }
 
 /// The tracks of a frame: one `Detection2D` per track, `id` the track id, the box centre and
-/// size in pixels, `results[0]` the class and score with the 3D point (NaN when unknown).
+/// size in pixels, `results[0]` the class and score with the 3D point (NaN when unknown) and its
+/// covariance ([`point_covariance`]).
 pub fn tracks_message(header: &Header, tracks: &[TrackOutput]) -> Detection2DArray {
     Detection2DArray {
         header: header.clone(),
@@ -202,4 +234,73 @@ pub fn detections_of(m: &Detection2DArray) -> Result<Vec<Detection>, String> {
             })
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rotrack_core::{BBox, PointSource, TargetPoint};
+
+    fn quad(c: &[f64; 36], v: [f64; 3]) -> f64 {
+        (0..3)
+            .flat_map(|i| (0..3).map(move |j| (i, j)))
+            .map(|(i, j)| v[i] * c[i * 6 + j] * v[j])
+            .sum()
+    }
+
+    #[test]
+    fn the_covariance_is_the_depth_sigma_along_the_ray_and_small_across_it() {
+        let xyz = [1.0, -0.5, 4.0];
+        let c = point_covariance(xyz, 0.2);
+        let r = (1.0f64 + 0.25 + 16.0).sqrt();
+        let d = [xyz[0] / r, xyz[1] / r, xyz[2] / r];
+        assert!((quad(&c, d) - 0.04).abs() < 1e-12);
+        // A direction across the ray: (z, 0, -x) normalised is orthogonal to xyz.
+        let n = (16.0f64 + 1.0).sqrt();
+        let across = [4.0 / n, 0.0, -1.0 / n];
+        assert!((quad(&c, across) - (r * LATERAL_SIGMA_RAD).powi(2)).abs() < 1e-12);
+        for i in 0..6 {
+            for j in 0..6 {
+                assert_eq!(c[i * 6 + j], c[j * 6 + i], "symmetric");
+            }
+        }
+        assert_eq!(c[21], UNKNOWN_ROTATION_VARIANCE);
+        assert_eq!(c[3], 0.0);
+        // No position, no covariance.
+        assert_eq!(point_covariance([f64::NAN; 3], 0.2), [0.0; 36]);
+        assert_eq!(point_covariance([0.0; 3], 0.2), [0.0; 36]);
+    }
+
+    #[test]
+    fn detections_carry_the_points_covariance() {
+        let point = TargetPoint {
+            pixel: (10.0, 20.0),
+            depth_m: 3.0,
+            xyz: [0.0, 0.0, 3.0],
+            source: PointSource::Predicted,
+            sigma_m: 0.3,
+        };
+        let t = TrackOutput {
+            frame: 1,
+            id: 4,
+            bbox: BBox::new(0.0, 0.0, 20.0, 40.0),
+            score: 0.9,
+            class_id: 0,
+            det_index: None,
+            point: Some(point),
+        };
+        let m = tracks_message(&Header::default(), &[t]);
+        let cov = m.detections[0].results[0].pose.covariance;
+        // On the optical axis the ray is z: the z variance is σ², x and y the lateral one.
+        assert!((cov[14] - 0.09).abs() < 1e-12);
+        assert!((cov[0] - (3.0 * LATERAL_SIGMA_RAD).powi(2)).abs() < 1e-12);
+        let k = Intrinsics {
+            fx: 500.0,
+            fy: 500.0,
+            cx: 10.0,
+            cy: 20.0,
+        };
+        let m = points_message(&Header::default(), &[t], Some(k));
+        assert_eq!(m.detections[0].results[0].pose.covariance, cov);
+    }
 }

@@ -337,8 +337,8 @@ impl FoxgloveWriter {
                     "outline_color": rgba([20, 20, 20], 1.0)}));
                 texts.push(json!({"timestamp": stamp,
                     "position": {"x": b.x1, "y": b.y2 + 14.0},
-                    "text": format!("{} {:+.2} {:+.2} {:.2} m", source_label(p.source),
-                                    p.xyz[0], p.xyz[1], p.xyz[2]),
+                    "text": format!("{} {:+.2} {:+.2} {:.2} ±{:.2} m", source_label(p.source),
+                                    p.xyz[0], p.xyz[1], p.xyz[2], p.sigma_m),
                     "font_size": 12.0, "text_color": rgba(c, 1.0),
                     "background_color": rgba([0, 0, 0], 0.6)}));
             }
@@ -368,7 +368,8 @@ impl FoxgloveWriter {
                 Some(json!({"timestamp": stamp, "frame_id": CAMERA_FRAME,
                     "id": format!("track-{}", t.id), "lifetime": {"sec": 0, "nsec": 0},
                     "frame_locked": false,
-                    "metadata": [{"key": "source", "value": source_label(p.source)}],
+                    "metadata": [{"key": "source", "value": source_label(p.source)},
+                                 {"key": "sigma_m", "value": format!("{:.3}", p.sigma_m)}],
                     "spheres": [{"pose": at, "size": {"x": 0.15, "y": 0.15, "z": 0.15},
                                  "color": rgba(c, 1.0)}],
                     "texts": [{"pose": above, "billboard": true, "font_size": 14.0,

@@ -69,7 +69,8 @@ class Tracker:
         """Adds one IMU sample: time (IMU clock, increasing), gyro rad/s, accel m/s^2."""
     def points(self) -> Dict[str, Any]:
         """The last frame's 3D target points: ``id`` (M,) int64, ``uv`` (M, 2), ``depth`` (M,)
-        metres, ``xyz`` (M, 3) camera-frame metres, ``source`` (list of M str)."""
+        metres, ``xyz`` (M, 3) camera-frame metres, ``sigma`` (M,) 1-sigma depth uncertainty in
+        metres, ``source`` (list of M str)."""
     @property
     def frame_count(self) -> int:
         """Frames processed so far."""
