@@ -180,6 +180,12 @@ pub struct LocateConfig {
     /// pixel, which may be on an arm or a leg (up to 0.2 m off the torso). Needs at least 5 such
     /// cells; else the pixel's reading.
     pub layer_depth: bool,
+    /// How far, in metres, the target's other visible surfaces lie behind the anchor's on
+    /// average (0.07 for people: the chest is a standing person's front; the flanks, shoulders,
+    /// arms, legs and head lie a few centimetres to a torso's radius behind it). A point that is
+    /// not read at the anchor (`kept-offset`, `new-mask`, `depth-layer`) reports its reading less
+    /// this, so that hidden and visible frames give the same surface. 0: the surface read.
+    pub body_relief_m: f64,
     /// Which tracks get a point: `"all"`, `"largest"` (one track, the largest box's, kept while
     /// it is reported), or a list of track ids. The others are reported without a point.
     pub targets: Targets,
@@ -221,6 +227,7 @@ impl Default for LocateConfig {
             target_height_m: 0.0,
             size_tolerance: 0.25,
             target_min_width_m: 0.0,
+            body_relief_m: 0.0,
             trust_mask: false,
             layer_depth: false,
             targets: Targets::default(),
@@ -248,6 +255,7 @@ impl LocateConfig {
             ("target_height_m", self.target_height_m),
             ("size_tolerance", self.size_tolerance),
             ("target_min_width_m", self.target_min_width_m),
+            ("body_relief_m", self.body_relief_m),
         ] {
             if !(v.is_finite() && v >= 0.0) || (name == "agree_m" && v == 0.0) {
                 return Err(locate_config_error(format!(

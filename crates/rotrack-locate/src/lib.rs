@@ -36,7 +36,8 @@
 //! `forget_after = 10`; the size prior `target_height_m = 0` (off; 1.75 for people),
 //! `size_tolerance = 0.25` and `target_min_width_m = 0` (off; 0.15 for people), with which a new
 //! track starts on its box's most likely depth layer (module `layer`) when the anchor does not
-//! settle it.
+//! settle it; `body_relief_m = 0` (0.05 for people: a point read off the anchor reports its depth
+//! that much nearer, as the anchor's surface).
 
 pub mod config;
 mod decide;

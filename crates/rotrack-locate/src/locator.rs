@@ -226,6 +226,8 @@ impl TargetLocator {
                         (r.depth_m, r.samples) = (Some(zl), nl);
                     }
                 }
+                // `body_relief_m`: the anchor's surface, not the kept one's.
+                r.depth_m = r.depth_m.map(|z| z - cfg.body_relief_m);
             }
         }
         r

@@ -159,7 +159,8 @@ pub(crate) fn reuse(c: &mut Case<'_>) -> Option<Outcome> {
         .as_ref()
         .filter(|_| c.cfg.layer_depth)
         .and_then(|m| layer_depth(m, c.depth, &c.bbox, z, 5, c.cfg, &c.noise))
-        .map_or(z, |(zl, _)| zl);
+        .map_or(z, |(zl, _)| zl)
+        - c.cfg.body_relief_m;
     c.state.keep_offset(&c.bbox, (u, v), c.cfg);
     c.state.confirm(c.frame, z);
     c.stats.reacquired += 1;
@@ -208,6 +209,7 @@ pub(crate) fn in_flight(c: &mut Case<'_>) -> Option<Outcome> {
     };
     Some(Outcome::Point(match interim {
         Some((u, v, z)) => {
+            let z = z - c.cfg.body_relief_m;
             c.state.confirm(c.frame, z);
             let source = PointSource::DepthLayer;
             let centre = c.reading.centre;

@@ -62,6 +62,10 @@ pub const LOCATE_RANGES: &[rotrack_core::options::Rule] = &[
         "target_min_width_m",
         rotrack_core::options::Interval::closed(0.0, 100.0),
     ),
+    rotrack_core::options::Rule::real(
+        "body_relief_m",
+        rotrack_core::options::Interval::closed(0.0, 10.0),
+    ),
 ];
 
 rotrack_core::register_component! {

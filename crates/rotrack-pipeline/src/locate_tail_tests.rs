@@ -371,6 +371,29 @@ fn a_new_track_behind_an_occluder_the_prior_allows_starts_on_its_own_larger_laye
     assert!((p.depth_m - 3.3).abs() < 1e-9, "{p:?}");
 }
 
+#[test]
+fn a_point_read_off_the_anchor_stands_for_the_anchors_surface() {
+    // `body_relief_m`: the new track of the test above starts on its own layer at 4 m, reported
+    // 5 cm nearer (the chest in front of the body's other surfaces); when the panel goes, the
+    // anchor's 4 m agrees with it and is taken as it is.
+    let b = person(160.0, 4.0);
+    let third = BBox::new(
+        b.x1 - 1.0,
+        120.0 - 0.17 * b.height(),
+        b.x2 + 1.0,
+        120.0 + 0.17 * b.height(),
+    );
+    let (mut cfg, occ) = ours();
+    cfg.body_relief_m = 0.05;
+    let mut s = stages(cfg, occ);
+    let p = locate(&mut s, 1, b, layers(9.0, &[(b, 4.0), (third, 3.3)]));
+    assert_eq!(p.source, PointSource::DepthLayer, "{p:?}");
+    assert!((p.depth_m - 3.95).abs() < 0.01, "{p:?}");
+    let p = locate(&mut s, 2, b, layers(9.0, &[(b, 4.0)]));
+    assert_eq!(p.source, PointSource::Center, "{p:?}");
+    assert!((p.depth_m - 4.0).abs() < 1e-9, "{p:?}");
+}
+
 /// The paper's literal `[locate]` reading (configs/rotrack-paper.toml): one pixel's depth, a
 /// segmentation on every trigger, the mask trusted, the previous frame's depth compared.
 fn literal() -> (LocateConfig, DepthJumpConfig) {
