@@ -341,6 +341,12 @@ fn a_new_track_on_a_pole_close_to_the_camera_reads_no_depth() {
     }
 }
 
+/// A panel over the middle third of box `b`'s height, a pixel wider than the box on each side.
+fn middle_third(b: &BBox) -> BBox {
+    let (cy, half) = (0.5 * (b.y1 + b.y2), 0.17 * b.height());
+    BBox::new(b.x1 - 1.0, cy - half, b.x2 + 1.0, cy + half)
+}
+
 #[test]
 fn a_new_track_behind_an_occluder_the_prior_allows_starts_on_its_own_larger_layer() {
     // A person at 4 m (a 75-px box) first seen with a panel at 3.3 m over the middle third of the
@@ -348,12 +354,7 @@ fn a_new_track_behind_an_occluder_the_prior_allows_starts_on_its_own_larger_laye
     // large and fits the box better, so the point starts there. A panel covering most of the box
     // leaves the reading standing.
     let b = person(160.0, 4.0);
-    let third = BBox::new(
-        b.x1 - 1.0,
-        120.0 - 0.17 * b.height(),
-        b.x2 + 1.0,
-        120.0 + 0.17 * b.height(),
-    );
+    let third = middle_third(&b);
     let most = BBox::new(
         b.x1 - 1.0,
         b.y1 + 0.1 * b.height(),
@@ -377,12 +378,7 @@ fn a_point_read_off_the_anchor_stands_for_the_anchors_surface() {
     // 5 cm nearer (the chest in front of the body's other surfaces); when the panel goes, the
     // anchor's 4 m agrees with it and is taken as it is.
     let b = person(160.0, 4.0);
-    let third = BBox::new(
-        b.x1 - 1.0,
-        120.0 - 0.17 * b.height(),
-        b.x2 + 1.0,
-        120.0 + 0.17 * b.height(),
-    );
+    let third = middle_third(&b);
     let (mut cfg, occ) = ours();
     cfg.body_relief_m = 0.05;
     let mut s = stages(cfg, occ);
