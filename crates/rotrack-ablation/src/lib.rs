@@ -15,6 +15,8 @@
 //!   background_point`, their masks side by side on the frames where they differ most
 //!   ([`background_point`], the paper's Figs. 9-10; each job's masks are kept in
 //!   `results/<config>/<sequence>.masks.csv`), with their numbers in `report.md`.
+//! - [`point_plot`] draws the 3D point's error distribution by source, hidden and visible
+//!   (`rotrack eval --point-plot`).
 //! - [`calibrate`] estimates the IMU-camera time offset, gyro scale and axis signs by aligning the
 //!   rotation the gyro predicts with the rotation image-based camera motion compensation measures,
 //!   over a whole sequence (the offset search and least-squares fit of `rotrack_core::gyro_fit`).
@@ -40,6 +42,8 @@ mod machine;
 pub mod manifest;
 #[cfg(feature = "plots")]
 pub mod plots;
+#[cfg(feature = "plots")]
+pub mod point_plot;
 pub mod points3d;
 #[cfg(feature = "plots")]
 pub mod report;

@@ -222,6 +222,9 @@ pub struct LinePanel {
     pub x_range: Option<(f64, f64)>,
     /// Horizontal reference lines `(y, colour)`, dashed.
     pub hlines: Vec<(f64, RGBColor)>,
+    /// The x-axis description of a continuous x axis (ticks as [`tick_label`]); `None`: frames
+    /// (`frame`, integer ticks).
+    pub x_desc: Option<String>,
 }
 
 /// Legend width of a set of labels, px (0 when none has a label).
@@ -297,11 +300,15 @@ fn draw_panel(
         .max_light_lines(1)
         .x_labels(12)
         .y_labels(8)
-        .x_label_formatter(&int_tick)
+        .x_label_formatter(if p.x_desc.is_some() {
+            &tick_label
+        } else {
+            &int_tick
+        })
         .y_label_formatter(&tick_label)
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 15))
-        .x_desc("frame")
+        .x_desc(p.x_desc.as_deref().unwrap_or("frame"))
         .y_desc(p.y_desc.as_str())
         .draw()
         .map_err(|e| err(path, e))?;

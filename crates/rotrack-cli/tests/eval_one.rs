@@ -109,6 +109,59 @@ fn one_sequence_one_file_equals_the_folder_row_and_points_are_scored() {
     let pooled = last_json(&pooled);
     assert_eq!(pooled["all"], points["all"]);
     assert_eq!(pooled["by_source"], points["by_source"]);
+    // The stated sigma is scored: the share of depth errors within 2 sigma, as the library's.
+    let cover = points["all"]["within_2sigma"].as_f64().unwrap();
+    assert!(
+        (cover - m.all.within_2sigma.unwrap()).abs() < 1e-12 && cover > 0.5,
+        "{cover}"
+    );
+
+    // --point-records: one row per scored record (and the missing ones), with the same errors;
+    // --point-plot: a PNG.
+    ok(&[
+        "eval",
+        "--gt",
+        "seqs",
+        "--results",
+        "res",
+        "--points",
+        "res",
+        "--point-records",
+        "records.csv",
+        "--point-plot",
+        "points.png",
+    ]);
+    let text = std::fs::read_to_string(dir.join("records.csv")).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("sequence,frame,id,truth_id,source,hidden,x,y,z,true_x,true_y,true_z,error_m,sigma_m")
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), m.all.count + m.all.missing);
+    assert!(rows.iter().all(|r| r.len() == 14 && r[0] == "occ"));
+    let mut errors: Vec<f64> = rows
+        .iter()
+        .filter_map(|r| r[12].parse::<f64>().ok().filter(|e| e.is_finite()))
+        .collect();
+    errors.sort_by(f64::total_cmp);
+    let median = if errors.len() % 2 == 1 {
+        errors[errors.len() / 2]
+    } else {
+        0.5 * (errors[errors.len() / 2 - 1] + errors[errors.len() / 2])
+    };
+    // The file rounds to 0.1 mm.
+    assert!(
+        (median - m.all.median_m).abs() < 2e-4,
+        "{median} {}",
+        m.all.median_m
+    );
+    let png = std::fs::read(dir.join("points.png")).unwrap();
+    assert!(
+        png.starts_with(b"\x89PNG") && png.len() > 10_000,
+        "{}",
+        png.len()
+    );
 
     for (args, want) in [
         (

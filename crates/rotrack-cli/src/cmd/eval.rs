@@ -57,6 +57,11 @@ pub struct Args {
     /// plotting or finding where the errors are.
     #[arg(long, value_name = "CSV", requires = "points")]
     pub point_records: Option<PathBuf>,
+    /// With `--points`: also draw the error's distribution by point source, hidden and visible
+    /// targets side by side, into this PNG (the share of records within each error up to 1 m;
+    /// needs the `ablation` feature, as the default build has).
+    #[arg(long, value_name = "PNG", requires = "points")]
+    pub point_plot: Option<PathBuf>,
     /// Output format.
     #[arg(long, value_enum, default_value = "table")]
     pub format: OutputFormat,
@@ -176,6 +181,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .with_context(|| format!("writing {}", path.display()))?;
         }
         let m = point_metrics(&records)?;
+        if let Some(png) = &args.point_plot {
+            plot_points(png, &records, runs.len())?;
+        }
         match format {
             Format::Json => outln!("{}", serde_json::to_string(&m)?)?,
             _ => {
@@ -265,4 +273,31 @@ fn write_records(out: &mut String, sequence: &str, records: &[rotrack::eval::Poi
             r.sigma_m
         );
     }
+}
+
+/// `--point-plot`: the error distribution by source ([`rotrack_ablation::point_plot`]).
+#[cfg(feature = "ablation")]
+fn plot_points(
+    png: &std::path::Path,
+    records: &[rotrack::eval::PointRecord],
+    sequences: usize,
+) -> anyhow::Result<()> {
+    let title = format!("3D point error by source ({sequences} sequences)");
+    rotrack_ablation::point_plot::write_point_plot(png, &title, records)
+        .with_context(|| format!("drawing {}", png.display()))?;
+    errln!("wrote {}", png.display());
+    Ok(())
+}
+
+/// `--point-plot` in a build without plots: an error that says so.
+#[cfg(not(feature = "ablation"))]
+fn plot_points(
+    png: &std::path::Path,
+    _records: &[rotrack::eval::PointRecord],
+    _sequences: usize,
+) -> anyhow::Result<()> {
+    anyhow::bail!(
+        "--point-plot {}: this build has no plots (build rotrack-cli with the `ablation` feature)",
+        png.display()
+    )
 }
