@@ -95,7 +95,7 @@ fn one_sequence_one_file_equals_the_folder_row_and_points_are_scored() {
     assert!((points["all"]["p90_m"].as_f64().unwrap() - m.all.p90_m).abs() < 1e-12);
     // A folder of sequences with --points the folder of their points files: the same records
     // (here of the one sequence), pooled.
-    let pooled = ok(&[
+    let folder_points = [
         "eval",
         "--gt",
         "seqs",
@@ -103,9 +103,8 @@ fn one_sequence_one_file_equals_the_folder_row_and_points_are_scored() {
         "res",
         "--points",
         "res",
-        "--format",
-        "json",
-    ]);
+    ];
+    let pooled = ok(&[&folder_points[..], &["--format", "json"]].concat());
     let pooled = last_json(&pooled);
     assert_eq!(pooled["all"], points["all"]);
     assert_eq!(pooled["by_source"], points["by_source"]);
@@ -118,19 +117,13 @@ fn one_sequence_one_file_equals_the_folder_row_and_points_are_scored() {
 
     // --point-records: one row per scored record (and the missing ones), with the same errors;
     // --point-plot: a PNG.
-    ok(&[
-        "eval",
-        "--gt",
-        "seqs",
-        "--results",
-        "res",
-        "--points",
-        "res",
+    let outputs = [
         "--point-records",
         "records.csv",
         "--point-plot",
         "points.png",
-    ]);
+    ];
+    ok(&[&folder_points[..], &outputs].concat());
     let text = std::fs::read_to_string(dir.join("records.csv")).unwrap();
     let mut lines = text.lines();
     assert_eq!(
