@@ -28,6 +28,12 @@ impl BoxDepths {
     /// The depths of `bbox` (clipped to the image) on the grid of `cfg.mask_stride`.
     pub(crate) fn of(depth: &DepthImage, bbox: &BBox, cfg: &LocateConfig) -> BoxDepths {
         let s = cfg.mask_stride.max(1) as usize;
+        if depth.width == 0 || depth.height == 0 {
+            return BoxDepths {
+                values: Vec::new(),
+                total: 0,
+            };
+        }
         let (x0, y0) = (
             bbox.x1.max(0.0).ceil() as usize,
             bbox.y1.max(0.0).ceil() as usize,
@@ -144,5 +150,18 @@ mod tests {
         let occluder = d.layer_at(3.0, &size, &cfg, &noise()).unwrap();
         assert!(occluder.score < 0.1 * best.score, "{occluder:?} {best:?}");
         assert!(d.layer_at(7.0, &size, &cfg, &noise()).is_none());
+        // A box off the image, and an empty image: no layers, no panic.
+        let off = BBox::from_tlwh(500.0, 500.0, 10.0, 10.0);
+        let none = BoxDepths::of(&depth, &off, &cfg);
+        assert!(none.best_in((0.5, 9.0), &size, &cfg, &noise()).is_none());
+        let empty = DepthImage {
+            width: 0,
+            height: 0,
+            data: Vec::new(),
+            scale_m: 0.001,
+        };
+        assert!(BoxDepths::of(&empty, &b, &cfg)
+            .best_in((0.5, 9.0), &size, &cfg, &noise())
+            .is_none());
     }
 }
