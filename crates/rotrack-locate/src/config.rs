@@ -183,8 +183,9 @@ pub struct LocateConfig {
     /// How far, in metres, the target's other visible surfaces lie behind the anchor's on
     /// average (0.05 for people, as `configs/rotrack.toml` has it: the chest is a standing
     /// person's front; the flanks, shoulders, arms, legs and head lie a few centimetres to a
-    /// torso's radius behind it). A point that is not read at the anchor (`kept-offset`, `new-mask`, `depth-layer`) reports its reading less
-    /// this, so that hidden and visible frames give the same surface. 0: the surface read.
+    /// torso's radius behind it). A point that is not read at the anchor (`kept-offset`,
+    /// `new-mask`, `depth-layer`) reports its reading less this, so that hidden and visible
+    /// frames give the same surface. 0: the surface read.
     pub body_relief_m: f64,
     /// Which tracks get a point: `"all"`, `"largest"` (one track, the largest box's, kept while
     /// it is reported), or a list of track ids. The others are reported without a point.

@@ -48,8 +48,8 @@ pub struct Args {
     /// the sequence's `gt/points.csv` (simulated RGB-D sequences): median, p90, RMSE, the
     /// fractions under 0.1 m and over 0.5 m, and the fraction of depth errors within twice the
     /// point's stated sigma (`dz<=2sd`; `-` for files without `sigma_m`), for all, occluded and
-    /// visible targets and by the point's source. With a folder of sequences, a folder holding `<sequence>.points.csv` files:
-    /// their records are pooled.
+    /// visible targets and by the point's source. With a folder of sequences, a folder holding
+    /// `<sequence>.points.csv` files: their records are pooled.
     #[arg(long, value_name = "POINTS_CSV")]
     pub points: Option<PathBuf>,
     /// With `--points`: also write every scored record to this CSV (sequence, frame, track id,
