@@ -182,4 +182,29 @@ fn one_sequence_one_file_equals_the_folder_row_and_points_are_scored() {
         assert!(!ok, "{args:?}");
         assert!(err.contains(want), "{args:?}: {err}");
     }
+
+    // An output that is one of eval's inputs is refused, and the input is left as it was.
+    let before: Vec<Vec<u8>> = ["res/occ.txt", "res/occ.points.csv", "seqs/occ/gt/gt.txt"]
+        .iter()
+        .map(|f| std::fs::read(dir.join(f)).unwrap())
+        .collect();
+    for (flag, file, role) in [
+        ("--point-records", "res/occ.txt", "the results"),
+        ("--point-records", "res/occ.points.csv", "the points"),
+        ("--point-plot", "seqs/occ/gt/gt.txt", "the ground truth"),
+    ] {
+        let args = [&folder_points[..], &[flag, file]].concat();
+        let (ok, _, err) = rotrack_in(&args, &dir);
+        assert!(!ok, "{args:?}");
+        assert!(
+            err.contains(&format!("would overwrite {role}")),
+            "{args:?}: {err}"
+        );
+    }
+    for (f, b) in ["res/occ.txt", "res/occ.points.csv", "seqs/occ/gt/gt.txt"]
+        .iter()
+        .zip(&before)
+    {
+        assert_eq!(&std::fs::read(dir.join(f)).unwrap(), b, "{f}");
+    }
 }

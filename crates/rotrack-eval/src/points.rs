@@ -61,8 +61,8 @@ pub struct PointStats {
     pub frac_gross: f64,
     /// How well the stated uncertainty covers the error: the fraction of the records with a
     /// stated (positive) `sigma_m` whose depth error (estimate z less true z) is within 2σ; `None`
-    /// when no record states one (files written before `sigma_m` read as 0). About 0.95 for a calibrated Gaussian σ; far less says the points are
-    /// more certain than they are.
+    /// when no record states one (files written before `sigma_m` read as 0). About 0.95 for a
+    /// calibrated Gaussian σ; far less says the points are more certain than they are.
     pub within_2sigma: Option<f64>,
 }
 

@@ -105,6 +105,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             );
         }
     }
+    refuse_overwriting_inputs(&args)?;
     let report = if one {
         evaluate_one(&seq_dir, &args.results, benchmark)
     } else {
@@ -177,7 +178,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             records.extend(paired);
         }
         if let Some(path) = &args.point_records {
-            std::fs::write(path, format!("{POINT_RECORDS_HEADER}\n{dump}"))
+            let text = format!("{POINT_RECORDS_HEADER}\n{dump}");
+            rotrack::io::write_atomic_bytes(path, text.as_bytes())
                 .with_context(|| format!("writing {}", path.display()))?;
         }
         let m = point_metrics(&records)?;
@@ -243,6 +245,57 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// Refuses `--point-records` and `--point-plot` when either would overwrite what eval reads (the
+/// sequences, the results, the points files) or the other; nothing is written then.
+fn refuse_overwriting_inputs(args: &Args) -> anyhow::Result<()> {
+    use rotrack::core::fs::{files_under, RolePath};
+    let mut outputs = Vec::new();
+    outputs.extend(
+        args.point_records
+            .iter()
+            .map(|p| RolePath::new("--point-records", p)),
+    );
+    outputs.extend(
+        args.point_plot
+            .iter()
+            .map(|p| RolePath::new("--point-plot", p)),
+    );
+    if outputs.is_empty() {
+        return Ok(());
+    }
+    // One sequence, or a folder of them: each sequence's files, named by what they are.
+    let seq_dir = rotrack::io::recording::companion_dir(&args.gt);
+    let mut inputs = if seq_dir.join("gt/gt.txt").is_file() {
+        crate::guard::sequence_inputs(&args.gt)
+    } else {
+        let mut v = vec![RolePath::new("the sequences", &args.gt)];
+        for dir in std::fs::read_dir(&args.gt).into_iter().flatten().flatten() {
+            if dir.path().is_dir() {
+                v.extend(crate::guard::sequence_inputs(&dir.path()));
+            }
+        }
+        v
+    };
+    // A folder may hold both the results and the points files (`rotrack run` writes them side
+    // by side): each is named by what it is.
+    let mut add = |role: &'static str, path: &PathBuf| {
+        if path.is_dir() {
+            let role_of = |rel: &std::path::Path| {
+                let points = rel.to_string_lossy().ends_with(".points.csv");
+                if points { "the points" } else { role }.to_string()
+            };
+            inputs.extend(files_under(path, 1, &role_of));
+        } else {
+            inputs.push(RolePath::new(role, path));
+        }
+    };
+    add("the results", &args.results);
+    if let Some(points) = &args.points {
+        add("the points", points);
+    }
+    crate::guard::check(&inputs, &outputs)
 }
 
 /// The header of `--point-records`.
