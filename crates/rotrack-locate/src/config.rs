@@ -292,6 +292,11 @@ impl LocateConfig {
 }
 
 impl LocateConfig {
+    /// The anchor's surface for a depth `z_m` read off the anchor (`body_relief_m` nearer).
+    pub fn anchor_surface(&self, z_m: f64) -> f64 {
+        z_m - self.body_relief_m
+    }
+
     /// The agreement tolerance at depth `z_m` under the depth-noise model `noise`.
     pub fn tolerance_m(&self, z_m: f64, noise: &DepthNoise) -> f64 {
         self.agree_m + noise.sigmas(self.noise_sigmas, z_m)

@@ -167,7 +167,7 @@ fn start_on_layer(
         "anchor off the target; starting on the box's layer"
     );
     // The layer's median is the body's depth; the pixel's own reading may be a limb's.
-    let found = if cfg.layer_depth { target } else { found } - cfg.body_relief_m;
+    let found = cfg.anchor_surface(if cfg.layer_depth { target } else { found });
     state.keep_offset(&track.bbox, (u, v), cfg);
     state.confirm(ctx.frame.index, found);
     Some(make_point(

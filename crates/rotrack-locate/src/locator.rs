@@ -36,7 +36,7 @@ use rotrack_core::{
 };
 
 use crate::config::{LocateConfig, Targets};
-use crate::mask::layer_depth;
+use crate::mask::body_depth;
 use crate::pixels::{anchor_of, clamp_pixel, clip_box, make_point, offset_pixel};
 use crate::size::{beyond, SizeRange};
 use crate::state::{hidden_target_point, point_sigma, Mode, PointState};
@@ -219,15 +219,14 @@ impl TargetLocator {
             } else {
                 (r.pixel, r.depth_m, r.samples) = (p, z, n.unwrap_or(0));
                 r.source = PointSource::KeptOffset;
-                // `layer_depth`: the body's depth rather than that of the limb the kept pixel
-                // may be on.
-                if let (true, Some(z), Some(m)) = (cfg.layer_depth, z, state.mask.as_ref()) {
-                    if let Some((zl, nl)) = layer_depth(m, depth, &track.bbox, z, 5, cfg, &noise) {
-                        (r.depth_m, r.samples) = (Some(zl), nl);
-                    }
+                // The body's depth rather than that of the limb the kept pixel may be on, as the
+                // anchor's surface.
+                if let Some(z) = z {
+                    let m = state.mask.as_ref();
+                    let (zb, nl) = body_depth(cfg, m, depth, &track.bbox, z, &noise);
+                    r.depth_m = Some(zb);
+                    r.samples = nl.unwrap_or(r.samples);
                 }
-                // `body_relief_m`: the anchor's surface, not the kept one's.
-                r.depth_m = r.depth_m.map(|z| z - cfg.body_relief_m);
             }
         }
         r

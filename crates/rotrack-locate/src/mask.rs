@@ -309,6 +309,27 @@ pub(crate) fn reacquire(
     chosen_depth(depth, p, target_m, tol, cfg).map(|z| (p.0 as f64, p.1 as f64, z))
 }
 
+/// The fewest remembered-mask cells at a depth that make a layer ([`body_depth`]).
+const LAYER_MIN_CELLS: usize = 5;
+
+/// The depth a point read off the anchor at depth `z_m` stands for: with `layer_depth`, the
+/// remembered mask's layer at `z_m` ([`layer_depth`], with the count of its cells) when it has
+/// enough cells, else `z_m` itself; as the anchor's surface ([`LocateConfig::anchor_surface`]).
+pub(crate) fn body_depth(
+    cfg: &LocateConfig,
+    kept: Option<&KeptMask>,
+    depth: &DepthImage,
+    bbox: &BBox,
+    z_m: f64,
+    noise: &DepthNoise,
+) -> (f64, Option<usize>) {
+    let layer = kept
+        .filter(|_| cfg.layer_depth)
+        .and_then(|m| layer_depth(m, depth, bbox, z_m, LAYER_MIN_CELLS, cfg, noise));
+    let (z, n) = layer.map_or((z_m, None), |(zl, n)| (zl, Some(n)));
+    (cfg.anchor_surface(z), n)
+}
+
 /// The target's depth over its visible layer: the median raw depth of the remembered mask's cells
 /// (moved with the box) whose depth agrees with `z_m`, and how many there are; `None` with fewer
 /// than `min_cells`. A kept point on an arm or a leg reads that limb's depth; the layer's median

@@ -12,7 +12,7 @@ use rotrack_core::{
 
 use crate::config::{Interim, LocateConfig};
 use crate::locator::{Reading, Wanted};
-use crate::mask::{depth_fraction, layer_depth, reacquire, KeptMask};
+use crate::mask::{body_depth, depth_fraction, reacquire, KeptMask};
 use crate::pixels::{anchor_of, clip_box, make_point};
 use crate::size::beyond;
 use crate::state::{hidden_target_point, Mode, PointState};
@@ -151,16 +151,10 @@ pub(crate) fn reuse(c: &mut Case<'_>) -> Option<Outcome> {
             )
         })
         .filter(|&(_, _, z)| !beyond(c.reading.size, z))?;
-    // `layer_depth`: the body's depth over the remembered mask's layer at the found pixel's, not
-    // the one pixel's (which may be a limb, or the floor between the legs within the tolerance).
-    let z = c
-        .state
-        .mask
-        .as_ref()
-        .filter(|_| c.cfg.layer_depth)
-        .and_then(|m| layer_depth(m, c.depth, &c.bbox, z, 5, c.cfg, &c.noise))
-        .map_or(z, |(zl, _)| zl)
-        - c.cfg.body_relief_m;
+    // The body's depth over the remembered mask's layer at the found pixel's, not the one
+    // pixel's (which may be a limb, or the floor between the legs within the tolerance).
+    let mask = c.state.mask.as_ref();
+    let (z, _) = body_depth(c.cfg, mask, c.depth, &c.bbox, z, &c.noise);
     c.state.keep_offset(&c.bbox, (u, v), c.cfg);
     c.state.confirm(c.frame, z);
     c.stats.reacquired += 1;
@@ -209,7 +203,7 @@ pub(crate) fn in_flight(c: &mut Case<'_>) -> Option<Outcome> {
     };
     Some(Outcome::Point(match interim {
         Some((u, v, z)) => {
-            let z = z - c.cfg.body_relief_m;
+            let z = c.cfg.anchor_surface(z);
             c.state.confirm(c.frame, z);
             let source = PointSource::DepthLayer;
             let centre = c.reading.centre;

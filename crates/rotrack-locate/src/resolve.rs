@@ -133,7 +133,7 @@ impl TargetLocator {
         let (cfg, stats, state) = self.parts(track.id, frame);
         let anchor = clamp_pixel(anchor_of(&track.bbox, cfg), depth);
         state.keep_offset(&track.bbox, (u, v), cfg);
-        let z = z - cfg.body_relief_m;
+        let z = cfg.anchor_surface(z);
         state.confirm(frame, z);
         stats.new_mask += 1;
         let source = PointSource::NewMask;
