@@ -370,20 +370,7 @@ pub fn background_point_plot(
         return Ok(false);
     };
     // The best compression: the figure is written once and may be kept in a repository.
-    use image::ImageEncoder as _;
-    let mut bytes = Vec::new();
-    image::codecs::png::PngEncoder::new_with_quality(
-        &mut bytes,
-        image::codecs::png::CompressionType::Best,
-        image::codecs::png::FilterType::Adaptive,
-    )
-    .write_image(
-        &out.data,
-        out.width,
-        out.height,
-        image::ExtendedColorType::Rgb8,
-    )
-    .map_err(|e| AblationError::Report {
+    let bytes = rotrack_viz::draw::encode_png(&out, true).map_err(|e| AblationError::Report {
         path: path.display().to_string(),
         message: format!("cannot encode PNG: {e}"),
     })?;

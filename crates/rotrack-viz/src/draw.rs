@@ -237,21 +237,29 @@ fn next_color(src: &mut dyn FrameSource, want: u32, seq: &Path) -> Result<ColorI
 
 /// Writes `img` as a PNG with fast compression (a drawn frame is written once and looked at).
 pub fn save_png(path: &Path, img: &ColorImage) -> Result<()> {
+    let bytes = encode_png(img, false)
+        .map_err(|e| Error::parse(path, 0, format!("cannot encode PNG: {e}")))?;
+    std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
+}
+
+/// `img` as RGB PNG bytes: with the best compression when `best` (a figure written once and kept,
+/// perhaps in a repository), else fast (frames written once and looked at).
+pub fn encode_png(img: &ColorImage, best: bool) -> std::result::Result<Vec<u8>, image::ImageError> {
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
     use image::ImageEncoder as _;
+    let (compression, filter) = if best {
+        (CompressionType::Best, FilterType::Adaptive)
+    } else {
+        (CompressionType::Fast, FilterType::Sub)
+    };
     let mut bytes = Vec::with_capacity(img.data.len() / 2);
-    image::codecs::png::PngEncoder::new_with_quality(
-        &mut bytes,
-        image::codecs::png::CompressionType::Fast,
-        image::codecs::png::FilterType::Sub,
-    )
-    .write_image(
+    PngEncoder::new_with_quality(&mut bytes, compression, filter).write_image(
         &img.data,
         img.width,
         img.height,
         image::ExtendedColorType::Rgb8,
-    )
-    .map_err(|e| Error::parse(path, 0, format!("cannot encode PNG: {e}")))?;
-    std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
+    )?;
+    Ok(bytes)
 }
 
 /// The tracks of a results file (MOTChallenge format), with the points of a points file
