@@ -11,7 +11,8 @@
 # - ROTRACK_PYAV_PYTHON: a Python with PyAV for the video tests (scripts/video-venv.sh when not
 #   set; under ROTRACK_REQUIRE_PYTHON=1 a failed install fails the run).
 # - ORT_DYLIB_PATH: the ONNX Runtime library; installed from the PyPI wheel by scripts/install-ort.sh
-#   when not set (tests that need it print `SKIP: ...` when it cannot be installed).
+#   when not set (tests that need it print `SKIP: ...` when it cannot be installed; under
+#   ROTRACK_REQUIRE_SHARED=1, as in CI, a failed install fails the run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -23,6 +24,10 @@ fi
 if [ -z "${ORT_DYLIB_PATH:-}" ] && [ -x scripts/install-ort.sh ]; then
   if lib=$(scripts/install-ort.sh | tail -n 1) && [ -f "$lib" ]; then
     export ORT_DYLIB_PATH="$lib"
+  elif [ "${ROTRACK_REQUIRE_SHARED:-0}" = 1 ]; then
+    # CI: the tests that run ONNX Runtime must run there, not pass as skips.
+    echo "error: could not install ONNX Runtime (ROTRACK_REQUIRE_SHARED=1)" >&2
+    exit 1
   else
     echo "warning: could not install ONNX Runtime; ort tests will SKIP" >&2
   fi
