@@ -175,11 +175,15 @@ pub fn catalogue() -> Vec<ModelEntry> {
                 .into(),
             upstream: vec![Upstream::Derived {
                 from: "mobilesam/encoder.onnx".into(),
-                recipe: "int8-matmul".into(),
+                recipe: RECIPE_INT8_MATMUL.into(),
             }],
         },
     ]
 }
+
+/// The recipe of an ONNX model whose constant-weight `MatMul`s are rewritten to int8 (dynamic
+/// quantization; the tract backend's `quantize` module makes it).
+pub const RECIPE_INT8_MATMUL: &str = "int8-matmul";
 
 /// The int8 MobileSAM encoder's catalogue name.
 pub const INT8_ENCODER: &str = "mobilesam/encoder_int8.onnx";

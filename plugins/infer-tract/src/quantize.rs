@@ -28,7 +28,7 @@ use tract_onnx::pb::{
 };
 
 /// The recipe name of [`quantize_matmul_int8`] in the model catalogue.
-pub const RECIPE_INT8_MATMUL: &str = "int8-matmul";
+pub use rotrack_infer::models::RECIPE_INT8_MATMUL;
 
 /// The smallest default-domain opset with `DynamicQuantizeLinear`.
 const MIN_OPSET: i64 = 11;
