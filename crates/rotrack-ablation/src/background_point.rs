@@ -88,11 +88,6 @@ pub fn background_point_pairs(result: &AblationResult) -> Vec<BackgroundPointPai
         .collect()
 }
 
-/// Pixels inside a mask.
-pub fn mask_area(m: &TrackMask) -> u64 {
-    m.data.iter().filter(|&&v| v != 0).count() as u64
-}
-
 /// Intersection over union of two masks of the same frame (1 when both are empty).
 pub fn mask_iou(a: &TrackMask, b: &TrackMask) -> f64 {
     let (x1, y1) = (a.x.min(b.x) as i64, a.y.min(b.y) as i64);
@@ -421,7 +416,7 @@ pub fn background_point_image(
             if n == 1 { "" } else { "s" }
         ),
     };
-    let area_line = |m: &TrackMask| format!("{}: {} px", prompt_of(m), mask_area(m));
+    let area_line = |m: &TrackMask| format!("{}: {} px", prompt_of(m), m.area());
     // Each column as wide as its widest label, the crops scaled to fit it and PANEL_H.
     let col_w = rows
         .iter()
@@ -561,8 +556,8 @@ pub fn section(
                 p.frame,
                 p.id,
                 p.iou,
-                mask_area(&p.without),
-                mask_area(&p.with)
+                p.without.area(),
+                p.with.area()
             );
         }
         match &png {

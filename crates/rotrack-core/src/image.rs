@@ -215,6 +215,11 @@ impl TrackMask {
             && cy < self.height as i64
             && self.data[cy as usize * self.width as usize + cx as usize] != 0
     }
+
+    /// Number of pixels inside.
+    pub fn area(&self) -> usize {
+        self.data.iter().filter(|&&v| v != 0).count()
+    }
 }
 
 #[cfg(test)]
