@@ -305,7 +305,8 @@ pub struct LocateStats {
     pub held: usize,
     /// Points of hidden targets carried by the depth-velocity prediction (`[locate] predict`).
     pub predicted: usize,
-    /// Trusted depths dropped because the track's box ruled them out (the size prior).
+    /// Trusted depths dropped because the track's box ruled them out (the size prior) or jumped
+    /// to another detection between frames.
     pub size_resets: usize,
     /// Points found again inside a remembered mask, without segmenting.
     pub reacquired: usize,

@@ -3,17 +3,17 @@
 //! goes through the occlusion policy's rules ([`crate::policy`]) in order.
 
 use rotrack_core::{
-    LocateStats, OcclusionVerdict, PointContext, PointSource, TargetPoint, TrackOutput,
+    BBox, LocateStats, OcclusionVerdict, PointContext, PointSource, TargetPoint, TrackOutput,
 };
 
 use crate::config::LocateConfig;
 use crate::layer::BoxDepths;
 use crate::locator::{Reading, TargetLocator, Wanted};
-use crate::mask::{reacquire, KeptMask};
+use crate::mask::{layer_depth, reacquire, KeptMask};
 use crate::pixels::{anchor_of, clip_box, make_point};
 use crate::policy::{interval, Case, Outcome, TRIGGERED};
 use crate::size::beyond;
-use crate::state::PointState;
+use crate::state::{hidden_target_point, PointState};
 
 /// How many times the anchor's own layer's score another layer of a new track's box must reach
 /// to be taken for the target instead ([`start_on_layer`]).
@@ -34,6 +34,14 @@ impl TargetLocator {
         if state.reference_m.is_none() && can_segment {
             if let Some(p) = start_on_layer(ctx, track, &r, cfg, state, stats) {
                 stats.reacquired += 1;
+                track.point = Some(p);
+                return None;
+            }
+        }
+        if let (Some(cover), PointSource::Center, false) =
+            (r.covered, r.source, verdict.is_triggered())
+        {
+            if let Some(p) = beside_cover(ctx, track, &r, &cover, cfg, state, stats) {
                 track.point = Some(p);
                 return None;
             }
@@ -127,7 +135,7 @@ fn start_on_layer(
     let layers = BoxDepths::of(ctx.depth, &b, cfg);
     // The layers searched: the depths the box allows, off the surface the anchor reads when
     // that surface is ruled out or another track's.
-    let near = size.too_near(z) || r.covered;
+    let near = size.too_near(z) || r.covered.is_some();
     let (lo, hi) = if size.too_far(z) {
         (size.near_m, size.far_m.min(z - off))
     } else if near {
@@ -180,3 +188,52 @@ fn start_on_layer(
         stats,
     ))
 }
+
+/// The point of an established track whose anchor reads another track's nearer person within
+/// the trigger's threshold of its own depth (`Reading::covered`, the box `cover`): its depth is
+/// that of the part of its box outside the nearer person's box (the median of those cells that
+/// agree with the target's depth, as the anchor's surface; source `depth-layer`), or, when too
+/// little of it shows there, the hidden target's point. `None` for a track without a depth, or
+/// one hidden for longer than `max_hold` (the reading is then taken as the target's).
+fn beside_cover(
+    ctx: &PointContext<'_>,
+    track: &TrackOutput,
+    r: &Reading,
+    cover: &BBox,
+    cfg: &LocateConfig,
+    state: &mut PointState,
+    stats: &mut LocateStats,
+) -> Option<TargetPoint> {
+    let (frame, k) = (ctx.frame.index, &ctx.intrinsics);
+    let t = state.expected_m()?;
+    if frame.saturating_sub(state.reference_frame) > cfg.max_hold {
+        return None;
+    }
+    let b = clip_box(&track.bbox, ctx.depth);
+    let outside = |x: usize, y: usize| {
+        let (x, y) = (x as f64, y as f64);
+        !(cover.x1..=cover.x2).contains(&x) || !(cover.y1..=cover.y2).contains(&y)
+    };
+    let layer = KeptMask::over_box(&b, frame, cfg.mask_stride, outside)
+        .and_then(|m| layer_depth(&m, ctx.depth, &b, t, COVER_MIN_CELLS, cfg, &ctx.noise));
+    tracing::debug!(frame, track = track.id, reading = ?r.depth_m, target = t, ?layer, "the anchor reads a nearer track's person");
+    if let Some((z, _)) = layer {
+        let z = cfg.anchor_surface(z);
+        state.confirm(frame, z);
+        return Some(make_point(
+            r.centre,
+            r.centre,
+            Some(z),
+            PointSource::DepthLayer,
+            cfg,
+            k,
+            stats,
+        ));
+    }
+    stats.hidden += 1;
+    hidden_target_point(state, r.centre, frame, r.size, cfg, k, stats)
+}
+
+/// The fewest cells of a box outside a nearer person's box that make the target's layer
+/// ([`beside_cover`]).
+const COVER_MIN_CELLS: usize = 8;

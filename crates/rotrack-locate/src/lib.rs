@@ -38,6 +38,15 @@
 //! track starts on its box's most likely depth layer (module `layer`) when the anchor does not
 //! settle it; `body_relief_m = 0` (0.05 for people: a point read off the anchor reports its depth
 //! that much nearer, as the anchor's surface).
+//!
+//! Rules without keys: with the size prior on, an anchor inside another track's box that reads
+//! that track's depth, when that depth is nearer than this target's and closer to the reading, is
+//! on that person (two people a few decimetres apart, within the trigger's threshold of each
+//! other): the target then takes the depth of the part of its box outside the other's box
+//! (source `depth-layer`), or is hidden. A triggered reading within the agreement tolerance of
+//! the target's depth is trusted once it has been steady for `confirm_behind` frames, as a reading
+//! behind it is. A box that overlaps its previous frame's by less than half has jumped to another
+//! detection: the point forgets its depth, offset and mask and starts over.
 
 pub mod config;
 mod decide;

@@ -31,8 +31,9 @@
 use std::collections::HashMap;
 
 use rotrack_core::{
-    DepthProbe, Error, LateMask, LocateStats, Mask, OcclusionVerdict, PointContext, PointLocator,
-    PointSource, Prompt, Result, SegmentOutcome, SegmentRequest, TrackOutput,
+    BBox, DepthProbe, Error, IouConvention, LateMask, LocateStats, Mask, OcclusionVerdict,
+    PointContext, PointLocator, PointSource, Prompt, Result, SegmentOutcome, SegmentRequest,
+    TrackOutput,
 };
 
 use crate::config::{LocateConfig, Targets};
@@ -46,6 +47,10 @@ use crate::state::{hidden_target_point, point_sigma, Mode, PointState};
 /// `crowd` scenarios 1.9% of records are over 0.5 m off, against 3.4% at 10% held for three
 /// frames; BENCHMARKS.md).
 const SIZE_MARGIN: f64 = 0.05;
+
+/// Below this overlap with its box on the frame before, a track's box has jumped to another
+/// detection, and its point starts over.
+const JUMP_IOU: f64 = 0.5;
 
 /// One track's reading on this frame, kept from the probe stage to the request stage.
 #[derive(Debug, Clone, Copy)]
@@ -65,9 +70,9 @@ pub(crate) struct Reading {
     pub(crate) centre_samples: usize,
     /// Not located (`[locate] targets` names other tracks).
     pub(crate) skip: bool,
-    /// The anchor lies in another track's box that is clearly taller (a nearer person) and
-    /// reads that track's depth: it is on that person, in front of this track's target.
-    pub(crate) covered: bool,
+    /// The box of another track whose nearer person the anchor reads ([`mark_covered`]): that
+    /// person stands in front of this track's target.
+    pub(crate) covered: Option<BBox>,
 }
 
 /// What the request stage decided for a triggered track that needs a mask.
@@ -151,7 +156,21 @@ impl TargetLocator {
             .states
             .entry(track.id)
             .or_insert_with(|| PointState::new(frame));
+        let previous = state
+            .last_box
+            .filter(|_| state.last_seen + 1 == frame && state.reference_m.is_some());
         state.last_seen = frame;
+        state.last_box = Some(track.bbox);
+        if let Some(b) =
+            previous.filter(|b| b.iou(&track.bbox, IouConvention::Continuous) < JUMP_IOU)
+        {
+            // The box jumped between consecutive frames: the tracker moved the track to another
+            // detection (a person passing in front took it over). What the point remembered (its
+            // depth, offset and mask) belongs to the box before.
+            tracing::debug!(frame, track = track.id, before = ?b, now = ?track.bbox, "the box jumped; starting over");
+            state.forget_depth();
+            self.totals.size_resets += 1;
+        }
         let size = SizeRange::of(cfg, &track.bbox, &ctx.intrinsics, depth.height);
         if let Some(t) = state.expected_m().filter(|&t| beyond(size, t)) {
             // The box is too large for a target that far: it holds a nearer target now (another
@@ -196,7 +215,7 @@ impl TargetLocator {
             source: PointSource::Center,
             size,
             skip: false,
-            covered: false,
+            covered: None,
         };
         if let Mode::Offset { dx, dy } = state.mode {
             let p = offset_pixel(&track.bbox, dx, dy, cfg, depth);
@@ -256,7 +275,7 @@ impl TargetLocator {
         };
         let misfit = |z: f64| (z / sz.expected_m).ln().abs();
         let disagree = (c - t).abs() > cfg.tolerance_m(t, noise);
-        if r.covered || !disagree || misfit(c) + SIZE_MARGIN >= misfit(t) {
+        if r.covered.is_some() || !disagree || misfit(c) + SIZE_MARGIN >= misfit(t) {
             return;
         }
         tracing::debug!(frame, track = id, reading = c, target = t, size = ?r.size, "the reading fits the box better; it is the target");
@@ -272,11 +291,16 @@ impl TargetLocator {
 /// anchor to count as that person's.
 const COVER_RATIO: f64 = 1.1;
 
-/// Marks the readings whose anchor lies in another track's clearly taller box and agrees with
-/// that track's own centre reading ([`Reading::covered`]).
+/// Marks the readings whose anchor lies in another track's box, agrees with that track's own
+/// centre reading, and is that nearer person's ([`Reading::covered`]): the other box is clearly
+/// taller, or both targets have a depth and the other's is nearer than this one's and closer to
+/// the reading (two people a few decimetres apart in depth, within the trigger's threshold of
+/// each other, where only the order of their depths tells whose surface the anchor reads).
+/// `expected` holds each track's expected depth.
 fn mark_covered(
     readings: &mut [Reading],
     tracks: &[TrackOutput],
+    expected: &[Option<f64>],
     cfg: &LocateConfig,
     noise: &rotrack_core::DepthNoise,
 ) {
@@ -288,19 +312,25 @@ fn mark_covered(
             continue;
         }
         let h = tracks[i].bbox.height();
+        // A new track's depth is its reading.
+        let nearer = |j: usize| match (expected[i], expected[j].or(readings[j].centre_m)) {
+            (Some(ti), Some(tj)) => tj < ti && (z - tj).abs() < (z - ti).abs(),
+            _ => false,
+        };
         readings[i].covered = tracks
             .iter()
             .zip(readings.iter())
             .enumerate()
-            .any(|(j, (t, r))| {
+            .find(|&(j, (t, r))| {
                 let b = &t.bbox;
                 j != i
-                    && b.height() > COVER_RATIO * h
+                    && (b.height() > COVER_RATIO * h || nearer(j))
                     && (b.x1..=b.x2).contains(&u)
                     && (b.y1..=b.y2).contains(&v)
                     && r.centre_m
                         .is_some_and(|zj| (zj - z).abs() <= cfg.tolerance_m(z, noise))
-            });
+            })
+            .map(|(_, (t, _))| t.bbox);
     }
 }
 
@@ -345,7 +375,7 @@ impl PointLocator for TargetLocator {
                     source: PointSource::NoDepth,
                     size: None,
                     skip: true,
-                    covered: false,
+                    covered: None,
                 });
                 continue;
             }
@@ -354,7 +384,17 @@ impl PointLocator for TargetLocator {
             self.readings.push(reading);
         }
         if self.config.target_height_m > 0.0 {
-            mark_covered(&mut self.readings, tracks, &self.config, &ctx.noise);
+            let expected: Vec<Option<f64>> = tracks
+                .iter()
+                .map(|t| self.states.get(&t.id).and_then(|s| s.expected_m()))
+                .collect();
+            mark_covered(
+                &mut self.readings,
+                tracks,
+                &expected,
+                &self.config,
+                &ctx.noise,
+            );
             for (i, track) in tracks.iter().enumerate().filter(|(i, _)| selected[*i]) {
                 let mut r = self.readings[i];
                 self.arbitrate(ctx.frame.index, track.id, &mut r, &ctx.noise);

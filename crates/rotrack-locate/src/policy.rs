@@ -102,11 +102,16 @@ pub(crate) fn hold_limit(c: &mut Case<'_>) -> Option<Outcome> {
 /// occluder the track was first seen behind has moved away, or the target walked away while
 /// hidden, or the point slipped onto the background. It is trusted once it has been steady for
 /// `confirm_behind` frames (the target held meanwhile); no segmentation, since a prompt cannot tell
-/// the three apart. Any other reading ends a run of behind readings.
+/// the three apart. The same holds for a triggered reading within the agreement tolerance of the
+/// target's depth, nearer or farther (the trigger's threshold, on the window median's noise, is
+/// the tighter one): the target walking toward or away from the camera faster than the trigger
+/// allows, which a mask at the old depth would only move onto the wrong surface. Any other
+/// reading ends a run.
 pub(crate) fn behind(c: &mut Case<'_>) -> Option<Outcome> {
     let r = c.reading;
     if let (PointSource::Center, Some(d), false) = (r.source, r.depth_m, c.cfg.segment_behind) {
-        if d > c.target_m + c.tol_m {
+        let close = (d - c.target_m).abs() <= c.tol_m;
+        if d > c.target_m + c.tol_m || close {
             if beyond(r.size, d) {
                 // Farther than the box allows: the background, not the target. Hidden.
                 c.state.behind = 0;
@@ -123,7 +128,7 @@ pub(crate) fn behind(c: &mut Case<'_>) -> Option<Outcome> {
                     frame = c.frame,
                     track = c.track_id,
                     depth = d,
-                    "reading behind the target confirmed"
+                    "steady reading confirmed (behind the target, or within its tolerance)"
                 );
                 s.confirm(c.frame, d);
                 return Some(Outcome::Point(c.reading_point()));

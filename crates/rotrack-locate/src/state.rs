@@ -48,6 +48,8 @@ pub(crate) struct PointState {
     /// While the target is hidden and `predict` is on, the depth it is predicted at (what the
     /// next reading is compared with); `None` once a reading is trusted again.
     pub(crate) predicted_m: Option<f64>,
+    /// The track's box on `last_seen`.
+    pub(crate) last_box: Option<BBox>,
 }
 
 impl PointState {
@@ -67,6 +69,7 @@ impl PointState {
             in_flight: None,
             velocity_m: 0.0,
             predicted_m: None,
+            last_box: None,
         }
     }
 

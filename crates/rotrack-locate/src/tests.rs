@@ -78,7 +78,7 @@ mod rules {
             source: PointSource::Center,
             size: None,
             skip: false,
-            covered: false,
+            covered: None,
         }
     }
 

@@ -1,7 +1,8 @@
 //! The tails of the 3D point (issue: the point never lands on the wrong surface), driven through
 //! the real point stages with synthetic depth frames: a person walking behind a panel and out
-//! again, a thin pole over the anchor at range, a hidden target carried by its depth velocity, and
-//! the size prior's decisions.
+//! again, a thin pole over the anchor at range, a hidden target carried by its depth velocity, the
+//! size prior's decisions, a nearer person close in depth over a tracked target's anchor, a box
+//! that jumps to another detection, and a target met again nearer than it left.
 
 use std::sync::atomic::AtomicUsize;
 use std::sync::Arc;
@@ -541,4 +542,118 @@ fn one_target_mode_locates_only_the_chosen_track() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("targets") && e.contains("biggest"), "{e}");
+}
+
+#[test]
+fn a_tracked_target_whose_anchor_a_nearer_person_close_in_depth_covers_keeps_its_own_depth() {
+    // Two people of the same height 12 cm apart in depth (4.0 m and 3.88 m: under the trigger's
+    // threshold of about 0.16 m there, and under 1.1 in box height), first apart, then the near
+    // one passes in front of the far one's anchor. Only the order of their depths says whose
+    // surface the far track's anchor reads.
+    let (cfg, occ) = ours();
+    let far = person(165.0, 4.0);
+    let scene = |near: BBox| layers(8.0, &[(far, 4.0), (near, 3.88)]);
+    let run = |with_near: bool| {
+        let mut s = stages(cfg.clone(), occ);
+        let mut out = Vec::new();
+        for f in 1..=6u32 {
+            let near = person(if f <= 3 { 60.0 } else { 158.0 }, 3.88);
+            let mut t = vec![track(f, 2, far)];
+            if with_near {
+                t.insert(0, track(f, 1, near));
+            }
+            s.locate(&frame(f, scene(near)), &mut t).unwrap();
+            out.push(t.iter().map(|t| t.point.unwrap()).collect::<Vec<_>>());
+        }
+        out
+    };
+    let both = run(true);
+    for (f, pts) in both.iter().enumerate().skip(3) {
+        let (pn, pf) = (pts[0], pts[1]);
+        assert_eq!(
+            (pn.source, pn.depth_m),
+            (PointSource::Center, 3.88),
+            "frame {}",
+            f + 1
+        );
+        // The far person's uncovered strip (right of the near box) gives its depth.
+        assert_eq!(
+            pf.source,
+            PointSource::DepthLayer,
+            "frame {}: {pf:?}",
+            f + 1
+        );
+        assert!((pf.depth_m - 4.0).abs() < 0.01, "frame {}: {pf:?}", f + 1);
+    }
+    // Without the near track nothing says the anchor is on someone else: the reading agrees with
+    // the target's depth within the tolerance and is taken.
+    let alone = run(false);
+    let p = alone[5][0];
+    assert_eq!(p.source, PointSource::Center, "{p:?}");
+    assert!(p.depth_m < 3.95, "{p:?}");
+}
+
+#[test]
+fn a_box_that_jumps_to_another_detection_forgets_the_kept_point() {
+    // A person at 3 m behind a low occluder over the anchor: the point moves onto the visible
+    // part and keeps its offset. Then the tracker gives the track another detection: a nearer
+    // person (2.4 m) beside it whose torso reads no depth (a dropout), with part of the first
+    // person still inside the new box. The kept offset would read the first person's 3 m.
+    let (cfg, occ) = ours();
+    let mut s = stages(cfg, occ);
+    let first = person(150.0, 3.0);
+    let occluder = BBox::new(100.0, 95.0, 200.0, 125.0);
+    let scene = |extra: &[(BBox, f64)]| {
+        let mut l = vec![(first, 3.0)];
+        l.extend_from_slice(extra);
+        layers(8.0, &l)
+    };
+    locate(&mut s, 1, first, scene(&[]));
+    let p = locate(&mut s, 2, first, scene(&[(occluder, 1.5)]));
+    assert_eq!(p.source, PointSource::NewMask, "{p:?}");
+    let p = locate(&mut s, 3, first, scene(&[(occluder, 1.5)]));
+    assert_eq!(p.source, PointSource::KeptOffset, "{p:?}");
+    let second = person(185.0, 2.4);
+    assert!(second.iou(&first, rotrack_core::IouConvention::Continuous) < 0.5);
+    let torso = BBox::new(second.x1, second.y1 + 20.0, second.x2, second.y1 + 80.0);
+    let p = locate(
+        &mut s,
+        4,
+        second,
+        scene(&[(occluder, 1.5), (second, 2.4), (torso, 0.0)]),
+    );
+    assert_ne!(p.source, PointSource::KeptOffset, "{p:?}");
+    assert!((p.depth_m - 3.0).abs() > 0.3, "{p:?}");
+}
+
+#[test]
+fn a_target_met_again_nearer_than_it_left_is_trusted_once_steady() {
+    // A person at 4 m is lost for five frames (no track) and comes back 0.2 m nearer, walking on
+    // towards the camera at 2 cm per frame: the jump triggers (its threshold at 4 m is about
+    // 0.16 m) but lies within the agreement tolerance (0.27 m). Nothing of the box is at the old
+    // depth, so a mask there would fail; the reading is trusted after `confirm_behind` frames.
+    let (cfg, occ) = ours();
+    let confirm = cfg.confirm_behind;
+    let mut s = stages(cfg, occ);
+    for f in 1..=3u32 {
+        let b = person(160.0, 4.0);
+        let p = locate(&mut s, f, b, layers(8.0, &[(b, 4.0)]));
+        assert_eq!((p.source, p.depth_m), (PointSource::Center, 4.0));
+    }
+    let mut log = Vec::new();
+    for f in 9..=20u32 {
+        let z = 3.8 - 0.02 * (f - 9) as f64;
+        let b = person(160.0, z);
+        let p = locate(&mut s, f, b, layers(8.0, &[(b, z)]));
+        log.push((f, p.source, p.depth_m));
+        if f >= 9 + confirm {
+            assert!(
+                (p.depth_m - z).abs() < 0.03,
+                "frame {f}: {:.3} m, the person at {z:.2} m: {log:?}",
+                p.depth_m
+            );
+        }
+    }
+    // It was not taken at once: held (predicted) while the reading was not yet steady.
+    assert_eq!(log[0].1, PointSource::Predicted, "{log:?}");
 }

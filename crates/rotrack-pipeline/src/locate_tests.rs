@@ -318,8 +318,9 @@ fn kept_offset_scales_with_the_box() {
         (p.pixel.0 - cx) / TARGET.width(),
         (p.pixel.1 - cy) / TARGET.height(),
     );
-    // The box doubles in size about the same centre: the offset doubles in pixels.
-    let big = BBox::from_cxcywh(cx, cy, TARGET.width() * 2.0, TARGET.height() * 1.5);
+    // The box grows about the same centre (by 30% and 20%: more in one frame would be a jump to
+    // another detection, after which the point starts over): the offset grows with it in pixels.
+    let big = BBox::from_cxcywh(cx, cy, TARGET.width() * 1.3, TARGET.height() * 1.2);
     let big = BBox {
         y1: big.y1.max(0.0),
         y2: big.y2.min(119.0),
