@@ -153,7 +153,10 @@ fn start_on_layer(
         let own = layers
             .layer_at(z, &size, cfg, &ctx.noise)
             .map_or(0.0, |l| l.score);
-        if (best.depth_m - z).abs() <= off || best.score < BIRTH_MARGIN * own {
+        // A layer whose depth window overlaps the anchor's is not another surface: at range the
+        // tolerance is wide, and such a "layer" is the target's and the background's together.
+        let apart = off + cfg.tolerance_m(best.depth_m, &ctx.noise);
+        if (best.depth_m - z).abs() <= apart || best.score < BIRTH_MARGIN * own {
             return None;
         }
     }

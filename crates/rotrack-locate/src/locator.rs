@@ -48,9 +48,20 @@ use crate::state::{hidden_target_point, point_sigma, Mode, PointState};
 /// frames; BENCHMARKS.md).
 const SIZE_MARGIN: f64 = 0.05;
 
-/// Below this overlap with its box on the frame before, a track's box has jumped to another
-/// detection, and its point starts over.
+/// Below this overlap with its box a frame or two before, a track's box has jumped to another
+/// detection, and its point starts over ([`jumped`]).
 const JUMP_IOU: f64 = 0.5;
+
+/// The most frames between two boxes of a track for [`jumped`] to compare them.
+const JUMP_GAP: u32 = 2;
+
+/// Whether a track's box `now` has jumped from `before` (a few frames earlier at most) to another
+/// detection: they overlap by less than [`JUMP_IOU`]. (A height change alone, 20% in a frame or
+/// two, also flags some hand-overs, but starting those over cost more than it won on the
+/// simulator.)
+fn jumped(before: &BBox, now: &BBox) -> bool {
+    before.iou(now, IouConvention::Continuous) < JUMP_IOU
+}
 
 /// One track's reading on this frame, kept from the probe stage to the request stage.
 #[derive(Debug, Clone, Copy)]
@@ -156,15 +167,13 @@ impl TargetLocator {
             .states
             .entry(track.id)
             .or_insert_with(|| PointState::new(frame));
-        let previous = state
-            .last_box
-            .filter(|_| state.last_seen + 1 == frame && state.reference_m.is_some());
+        let previous = state.last_box.filter(|_| {
+            frame.saturating_sub(state.last_seen) <= JUMP_GAP && state.reference_m.is_some()
+        });
         state.last_seen = frame;
         state.last_box = Some(track.bbox);
-        if let Some(b) =
-            previous.filter(|b| b.iou(&track.bbox, IouConvention::Continuous) < JUMP_IOU)
-        {
-            // The box jumped between consecutive frames: the tracker moved the track to another
+        if let Some(b) = previous.filter(|b| jumped(b, &track.bbox)) {
+            // The box jumped within a frame or two: the tracker moved the track to another
             // detection (a person passing in front took it over). What the point remembered (its
             // depth, offset and mask) belongs to the box before.
             tracing::debug!(frame, track = track.id, before = ?b, now = ?track.bbox, "the box jumped; starting over");

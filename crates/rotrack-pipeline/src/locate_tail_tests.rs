@@ -297,8 +297,8 @@ fn a_depth_that_the_box_rules_out_is_dropped() {
 #[test]
 fn a_new_track_whose_anchor_is_on_another_tracks_nearer_person_starts_behind_it() {
     // A person at 4 m (a 75-px box) half behind a nearer one at 3.4 m (88 px) whose box holds the
-    // far one's anchor. 3.4 m is within the far box's size range, so only the other track says
-    // the anchor is on someone else: the far track starts on its own visible part, at 4 m.
+    // far one's anchor. 3.4 m is within the far box's size range, but the other track says the
+    // anchor is on someone else: the far track starts on its own visible part, at 4 m.
     let near = person(150.0, 3.4);
     let far = person(165.0, 4.0);
     let depth = || layers(8.0, &[(far, 4.0), (near, 3.4)]);
@@ -310,12 +310,15 @@ fn a_new_track_whose_anchor_is_on_another_tracks_nearer_person_starts_behind_it(
     assert_eq!((pn.source, pn.depth_m), (PointSource::Center, 3.4));
     assert_eq!(pf.source, PointSource::DepthLayer, "{pf:?}");
     assert!((pf.depth_m - 4.0).abs() < 0.01, "{pf:?}");
-    // Alone, nothing says the anchor is on another person: the reading is taken.
+    // Alone, the box's surroundings say it as well: the anchor's 3.4 m surface continues past the
+    // box's left edge (the near person is wider than the part of them inside the far box), which
+    // the far box's own person does not, so the far track still starts on its 4 m layer.
     let mut s = stages(cfg, occ);
     let mut alone = [track(1, 2, far)];
     s.locate(&frame(1, depth()), &mut alone).unwrap();
     let p = alone[0].point.unwrap();
-    assert_eq!((p.source, p.depth_m), (PointSource::Center, 3.4));
+    assert_eq!(p.source, PointSource::DepthLayer, "{p:?}");
+    assert!((p.depth_m - 4.0).abs() < 0.01, "{p:?}");
 }
 
 #[test]
@@ -656,4 +659,39 @@ fn a_target_met_again_nearer_than_it_left_is_trusted_once_steady() {
     }
     // It was not taken at once: held (predicted) while the reading was not yet steady.
     assert_eq!(log[0].1, PointSource::Predicted, "{log:?}");
+}
+
+/// `depth` with the camera's noise added: per pixel, σ = 0.004 z² (the D435's model, which the
+/// occlusion detector's default states), from a fixed pseudo-random sequence.
+fn noisy(mut depth: DepthImage) -> DepthImage {
+    let mut state = 0x2545_f491_4f6c_dd1d_u64;
+    let mut uniform = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for raw in depth.data.iter_mut().filter(|r| **r != 0) {
+        let z = *raw as f64 * depth.scale_m;
+        // The sum of four uniforms, scaled to unit variance: close enough to a Gaussian here.
+        let n = ((0..4).map(|_| uniform()).sum::<f64>() - 2.0) * 3f64.sqrt();
+        *raw = ((z + 0.004 * z * z * n) / depth.scale_m).round().max(1.0) as u16;
+    }
+    depth
+}
+
+#[test]
+fn at_range_a_new_tracks_anchor_stands_against_a_layer_that_overlaps_its_own() {
+    // A box of the height the prior puts at 8.4 m; its middle third reads 7.7 m (the anchor's
+    // person), the rest 8.9 m, and beyond the box a wall at 12 m, all with the camera's noise
+    // (σ 0.24-0.32 m per pixel there). The agreement tolerance is 0.6-0.8 m at that range, so a
+    // "layer" around 8.3 m holds both surfaces: larger and better fitting than the anchor's, but
+    // not another surface. The anchor's reading stands.
+    let (cfg, occ) = ours();
+    let mut s = stages(cfg, occ);
+    let b = person(160.0, 8.4);
+    let strip = BBox::new(b.x1 + b.width() / 3.0, b.y1, b.x2 - b.width() / 3.0, b.y2);
+    let p = locate(&mut s, 1, b, noisy(layers(12.0, &[(b, 8.9), (strip, 7.7)])));
+    assert_eq!(p.source, PointSource::Center, "{p:?}");
+    assert!((p.depth_m - 7.7).abs() < 0.15, "{p:?}");
 }
