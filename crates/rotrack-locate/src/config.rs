@@ -70,7 +70,8 @@ impl From<Targets> for TargetsToml {
 #[serde(default, deny_unknown_fields)]
 pub struct LocateConfig {
     /// Where the default tracking point sits in the box, as fractions of its width and height
-    /// (`[0.5, 0.5]`: the box centre, as in the paper; `[0.5, 0.4]` puts it on a person's torso).
+    /// (`[0.5, 0.5]`: the box centre, as in the paper; `[0.5, 0.38]` puts it on a person's torso,
+    /// where the simulator's true point lies).
     pub anchor: [f64; 2],
     /// Deproject the anchor pixel at the tracking point's depth, rather than the tracking pixel
     /// itself. A kept-offset or new-mask pixel has the target's depth but may lie far from the

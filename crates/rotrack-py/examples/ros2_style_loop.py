@@ -31,7 +31,7 @@ jump_m = 0.1
 [segmenter]
 kind = "depth"
 [locate]
-anchor = [0.5, 0.4]
+anchor = [0.5, 0.38]
 """
 
 W, H, FX, CX, CY = 640, 480, 500.0, 320.0, 240.0
