@@ -17,9 +17,10 @@
 //! state), `locator` (the three stages: probe, and the glue of request and resolve), `decide` (the
 //! request stage: an untriggered reading, or the occlusion policy), `policy` (the policy's named
 //! rules: hold limit, behind, reuse, min_visible, in flight, interval and back-off), `resolve` (a
-//! point from a mask), `mask` (mask geometry), `pixels` (anchor and offset geometry), `register`
-//! (the registration), [`points`] (the points CSV written beside the MOT results), [`mask_file`] (the masks
-//! CSV written beside them when a run segmented).
+//! point from a mask), `mask` (mask geometry), `layer` (a box's depth layers, for new tracks),
+//! `size` (the size prior), `pixels` (anchor and offset geometry), `register` (the registration),
+//! [`points`] (the points CSV written beside the MOT results), [`mask_file`] (the masks CSV written
+//! beside them when a run segmented).
 //!
 //! `[locate]` keys and defaults (see [`LocateConfig`] for each one's meaning): `anchor = [0.5, 0.5]`
 //! (the default tracking point as fractions of the box; the paper's box centre),
