@@ -85,6 +85,12 @@ impl BBox {
         ((self.x1 + self.x2) / 2.0, (self.y1 + self.y2) / 2.0)
     }
 
+    /// Whether the point `(x, y)` lies in the box, its edges included.
+    #[inline]
+    pub fn contains(&self, x: f64, y: f64) -> bool {
+        (self.x1..=self.x2).contains(&x) && (self.y1..=self.y2).contains(&y)
+    }
+
     /// `[left, top, width, height]`.
     #[inline]
     pub fn tlwh(&self) -> [f64; 4] {
@@ -147,5 +153,12 @@ mod tests {
         let b = BBox::new(20.0, 20.0, 30.0, 30.0);
         assert_eq!(a.iou(&b, IouConvention::PlusOne), 0.0);
         assert_eq!(a.iou(&b, IouConvention::Continuous), 0.0);
+    }
+
+    #[test]
+    fn contains_includes_the_edges() {
+        let b = BBox::new(1.0, 2.0, 3.0, 5.0);
+        assert!(b.contains(1.0, 2.0) && b.contains(3.0, 5.0) && b.contains(2.0, 4.0));
+        assert!(!b.contains(0.9, 3.0) && !b.contains(2.0, 5.1) && !b.contains(f64::NAN, 3.0));
     }
 }

@@ -213,10 +213,7 @@ fn beside_cover(
         return None;
     }
     let b = clip_box(&track.bbox, ctx.depth);
-    let outside = |x: usize, y: usize| {
-        let (x, y) = (x as f64, y as f64);
-        !(cover.x1..=cover.x2).contains(&x) || !(cover.y1..=cover.y2).contains(&y)
-    };
+    let outside = |x: usize, y: usize| !cover.contains(x as f64, y as f64);
     let layer = KeptMask::over_box(&b, frame, cfg.mask_stride, outside)
         .and_then(|m| layer_depth(&m, ctx.depth, &b, t, COVER_MIN_CELLS, cfg, &ctx.noise));
     tracing::debug!(frame, track = track.id, reading = ?r.depth_m, target = t, ?layer, "the anchor reads a nearer track's person");

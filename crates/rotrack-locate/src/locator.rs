@@ -334,8 +334,7 @@ fn mark_covered(
                 let b = &t.bbox;
                 j != i
                     && (b.height() > COVER_RATIO * h || nearer(j))
-                    && (b.x1..=b.x2).contains(&u)
-                    && (b.y1..=b.y2).contains(&v)
+                    && b.contains(u, v)
                     && r.centre_m
                         .is_some_and(|zj| (zj - z).abs() <= cfg.tolerance_m(z, noise))
             })
