@@ -38,8 +38,9 @@
 //! `size_tolerance = 0.25` and `target_min_width_m = 0` (off; 0.15 for people), with which a new
 //! track starts on its box's most likely depth layer (module `layer`: share of the box, not
 //! continued beyond it, fit to the prior) when the anchor does not settle it (a layer within the
-//! sum of the two tolerances of the anchor's reading is not another surface); `body_relief_m = 0` (0.05 for people: a point read off the anchor reports its depth
-//! that much nearer, as the anchor's surface).
+//! sum of the two tolerances of the anchor's reading is not another surface); `body_relief_m = 0`
+//! (0.05 for people: a point read off the anchor reports its depth that much nearer, as the
+//! anchor's surface).
 //!
 //! Rules without keys: with the size prior on, an anchor inside another track's box that reads
 //! that track's depth, when that depth is nearer than this target's and closer to the reading, is

@@ -110,8 +110,8 @@ pub(crate) fn hold_limit(c: &mut Case<'_>) -> Option<Outcome> {
 pub(crate) fn behind(c: &mut Case<'_>) -> Option<Outcome> {
     let r = c.reading;
     if let (PointSource::Center, Some(d), false) = (r.source, r.depth_m, c.cfg.segment_behind) {
-        let close = (d - c.target_m).abs() <= c.tol_m;
-        if d > c.target_m + c.tol_m || close {
+        // Behind the target's tolerance, or within it (both sides): anything not nearer.
+        if d >= c.target_m - c.tol_m {
             if beyond(r.size, d) {
                 // Farther than the box allows: the background, not the target. Hidden.
                 c.state.behind = 0;
