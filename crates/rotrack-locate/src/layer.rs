@@ -165,30 +165,30 @@ mod tests {
         DepthNoise::default()
     }
 
-    #[test]
-    fn the_layer_that_fits_the_box_wins_over_a_larger_one_that_does_not() {
-        // A 40 x 100 box: the left 60% at 3.0 m (an occluder), the right 40% at 5.0 m.
-        let (w, h) = (40u32, 100u32);
-        let data: Vec<u16> = (0..w * h)
-            .map(|i| if i % w < 24 { 3000 } else { 5000 })
-            .collect();
-        let depth = DepthImage {
-            width: w,
-            height: h,
-            data,
-            scale_m: 0.001,
-        };
-        let cfg = LocateConfig {
+    /// The size prior for people, on the full-resolution grid.
+    fn people() -> LocateConfig {
+        LocateConfig {
             target_height_m: 1.75,
             mask_stride: 1,
             ..Default::default()
-        };
-        let k = Intrinsics {
+        }
+    }
+
+    /// A camera whose 1.75 m spans 100 px at 4.99 m, with its principal point at `(cx, cy)`.
+    fn camera(cx: f64, cy: f64) -> Intrinsics {
+        Intrinsics {
             fx: 285.0,
             fy: 285.0,
-            cx: 20.0,
-            cy: 50.0,
-        };
+            cx,
+            cy,
+        }
+    }
+
+    #[test]
+    fn the_layer_that_fits_the_box_wins_over_a_larger_one_that_does_not() {
+        // A 40 x 100 box: the left 60% at 3.0 m (an occluder), the right 40% at 5.0 m.
+        let depth = painted(40, 100, 5.0, &[(0, 24, 0, 100, 3.0)]);
+        let (cfg, k) = (people(), camera(20.0, 50.0));
         // 1.75 m spans 100 px at 4.99 m.
         let b = BBox::from_tlwh(0.0, 0.0, 39.0, 99.0);
         let size = SizeRange::of(&cfg, &BBox::from_tlwh(0.0, 10.0, 39.0, 100.0), &k, 480).unwrap();
@@ -236,17 +236,7 @@ mod tests {
         // A 40 x 100 box at columns 40-79 of a 120 x 140 image: its middle 16 columns at 4.0 m
         // (the person), the rest at 5.0 m, which fits the box's size prior better and fills more
         // of it, but is the wall behind: it continues on both sides of the box and above it.
-        let cfg = LocateConfig {
-            target_height_m: 1.75,
-            mask_stride: 1,
-            ..Default::default()
-        };
-        let k = Intrinsics {
-            fx: 285.0,
-            fy: 285.0,
-            cx: 60.0,
-            cy: 70.0,
-        };
+        let (cfg, k) = (people(), camera(60.0, 70.0));
         let b = BBox::from_tlwh(40.0, 20.0, 39.0, 99.0);
         let size = SizeRange::of(&cfg, &b, &k, 140).unwrap();
         let wall = painted(120, 140, 5.0, &[(52, 68, 20, 120, 4.0)]);
